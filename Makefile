@@ -1,0 +1,59 @@
+# hipcal_ros — set-up, demo and tests. `make demo` and `make test` set everything up first.
+PYTHON ?= python3.11
+VENV   := .venv
+VPY    := $(VENV)/bin/python
+BUILD  := build
+STAMPS := $(VENV)/.stamps
+MSG_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv) msg_defs/CMakeLists.txt msg_defs/package.xml
+PKG_SOURCES := setup.py package.xml
+
+# Keep DDS on this machine unless the caller chose otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: setup demo test bench bags lock clean distclean
+
+setup: $(STAMPS)/package
+
+$(STAMPS)/deps: requirements.lock tools/fix_ros_wheel_paths.py
+	@command -v $(PYTHON) >/dev/null || { echo "make setup: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
+	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --disable-pip-version-check pip==25.3 setuptools==80.9.0
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(VPY) tools/fix_ros_wheel_paths.py $(VENV)
+	@mkdir -p $(STAMPS) && touch $@
+
+$(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SOURCES)
+	rm -rf $(BUILD)/msgs
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(CURDIR)/$(VENV)" AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" \
+	  $(VENV)/bin/cmake -S msg_defs -B $(BUILD)/msgs -G Ninja -DCMAKE_INSTALL_PREFIX="$(CURDIR)/$(VENV)" \
+	  -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(CURDIR)/$(VPY)" --log-level=WARNING > $(BUILD)-msgs.log 2>&1 \
+	  || { tail -40 $(BUILD)-msgs.log; exit 1; }
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/cmake --build $(BUILD)/msgs --target install >> $(BUILD)-msgs.log 2>&1 \
+	  || { tail -40 $(BUILD)-msgs.log; exit 1; }
+	$(VPY) -c "import hipcal_msgs.msg, hipcal_msgs.srv"
+	@touch $@
+
+$(STAMPS)/package: $(STAMPS)/msgs $(PKG_SOURCES)
+	$(VPY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $@
+
+demo: setup
+	$(VENV)/bin/hipcal demo --out out/demo
+
+test: setup
+	$(VPY) -m pytest -q tests
+
+bench: setup
+	$(VPY) bench/run_all.py
+
+bags: setup
+	$(VENV)/bin/hipcal simulate --days 0.9 --seed 1 --out bags/sample
+
+lock:
+	$(VPY) tools/write_lock.py > requirements.lock
+
+clean:
+	rm -rf $(BUILD) $(BUILD)-msgs.log out .pytest_cache
+
+distclean: clean
+	rm -rf $(VENV)

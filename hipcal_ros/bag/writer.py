@@ -1,0 +1,304 @@
+"""Writer of rosbag2 bag directories and bare .mcap files.
+
+Kill-safety: the file is opened unbuffered, so every finished chunk is in the operating
+system the moment the mcap library writes it; a SIGKILL loses only the chunk being built
+(``max_chunk_age_s`` bounds its age), and ``hipcal bag recover`` gets the rest back. SIGINT and
+SIGTERM finalise the file when :func:`install_signal_finalizer` (CLI) or the node runner owns
+the signals.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import pathlib
+import signal
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from .. import __version__
+from ..topics import QosSpec
+from . import schema
+
+_OPEN_WRITERS: "weakref.WeakSet[BagWriter]" = weakref.WeakSet()
+METADATA_VERSION = 9
+ROS_DISTRO = "jazzy"
+
+
+def qos_dicts(profiles: Iterable[QosSpec | dict]) -> list[dict]:
+    """QoS profiles as the dicts of rosbag2's v9 metadata."""
+    return [p.as_dict() if isinstance(p, QosSpec) else dict(p) for p in profiles]
+
+
+def qos_text(profiles: Iterable[QosSpec | dict]) -> str:
+    """QoS profiles as the YAML text of a channel's ``offered_qos_profiles``."""
+    dicts = qos_dicts(profiles)
+    return yaml.safe_dump(dicts, sort_keys=False, default_flow_style=False) if dicts else ""
+
+
+class _DirectFile:
+    """A write-through file: every write goes to the OS at once (the mcap library would wrap a
+    raw file in a BufferedWriter, whose buffer a SIGKILL loses)."""
+
+    def __init__(self, path: pathlib.Path):
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._pos = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view:
+            written = os.write(self._fd, view)
+            view = view[written:]
+            self._pos += written
+        return len(data)
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+@dataclass
+class _TopicState:
+    type: str
+    qos: list[dict]
+    type_hash: str
+    count: int = 0
+
+
+@dataclass
+class _FileState:
+    path: pathlib.Path
+    start_ns: int | None = None
+    end_ns: int | None = None
+    count: int = 0
+    channels: dict[str, int] = field(default_factory=dict)
+    schemas: dict[str, int] = field(default_factory=dict)
+
+
+class BagWriter:
+    """Write serialized (CDR) messages to a rosbag2 bag directory or a bare ``.mcap`` file.
+
+    ``path`` ending in ``.mcap`` writes one bare file (no metadata.yaml, no splitting);
+    otherwise a bag directory ``path/`` with ``<name>_<i>.mcap`` files and metadata.yaml.
+    """
+
+    def __init__(self, path, *, compression: str = "zstd", chunk_size: int = 1 << 20,
+                 split_size_bytes: int = 0, split_duration_s: float = 0.0,
+                 max_chunk_age_s: float | None = None):
+        self.path = pathlib.Path(path)
+        self.bare = self.path.suffix == ".mcap"
+        if compression not in ("zstd", "lz4", "none", ""):
+            raise ValueError(f"compression must be zstd, lz4 or none, not {compression!r}")
+        self._compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}.get(
+            compression, CompressionType.NONE)
+        self._chunk_size = int(chunk_size)
+        self._split_size = 0 if self.bare else int(split_size_bytes)
+        self._split_ns = 0 if self.bare else int(split_duration_s * 1e9)
+        self._max_chunk_age = max_chunk_age_s
+        if self.bare:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        else:
+            if self.path.exists() and any(self.path.iterdir()):
+                raise FileExistsError(f"bag directory {self.path} exists and is not empty")
+            self.path.mkdir(parents=True, exist_ok=True)
+        self._topics: dict[str, _TopicState] = {}
+        self._files: list[_FileState] = []
+        self._stream: _DirectFile | None = None
+        self._mcap: Writer | None = None
+        self._last_flush = time.monotonic()
+        self.closed = False
+        self._open_file()
+        _OPEN_WRITERS.add(self)
+
+    # -- topics ------------------------------------------------------------------------
+    def add_topic(self, topic: str, type_name: str, qos: Iterable[QosSpec | dict] = (),
+                  type_hash: str | None = None) -> None:
+        """Declare a topic before writing to it (its type, offered QoS and RIHS01 hash)."""
+        pkg, kind, name = schema.normalize_type(type_name)
+        type_name = f"{pkg}/{kind}/{name}"
+        known = self._topics.get(topic)
+        if known is not None:
+            if known.type != type_name:
+                raise ValueError(f"topic {topic} already has type {known.type}, not {type_name}")
+            return
+        digest = schema.type_hash(type_name) if type_hash is None else type_hash
+        self._topics[topic] = _TopicState(type_name, qos_dicts(qos), digest)
+
+    @property
+    def topics(self) -> dict[str, str]:
+        return {name: state.type for name, state in self._topics.items()}
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {name: state.count for name, state in self._topics.items()}
+
+    # -- files -------------------------------------------------------------------------
+    def _file_path(self, index: int) -> pathlib.Path:
+        return self.path if self.bare else self.path / f"{self.path.name}_{index}.mcap"
+
+    def _open_file(self) -> None:
+        state = _FileState(self._file_path(len(self._files)))
+        # Unbuffered: each chunk reaches the OS when written (survives SIGKILL).
+        self._stream = _DirectFile(state.path)
+        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,
+                            compression=self._compression)
+        self._mcap.start(profile="ros2", library=f"hipcal_ros {__version__} (mcap python)")
+        self._files.append(state)
+
+    def _finish_file(self) -> None:
+        self._mcap.finish()
+        self._stream.close()
+        self._mcap = None
+        self._stream = None
+
+    def _channel(self, topic: str) -> int:
+        current = self._files[-1]
+        channel_id = current.channels.get(topic)
+        if channel_id is not None:
+            return channel_id
+        state = self._topics[topic]
+        schema_id = current.schemas.get(state.type)
+        if schema_id is None:
+            schema_id = self._mcap.register_schema(
+                name=state.type, encoding="ros2msg", data=schema.msgdef(state.type).encode())
+            current.schemas[state.type] = schema_id
+        channel_id = self._mcap.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=schema_id,
+            metadata={"offered_qos_profiles": qos_text(state.qos),
+                      "topic_type_hash": state.type_hash})
+        current.channels[topic] = channel_id
+        return channel_id
+
+    def _maybe_split(self, log_time_ns: int) -> None:
+        current = self._files[-1]
+        if current.count == 0:
+            return
+        too_big = self._split_size and self._stream.tell() >= self._split_size
+        too_long = self._split_ns and log_time_ns - current.start_ns >= self._split_ns
+        if too_big or too_long:
+            self._finish_file()
+            self._open_file()
+
+    # -- writing -----------------------------------------------------------------------
+    def write(self, topic: str, data: bytes, log_time_ns: int,
+              publish_time_ns: int | None = None, sequence: int = 0) -> None:
+        """Append one serialized message; ``log_time`` = receive time, ``publish_time`` =
+        source time (defaults to the log time)."""
+        if self.closed:
+            raise ValueError(f"bag {self.path} is closed")
+        if topic not in self._topics:
+            raise KeyError(f"topic {topic} was not added to bag {self.path} (add_topic first)")
+        log_time_ns = int(log_time_ns)
+        self._maybe_split(log_time_ns)
+        channel_id = self._channel(topic)
+        self._mcap.add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
+                               publish_time=int(log_time_ns if publish_time_ns is None
+                                                else publish_time_ns),
+                               sequence=int(sequence))
+        current = self._files[-1]
+        current.count += 1
+        current.start_ns = log_time_ns if current.start_ns is None else min(current.start_ns,
+                                                                             log_time_ns)
+        current.end_ns = log_time_ns if current.end_ns is None else max(current.end_ns,
+                                                                         log_time_ns)
+        self._topics[topic].count += 1
+        if self._max_chunk_age is not None:
+            now = time.monotonic()
+            if now - self._last_flush >= self._max_chunk_age:
+                self.flush()
+                self._last_flush = now
+
+    def write_message(self, topic: str, msg, log_time_ns: int,
+                      publish_time_ns: int | None = None) -> None:
+        """Serialize a ROS message with rclpy and append it."""
+        from rclpy.serialization import serialize_message
+        self.write(topic, serialize_message(msg), log_time_ns, publish_time_ns)
+
+    def flush(self) -> None:
+        """Close the chunk being built and hand it to the OS (a SIGKILL keeps it)."""
+        if self._mcap is not None:
+            self._mcap.flush()
+
+    # -- closing -----------------------------------------------------------------------
+    def close(self) -> None:
+        """Finish the MCAP file (summary, footer) and write metadata.yaml. Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        _OPEN_WRITERS.discard(self)
+        self._finish_file()
+        if not self.bare:
+            self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        starts = [f.start_ns for f in self._files if f.start_ns is not None]
+        ends = [f.end_ns for f in self._files if f.end_ns is not None]
+        start = min(starts) if starts else 0
+        duration = (max(ends) - start) if ends else 0
+        info = {
+            "version": METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(f.count for f in self._files),
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": name, "type": state.type,
+                                    "serialization_format": "cdr",
+                                    "offered_qos_profiles": state.qos,
+                                    "type_description_hash": state.type_hash},
+                 "message_count": state.count}
+                for name, state in self._topics.items()],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [f.path.name for f in self._files],
+            "files": [{"path": f.path.name,
+                       "starting_time": {"nanoseconds_since_epoch": f.start_ns or 0},
+                       "duration": {"nanoseconds": (f.end_ns or 0) - (f.start_ns or 0)},
+                       "message_count": f.count} for f in self._files],
+            "custom_data": {"writer": f"hipcal_ros {__version__}"},
+            "ros_distro": ROS_DISTRO,
+        }
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, self.path / "metadata.yaml")
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def close_open_writers() -> None:
+    """Finalise every writer still open in this process (signal handlers, atexit)."""
+    for writer in list(_OPEN_WRITERS):
+        try:
+            writer.close()
+        except Exception:  # noqa: BLE001 — finalising the others matters more
+            pass
+
+
+def install_signal_finalizer(signums=(signal.SIGINT, signal.SIGTERM)) -> None:
+    """Make SIGINT/SIGTERM finalise open bags, then exit with status 128 + signal."""
+
+    def handler(signum, _frame):
+        close_open_writers()
+        raise SystemExit(128 + signum)
+
+    for signum in signums:
+        signal.signal(signum, handler)
+
+
+atexit.register(close_open_writers)

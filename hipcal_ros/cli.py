@@ -1,0 +1,70 @@
+"""The ``hipcal`` command."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import __version__
+
+
+def _cmd_bag_info(args) -> int:
+    from .bag import BagReader, BagReadError
+    try:
+        reader = BagReader(args.path)
+    except BagReadError as exc:
+        print(f"hipcal bag info: {exc}", file=sys.stderr)
+        return 2
+    print(f"bag:       {reader.path}")
+    print(f"files:     {', '.join(f.name for f in reader.files)}")
+    print(f"complete:  {'yes' if reader.complete else 'NO (writer did not finish)'}")
+    print(f"messages:  {reader.message_count}")
+    width = max((len(t) for t in reader.topics), default=0)
+    for info in sorted(reader.topics.values(), key=lambda t: t.name):
+        qos = info.qos[0] if info.qos else {}
+        qos_text = f"{qos.get('reliability', '?')}/{qos.get('durability', '?')}" if qos else "-"
+        print(f"  {info.name:<{width}}  {info.type:<40} {info.message_count:>8}  {qos_text}")
+    for warning in reader.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _cmd_bag_recover(args) -> int:
+    from .bag import BagReadError, recover
+    try:
+        out, count, warnings = recover(args.path, args.out)
+    except (BagReadError, FileExistsError) as exc:
+        print(f"hipcal bag recover: {exc}", file=sys.stderr)
+        return 2
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"recovered {count} message(s) into {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
+        "(Hipparcos chapter 8) as ROS 2 nodes.")
+    parser.add_argument("--version", action="version", version=f"hipcal_ros {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
+    bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")
+    info = bag_commands.add_parser("info", help="topics, types, counts and QoS of a bag")
+    info.add_argument("path", help="bag directory or .mcap file")
+    info.set_defaults(func=_cmd_bag_info)
+    rec = bag_commands.add_parser("recover", help="rebuild a finished bag from a killed "
+                                  "writer's file (every complete chunk)")
+    rec.add_argument("path", help="torn .mcap file or bag directory")
+    rec.add_argument("--out", help="output bag directory (default: <name>-recovered)")
+    rec.set_defaults(func=_cmd_bag_recover)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,247 @@
+"""The one conversion module between hipcal_msgs messages and dicts of numpy arrays.
+
+Every node converts with these two functions, so that validation (parallel arrays of equal
+length, finite values, integer fields given integers) happens in one place and bad input is
+refused with an error that names the type and the field. Sequence fields are moved as whole
+buffers: ``array.array(typecode, ndarray.tobytes())`` on the way out and ``np.frombuffer`` on
+the way in (DESIGN.md: 1 ms instead of 70 ms for a 100 000-sample AttitudeBlock).
+"""
+from __future__ import annotations
+
+import array
+import functools
+import importlib
+import math
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+#: ROS IDL primitive -> numpy dtype and array.array typecode.
+NUMERIC = {
+    "double": (np.float64, "d"),
+    "float": (np.float32, "f"),
+    "int8": (np.int8, "b"),
+    "uint8": (np.uint8, "B"),
+    "int16": (np.int16, "h"),
+    "uint16": (np.uint16, "H"),
+    "int32": (np.int32, "i"),
+    "uint32": (np.uint32, "I"),
+    "int64": (np.int64, "q"),
+    "uint64": (np.uint64, "Q"),
+}
+
+#: Sequence fields of non-block messages that must have equal length (blocks: all sequences).
+PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "ClockSolution": (("break_obt_s", "break_size_s"), ("coefficients", "coefficient_sigma_s")),
+    "GyroCalibration": (("excluded_start_obt_s", "excluded_end_obt_s"),),
+    "TorqueCalibration": (("term", "value_rad_s2", "sigma_rad_s2"),),
+}
+
+
+class BlockError(ValueError):
+    """A message or a set of arrays that is not a valid instance of its type."""
+
+    def __init__(self, type_name: str, field: str, reason: str):
+        self.type_name = type_name
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{type_name}.{field}: {reason}")
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (also ``pkg/Type``, ``pkg/srv/Type``)."""
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3:
+        raise ValueError(f"not a ROS type name: {type_name!r}")
+    module = importlib.import_module(f"{parts[0]}.{parts[1]}")
+    return getattr(module, parts[2])
+
+
+def type_name_of(msg_or_cls) -> str:
+    """``pkg/msg/Type`` of a message instance or class."""
+    cls = msg_or_cls if isinstance(msg_or_cls, type) else type(msg_or_cls)
+    pkg, kind = cls.__module__.split(".")[:2]
+    return f"{pkg}/{kind}/{cls.__name__}"
+
+
+@functools.cache
+def _layout(cls) -> tuple[dict[str, str | None], dict[str, str], tuple[tuple[str, ...], ...]]:
+    """(sequence fields -> element primitive or None for strings, other fields -> type, groups)."""
+    sequences: dict[str, str | None] = {}
+    others: dict[str, str] = {}
+    for name, idl_type in cls.get_fields_and_field_types().items():
+        if idl_type.startswith("sequence<") and "/" not in idl_type:
+            element = idl_type[len("sequence<"):-1].split(",")[0]
+            if element in NUMERIC:
+                sequences[name] = element
+            elif element == "string" or element.startswith("string<"):
+                sequences[name] = None
+            else:
+                others[name] = idl_type
+        else:
+            others[name] = idl_type
+    if cls.__name__.endswith("Block"):
+        groups = (tuple(sequences),)
+    else:
+        groups = PARALLEL_GROUPS.get(cls.__name__, ())
+    return sequences, others, groups
+
+
+def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
+    for group in groups:
+        present = [f for f in group if f in lengths]
+        if len({lengths[f] for f in present}) > 1:
+            detail = ", ".join(f"{f}={lengths[f]}" for f in present)
+            first = next(f for f in present if lengths[f] != lengths[present[0]])
+            raise BlockError(type_name, first, f"parallel arrays differ in length ({detail})")
+
+
+def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
+    if values.dtype.kind == "f" and values.size and not np.isfinite(values).all():
+        bad = np.flatnonzero(~np.isfinite(values))
+        raise BlockError(type_name, field,
+                         f"{bad.size} NaN/inf value(s), first at index {int(bad[0])}")
+
+
+def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.ndarray:
+    dtype, _ = NUMERIC[element]
+    arr = np.asarray(values)
+    if arr.size == 0:
+        return np.empty(0, dtype)
+    if arr.ndim != 1:
+        raise BlockError(type_name, field, f"expected a 1-d array, got shape {arr.shape}")
+    kind = arr.dtype.kind
+    target = np.dtype(dtype)
+    if target.kind in "iu":
+        if kind not in "iub":
+            raise BlockError(type_name, field,
+                             f"expected integers ({element}), got {arr.dtype} values")
+        info = np.iinfo(target)
+        lo, hi = arr.min(), arr.max()
+        if (kind == "i" and lo < 0 and target.kind == "u") or lo < info.min or hi > info.max:
+            raise BlockError(type_name, field,
+                             f"values {lo}..{hi} outside the range of {element}")
+    elif kind not in "fiub":
+        raise BlockError(type_name, field, f"expected numbers ({element}), got {arr.dtype} values")
+    out = arr.astype(target, copy=False)
+    _check_finite(type_name, field, out)
+    return out
+
+
+def stamp_to_utc_s(stamp) -> float:
+    """builtin_interfaces/Time -> UTC POSIX s."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def utc_s_to_stamp(utc_s: float, stamp=None):
+    """UTC POSIX s -> builtin_interfaces/Time (fills ``stamp`` when given)."""
+    if not math.isfinite(utc_s):
+        raise BlockError("builtin_interfaces/msg/Time", "sec", f"non-finite time {utc_s}")
+    if stamp is None:
+        from builtin_interfaces.msg import Time
+        stamp = Time()
+    sec = math.floor(utc_s)
+    nanosec = int(round((utc_s - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    stamp.sec, stamp.nanosec = int(sec), nanosec
+    return stamp
+
+
+def to_msg(cls_or_type, stamp_utc_s: float | None = None, frame_id: str = "",
+           **fields: Any):
+    """Build a message from arrays and scalars, validating every field.
+
+    ``cls_or_type`` is a message class or ``pkg/msg/Type``. Sequence fields take any array-like
+    (numpy arrays are moved as one buffer); every sequence field of a block must be given.
+    Raises :class:`BlockError` naming the field on unequal lengths, NaN/inf, integers out of
+    range or non-integers in an integer field, and unknown fields.
+    """
+    cls = message_class(cls_or_type) if isinstance(cls_or_type, str) else cls_or_type
+    type_name = type_name_of(cls)
+    sequences, others, groups = _layout(cls)
+    msg = cls()
+    lengths: dict[str, int] = {}
+    for name, value in fields.items():
+        if name in sequences:
+            element = sequences[name]
+            if element is None:
+                items = value.tolist() if isinstance(value, np.ndarray) else list(value)
+                if not all(isinstance(s, str) for s in items):
+                    raise BlockError(type_name, name, "expected a sequence of str")
+                setattr(msg, name, items)
+                lengths[name] = len(items)
+            else:
+                arr = _as_numeric(type_name, name, value, element)
+                setattr(msg, name, array.array(NUMERIC[element][1], arr.tobytes()))
+                lengths[name] = arr.size
+        elif name in others:
+            if isinstance(value, float) and not math.isfinite(value):
+                raise BlockError(type_name, name, f"non-finite value {value}")
+            if isinstance(value, np.ndarray):
+                _check_finite(type_name, name, value)
+            try:
+                setattr(msg, name, value)
+            except (AssertionError, TypeError, ValueError) as exc:
+                raise BlockError(type_name, name, f"invalid value {value!r}: {exc}") from None
+        else:
+            raise BlockError(type_name, name, "no such field")
+    if cls.__name__.endswith("Block"):
+        missing = [f for f in sequences if f not in lengths]
+        if missing:
+            raise BlockError(type_name, missing[0], "array not given")
+    _check_lengths(type_name, lengths, groups)
+    if "header" in others:
+        if stamp_utc_s is not None:
+            utc_s_to_stamp(stamp_utc_s, msg.header.stamp)
+        msg.header.frame_id = frame_id
+    return msg
+
+
+def from_msg(msg, fields: Iterable[str] | None = None) -> dict[str, Any]:
+    """Read a message into a dict: sequences as numpy arrays (zero-copy views), strings as
+    numpy str arrays, scalars as Python values, the header as ``stamp_utc_s`` and ``frame_id``.
+
+    Raises :class:`BlockError` naming the field when parallel arrays differ in length or a
+    float array holds NaN/inf.
+    """
+    cls = type(msg)
+    type_name = type_name_of(cls)
+    sequences, others, groups = _layout(cls)
+    wanted = set(fields) if fields is not None else None
+    out: dict[str, Any] = {}
+    lengths: dict[str, int] = {}
+    for name, element in sequences.items():
+        value = getattr(msg, name)
+        lengths[name] = len(value)
+        if wanted is not None and name not in wanted:
+            continue
+        if element is None:
+            out[name] = np.asarray(value, dtype=str) if value else np.empty(0, dtype="<U1")
+        else:
+            dtype = NUMERIC[element][0]
+            arr = (np.frombuffer(value, dtype=dtype) if isinstance(value, array.array)
+                   else np.asarray(value, dtype=dtype))
+            _check_finite(type_name, name, arr)
+            out[name] = arr
+    _check_lengths(type_name, lengths, groups)
+    for name in others:
+        if wanted is not None and name not in wanted and name != "header":
+            continue
+        value = getattr(msg, name)
+        if name == "header":
+            out["stamp_utc_s"] = stamp_to_utc_s(value.stamp)
+            out["frame_id"] = value.frame_id
+        else:
+            out[name] = value
+    return out
+
+
+def block_length(arrays: Mapping[str, Any]) -> int:
+    """Number of samples in a converted block (0 when it holds no arrays)."""
+    for value in arrays.values():
+        if isinstance(value, np.ndarray) and value.ndim == 1:
+            return int(value.size)
+    return 0

@@ -1,0 +1,1 @@
+"""Mission constants, time scales and geometry: pure functions over numpy arrays."""

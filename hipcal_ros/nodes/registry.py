@@ -1,0 +1,4 @@
+"""Nodes of the package: name -> "module:Class". setup.py reads this file (no imports here) to
+make one ``hipcal-<name>`` console script per node; nodes register themselves as they land."""
+
+NODES: dict[str, str] = {}

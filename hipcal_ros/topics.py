@@ -1,0 +1,71 @@
+"""Topic names, types and QoS classes of CONTRACT.md: the one table nodes and bags share."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Nanoseconds-and-seconds of rmw's "infinite" duration, as rosbag2 writes it.
+INFINITE_DURATION = (9223372036, 854775807)
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile in rosbag2's terms (Jazzy text form); converted to rclpy in nodes/qos.py."""
+
+    reliability: str = "reliable"        # reliable | best_effort
+    durability: str = "volatile"         # volatile | transient_local
+    history: str = "keep_last"           # keep_last | keep_all
+    depth: int = 10
+    liveliness: str = "automatic"
+
+    def as_dict(self) -> dict:
+        inf = {"sec": INFINITE_DURATION[0], "nsec": INFINITE_DURATION[1]}
+        return {
+            "history": self.history,
+            "depth": self.depth,
+            "reliability": self.reliability,
+            "durability": self.durability,
+            "deadline": dict(inf),
+            "lifespan": dict(inf),
+            "liveliness": self.liveliness,
+            "liveliness_lease_duration": dict(inf),
+            "avoid_ros_namespace_conventions": False,
+        }
+
+
+#: Raw telemetry: reliable, deep keep-last so that a burst of blocks is never dropped.
+RAW_QOS = QosSpec(reliability="reliable", durability="volatile", depth=1000)
+#: Solutions: reliable + transient_local, late joiners get the latest (CONTRACT.md).
+SOLUTION_QOS = QosSpec(reliability="reliable", durability="transient_local", depth=100)
+#: /diagnostics as ROS tools publish it.
+DIAGNOSTICS_QOS = QosSpec(reliability="reliable", durability="volatile", depth=10)
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str
+    qos: QosSpec
+
+
+RAW_TOPICS = (
+    Topic("/hipparcos/tm/time_tags", "hipcal_msgs/msg/TimeTagBlock", RAW_QOS),
+    Topic("/hipparcos/orbit/ephemeris", "hipcal_msgs/msg/EphemerisBlock", RAW_QOS),
+    Topic("/hipparcos/att/reconstructed", "hipcal_msgs/msg/AttitudeBlock", RAW_QOS),
+    Topic("/hipparcos/tm/gyro", "hipcal_msgs/msg/GyroBlock", RAW_QOS),
+    Topic("/hipparcos/tm/thrusters", "hipcal_msgs/msg/ThrusterBlock", RAW_QOS),
+    Topic("/hipparcos/ops/events", "hipcal_msgs/msg/OperationsEvent", RAW_QOS),
+)
+
+SOLUTION_TOPICS = (
+    Topic("/hipcal/orbit/events", "hipcal_msgs/msg/OrbitEvent", SOLUTION_QOS),
+    Topic("/hipcal/time/corrected", "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
+    Topic("/hipcal/time/station_delays", "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
+    Topic("/hipcal/clock/solution", "hipcal_msgs/msg/ClockSolution", SOLUTION_QOS),
+    Topic("/hipcal/gyro/calibration", "hipcal_msgs/msg/GyroCalibration", SOLUTION_QOS),
+    Topic("/hipcal/thruster/calibration", "hipcal_msgs/msg/ThrusterCalibration", SOLUTION_QOS),
+    Topic("/hipcal/torque/calibration", "hipcal_msgs/msg/TorqueCalibration", SOLUTION_QOS),
+)
+
+DIAGNOSTICS_TOPIC = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS)
+
+BY_NAME = {t.name: t for t in RAW_TOPICS + SOLUTION_TOPICS + (DIAGNOSTICS_TOPIC,)}

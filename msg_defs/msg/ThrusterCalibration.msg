@@ -1,0 +1,13 @@
+# Thruster calibration over a rolling window (Table 8.3). Index = thruster 0 +x .. 5 -z.
+std_msgs/Header header
+uint32 first_orbit          # first orbit of the window
+uint32 last_orbit           # last orbit of the window
+uint32[6] n_firings         # firings used per thruster
+float64[6] gain_rad_s_per_unit      # |delta omega| per unit of on-time beyond the zero point, rad/s per 1/75 s
+float64[6] sigma_gain_rad_s_per_unit  # formal error of the gain, rad/s per 1/75 s
+float64[6] zero_point_units         # zero point of the on-time, units of 1/75 s
+float64[6] sigma_zero_point_units   # formal error of the zero point, units of 1/75 s
+float64[6] residual_rad_s           # rms residual of the velocity change, rad/s
+float64[6] torque_nm                # torque on the thruster's own axis, N m
+float64[2] cross_coupling_plus_z    # x, y velocity change per unit |z velocity change| for +z, signed
+float64[2] cross_coupling_minus_z   # x, y velocity change per unit |z velocity change| for -z, signed

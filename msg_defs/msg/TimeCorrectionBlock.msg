@@ -1,0 +1,13 @@
+# Corrected time for one input time-tag block. All arrays have equal length.
+uint8 FLAG_BELOW_HORIZON = 1
+uint8 FLAG_REJECTED_OUTLIER = 2
+std_msgs/Header header
+uint64[] format_counter     # telemetry format number
+uint64[] obt_ticks          # OBT at the start of the format, ticks
+float64[] utc_emit_s        # UTC at which the format left the satellite, POSIX s
+float64[] tt_s              # the same instant in TT, s since J2000.0
+float64[] light_time_s      # satellite-to-antenna light time removed, s
+float64[] delay_correction_s  # correction added on top of the reported receiver delay, s
+int8[] lockin_seconds       # whole-second tagging error found and removed, s (0 none)
+string[] station            # station code
+uint8[] flags               # bit 0 below horizon, bit 1 rejected outlier

@@ -1,0 +1,13 @@
+# Inertia-tensor ratios and torques over one orbit (eqs. 8.3-8.8, Table 8.4).
+# inertia_ratio order: (Izz-Iyy)/Ixx, Ixy/Ixx, (Ixx-Izz)/Iyy, Ixy/Iyy, Iyz/Izz, Ixz/Izz (eq. 8.7)
+std_msgs/Header header
+uint32 orbit                # orbit number
+string[] term               # term names, e.g. x:sin1, y:cos2, z:sin3, y:const, z:mag
+float64[] value_rad_s2      # coefficient of each term, rad/s^2 (solar terms normalised to 1 AU)
+float64[] sigma_rad_s2      # formal error of each coefficient, rad/s^2
+float64[6] inertia_ratio    # the six ratios of eq. 8.7 in the order above, dimensionless
+float64[6] sigma_inertia_ratio  # formal errors of inertia_ratio, dimensionless
+float64[3] magnetic_moment_am2  # satellite magnetic moment, satellite axes, A m^2
+float64 eclipse_magnetic_moment_z_am2  # extra z moment during eclipses, A m^2
+float64 rms_residual_rad_s2 # rms residual of the accelerations, rad/s^2
+uint32 n_used               # acceleration samples used

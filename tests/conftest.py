@@ -1,0 +1,12 @@
+"""Test session set-up: DDS stays on this machine, in a domain of this run's own."""
+import os
+import pathlib
+import sys
+
+from hipcal_ros import rosenv
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+os.environ.setdefault(rosenv.DISCOVERY_VAR, "LOCALHOST")
+os.environ[rosenv.DOMAIN_VAR] = str(rosenv.run_domain_id())

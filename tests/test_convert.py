@@ -1,0 +1,96 @@
+"""The one conversion module: arrays in and out, and bad blocks refused by field name."""
+import numpy as np
+import pytest
+
+from hipcal_ros.convert import BlockError, from_msg, to_msg
+
+N = 1000
+
+
+def attitude_arrays(n=N):
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(4, n))
+    q /= np.linalg.norm(q, axis=0)
+    return dict(obt_ticks=np.arange(n, dtype=np.uint64) * 491_520, qx=q[0], qy=q[1], qz=q[2],
+                qw=q[3], wx_rad_s=rng.normal(size=n) * 1e-5, wy_rad_s=rng.normal(size=n) * 1e-5,
+                wz_rad_s=np.full(n, 8.18e-4))
+
+
+def test_attitude_round_trip_keeps_every_value():
+    arrays = attitude_arrays()
+    msg = to_msg("hipcal_msgs/msg/AttitudeBlock", stamp_utc_s=631152000.25, **arrays)
+    back = from_msg(msg)
+    assert back["stamp_utc_s"] == pytest.approx(631152000.25, abs=1e-9)
+    for name, values in arrays.items():
+        assert back[name].dtype == values.dtype
+        np.testing.assert_array_equal(back[name], values)
+
+
+def test_strings_and_small_integers():
+    msg = to_msg("hipcal_msgs/msg/TimeTagBlock", format_counter=[1, 2], obt_ticks=[0, 2457600],
+                 gst_utc_s=[1.0, 11.6], reported_delay_s=[0.01, 0.01], station=["ODW", "PER"])
+    back = from_msg(msg)
+    assert back["station"].tolist() == ["ODW", "PER"]
+    assert back["format_counter"].dtype == np.uint64
+
+
+def test_unequal_lengths_name_the_field():
+    arrays = attitude_arrays()
+    arrays["qy"] = arrays["qy"][:-1]
+    with pytest.raises(BlockError, match=r"AttitudeBlock\.qy: parallel arrays differ"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", **arrays)
+
+
+def test_unequal_lengths_in_a_received_message_are_refused():
+    msg = to_msg("hipcal_msgs/msg/GyroBlock", gyro_id=1, quantum_rad=1.57e-7,
+                 integration_s=32 / 15, obt_ticks=[1, 2, 3], counts=[4, 5, 6])
+    msg.counts = msg.counts[:2]  # as a foreign publisher could send it
+    with pytest.raises(BlockError, match=r"GyroBlock\.\w+: parallel arrays differ"):
+        from_msg(msg)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_values_name_the_field_and_index(bad):
+    arrays = attitude_arrays()
+    arrays["wz_rad_s"] = arrays["wz_rad_s"].copy()
+    arrays["wz_rad_s"][17] = bad
+    with pytest.raises(BlockError, match=r"wz_rad_s: 1 NaN/inf value\(s\), first at index 17"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", **arrays)
+    msg = to_msg("hipcal_msgs/msg/AttitudeBlock", **attitude_arrays())
+    msg.wz_rad_s[17] = bad
+    with pytest.raises(BlockError, match=r"AttitudeBlock\.wz_rad_s"):
+        from_msg(msg)
+
+
+def test_wrong_types_name_the_field():
+    arrays = attitude_arrays()
+    arrays["obt_ticks"] = arrays["obt_ticks"].astype(float) + 0.5
+    with pytest.raises(BlockError, match=r"obt_ticks: expected integers"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", **arrays)
+    with pytest.raises(BlockError, match=r"on_time_units: values -1\.\.4 outside"):
+        to_msg("hipcal_msgs/msg/ThrusterBlock", obt_ticks=[1, 2], thruster=[0, 1],
+               on_time_units=[-1, 4])
+    with pytest.raises(BlockError, match=r"station: expected a sequence of str"):
+        to_msg("hipcal_msgs/msg/TimeTagBlock", format_counter=[1], obt_ticks=[0],
+               gst_utc_s=[1.0], reported_delay_s=[0.0], station=[7])
+    with pytest.raises(BlockError, match=r"qx: expected numbers"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", **{**attitude_arrays(2), "qx": ["a", "b"]})
+
+
+def test_missing_and_unknown_fields_are_refused():
+    arrays = attitude_arrays()
+    del arrays["qw"]
+    with pytest.raises(BlockError, match=r"qw: array not given"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", **arrays)
+    with pytest.raises(BlockError, match=r"speed: no such field"):
+        to_msg("hipcal_msgs/msg/AttitudeBlock", speed=[1.0], **attitude_arrays())
+
+
+def test_solution_groups_checked_but_independent_arrays_free():
+    ok = to_msg("hipcal_msgs/msg/ClockSolution", knots_obt_s=[0, 0, 0, 0, 1, 1, 1, 1],
+                coefficients=[0.1, 0.2, 0.3, 0.4], coefficient_sigma_s=[1e-3] * 4,
+                break_obt_s=[], break_size_s=[])
+    assert from_msg(ok)["knots_obt_s"].size == 8
+    with pytest.raises(BlockError, match=r"TorqueCalibration\.value_rad_s2"):
+        to_msg("hipcal_msgs/msg/TorqueCalibration", term=["x:sin1", "y:cos1"],
+               value_rad_s2=[1e-8], sigma_rad_s2=[1e-10, 1e-10])
