@@ -41,12 +41,41 @@ def _cmd_bag_recover(args) -> int:
     return 0
 
 
+def _cmd_simulate(args) -> int:
+    import json
+    import pathlib
+
+    from .sim.run import simulate
+    out = pathlib.Path(args.out)
+    if (out / "raw").exists() and any((out / "raw").iterdir()):
+        print(f"hipcal simulate: {out / 'raw'} exists; choose another --out", file=sys.stderr)
+        return 2
+    try:
+        summary = simulate(out, args.days, args.seed, start=args.start,
+                           scenario_path=args.scenario, progress=not args.quiet)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        print(f"hipcal simulate: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
         "(Hipparcos chapter 8) as ROS 2 nodes.")
     parser.add_argument("--version", action="version", version=f"hipcal_ros {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = commands.add_parser("simulate", help="simulate a mission: raw telemetry bag DIR/raw "
+                              "and its truth DIR/truth")
+    sim.add_argument("--days", type=float, required=True, help="length of the simulated span, days")
+    sim.add_argument("--seed", type=int, required=True, help="random seed (same seed, same bytes)")
+    sim.add_argument("--start", help="start date YYYY-MM-DD[THH:MM:SS] UTC (default: scenario's)")
+    sim.add_argument("--scenario", help="scenario YAML merged over the default")
+    sim.add_argument("--out", required=True, help="output directory")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")

@@ -1,0 +1,168 @@
+# hipcal simulator scenario: the default mission model.
+# Every value carries its unit (in the key or the comment) and its source: "seed" = chapter 8
+# of the Hipparcos calibration report (../shared/seed), "design" = DESIGN.md's mission model,
+# "assumption" = chosen here where the seed is silent, with the reason.
+# A --scenario FILE is merged over this one key by key; every section has "enabled".
+
+start: "1991-03-05"            # default --start (UTC); near Table 8.4's reference day 800 (seed)
+block_s: 320.0                 # length of one raw telemetry block, s (assumption: transport choice, 150 frames)
+ephemeris_block_s: 3600.0      # length of one ephemeris block, s (assumption)
+chunk_s: 21600.0               # simulation chunk: memory is bounded by one chunk, s (assumption)
+mission_start_utc: "1989-08-08"  # launch: orbit numbers count apogees from here (assumption: launch date of Hipparcos)
+
+orbit:
+  enabled: true
+  period_s: 38340.0            # seed Table 8.2 / DESIGN: 10.650 h at the start of the observations
+  period_decay_s_per_year: 5.0 # assumption: seed gives 38327 s near day 1030 after ~38340 s at the start
+  decay_scale_height_m: 60000.0  # assumption: decay 3-4x the average at the lowest perigees (seed 8.1)
+  perigee_height_m: 526000.0   # design: mean perigee height
+  perigee_height_swing_m: 80000.0  # assumption: lowest near local noon (seed Fig. 8.2 shape)
+  inclination_deg: 6.8         # design
+  raan_deg: 35.0               # assumption: orientation at the start epoch
+  arg_perigee_deg: 200.0       # assumption
+  mean_anomaly_deg: 120.0      # assumption: phase at the start epoch
+  perigee_longitude_rate_deg_day: 0.3741  # seed: 588.7 d between Sun conjunctions = 0.9856 - 360/588.7
+  ephemeris_step_s: 60.0       # design: 60 s ephemeris samples
+
+thermal:                        # one lumped temperature, 1 = steady full sunlight at 1 AU
+  enabled: true
+  time_constant_s: 5400.0      # assumption: cools visibly within a 90-min eclipse (seed Fig. 8.6)
+  perigee_heating: 3.0         # assumption: heating input at 500 km altitude (drag, Earth IR), relative to sunlight
+  perigee_heating_scale_height_m: 50000.0  # assumption: atmospheric scale height near 500 km
+  perigee_longitude_modulation: 0.6   # assumption: atmospheric density differs with longitude (seed Fig. 8.7)
+  spin_modulation: 0.03        # assumption: local exposure over the 2.13 h rotation (seed Fig. 8.7)
+
+clock:
+  enabled: true
+  obt_start_ticks: 1000000000000  # OBT counter at the start epoch (assumption)
+  rate_offset: 1.0e-6          # mean d(OBT-UTC)/dt (assumption: max drift ~0.07 s/orbit, seed 8.2)
+  rate_per_temperature: -1.4e-6  # d rate / d temperature: faster when cold (seed Fig. 8.5, 8.6); magnitude
+                                 # assumption: a 90-min eclipse changes the rate by ~1e-6 (seed 8.2)
+  heater_anomalies: []         # list of {day_offset: d, size_s: s}: near-discrete shifts of OBT-UTC (seed 8.2)
+  heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
+
+stations:                       # code: geodetic WGS84 position, reported receiver delay, true correction
+  ODW: {name: Odenwald, lat_deg: 49.712, lon_deg: 8.972, height_m: 400.0, reported_delay_s: 0.0132,
+        delay_correction_s: 0.0, available_from: "1989-08-08"}     # design; height, delay: assumption
+  PER: {name: Perth, lat_deg: -31.806, lon_deg: 115.888, height_m: 20.0, reported_delay_s: 0.0118,
+        delay_correction_s: 0.0003, available_from: "1989-08-08"}  # design; height, delay: assumption
+  KRU: {name: Kourou, lat_deg: 5.251, lon_deg: -52.805, height_m: 15.0, reported_delay_s: 0.0125,
+        delay_correction_s: -0.0004, available_from: "1989-08-08"} # design; height, delay: assumption
+  GDS: {name: Goldstone, lat_deg: 35.342, lon_deg: -116.874, height_m: 944.0, reported_delay_s: 0.0140,
+        delay_correction_s: 0.021, available_from: "1990-03-15"}   # design (DSS-16, mid-March 1990)
+
+ground:
+  enabled: true
+  elevation_mask_deg: 5.0      # acquisition above this elevation (assumption)
+  below_horizon_deg: 1.0       # tracking may continue this far below the horizon (seed 8.2 step 5)
+  handover_gap_s: [15.0, 55.0] # gap at a hand-over, uniform (seed: usually less than a minute)
+  handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
+  tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
+  drop_uncovered_telemetry: true  # no station, no telemetry (seed: contact > 60 % of the time)
+  lockin_probability_per_pass: {ODW: 0.0, PER: 0.0003, KRU: 0.0013, GDS: 0.0022}
+                               # seed: 11 cases in ~1230 days: 1 Perth, 4 Kourou, 6 Goldstone (~2.5 passes/day)
+  lockin_two_second_fraction: 0.09  # seed: one of the 11 was 2 s
+  lockin_events: []            # forced: list of {station: KRU, pass: n (n-th pass of that station), seconds: 1}
+  goldstone_jump_probability_per_pass: 0.08  # seed Fig. 8.4: sudden changes of several tens of ms (rate: assumption)
+  goldstone_jump_sigma_s: 0.03 # seed: "several tens of milliseconds"
+  goldstone_jumps: []          # forced: list of {pass: n, correction_s: c}
+
+attitude:
+  enabled: true
+  spin_rate_arcsec_s: 168.75   # seed / design: 2.1333 h rotation period
+  sun_angle_deg: 43.0          # design: revolving scanning law
+  precession_rev_per_year: 6.4 # design
+  inertia_kg_m2: [[534.0, -5.3, 4.6], [-5.3, 590.0, 5.9], [4.6, 5.9, 495.0]]
+                               # design (A: diagonal from the seed's gyro-4 figures); off-diagonals ~1/100: assumption
+  sun_pointing: []             # list of {day_offset: d, duration_days: n}: z axis on the Sun (seed 8.5)
+  reconstruction_rate_noise_rad_s: 1.0e-8  # reconstructed-rate noise, rad/s (assumption: 0.002"/s, below gyro noise)
+  reconstruction_angle_noise_rad: 5.0e-9   # reconstructed-attitude noise, rad (assumption: 1 mas)
+
+torques:
+  gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)
+  solar: true                  # seed Table 8.4: coefficient at day 800 (mas/s^2), derivative (mas/s^2/yr), at 1 AU
+  solar_reference_day: 800.0
+  solar_sun_pointing_factor: 0.02  # seed: "virtually disappeared" in sun-pointing mode (assumption: 2 %)
+  solar_harmonics:
+    x:sin1: [-2.28005, -0.00980]
+    x:sin2: [0.59429, -0.00895]
+    x:sin4: [-0.20310, -0.00028]
+    x:sin5: [0.09826, -0.00230]
+    x:sin7: [-0.01112, 0.00039]
+    x:sin8: [0.00375, -0.00025]
+    x:sin10: [0.01143, 0.00218]
+    x:sin11: [0.00271, 0.00074]
+    y:cos1: [-2.16908, 0.01662]
+    y:cos2: [-0.64572, -0.00968]
+    y:cos4: [-0.17513, 0.00319]
+    y:cos5: [-0.09407, -0.00099]
+    y:cos7: [0.00948, 0.00152]
+    y:cos8: [-0.00562, 0.00000]
+    y:cos10: [0.01117, 0.00020]
+    y:cos11: [0.00205, 0.00036]
+    z:sin3: [-0.77013, 0.00261]
+    z:sin6: [-0.12250, 0.00337]
+    z:sin9: [-0.02593, 0.00049]
+    z:sin12: [-0.01035, 0.00106]
+  other_harmonics:             # seed 8.5 "remaining coefficients" of z, not solar: values assumption, mas/s^2
+    z:cos1: 0.030
+    z:sin1: -0.020
+    z:cos2: 0.040
+    z:sin2: 0.015
+  magnetic: true               # seed 8.5: moments on the satellite axes, A m^2
+  magnetic_moment_am2: [0.0, -2.7, 0.3]
+  eclipse_magnetic_moment_z_am2: -2.2
+  constants_mas_s2: {x: 0.05, y: 0.55, z: 0.0}  # seed Fig. 8.15 (y constant ~0.5): assumption
+  gyro_induced: true           # seed 8.6: offsets of an additional running gyro
+
+thrusters:
+  enabled: true
+  deadband_rad: 0.0029089      # seed: pointing kept within 10 arcmin of the nominal attitude
+  trigger_fraction: 0.92       # fire when the error passes this fraction of the deadband, outward (assumption)
+  return_rate_rad_s: 1.0e-5    # rate the firing aims for, back across the deadband (assumption: x/y rates ~1/100 of z, design)
+  min_units: 4                 # seed: 0.05 s at the start
+  max_units: 42                # seed: 0.5 s at the start
+  min_units_late: 2            # seed: later in the mission 2/75 s
+  min_units_late_from_day: 1100.0  # assumption
+  torque_nm: [0.0280, 0.0280, 0.0300, 0.0300, 0.0240, 0.0240]  # +x -x +y -y +z -z (assumption; seed Fig. 8.9 ~20 mN thrust)
+  torque_drift_per_year: 0.02  # seed Fig. 8.9: slow increase as the tanks empty (rate: assumption)
+  zero_point_units: [0.65, 0.90, 0.70, 0.90, 0.60, 0.70]  # seed Table 8.3
+  zero_point_drift_per_year: 0.01  # seed: slow increases of the zero points (rate: assumption)
+  cross_coupling_plus_z: [-0.028, 0.086]   # seed Fig. 8.10
+  cross_coupling_minus_z: [-0.089, -0.019] # seed Fig. 8.10
+  firing_noise_rad_s: [4.85e-8, 9.70e-8]   # seed: 0.01"/s tank 1, 0.02"/s tank 2
+  tank_change_day: 900.0       # seed: change of gas tank at day 900
+  tank2_torque_factor: 1.04    # seed Fig. 8.9: discontinuity at the change (size: assumption)
+  tank2_zero_point_increase_units: 0.03  # seed: "some increase coinciding with the gas-tank change-over"
+
+gyros:
+  enabled: true
+  quantum_rad: 1.5707963267948966e-07  # seed: 9e-6 deg
+  integration_s: 2.1333333333333333    # seed: two 16/15 s readouts summed per observational frame
+  # Per gyro: input axis (satellite axes; 1, 2 in the xy plane, 3-5 tilted towards z: design/assumption),
+  # scale, drift at the reference temperature (arcsec/s, seed 0.1-0.4), drift per unit temperature
+  # (arcsec/s), white readout noise (arcsec/s; reset noise = readout/sqrt(3) gives lag-1 -0.2 before
+  # quantisation, seed 8.3), angular momentum of the rotor in satellite axes (N m s; gyro 4 from the
+  # seed's 2.200 / 3.305 mas/s^2 offsets), active intervals in mission days (seed 8.3, Fig. 8.8).
+  units:
+    1: {axis: [0.8660, 0.5000, 0.0010], scale: 1.00020, drift_arcsec_s: 0.21, drift_per_temperature_arcsec_s: 0.04,
+        noise_arcsec_s: 0.012, angular_momentum_nms: [0.0, 0.0, 0.0], active: [[0, 1260], [1320, 1390]],
+        failing: [[1260, 1320]]}
+    2: {axis: [-0.5000, 0.8660, -0.0008], scale: 0.99985, drift_arcsec_s: -0.15, drift_per_temperature_arcsec_s: 0.03,
+        noise_arcsec_s: 0.004, angular_momentum_nms: [0.0, 0.0, 0.0], active: [[0, 2000]]}
+    3: {axis: [-0.4695, -0.2711, 0.8403], scale: 1.00030, drift_arcsec_s: 0.38, drift_per_temperature_arcsec_s: 0.20,
+        noise_arcsec_s: 0.020, angular_momentum_nms: [0.0060, -0.0040, 0.0], active: [[1390, 2000]],
+        heater: false, wave_arcsec_s: 0.025, wave_hz: 0.1488}
+    4: {axis: [0.4695, -0.2711, 0.8403], scale: 0.99990, drift_arcsec_s: -0.27, drift_per_temperature_arcsec_s: 0.05,
+        noise_arcsec_s: 0.015, angular_momentum_nms: [-0.011540, 0.006966, 0.0], active: [[0, 545], [740, 760]]}
+    5: {axis: [0.0, 0.5422, 0.8403], scale: 1.00010, drift_arcsec_s: 0.12, drift_per_temperature_arcsec_s: 0.05,
+        noise_arcsec_s: 0.010, angular_momentum_nms: [0.0050, 0.0070, 0.0], active: [[545, 2000]]}
+  failing_noise_factor: 8.0    # seed Fig. 8.8: gyro 1 breaking up (assumption: noise x8)
+  burst_rate_per_day: 0.3      # seed: noise bursts, erratic (rate: assumption)
+  burst_duration_s: [300.0, 1800.0]
+  burst_noise_factor: 10.0
+  destorage: true              # seed: idle gyros tested once a month, only the day reported
+  destorage_interval_days: 30.0
+  destorage_first_day_offset: 0.6  # assumption: first test 0.6 d after the start (so that short runs show one)
+  destorage_run_s: 3600.0      # assumption: running between end of spin-up and start of spin-down
+  destorage_spin_s: 60.0       # seed: about 1 minute each

@@ -1,0 +1,180 @@
+"""Geometry over numpy arrays: quaternions (scalar last, rotating J2000 into satellite axes),
+the Sun, the Earth's rotation, stations, shadow and elevation."""
+from __future__ import annotations
+
+import erfa
+import numpy as np
+
+from .constants import AU_M, DAY_S, R_EARTH_EQ_M
+from .timescales import tt_jd, utc_jd
+
+# -- quaternions (x, y, z, w); q rotates J2000 vectors into satellite axes ----------------
+
+
+def quat_mul(a, b):
+    """Hamilton product a*b of (..., 4) arrays, scalar last."""
+    ax, ay, az, aw = np.moveaxis(np.asarray(a), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b), -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def quat_conj(q):
+    q = np.asarray(q)
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def quat_from_rotvec(v):
+    """exp map: rotation vector (..., 3) -> unit quaternion (..., 4)."""
+    v = np.asarray(v, dtype=float)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(x)/x with a series near 0 so tiny rotations stay exact
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 0, angle, 1), 0.5 - angle**2 / 48)
+    return np.concatenate([v * k, np.cos(half)], axis=-1)
+
+
+def quat_to_rotvec(q):
+    """log map: unit quaternion -> rotation vector (shortest rotation)."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., 3:] < 0, -q, q)
+    s = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
+    angle = 2 * np.arctan2(s, q[..., 3:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(s > 1e-12, angle / np.where(s > 0, s, 1), 2.0)
+    return q[..., :3] * k
+
+
+def quat_to_matrix(q):
+    """Rotation matrices (..., 3, 3) with v_sat = M @ v_j2000."""
+    x, y, z, w = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    # q rotates frames: v_sat = conj(q) * v * q (passive), i.e. M = R(q)^T
+    r = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+    return np.swapaxes(r, -1, -2)
+
+
+def quat_from_matrix(m):
+    """Inverse of :func:`quat_to_matrix` (w >= 0)."""
+    r = np.swapaxes(np.asarray(m, dtype=float), -1, -2)  # active rotation matrix
+    tr = r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]
+    cands = np.stack([
+        np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
+                  r[..., 1, 0] - r[..., 0, 1], 1 + tr], -1),
+        np.stack([1 + r[..., 0, 0] - r[..., 1, 1] - r[..., 2, 2], r[..., 0, 1] + r[..., 1, 0],
+                  r[..., 0, 2] + r[..., 2, 0], r[..., 2, 1] - r[..., 1, 2]], -1),
+        np.stack([r[..., 0, 1] + r[..., 1, 0], 1 + r[..., 1, 1] - r[..., 0, 0] - r[..., 2, 2],
+                  r[..., 1, 2] + r[..., 2, 1], r[..., 0, 2] - r[..., 2, 0]], -1),
+        np.stack([r[..., 0, 2] + r[..., 2, 0], r[..., 1, 2] + r[..., 2, 1],
+                  1 + r[..., 2, 2] - r[..., 0, 0] - r[..., 1, 1], r[..., 1, 0] - r[..., 0, 1]], -1),
+    ], -2)
+    best = np.argmax(np.stack([tr, r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]], -1), axis=-1)
+    q = np.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., 3:] < 0, -q, q)
+
+
+def rotate_into_body(q, v):
+    """Components in satellite axes of J2000 vectors v (..., 3)."""
+    return np.einsum("...ij,...j->...i", quat_to_matrix(q), v)
+
+
+def quat_cumprod(q):
+    """Running products q0, q0*q1, q0*q1*q2, ... of (N, 4) quaternions (parallel scan)."""
+    out = np.array(q, dtype=float, copy=True)
+    shift = 1
+    while shift < len(out):
+        out[shift:] = quat_mul(out[:-shift], out[shift:])
+        shift *= 2
+    return out
+
+
+# -- the Sun and the Earth's rotation ----------------------------------------------------
+
+SUN_GRID_S = 600.0
+
+
+def sun_geocentric_m(utc_s):
+    """Geocentric Sun position, J2000/BCRS axes, m, and Earth-Sun distance in AU.
+
+    ERFA's epv00 (40 us a call) is evaluated on a 600 s grid and interpolated linearly:
+    the Sun moves 1e-4 rad in 600 s, so the interpolation error is below 1e-8 rad.
+    """
+    utc_s = np.asarray(utc_s, dtype=float)
+    cell = np.floor(utc_s / SUN_GRID_S)
+    knots, inverse = np.unique(np.concatenate([cell.ravel(), cell.ravel() + 1]),
+                               return_inverse=True)
+    tt1, tt2 = tt_jd(knots * SUN_GRID_S)  # TDB ~ TT to 1.7 ms: irrelevant here
+    pvh, _ = erfa.epv00(tt1, tt2)
+    sun_knots = -np.asarray(pvh["p"])
+    lo = sun_knots[inverse[:cell.size]].reshape(cell.shape + (3,))
+    hi = sun_knots[inverse[cell.size:]].reshape(cell.shape + (3,))
+    frac = (utc_s / SUN_GRID_S - cell)[..., None]
+    sun_au = lo + (hi - lo) * frac
+    return sun_au * AU_M, np.linalg.norm(sun_au, axis=-1)
+
+
+def celestial_to_terrestrial(utc_s):
+    """Matrices (..., 3, 3) taking J2000 (GCRS) vectors to the Earth-fixed frame: R3(GAST) N P B.
+
+    UT1 is taken equal to UTC (|UT1-UTC| < 0.9 s: < 0.5 km on a station, < 2 us of light
+    time) and polar motion is neglected. The slowly varying precession-nutation matrix and
+    equation of the equinoxes are evaluated once per hour and held (error < 0.01 mas).
+    """
+    utc_s = np.asarray(utc_s, dtype=float)
+    hours = np.floor(utc_s / 3600.0) * 3600.0
+    uniq, inverse = np.unique(hours, return_inverse=True)
+    tt1h, tt2h = tt_jd(uniq)
+    u1h, u2h = utc_jd(uniq)
+    npb = erfa.pnm06a(tt1h, tt2h)
+    eqeq = erfa.gst06a(u1h, u2h, tt1h, tt2h) - erfa.gmst06(u1h, u2h, tt1h, tt2h)
+    u1, u2 = utc_jd(utc_s)
+    tt1, tt2 = tt_jd(utc_s)
+    gast = erfa.gmst06(u1, u2, tt1, tt2) + eqeq[inverse]
+    c, s = np.cos(gast), np.sin(gast)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    r3 = np.stack([np.stack([c, s, zero], -1), np.stack([-s, c, zero], -1),
+                   np.stack([zero, zero, one], -1)], -2)
+    return r3 @ npb[inverse]
+
+
+def station_itrs_m(lat_deg, lon_deg, height_m):
+    """Earth-fixed position of a station from WGS84 geodetic coordinates, m."""
+    return erfa.gd2gc(1, np.radians(lon_deg), np.radians(lat_deg), height_m)
+
+
+def station_gcrs_m(station_itrs, utc_s, c2t=None):
+    """Station position in J2000 axes at UTC instants, m (seed 8.2 steps 1-2)."""
+    if c2t is None:
+        c2t = celestial_to_terrestrial(utc_s)
+    return np.einsum("...ji,j->...i", c2t, np.asarray(station_itrs, dtype=float))
+
+
+def elevation_rad(sat_m, station_m):
+    """Elevation of the satellite above the station's geocentric horizon (seed step 5)."""
+    e = sat_m - station_m
+    up = station_m / np.linalg.norm(station_m, axis=-1, keepdims=True)
+    return np.arcsin(np.clip(np.sum(e * up, -1) / np.linalg.norm(e, axis=-1), -1, 1))
+
+
+def in_earth_shadow(sat_m, sun_m):
+    """True where the satellite is in the Earth's (cylindrical) shadow."""
+    s_hat = sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True)
+    along = np.sum(sat_m * s_hat, -1)
+    perp = np.linalg.norm(sat_m - along[..., None] * s_hat, axis=-1)
+    return (along < 0) & (perp < R_EARTH_EQ_M)
+
+
+def spin_phase_rad(q, sun_m):
+    """Spin phase Omega: azimuth of the Sun in the satellite's xy plane, from +x towards +y.
+
+    The torque harmonics of Table 8.4 are functions of this angle.
+    """
+    s_body = rotate_into_body(q, sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True))
+    return np.arctan2(s_body[..., 1], s_body[..., 0])

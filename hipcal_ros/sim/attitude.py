@@ -1,0 +1,215 @@
+"""Attitude truth: the revolving scanning law, the torques, rigid-body dynamics (seed eq. 8.3)
+and the on-board deadband controller that fires the cold-gas thrusters.
+
+Between firings the motion is smooth, so each segment is integrated in one vectorised pass on
+a grid of quarter frames (Picard iteration of Euler's equation, trapezoidal quadrature; the
+attitude as a running quaternion product), and the controller's test is vectorised over the
+segment's frames: the first frame that needs a firing ends the segment (DESIGN.md, simulator
+speed). Firings are impulsive at the start of their observational frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mission.constants import (ARCSEC_RAD, DEG_RAD, EARTH_DIPOLE_AM2, MAS_RAD,
+                                 MU0_OVER_4PI, MU_EARTH_M3_S2, THRUSTER_UNIT_S, YEAR_S)
+from ..mission.geometry import (quat_conj, quat_cumprod, quat_from_matrix, quat_from_rotvec,
+                                quat_mul, quat_to_rotvec, rotate_into_body, spin_phase_rad)
+
+OBLIQUITY_RAD = 23.4392911 * DEG_RAD
+ECLIPTIC_POLE = np.array([0.0, -np.sin(OBLIQUITY_RAD), np.cos(OBLIQUITY_RAD)])
+AXES = "xyz"
+SUBSTEPS = 4  # grid points per observational frame
+
+
+# -- nominal attitude --------------------------------------------------------------------
+
+def nominal_attitude(t, sun_m, cfg, t_ref, sun_angle_rad=None):
+    """Revolving scanning law: z at ``sun_angle`` from the Sun, precessing about it at
+    ``precession_rev_per_year``; spin about z at ``spin_rate_arcsec_s``. Returns q (N, 4)."""
+    t = np.asarray(t, dtype=float)
+    s = sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True)
+    u = np.cross(ECLIPTIC_POLE, s)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    v = np.cross(s, u)
+    xi = (cfg["sun_angle_deg"] * DEG_RAD if sun_angle_rad is None else sun_angle_rad)
+    xi = np.broadcast_to(xi, t.shape)[..., None]
+    nu = (2 * np.pi * cfg["precession_rev_per_year"] * (t - t_ref) / YEAR_S)[..., None]
+    z = np.cos(xi) * s + np.sin(xi) * (np.cos(nu) * u + np.sin(nu) * v)
+    ref = np.where(xi > 1e-3, s, u)  # in sun-pointing the Sun lies on z: use u as reference
+    r1 = ref - np.sum(ref * z, -1, keepdims=True) * z
+    r1 /= np.linalg.norm(r1, axis=-1, keepdims=True)
+    r2 = np.cross(z, r1)
+    psi = (cfg["spin_rate_arcsec_s"] * ARCSEC_RAD * (t - t_ref))[..., None]
+    x = np.cos(psi) * r1 + np.sin(psi) * r2
+    y = np.cross(z, x)
+    return quat_from_matrix(np.stack([x, y, z], axis=-2))
+
+
+# -- torques -----------------------------------------------------------------------------
+
+def gravity_gradient_torque(q, pos_m, inertia):
+    """N_G = 3 mu / r^3 (n x I n), n the unit geocentric direction in satellite axes (Eq. 7.6)."""
+    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
+    n = rotate_into_body(q, pos_m / r)
+    return 3 * MU_EARTH_M3_S2 / r**3 * np.cross(n, n @ inertia.T)
+
+
+def dipole_field_t(pos_m):
+    """Earth's field as an axial dipole (tilt neglected: assumption), J2000 axes, T."""
+    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
+    r_hat = pos_m / r
+    moment = np.array([0.0, 0.0, -EARTH_DIPOLE_AM2])
+    return MU0_OVER_4PI * (3 * (r_hat @ moment)[..., None] * r_hat - moment) / r**3
+
+
+def harmonic_basis(term: str, omega):
+    """Value of a term like 'x:sin3' at spin phase omega -> (axis index, values)."""
+    axis, name = term.split(":")
+    k = int(name[3:])
+    return AXES.index(axis), (np.sin if name.startswith("sin") else np.cos)(k * omega)
+
+
+def solar_coefficients(cfg, mission_day):
+    """Table 8.4: coefficient at the reference day + derivative x years, mas/s^2 at 1 AU."""
+    years = (mission_day - cfg["solar_reference_day"]) / 365.25
+    return {term: c0 + c1 * years for term, (c0, c1) in cfg["solar_harmonics"].items()}
+
+
+def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg):
+    """Torques (N, 3) in satellite axes, without those that depend on the rates (gyro rotors),
+    and a dict of their parts (N m) for the truth."""
+    n = len(q)
+    diag = np.diag(inertia)
+    parts = {}
+    zero = np.zeros((n, 3))
+    parts["gravity_gradient"] = (gravity_gradient_torque(q, pos_m, inertia)
+                                 if cfg["gravity_gradient"] else zero)
+    omega = spin_phase_rad(q, sun_m)
+    solar = np.zeros((n, 3))
+    if cfg["solar"]:
+        scale = sunlit / d_au**2 * np.where(sun_pointing, cfg["solar_sun_pointing_factor"], 1.0)
+        for term, coeff in solar_coefficients(cfg, mission_day).items():
+            axis, basis = harmonic_basis(term, omega)
+            solar[:, axis] += coeff * basis * scale
+    other = np.zeros((n, 3))
+    for term, coeff in cfg["other_harmonics"].items():
+        axis, basis = harmonic_basis(term, omega)
+        other[:, axis] += coeff * basis
+    constants = np.array([cfg["constants_mas_s2"][a] for a in AXES])
+    parts["solar"] = solar * MAS_RAD * diag
+    parts["other_harmonics"] = other * MAS_RAD * diag
+    parts["constant"] = np.broadcast_to(constants * MAS_RAD * diag, (n, 3)).copy()
+    if cfg["magnetic"]:
+        moment = np.broadcast_to(np.asarray(cfg["magnetic_moment_am2"], float), (n, 3)).copy()
+        moment[:, 2] += np.where(sunlit > 0.5, 0.0, cfg["eclipse_magnetic_moment_z_am2"])
+        b_body = rotate_into_body(q, dipole_field_t(pos_m))
+        parts["magnetic"] = np.cross(moment, b_body)
+    else:
+        parts["magnetic"] = zero
+    total = sum(parts.values())
+    return total, parts, omega
+
+
+# -- thrusters and controller ------------------------------------------------------------
+
+@dataclass
+class ThrusterModel:
+    """True thruster performance (seed 8.4, Table 8.3, Fig. 8.10) at a given mission day."""
+    cfg: dict
+    inertia_diag: np.ndarray
+    start_day: float
+
+    def gain_rad_s_per_unit(self, day):
+        c = self.cfg
+        years = (day - self.start_day) / 365.25
+        torque = np.asarray(c["torque_nm"]) * (1 + c["torque_drift_per_year"] * years)
+        if day >= c["tank_change_day"]:
+            torque = torque * c["tank2_torque_factor"]
+        arm_inertia = np.repeat(self.inertia_diag, 2)
+        return torque * THRUSTER_UNIT_S / arm_inertia
+
+    def zero_point_units(self, day):
+        c = self.cfg
+        years = (day - self.start_day) / 365.25
+        zp = np.asarray(c["zero_point_units"]) + c["zero_point_drift_per_year"] * years
+        return zp + (c["tank2_zero_point_increase_units"] if day >= c["tank_change_day"] else 0.0)
+
+    def noise_rad_s(self, day):
+        return self.cfg["firing_noise_rad_s"][1 if day >= self.cfg["tank_change_day"] else 0]
+
+    def min_units(self, day):
+        return (self.cfg["min_units_late"] if day >= self.cfg["min_units_late_from_day"]
+                else self.cfg["min_units"])
+
+    def delta_omega(self, thruster: int, units: int, day: float, rng) -> np.ndarray:
+        """Velocity change (rad/s, satellite axes) of one firing: gain (units - zero point)
+        on the thruster's axis, z cross-coupling onto x and y, and firing noise."""
+        axis, sign = divmod(thruster, 2)
+        sign = -1.0 if sign else 1.0
+        magnitude = self.gain_rad_s_per_unit(day)[thruster] * max(
+            units - self.zero_point_units(day)[thruster], 0.0)
+        dw = np.zeros(3)
+        dw[axis] = sign * magnitude
+        if axis == 2:
+            coupling = self.cfg["cross_coupling_plus_z" if sign > 0 else "cross_coupling_minus_z"]
+            dw[0] += coupling[0] * magnitude
+            dw[1] += coupling[1] * magnitude
+        return dw + rng.normal(0.0, self.noise_rad_s(day), 3)
+
+
+def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg):
+    """The on-board law at one frame: for each axis whose error has passed the trigger and
+    moves outward, the thruster and on-time that reverse it at the return rate.
+    Returns [(thruster index, units)]."""
+    plan = []
+    limit = cfg["trigger_fraction"] * cfg["deadband_rad"]
+    gains = thrusters.gain_rad_s_per_unit(day)
+    zero_points = np.asarray(cfg["zero_point_units"])  # the on-board table (seed Table 8.3)
+    for axis in range(3):
+        e, de = error[axis], error_rate[axis]
+        if abs(e) < limit or e * de <= 0:
+            continue
+        wanted = -np.sign(e) * cfg["return_rate_rad_s"] - de
+        thruster = 2 * axis + (0 if wanted > 0 else 1)
+        units = int(round(abs(wanted) / gains[thruster] + zero_points[thruster]))
+        units = int(np.clip(units, thrusters.min_units(day), cfg["max_units"]))
+        plan.append((thruster, units))
+    return plan
+
+
+# -- dynamics ----------------------------------------------------------------------------
+
+def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
+                      tol=1e-16, max_iter=12):
+    """Rates and attitude over one smooth segment.
+
+    Euler's equation I dw/dt = N - w x (I w + h) (seed eq. 8.3, with the angular momentum h of
+    running gyro rotors) by Picard iteration with trapezoidal quadrature on the grid; the
+    attitude as q0 * prod exp(w_mid dt). ``torque``, ``rotor_momentum``: (n, 3) on the grid
+    points; ``dt``: (n-1,). Returns w (n, 3), q (n, 4).
+    """
+    n = len(torque)
+    w = np.broadcast_to(w0, (n, 3)).copy()
+    for _ in range(max_iter):
+        accel = (torque - np.cross(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
+        increments = 0.5 * (accel[1:] + accel[:-1]) * dt[:, None]
+        w_new = np.empty_like(w)
+        w_new[0] = w0
+        np.cumsum(increments, axis=0, out=w_new[1:])
+        w_new[1:] += w0
+        change = np.max(np.abs(w_new - w))
+        w = w_new
+        if change < tol:
+            break
+    steps = quat_from_rotvec(0.5 * (w[1:] + w[:-1]) * dt[:, None])
+    q = quat_cumprod(np.vstack([q0[None, :], steps]))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return w, q
+
+
+def attitude_error(q, q_nominal):
+    """Small rotation (satellite axes) from the nominal to the actual attitude, rad."""
+    return quat_to_rotvec(quat_mul(quat_conj(q_nominal), q))

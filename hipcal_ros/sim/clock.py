@@ -1,0 +1,121 @@
+"""Thermal state and the on-board clock it drives (seed 8.2, Figs. 8.5-8.7).
+
+One lumped temperature T relaxes (time constant tau) towards the heating input
+  P = (1/d^2) * sunlit * (1 + m_spin sin(spin phase)) + perigee heating,
+so it follows the exposure factor over months, drops in eclipses and rises after low
+perigees. The oscillator runs faster when cold: d(OBT-UTC)/dt = r0 + k (T - 1) with k < 0.
+Heater anomalies add near-discrete shifts of OBT-UTC. Everything lives on a 10 s grid that is
+extended chunk by chunk (bounded memory); the first-order filter is exact per step.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+from ..mission.constants import (ARCSEC_RAD, DAY_S, OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.geometry import celestial_to_terrestrial, in_earth_shadow, sun_geocentric_m
+
+GRID_S = 10.0
+REFERENCE_ALTITUDE_M = 500_000.0
+
+
+def heating_input(sunlit, sun_distance_au, spin_phase, altitude_m, geo_lon_rad, cfg):
+    """Heating input relative to full sunlight at 1 AU (thermal model above)."""
+    solar = sunlit / sun_distance_au**2 * (1 + cfg["spin_modulation"] * np.sin(spin_phase))
+    perigee = (cfg["perigee_heating"]
+               * (1 + cfg["perigee_longitude_modulation"] * np.cos(geo_lon_rad))
+               * np.exp(-(altitude_m - REFERENCE_ALTITUDE_M) / cfg["perigee_heating_scale_height_m"]))
+    return solar + perigee
+
+
+class ThermalClock:
+    """Temperature and OBT from ``t_start`` on; :meth:`extend` before asking for later times."""
+
+    def __init__(self, scenario: dict, orbit, t_start: float):
+        self.thermal_cfg = scenario["thermal"]
+        self.clock_cfg = scenario["clock"]
+        self.spin_rate = scenario["attitude"]["spin_rate_arcsec_s"] * ARCSEC_RAD
+        self.orbit = orbit
+        self.t_start = t_start
+        self.obt0_s = self.clock_cfg["obt_start_ticks"] / OBT_TICK_HZ
+        anomalies = self.clock_cfg.get("heater_anomalies") or []
+        self.anomalies = [(t_start + a["day_offset"] * DAY_S, float(a["size_s"])) for a in anomalies]
+        self.t = np.array([t_start])
+        self.temperature = np.array([self._steady_temperature(t_start)])
+        self.offset_s = np.array([0.0])   # OBT - UTC - const, s
+        self.rate = self._rate(self.t, self.temperature)
+
+    def _inputs(self, t):
+        pos, _ = self.orbit.state(t)
+        sun, d_au = sun_geocentric_m(t)
+        sunlit = (~in_earth_shadow(pos, sun)).astype(float)
+        if not self.thermal_cfg["enabled"]:
+            return np.ones_like(t), sunlit
+        itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(t), pos)
+        altitude = np.linalg.norm(pos, axis=-1) - R_EARTH_EQ_M
+        geo_lon = np.arctan2(itrs[..., 1], itrs[..., 0])
+        spin_phase = self.spin_rate * (t - self.t_start)
+        return heating_input(sunlit, d_au, spin_phase, altitude, geo_lon, self.thermal_cfg), sunlit
+
+    def _steady_temperature(self, t):
+        """Start from the mean input of the surrounding orbit (no start-up transient)."""
+        period = self.orbit.period_s(t)
+        grid = t - period + np.arange(0, period, 60.0)
+        return float(np.mean(self._inputs(grid)[0]))
+
+    def _rate(self, t, temperature):
+        if not self.clock_cfg["enabled"]:
+            return np.zeros_like(t)
+        rate = self.clock_cfg["rate_offset"] + self.clock_cfg["rate_per_temperature"] * (
+            temperature - 1.0)
+        duration = self.clock_cfg["heater_shift_duration_s"]
+        for t_anomaly, size in self.anomalies:
+            rate = rate + np.where((t >= t_anomaly) & (t < t_anomaly + duration),
+                                   size / duration, 0.0)
+        return rate
+
+    def extend(self, t_end: float, keep_from: float | None = None) -> None:
+        """Extend the grid to cover ``t_end``; drop points before ``keep_from``."""
+        if t_end > self.t[-1]:
+            n = int(np.ceil((t_end - self.t[-1]) / GRID_S)) + 1
+            t_new = self.t[-1] + GRID_S * np.arange(1, n + 1)
+            p, _ = self._inputs(t_new)
+            a = np.exp(-GRID_S / self.thermal_cfg["time_constant_s"])
+            if self.thermal_cfg["enabled"]:
+                temp_new, _ = lfilter([1 - a], [1, -a], p, zi=[a * self.temperature[-1]])
+            else:
+                temp_new = np.ones_like(t_new)
+            rate_new = self._rate(t_new, temp_new)
+            rates = np.concatenate([self.rate[-1:], rate_new])
+            off_new = self.offset_s[-1] + np.cumsum(0.5 * (rates[1:] + rates[:-1]) * GRID_S)
+            self.t = np.concatenate([self.t, t_new])
+            self.temperature = np.concatenate([self.temperature, temp_new])
+            self.rate = np.concatenate([self.rate, rate_new])
+            self.offset_s = np.concatenate([self.offset_s, off_new])
+        if keep_from is not None:
+            k = max(0, int(np.searchsorted(self.t, keep_from)) - 2)
+            self.t, self.temperature = self.t[k:], self.temperature[k:]
+            self.rate, self.offset_s = self.rate[k:], self.offset_s[k:]
+
+    # -- queries -----------------------------------------------------------------------
+    def obt_s(self, utc_s):
+        """OBT in seconds at UTC instants."""
+        utc_s = np.asarray(utc_s, dtype=float)
+        return self.obt0_s + (utc_s - self.t_start) + np.interp(utc_s, self.t, self.offset_s)
+
+    def utc_s(self, obt_s):
+        """UTC of OBT instants (inverse of obt_s; the offset is smooth on the grid)."""
+        obt_s = np.asarray(obt_s, dtype=float)
+        grid_obt = self.obt0_s + (self.t - self.t_start) + self.offset_s
+        guess = np.interp(obt_s, grid_obt, self.t)
+        return guess - (self.obt_s(guess) - obt_s)  # one Newton step: exact to < 1 ns
+
+    def temperature_at(self, utc_s):
+        return np.interp(utc_s, self.t, self.temperature)
+
+    def rate_at(self, utc_s):
+        return np.interp(utc_s, self.t, self.rate)
+
+    def utc_minus_obt_s(self, utc_s):
+        """UTC - OBT at UTC instants, s: the quantity ClockSolution models as offset(obt_s)."""
+        return np.asarray(utc_s, dtype=float) - self.obt_s(utc_s)

@@ -1,0 +1,167 @@
+"""Attitude simulation over chunks of observational frames: torques along the nominal
+attitude, segment-wise propagation, and the deadband controller's firings."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, OBT_TICK_HZ
+from ..mission.geometry import in_earth_shadow, quat_mul, quat_from_rotvec, sun_geocentric_m
+from ..mission.timescales import mission_day
+from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
+                       nominal_attitude, plan_firings, propagate_segment)
+
+HORIZON_FRAMES = 96
+FRAME_S = FRAME_TICKS / OBT_TICK_HZ
+
+
+@dataclass
+class Firing:
+    frame_ticks: int
+    utc_s: float
+    thruster: int
+    units: int
+    delta_omega: np.ndarray
+
+
+@dataclass
+class ChunkAttitude:
+    """What one chunk of frames produced (arrays over frames unless said)."""
+    frame_ticks: np.ndarray        # OBT of each frame start
+    mid_utc_s: np.ndarray          # UTC at each frame middle (the attitude sample instant)
+    w_mid: np.ndarray              # true rates at frame middles (N, 3), rad/s
+    q_mid: np.ndarray              # true attitude at frame middles (N, 4)
+    angles: np.ndarray             # integral of w over each frame (N, 3), rad
+    torque_parts: dict             # N m at frame middles, by part
+    spin_phase: np.ndarray         # rad at frame middles
+    sunlit: np.ndarray             # bool at frame middles
+    sun_distance_au: np.ndarray
+    rotor_momentum: np.ndarray     # (N, 3) N m s
+    error: np.ndarray              # attitude error at frame starts (N, 3), rad
+    firings: list
+
+
+class AttitudeSim:
+    """Carries the attitude state from chunk to chunk."""
+
+    def __init__(self, scenario, orbit, clock, schedule, t_start, rng):
+        self.cfg = scenario["attitude"]
+        self.torque_cfg = scenario["torques"]
+        self.thruster_cfg = scenario["thrusters"]
+        self.inertia = np.asarray(self.cfg["inertia_kg_m2"], float)
+        self.inertia_inv = np.linalg.inv(self.inertia)
+        self.orbit, self.clock, self.schedule = orbit, clock, schedule
+        self.t_ref = t_start
+        self.rng = rng
+        self.thrusters = ThrusterModel(self.thruster_cfg, np.diag(self.inertia),
+                                       float(mission_day(t_start)))
+        self.sun_pointing = [(t_start + s["day_offset"] * DAY_S,
+                              t_start + (s["day_offset"] + s["duration_days"]) * DAY_S)
+                             for s in self.cfg.get("sun_pointing") or []]
+        self.q = None
+        self.w = None
+
+    def _sun_angle(self, t):
+        """43 deg, slewing to 0 over 3 h into sun-pointing mode and back (assumption)."""
+        xi = np.full(np.shape(t), np.radians(self.cfg["sun_angle_deg"]))
+        slew = 3 * 3600.0
+        for lo, hi in self.sun_pointing:
+            ramp = np.clip(np.minimum(t - lo, hi - t) / slew, 0.0, 1.0)
+            xi = xi * (1 - ramp)
+        return xi
+
+    def sun_pointing_mask(self, t):
+        mask = np.zeros(np.shape(t), dtype=bool)
+        for lo, hi in self.sun_pointing:
+            mask |= (t >= lo) & (t < hi)
+        return mask
+
+    def run(self, first_frame_ticks: int, n_frames: int) -> ChunkAttitude:
+        n = n_frames * SUBSTEPS + 1
+        ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
+        utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
+        dt = np.diff(utc)
+        pos, _ = self.orbit.state(utc)
+        sun, d_au = sun_geocentric_m(utc)
+        sunlit = (~in_earth_shadow(pos, sun)).astype(float)
+        q_nom = nominal_attitude(utc, sun, self.cfg, self.t_ref, self._sun_angle(utc))
+        day = mission_day(utc)
+        torque, parts, spin_phase = external_torques(
+            q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,
+            self.torque_cfg)
+        rotor = (self.schedule.rotor_momentum(utc) if self.torque_cfg["gyro_induced"]
+                 else np.zeros((n, 3)))
+        spin_torque = self.schedule.spin_torque(utc)
+        parts["gyro_spin_up_down"] = spin_torque
+        torque = torque + spin_torque
+        if self.q is None:  # start on the nominal attitude at the nominal rate
+            self.q = q_nom[0]
+            self.w = np.array([0.0, 0.0, self.cfg["spin_rate_arcsec_s"] * ARCSEC_RAD])
+        w_all = np.empty((n, 3))
+        q_all = np.empty((n, 4))
+        firings = []
+        pre_firing = {}  # grid index of a firing -> rate just before it (end of previous frame)
+        control = self.thruster_cfg["enabled"]
+        j = 0
+        w_all[0], q_all[0] = self.w, self.q
+        while j < n - 1:
+            j_end = min(j + SUBSTEPS * HORIZON_FRAMES, n - 1)
+            sl = slice(j, j_end + 1)
+            w, q = propagate_segment(self.q, self.w, dt[j:j_end], torque[sl], rotor[sl],
+                                     self.inertia, self.inertia_inv)
+            w_all[sl], q_all[sl] = w, q
+            fired_at = None
+            if control:
+                frames = np.arange(0, j_end - j + 1, SUBSTEPS)
+                err = attitude_error(q[frames], q_nom[j + frames])
+                derr = np.diff(err, axis=0) / FRAME_S
+                limit = self.thruster_cfg["trigger_fraction"] * self.thruster_cfg["deadband_rad"]
+                hit = np.any((np.abs(err[1:]) >= limit) & (err[1:] * derr > 0), axis=1)
+                if hit.any():
+                    m = int(np.argmax(hit)) + 1
+                    jf = j + frames[m]
+                    plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
+                                        self.thruster_cfg)
+                    dw = np.zeros(3)
+                    for thruster, units in plan:
+                        delta = self.thrusters.delta_omega(thruster, units, float(day[jf]),
+                                                           self.rng)
+                        dw += delta
+                        firings.append(Firing(int(ticks[jf]), float(utc[jf]), thruster, units,
+                                              delta))
+                    pre_firing[jf] = w[frames[m]].copy()
+                    self.q, self.w = q[frames[m]], w[frames[m]] + dw
+                    w_all[jf] = self.w
+                    fired_at = jf
+            if fired_at is None:
+                self.q, self.w = q[-1], w[-1]
+                j = j_end
+            else:
+                j = fired_at
+        mid = np.arange(SUBSTEPS // 2, n - 1, SUBSTEPS)
+        starts = np.arange(0, n - 1, SUBSTEPS)
+        # Simpson over the four quarter-frame intervals of each frame; a frame that ends at a
+        # firing ends with the rate from before it
+        w_end = w_all[starts + SUBSTEPS].copy()
+        for jf, w_pre in pre_firing.items():
+            w_end[jf // SUBSTEPS - 1] = w_pre
+        quarter = dt.reshape(n_frames, SUBSTEPS).mean(axis=1)[:, None]
+        angles = quarter / 3 * (w_all[starts] + 4 * w_all[starts + 1] + 2 * w_all[starts + 2]
+                                + 4 * w_all[starts + 3] + w_end)
+        return ChunkAttitude(
+            frame_ticks=ticks[starts], mid_utc_s=utc[mid], w_mid=w_all[mid], q_mid=q_all[mid],
+            angles=angles, torque_parts={k: v[mid] for k, v in parts.items()},
+            spin_phase=spin_phase[mid], sunlit=sunlit[mid] > 0.5, sun_distance_au=d_au[mid],
+            rotor_momentum=rotor[mid], error=attitude_error(q_all[starts], q_nom[starts]),
+            firings=firings)
+
+
+def reconstruct(chunk: ChunkAttitude, cfg: dict, rng):
+    """Reconstructed attitude = truth + the scenario's stated noise (white, per sample)."""
+    n = len(chunk.mid_utc_s)
+    w = chunk.w_mid + rng.normal(0.0, cfg["reconstruction_rate_noise_rad_s"], (n, 3))
+    q = quat_mul(chunk.q_mid, quat_from_rotvec(
+        rng.normal(0.0, cfg["reconstruction_angle_noise_rad"], (n, 3))))
+    q = np.where(q[:, 3:] < 0, -q, q)
+    return q, w

@@ -1,0 +1,387 @@
+"""``hipcal simulate``: run the truth model chunk by chunk and write DIR/raw (rosbag2 bag of
+the raw topics) and DIR/truth (what the estimators estimate; see TRUTH_README)."""
+from __future__ import annotations
+
+import csv
+import pathlib
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+from .. import __version__
+from ..bag import BagWriter
+from ..convert import to_msg
+from ..mission.constants import (DAY_S, FORMAT_TICKS, FRAME_TICKS, OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.geometry import in_earth_shadow, sun_geocentric_m
+from ..mission.orbit import exposure_factor
+from ..mission.timescales import mission_day, utc_s_from_iso
+from ..topics import RAW_TOPICS
+from .clock import ThermalClock
+from .dynamics import AttitudeSim, reconstruct
+from .gyros import GyroReadout, GyroSchedule
+from .ground import GroundSegment
+from .orbit import TruthOrbit
+from .scenario import load
+
+TOPIC = {t.type.split("/")[-1]: t for t in RAW_TOPICS}
+FRAMES_PER_FORMAT = FORMAT_TICKS // FRAME_TICKS
+FRAME_S = FRAME_TICKS / OBT_TICK_HZ
+
+TRUTH_README = """# Truth of a simulated mission (hipcal simulate)
+
+Written beside the raw bag; read only by tests, benchmarks and reports, never by the pipeline.
+Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
+
+- `scenario.yaml`: the full scenario used (default merged with --scenario), with seed and span.
+- `constants.yaml`: derived constants: inertia tensor, gyro response vectors, thruster gains
+  (rad/s per 1/75 s) and zero points (units) at the start and after the tank change.
+- `orbits.csv`: one row per orbit (apogee to apogee): orbit, apogee_utc_s, perigee_utc_s,
+  next_apogee_utc_s, period_s, perigee_height_m, eclipse_s, sun_distance_au, exposure_factor
+  (eq. 8.1), mean_temperature, clock_rate_mean/min/max (d(OBT-UTC)/dt).
+- `eclipses.csv`: entry_utc_s, exit_utc_s, duration_s.
+- `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s, delay_correction_s, n_tags.
+- `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
+  (true velocity change of the firing).
+- `events.csv`: kind, utc_s, gyro_id, detail: every operations event at its true time
+  (de-storages with their true spin-up start), bursts, heater anomalies.
+- `series/chunk_NNNNN.npz`: per chunk of frames, arrays named
+  `frame_obt_ticks` (frame starts), `mid_utc_s`, `w_true_rad_s` (N,3), `q_true` (N,4),
+  `torque_<part>_nm` (N,3: gravity_gradient, solar, other_harmonics, constant, magnetic,
+  gyro_spin_up_down), `rotor_momentum_nms`, `spin_phase_rad`, `sunlit`, `sun_distance_au`,
+  `error_rad` (attitude error at frame starts), `covered` (telemetry received),
+  `gyro<i>_true_rate_rad_s`, `gyro<i>_drift_rad_s`, `gyro<i>_noise_scale`, `gyro<i>_active`,
+  `format_counter`, `format_utc_emit_s`, `format_tagged`, `tag_light_time_s`,
+  `tag_delay_correction_s`, `tag_lockin_s`, `clock_utc_s`, `clock_temperature`, `clock_rate`,
+  `clock_utc_minus_obt_s` (UTC - OBT on a 10 s grid).
+"""
+
+
+@dataclass
+class OpsEvent:
+    kind: str
+    utc_s: float          # as reported (a de-storage only by its day)
+    gyro_id: int = 0
+    detail: str = ""
+    true_utc_s: float = field(default=np.nan)
+
+
+def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, attitude):
+    events = []
+    for gyro_id, unit in schedule.units.items():
+        for lo, hi in unit["active"]:
+            for day, kind in ((lo, "gyro_on"), (hi, "gyro_off")):
+                t = scenario_day_utc(day)
+                if t_start <= t < t_end:
+                    events.append(OpsEvent(kind, t, gyro_id, f"gyro {gyro_id} {kind[5:]}", t))
+    for d in schedule.destorages:
+        day_utc = np.floor(d.spin_up_start / DAY_S) * DAY_S
+        events.append(OpsEvent("gyro_destorage", day_utc, d.gyro_id,
+                               f"monthly test of idle gyro {d.gyro_id}", d.spin_up_start))
+    tank = scenario_day_utc(scenario["thrusters"]["tank_change_day"])
+    if t_start <= tank < t_end:
+        events.append(OpsEvent("gas_tank_change", tank, 0, "change to gas tank 2", tank))
+    for lo, hi in attitude.sun_pointing:
+        events.append(OpsEvent("sun_pointing_start", lo, 0, "z axis to the Sun", lo))
+        events.append(OpsEvent("sun_pointing_end", hi, 0, "back to the scanning law", hi))
+    for t, size in clock.anomalies:
+        events.append(OpsEvent("heater_anomaly", t, 0, f"heater problem (OBT-UTC shift {size:+.4f} s)", t))
+    return sorted(events, key=lambda e: e.utc_s)
+
+
+def scenario_day_utc(day: float) -> float:
+    from ..mission.constants import MISSION_DAY0_UTC_S
+    return MISSION_DAY0_UTC_S + day * DAY_S
+
+
+class TruthWriter:
+    def __init__(self, root: pathlib.Path):
+        self.root = root
+        (root / "series").mkdir(parents=True, exist_ok=True)
+        (root / "README.md").write_text(TRUTH_README)
+        self.firings = self._csv("firings.csv", ["frame_obt_ticks", "utc_s", "thruster", "units",
+                                                  "dwx_rad_s", "dwy_rad_s", "dwz_rad_s"])
+        self.chunk = 0
+
+    def _csv(self, name, header):
+        handle = open(self.root / name, "w", newline="")
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        return handle, writer
+
+    def write_rows(self, name, header, rows):
+        with open(self.root / name, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(header)
+            writer.writerows(rows)
+
+    def series(self, **arrays):
+        np.savez_compressed(self.root / "series" / f"chunk_{self.chunk:05d}.npz", **arrays)
+        self.chunk += 1
+
+    def close(self):
+        self.firings[0].close()
+
+
+def _block_slices(keys, edges):
+    """Indices of ``keys`` (sorted) falling in each [edges[i], edges[i+1])."""
+    bounds = np.searchsorted(keys, edges)
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
+             overrides: dict | None = None, progress: bool = True) -> dict:
+    """Simulate ``days`` of mission from ``start``; returns a summary dict."""
+    out = pathlib.Path(out)
+    scenario = load(scenario_path, overrides)
+    start = start or str(scenario["start"])
+    t_start = utc_s_from_iso(start)
+    t_end = t_start + days * DAY_S
+    streams = np.random.SeedSequence(seed).spawn(8)
+    rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
+    orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
+    clock = ThermalClock(scenario, orbit, t_start)
+    schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
+    ground = GroundSegment(scenario, rng_ground)
+    attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
+    gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
+    readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
+                for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
+    events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
+
+    (out / "truth").mkdir(parents=True, exist_ok=True)
+    truth = TruthWriter(out / "truth")
+    writer = BagWriter(out / "raw")
+    for topic in RAW_TOPICS:
+        writer.add_topic(topic.name, topic.type, [topic.qos])
+
+    block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
+                                                    / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
+    chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
+    obt0 = int(scenario["clock"]["obt_start_ticks"])
+    first_frame = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
+    eph_step = scenario["orbit"]["ephemeris_step_s"]
+    eph_block = scenario["ephemeris_block_s"]
+    next_eph = np.ceil(t_start / eph_step) * eph_step
+    counts = {t.name: 0 for t in RAW_TOPICS}
+    n_firings = 0
+    event_index = 0
+    clock_stats: dict[int, list] = {}
+    bar = _progress(days, progress)
+    frame_ticks = first_frame
+    while True:
+        chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
+        if chunk_start_utc >= t_end:
+            break
+        clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
+                     keep_from=chunk_start_utc - 3600.0)
+        end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
+        end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        n_frames = chunk_frames
+        if end_utc > t_end:  # last chunk: whole formats up to the end
+            n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
+            n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
+            end_ticks = frame_ticks + n_frames * FRAME_TICKS
+            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        messages = []
+
+        # -- attitude, gyros, thrusters ----------------------------------------------------
+        chunk = attitude.run(frame_ticks, n_frames)
+        format_counter = np.arange(frame_ticks // FORMAT_TICKS, end_ticks // FORMAT_TICKS,
+                                   dtype=np.uint64)
+        format_obt = format_counter * np.uint64(FORMAT_TICKS)
+        utc_emit = clock.utc_s(format_obt.astype(float) / OBT_TICK_HZ)
+        sat_emit, _ = orbit.state(utc_emit)
+        chosen, _ = ground.track(utc_emit, sat_emit)
+        tagged = chosen >= 0
+        covered = (np.repeat(tagged, FRAMES_PER_FORMAT) if scenario["ground"]["drop_uncovered_telemetry"]
+                   else np.ones(n_frames, dtype=bool))
+        q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon)
+        mid_ticks = chunk.frame_ticks + FRAME_TICKS // 2
+        block_edges = chunk.frame_ticks[0] + np.arange(0, n_frames + block_frames, block_frames) * FRAME_TICKS
+        block_edges = np.minimum(block_edges, end_ticks)
+        block_edges = np.unique(block_edges)
+        frame_slices = _block_slices(chunk.frame_ticks, block_edges)
+        for sl in frame_slices:
+            keep = np.flatnonzero(covered[sl]) + sl.start
+            if keep.size:
+                messages.append(("AttitudeBlock", chunk.mid_utc_s[keep[0]], dict(
+                    obt_ticks=mid_ticks[keep].astype(np.uint64), qx=q_rec[keep, 0],
+                    qy=q_rec[keep, 1], qz=q_rec[keep, 2], qw=q_rec[keep, 3],
+                    wx_rad_s=w_rec[keep, 0], wy_rad_s=w_rec[keep, 1], wz_rad_s=w_rec[keep, 2])))
+        temperature = clock.temperature_at(chunk.mid_utc_s)
+        series_gyro = {}
+        for gid, readout in readouts.items():
+            active = schedule.active(gid, chunk.mid_utc_s)
+            counts_g, true_rate, drift, scale = readout.read(
+                chunk.angles, chunk.mid_utc_s, temperature, schedule.failing(gid, chunk.mid_utc_s))
+            series_gyro.update({f"gyro{gid}_true_rate_rad_s": true_rate,
+                                f"gyro{gid}_drift_rad_s": drift.astype(np.float32),
+                                f"gyro{gid}_noise_scale": scale.astype(np.float32),
+                                f"gyro{gid}_active": active})
+            for sl in frame_slices:
+                keep = np.flatnonzero(covered[sl] & active[sl]) + sl.start
+                if keep.size:
+                    messages.append(("GyroBlock", float(clock.utc_s(chunk.frame_ticks[keep[0]] / OBT_TICK_HZ)), dict(
+                        gyro_id=gid, quantum_rad=float(scenario["gyros"]["quantum_rad"]),
+                        integration_s=float(scenario["gyros"]["integration_s"]),
+                        obt_ticks=chunk.frame_ticks[keep].astype(np.uint64), counts=counts_g[keep])))
+        fire_ticks = np.array([f.frame_ticks for f in chunk.firings], dtype=np.int64)
+        fire_frame = (fire_ticks - chunk.frame_ticks[0]) // FRAME_TICKS
+        fire_frame = np.clip(fire_frame, 0, n_frames - 1)
+        fire_seen = covered[fire_frame] if len(fire_frame) else np.zeros(0, bool)
+        for f in chunk.firings:
+            truth.firings[1].writerow([f.frame_ticks, f"{f.utc_s:.6f}", f.thruster, f.units,
+                                       *(f"{v:.6e}" for v in f.delta_omega)])
+        n_firings += len(chunk.firings)
+        for sl in _block_slices(fire_ticks, block_edges):
+            idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
+            if idx:
+                messages.append(("ThrusterBlock", chunk.firings[idx[0]].utc_s, dict(
+                    obt_ticks=fire_ticks[idx].astype(np.uint64),
+                    thruster=np.array([chunk.firings[i].thruster for i in idx], np.uint8),
+                    on_time_units=np.array([chunk.firings[i].units for i in idx], np.uint16))))
+
+        # -- time tags ---------------------------------------------------------------------
+        keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)
+        tag_counter = format_counter[keep]
+        format_edges = block_edges // FORMAT_TICKS
+        stations = np.asarray(stations)
+        for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
+            if sl.stop > sl.start:
+                messages.append(("TimeTagBlock", float(utc_emit[keep][sl.start]), dict(
+                    format_counter=tag_counter[sl], obt_ticks=tag_counter[sl] * np.uint64(FORMAT_TICKS),
+                    gst_utc_s=gst[sl], reported_delay_s=reported[sl], station=stations[sl].tolist())))
+
+        # -- ephemeris ---------------------------------------------------------------------
+        eph_t = np.arange(next_eph, min(end_utc, t_end + eph_step), eph_step)
+        if eph_t.size:
+            next_eph = eph_t[-1] + eph_step
+            pos, vel = orbit.state(eph_t)
+            for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
+                                                    eph_t[-1] + 2 * eph_block, eph_block)):
+                if sl.stop > sl.start:
+                    messages.append(("EphemerisBlock", float(eph_t[sl.start]), dict(
+                        utc_s=eph_t[sl], x_m=pos[sl, 0], y_m=pos[sl, 1], z_m=pos[sl, 2],
+                        vx_m_s=vel[sl, 0], vy_m_s=vel[sl, 1], vz_m_s=vel[sl, 2])))
+
+        # -- operations events -------------------------------------------------------------
+        while event_index < len(events) and events[event_index].utc_s < end_utc:
+            e = events[event_index]
+            messages.append(("OperationsEvent", e.utc_s, dict(kind=e.kind, utc_s=e.utc_s,
+                                                               gyro_id=e.gyro_id, detail=e.detail)))
+            event_index += 1
+
+        for type_name, stamp, fields in sorted(messages, key=lambda m: m[1]):
+            topic = TOPIC[type_name]
+            msg = to_msg(topic.type, stamp_utc_s=stamp, **fields)
+            writer.write_message(topic.name, msg, int(round(stamp * 1e9)))
+            counts[topic.name] += 1
+
+        clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)
+        _accumulate_orbit_clock(clock_stats, orbit.orbit_number(clock.t[clock_sel]),
+                                clock.rate[clock_sel], clock.temperature[clock_sel])
+        truth.series(
+            frame_obt_ticks=chunk.frame_ticks, mid_utc_s=chunk.mid_utc_s, w_true_rad_s=chunk.w_mid,
+            q_true=chunk.q_mid, rotor_momentum_nms=chunk.rotor_momentum.astype(np.float32),
+            spin_phase_rad=chunk.spin_phase, sunlit=chunk.sunlit,
+            sun_distance_au=chunk.sun_distance_au, error_rad=chunk.error, covered=covered,
+            **{f"torque_{k}_nm": v.astype(np.float32) for k, v in chunk.torque_parts.items()},
+            **series_gyro,
+            format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
+            tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
+            clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
+            clock_rate=clock.rate[clock_sel],
+            clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
+        bar.update(min(end_utc, t_end) - chunk_start_utc)
+        frame_ticks = end_ticks
+    bar.close()
+    writer.close()
+    truth.close()
+    _write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
+                        readouts, attitude, t_start, t_end)
+    return {"messages": counts, "firings": n_firings, "passes": len(ground.passes),
+            "lockins": sum(1 for p in ground.passes if p.lockin_s), "bag": str(out / "raw"),
+            "truth": str(out / "truth")}
+
+
+def _accumulate_orbit_clock(stats, orbits, rate, temperature):
+    """Per-orbit sums, minima and maxima of the clock rate and temperature (bounded memory)."""
+    for orbit_number in np.unique(orbits):
+        sel = orbits == orbit_number
+        entry = stats.setdefault(int(orbit_number), [0, 0.0, np.inf, -np.inf, 0.0])
+        entry[0] += int(sel.sum())
+        entry[1] += float(rate[sel].sum())
+        entry[2] = min(entry[2], float(rate[sel].min()))
+        entry[3] = max(entry[3], float(rate[sel].max()))
+        entry[4] += float(temperature[sel].sum())
+
+
+def _progress(days, enabled):
+    from tqdm import tqdm
+    return tqdm(total=days * DAY_S, unit="s", unit_scale=True, desc="simulate",
+                disable=not enabled, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                "{n_fmt}/{total_fmt} data s [{elapsed}<{remaining}]")
+
+
+def _write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
+                        readouts, attitude, t_start, t_end):
+    (truth.root / "scenario.yaml").write_text(yaml.safe_dump(
+        {"generator": f"hipcal_ros {__version__}", "seed": seed, "start": start, "days": days,
+         "scenario": scenario}, sort_keys=False))
+    thr = attitude.thrusters
+    day0 = float(mission_day(t_start))
+    tank = scenario["thrusters"]["tank_change_day"]
+    constants = {
+        "inertia_kg_m2": attitude.inertia.tolist(),
+        "gyro_response": {gid: r.response.tolist() for gid, r in readouts.items()},
+        "thruster_gain_rad_s_per_unit_at_start": thr.gain_rad_s_per_unit(day0).tolist(),
+        "thruster_zero_point_units_at_start": thr.zero_point_units(day0).tolist(),
+        "thruster_gain_rad_s_per_unit_tank2": thr.gain_rad_s_per_unit(max(day0, tank)).tolist(),
+        "thruster_zero_point_units_tank2": thr.zero_point_units(max(day0, tank)).tolist(),
+        "thruster_noise_rad_s_at_start": float(thr.noise_rad_s(day0)),
+        "magnetic_moment_am2": list(scenario["torques"]["magnetic_moment_am2"]),
+        "eclipse_magnetic_moment_z_am2": scenario["torques"]["eclipse_magnetic_moment_z_am2"],
+        "first_orbit": int(orbit.orbit_number(np.array([t_start]))[0]),
+    }
+    (truth.root / "constants.yaml").write_text(yaml.safe_dump(constants, sort_keys=False))
+    truth.write_rows("passes.csv", ["station", "pass", "start_utc_s", "end_utc_s", "lockin_s",
+                                    "delay_correction_s", "n_tags"],
+                     [[p.station, p.index, f"{p.start_utc:.3f}", f"{p.end_utc:.3f}", p.lockin_s,
+                       f"{p.delay_correction_s:.6f}", p.n_tags] for p in ground.passes])
+    rows = [[e.kind, f"{e.true_utc_s:.3f}", e.gyro_id, e.detail] for e in events]
+    for gid, r in readouts.items():
+        rows += [["noise_burst", f"{lo:.3f}", gid, f"until {hi:.3f}"] for lo, hi in r.bursts]
+    truth.write_rows("events.csv", ["kind", "utc_s", "gyro_id", "detail"], rows)
+    # orbits and eclipses on a 10 s grid of the whole run, orbit by orbit (bounded memory)
+    apogees = orbit.apogees(t_start - orbit.period_s(t_start), t_end + orbit.period_s(t_end))
+    orbit_rows, eclipse_rows = [], []
+    for a, b in zip(apogees[:-1], apogees[1:]):
+        t = np.arange(a, b, 10.0)
+        pos, _ = orbit.state(t)
+        sun, d_au = sun_geocentric_m(t)
+        shadow = in_earth_shadow(pos, sun)
+        edges = np.flatnonzero(np.diff(shadow.astype(int)))
+        for k in edges:
+            if not shadow[k]:
+                entry = t[k]
+                later = edges[edges > k]
+                exit_ = t[later[0]] if later.size else b
+                eclipse_rows.append([f"{entry:.1f}", f"{exit_:.1f}", f"{exit_ - entry:.1f}"])
+        perigee = orbit.perigees(a, b)
+        eclipse_s = float(shadow.sum() * 10.0)
+        number = int(orbit.orbit_number(np.array([a + 1.0]))[0])
+        n, rate_sum, rate_min, rate_max, temp_sum = clock_stats.get(
+            number, [0, np.nan, np.nan, np.nan, np.nan])
+        d_mean = float(np.mean(d_au))
+        orbit_rows.append([number, f"{a:.3f}",
+                           f"{perigee[0]:.3f}" if perigee.size else "", f"{b:.3f}",
+                           f"{b - a:.3f}", f"{orbit.perigee_height_m(a):.1f}", f"{eclipse_s:.1f}",
+                           f"{d_mean:.6f}", f"{exposure_factor(b - a, eclipse_s, d_mean):.6f}",
+                           f"{temp_sum / max(n, 1):.5f}", f"{rate_sum / max(n, 1):.4e}",
+                           f"{rate_min:.4e}", f"{rate_max:.4e}"])
+    truth.write_rows("orbits.csv", ["orbit", "apogee_utc_s", "perigee_utc_s", "next_apogee_utc_s",
+                                    "period_s", "perigee_height_m", "eclipse_s", "sun_distance_au",
+                                    "exposure_factor", "mean_temperature", "clock_rate_mean",
+                                    "clock_rate_min", "clock_rate_max"], orbit_rows)
+    truth.write_rows("eclipses.csv", ["entry_utc_s", "exit_utc_s", "duration_s"], eclipse_rows)
