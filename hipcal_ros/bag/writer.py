@@ -25,6 +25,24 @@ from ..topics import QosSpec
 from . import schema
 
 _OPEN_WRITERS: "weakref.WeakSet[BagWriter]" = weakref.WeakSet()
+# A signal that arrives while a writer is inside write()/close() waits until that call is done,
+# so that the file is never finalised from a half-updated writer.
+_SIGNAL_STATE = {"busy": 0, "pending": None}
+
+
+class _Busy:
+    def __enter__(self):
+        _SIGNAL_STATE["busy"] += 1
+
+    def __exit__(self, *exc):
+        _SIGNAL_STATE["busy"] -= 1
+        pending = _SIGNAL_STATE["pending"]
+        if pending is not None and _SIGNAL_STATE["busy"] == 0:
+            _SIGNAL_STATE["pending"] = None
+            raise SystemExit(128 + pending)
+
+
+_BUSY = _Busy()
 METADATA_VERSION = 9
 ROS_DISTRO = "jazzy"
 
@@ -195,6 +213,10 @@ class BagWriter:
               publish_time_ns: int | None = None, sequence: int = 0) -> None:
         """Append one serialized message; ``log_time`` = receive time, ``publish_time`` =
         source time (defaults to the log time)."""
+        with _BUSY:
+            self._write(topic, data, log_time_ns, publish_time_ns, sequence)
+
+    def _write(self, topic, data, log_time_ns, publish_time_ns, sequence) -> None:
         if self.closed:
             raise ValueError(f"bag {self.path} is closed")
         if topic not in self._topics:
@@ -233,13 +255,14 @@ class BagWriter:
     # -- closing -----------------------------------------------------------------------
     def close(self) -> None:
         """Finish the MCAP file (summary, footer) and write metadata.yaml. Idempotent."""
-        if self.closed:
-            return
-        self.closed = True
-        _OPEN_WRITERS.discard(self)
-        self._finish_file()
-        if not self.bare:
-            self._write_metadata()
+        with _BUSY:
+            if self.closed:
+                return
+            self.closed = True
+            _OPEN_WRITERS.discard(self)
+            self._finish_file()
+            if not self.bare:
+                self._write_metadata()
 
     def _write_metadata(self) -> None:
         starts = [f.start_ns for f in self._files if f.start_ns is not None]
@@ -291,10 +314,13 @@ def close_open_writers() -> None:
 
 
 def install_signal_finalizer(signums=(signal.SIGINT, signal.SIGTERM)) -> None:
-    """Make SIGINT/SIGTERM finalise open bags, then exit with status 128 + signal."""
+    """Make SIGINT/SIGTERM exit with status 128 + signal once no writer is mid-call; open bags
+    are finalised on the way out (context managers, then atexit)."""
 
     def handler(signum, _frame):
-        close_open_writers()
+        if _SIGNAL_STATE["busy"]:
+            _SIGNAL_STATE["pending"] = signum
+            return
         raise SystemExit(128 + signum)
 
     for signum in signums:
