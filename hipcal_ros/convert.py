@@ -125,7 +125,7 @@ def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.nda
                              f"values {lo}..{hi} outside the range of {element}")
     elif kind not in "fiub":
         raise BlockError(type_name, field, f"expected numbers ({element}), got {arr.dtype} values")
-    out = arr.astype(target, copy=False)
+    out = np.ascontiguousarray(arr.astype(target, copy=False))
     _check_finite(type_name, field, out)
     return out
 
@@ -150,19 +150,19 @@ def utc_s_to_stamp(utc_s: float, stamp=None):
     return stamp
 
 
-def to_msg(cls_or_type, stamp_utc_s: float | None = None, frame_id: str = "",
-           **fields: Any):
-    """Build a message from arrays and scalars, validating every field.
+def validated_fields(cls_or_type, **fields: Any) -> tuple[type, dict[str, Any]]:
+    """Check every field against the message type; return (class, values) with numeric
+    sequences as numpy arrays of the field's dtype and string sequences as lists of str.
 
-    ``cls_or_type`` is a message class or ``pkg/msg/Type``. Sequence fields take any array-like
-    (numpy arrays are moved as one buffer); every sequence field of a block must be given.
     Raises :class:`BlockError` naming the field on unequal lengths, NaN/inf, integers out of
-    range or non-integers in an integer field, and unknown fields.
+    range or non-integers in an integer field, invalid scalars, and unknown fields; a block
+    must be given every array.
     """
     cls = message_class(cls_or_type) if isinstance(cls_or_type, str) else cls_or_type
     type_name = type_name_of(cls)
     sequences, others, groups = _layout(cls)
-    msg = cls()
+    scratch = None
+    values: dict[str, Any] = {}
     lengths: dict[str, int] = {}
     for name, value in fields.items():
         if name in sequences:
@@ -171,21 +171,22 @@ def to_msg(cls_or_type, stamp_utc_s: float | None = None, frame_id: str = "",
                 items = value.tolist() if isinstance(value, np.ndarray) else list(value)
                 if not all(isinstance(s, str) for s in items):
                     raise BlockError(type_name, name, "expected a sequence of str")
-                setattr(msg, name, items)
+                values[name] = items
                 lengths[name] = len(items)
             else:
-                arr = _as_numeric(type_name, name, value, element)
-                setattr(msg, name, array.array(NUMERIC[element][1], arr.tobytes()))
-                lengths[name] = arr.size
+                values[name] = _as_numeric(type_name, name, value, element)
+                lengths[name] = values[name].size
         elif name in others:
             if isinstance(value, float) and not math.isfinite(value):
                 raise BlockError(type_name, name, f"non-finite value {value}")
             if isinstance(value, np.ndarray):
                 _check_finite(type_name, name, value)
-            try:
-                setattr(msg, name, value)
+            scratch = cls() if scratch is None else scratch
+            try:  # the generated setter knows each scalar's type and range
+                setattr(scratch, name, value)
             except (AssertionError, TypeError, ValueError) as exc:
                 raise BlockError(type_name, name, f"invalid value {value!r}: {exc}") from None
+            values[name] = value
         else:
             raise BlockError(type_name, name, "no such field")
     if cls.__name__.endswith("Block"):
@@ -193,6 +194,24 @@ def to_msg(cls_or_type, stamp_utc_s: float | None = None, frame_id: str = "",
         if missing:
             raise BlockError(type_name, missing[0], "array not given")
     _check_lengths(type_name, lengths, groups)
+    return cls, values
+
+
+def to_msg(cls_or_type, stamp_utc_s: float | None = None, frame_id: str = "",
+           **fields: Any):
+    """Build a message from arrays and scalars, validated by :func:`validated_fields`.
+
+    ``cls_or_type`` is a message class or ``pkg/msg/Type``. Sequence fields take any array-like
+    (numpy arrays are moved as one buffer).
+    """
+    cls, values = validated_fields(cls_or_type, **fields)
+    sequences, others, _ = _layout(cls)
+    msg = cls()
+    for name, value in values.items():
+        element = sequences.get(name)
+        if element is not None:
+            value = array.array(NUMERIC[element][1], value.tobytes())
+        setattr(msg, name, value)
     if "header" in others:
         if stamp_utc_s is not None:
             utc_s_to_stamp(stamp_utc_s, msg.header.stamp)

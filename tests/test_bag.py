@@ -185,3 +185,18 @@ def test_unreadable_paths_give_clear_errors(tmp_path):
     with pytest.raises(KeyError, match="add_topic first"):
         with BagWriter(tmp_path / "notopic") as writer:
             writer.write("/nope", b"", 0)
+
+
+def test_canonical_cdr_decodes_like_rclpy_and_is_repeatable():
+    from rclpy.serialization import deserialize_message
+
+    from hipcal_ros.bag import cdr
+    from hipcal_ros.convert import from_msg, message_class
+    for i, type_name in enumerate(MSG_TYPES):
+        msg = sample(type_name, seed=i)
+        fields = {k: v for k, v in from_msg(msg).items() if k not in ("stamp_utc_s", "frame_id")}
+        data = cdr.encode(type_name, stamp_utc_s=631_152_000.5, frame_id="sat", **fields)
+        assert data == cdr.encode(type_name, stamp_utc_s=631_152_000.5, frame_id="sat", **fields)
+        back = deserialize_message(data, message_class(type_name))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 631_152_000, 500_000_000
+        assert back == msg, type_name

@@ -11,7 +11,7 @@ import yaml
 
 from .. import __version__
 from ..bag import BagWriter
-from ..convert import to_msg
+from ..bag import cdr
 from ..mission.constants import (DAY_S, FORMAT_TICKS, FRAME_TICKS, OBT_TICK_HZ, R_EARTH_EQ_M)
 from ..mission.geometry import in_earth_shadow, sun_geocentric_m
 from ..mission.orbit import exposure_factor
@@ -274,8 +274,8 @@ def simulate(out, days: float, seed: int, start: str | None = None, scenario_pat
 
         for type_name, stamp, fields in sorted(messages, key=lambda m: m[1]):
             topic = TOPIC[type_name]
-            msg = to_msg(topic.type, stamp_utc_s=stamp, **fields)
-            writer.write_message(topic.name, msg, int(round(stamp * 1e9)))
+            writer.write(topic.name, cdr.encode(topic.type, stamp_utc_s=stamp, **fields),
+                         int(round(stamp * 1e9)))
             counts[topic.name] += 1
 
         clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)

@@ -1,0 +1,67 @@
+"""Canonical CDR: the same message always gives the same bytes.
+
+rclpy's serializer leaves alignment padding uninitialised, so two runs of the simulator with
+one seed would write different bags. Messages we write ourselves are validated by
+hipcal_ros.convert and encoded with rosbags' serializer (built from the installed .msg
+definitions), which zeroes the padding; any CDR reader decodes them alike.
+"""
+from __future__ import annotations
+
+import array
+import functools
+import math
+
+import numpy as np
+
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from ..convert import validated_fields
+from . import schema
+
+
+@functools.cache
+def _store():
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+@functools.cache
+def _rosbags_class(type_name: str):
+    store = _store()
+    if type_name not in store.types:
+        store.register(get_types_from_msg(schema.msgdef(type_name), type_name))
+    return store.types[type_name]
+
+
+def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "", **fields) -> bytes:
+    """Validate ``fields`` like :func:`hipcal_ros.convert.to_msg` and return canonical CDR."""
+    pkg, kind, name = schema.normalize_type(type_name)
+    type_name = f"{pkg}/{kind}/{name}"
+    cls, values = validated_fields(type_name, **fields)
+    store = _store()
+    target = _rosbags_class(type_name)
+    defaults = cls()  # rclpy defaults for fields not given
+    kwargs = {}
+    for field in cls.get_fields_and_field_types():
+        if field == "header":
+            sec = math.floor(stamp_utc_s) if stamp_utc_s is not None else 0
+            nanosec = int(round((stamp_utc_s - sec) * 1e9)) if stamp_utc_s is not None else 0
+            if nanosec >= 1_000_000_000:
+                sec, nanosec = sec + 1, nanosec - 1_000_000_000
+            time_cls = store.types["builtin_interfaces/msg/Time"]
+            header_cls = store.types["std_msgs/msg/Header"]
+            kwargs[field] = header_cls(stamp=time_cls(sec=int(sec), nanosec=nanosec),
+                                       frame_id=frame_id)
+        elif field in values:
+            kwargs[field] = values[field]
+        else:
+            kwargs[field] = _from_rclpy_default(getattr(defaults, field))
+    return bytes(store.serialize_cdr(target(**kwargs), type_name))
+
+
+def _from_rclpy_default(value):
+    """rosbags classes take every field: the ones not given get rclpy's defaults."""
+    if isinstance(value, array.array):
+        return np.frombuffer(value, dtype=np.dtype(value.typecode)).copy()
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    return value
