@@ -46,8 +46,11 @@ test: setup
 bench: setup
 	$(VPY) bench/run_all.py
 
+# The 2-orbit sample bag (raw + truth tables; the truth series are not kept in git).
+SAMPLE_ARGS := --days 0.9 --seed 1
 bags: setup
-	$(VENV)/bin/hipcal simulate --days 0.9 --seed 1 --out bags/sample
+	rm -rf bags/sample
+	$(VENV)/bin/hipcal simulate $(SAMPLE_ARGS) --out bags/sample --quiet
 
 lock:
 	$(VPY) tools/write_lock.py > requirements.lock

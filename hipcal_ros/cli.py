@@ -60,6 +60,33 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_demo(args) -> int:
+    """The main job on the built-in simulated mission: simulate, then summarise."""
+    import csv
+    import pathlib
+
+    from .sim.run import simulate
+    out = pathlib.Path(args.out)
+    if out.exists() and any(out.iterdir()):
+        import shutil
+        shutil.rmtree(out)
+    print(f"hipcal demo: simulating {args.days:g} days (seed {args.seed}) into {out}")
+    summary = simulate(out, args.days, args.seed, progress=True)
+    _cmd_bag_info(argparse.Namespace(path=out / "raw"))
+    with open(out / "truth" / "orbits.csv") as f:
+        orbits = list(csv.DictReader(f))
+    print(f"\ntruth ({out / 'truth'}):")
+    for o in orbits:
+        rate = (float(o["clock_rate_max"]) - float(o["clock_rate_min"]))
+        print(f"  orbit {o['orbit']}: period {float(o['period_s']):9.2f} s, perigee "
+              f"{float(o['perigee_height_m']) / 1e3:6.1f} km, eclipse "
+              f"{float(o['eclipse_s']) / 60:5.1f} min, E_x {float(o['exposure_factor']):.4f}, "
+              f"clock rate range {rate:.2e}")
+    print(f"  {summary['firings']} thruster firings, {summary['passes']} station passes, "
+          f"{summary['lockins']} lock-in error(s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
@@ -76,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
+
+    demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")
+    demo.add_argument("--out", default="out/demo", help="output directory (replaced)")
+    demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
+    demo.add_argument("--seed", type=int, default=1, help="random seed")
+    demo.set_defaults(func=_cmd_demo)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")

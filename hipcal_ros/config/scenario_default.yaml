@@ -8,6 +8,7 @@ start: "1991-03-05"            # default --start (UTC); near Table 8.4's referen
 block_s: 320.0                 # length of one raw telemetry block, s (assumption: transport choice, 150 frames)
 ephemeris_block_s: 3600.0      # length of one ephemeris block, s (assumption)
 chunk_s: 21600.0               # simulation chunk: memory is bounded by one chunk, s (assumption)
+truth_series: true             # write truth/series/*.npz (~7 MB a day); false keeps only the tables
 mission_start_utc: "1989-08-08"  # launch: orbit numbers count apogees from here (assumption: launch date of Hipparcos)
 
 orbit:

@@ -281,18 +281,19 @@ def simulate(out, days: float, seed: int, start: str | None = None, scenario_pat
         clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)
         _accumulate_orbit_clock(clock_stats, orbit.orbit_number(clock.t[clock_sel]),
                                 clock.rate[clock_sel], clock.temperature[clock_sel])
-        truth.series(
-            frame_obt_ticks=chunk.frame_ticks, mid_utc_s=chunk.mid_utc_s, w_true_rad_s=chunk.w_mid,
-            q_true=chunk.q_mid, rotor_momentum_nms=chunk.rotor_momentum.astype(np.float32),
-            spin_phase_rad=chunk.spin_phase, sunlit=chunk.sunlit,
-            sun_distance_au=chunk.sun_distance_au, error_rad=chunk.error, covered=covered,
-            **{f"torque_{k}_nm": v.astype(np.float32) for k, v in chunk.torque_parts.items()},
-            **series_gyro,
-            format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
-            tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
-            clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
-            clock_rate=clock.rate[clock_sel],
-            clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
+        if scenario["truth_series"]:
+            truth.series(
+                frame_obt_ticks=chunk.frame_ticks, mid_utc_s=chunk.mid_utc_s, w_true_rad_s=chunk.w_mid,
+                q_true=chunk.q_mid, rotor_momentum_nms=chunk.rotor_momentum.astype(np.float32),
+                spin_phase_rad=chunk.spin_phase, sunlit=chunk.sunlit,
+                sun_distance_au=chunk.sun_distance_au, error_rad=chunk.error, covered=covered,
+                **{f"torque_{k}_nm": v.astype(np.float32) for k, v in chunk.torque_parts.items()},
+                **series_gyro,
+                format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
+                tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
+                clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
+                clock_rate=clock.rate[clock_sel],
+                clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
         bar.update(min(end_utc, t_end) - chunk_start_utc)
         frame_ticks = end_ticks
     bar.close()
