@@ -87,6 +87,22 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_reprocess(args) -> int:
+    from .reprocess import reprocess
+    return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
+                     record_raw=args.record_raw, nodes=args.node or None,
+                     progress=not args.quiet)
+
+
+def _cmd_launch(args) -> int:
+    from .launch import run_launch
+    try:
+        return run_launch(args.file)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"hipcal launch: {exc}", file=sys.stderr)
+        return 2
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
@@ -103,6 +119,24 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
+
+    rep = commands.add_parser("reprocess", help="replay a bag through every node over DDS and "
+                              "record the solutions")
+    rep.add_argument("bag", help="bag directory or bare .mcap file")
+    rep.add_argument("--out", required=True, help="solutions bag directory to write")
+    rep.add_argument("--params", help="ROS params file given to every node")
+    rep.add_argument("--single-process", action="store_true",
+                     help="compose every node in one process on one executor")
+    rep.add_argument("--record-raw", action="store_true", help="record the raw input too")
+    rep.add_argument("--node", action="append", metavar="NODE",
+                     help="calibration node to run (registry name or module:Class; repeatable; "
+                     "default: every calibration node)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.set_defaults(func=_cmd_reprocess)
+
+    lau = commands.add_parser("launch", help="start the nodes of a launch YAML as processes")
+    lau.add_argument("file", help="launch file (see config/launch/)")
+    lau.set_defaults(func=_cmd_launch)
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")
     demo.add_argument("--out", default="out/demo", help="output directory (replaced)")

@@ -66,6 +66,11 @@ SOLUTION_TOPICS = (
     Topic("/hipcal/torque/calibration", "hipcal_msgs/msg/TorqueCalibration", SOLUTION_QOS),
 )
 
+#: Credits of flow-controlled consumers, which replay paces itself on.
+FLOW_QOS = QosSpec(reliability="reliable", durability="volatile", depth=200)
+FLOW_TOPIC = Topic("/hipcal/flow/ack", "hipcal_msgs/msg/FlowAck", FLOW_QOS)
+REPLAY_STATUS_QOS = QosSpec(reliability="reliable", durability="transient_local", depth=1)
+
 DIAGNOSTICS_TOPIC = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS)
 
 BY_NAME = {t.name: t for t in RAW_TOPICS + SOLUTION_TOPICS + (DIAGNOSTICS_TOPIC,)}

@@ -1,17 +1,27 @@
-"""Entry points ``hipcal-<node>``: one per entry of registry.NODES, resolved on demand."""
+"""Entry points ``hipcal-<node>``: one per entry of registry.NODES, resolved on demand; and
+``python -m hipcal_ros.nodes.launcher NODE [--ros-args ...]`` for a registry name or any
+``module:Class`` (what `hipcal launch` and `hipcal reprocess` start)."""
 from __future__ import annotations
 
 import importlib
+import sys
 
 from .registry import NODES
 
 
-def node_main(name: str, args: list[str] | None = None) -> int:
-    """Run node ``name`` alone (``--ros-args --params-file FILE -p k:=v`` are honoured)."""
+def node_class(node: str):
+    """The class of a registry name or ``module:Class``."""
+    target = NODES.get(node, node)
+    if ":" not in target:
+        raise ValueError(f"unknown node '{node}': one of {sorted(NODES)} or module:Class")
+    module_name, class_name = target.split(":")
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def node_main(node: str, args: list[str] | None = None) -> int:
+    """Run ``node`` alone (``--ros-args --params-file FILE -p k:=v`` are honoured)."""
     from .base import run
-    module_name, class_name = NODES[name].split(":")
-    cls = getattr(importlib.import_module(module_name), class_name)
-    return run(cls, args)
+    return run(node_class(node), args)
 
 
 def __getattr__(attr: str):
@@ -19,3 +29,10 @@ def __getattr__(attr: str):
         name = attr[len("main_"):]
         return lambda: node_main(name)
     raise AttributeError(attr)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        print("usage: python -m hipcal_ros.nodes.launcher NODE [--ros-args ...]", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(node_main(sys.argv[1], [sys.argv[0]] + sys.argv[2:]))

@@ -1,7 +1,8 @@
 """rclpy QoS profiles from the plain specs of hipcal_ros.topics (CONTRACT.md)."""
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..topics import DIAGNOSTICS_QOS, RAW_QOS, SOLUTION_QOS, QosSpec
+from ..topics import (DIAGNOSTICS_QOS, FLOW_QOS, RAW_QOS, REPLAY_STATUS_QOS, SOLUTION_QOS,
+                      QosSpec)
 
 
 def profile(spec: QosSpec) -> QoSProfile:
@@ -29,3 +30,5 @@ def spec(qos: QoSProfile) -> QosSpec:
 RAW = profile(RAW_QOS)
 SOLUTION = profile(SOLUTION_QOS)
 DIAGNOSTICS = profile(DIAGNOSTICS_QOS)
+FLOW = profile(FLOW_QOS)
+REPLAY_STATUS = profile(REPLAY_STATUS_QOS)

@@ -129,181 +129,205 @@ def _block_slices(keys, edges):
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+class MissionStream:
+    """The simulated raw telemetry as an iterator of (topic, stamp_ns, canonical CDR bytes)
+    in time order, chunk by chunk; the truth goes to ``truth_dir`` as it is made.
+    ``summary`` is filled when the iteration ends."""
+
+    def __init__(self, truth_dir, days: float, seed: int, start: str | None = None,
+                 scenario_path=None, overrides: dict | None = None, progress: bool = False):
+        self.truth_dir = pathlib.Path(truth_dir)
+        self.days, self.seed, self.start = days, seed, start
+        self.scenario = load(scenario_path, overrides)
+        self.progress = progress
+        self.summary: dict | None = None
+
+    def __iter__(self):
+        return self._generate()
+
+    def _generate(self):
+        days, seed, scenario, progress = self.days, self.seed, self.scenario, self.progress
+        start = self.start
+        start = start or str(scenario["start"])
+        t_start = utc_s_from_iso(start)
+        t_end = t_start + days * DAY_S
+        streams = np.random.SeedSequence(seed).spawn(8)
+        rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
+        orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
+        clock = ThermalClock(scenario, orbit, t_start)
+        schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
+        ground = GroundSegment(scenario, rng_ground)
+        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
+        gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
+        readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
+                    for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
+        events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
+
+        self.truth_dir.mkdir(parents=True, exist_ok=True)
+        truth = TruthWriter(self.truth_dir)
+
+        block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
+                                                        / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
+        chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
+        obt0 = int(scenario["clock"]["obt_start_ticks"])
+        first_frame = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
+        eph_step = scenario["orbit"]["ephemeris_step_s"]
+        eph_block = scenario["ephemeris_block_s"]
+        next_eph = np.ceil(t_start / eph_step) * eph_step
+        counts = {t.name: 0 for t in RAW_TOPICS}
+        n_firings = 0
+        event_index = 0
+        clock_stats: dict[int, list] = {}
+        bar = _progress(days, progress)
+        frame_ticks = first_frame
+        while True:
+            chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
+            if chunk_start_utc >= t_end:
+                break
+            clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
+                         keep_from=chunk_start_utc - 3600.0)
+            end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
+            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+            n_frames = chunk_frames
+            if end_utc > t_end:  # last chunk: whole formats up to the end
+                n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
+                n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
+                end_ticks = frame_ticks + n_frames * FRAME_TICKS
+                end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+            messages = []
+
+            # -- attitude, gyros, thrusters ----------------------------------------------------
+            chunk = attitude.run(frame_ticks, n_frames)
+            format_counter = np.arange(frame_ticks // FORMAT_TICKS, end_ticks // FORMAT_TICKS,
+                                       dtype=np.uint64)
+            format_obt = format_counter * np.uint64(FORMAT_TICKS)
+            utc_emit = clock.utc_s(format_obt.astype(float) / OBT_TICK_HZ)
+            sat_emit, _ = orbit.state(utc_emit)
+            chosen, _ = ground.track(utc_emit, sat_emit)
+            tagged = chosen >= 0
+            covered = (np.repeat(tagged, FRAMES_PER_FORMAT) if scenario["ground"]["drop_uncovered_telemetry"]
+                       else np.ones(n_frames, dtype=bool))
+            q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon)
+            mid_ticks = chunk.frame_ticks + FRAME_TICKS // 2
+            block_edges = chunk.frame_ticks[0] + np.arange(0, n_frames + block_frames, block_frames) * FRAME_TICKS
+            block_edges = np.minimum(block_edges, end_ticks)
+            block_edges = np.unique(block_edges)
+            frame_slices = _block_slices(chunk.frame_ticks, block_edges)
+            for sl in frame_slices:
+                keep = np.flatnonzero(covered[sl]) + sl.start
+                if keep.size:
+                    messages.append(("AttitudeBlock", chunk.mid_utc_s[keep[0]], dict(
+                        obt_ticks=mid_ticks[keep].astype(np.uint64), qx=q_rec[keep, 0],
+                        qy=q_rec[keep, 1], qz=q_rec[keep, 2], qw=q_rec[keep, 3],
+                        wx_rad_s=w_rec[keep, 0], wy_rad_s=w_rec[keep, 1], wz_rad_s=w_rec[keep, 2])))
+            temperature = clock.temperature_at(chunk.mid_utc_s)
+            series_gyro = {}
+            for gid, readout in readouts.items():
+                active = schedule.active(gid, chunk.mid_utc_s)
+                counts_g, true_rate, drift, scale = readout.read(
+                    chunk.angles, chunk.mid_utc_s, temperature, schedule.failing(gid, chunk.mid_utc_s))
+                series_gyro.update({f"gyro{gid}_true_rate_rad_s": true_rate,
+                                    f"gyro{gid}_drift_rad_s": drift.astype(np.float32),
+                                    f"gyro{gid}_noise_scale": scale.astype(np.float32),
+                                    f"gyro{gid}_active": active})
+                for sl in frame_slices:
+                    keep = np.flatnonzero(covered[sl] & active[sl]) + sl.start
+                    if keep.size:
+                        messages.append(("GyroBlock", float(clock.utc_s(chunk.frame_ticks[keep[0]] / OBT_TICK_HZ)), dict(
+                            gyro_id=gid, quantum_rad=float(scenario["gyros"]["quantum_rad"]),
+                            integration_s=float(scenario["gyros"]["integration_s"]),
+                            obt_ticks=chunk.frame_ticks[keep].astype(np.uint64), counts=counts_g[keep])))
+            fire_ticks = np.array([f.frame_ticks for f in chunk.firings], dtype=np.int64)
+            fire_frame = (fire_ticks - chunk.frame_ticks[0]) // FRAME_TICKS
+            fire_frame = np.clip(fire_frame, 0, n_frames - 1)
+            fire_seen = covered[fire_frame] if len(fire_frame) else np.zeros(0, bool)
+            for f in chunk.firings:
+                truth.firings[1].writerow([f.frame_ticks, f"{f.utc_s:.6f}", f.thruster, f.units,
+                                           *(f"{v:.6e}" for v in f.delta_omega)])
+            n_firings += len(chunk.firings)
+            for sl in _block_slices(fire_ticks, block_edges):
+                idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
+                if idx:
+                    messages.append(("ThrusterBlock", chunk.firings[idx[0]].utc_s, dict(
+                        obt_ticks=fire_ticks[idx].astype(np.uint64),
+                        thruster=np.array([chunk.firings[i].thruster for i in idx], np.uint8),
+                        on_time_units=np.array([chunk.firings[i].units for i in idx], np.uint16))))
+
+            # -- time tags ---------------------------------------------------------------------
+            keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)
+            tag_counter = format_counter[keep]
+            format_edges = block_edges // FORMAT_TICKS
+            stations = np.asarray(stations)
+            for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
+                if sl.stop > sl.start:
+                    messages.append(("TimeTagBlock", float(utc_emit[keep][sl.start]), dict(
+                        format_counter=tag_counter[sl], obt_ticks=tag_counter[sl] * np.uint64(FORMAT_TICKS),
+                        gst_utc_s=gst[sl], reported_delay_s=reported[sl], station=stations[sl].tolist())))
+
+            # -- ephemeris ---------------------------------------------------------------------
+            eph_t = np.arange(next_eph, min(end_utc, t_end + eph_step), eph_step)
+            if eph_t.size:
+                next_eph = eph_t[-1] + eph_step
+                pos, vel = orbit.state(eph_t)
+                for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
+                                                        eph_t[-1] + 2 * eph_block, eph_block)):
+                    if sl.stop > sl.start:
+                        messages.append(("EphemerisBlock", float(eph_t[sl.start]), dict(
+                            utc_s=eph_t[sl], x_m=pos[sl, 0], y_m=pos[sl, 1], z_m=pos[sl, 2],
+                            vx_m_s=vel[sl, 0], vy_m_s=vel[sl, 1], vz_m_s=vel[sl, 2])))
+
+            # -- operations events -------------------------------------------------------------
+            while event_index < len(events) and events[event_index].utc_s < end_utc:
+                e = events[event_index]
+                messages.append(("OperationsEvent", e.utc_s, dict(kind=e.kind, utc_s=e.utc_s,
+                                                                   gyro_id=e.gyro_id, detail=e.detail)))
+                event_index += 1
+
+            for type_name, stamp, fields in sorted(messages, key=lambda m: m[1]):
+                topic = TOPIC[type_name]
+                yield (topic.name, int(round(stamp * 1e9)),
+                       cdr.encode(topic.type, stamp_utc_s=stamp, **fields))
+                counts[topic.name] += 1
+
+            clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)
+            _accumulate_orbit_clock(clock_stats, orbit.orbit_number(clock.t[clock_sel]),
+                                    clock.rate[clock_sel], clock.temperature[clock_sel])
+            if scenario["truth_series"]:
+                truth.series(
+                    frame_obt_ticks=chunk.frame_ticks, mid_utc_s=chunk.mid_utc_s, w_true_rad_s=chunk.w_mid,
+                    q_true=chunk.q_mid, rotor_momentum_nms=chunk.rotor_momentum.astype(np.float32),
+                    spin_phase_rad=chunk.spin_phase, sunlit=chunk.sunlit,
+                    sun_distance_au=chunk.sun_distance_au, error_rad=chunk.error, covered=covered,
+                    **{f"torque_{k}_nm": v.astype(np.float32) for k, v in chunk.torque_parts.items()},
+                    **series_gyro,
+                    format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
+                    tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
+                    clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
+                    clock_rate=clock.rate[clock_sel],
+                    clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
+            bar.update(min(end_utc, t_end) - chunk_start_utc)
+            frame_ticks = end_ticks
+        bar.close()
+        truth.close()
+        _write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
+                            readouts, attitude, t_start, t_end)
+        self.summary = {"messages": counts, "firings": n_firings, "passes": len(ground.passes),
+                        "lockins": sum(1 for p in ground.passes if p.lockin_s),
+                        "truth": str(self.truth_dir)}
+
+
 def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
              overrides: dict | None = None, progress: bool = True) -> dict:
-    """Simulate ``days`` of mission from ``start``; returns a summary dict."""
+    """Simulate ``days`` of mission from ``start`` into out/raw (bag) and out/truth; returns a
+    summary dict."""
     out = pathlib.Path(out)
-    scenario = load(scenario_path, overrides)
-    start = start or str(scenario["start"])
-    t_start = utc_s_from_iso(start)
-    t_end = t_start + days * DAY_S
-    streams = np.random.SeedSequence(seed).spawn(8)
-    rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
-    orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
-    clock = ThermalClock(scenario, orbit, t_start)
-    schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
-    ground = GroundSegment(scenario, rng_ground)
-    attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
-    gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
-    readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
-                for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
-    events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
-
-    (out / "truth").mkdir(parents=True, exist_ok=True)
-    truth = TruthWriter(out / "truth")
-    writer = BagWriter(out / "raw")
-    for topic in RAW_TOPICS:
-        writer.add_topic(topic.name, topic.type, [topic.qos])
-
-    block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
-                                                    / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
-    chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
-    obt0 = int(scenario["clock"]["obt_start_ticks"])
-    first_frame = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
-    eph_step = scenario["orbit"]["ephemeris_step_s"]
-    eph_block = scenario["ephemeris_block_s"]
-    next_eph = np.ceil(t_start / eph_step) * eph_step
-    counts = {t.name: 0 for t in RAW_TOPICS}
-    n_firings = 0
-    event_index = 0
-    clock_stats: dict[int, list] = {}
-    bar = _progress(days, progress)
-    frame_ticks = first_frame
-    while True:
-        chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
-        if chunk_start_utc >= t_end:
-            break
-        clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
-                     keep_from=chunk_start_utc - 3600.0)
-        end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
-        end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
-        n_frames = chunk_frames
-        if end_utc > t_end:  # last chunk: whole formats up to the end
-            n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
-            n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
-            end_ticks = frame_ticks + n_frames * FRAME_TICKS
-            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
-        messages = []
-
-        # -- attitude, gyros, thrusters ----------------------------------------------------
-        chunk = attitude.run(frame_ticks, n_frames)
-        format_counter = np.arange(frame_ticks // FORMAT_TICKS, end_ticks // FORMAT_TICKS,
-                                   dtype=np.uint64)
-        format_obt = format_counter * np.uint64(FORMAT_TICKS)
-        utc_emit = clock.utc_s(format_obt.astype(float) / OBT_TICK_HZ)
-        sat_emit, _ = orbit.state(utc_emit)
-        chosen, _ = ground.track(utc_emit, sat_emit)
-        tagged = chosen >= 0
-        covered = (np.repeat(tagged, FRAMES_PER_FORMAT) if scenario["ground"]["drop_uncovered_telemetry"]
-                   else np.ones(n_frames, dtype=bool))
-        q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon)
-        mid_ticks = chunk.frame_ticks + FRAME_TICKS // 2
-        block_edges = chunk.frame_ticks[0] + np.arange(0, n_frames + block_frames, block_frames) * FRAME_TICKS
-        block_edges = np.minimum(block_edges, end_ticks)
-        block_edges = np.unique(block_edges)
-        frame_slices = _block_slices(chunk.frame_ticks, block_edges)
-        for sl in frame_slices:
-            keep = np.flatnonzero(covered[sl]) + sl.start
-            if keep.size:
-                messages.append(("AttitudeBlock", chunk.mid_utc_s[keep[0]], dict(
-                    obt_ticks=mid_ticks[keep].astype(np.uint64), qx=q_rec[keep, 0],
-                    qy=q_rec[keep, 1], qz=q_rec[keep, 2], qw=q_rec[keep, 3],
-                    wx_rad_s=w_rec[keep, 0], wy_rad_s=w_rec[keep, 1], wz_rad_s=w_rec[keep, 2])))
-        temperature = clock.temperature_at(chunk.mid_utc_s)
-        series_gyro = {}
-        for gid, readout in readouts.items():
-            active = schedule.active(gid, chunk.mid_utc_s)
-            counts_g, true_rate, drift, scale = readout.read(
-                chunk.angles, chunk.mid_utc_s, temperature, schedule.failing(gid, chunk.mid_utc_s))
-            series_gyro.update({f"gyro{gid}_true_rate_rad_s": true_rate,
-                                f"gyro{gid}_drift_rad_s": drift.astype(np.float32),
-                                f"gyro{gid}_noise_scale": scale.astype(np.float32),
-                                f"gyro{gid}_active": active})
-            for sl in frame_slices:
-                keep = np.flatnonzero(covered[sl] & active[sl]) + sl.start
-                if keep.size:
-                    messages.append(("GyroBlock", float(clock.utc_s(chunk.frame_ticks[keep[0]] / OBT_TICK_HZ)), dict(
-                        gyro_id=gid, quantum_rad=float(scenario["gyros"]["quantum_rad"]),
-                        integration_s=float(scenario["gyros"]["integration_s"]),
-                        obt_ticks=chunk.frame_ticks[keep].astype(np.uint64), counts=counts_g[keep])))
-        fire_ticks = np.array([f.frame_ticks for f in chunk.firings], dtype=np.int64)
-        fire_frame = (fire_ticks - chunk.frame_ticks[0]) // FRAME_TICKS
-        fire_frame = np.clip(fire_frame, 0, n_frames - 1)
-        fire_seen = covered[fire_frame] if len(fire_frame) else np.zeros(0, bool)
-        for f in chunk.firings:
-            truth.firings[1].writerow([f.frame_ticks, f"{f.utc_s:.6f}", f.thruster, f.units,
-                                       *(f"{v:.6e}" for v in f.delta_omega)])
-        n_firings += len(chunk.firings)
-        for sl in _block_slices(fire_ticks, block_edges):
-            idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
-            if idx:
-                messages.append(("ThrusterBlock", chunk.firings[idx[0]].utc_s, dict(
-                    obt_ticks=fire_ticks[idx].astype(np.uint64),
-                    thruster=np.array([chunk.firings[i].thruster for i in idx], np.uint8),
-                    on_time_units=np.array([chunk.firings[i].units for i in idx], np.uint16))))
-
-        # -- time tags ---------------------------------------------------------------------
-        keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)
-        tag_counter = format_counter[keep]
-        format_edges = block_edges // FORMAT_TICKS
-        stations = np.asarray(stations)
-        for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
-            if sl.stop > sl.start:
-                messages.append(("TimeTagBlock", float(utc_emit[keep][sl.start]), dict(
-                    format_counter=tag_counter[sl], obt_ticks=tag_counter[sl] * np.uint64(FORMAT_TICKS),
-                    gst_utc_s=gst[sl], reported_delay_s=reported[sl], station=stations[sl].tolist())))
-
-        # -- ephemeris ---------------------------------------------------------------------
-        eph_t = np.arange(next_eph, min(end_utc, t_end + eph_step), eph_step)
-        if eph_t.size:
-            next_eph = eph_t[-1] + eph_step
-            pos, vel = orbit.state(eph_t)
-            for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
-                                                    eph_t[-1] + 2 * eph_block, eph_block)):
-                if sl.stop > sl.start:
-                    messages.append(("EphemerisBlock", float(eph_t[sl.start]), dict(
-                        utc_s=eph_t[sl], x_m=pos[sl, 0], y_m=pos[sl, 1], z_m=pos[sl, 2],
-                        vx_m_s=vel[sl, 0], vy_m_s=vel[sl, 1], vz_m_s=vel[sl, 2])))
-
-        # -- operations events -------------------------------------------------------------
-        while event_index < len(events) and events[event_index].utc_s < end_utc:
-            e = events[event_index]
-            messages.append(("OperationsEvent", e.utc_s, dict(kind=e.kind, utc_s=e.utc_s,
-                                                               gyro_id=e.gyro_id, detail=e.detail)))
-            event_index += 1
-
-        for type_name, stamp, fields in sorted(messages, key=lambda m: m[1]):
-            topic = TOPIC[type_name]
-            writer.write(topic.name, cdr.encode(topic.type, stamp_utc_s=stamp, **fields),
-                         int(round(stamp * 1e9)))
-            counts[topic.name] += 1
-
-        clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)
-        _accumulate_orbit_clock(clock_stats, orbit.orbit_number(clock.t[clock_sel]),
-                                clock.rate[clock_sel], clock.temperature[clock_sel])
-        if scenario["truth_series"]:
-            truth.series(
-                frame_obt_ticks=chunk.frame_ticks, mid_utc_s=chunk.mid_utc_s, w_true_rad_s=chunk.w_mid,
-                q_true=chunk.q_mid, rotor_momentum_nms=chunk.rotor_momentum.astype(np.float32),
-                spin_phase_rad=chunk.spin_phase, sunlit=chunk.sunlit,
-                sun_distance_au=chunk.sun_distance_au, error_rad=chunk.error, covered=covered,
-                **{f"torque_{k}_nm": v.astype(np.float32) for k, v in chunk.torque_parts.items()},
-                **series_gyro,
-                format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
-                tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
-                clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
-                clock_rate=clock.rate[clock_sel],
-                clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
-        bar.update(min(end_utc, t_end) - chunk_start_utc)
-        frame_ticks = end_ticks
-    bar.close()
-    writer.close()
-    truth.close()
-    _write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
-                        readouts, attitude, t_start, t_end)
-    return {"messages": counts, "firings": n_firings, "passes": len(ground.passes),
-            "lockins": sum(1 for p in ground.passes if p.lockin_s), "bag": str(out / "raw"),
-            "truth": str(out / "truth")}
+    stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress)
+    with BagWriter(out / "raw") as writer:
+        for topic in RAW_TOPICS:
+            writer.add_topic(topic.name, topic.type, [topic.qos])
+        for topic, stamp_ns, data in stream:
+            writer.write(topic, data, stamp_ns)
+    return {**stream.summary, "bag": str(out / "raw")}
 
 
 def _accumulate_orbit_clock(stats, orbits, rate, temperature):

@@ -1,0 +1,220 @@
+"""Playback core of the replay node (no ROS here): sources, selection, pacing and credits.
+
+Pacing: in ``afap`` mode a message goes out only when every flow-controlled consumer of its
+topic has fewer than ``window`` messages outstanding (credits), never on a sleep; at a
+real-time factor a message goes out when the wall clock reaches its data time. Pause, resume,
+seek, a new rate and play-next re-anchor the data-time/wall-time mapping.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import re
+import tempfile
+import time
+from typing import Iterator
+
+from .bag import BagReader
+from .bag.compat import Translator, same_layout
+from .topics import BY_NAME, RAW_QOS
+
+
+@dataclasses.dataclass
+class Item:
+    topic: str
+    type: str
+    stamp_ns: int
+    data: bytes
+
+
+@dataclasses.dataclass
+class Selection:
+    topics: list[str] = dataclasses.field(default_factory=list)
+    regex: str = ""
+    exclude_regex: str = ""
+
+    def __post_init__(self):
+        self._regex = re.compile(self.regex) if self.regex else None
+        self._exclude = re.compile(self.exclude_regex) if self.exclude_regex else None
+
+    def __call__(self, topic: str) -> bool:
+        if self.topics and topic not in self.topics and not (self._regex and self._regex.search(topic)):
+            return False
+        if not self.topics and self._regex and not self._regex.search(topic):
+            return False
+        return not (self._exclude and self._exclude.search(topic))
+
+
+class BagSource:
+    """Messages of a bag in log-time order, translated where the bag's schema is not the
+    installed one (``notes`` says which topics and how, once)."""
+
+    def __init__(self, path, selection: Selection):
+        self.reader = BagReader(path)
+        self.notes: list[str] = list(self.reader.warnings)
+        self.topics: dict[str, str] = {}
+        self.qos: dict[str, list] = {}
+        self.translators: dict[str, Translator] = {}
+        for info in self.reader.topics.values():
+            if not selection(info.name):
+                continue
+            if not info.type:
+                self.notes.append(f"topic {info.name}: no schema in the bag; skipped")
+                continue
+            try:
+                from .convert import message_class
+                message_class(info.type)
+            except (ImportError, AttributeError, ValueError):
+                self.notes.append(f"topic {info.name}: type {info.type} is not installed; skipped")
+                continue
+            self.topics[info.name] = info.type
+            self.qos[info.name] = info.qos
+            if not same_layout(info.msgdef, info.type):
+                translator = Translator(info.type, info.msgdef)
+                self.translators[info.name] = translator
+                self.notes.append(f"topic {info.name}: bag schema of {info.type} differs from "
+                                  f"the installed one; {translator.describe()}")
+        counts = [self.reader.topics[t].message_count for t in self.topics]
+        self.total = sum(counts)
+        self._bounds: tuple[int, int] | None = None
+
+    def bounds(self) -> tuple[int, int]:
+        """(first, last) log time of the selected topics, ns."""
+        if self._bounds is None:
+            meta = self.reader.metadata
+            if meta and meta.get("message_count"):
+                start = int(meta["starting_time"]["nanoseconds_since_epoch"])
+                self._bounds = (start, start + int(meta["duration"]["nanoseconds"]))
+            else:
+                stamps = [m.log_time_ns for m in self.reader.messages(self.topics)]
+                self._bounds = (min(stamps), max(stamps)) if stamps else (0, 0)
+        return self._bounds
+
+    def items(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Item]:
+        for raw in self.reader.messages(self.topics, start_ns=start_ns, end_ns=end_ns):
+            data = raw.data
+            translate = self.translators.get(raw.topic)
+            if translate is not None:
+                data = translate(data)
+            yield Item(raw.topic, raw.type, raw.log_time_ns, data)
+
+
+class SimSource:
+    """The simulator generating on the fly (its truth goes to ``truth_dir``)."""
+
+    def __init__(self, days: float, seed: int, start: str | None, scenario: str | None,
+                 truth_dir: str | None, selection: Selection):
+        from .topics import RAW_TOPICS
+        self._tmp = None
+        if not truth_dir:
+            self._tmp = tempfile.TemporaryDirectory(prefix="hipcal-replay-truth-")
+            truth_dir = self._tmp.name
+        self.args = (pathlib.Path(truth_dir), days, seed, start or None, scenario or None)
+        self.topics = {t.name: t.type for t in RAW_TOPICS if selection(t.name)}
+        self.qos = {t.name: [t.qos.as_dict()] for t in RAW_TOPICS}
+        self.notes = [f"simulating {days:g} days (seed {seed}); truth in {truth_dir}"]
+        self.total = 0
+        self.translators = {}
+        self._days = days
+
+    def bounds(self):
+        return (0, int(self._days * 86400e9))
+
+    def items(self, start_ns=None, end_ns=None):
+        from .sim.run import MissionStream
+        stream = MissionStream(*self.args)
+        first = None
+        for topic, stamp_ns, data in stream:
+            first = stamp_ns if first is None else first
+            if topic not in self.topics:
+                continue
+            if start_ns is not None and stamp_ns - first < start_ns:
+                continue
+            if end_ns is not None and stamp_ns - first >= end_ns:
+                return
+            yield Item(topic, self.topics[topic], stamp_ns, data)
+
+
+def qos_for(topic: str, bag_qos: list) -> dict:
+    """Offered QoS to replay a topic with: the contract's, else the bag's, else raw QoS."""
+    if topic in BY_NAME:
+        return BY_NAME[topic].qos.as_dict()
+    if bag_qos:
+        return bag_qos[0]
+    return RAW_QOS.as_dict()
+
+
+class Credits:
+    """Per topic: messages published and what each flow-controlled consumer has processed."""
+
+    def __init__(self, window: int):
+        self.window = window
+        self.published: dict[str, int] = {}
+        self.processed: dict[str, dict[str, int]] = {}
+        self.final: set[tuple[str, str]] = set()
+
+    def ack(self, node: str, topic: str, processed: int, final: bool = False) -> None:
+        consumers = self.processed.setdefault(topic, {})
+        consumers[node] = max(consumers.get(node, 0), int(processed))
+        if final:
+            self.final.add((node, topic))
+
+    def consumers(self) -> set[str]:
+        return {node for c in self.processed.values() for node in c}
+
+    def outstanding(self, topic: str) -> int:
+        """Messages of ``topic`` published but not yet processed by the slowest consumer
+        (consumers that said they stop do not hold the stream back)."""
+        consumers = {n: p for n, p in self.processed.get(topic, {}).items()
+                     if (n, topic) not in self.final}
+        if not consumers:
+            return 0
+        return self.published.get(topic, 0) - min(consumers.values())
+
+    def may_publish(self, topic: str) -> bool:
+        return self.outstanding(topic) < self.window
+
+    def sent(self, topic: str) -> None:
+        self.published[topic] = self.published.get(topic, 0) + 1
+
+    def drained(self) -> bool:
+        return all(self.outstanding(t) <= 0 for t in self.published)
+
+
+class Clock:
+    """Data time <-> wall time at a rate; rate 0 = as fast as possible."""
+
+    def __init__(self, rate: float):
+        self.rate = rate
+        self.anchor_wall = None
+        self.anchor_data_ns = None
+
+    def anchor(self, data_ns: int, wall: float | None = None) -> None:
+        self.anchor_data_ns = data_ns
+        self.anchor_wall = time.monotonic() if wall is None else wall
+
+    def due(self, data_ns: int) -> float:
+        """Seconds until ``data_ns`` is due (<= 0: due now)."""
+        if self.rate <= 0 or self.anchor_wall is None:
+            return 0.0
+        return self.anchor_wall + (data_ns - self.anchor_data_ns) * 1e-9 / self.rate - time.monotonic()
+
+    def now_data_ns(self) -> int | None:
+        if self.anchor_wall is None:
+            return None
+        if self.rate <= 0:
+            return self.anchor_data_ns
+        return int(self.anchor_data_ns + (time.monotonic() - self.anchor_wall) * self.rate * 1e9)
+
+
+def parse_rate(value) -> float:
+    """'afap' (or 0) -> 0.0; a positive number -> that factor."""
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text in ("afap", "max", "0", ""):
+            return 0.0
+        value = float(text)
+    value = float(value)
+    if value < 0:
+        raise ValueError(f"rate must be positive or 'afap', not {value}")
+    return value

@@ -1,0 +1,6 @@
+# Credit of a flow-controlled consumer (replay paces itself on these, never on sleep).
+std_msgs/Header header
+string node                 # fully qualified name of the consuming node
+string topic                # topic the count is for
+uint64 processed            # messages of that topic processed since the consumer started
+bool final                  # true in the consumer's last ack (it is shutting down)

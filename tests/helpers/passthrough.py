@@ -1,0 +1,32 @@
+"""Test-only stand-in for a calibration node: consumes every raw topic as a flow-controlled
+consumer (optionally slowly) and publishes, per input block, a solution-style count."""
+import time
+
+from hipcal_msgs.msg import StationDelayCalibration
+
+from hipcal_ros.convert import message_class
+from hipcal_ros.nodes import qos
+from hipcal_ros.nodes.base import HipcalNode
+from hipcal_ros.topics import RAW_TOPICS
+
+OUT_TOPIC = "/hipcal/test/passthrough"
+
+
+class PassThrough(HipcalNode):
+    def __init__(self, **kwargs):
+        super().__init__("passthrough", **kwargs)
+        self.delay_s = self.param("delay_s", 0.0, "Sleep this long per message (a slow consumer)")
+        self.pub = self.create_publisher(StationDelayCalibration, OUT_TOPIC, qos.SOLUTION)
+        self.seen = 0
+        for topic in RAW_TOPICS:
+            self.subscribe_flow(message_class(topic.type), topic.name, self.on_block)
+
+    def on_block(self, msg):
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        self.seen += 1
+        self.counters["seen"] += 1
+
+    def finish(self):
+        # the last "solution": how many blocks this node processed
+        self.pub.publish(StationDelayCalibration(station="ALL", n_samples=self.seen))
