@@ -1,0 +1,104 @@
+"""Helpers for tests that start node processes and talk to them over real DDS."""
+import os
+import pathlib
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from hipcal_ros.bag import BagWriter, cdr
+from hipcal_ros.topics import RAW_QOS
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+SAMPLE = REPO / "bags" / "sample" / "raw"
+TAGS = "/hipparcos/tm/time_tags"
+BASE_S = 631_152_000.0
+
+
+def env():
+    e = dict(os.environ)
+    e["PYTHONPATH"] = os.pathsep.join([str(REPO / "tests"), e.get("PYTHONPATH", "")])
+    return e
+
+
+def start_node(node, *ros_args, log=None):
+    """Start ``node`` (registry name or module:Class) as a process."""
+    cmd = [sys.executable, "-m", "hipcal_ros.nodes.launcher", node, "--ros-args", *ros_args]
+    return subprocess.Popen(cmd, env=env(), stdout=log or subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def finish(proc, timeout=60):
+    """Output and exit code of a process (killed if it overstays)."""
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise AssertionError(f"process did not end in {timeout} s:\n{out}")
+    return out, proc.returncode
+
+
+def tag_bag(path, n, spacing_s=1.0):
+    """A bag of ``n`` one-format TimeTagBlocks ``spacing_s`` apart (format counter = index)."""
+    with BagWriter(path) as writer:
+        writer.add_topic(TAGS, "hipcal_msgs/msg/TimeTagBlock", [RAW_QOS])
+        for k in range(n):
+            t = BASE_S + k * spacing_s
+            writer.write(TAGS, cdr.encode(
+                "hipcal_msgs/msg/TimeTagBlock", stamp_utc_s=t, format_counter=[k],
+                obt_ticks=[k * 2457600], gst_utc_s=[t], reported_delay_s=[0.01],
+                station=["ODW"]), int(t * 1e9))
+    return path
+
+
+class Spinner:
+    """An rclpy node of the test process, spun in a background thread."""
+
+    def __init__(self, name="tester"):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, srv_type, name, request=None, timeout=20.0):
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
+        future = client.call_async(request or srv_type.Request())
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert future.done(), f"{name} did not answer"
+        return future.result()
+
+    def close(self):
+        self._stop.set()
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def wait_until(condition, timeout=30.0, step=0.01):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(step)
+    return condition()
+
+
+def stamps(messages):
+    return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages])

@@ -1,0 +1,281 @@
+"""Replay, recorder and reprocess between real processes over DDS."""
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from hipcal_msgs.msg import StationDelayCalibration, TimeTagBlock
+from hipcal_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from std_srvs.srv import Trigger
+
+from helpers.rosproc import (BASE_S, SAMPLE, TAGS, Spinner, env, finish, stamps, start_node,
+                             tag_bag, wait_until)
+from hipcal_ros.bag import BagReader
+from hipcal_ros.nodes import qos
+from hipcal_ros.topics import RAW_TOPICS
+
+RAW = [t.name for t in RAW_TOPICS]
+
+
+def topics_arg(names):
+    return f"topics:=[{','.join(names)}]"
+
+
+def record(bag_out, *extra):
+    return start_node("recorder", "-p", f"output:={bag_out}", "-p", topics_arg(RAW), *extra)
+
+
+@pytest.fixture
+def spinner():
+    s = Spinner()
+    yield s
+    s.close()
+
+
+def test_replay_to_recorder_round_trip_is_message_for_message(tmp_path):
+    out = tmp_path / "copy"
+    recorder = record(out)
+    replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p", "expect_consumers:=[/recorder]")
+    replay_log, code = finish(replay, 120)
+    assert code == 0, replay_log
+    assert "replay finished: 1384 message(s)" in replay_log
+    recorder.send_signal(signal.SIGINT)
+    recorder_log, code = finish(recorder)
+    assert code == 0, recorder_log
+    original = [(raw.topic, raw.type, msg) for raw, msg in BagReader(SAMPLE).decoded()]
+    # publish_time holds the replay's source timestamps: their order is the publish order
+    # (bytes may differ in the CDR payload's trailing alignment padding only: compare values)
+    reader = BagReader(out)
+    got = sorted(reader.decoded(), key=lambda pair: pair[0].publish_time_ns)
+    assert [(raw.topic, raw.type, msg) for raw, msg in got] == original
+    for info in reader.topics.values():
+        assert info.qos and info.qos[0]["reliability"] == "reliable"
+        assert info.type_hash.startswith("RIHS01_")
+    with AnyReader([out]) as independent:
+        assert sum(c.msgcount for c in independent.connections) == len(original)
+        decoded = [independent.deserialize(raw, c.msgtype) for c, _, raw in independent.messages()]
+    assert len(decoded) == len(original)
+
+
+def test_rate_100x_within_2_percent_over_a_minute(tmp_path, spinner):
+    bag = tag_bag(tmp_path / "tags", 121, spacing_s=0.5)  # 60 s of data
+    arrivals = []
+    spinner.node.create_subscription(
+        TimeTagBlock, TAGS, lambda m: arrivals.append((time.monotonic(), stamps([m])[0])), qos.RAW)
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=100.0", "-p", "delay:=1.5")
+    log, code = finish(replay, 60)
+    assert code == 0, log
+    assert wait_until(lambda: len(arrivals) == 121, 10), f"{len(arrivals)} of 121"
+    wall = arrivals[-1][0] - arrivals[0][0]
+    data = arrivals[-1][1] - arrivals[0][1]
+    assert data == pytest.approx(60.0)
+    assert data / wall == pytest.approx(100.0, rel=0.02)
+
+
+def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
+    bag = tag_bag(tmp_path / "tags", 600, spacing_s=1.0)
+    got = []
+    spinner.node.create_subscription(TimeTagBlock, TAGS, lambda m: got.append(stamps([m])[0]),
+                                     qos.RAW)
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=5.0", "-p", "start_paused:=true")
+    try:
+        assert spinner.call(IsPaused, "/replay/is_paused").paused
+        time.sleep(0.5)
+        assert got == []
+        assert spinner.call(PlayNext, "/replay/play_next").success
+        assert wait_until(lambda: len(got) == 1, 5) and got[0] == BASE_S
+        time.sleep(0.3)
+        assert len(got) == 1  # still paused
+        assert spinner.call(Trigger, "/replay/resume").success
+        assert not spinner.call(IsPaused, "/replay/is_paused").paused
+        assert wait_until(lambda: len(got) >= 4, 5)
+        assert spinner.call(Trigger, "/replay/toggle_paused").success
+        assert spinner.call(IsPaused, "/replay/is_paused").paused
+        time.sleep(0.3)
+        n = len(got)
+        time.sleep(0.5)
+        assert len(got) == n  # nothing while paused
+        assert spinner.call(SetRate, "/replay/set_rate", SetRate.Request(rate=50.0)).success
+        assert spinner.call(GetRate, "/replay/get_rate").rate == 50.0
+        assert not spinner.call(SetRate, "/replay/set_rate", SetRate.Request(rate=-1.0)).success
+        target = BASE_S + 400.0
+        assert spinner.call(Seek, "/replay/seek", Seek.Request(utc_s=target)).success
+        assert not spinner.call(Seek, "/replay/seek", Seek.Request(utc_s=BASE_S + 1e6)).success
+        assert spinner.call(Trigger, "/replay/pause").success is True
+        assert spinner.call(Trigger, "/replay/resume").success
+        assert wait_until(lambda: got[-1] >= target, 10)
+        after = [t for t in got[n:]]
+        assert after[0] == target and np.all(np.diff(after) == 1.0)
+        # 50x: 10 messages a wall second
+        k, t0 = len(got), time.monotonic()
+        time.sleep(1.0)
+        rate = (len(got) - k) / (time.monotonic() - t0)
+        assert 35 < rate < 65
+        assert spinner.call(Trigger, "/replay/stop").success
+    finally:
+        log, code = finish(replay, 30)
+    assert code == 0, log
+
+
+def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
+    """A deliberately slow flow-controlled consumer (2 ms a block) behind an afap replay;
+    returns how many blocks it processed (read back from its last 'solution')."""
+    from hipcal_msgs.msg import ReplayStatus
+    out = tmp_path / f"solutions_{window}"
+    status = []
+    sub = spinner.node.create_subscription(ReplayStatus, "/replay/status", status.append,
+                                           qos.REPLAY_STATUS)
+    recorder = start_node("recorder", "-p", f"output:={out}", "-p", "topics:=[/hipcal/test/passthrough]")
+    slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.002")
+    args = ["-p", f"bag:={bag}", "-p", "expect_consumers:=[/passthrough]"]
+    if window:  # the control: credits that never hold anything back
+        args += ["-p", f"window:={window}"]
+    replay = start_node("replay", *args)
+    if window:
+        assert wait_until(lambda: status and status[-1].messages_published == n, 60)
+        time.sleep(4.0)  # let the consumer work off what it kept (its queue holds 1000)
+        slow.send_signal(signal.SIGTERM)  # final credit: replay stops waiting for it
+    log, code = finish(replay, 120)
+    assert code == 0, log
+    slow.send_signal(signal.SIGTERM)
+    slow_log, code = finish(slow)
+    assert code == 0, slow_log
+    recorder.send_signal(signal.SIGTERM)
+    finish(recorder)
+    spinner.node.destroy_subscription(sub)
+    with AnyReader([out]) as reader:
+        counts = [reader.deserialize(raw, c.msgtype).n_samples for c, _, raw in reader.messages()]
+    assert len(counts) == 1
+    return counts[0]
+
+
+def test_afap_is_loss_free_with_a_slow_consumer(tmp_path, spinner):
+    n = 2500  # more than the consumer's queue (1000) holds
+    bag = tag_bag(tmp_path / "many", n, spacing_s=0.1)
+    assert run_passthrough_with_replay(tmp_path, spinner, bag, n) == n
+    # control: with credits out of the way the same consumer loses blocks
+    assert run_passthrough_with_replay(tmp_path, spinner, bag, n, window=100000) < n
+
+
+def test_replay_alone_with_params_file_and_overrides(tmp_path, spinner):
+    params = tmp_path / "replay.yaml"
+    params.write_text(f"replay:\n  ros__parameters:\n    bag: {SAMPLE}\n    rate: 5.0\n"
+                      "    start_paused: true\n")
+    replay = start_node("replay", "--params-file", str(params), "-p", "rate:=42.0")
+    try:
+        assert spinner.call(GetRate, "/replay/get_rate").rate == 42.0
+        assert spinner.call(IsPaused, "/replay/is_paused").paused
+        spinner.call(Trigger, "/replay/stop")
+    finally:
+        log, code = finish(replay, 30)
+    assert code == 0, log
+    assert "rate 42.0" in log
+
+
+def reprocess(tmp_path, *extra):
+    out = tmp_path / "solutions"
+    result = subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE),
+                             "--out", str(out), "--node", "helpers.passthrough:PassThrough",
+                             "--quiet", *extra], env=env(), capture_output=True, text=True,
+                            timeout=300)
+    return out, result
+
+
+@pytest.mark.parametrize("mode", [[], ["--single-process"]], ids=["processes", "single-process"])
+def test_reprocess_sample_bag_gives_a_readable_solutions_bag(tmp_path, mode):
+    out, result = reprocess(tmp_path, *mode)
+    assert result.returncode == 0, result.stderr
+    total = BagReader(SAMPLE).message_count
+    with AnyReader([out]) as reader:
+        topics = {c.topic for c in reader.connections}
+        solutions = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                     if c.topic == "/hipcal/test/passthrough"]
+        diagnostics = sum(1 for c, _, _ in reader.messages() if c.topic == "/diagnostics")
+    assert "/diagnostics" in topics and diagnostics > 0
+    assert [s.n_samples for s in solutions] == [total]
+    assert not any(t.startswith("/hipparcos") for t in topics)  # raw only with --record-raw
+
+
+def test_reprocess_refuses_an_existing_output(tmp_path):
+    (tmp_path / "solutions").mkdir()
+    (tmp_path / "solutions" / "x").write_text("")
+    _, result = reprocess(tmp_path)
+    assert result.returncode == 2 and "exists" in result.stderr
+
+
+OLD_ORBIT_EVENT = """std_msgs/Header header
+uint32 orbit
+string kind
+float64 utc_s
+uint64 obt_ticks
+"""
+
+
+def test_an_older_schema_bag_replays_onto_the_current_types(tmp_path):
+    """A bag from another writer whose OrbitEvent holds only the CONTRACT fields."""
+    from hipcal_ros.bag.schema import msgdef
+    header_part = msgdef("hipcal_msgs/msg/OrbitEvent").split("\n" + "=" * 80, 1)[1]
+    old_def = OLD_ORBIT_EVENT + "\n" + "=" * 80 + header_part
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(old_def, "hipcal_msgs/msg/OrbitEvent"))
+    Old = store.types["hipcal_msgs/msg/OrbitEvent"]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    bag = tmp_path / "old"
+    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/hipcal/orbit/events", "hipcal_msgs/msg/OrbitEvent",
+                                     msgdef=old_def, typestore=store)
+        for k in range(5):
+            msg = Old(header=Header(stamp=Time(sec=int(BASE_S) + k, nanosec=0), frame_id=""),
+                      orbit=100 + k, kind="apogee", utc_s=BASE_S + k, obt_ticks=k * 1000)
+            writer.write(conn, int((BASE_S + k) * 1e9), store.serialize_cdr(msg, conn.msgtype))
+    out = tmp_path / "copy"
+    recorder = start_node("recorder", "-p", f"output:={out}", "-p", "topics:=[/hipcal/orbit/events]")
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "delay:=2.0")
+    log, code = finish(replay, 60)
+    assert code == 0, log
+    assert log.count("differs from the installed one") == 1
+    assert "fields filled with defaults: altitude_m, eclipse_duration_s" in log
+    time.sleep(1.0)
+    recorder.send_signal(signal.SIGINT)
+    finish(recorder)
+    from hipcal_msgs.msg import OrbitEvent
+    from rclpy.serialization import deserialize_message
+    got = [deserialize_message(m.data, OrbitEvent) for m in BagReader(out).messages()]
+    assert [m.orbit for m in got] == [100, 101, 102, 103, 104]
+    assert all(m.kind == "apogee" and m.altitude_m == 0.0 for m in got)
+    assert [m.header.stamp.sec for m in got] == [int(BASE_S) + k for k in range(5)]
+
+
+def test_launch_file_starts_nodes_and_reports_their_end(tmp_path):
+    launch = tmp_path / "pair.yaml"
+    out = tmp_path / "rec"
+    launch.write_text(f"""nodes:
+  - node: recorder
+    parameters:
+      - {{output: {out}, topics: [{TAGS}]}}
+  - node: replay
+    name: player
+    parameters:
+      - {{bag: {tmp_path / 'tags'}, expect_consumers: [/recorder]}}
+""")
+    tag_bag(tmp_path / "tags", 50, spacing_s=1.0)
+    proc = subprocess.Popen([sys.executable, "-m", "hipcal_ros.cli", "launch", str(launch)],
+                            env=env(), stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if "node player exited with status 0" in line:
+            break
+    proc.send_signal(signal.SIGINT)  # forwarded to the recorder
+    rest = proc.communicate(timeout=60)[1]
+    text = "".join(lines) + rest
+    assert proc.returncode == 0, text
+    assert "node recorder exited with status 0" in text
+    assert BagReader(out).message_count == 50
