@@ -84,7 +84,14 @@ def _cmd_demo(args) -> int:
               f"clock rate range {rate:.2e}")
     print(f"  {summary['firings']} thruster firings, {summary['passes']} station passes, "
           f"{summary['lockins']} lock-in error(s)")
-    return 0
+    from .reprocess import calibration_nodes, reprocess
+    print(f"\nhipcal demo: reprocessing {out / 'raw'} through "
+          f"{', '.join(calibration_nodes()) or 'the replay and recorder (no calibration node yet)'}")
+    code = reprocess(out / "raw", out / "solutions", record_raw=not calibration_nodes(),
+                     progress=True)
+    if code == 0:
+        _cmd_bag_info(argparse.Namespace(path=out / "solutions"))
+    return code
 
 
 def _cmd_reprocess(args) -> int:

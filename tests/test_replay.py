@@ -279,3 +279,20 @@ def test_launch_file_starts_nodes_and_reports_their_end(tmp_path):
     assert proc.returncode == 0, text
     assert "node recorder exited with status 0" in text
     assert BagReader(out).message_count == 50
+
+
+def test_shipped_launch_examples_and_params_files_are_valid():
+    import yaml
+
+    from hipcal_ros.launch import command, load_launch
+    config = pathlib.Path(__file__).resolve().parents[1] / "hipcal_ros" / "config"
+    for path in sorted((config / "launch").glob("*.yaml")):
+        specs = load_launch(path)
+        for spec in specs:
+            for params in spec.parameters:
+                if isinstance(params, str):
+                    assert pathlib.Path(params).is_file(), f"{path}: {params}"
+            assert command(spec, pathlib.Path("/tmp"))[3] == spec.node
+    for name in ("replay", "recorder"):
+        doc = yaml.safe_load((config / f"{name}.yaml").read_text())
+        assert set(doc) == {name}

@@ -50,7 +50,7 @@ class ReplayNode(HipcalNode):
                                    min_value=0.0)
         self.paused = self.param("start_paused", False, "Start paused")
         self.delay_s = self.param("delay", 0.0, "Wait this long before playing, s", min_value=0.0)
-        self.window = self.param("window", 256, "Messages a flow-controlled consumer may have "
+        self.window = self.param("window", 512, "Messages a flow-controlled consumer may have "
                                  "outstanding per topic", min_value=1, max_value=100000)
         self.expect = [n for n in self.param(
             "expect_consumers", [""], "Fully qualified names of flow-controlled consumers to "
@@ -81,6 +81,7 @@ class ReplayNode(HipcalNode):
         self.first_ns, self.last_ns = self.source.bounds()
         self._restart(self.first_ns + int(self.start_offset_s * 1e9))
         self.published = 0
+        self._t_first = None
         self.state = ReplayStatus.STATE_PAUSED if self.paused else ReplayStatus.STATE_PLAYING
         self._wall_start = time.monotonic() + self.delay_s
         self._waiting = bool(self.expect)
@@ -134,6 +135,8 @@ class ReplayNode(HipcalNode):
         return self._next
 
     def _publish(self, item) -> None:
+        if self._t_first is None:
+            self._t_first = time.monotonic()
         self.publishers_by_topic[item.topic].publish(item.data)
         self.credits.sent(item.topic)
         self.published += 1
@@ -176,7 +179,9 @@ class ReplayNode(HipcalNode):
             return  # wait until every flow-controlled consumer has processed everything
         self.state = ReplayStatus.STATE_FINISHED
         self._status()
-        self.get_logger().info(f"replay finished: {self.published} message(s)")
+        played_s = time.monotonic() - (self._t_first or time.monotonic())
+        self.get_logger().info(f"replay finished: {self.published} message(s) in {played_s:.2f} s "
+                               f"({self.published / max(played_s, 1e-9):.0f} msg/s)")
         if self.exit_when_done:
             self.done = True
 
