@@ -135,18 +135,23 @@ def stamp_to_utc_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def utc_s_to_stamp(utc_s: float, stamp=None):
-    """UTC POSIX s -> builtin_interfaces/Time (fills ``stamp`` when given)."""
+def split_stamp(utc_s: float) -> tuple[int, int]:
+    """UTC POSIX s -> (sec, nanosec) of a builtin_interfaces/Time."""
     if not math.isfinite(utc_s):
         raise BlockError("builtin_interfaces/msg/Time", "sec", f"non-finite time {utc_s}")
-    if stamp is None:
-        from builtin_interfaces.msg import Time
-        stamp = Time()
     sec = math.floor(utc_s)
     nanosec = int(round((utc_s - sec) * 1e9))
     if nanosec >= 1_000_000_000:
         sec, nanosec = sec + 1, nanosec - 1_000_000_000
-    stamp.sec, stamp.nanosec = int(sec), nanosec
+    return int(sec), nanosec
+
+
+def utc_s_to_stamp(utc_s: float, stamp=None):
+    """UTC POSIX s -> builtin_interfaces/Time (fills ``stamp`` when given)."""
+    if stamp is None:
+        from builtin_interfaces.msg import Time
+        stamp = Time()
+    stamp.sec, stamp.nanosec = split_stamp(utc_s)
     return stamp
 
 

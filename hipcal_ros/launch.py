@@ -15,7 +15,6 @@ A launch file::
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 import signal
 import subprocess

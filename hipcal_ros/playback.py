@@ -16,6 +16,7 @@ from typing import Iterator
 
 from .bag import BagReader
 from .bag.compat import Translator, same_layout
+from .convert import message_class
 from .topics import BY_NAME, RAW_QOS
 
 
@@ -62,7 +63,6 @@ class BagSource:
                 self.notes.append(f"topic {info.name}: no schema in the bag; skipped")
                 continue
             try:
-                from .convert import message_class
                 message_class(info.type)
             except (ImportError, AttributeError, ValueError):
                 self.notes.append(f"topic {info.name}: type {info.type} is not installed; skipped")

@@ -1,5 +1,4 @@
 """rosbag2 MCAP: what we write, independent readers read with every field equal, and back."""
-import pathlib
 
 import numpy as np
 import pytest
@@ -11,7 +10,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from helpers.compare import assert_same, plain
+from helpers.compare import assert_same
 from helpers.samples import MSG_TYPES, sample
 from hipcal_ros.bag import BagReader, BagReadError, BagWriter
 from hipcal_ros.bag.schema import msgdef, type_hash

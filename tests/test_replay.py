@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from hipcal_msgs.msg import StationDelayCalibration, TimeTagBlock
+from hipcal_msgs.msg import TimeTagBlock
 from hipcal_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter

@@ -2,11 +2,9 @@
 wrote (rosbags) and the truth beside it."""
 import csv
 import glob
-import pathlib
 
 import numpy as np
 import pytest
-import yaml
 from rosbags.highlevel import AnyReader
 
 from hipcal_ros.mission.constants import (ARCSEC_RAD, C_LIGHT_M_S, FRAME_TICKS, MAS_RAD,

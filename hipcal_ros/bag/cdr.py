@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import array
 import functools
-import math
 
 import numpy as np
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from ..convert import validated_fields
+from ..convert import split_stamp, validated_fields
 from . import schema
 
 
@@ -43,13 +42,10 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
     kwargs = {}
     for field in cls.get_fields_and_field_types():
         if field == "header":
-            sec = math.floor(stamp_utc_s) if stamp_utc_s is not None else 0
-            nanosec = int(round((stamp_utc_s - sec) * 1e9)) if stamp_utc_s is not None else 0
-            if nanosec >= 1_000_000_000:
-                sec, nanosec = sec + 1, nanosec - 1_000_000_000
+            sec, nanosec = split_stamp(stamp_utc_s) if stamp_utc_s is not None else (0, 0)
             time_cls = store.types["builtin_interfaces/msg/Time"]
             header_cls = store.types["std_msgs/msg/Header"]
-            kwargs[field] = header_cls(stamp=time_cls(sec=int(sec), nanosec=nanosec),
+            kwargs[field] = header_cls(stamp=time_cls(sec=sec, nanosec=nanosec),
                                        frame_id=frame_id)
         elif field in values:
             kwargs[field] = values[field]

@@ -7,6 +7,7 @@ import functools
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from ..convert import message_class
 from . import cdr, schema
 
 
@@ -37,14 +38,10 @@ class Translator:
         self.type_name = type_name
         self.store = get_typestore(Stores.ROS2_JAZZY)
         self.store.register(get_types_from_msg(bag_msgdef, type_name))
-        installed = _installed_fields(type_name)
-        mine = _fields_of(bag_msgdef, type_name)
-        from ..convert import message_class
         current = set(message_class(type_name).get_fields_and_field_types())
         bag_fields = set(self.store.types[type_name].__dataclass_fields__) - {"__msgtype__"}
         self.dropped = sorted(bag_fields - current)
         self.added = sorted(current - bag_fields)
-        self.changed = installed != mine
 
     def describe(self) -> str:
         parts = []

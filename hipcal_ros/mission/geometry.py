@@ -5,7 +5,7 @@ from __future__ import annotations
 import erfa
 import numpy as np
 
-from .constants import AU_M, DAY_S, R_EARTH_EQ_M
+from .constants import AU_M, R_EARTH_EQ_M
 from .timescales import tt_jd, utc_jd
 
 # -- quaternions (x, y, z, w); q rotates J2000 vectors into satellite axes ----------------

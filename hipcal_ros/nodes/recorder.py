@@ -83,7 +83,7 @@ class RecorderNode(HipcalNode):
                 continue
             self._subscribe(topic, types[0])
 
-    def _offered(self, topic: str, type_name: str):
+    def _offered(self, topic: str):
         infos = self.get_publishers_info_by_topic(topic)
         specs = [qos.spec(i.qos_profile) for i in infos]
         digest = next((_hash_text(i.topic_type_hash) for i in infos
@@ -99,7 +99,7 @@ class RecorderNode(HipcalNode):
             self.reject("unknown_type", f"topic {topic}: type {type_name} is not installed")
             self.subscribed[topic] = None
             return
-        specs, digest = self._offered(topic, type_name)
+        specs, digest = self._offered(topic)
         self.writer.add_topic(topic, type_name, specs, digest)
         # subscribe with the publishers' durability so that transient_local history arrives
         durable = any(s.durability == "transient_local" for s in specs)
