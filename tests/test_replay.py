@@ -14,8 +14,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from std_srvs.srv import Trigger
 
-from helpers.rosproc import (BASE_S, SAMPLE, TAGS, Spinner, env, finish, stamps, start_node,
-                             tag_bag, wait_until)
+from helpers.rosproc import (BASE_S, SAMPLE, TAGS, FlowCounter, Spinner, env, finish,
+                             replay_status, start_node, tag_bag, wait_until)
 from hipcal_ros.bag import BagReader
 from hipcal_ros.nodes import qos
 from hipcal_ros.topics import RAW_TOPICS
@@ -65,57 +65,57 @@ def test_replay_to_recorder_round_trip_is_message_for_message(tmp_path):
 
 def test_rate_100x_within_2_percent_over_a_minute(tmp_path, spinner):
     bag = tag_bag(tmp_path / "tags", 121, spacing_s=0.5)  # 60 s of data
-    arrivals = []
-    spinner.node.create_subscription(
-        TimeTagBlock, TAGS, lambda m: arrivals.append((time.monotonic(), stamps([m])[0])), qos.RAW)
-    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=100.0", "-p", "delay:=1.5")
+    counter = FlowCounter(spinner, TimeTagBlock, TAGS)
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=100.0",
+                        "-p", "expect_consumers:=[/tester]")
     log, code = finish(replay, 60)
     assert code == 0, log
-    assert wait_until(lambda: len(arrivals) == 121, 10), f"{len(arrivals)} of 121"
-    wall = arrivals[-1][0] - arrivals[0][0]
-    data = arrivals[-1][1] - arrivals[0][1]
+    assert len(counter.got) == 121  # replay ends only once its consumers have everything
+    wall = counter.got[-1][0] - counter.got[0][0]
+    data = counter.stamps()[-1] - counter.stamps()[0]
     assert data == pytest.approx(60.0)
     assert data / wall == pytest.approx(100.0, rel=0.02)
 
 
 def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
     bag = tag_bag(tmp_path / "tags", 600, spacing_s=1.0)
-    got = []
-    spinner.node.create_subscription(TimeTagBlock, TAGS, lambda m: got.append(stamps([m])[0]),
-                                     qos.RAW)
-    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=5.0", "-p", "start_paused:=true")
+    counter = FlowCounter(spinner, TimeTagBlock, TAGS)
+    status = replay_status(spinner)
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=5.0", "-p", "start_paused:=true",
+                        "-p", "expect_consumers:=[/tester]")
     try:
         assert spinner.call(IsPaused, "/replay/is_paused").paused
+        assert wait_until(lambda: status and status[-1].state == "paused", 30)
+        got = lambda: list(counter.stamps())  # noqa: E731
         time.sleep(0.5)
-        assert got == []
+        assert got() == []
         assert spinner.call(PlayNext, "/replay/play_next").success
-        assert wait_until(lambda: len(got) == 1, 5) and got[0] == BASE_S
+        assert wait_until(lambda: len(got()) == 1, 5) and got()[0] == BASE_S
         time.sleep(0.3)
-        assert len(got) == 1  # still paused
+        assert len(got()) == 1  # still paused
         assert spinner.call(Trigger, "/replay/resume").success
         assert not spinner.call(IsPaused, "/replay/is_paused").paused
-        assert wait_until(lambda: len(got) >= 4, 5)
+        assert wait_until(lambda: len(got()) >= 4, 5)
         assert spinner.call(Trigger, "/replay/toggle_paused").success
         assert spinner.call(IsPaused, "/replay/is_paused").paused
         time.sleep(0.3)
-        n = len(got)
+        n = len(got())
         time.sleep(0.5)
-        assert len(got) == n  # nothing while paused
+        assert len(got()) == n  # nothing while paused
         assert spinner.call(SetRate, "/replay/set_rate", SetRate.Request(rate=50.0)).success
         assert spinner.call(GetRate, "/replay/get_rate").rate == 50.0
         assert not spinner.call(SetRate, "/replay/set_rate", SetRate.Request(rate=-1.0)).success
         target = BASE_S + 400.0
         assert spinner.call(Seek, "/replay/seek", Seek.Request(utc_s=target)).success
         assert not spinner.call(Seek, "/replay/seek", Seek.Request(utc_s=BASE_S + 1e6)).success
-        assert spinner.call(Trigger, "/replay/pause").success is True
         assert spinner.call(Trigger, "/replay/resume").success
-        assert wait_until(lambda: got[-1] >= target, 10)
-        after = [t for t in got[n:]]
+        assert wait_until(lambda: got()[-1] >= target, 10)
+        after = got()[n:]
         assert after[0] == target and np.all(np.diff(after) == 1.0)
-        # 50x: 10 messages a wall second
-        k, t0 = len(got), time.monotonic()
+        # 50x: 50 messages a wall second
+        k, t0 = len(got()), time.monotonic()
         time.sleep(1.0)
-        rate = (len(got) - k) / (time.monotonic() - t0)
+        rate = (len(got()) - k) / (time.monotonic() - t0)
         assert 35 < rate < 65
         assert spinner.call(Trigger, "/replay/stop").success
     finally:
@@ -254,31 +254,37 @@ def test_an_older_schema_bag_replays_onto_the_current_types(tmp_path):
 
 
 def test_launch_file_starts_nodes_and_reports_their_end(tmp_path):
+    """Names, a namespace and the same remapping on both sides; SIGINT is forwarded."""
     launch = tmp_path / "pair.yaml"
     out = tmp_path / "rec"
     launch.write_text(f"""nodes:
   - node: recorder
+    namespace: /ground
     parameters:
       - {{output: {out}, topics: [{TAGS}]}}
+    remappings: {{{TAGS}: /remapped/tags}}
   - node: replay
     name: player
     parameters:
-      - {{bag: {tmp_path / 'tags'}, expect_consumers: [/recorder]}}
+      - {{bag: {tmp_path / 'tags'}, expect_consumers: [/ground/recorder], consumer_timeout: 20.0}}
+    remappings: {{{TAGS}: /remapped/tags}}
 """)
     tag_bag(tmp_path / "tags", 50, spacing_s=1.0)
     proc = subprocess.Popen([sys.executable, "-m", "hipcal_ros.cli", "launch", str(launch)],
-                            env=env(), stderr=subprocess.PIPE, text=True)
+                            env=env(), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     lines = []
     for line in proc.stderr:
         lines.append(line)
         if "node player exited with status 0" in line:
             break
     proc.send_signal(signal.SIGINT)  # forwarded to the recorder
-    rest = proc.communicate(timeout=60)[1]
-    text = "".join(lines) + rest
+    out_text, rest = proc.communicate(timeout=60)
+    text = "".join(lines) + rest + out_text
     assert proc.returncode == 0, text
     assert "node recorder exited with status 0" in text
-    assert BagReader(out).message_count == 50
+    assert "playing anyway" not in text  # the credits found their way through the remapping
+    reader = BagReader(out)
+    assert list(reader.topics) == ["/remapped/tags"] and reader.message_count == 50
 
 
 def test_shipped_launch_examples_and_params_files_are_valid():

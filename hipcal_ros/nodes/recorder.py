@@ -93,12 +93,14 @@ class RecorderNode(HipcalNode):
         return specs, digest
 
     def _subscribe(self, topic: str, type_name: str) -> None:
+        given = topic
         try:
             cls = message_class(type_name)
         except (ImportError, AttributeError, ValueError):
             self.reject("unknown_type", f"topic {topic}: type {type_name} is not installed")
             self.subscribed[topic] = None
             return
+        topic = self.resolve_topic_name(given)  # record what is on the graph (remaps applied)
         specs, digest = self._offered(topic)
         self.writer.add_topic(topic, type_name, specs, digest)
         # subscribe with the publishers' durability so that transient_local history arrives
@@ -118,12 +120,13 @@ class RecorderNode(HipcalNode):
             on_message_info(data, {"received_timestamp": now, "source_timestamp": now}, topic)
 
         callback = on_message_info if self.message_info else on_message
-        if topic in RAW_NAMES:
-            self.subscribed[topic] = self.subscribe_flow(cls, topic, callback, profile, raw=True,
+        if topic in RAW_NAMES or given in RAW_NAMES:
+            self.subscribed[given] = self.subscribe_flow(cls, given, callback, profile, raw=True,
                                                          with_info=self.message_info)
         else:
-            self.subscribed[topic] = self.create_subscription(cls, topic, callback, profile,
+            self.subscribed[given] = self.create_subscription(cls, given, callback, profile,
                                                               raw=True)
+        self.subscribed[topic] = self.subscribed[given]
         self.get_logger().info(f"recording {topic} ({type_name})")
 
     def diagnostic_values(self):

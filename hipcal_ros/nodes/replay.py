@@ -22,6 +22,12 @@ from .base import HipcalNode
 PUMP_PERIOD_S = 0.001
 BATCH = 256          # messages per pump at most, so that service calls stay responsive
 STATUS_PERIOD_S = 0.5
+PROGRESS_LOG_S = 10.0
+
+
+def _iso(utc_s: float) -> str:
+    import datetime as dt
+    return dt.datetime.fromtimestamp(utc_s, dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
 
 
 class ReplayNode(HipcalNode):
@@ -76,16 +82,19 @@ class ReplayNode(HipcalNode):
                     reliability=spec.get("reliability", "reliable"),
                     durability=spec.get("durability", "volatile"),
                     history=spec.get("history", "keep_last"), depth=int(spec.get("depth", 1000)))))
+        # credits name topics as the consumers see them: resolved (remapped) names
+        self._bag_topic = {pub.topic_name: topic for topic, pub in self.publishers_by_topic.items()}
         self.credits = Credits(self.window)
         self.clock = Clock(self.rate)
         self.first_ns, self.last_ns = self.source.bounds()
         self._restart(self.first_ns + int(self.start_offset_s * 1e9))
         self.published = 0
         self._t_first = None
-        self.state = ReplayStatus.STATE_PAUSED if self.paused else ReplayStatus.STATE_PLAYING
+        self._start_paused = self.paused
+        self.state = ReplayStatus.STATE_WAITING
         self._wall_start = time.monotonic() + self.delay_s
-        self._waiting = bool(self.expect)
         self._rate_mark = (time.monotonic(), None)
+        self._last_progress_log = time.monotonic()
         self.achieved_rate = 0.0
 
         self.create_subscription(FlowAck, FLOW_TOPIC.name, self._on_ack, qos.FLOW)
@@ -147,19 +156,12 @@ class ReplayNode(HipcalNode):
     # -- pacing -------------------------------------------------------------------------
     def pump(self) -> None:
         """Publish what is due and allowed; called by the timer and by every credit."""
+        if self.state == ReplayStatus.STATE_WAITING:
+            self._check_ready()
         if self.done or self.state != ReplayStatus.STATE_PLAYING:
             return
-        now = time.monotonic()
-        if now < self._wall_start:
+        if self.state == ReplayStatus.STATE_WAITING:
             return
-        if self._waiting:
-            missing = set(self.expect) - self.credits.consumers()
-            if missing and now - self._wall_start < self.consumer_timeout_s:
-                return
-            if missing:
-                self.get_logger().warning(f"consumers never announced themselves: {sorted(missing)}; "
-                                          "playing without their credits")
-            self._waiting = False
         for _ in range(BATCH):
             item = self._peek()
             if item is None:
@@ -170,6 +172,26 @@ class ReplayNode(HipcalNode):
             if self.clock.due(item.stamp_ns) > 0 or not self.credits.may_publish(item.topic):
                 return
             self._publish(item)
+
+    def _check_ready(self) -> None:
+        """Leave the waiting state once the delay is over and every expected consumer has
+        announced itself and is matched by the publishers of the topics it consumes (so that
+        no message goes out before it can arrive)."""
+        now = time.monotonic()
+        if now < self._wall_start:
+            return
+        missing = set(self.expect) - self.credits.consumers()
+        unmatched = [t for t, consumers in self.credits.processed.items()
+                     if t in self.publishers_by_topic
+                     and self.publishers_by_topic[t].get_subscription_count() < len(consumers)]
+        if (missing or unmatched) and now - self._wall_start < self.consumer_timeout_s:
+            return
+        if missing or unmatched:
+            self.get_logger().warning(
+                f"after {self.consumer_timeout_s:.0f} s: consumers not announced {sorted(missing)}, "
+                f"topics not matched {sorted(unmatched)}; playing anyway")
+        self.state = ReplayStatus.STATE_PAUSED if self._start_paused else ReplayStatus.STATE_PLAYING
+        self._status()
 
     def _at_end(self) -> None:
         if self.loop and self.published:
@@ -186,8 +208,9 @@ class ReplayNode(HipcalNode):
             self.done = True
 
     def _on_ack(self, msg: FlowAck) -> None:
-        if msg.topic in self.publishers_by_topic:
-            self.credits.ack(msg.node, msg.topic, msg.processed, msg.final)
+        topic = self._bag_topic.get(msg.topic)
+        if topic is not None:
+            self.credits.ack(msg.node, topic, msg.processed, msg.final)
             self.pump()
 
     # -- status -------------------------------------------------------------------------
@@ -212,6 +235,11 @@ class ReplayNode(HipcalNode):
                            messages_total=self.source.total)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
+        if self.state == ReplayStatus.STATE_PLAYING and now - self._last_progress_log >= PROGRESS_LOG_S:
+            self._last_progress_log = now
+            self.get_logger().info(
+                f"{100 * msg.fraction_done:5.1f} % | data {_iso(data)} UTC | "
+                f"{self.achieved_rate:,.0f}x real time | {self.published} message(s)")
 
     def diagnostic_values(self):
         return {"state": self.state, "published": self.published,
@@ -228,6 +256,9 @@ class ReplayNode(HipcalNode):
 
     # -- services -----------------------------------------------------------------------
     def _set_paused(self, paused: bool) -> None:
+        if self.state == ReplayStatus.STATE_WAITING:
+            self._start_paused = paused  # takes effect when the consumers are there
+            return
         if self.state == ReplayStatus.STATE_FINISHED:
             return
         self.state = ReplayStatus.STATE_PAUSED if paused else ReplayStatus.STATE_PLAYING
@@ -244,13 +275,17 @@ class ReplayNode(HipcalNode):
         res.success, res.message = True, "playing"
         return res
 
+    def _is_paused(self) -> bool:
+        return (self.state == ReplayStatus.STATE_PAUSED
+                or (self.state == ReplayStatus.STATE_WAITING and self._start_paused))
+
     def _srv_toggle(self, _req, res):
-        self._set_paused(self.state == ReplayStatus.STATE_PLAYING)
+        self._set_paused(not self._is_paused())
         res.success, res.message = True, self.state
         return res
 
     def _srv_is_paused(self, _req, res):
-        res.paused = self.state == ReplayStatus.STATE_PAUSED
+        res.paused = self._is_paused()
         return res
 
     def _srv_get_rate(self, _req, res):

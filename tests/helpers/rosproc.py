@@ -91,6 +91,43 @@ class Spinner:
         rclpy.try_shutdown(context=self.context)
 
 
+class FlowCounter:
+    """A flow-controlled consumer in the test process (the FlowAck protocol by hand): keeps
+    (arrival wall time, message) pairs and credits each one, so that replay (told to expect
+    ``/tester``) waits for it and never outruns it."""
+
+    def __init__(self, spinner, msg_type, topic):
+        from hipcal_msgs.msg import FlowAck
+
+        from hipcal_ros.nodes import qos
+        from hipcal_ros.topics import FLOW_TOPIC
+        self.got = []
+        self.topic = topic
+        self.name = spinner.node.get_fully_qualified_name()
+        self._ack = spinner.node.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
+        self._make = lambda: FlowAck(node=self.name, topic=topic, processed=len(self.got))
+        spinner.node.create_subscription(msg_type, topic, self._on, qos.RAW)
+        spinner.node.create_timer(0.2, lambda: self._ack.publish(self._make()))
+
+    def _on(self, msg):
+        self.got.append((time.monotonic(), msg))
+        self._ack.publish(self._make())
+
+    def stamps(self):
+        return stamps([m for _, m in self.got])
+
+
+def replay_status(spinner):
+    """The latest /replay/status (a list that fills as statuses arrive)."""
+    from hipcal_msgs.msg import ReplayStatus
+
+    from hipcal_ros.nodes import qos
+    statuses = []
+    spinner.node.create_subscription(ReplayStatus, "/replay/status", statuses.append,
+                                     qos.REPLAY_STATUS)
+    return statuses
+
+
 def wait_until(condition, timeout=30.0, step=0.01):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
