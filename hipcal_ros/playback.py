@@ -104,6 +104,8 @@ class SimSource:
 
     def __init__(self, days: float, seed: int, start: str | None, scenario: str | None,
                  truth_dir: str | None, selection: Selection):
+        from .mission.timescales import utc_s_from_iso
+        from .sim.scenario import load
         from .topics import RAW_TOPICS
         self._tmp = None
         if not truth_dir:
@@ -115,22 +117,18 @@ class SimSource:
         self.notes = [f"simulating {days:g} days (seed {seed}); truth in {truth_dir}"]
         self.total = 0
         self.translators = {}
-        self._days = days
+        start_utc = utc_s_from_iso(start or str(load(scenario or None)["start"]))
+        self._bounds = (int(start_utc * 1e9), int((start_utc + days * 86400) * 1e9))
 
     def bounds(self):
-        return (0, int(self._days * 86400e9))
+        return self._bounds
 
     def items(self, start_ns=None, end_ns=None):
         from .sim.run import MissionStream
-        stream = MissionStream(*self.args)
-        first = None
-        for topic, stamp_ns, data in stream:
-            first = stamp_ns if first is None else first
-            if topic not in self.topics:
+        for topic, stamp_ns, data in MissionStream(*self.args):
+            if topic not in self.topics or (start_ns is not None and stamp_ns < start_ns):
                 continue
-            if start_ns is not None and stamp_ns - first < start_ns:
-                continue
-            if end_ns is not None and stamp_ns - first >= end_ns:
+            if end_ns is not None and stamp_ns >= end_ns:
                 return
             yield Item(topic, self.topics[topic], stamp_ns, data)
 

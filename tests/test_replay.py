@@ -302,3 +302,27 @@ def test_shipped_launch_examples_and_params_files_are_valid():
     for name in ("replay", "recorder"):
         doc = yaml.safe_load((config / f"{name}.yaml").read_text())
         assert set(doc) == {name}
+
+
+def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
+    from rosgraph_msgs.msg import Clock
+    clocks = []
+    spinner.node.create_subscription(Clock, "/clock", clocks.append, 10)
+    out = tmp_path / "live"
+    recorder = record(out)
+    replay = start_node("replay", "-p", "sim_days:=0.05", "-p", "sim_seed:=4",
+                        "-p", f"sim_truth_dir:={tmp_path / 'truth'}", "-p", "clock:=20.0",
+                        "-p", "expect_consumers:=[/recorder]")
+    log, code = finish(replay, 120)
+    assert code == 0, log
+    recorder.send_signal(signal.SIGINT)
+    finish(recorder)
+    reader = BagReader(out)
+    assert reader.message_count > 20
+    assert {"/hipparcos/tm/time_tags", "/hipparcos/att/reconstructed"} <= set(reader.topics)
+    assert (tmp_path / "truth" / "orbits.csv").is_file()  # the truth went beside, not on a topic
+    first = min(m.log_time_ns for m in BagReader(out).messages())
+    assert clocks, "no /clock"
+    data_times = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]
+    assert max(data_times) > 631_000_000  # data time (1991), not wall time
+    assert first > 0

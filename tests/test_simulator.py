@@ -4,6 +4,7 @@ import csv
 import glob
 
 import numpy as np
+import yaml
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -261,3 +262,30 @@ def test_same_seed_same_bytes(tmp_path):
         assert (tmp_path / "a" / "raw" / name).read_text() == (tmp_path / "b" / "raw" / name).read_text()
     assert (tmp_path / "a" / "truth" / "firings.csv").read_text() == (
         tmp_path / "b" / "truth" / "firings.csv").read_text()
+
+
+def test_heater_anomaly_goldstone_jump_and_destorage_reports(tmp_path):
+    overrides = {"clock": {"heater_anomalies": [{"day_offset": 0.25, "size_s": 0.004}]},
+                 "ground": {"goldstone_jumps": [{"pass": 0, "correction_s": 0.047}]},
+                 "gyros": {"destorage_first_day_offset": 0.1}}
+    out = tmp_path / "events"
+    simulate(out, 0.5, 5, overrides=overrides, progress=False)
+    s = series(out, "clock_utc_s", "clock_utc_minus_obt_s")
+    from hipcal_ros.mission.timescales import utc_s_from_iso
+    t0 = utc_s_from_iso(yaml.safe_load((out / "truth" / "scenario.yaml").read_text())["start"])
+    t_anomaly = t0 + 0.25 * 86400
+    offset = lambda t: np.interp(t, s["clock_utc_s"], s["clock_utc_minus_obt_s"])  # noqa: E731
+    jump = offset(t_anomaly + 80) - offset(t_anomaly - 20)
+    drift = offset(t_anomaly - 20) - offset(t_anomaly - 120)
+    # OBT jumps ahead by 4 ms within one minute (UTC - OBT drops), on top of the drift
+    assert jump - drift == pytest.approx(-0.004, abs=2e-5)
+    events = bag_messages(out, "/hipparcos/ops/events")
+    kinds = {e.kind: e for e in events}
+    assert kinds["heater_anomaly"].utc_s == pytest.approx(t_anomaly, abs=1e-3)
+    destorages = [e for e in events if e.kind == "gyro_destorage"]
+    assert destorages and all(e.utc_s % 86400 == 0 and e.gyro_id in (3, 4) for e in destorages)
+    true_times = [float(r["utc_s"]) for r in rows(out / "truth" / "events.csv")
+                  if r["kind"] == "gyro_destorage"]
+    assert all(0 < t - e.utc_s < 86400 for t, e in zip(true_times, destorages))  # only the day
+    gds = [p for p in rows(out / "truth" / "passes.csv") if p["station"] == "GDS"]
+    assert gds and float(gds[0]["delay_correction_s"]) == 0.047

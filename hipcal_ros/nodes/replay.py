@@ -126,13 +126,8 @@ class ReplayNode(HipcalNode):
         return min(ends) if ends else None
 
     def _restart(self, from_ns: int) -> None:
-        if isinstance(self.source, SimSource):
-            self._items = self.source.items(start_ns=from_ns - self.first_ns,
-                                            end_ns=None if self._end_ns() is None
-                                            else self._end_ns() - self.first_ns)
-        else:
-            end = self._end_ns()
-            self._items = self.source.items(start_ns=from_ns, end_ns=None if end is None else end + 1)
+        end = self._end_ns()
+        self._items = self.source.items(start_ns=from_ns, end_ns=None if end is None else end + 1)
         self._next = None
         self._exhausted = False
         self.clock.anchor_wall = None
@@ -247,9 +242,11 @@ class ReplayNode(HipcalNode):
                 "achieved_rate": f"{self.achieved_rate:.1f}"}
 
     def _publish_clock(self) -> None:
-        data_ns = self.clock.now_data_ns()
+        """/clock = data time: the wall-clock mapping at a rate, the last block in afap."""
+        last = getattr(self, "_last_data_ns", None)
+        data_ns = self.clock.now_data_ns() if self.clock.rate > 0 else last
         if data_ns is None:
-            data_ns = getattr(self, "_last_data_ns", self.first_ns)
+            return  # nothing played yet
         msg = ClockMsg()
         utc_s_to_stamp(data_ns * 1e-9, msg.clock)
         self.clock_pub.publish(msg)
