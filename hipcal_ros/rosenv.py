@@ -15,14 +15,40 @@ def localhost_discovery() -> None:
     os.environ.setdefault(DISCOVERY_VAR, "LOCALHOST")
 
 
+def domains_in_use() -> set[int]:
+    """ROS_DOMAIN_IDs in the environment of other processes on this machine (where readable)."""
+    used = set()
+    me = os.getpid()
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        try:
+            with open(f"/proc/{entry.name}/environ", "rb") as f:
+                env = f.read()
+        except OSError:
+            continue
+        for item in env.split(b"\0"):
+            if item.startswith(b"ROS_DOMAIN_ID="):
+                value = item[len(b"ROS_DOMAIN_ID="):]
+                if value.isdigit():
+                    used.add(int(value))
+    return used
+
+
 def run_domain_id(seed: int | None = None) -> int:
-    """A ROS_DOMAIN_ID of this run's own (for commands that start several processes).
+    """A ROS_DOMAIN_ID of this run's own (for commands that start several processes): one
+    that no other process here uses, so that concurrent runs never see each other's nodes.
 
     A user-set ROS_DOMAIN_ID is kept, so that such a run can be joined from outside.
     """
     if DOMAIN_VAR in os.environ and os.environ[DOMAIN_VAR].strip():
         return int(os.environ[DOMAIN_VAR])
     seed = os.getpid() if seed is None else seed
+    used = domains_in_use()
+    for k in range(MAX_RUN_DOMAIN_ID):
+        candidate = 1 + (seed + k) % MAX_RUN_DOMAIN_ID
+        if candidate not in used:
+            return candidate
     return 1 + seed % MAX_RUN_DOMAIN_ID
 
 

@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from std_srvs.srv import Trigger
 
-from helpers.rosproc import (BASE_S, SAMPLE, TAGS, FlowCounter, Spinner, env, finish,
+from helpers.rosproc import (BASE_S, SAMPLE, TAGS, FlowCounter, Spinner, finish, popen,
                              replay_status, start_node, tag_bag, wait_until)
 from hipcal_ros.bag import BagReader
 from hipcal_ros.nodes import qos
@@ -180,11 +180,11 @@ def test_replay_alone_with_params_file_and_overrides(tmp_path, spinner):
 
 def reprocess(tmp_path, *extra):
     out = tmp_path / "solutions"
-    result = subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE),
-                             "--out", str(out), "--node", "helpers.passthrough:PassThrough",
-                             "--quiet", *extra], env=env(), capture_output=True, text=True,
-                            timeout=300)
-    return out, result
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--node", "helpers.passthrough:PassThrough", "--quiet", *extra],
+                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    stdout, stderr = proc.communicate(timeout=300)
+    return out, subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
 
 @pytest.mark.parametrize("mode", [[], ["--single-process"]], ids=["processes", "single-process"])
@@ -270,8 +270,8 @@ def test_launch_file_starts_nodes_and_reports_their_end(tmp_path):
     remappings: {{{TAGS}: /remapped/tags}}
 """)
     tag_bag(tmp_path / "tags", 50, spacing_s=1.0)
-    proc = subprocess.Popen([sys.executable, "-m", "hipcal_ros.cli", "launch", str(launch)],
-                            env=env(), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "launch", str(launch)],
+                 stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     lines = []
     for line in proc.stderr:
         lines.append(line)
@@ -312,7 +312,7 @@ def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
     recorder = record(out)
     replay = start_node("replay", "-p", "sim_days:=0.05", "-p", "sim_seed:=4",
                         "-p", f"sim_truth_dir:={tmp_path / 'truth'}", "-p", "clock:=20.0",
-                        "-p", "expect_consumers:=[/recorder]")
+                        "-p", "rate:=2000.0", "-p", "expect_consumers:=[/recorder]")
     log, code = finish(replay, 120)
     assert code == 0, log
     recorder.send_signal(signal.SIGINT)
@@ -321,8 +321,10 @@ def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
     assert reader.message_count > 20
     assert {"/hipparcos/tm/time_tags", "/hipparcos/att/reconstructed"} <= set(reader.topics)
     assert (tmp_path / "truth" / "orbits.csv").is_file()  # the truth went beside, not on a topic
-    first = min(m.log_time_ns for m in BagReader(out).messages())
-    assert clocks, "no /clock"
-    data_times = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]
-    assert max(data_times) > 631_000_000  # data time (1991), not wall time
-    assert first > 0
+    from hipcal_ros.mission.timescales import utc_s_from_iso
+    from hipcal_ros.sim.scenario import load
+    start = utc_s_from_iso(load()["start"])
+    assert len(clocks) > 10, "no /clock"  # 20 Hz for ~2 s of playing at 2000x
+    data_times = np.array([c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks])
+    assert np.all((data_times >= start) & (data_times < start + 0.06 * 86400))  # data, not wall
+    assert np.all(np.diff(data_times) >= 0) and np.ptp(data_times) > 1000  # advancing at 2000x

@@ -25,11 +25,35 @@ def env():
     return e
 
 
+#: Every process a test started; conftest ends the ones still running after each test.
+STARTED: list[subprocess.Popen] = []
+
+
+def popen(cmd, **kwargs):
+    """subprocess.Popen in a session of its own (its children end with it), tracked."""
+    proc = subprocess.Popen(cmd, env=env(), start_new_session=True, **kwargs)
+    STARTED.append(proc)
+    return proc
+
+
+def end_started() -> None:
+    """Kill what a test left running, with its children (a failed test must not leave nodes
+    that later tests would discover)."""
+    import signal as _signal
+    while STARTED:
+        proc = STARTED.pop()
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, _signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+
+
 def start_node(node, *ros_args, log=None):
     """Start ``node`` (registry name or module:Class) as a process."""
     cmd = [sys.executable, "-m", "hipcal_ros.nodes.launcher", node, "--ros-args", *ros_args]
-    return subprocess.Popen(cmd, env=env(), stdout=log or subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    return popen(cmd, stdout=log or subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def finish(proc, timeout=60):
