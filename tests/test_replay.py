@@ -328,3 +328,15 @@ def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
     data_times = np.array([c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks])
     assert np.all((data_times >= start) & (data_times < start + 0.06 * 86400))  # data, not wall
     assert np.all(np.diff(data_times) >= 0) and np.ptp(data_times) > 1000  # advancing at 2000x
+
+
+def test_a_consumer_that_dies_does_not_hold_replay_forever(tmp_path):
+    bag = tag_bag(tmp_path / "many", 1500, spacing_s=0.1)
+    slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.01")
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "expect_consumers:=[/passthrough]",
+                        "-p", "window:=100")
+    time.sleep(4.0)
+    slow.kill()  # dies without its final credit
+    log, code = finish(replay, 60)
+    assert code == 0, log
+    assert "consumer /passthrough of /hipparcos/tm/time_tags left without its last credit" in log

@@ -213,8 +213,22 @@ class ReplayNode(HipcalNode):
         last = getattr(self, "_last_data_ns", None)
         return (last if last is not None else self.first_ns) * 1e-9
 
+    def _drop_vanished_consumers(self) -> None:
+        """A consumer that left the graph without its final credit (it crashed) must not
+        hold playback forever."""
+        present = {(ns.rstrip("/") + "/" + name) for name, ns in
+                   self.get_node_names_and_namespaces()}
+        for topic, consumers in self.credits.processed.items():
+            for node in consumers:
+                if node not in present and (node, topic) not in self.credits.final:
+                    self.credits.final.add((node, topic))
+                    self.reject("consumer_vanished", f"consumer {node} of {topic} left without "
+                                "its last credit; no longer waiting for it")
+
     def _status(self) -> None:
         now = time.monotonic()
+        if self.state != ReplayStatus.STATE_WAITING:
+            self._drop_vanished_consumers()
         mark_wall, mark_data = self._rate_mark
         data = self._data_utc_s()
         if mark_data is not None and now > mark_wall:
