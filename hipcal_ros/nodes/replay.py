@@ -95,6 +95,7 @@ class ReplayNode(HipcalNode):
         self._wall_start = time.monotonic() + self.delay_s
         self._rate_mark = (time.monotonic(), None)
         self._last_progress_log = time.monotonic()
+        self._seen_consumers: dict[str, int] = {}  # consumer -> checks missing from the graph
         self.achieved_rate = 0.0
 
         self.create_subscription(FlowAck, FLOW_TOPIC.name, self._on_ack, qos.FLOW)
@@ -215,12 +216,20 @@ class ReplayNode(HipcalNode):
 
     def _drop_vanished_consumers(self) -> None:
         """A consumer that left the graph without its final credit (it crashed) must not
-        hold playback forever."""
+        hold playback forever. The graph learns of nodes later than their first credit
+        arrives, so only a consumer once seen in the graph and then missing from it at two
+        checks in a row counts as gone."""
         present = {(ns.rstrip("/") + "/" + name) for name, ns in
                    self.get_node_names_and_namespaces()}
         for topic, consumers in self.credits.processed.items():
             for node in consumers:
-                if node not in present and (node, topic) not in self.credits.final:
+                if node in present:
+                    self._seen_consumers[node] = 0
+                    continue
+                if node not in self._seen_consumers or (node, topic) in self.credits.final:
+                    continue
+                self._seen_consumers[node] += 1
+                if self._seen_consumers[node] >= 2:
                     self.credits.final.add((node, topic))
                     self.reject("consumer_vanished", f"consumer {node} of {topic} left without "
                                 "its last credit; no longer waiting for it")
