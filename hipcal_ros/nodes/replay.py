@@ -240,7 +240,10 @@ class ReplayNode(HipcalNode):
             self._drop_vanished_consumers()
         mark_wall, mark_data = self._rate_mark
         data = self._data_utc_s()
-        if mark_data is not None and now > mark_wall:
+        if self.state == ReplayStatus.STATE_FINISHED and self._t_first is not None:
+            # the rate over the whole playback, not over the last (idle) interval
+            self.achieved_rate = (data - self.first_ns * 1e-9) / max(now - self._t_first, 1e-9)
+        elif mark_data is not None and now > mark_wall:
             self.achieved_rate = (data - mark_data) / (now - mark_wall)
         self._rate_mark = (now, data)
         span = max(self.last_ns - self.first_ns, 1)
