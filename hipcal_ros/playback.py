@@ -17,7 +17,7 @@ from typing import Iterator
 from .bag import BagReader
 from .bag.compat import Translator, same_layout
 from .convert import message_class
-from .topics import BY_NAME, RAW_QOS
+from .topics import BY_NAME, RAW_QOS, QosSpec
 
 
 @dataclasses.dataclass
@@ -116,7 +116,6 @@ class SimSource:
         self.qos = {t.name: [t.qos.as_dict()] for t in RAW_TOPICS}
         self.notes = [f"simulating {days:g} days (seed {seed}); truth in {truth_dir}"]
         self.total = 0
-        self.translators = {}
         start_utc = utc_s_from_iso(start or str(load(scenario or None)["start"]))
         self._bounds = (int(start_utc * 1e9), int((start_utc + days * 86400) * 1e9))
 
@@ -133,13 +132,17 @@ class SimSource:
             yield Item(topic, self.topics[topic], stamp_ns, data)
 
 
-def qos_for(topic: str, bag_qos: list) -> dict:
+def qos_for(topic: str, bag_qos: list) -> QosSpec:
     """Offered QoS to replay a topic with: the contract's, else the bag's, else raw QoS."""
     if topic in BY_NAME:
-        return BY_NAME[topic].qos.as_dict()
+        return BY_NAME[topic].qos
     if bag_qos:
-        return bag_qos[0]
-    return RAW_QOS.as_dict()
+        offered = bag_qos[0]
+        return QosSpec(reliability=offered.get("reliability", "reliable"),
+                       durability=offered.get("durability", "volatile"),
+                       history=offered.get("history", "keep_last"),
+                       depth=int(offered.get("depth", RAW_QOS.depth)))
+    return RAW_QOS
 
 
 class Credits:

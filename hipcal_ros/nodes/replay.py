@@ -76,12 +76,9 @@ class ReplayNode(HipcalNode):
             self.get_logger().info(note)
         self.publishers_by_topic = {}
         for topic, type_name in self.source.topics.items():
-            spec = qos_for(topic, self.source.qos.get(topic, []))
             self.publishers_by_topic[topic] = self.create_publisher(
-                message_class(type_name), topic, qos.profile(QosSpec(
-                    reliability=spec.get("reliability", "reliable"),
-                    durability=spec.get("durability", "volatile"),
-                    history=spec.get("history", "keep_last"), depth=int(spec.get("depth", 1000)))))
+                message_class(type_name), topic,
+                qos.profile(qos_for(topic, self.source.qos.get(topic, []))))
         # credits name topics as the consumers see them: resolved (remapped) names
         self._bag_topic = {pub.topic_name: topic for topic, pub in self.publishers_by_topic.items()}
         self.credits = Credits(self.window)
@@ -89,6 +86,7 @@ class ReplayNode(HipcalNode):
         self.first_ns, self.last_ns = self.source.bounds()
         self._restart(self.first_ns + int(self.start_offset_s * 1e9))
         self.published = 0
+        self._last_data_ns: int | None = None  # data time of the last block published
         self._t_first = None
         self._start_paused = self.paused
         self.state = ReplayStatus.STATE_WAITING
@@ -211,7 +209,7 @@ class ReplayNode(HipcalNode):
 
     # -- status -------------------------------------------------------------------------
     def _data_utc_s(self) -> float:
-        last = getattr(self, "_last_data_ns", None)
+        last = self._last_data_ns
         return (last if last is not None else self.first_ns) * 1e-9
 
     def _drop_vanished_consumers(self) -> None:
@@ -269,8 +267,7 @@ class ReplayNode(HipcalNode):
 
     def _publish_clock(self) -> None:
         """/clock = data time: the wall-clock mapping at a rate, the last block in afap."""
-        last = getattr(self, "_last_data_ns", None)
-        data_ns = self.clock.now_data_ns() if self.clock.rate > 0 else last
+        data_ns = self.clock.now_data_ns() if self.clock.rate > 0 else self._last_data_ns
         if data_ns is None:
             return  # nothing played yet
         msg = ClockMsg()
