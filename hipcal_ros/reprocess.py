@@ -1,20 +1,26 @@
 """``hipcal reprocess BAG --out DIR``: replay a bag through every calibration node over DDS as
 fast as they take it, record every solution topic, and exit 0 when all ended cleanly.
 
-Order of events: the recorder and the calibration nodes start and announce themselves as
-flow-controlled consumers; replay waits for them, plays, and ends once every consumer has
-processed every message; then the calibration nodes are stopped (each publishes its last
-solutions and waits until the recorder has them), and last the recorder, which drains and
-closes the bag.
+The run is wired from what each node class declares it consumes and publishes
+(``flow_inputs`` / ``flow_outputs``): every producer is told which consumers to wait for, the
+recorder records every flow-controlled output and exits once each has ended (FlowEnd with its
+count, every message recorded). Nothing ends a node that still has work: the data's end
+travels down the chain. A node that dies is reported with its name and status, the others
+are stopped upstream first and the run exits non-zero. A signal stops replay; what was
+played still flows through the chain into the bag, and the run exits 130/143.
 """
 from __future__ import annotations
 
+import json
 import os
 import pathlib
+import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
+from typing import Callable
 
 from . import rosenv
 from .launch import NodeSpec, ProcessGroup
@@ -24,27 +30,78 @@ from .topics import RAW_TOPICS
 #: Nodes that are not calibrations (reprocess starts these itself).
 INFRASTRUCTURE = {"replay", "recorder", "monitor"}
 SOLUTION_REGEX = r"^/hipcal/(?!flow/)"
+RAW_NAMES = tuple(t.name for t in RAW_TOPICS)
+#: After a signal, the chain has this long to drain before every node is stopped, s.
+DRAIN_AFTER_SIGNAL_S = 10.0
+#: After a node died, the others have this long to stop before a second signal, s.
+STOP_AFTER_DEATH_S = 2.0
+COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
+
+
+class PlanError(ValueError):
+    """A run that cannot work (a node's input that nobody publishes, nothing to record)."""
 
 
 def calibration_nodes() -> list[str]:
     return sorted(n for n in NODES if n not in INFRASTRUCTURE)
 
 
+def _label(node: str, k: int) -> str:
+    return f"cal{k}_{node.split(':')[-1].lower()}" if ":" in node else node
+
+
 def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False):
-    """NodeSpecs of a reprocess run: (recorder, calibrations, replay)."""
+    """NodeSpecs of a reprocess run: (recorder, calibrations, replay), wired by the flow
+    topics each node class declares. Raises :class:`PlanError` / ValueError."""
+    from .nodes.launcher import node_class
     nodes = calibration_nodes() if nodes is None else list(nodes)
     extra = [str(params)] if params else []
-    calib = [NodeSpec(node=n, name=f"cal{k}_{n.split(':')[-1].lower()}" if ":" in n else n,
-                      parameters=list(extra)) for k, n in enumerate(nodes)]
-    topics = ["/diagnostics"] + ([t.name for t in RAW_TOPICS] if record_raw else [])
+    labels = [_label(n, k) for k, n in enumerate(nodes)]
+    classes = {label: node_class(n) for label, n in zip(labels, nodes)}
+    inputs = {label: set(cls.flow_inputs) for label, cls in classes.items()}
+    outputs = {label: set(cls.flow_outputs) for label, cls in classes.items()}
+    produced = set(RAW_NAMES).union(*outputs.values())
+    for label, wanted in inputs.items():
+        missing = sorted(wanted - produced)
+        if missing:
+            raise PlanError(f"node {label} needs {', '.join(missing)}, which no node of this "
+                            "run publishes (add the node that does with --node)")
+    recorded = set().union(*outputs.values()) | (set(RAW_NAMES) if record_raw else set())
+    if not recorded:
+        raise PlanError("nothing to record: no calibration node and no --record-raw")
+
+    def consumers(topics: set[str]) -> list[str]:
+        names = [f"/{label}" for label in labels if inputs[label] & topics]
+        return names + (["/recorder"] if recorded & topics else [])
+
+    calib = [NodeSpec(node=n, name=label, parameters=extra + [
+        {"expect_consumers": consumers(outputs[label]) or [""]}])
+        for label, n in zip(labels, nodes)]
     recorder = NodeSpec(node="recorder", name="recorder", parameters=extra + [{
-        "output": str(out), "topics": topics, "regex": SOLUTION_REGEX,
-        "message_info": not single_process}])
-    consumers = [f"/{c.name}" for c in calib] + (["/recorder"] if record_raw else [])
+        "output": str(out), "topics": ["/diagnostics"] + sorted(recorded),
+        "regex": SOLUTION_REGEX, "flow_topics": sorted(recorded),
+        "exit_when_inputs_end": True, "message_info": not single_process}])
     replay = NodeSpec(node="replay", name="replay", parameters=extra + [{
-        "bag": str(bag), "rate": "afap", "expect_consumers": consumers or [""],
+        "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],
         "exit_when_done": True}])
     return recorder, calib, replay
+
+
+def check_input(bag) -> str | None:
+    """Why ``bag`` cannot be reprocessed (None: it can), before anything is started."""
+    from .bag import BagReader, BagReadError
+    path = pathlib.Path(bag)
+    if not path.exists():
+        return f"{bag}: no such bag directory or .mcap file"
+    try:
+        reader = BagReader(path)
+    except BagReadError as exc:
+        return str(exc)
+    except OSError as exc:
+        return f"{bag}: {exc}"
+    if not reader.message_count:
+        return f"{bag}: the bag holds no messages"
+    return None
 
 
 class Progress:
@@ -54,7 +111,7 @@ class Progress:
         self.enabled = enabled
         self.status = None
         self._stop = threading.Event()
-        self._thread = None
+        self._thread: threading.Thread | None = None
         self._env = env
 
     def start(self):
@@ -63,6 +120,8 @@ class Progress:
             self._thread.start()
 
     def _run(self):
+        import datetime as dt
+
         import rclpy
         from hipcal_msgs.msg import ReplayStatus
         from rclpy.executors import SingleThreadedExecutor
@@ -80,7 +139,6 @@ class Progress:
         def on_status(msg):
             self.status = msg
             bar.n = int(msg.fraction_done * 1000)
-            import datetime as dt
             when = dt.datetime.fromtimestamp(msg.data_utc_s, dt.timezone.utc)
             bar.set_postfix_str(f"data {when:%Y-%m-%d %H:%M} UTC, {msg.achieved_rate:,.0f}x real "
                                 f"time, {msg.messages_published} msgs", refresh=True)
@@ -99,59 +157,68 @@ class Progress:
 
 
 def reprocess(bag, out, params=None, single_process=False, record_raw=False, nodes=None,
-              progress=True, log=None, timeout_s: float | None = None) -> int:
-    """Run the whole pipeline on ``bag``; returns the exit status (0: every node clean)."""
+              progress=True, log: Callable[[str], None] | None = None) -> int:
+    """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
+    cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted)."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
-    if out.exists() and any(out.iterdir()):
-        log(f"{out} exists and is not empty")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        log(f"{out} exists and is not empty; choose another --out")
+        return 2
+    problem = check_input(bag)
+    if problem is None and params and not pathlib.Path(params).is_file():
+        problem = f"params file {params}: no such file"
+    if problem is None:
+        try:
+            recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process)
+        except (PlanError, ValueError, ImportError, AttributeError) as exc:
+            problem = str(exc)
+    if problem is not None:
+        log(problem)
         return 2
     env = rosenv.child_env(rosenv.run_domain_id())
-    recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process)
     log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}; calibration nodes: "
-        f"{', '.join(c.node for c in calib) or 'none yet'}; "
+        f"{', '.join(c.node for c in calib) or 'none'}; "
         f"{'single process' if single_process else 'one process per node'}")
     group = ProcessGroup(env=env, log=log)
     bar = Progress(env, progress)
-    interrupted = []
-
-    def on_signal(signum, _frame):
-        interrupted.append(signum)
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    signals: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _f: signals.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
     start = time.monotonic()
+    compose_dir = None
     try:
         bar.start()
         if single_process:
-            composed = NodeSpec(node="hipcal_ros.reprocess:ComposedPipeline")
-            group.env = {**env, "HIPCAL_COMPOSE": "|".join(
-                _spec_text(s) for s in [recorder, *calib, replay])}
+            compose_dir = tempfile.mkdtemp(prefix="hipcal-compose-")
+            specs_file = pathlib.Path(compose_dir) / "nodes.json"
+            specs_file.write_text(json.dumps([dataclass_dict(s)
+                                              for s in [recorder, *calib, replay]]))
+            composed = NodeSpec(node="hipcal_ros.reprocess:ComposedPipeline", name="pipeline")
+            group.env = {**env, COMPOSE_VAR: str(specs_file)}
             group.start(composed)
-            codes = _wait(group, [composed.label], interrupted, timeout_s, start)
+            order = [composed.label]
         else:
             group.start(recorder)
             for spec in calib:
                 group.start(spec)
             group.start(replay)
-            codes = _wait(group, ["replay"], interrupted, timeout_s, start)
-            for name, code in codes.items():
-                if code not in (0, None):
-                    log(f"node {name} exited with status {code}")
-            group.signal([c.label for c in calib])
-            codes.update(group.wait([c.label for c in calib], timeout=60))
-            group.signal(["recorder"])
-            codes.update(group.wait(["recorder"], timeout=60))
-        leftovers = [k for k, v in codes.items() if v is None]
-        if leftovers:
-            codes.update(group.stop_all())
-        bad = {k: v for k, v in codes.items() if v != 0}
-        for name, code in bad.items():
-            log(f"node {name} ended with status {code}")
+            order = [replay.label, *(c.label for c in calib), recorder.label]
+        codes, failed = _supervise(group, order, signals, log)
+        bar.stop()
         elapsed = time.monotonic() - start
         if bar.status is not None:
-            log(f"{bar.status.messages_published} messages replayed in {elapsed:.1f} s")
-        log(f"solutions in {out}")
-        return 0 if not bad and not interrupted else (130 if interrupted else 1)
+            log(f"{bar.status.messages_published} of {bar.status.messages_total} messages "
+                f"replayed in {elapsed:.1f} s")
+        recorder_code = codes.get(order[-1])
+        if recorder_code not in (0, None) and not single_process:
+            log(f"the recorder ended with status {recorder_code}: {out} may be torn; "
+                f"`hipcal bag recover {out}` copies every complete chunk into a finished bag")
+        elif out.exists():
+            log(f"solutions in {out}")
+        if signals:
+            return 128 + signals[0]
+        return 1 if failed else 0
     finally:
         bar.stop()
         for s, handler in previous.items():
@@ -159,35 +226,80 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         if any(p.poll() is None for p in group.procs.values()):
             group.stop_all()
         group.close()
+        if compose_dir:
+            shutil.rmtree(compose_dir, ignore_errors=True)
 
 
-def _wait(group, labels, interrupted, timeout_s, start):
+def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
+    """Wait until every process has ended; returns (exit codes, whether any failed).
+
+    ``order`` runs upstream to downstream (replay first, the recorder last). The run ends
+    normally when the recorder ends. A process that exits non-zero is reported and the
+    others are stopped, upstream first; a signal stops replay first and lets the chain
+    drain (at most DRAIN_AFTER_SIGNAL_S), a second signal stops everything at once.
+    """
+    codes: dict[str, int | None] = {}
+    failed = False
+    stopping_since: float | None = None
+    escalated = 0
+    signalled = 0
     while True:
-        codes = {label: group.procs[label].poll() for label in labels}
-        if all(c is not None for c in codes.values()):
-            return codes
-        dead = {k: p.poll() for k, p in group.procs.items() if p.poll() not in (None, 0)}
-        if dead or interrupted or (timeout_s and time.monotonic() - start > timeout_s):
-            return {**codes, **dead}
-        time.sleep(0.05)
+        for label in order:
+            if label in codes:
+                continue
+            code = group.procs[label].poll()
+            if code is None:
+                continue
+            codes[label] = code
+            if code != 0:
+                failed = True
+                log(f"node {label} {'died' if code < 0 else 'exited'} with status {code}"
+                    + (f" ({signal.Signals(-code).name})" if code < 0 else ""))
+        alive = [label for label in order if label not in codes]
+        if not alive:
+            return codes, failed
+        now = time.monotonic()
+        if len(signals) > signalled:
+            signalled = len(signals)
+            if signalled == 1:
+                log(f"{signal.Signals(signals[0]).name}: stopping replay; what was played "
+                    "goes on into the bag")
+                group.signal([order[0]], signal.SIGINT)
+                stopping_since = now
+            else:
+                group.signal(alive, signal.SIGTERM)
+                group.signal(alive, signal.SIGTERM)  # a second signal: each node ends now
+        if failed and stopping_since is None:
+            group.signal(alive, signal.SIGTERM)  # upstream first: `alive` is in order
+            stopping_since = now
+        if stopping_since is not None:
+            limit = STOP_AFTER_DEATH_S if failed else DRAIN_AFTER_SIGNAL_S
+            if escalated == 0 and now - stopping_since > limit:
+                group.signal(alive, signal.SIGTERM)
+                if failed:
+                    group.signal(alive, signal.SIGTERM)
+                escalated = 1
+            elif escalated == 1 and now - stopping_since > limit + 10.0:
+                for label in alive:
+                    log(f"node {label} did not stop; killing it")
+                    group.procs[label].kill()
+                escalated = 2
+        time.sleep(0.02)
 
 
-def _spec_text(spec: NodeSpec) -> str:
-    import json
-    return json.dumps({"node": spec.node, "name": spec.name, "parameters": spec.parameters})
+def dataclass_dict(spec: NodeSpec) -> dict:
+    return {"node": spec.node, "name": spec.name, "parameters": spec.parameters}
 
 
 def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by the launcher
     """Every node of a reprocess run in one process, on one executor (``--single-process``);
-    the specs come from HIPCAL_COMPOSE (set by :func:`reprocess`)."""
-    import json
-
+    the specs come from the JSON file named by HIPCAL_COMPOSE_FILE (set by
+    :func:`reprocess`)."""
     from rclpy.parameter import Parameter
 
     from .nodes.launcher import node_class
     nodes = []
-    for text in os.environ["HIPCAL_COMPOSE"].split("|"):
-        spec = json.loads(text)
+    for spec in json.loads(pathlib.Path(os.environ[COMPOSE_VAR]).read_text()):
         cli_args = ["--ros-args", "-r", f"__node:={spec['name']}"]
         overrides = []
         for params in spec["parameters"]:

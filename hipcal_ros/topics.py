@@ -69,6 +69,10 @@ SOLUTION_TOPICS = (
 #: Credits of flow-controlled consumers, which replay paces itself on.
 FLOW_QOS = QosSpec(reliability="reliable", durability="volatile", depth=200)
 FLOW_TOPIC = Topic("/hipcal/flow/ack", "hipcal_msgs/msg/FlowAck", FLOW_QOS)
+#: Ends of flow-controlled streams; transient_local so that a consumer that subscribes late
+#: still learns that a stream has ended.
+FLOW_END_QOS = QosSpec(reliability="reliable", durability="transient_local", depth=100)
+FLOW_END_TOPIC = Topic("/hipcal/flow/end", "hipcal_msgs/msg/FlowEnd", FLOW_END_QOS)
 REPLAY_STATUS_QOS = QosSpec(reliability="reliable", durability="transient_local", depth=1)
 
 DIAGNOSTICS_TOPIC = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAGNOSTICS_QOS)

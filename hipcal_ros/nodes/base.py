@@ -1,9 +1,13 @@
-"""Scaffolding of every hipcal node: typed, described parameters; counted rejections;
-/diagnostics at a wall-clock rate; and a runner on the EventsExecutor with clean shutdown.
+"""Scaffolding of every hipcal node: typed, described parameters; flow-controlled inputs and
+outputs with end of stream (``nodes/flow.py``); counted rejections; /diagnostics at a
+wall-clock rate; and a runner on the EventsExecutor with clean shutdown.
 
-A node subclasses :class:`HipcalNode`, declares its parameters with :meth:`HipcalNode.param`,
-and overrides :meth:`HipcalNode.finish` to drain and publish its last solutions; the runner
-calls ``finish`` on SIGINT/SIGTERM or when the node sets ``done``.
+A node subclasses :class:`HipcalNode`, declares its parameters in :meth:`declare_params`
+with :meth:`HipcalNode.param` (so that ``--help`` can list them without starting the node),
+and overrides :meth:`~hipcal_ros.nodes.flow.FlowMixin.on_inputs_ended` to flush its last
+solutions and :meth:`HipcalNode.finish` to close files. The runner ends a node when it is
+``done``; SIGINT/SIGTERM ask every node to stop (:meth:`request_stop`), a second signal ends
+at once.
 """
 from __future__ import annotations
 
@@ -23,26 +27,19 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # n
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
                                 ParameterDescriptor, ParameterType)
 from rclpy.duration import Duration  # noqa: E402
+from rclpy.exceptions import ParameterException  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
-from hipcal_msgs.msg import FlowAck  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-
-from ..topics import FLOW_TOPIC  # noqa: E402
 from . import qos  # noqa: E402
+from .flow import FlowMixin  # noqa: E402
 
-#: A consumer acknowledges at least every this many messages of a topic (and on a timer).
-ACK_EVERY = 32
-ACK_PERIOD_S = 0.05
-ANNOUNCE_PERIOD_S = 0.5
-
-#: How long a finishing node waits for reliable subscribers to acknowledge, per publisher, s.
-ACK_TIMEOUT_S = 5.0
-#: A finish_last node drains until it has been idle this long (at most DRAIN_MAX_S), s.
-DRAIN_IDLE_S = 0.5
-DRAIN_MAX_S = 10.0
+#: How long finishing nodes wait, in all, for reliable subscribers to acknowledge, s.
+ACK_TIMEOUT_S = 3.0
+#: After a stop request, nodes have this long to publish what they have and end, s.
+STOP_GRACE_S = 5.0
 
 _PARAM_TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -56,23 +53,27 @@ _ARRAY_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE_ARRAY,
     str: ParameterType.PARAMETER_STRING_ARRAY,
 }
+_TYPE_NAMES = {v: k.__name__ for k, v in _PARAM_TYPES.items()}
+_TYPE_NAMES.update({v: f"{k.__name__}[]" for k, v in _ARRAY_TYPES.items()})
+_TYPE_NAMES[ParameterType.PARAMETER_NOT_SET] = "any"
 
 
-class HipcalNode(Node):
+class StartupError(Exception):
+    """A node cannot start (bad parameter, missing file): one line, exit status 2."""
+
+
+class HipcalNode(FlowMixin, Node):
     """A node with the project's conventions; see the module docstring."""
 
     #: "events" (EventsExecutor) or "single_threaded" (needed for message-info callbacks)
     executor_kind = "events"
-    #: when composed with others: this node being done ends the run (replay)
-    ends_run = False
-    #: finish after the others, once idle (a recorder keeps their last solutions)
-    finish_last = False
+    #: topics this node consumes / publishes flow-controlled (what `hipcal reprocess` wires)
+    flow_inputs: tuple[str, ...] = ()
+    flow_outputs: tuple[str, ...] = ()
 
     def __init__(self, node_name: str, **kwargs: Any):
         super().__init__(node_name, **kwargs)
-        self._flow_processed: dict[str, int] = {}
-        self._flow_acked: dict[str, int] = {}
-        self._flow_pub = None
+        self._init_flow()
         self.done = False
         self.exit_code = 0
         self.counters: collections.Counter[str] = collections.Counter()
@@ -84,12 +85,19 @@ class HipcalNode(Node):
                             min_value=0.05, max_value=60.0, read_only=True)
         self._diag_timer = self.create_timer(period, self.publish_diagnostics)
 
+    def declare_params(self) -> None:
+        """Declare every parameter of the node (and keep their values); nothing else."""
+
     # -- parameters ---------------------------------------------------------------------
     def param(self, name: str, default: Any, description: str, *, element_type: type | None = None,
               read_only: bool = False, min_value: float | None = None,
               max_value: float | None = None, choices: Sequence[str] | None = None) -> Any:
         """Declare a typed, described parameter and return its value (override from
-        ``--params-file`` / ``-p`` if given). Lists need ``element_type`` when empty."""
+        ``--params-file`` / ``-p`` if given). Lists need ``element_type`` when empty.
+        A value of the wrong type, out of range or not among ``choices`` raises
+        :class:`StartupError` naming the parameter."""
+        if self.has_parameter(name):
+            return self.get_parameter(name).value
         if isinstance(default, (list, tuple)):
             etype = element_type or (type(default[0]) if default else None)
             if etype is None:
@@ -112,9 +120,15 @@ class HipcalNode(Node):
             elif ptype == ParameterType.PARAMETER_DOUBLE:
                 descriptor.floating_point_range = [FloatingPointRange(
                     from_value=float(lo), to_value=float(hi), step=0.0)]
-        value = self.declare_parameter(name, default, descriptor).value
+        try:
+            value = self.declare_parameter(name, default, descriptor).value
+        except ParameterException as exc:
+            given = self._parameter_overrides.get(name)
+            shown = given.value if given is not None else "?"
+            raise StartupError(f"parameter {name}:={shown!r}: {_first_line(exc)} "
+                               f"(expected {_TYPE_NAMES.get(ptype, '?')})") from None
         if choices and value not in choices:
-            raise ValueError(f"parameter {name}={value!r}: must be one of {list(choices)}")
+            raise StartupError(f"parameter {name}:={value!r}: must be one of {list(choices)}")
         return value
 
     def warn_unknown_overrides(self) -> None:
@@ -125,56 +139,17 @@ class HipcalNode(Node):
             self.get_logger().warning(f"parameter '{name}' was given but this node has no such "
                                       "parameter; ignored")
 
-    # -- flow control -------------------------------------------------------------------
-    def subscribe_flow(self, msg_type, topic: str, callback, qos_profile=None, raw: bool = False,
-                       with_info: bool = False):
-        """Subscribe as a flow-controlled consumer: replay in afap mode keeps at most its
-        window of messages outstanding on ``topic`` until this node has processed them.
-        ``with_info``: the callback also gets rclpy's message info (single-threaded executor)."""
-        subscription = None
-
-        def processed() -> None:
-            name = subscription.topic_name
-            self._flow_processed[name] += 1
-            if self._flow_processed[name] - self._flow_acked[name] >= ACK_EVERY:
-                self._send_acks()
-
-        def on_message(msg):
-            try:
-                callback(msg)
-            finally:
-                processed()
-
-        def on_message_with_info(msg, info):
-            try:
-                callback(msg, info)
-            finally:
-                processed()
-
-        subscription = self.create_subscription(
-            msg_type, topic, on_message_with_info if with_info else on_message,
-            qos_profile or qos.RAW, raw=raw)
-        self._flow_processed.setdefault(subscription.topic_name, 0)
-        self._flow_acked.setdefault(subscription.topic_name, -1)
-        if self._flow_pub is None:
-            self._flow_pub = self.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
-            self.create_timer(ACK_PERIOD_S, self._send_acks)
-            self.create_timer(ANNOUNCE_PERIOD_S, lambda: self._send_acks(force=True))
-        self._send_acks(force=True)
-        return subscription
-
-    def _send_acks(self, force: bool = False, final: bool = False) -> None:
-        me = self.get_fully_qualified_name()
-        for topic, processed in self._flow_processed.items():
-            if force or final or processed != self._flow_acked[topic]:
-                self._flow_pub.publish(FlowAck(node=me, topic=topic, processed=processed,
-                                               final=final))
-                self._flow_acked[topic] = processed
-
-    def release_flow(self) -> None:
-        """Last acks (final): replay stops waiting for this node."""
-        if self._flow_pub is not None:
-            self._send_acks(final=True)
+    def describe_parameters_text(self) -> str:
+        """Every declared parameter with type, default and description (``--help``)."""
+        lines = []
+        for name in sorted(self._parameters):
+            if name == "use_sim_time":
+                continue
+            descriptor = self.describe_parameter(name)
+            value = self.get_parameter(name).value
+            kind = _TYPE_NAMES.get(descriptor.type, "any")
+            lines.append(f"  {name} ({kind}, default {value!r})\n      {descriptor.description}")
+        return "\n".join(lines)
 
     # -- bad input ----------------------------------------------------------------------
     def reject(self, reason: str, detail: str, count: int = 1) -> None:
@@ -211,12 +186,11 @@ class HipcalNode(Node):
 
     # -- lifecycle ----------------------------------------------------------------------
     def finish(self) -> None:
-        """Called once before shutdown: drain, publish last solutions, close files."""
+        """Called once before shutdown: close files, log a summary."""
 
-    def idle_for(self) -> float:
-        """Seconds since this node last received a message (finish_last nodes drain until
-        idle)."""
-        return float("inf")
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
 def _finish(nodes: list[HipcalNode]) -> None:
@@ -224,52 +198,90 @@ def _finish(nodes: list[HipcalNode]) -> None:
         node.finish()
         node.release_flow()
         node.publish_diagnostics()
-    # The last solutions must reach reliable subscribers before the participant goes.
+    # The last messages must reach reliable subscribers before the participant goes; a dead
+    # subscriber must not hold us long, so the wait is bounded in all.
+    deadline = time.monotonic() + ACK_TIMEOUT_S
     for node in nodes:
         for publisher in node.publishers:
-            if publisher is not node._flow_pub:  # credits are moot now; replay may be gone
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            if publisher.get_subscription_count():
+                publisher.wait_for_all_acked(Duration(seconds=left))
+
+
+def _help_requested(args: list[str]) -> bool:
+    before_ros = args[1:args.index("--ros-args")] if "--ros-args" in args else args[1:]
+    return any(a in ("-h", "--help") for a in before_ros)
+
+
+def print_help(node_class, prog: str) -> int:
+    """Declare the node's parameters on a bare node (nothing started) and list them."""
+    context = rclpy.Context()
+    rclpy.init(args=[prog], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = node_class.__new__(node_class)
+        HipcalNode.__init__(node, getattr(node_class, "default_name", "node"), context=context)
+        node.declare_params()
+        doc = (node_class.__doc__ or sys.modules[node_class.__module__].__doc__ or "").strip()
+        print(f"usage: {prog} [--ros-args --params-file FILE -p NAME:=VALUE ...]\n")
+        if doc:
+            print(doc.split("\n\n")[0] + "\n")
+        print("parameters:")
+        print(node.describe_parameters_text())
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return 0
 
 
 def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
-        args: list[str] | None = None) -> int:
-    """Run one node (or several composed in one process) on one executor until SIGINT/SIGTERM
-    or every node is ``done``; then ``finish()`` each, send final flow acks and a last
-    diagnostics status, and shut down. Returns the largest exit code."""
+        args: list[str] | None = None, prog: str | None = None) -> int:
+    """Run one node (or several composed in one process) on one executor until every node is
+    ``done``; SIGINT/SIGTERM ask each node to stop (publish what it has, end its outputs;
+    at most STOP_GRACE_S), a second signal ends at once. Then ``finish()`` each, send final
+    credits and a last diagnostics status, and shut down. Returns the largest exit code; a
+    start-up error prints one line and returns 2."""
+    args = list(sys.argv if args is None else args)
+    prog = prog or (args[0].rsplit("/", 1)[-1] if args else "hipcal-node")
     rosenv.localhost_discovery()
-    rclpy.init(args=sys.argv if args is None else args,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
+    if isinstance(node_factory, type) and _help_requested(args):
+        return print_help(node_factory, prog)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signals: list[int] = []
+    wake = threading.Event()
 
-    def on_signal(_signum, _frame):
-        stop.set()
+    def on_signal(signum, _frame):
+        signals.append(signum)
+        wake.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     executor = None
     nodes: list[HipcalNode] = []
     try:
-        made = node_factory()
+        try:
+            made = node_factory()
+        except (StartupError, ValueError, FileNotFoundError, NotADirectoryError,
+                PermissionError, ParameterException) as exc:
+            print(f"{prog}: error: {_first_line(exc)}", file=sys.stderr, flush=True)
+            return 2
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         kinds = {n.executor_kind for n in nodes}
         executor = SingleThreadedExecutor() if "single_threaded" in kinds else EventsExecutor()
         for node in nodes:
             node.warn_unknown_overrides()
             executor.add_node(node)
-
-        def finished() -> bool:
-            return all(n.done for n in nodes) or any(n.done and n.ends_run for n in nodes)
-
-        while not stop.is_set() and not finished() and rclpy.ok():
+        stop_deadline = None
+        while rclpy.ok() and not all(n.done for n in nodes):
+            if signals and stop_deadline is None:
+                stop_deadline = time.monotonic() + STOP_GRACE_S
+                for node in nodes:
+                    node.request_stop()
+            if len(signals) > 1 or (stop_deadline is not None
+                                    and time.monotonic() > stop_deadline):
+                break
             executor.spin_once(timeout_sec=0.1)
-        early = [n for n in nodes if not n.finish_last]
-        late = [n for n in nodes if n.finish_last]
-        _finish(early)
-        if late:  # keep taking what the others just sent, then close
-            began = time.monotonic()
-            while time.monotonic() - began < DRAIN_MAX_S and min(
-                    min(n.idle_for(), time.monotonic() - began) for n in late) < DRAIN_IDLE_S:
-                executor.spin_once(timeout_sec=0.05)
-            _finish(late)
+        _finish(nodes)
         return max((n.exit_code for n in nodes), default=0)
     finally:
         for s, handler in previous.items():

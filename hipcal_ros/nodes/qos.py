@@ -1,8 +1,8 @@
 """rclpy QoS profiles from the plain specs of hipcal_ros.topics (CONTRACT.md)."""
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..topics import (DIAGNOSTICS_QOS, FLOW_QOS, RAW_QOS, REPLAY_STATUS_QOS, SOLUTION_QOS,
-                      QosSpec)
+from ..topics import (DIAGNOSTICS_QOS, FLOW_END_QOS, FLOW_QOS, RAW_QOS, REPLAY_STATUS_QOS,
+                      SOLUTION_QOS, QosSpec)
 
 
 def profile(spec: QosSpec) -> QoSProfile:
@@ -31,4 +31,5 @@ RAW = profile(RAW_QOS)
 SOLUTION = profile(SOLUTION_QOS)
 DIAGNOSTICS = profile(DIAGNOSTICS_QOS)
 FLOW = profile(FLOW_QOS)
+FLOW_END = profile(FLOW_END_QOS)
 REPLAY_STATUS = profile(REPLAY_STATUS_QOS)

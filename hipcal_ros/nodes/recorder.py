@@ -2,8 +2,10 @@
 
 Messages are taken serialized (no decoding) with their message info: log time = receive
 time, publish time = the publisher's source time; each topic is written with the offered QoS
-and type hash of its publishers. The bag is finalised on SIGINT/SIGTERM. Raw telemetry topics
-are subscribed as flow-controlled consumers, so replay never outruns the recorder.
+and type hash of its publishers. The bag is finalised on SIGINT/SIGTERM, or, with
+``exit_when_inputs_end``, once every listed flow-controlled topic has ended. The contract's
+raw and solution topics are subscribed as a flow-controlled consumer, so no publisher
+outruns the recorder.
 """
 from __future__ import annotations
 
@@ -12,11 +14,13 @@ import time
 
 from ..bag import BagWriter
 from ..convert import message_class
-from ..topics import BY_NAME, FLOW_TOPIC, RAW_TOPICS, QosSpec
+from ..topics import BY_NAME, RAW_TOPICS, SOLUTION_TOPICS, QosSpec
 from . import qos
-from .base import HipcalNode
+from .base import HipcalNode, StartupError
 
-RAW_NAMES = {t.name for t in RAW_TOPICS}
+#: Recorded as a flow-controlled consumer unless told otherwise: the contract's raw and
+#: solution topics.
+DEFAULT_FLOW = {t.name for t in RAW_TOPICS + SOLUTION_TOPICS}
 DISCOVERY_PERIOD_S = 0.5
 
 
@@ -32,43 +36,75 @@ class RecorderNode(HipcalNode):
     # Message-info callbacks (source/receive time) need the single-threaded executor: the
     # EventsExecutor of rclpy 7.1 cannot deliver them.
     executor_kind = "single_threaded"
-    finish_last = True
+
+    default_name = "recorder"
 
     def __init__(self, **kwargs):
-        super().__init__("recorder", **kwargs)
+        super().__init__(self.default_name, **kwargs)
+        self.declare_params()
+        if not self.message_info:
+            self.executor_kind = "events"
+        if not self.output:
+            raise StartupError("parameter 'output' must name the bag to write "
+                               "(-p output:=DIR)")
+        try:
+            self.writer = BagWriter(
+                self.output, compression=self._compression,
+                split_size_bytes=self._split_size, split_duration_s=self._split_duration,
+                max_chunk_age_s=self._chunk_age)
+        except (FileExistsError, OSError, ValueError) as exc:
+            raise StartupError(f"output {self.output}: {exc}") from None
+        self.subscribed: dict[str, object] = {}
+        self._discover()
+        self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        self.get_logger().info(f"recording into {self.output}")
+
+    def declare_params(self) -> None:
         self.message_info = self.param(
             "message_info", True, "Take source/receive times from rclpy's message info "
             "(needs the single-threaded executor); false: receive time = callback time, for "
             "composing with nodes on the EventsExecutor", read_only=True)
-        if not self.message_info:
-            self.executor_kind = "events"
-        self.output = self.param("output", "", "Bag directory (or .mcap file) to write", read_only=True)
-        if not self.output:
-            raise ValueError("recorder: parameter 'output' must name the bag to write")
+        self.output = self.param("output", "", "Bag directory (or .mcap file) to write",
+                                 read_only=True)
         self.topic_list = [t for t in self.param("topics", [""], "Topics to record",
                                                  element_type=str) if t]
         regex = self.param("regex", "", "Record topics matching this regular expression")
         exclude = self.param("exclude_regex", "", "Do not record topics matching this")
         self.all_topics = self.param("all", False, "Record every topic discovered")
-        self.regex = re.compile(regex) if regex else None
-        self.exclude = re.compile(exclude) if exclude else None
-        self.writer = BagWriter(
-            self.output,
-            compression=self.param("compression", "zstd", "Chunk compression",
-                                   choices=("zstd", "lz4", "none")),
-            split_size_bytes=self.param("max_bag_size", 0, "Split at this file size, bytes (0: no)"),
-            split_duration_s=self.param("max_bag_duration", 0.0,
-                                        "Split at this data duration, s (0: no)"),
-            max_chunk_age_s=self.param("max_chunk_age", 2.0, "Hand a chunk to the OS at least "
-                                       "this often, s (bounds what a SIGKILL loses)"))
-        self.subscribed: dict[str, object] = {}
-        self._last_message = time.monotonic()
-        self._discover()
-        self.create_timer(DISCOVERY_PERIOD_S, self._discover)
-        self.get_logger().info(f"recording into {self.output}")
+        self.flow_topics = set(self.param(
+            "flow_topics", sorted(DEFAULT_FLOW), "Topics recorded as a flow-controlled consumer "
+            "(their publishers wait for the recorder; the run can end on their FlowEnd)"))
+        self.exit_when_inputs_end = self.param(
+            "exit_when_inputs_end", False, "Finish the bag and exit once every listed "
+            "flow-controlled topic has ended (FlowEnd received, every message recorded)")
+        try:
+            self.regex = re.compile(regex) if regex else None
+            self.exclude = re.compile(exclude) if exclude else None
+        except re.error as exc:
+            raise StartupError(f"parameter regex/exclude_regex: {exc}") from None
+        self._compression = self.param("compression", "zstd", "Chunk compression",
+                                       choices=("zstd", "lz4", "none"))
+        self._split_size = self.param("max_bag_size", 0, "Split at this file size, bytes (0: no)",
+                                      min_value=0)
+        self._split_duration = self.param("max_bag_duration", 0.0,
+                                          "Split at this data duration, s (0: no)", min_value=0.0)
+        self._chunk_age = self.param("max_chunk_age", 2.0, "Hand a chunk to the OS at least "
+                                     "this often, s (bounds what a SIGKILL loses)",
+                                     min_value=0.0)
+
+    def inputs_complete(self) -> bool:
+        """Every listed flow-controlled topic is subscribed (so that all of them can end)."""
+        return all(self.subscribed.get(t) is not None
+                   for t in self.topic_list if t in self.flow_topics)
+
+    def request_stop(self) -> None:
+        # In a pipeline (exit_when_inputs_end) the upstream ends its streams on a stop, and
+        # the bag must keep what they still publish; alone, a signal closes the bag now.
+        if not self.exit_when_inputs_end:
+            self.done = True
 
     def _wanted(self, topic: str) -> bool:
-        if topic == FLOW_TOPIC.name or (self.exclude and self.exclude.search(topic)):
+        if topic.startswith("/hipcal/flow/") or (self.exclude and self.exclude.search(topic)):
             return False
         return (self.all_topics or topic in self.topic_list
                 or bool(self.regex and self.regex.search(topic)))
@@ -110,7 +146,6 @@ class RecorderNode(HipcalNode):
                                       depth=max(1000, max(s.depth for s in specs))))
 
         def on_message_info(data: bytes, info: dict, topic=topic) -> None:
-            self._last_message = time.monotonic()
             self.writer.write(topic, data, info["received_timestamp"],
                               info["source_timestamp"])
             self.counters[f"recorded{topic}"] += 1
@@ -120,7 +155,7 @@ class RecorderNode(HipcalNode):
             on_message_info(data, {"received_timestamp": now, "source_timestamp": now}, topic)
 
         callback = on_message_info if self.message_info else on_message
-        if topic in RAW_NAMES or given in RAW_NAMES:
+        if topic in self.flow_topics or given in self.flow_topics:
             self.subscribed[given] = self.subscribe_flow(cls, given, callback, profile, raw=True,
                                                          with_info=self.message_info)
         else:
@@ -132,9 +167,6 @@ class RecorderNode(HipcalNode):
     def diagnostic_values(self):
         return {"topics": sum(1 for s in self.subscribed.values() if s is not None),
                 "output": self.output}
-
-    def idle_for(self) -> float:
-        return time.monotonic() - self._last_message
 
     def finish(self) -> None:
         self.writer.close()

@@ -1,23 +1,17 @@
-"""Playback core of the replay node (no ROS here): sources, selection, pacing and credits.
-
-Pacing: in ``afap`` mode a message goes out only when every flow-controlled consumer of its
-topic has fewer than ``window`` messages outstanding (credits), never on a sleep; at a
-real-time factor a message goes out when the wall clock reaches its data time. Pause, resume,
-seek, a new rate and play-next re-anchor the data-time/wall-time mapping.
-"""
+"""Sources of playback (no ROS here): a bag, or the simulator on the fly; topic selection;
+the QoS a replayed topic is offered with."""
 from __future__ import annotations
 
 import dataclasses
 import pathlib
 import re
 import tempfile
-import time
 from typing import Iterator
 
-from .bag import BagReader
-from .bag.compat import Translator, same_layout
-from .convert import message_class
-from .topics import BY_NAME, RAW_QOS, QosSpec
+from ..bag import BagReader
+from ..bag.compat import Translator, same_layout
+from ..convert import message_class
+from ..topics import BY_NAME, RAW_QOS, QosSpec
 
 
 @dataclasses.dataclass
@@ -104,9 +98,9 @@ class SimSource:
 
     def __init__(self, days: float, seed: int, start: str | None, scenario: str | None,
                  truth_dir: str | None, selection: Selection):
-        from .mission.timescales import utc_s_from_iso
-        from .sim.scenario import load
-        from .topics import RAW_TOPICS
+        from ..mission.timescales import utc_s_from_iso
+        from ..sim.scenario import load
+        from ..topics import RAW_TOPICS
         self._tmp = None
         if not truth_dir:
             self._tmp = tempfile.TemporaryDirectory(prefix="hipcal-replay-truth-")
@@ -123,7 +117,7 @@ class SimSource:
         return self._bounds
 
     def items(self, start_ns=None, end_ns=None):
-        from .sim.run import MissionStream
+        from ..sim.run import MissionStream
         for topic, stamp_ns, data in MissionStream(*self.args):
             if topic not in self.topics or (start_ns is not None and stamp_ns < start_ns):
                 continue
@@ -143,79 +137,3 @@ def qos_for(topic: str, bag_qos: list) -> QosSpec:
                        history=offered.get("history", "keep_last"),
                        depth=int(offered.get("depth", RAW_QOS.depth)))
     return RAW_QOS
-
-
-class Credits:
-    """Per topic: messages published and what each flow-controlled consumer has processed."""
-
-    def __init__(self, window: int):
-        self.window = window
-        self.published: dict[str, int] = {}
-        self.processed: dict[str, dict[str, int]] = {}
-        self.final: set[tuple[str, str]] = set()
-
-    def ack(self, node: str, topic: str, processed: int, final: bool = False) -> None:
-        consumers = self.processed.setdefault(topic, {})
-        consumers[node] = max(consumers.get(node, 0), int(processed))
-        if final:
-            self.final.add((node, topic))
-
-    def consumers(self) -> set[str]:
-        return {node for c in self.processed.values() for node in c}
-
-    def outstanding(self, topic: str) -> int:
-        """Messages of ``topic`` published but not yet processed by the slowest consumer
-        (consumers that said they stop do not hold the stream back)."""
-        consumers = {n: p for n, p in self.processed.get(topic, {}).items()
-                     if (n, topic) not in self.final}
-        if not consumers:
-            return 0
-        return self.published.get(topic, 0) - min(consumers.values())
-
-    def may_publish(self, topic: str) -> bool:
-        return self.outstanding(topic) < self.window
-
-    def sent(self, topic: str) -> None:
-        self.published[topic] = self.published.get(topic, 0) + 1
-
-    def drained(self) -> bool:
-        return all(self.outstanding(t) <= 0 for t in self.published)
-
-
-class Clock:
-    """Data time <-> wall time at a rate; rate 0 = as fast as possible."""
-
-    def __init__(self, rate: float):
-        self.rate = rate
-        self.anchor_wall = None
-        self.anchor_data_ns = None
-
-    def anchor(self, data_ns: int, wall: float | None = None) -> None:
-        self.anchor_data_ns = data_ns
-        self.anchor_wall = time.monotonic() if wall is None else wall
-
-    def due(self, data_ns: int) -> float:
-        """Seconds until ``data_ns`` is due (<= 0: due now)."""
-        if self.rate <= 0 or self.anchor_wall is None:
-            return 0.0
-        return self.anchor_wall + (data_ns - self.anchor_data_ns) * 1e-9 / self.rate - time.monotonic()
-
-    def now_data_ns(self) -> int | None:
-        if self.anchor_wall is None:
-            return None
-        if self.rate <= 0:
-            return self.anchor_data_ns
-        return int(self.anchor_data_ns + (time.monotonic() - self.anchor_wall) * self.rate * 1e9)
-
-
-def parse_rate(value) -> float:
-    """'afap' (or 0) -> 0.0; a positive number -> that factor."""
-    if isinstance(value, str):
-        text = value.strip().lower()
-        if text in ("afap", "max", "0", ""):
-            return 0.0
-        value = float(text)
-    value = float(value)
-    if value < 0:
-        raise ValueError(f"rate must be positive or 'afap', not {value}")
-    return value

@@ -1,0 +1,282 @@
+"""Flow control on every edge, the rclpy side (the bookkeeping is ROS-free in
+``hipcal_ros.playback.credits``).
+
+A node subscribes its inputs with :meth:`FlowMixin.subscribe_flow` and creates its outputs
+with :meth:`FlowMixin.flow_output`. It credits an input message upstream only once every
+output message derived from it has been published: an output holds messages while its
+consumers have ``output_window`` outstanding (or before its expected consumers are there), so
+a slow node slows its upstream instead of losing messages. When every input has ended
+(FlowEnd received and that many messages processed) the node's :meth:`on_inputs_ended` runs
+(flush, publish the last solutions) and :meth:`end_outputs` ends each output stream with its
+count once its consumers have taken everything.
+"""
+from __future__ import annotations
+
+import collections
+import time
+from typing import Any, Callable
+
+from hipcal_msgs.msg import FlowAck, FlowEnd
+
+from ..playback.credits import Credits, Gate, InputLedger
+from ..topics import FLOW_END_TOPIC, FLOW_TOPIC
+from . import qos
+
+#: A consumer credits at least every this many messages of a topic (and on a timer).
+ACK_EVERY = 32
+ACK_PERIOD_S = 0.05
+ANNOUNCE_PERIOD_S = 0.5
+#: Messages an output may have outstanding per consumer by default (≤ the depth of the
+#: solution QoS, so that a keep-last writer never overwrites what a reader has not taken).
+OUTPUT_WINDOW = 64
+#: Graph checks in a row a consumer must be missing from before it counts as gone.
+VANISHED_CHECKS = 2
+
+
+class FlowOutput:
+    """One flow-controlled output topic of a node: a publisher and the messages waiting for
+    credits."""
+
+    def __init__(self, publisher):
+        self.publisher = publisher
+        self.topic: str = publisher.topic_name  # resolved (remapped): what consumers credit
+        self.queue: collections.deque = collections.deque()
+        self.given = 0       # messages handed to publish()
+        self.published = 0   # messages that went out
+        self.end_sent = False
+
+    def matched(self) -> int:
+        return self.publisher.get_subscription_count()
+
+
+class FlowMixin:
+    """Flow-controlled inputs and outputs of a :class:`~hipcal_ros.nodes.base.HipcalNode`."""
+
+    #: done once every input has ended and every output has been taken (False: keep running)
+    exit_when_inputs_end = True
+
+    def _init_flow(self) -> None:
+        self._ledger = InputLedger()
+        self._inputs: dict[str, Any] = {}           # resolved topic -> subscription
+        self._outputs: list[FlowOutput] = []
+        self._outputs_by_topic: dict[str, FlowOutput] = {}
+        self._acked: dict[str, int] = {}
+        self._ack_pub = None
+        self._end_pub = None
+        self._out_credits: Credits | None = None
+        self._out_gate: Gate | None = None
+        self._inputs_ended = False
+        self._ending: str = ""                      # reason outputs are being ended
+        self._stop_requested = False
+        self._missing_checks: dict[str, int] = collections.defaultdict(int)
+        self._seen_in_graph: set[str] = set()
+
+    # -- inputs -------------------------------------------------------------------------
+    def subscribe_flow(self, msg_type, topic: str, callback: Callable, qos_profile=None,
+                       raw: bool = False, with_info: bool = False):
+        """Subscribe as a flow-controlled consumer of ``topic`` (see the module docstring).
+        ``with_info``: the callback also gets rclpy's message info (single-threaded
+        executor)."""
+        subscription = None
+
+        def after() -> None:
+            name = subscription.topic_name
+            self._ledger.receive(name, [o.given for o in self._outputs])
+            self._settle()
+            self._check_flow()
+
+        def on_message(msg):
+            try:
+                callback(msg)
+            finally:
+                after()
+
+        def on_message_with_info(msg, info):
+            try:
+                callback(msg, info)
+            finally:
+                after()
+
+        subscription = self.create_subscription(
+            msg_type, topic, on_message_with_info if with_info else on_message,
+            qos_profile or qos.RAW, raw=raw)
+        name = subscription.topic_name
+        self._inputs[name] = subscription
+        self._ledger.add_topic(name)
+        self._acked.setdefault(name, -1)
+        if self._ack_pub is None:
+            self._ack_pub = self.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
+            self.create_subscription(FlowEnd, FLOW_END_TOPIC.name, self._on_flow_end,
+                                     qos.FLOW_END)
+            self.create_timer(ACK_PERIOD_S, self._send_acks)
+            self.create_timer(ANNOUNCE_PERIOD_S, self._announce)
+        self._send_acks(force=True)
+        return subscription
+
+    def _announce(self) -> None:
+        for topic in self._inputs:
+            self._ledger.saw_producers(topic, self.count_publishers(topic))
+        self._send_acks(force=True)
+        self._check_flow()
+
+    def _send_acks(self, force: bool = False, final: bool = False) -> None:
+        if self._ack_pub is None:
+            return
+        me = self.get_fully_qualified_name()
+        for topic in self._inputs:
+            processed = self._ledger.processed[topic]
+            if force or final or processed != self._acked[topic]:
+                self._ack_pub.publish(FlowAck(node=me, topic=topic, processed=processed,
+                                              final=final))
+                self._acked[topic] = processed
+
+    def _on_flow_end(self, msg: FlowEnd) -> None:
+        if msg.topic in self._inputs:
+            self._ledger.end(msg.topic, msg.node, msg.published)
+            self._ledger.saw_producers(msg.topic, self.count_publishers(msg.topic))
+            self._check_flow()
+
+    def input_ended(self, topic: str) -> bool:
+        return self._ledger.ended(self.resolve_topic_name(topic))
+
+    def release_flow(self) -> None:
+        """Last credits (final): producers stop waiting for this node."""
+        self._send_acks(final=True)
+
+    # -- outputs ------------------------------------------------------------------------
+    def declare_flow_params(self) -> None:
+        """Parameters of flow-controlled outputs (a node with outputs calls this in its
+        ``declare_params`` so that ``--help`` lists them)."""
+        if self._out_credits is not None:
+            return
+        window = self.param("output_window", OUTPUT_WINDOW, "Messages a flow-controlled "
+                            "consumer may have outstanding per output topic",
+                            min_value=1, max_value=100000)
+        expect = [n for n in self.param(
+            "expect_consumers", [""], "Fully qualified names of flow-controlled consumers "
+            "to wait for before publishing", element_type=str) if n]
+        timeout = self.param("consumer_timeout", 60.0, "Stop waiting for expect_consumers "
+                             "after this long and publish anyway, s", min_value=0.0)
+        self._out_credits = Credits(window)
+        self._out_gate = Gate(expect, timeout, time.monotonic)
+
+    def flow_output(self, msg_type, topic: str, qos_profile=None) -> FlowOutput:
+        """A flow-controlled output: publish with :meth:`publish_flow`."""
+        if not self._outputs:
+            self.declare_flow_params()
+            self.create_subscription(FlowAck, FLOW_TOPIC.name, self._on_output_ack, qos.FLOW)
+            self._end_pub = self.create_publisher(FlowEnd, FLOW_END_TOPIC.name, qos.FLOW_END)
+            self.create_timer(ANNOUNCE_PERIOD_S, self._check_consumers)
+        output = FlowOutput(self.create_publisher(msg_type, topic, qos_profile or qos.SOLUTION))
+        self._outputs.append(output)
+        self._outputs_by_topic[output.topic] = output
+        return output
+
+    def publish_flow(self, output: FlowOutput, msg) -> None:
+        output.queue.append(msg)
+        output.given += 1
+        self._drain()
+
+    def _on_output_ack(self, msg: FlowAck) -> None:
+        if msg.topic in self._outputs_by_topic:
+            self._out_credits.ack(msg.node, msg.topic, msg.processed, msg.final)
+            self._drain()
+            self._check_flow()
+
+    def _drain(self) -> None:
+        if not self._outputs:
+            return
+        if not self._out_gate.check(self._out_credits,
+                                    lambda t: self._outputs_by_topic[t].matched(),
+                                    self._outputs_by_topic):
+            return
+        if self._out_gate.warning:
+            self.get_logger().warning(self._out_gate.warning)
+            self._out_gate.warning = ""
+        for output in self._outputs:
+            while output.queue and self._out_credits.may_publish(output.topic):
+                output.publisher.publish(output.queue.popleft())
+                output.published += 1
+                self._out_credits.sent(output.topic)
+        self._settle()
+        if self._ending:
+            self._send_ends()
+
+    def _settle(self) -> None:
+        if self._ledger.settle([o.published for o in self._outputs]):
+            if any(self._ledger.processed[t] - self._acked[t] >= ACK_EVERY for t in self._inputs):
+                self._send_acks()
+
+    def end_outputs(self, reason: str = "complete") -> None:
+        """End every output stream once its queue is out (FlowEnd with the count)."""
+        if not self._ending:
+            self._ending = reason
+        self._drain()
+        self._check_flow()
+
+    def _send_ends(self) -> None:
+        me = self.get_fully_qualified_name()
+        for output in self._outputs:
+            if not output.end_sent and not output.queue:
+                self._end_pub.publish(FlowEnd(node=me, topic=output.topic,
+                                              published=output.published, reason=self._ending))
+                output.end_sent = True
+
+    def outputs_taken(self) -> bool:
+        """Every output ended and processed by all its consumers."""
+        return all(o.end_sent for o in self._outputs) and (
+            self._out_credits is None or self._out_credits.drained(self._outputs_by_topic))
+
+    def _check_consumers(self) -> None:
+        """A consumer that left the graph without its last credit (it crashed) must not hold
+        the outputs forever. The graph learns of a node later than its first credit, so only a
+        consumer once seen in the graph and then missing at consecutive checks counts."""
+        present = {(ns.rstrip("/") + "/" + name) for name, ns in
+                   self.get_node_names_and_namespaces()}
+        self.drop_vanished(self._out_credits, present)
+        self._drain()
+        self._check_flow()
+
+    def drop_vanished(self, credits: Credits, present: set[str]) -> None:
+        for node in credits.consumers():
+            if node in present:
+                self._seen_in_graph.add(node)
+                self._missing_checks[node] = 0
+                continue
+            if node not in self._seen_in_graph:
+                continue
+            self._missing_checks[node] += 1
+            if self._missing_checks[node] == VANISHED_CHECKS:
+                held = credits.drop(node)
+                if held:
+                    self.reject("consumer_vanished", f"consumer {node} of {', '.join(held)} "
+                                "left without its last credit; no longer waiting for it")
+
+    # -- end of stream ------------------------------------------------------------------
+    def _check_flow(self) -> None:
+        if (not self._inputs_ended and self._inputs and self.inputs_complete()
+                and self._ledger.all_ended(self._inputs)):
+            self._inputs_ended = True
+            self.get_logger().info("every input has ended: " + ", ".join(
+                f"{t} ({self._ledger.received[t]})" for t in sorted(self._inputs)))
+            self.on_inputs_ended()
+        if self._ending and self.outputs_taken() and (self.exit_when_inputs_end
+                                                      or self._stop_requested):
+            self.done = True
+
+    def inputs_complete(self) -> bool:
+        """Every input this node will have is subscribed (override when inputs are found by
+        discovery)."""
+        return True
+
+    def on_inputs_ended(self) -> None:
+        """Every input has ended: flush (publish the last solutions), then end the outputs.
+        Override to flush; call ``super().on_inputs_ended()`` last."""
+        self.end_outputs("stopped" if self._stop_requested else "complete")
+
+    def request_stop(self) -> None:
+        """A signal or a stop request: publish what has been processed and end the outputs."""
+        self._stop_requested = True
+        if not self._ending:
+            self.on_inputs_ended()
+        self._check_flow()

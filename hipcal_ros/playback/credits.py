@@ -1,0 +1,158 @@
+"""Flow control on every edge (no ROS here): the producer's side (credits per consumer, the gate
+that holds a producer until its expected consumers are there) and the consumer's side (what
+may be acknowledged, and when each input stream has ended).
+
+The protocol (DESIGN.md, streaming rules): a consumer announces itself and credits what it has
+processed per topic (FlowAck); a producer keeps at most ``window`` messages outstanding for
+its slowest consumer; a consumer credits an input message only once every output derived from
+it has been published, so backpressure travels upstream through a chain; every producer ends
+each stream with the number of messages it published (FlowEnd), and a consumer's input has
+ended once it has received that many.
+"""
+from __future__ import annotations
+
+import collections
+from typing import Callable, Iterable, Sequence
+
+
+class Credits:
+    """Producer side, per topic: messages published and what each flow-controlled consumer
+    has processed."""
+
+    def __init__(self, window: int):
+        self.window = window
+        self.published: dict[str, int] = {}
+        self.processed: dict[str, dict[str, int]] = {}
+        self.final: set[tuple[str, str]] = set()
+
+    def ack(self, node: str, topic: str, processed: int, final: bool = False) -> None:
+        consumers = self.processed.setdefault(topic, {})
+        consumers[node] = max(consumers.get(node, 0), int(processed))
+        if final:
+            self.final.add((node, topic))
+
+    def consumers(self) -> set[str]:
+        """Every consumer that has announced itself on any topic."""
+        return {node for c in self.processed.values() for node in c}
+
+    def outstanding(self, topic: str) -> int:
+        """Messages of ``topic`` published but not yet processed by the slowest consumer
+        (consumers that said they stop do not hold the stream back)."""
+        consumers = [p for n, p in self.processed.get(topic, {}).items()
+                     if (n, topic) not in self.final]
+        if not consumers:
+            return 0
+        return self.published.get(topic, 0) - min(consumers)
+
+    def may_publish(self, topic: str) -> bool:
+        return self.outstanding(topic) < self.window
+
+    def sent(self, topic: str, count: int = 1) -> None:
+        self.published[topic] = self.published.get(topic, 0) + count
+
+    def drained(self, topics: Iterable[str] | None = None) -> bool:
+        """Every consumer has processed everything published (on ``topics``, default all)."""
+        return all(self.outstanding(t) <= 0 for t in (self.published if topics is None
+                                                       else topics))
+
+    def drop(self, node: str) -> list[str]:
+        """Stop waiting for ``node`` (it left without its last credit); the topics it held."""
+        held = [t for t, c in self.processed.items() if node in c and (node, t) not in self.final]
+        for topic in held:
+            self.final.add((node, topic))
+        return held
+
+
+class Gate:
+    """Holds a producer until every expected consumer has announced itself and the producer's
+    publishers match every consumer announced on their topics, so that no message goes out
+    before it can arrive. Opens anyway after ``timeout_s`` (``warning`` says what was missing).
+    """
+
+    def __init__(self, expect: Iterable[str], timeout_s: float, now: Callable[[], float]):
+        self.expect = {e for e in expect if e}
+        self.timeout_s = timeout_s
+        self.now = now
+        self.since: float | None = None
+        self.open = False
+        self.warning = ""
+
+    def check(self, credits: Credits, matched: Callable[[str], int | None],
+              topics: Iterable[str]) -> bool:
+        """``matched(topic)``: subscriptions matched by this producer's publisher of ``topic``
+        (None: the producer has no publisher of it)."""
+        if self.open:
+            return True
+        t = self.now()
+        if self.since is None:
+            self.since = t
+        missing = self.expect - credits.consumers()
+        unmatched = []
+        for topic in topics:
+            announced = len(credits.processed.get(topic, {}))
+            count = matched(topic)
+            if count is not None and count < announced:
+                unmatched.append(topic)
+        if not missing and not unmatched:
+            self.open = True
+        elif t - self.since >= self.timeout_s:
+            self.open = True
+            self.warning = (f"after {self.timeout_s:.0f} s: consumers not announced "
+                            f"{sorted(missing)}, topics not matched {sorted(unmatched)}; "
+                            "publishing anyway")
+        return self.open
+
+
+class InputLedger:
+    """Consumer side. Each received message gets a ticket holding, per output, how many
+    messages that output had been given when the input was processed; the input counts as
+    processed (and is credited upstream) once every output has published that many. Ends of
+    stream are kept per topic and producer."""
+
+    def __init__(self) -> None:
+        self.received: dict[str, int] = collections.defaultdict(int)
+        self.processed: dict[str, int] = collections.defaultdict(int)
+        self._tickets: collections.deque[tuple[str, tuple[int, ...]]] = collections.deque()
+        self.ends: dict[str, dict[str, int]] = collections.defaultdict(dict)
+        self.producers_seen: dict[str, int] = collections.defaultdict(int)
+
+    def add_topic(self, topic: str) -> None:
+        self.received[topic] += 0
+        self.processed[topic] += 0
+
+    def receive(self, topic: str, output_marks: Sequence[int]) -> None:
+        self.received[topic] += 1
+        self._tickets.append((topic, tuple(output_marks)))
+
+    def settle(self, published: Sequence[int]) -> int:
+        """Mark as processed every input whose outputs are all published; returns how many."""
+        settled = 0
+        while self._tickets:
+            topic, marks = self._tickets[0]
+            if any(m > (published[k] if k < len(published) else 0) for k, m in enumerate(marks)):
+                break
+            self._tickets.popleft()
+            self.processed[topic] += 1
+            settled += 1
+        return settled
+
+    def end(self, topic: str, producer: str, published: int) -> None:
+        self.ends[topic][producer] = int(published)
+
+    def saw_producers(self, topic: str, count: int) -> None:
+        self.producers_seen[topic] = max(self.producers_seen[topic], int(count))
+
+    def expected(self, topic: str) -> int | None:
+        """Messages the ended producers of ``topic`` published, None until all have ended."""
+        ends = self.ends.get(topic, {})
+        if not ends or len(ends) < self.producers_seen.get(topic, 0):
+            return None
+        return sum(ends.values())
+
+    def ended(self, topic: str) -> bool:
+        expected = self.expected(topic)
+        return expected is not None and self.received.get(topic, 0) >= expected
+
+    def all_ended(self, topics: Iterable[str] | None = None) -> bool:
+        names = list(self.received if topics is None else topics)
+        return bool(names) and all(self.ended(t) for t in names)
