@@ -1,4 +1,5 @@
-"""The one conversion module between hipcal_msgs messages and dicts of numpy arrays.
+"""The one conversion module between hipcal_msgs messages and typed blocks
+(:mod:`hipcal_ros.blocks`) or dicts of numpy arrays.
 
 Every node converts with these two functions, so that validation (parallel arrays of equal
 length, finite values, integer fields given integers) happens in one place and bad input is
@@ -9,6 +10,7 @@ the way in (DESIGN.md: 1 ms instead of 70 ms for a 100 000-sample AttitudeBlock)
 from __future__ import annotations
 
 import array
+import dataclasses
 import functools
 import importlib
 import math
@@ -269,3 +271,29 @@ def block_length(arrays: Mapping[str, Any]) -> int:
         if isinstance(value, np.ndarray) and value.ndim == 1:
             return int(value.size)
     return 0
+
+
+def to_block(msg) -> Any:
+    """A message as its typed block (:mod:`hipcal_ros.blocks`), validated as
+    :func:`from_msg` does; raises :class:`BlockError` naming the field, or for a type
+    without a block class."""
+    from . import blocks
+    type_name = type_name_of(msg)
+    cls = blocks.BY_TYPE.get(type_name)
+    if cls is None:
+        raise BlockError(type_name, "-", "no block class for this type")
+    values = from_msg(msg)
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in values.items() if k in names})
+
+
+def from_block(block) -> Any:
+    """The message of a typed block, validated as :func:`to_msg` does (the header stamp is
+    the block's ``stamp_utc_s``)."""
+    from . import blocks
+    type_name = next((t for t, c in blocks.BY_TYPE.items() if c is type(block)), None)
+    if type_name is None:
+        raise BlockError(type(block).__name__, "-", "not a block class")
+    fields = {f.name: getattr(block, f.name) for f in dataclasses.fields(block)
+              if f.name != "stamp_utc_s"}
+    return to_msg(type_name, stamp_utc_s=block.stamp_utc_s, **fields)

@@ -1,0 +1,162 @@
+"""Typed blocks: one frozen dataclass of numpy arrays per raw message type of CONTRACT.md, and
+per solution type a node consumes. Estimators take and return these, never messages; the one
+conversion to and from messages (with validation) is :func:`hipcal_ros.convert.to_block` /
+:func:`hipcal_ros.convert.from_block`.
+
+Units and time scales are those of the message fields (SI; ``*_utc_s`` UTC POSIX s,
+``obt_ticks`` on-board time counts, ``tt_s`` TT seconds since J2000.0). ``stamp_utc_s`` is the
+header stamp: for raw blocks the ground receipt time (ordering only, never a precise time).
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+
+B = TypeVar("B", bound="Block")
+
+
+@dataclasses.dataclass(frozen=True)
+class Block:
+    """Parallel arrays of equal length (``ARRAYS``) plus scalars."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ()
+    stamp_utc_s: float
+
+    def __len__(self) -> int:
+        return int(getattr(self, self.ARRAYS[0]).size) if self.ARRAYS else 0
+
+    def select(self: B, index: Any) -> B:
+        """The block of the samples picked by ``index`` (a boolean mask, indices or a
+        slice); scalars are kept."""
+        return dataclasses.replace(self, **{name: getattr(self, name)[index]
+                                            for name in self.ARRAYS})
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeTagBlock(Block):
+    """Consecutive telemetry formats as tagged on the ground."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("format_counter", "obt_ticks", "gst_utc_s",
+                                         "reported_delay_s", "station")
+    format_counter: np.ndarray       # uint64, telemetry format number
+    obt_ticks: np.ndarray            # uint64, OBT at the start of the format
+    gst_utc_s: np.ndarray            # float64, station time tag, UTC POSIX s (delays in it)
+    reported_delay_s: np.ndarray     # float64, receiver delay reported by the station, s
+    station: np.ndarray              # str, station code
+
+
+@dataclasses.dataclass(frozen=True)
+class EphemerisBlock(Block):
+    """Satellite state samples, geocentric J2000 axes."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("utc_s", "x_m", "y_m", "z_m",
+                                         "vx_m_s", "vy_m_s", "vz_m_s")
+    utc_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    z_m: np.ndarray
+    vx_m_s: np.ndarray
+    vy_m_s: np.ndarray
+    vz_m_s: np.ndarray
+
+    @property
+    def position_m(self) -> np.ndarray:
+        """(n, 3) positions, m."""
+        return np.column_stack([self.x_m, self.y_m, self.z_m])
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        """(n, 3) velocities, m/s."""
+        return np.column_stack([self.vx_m_s, self.vy_m_s, self.vz_m_s])
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeBlock(Block):
+    """Reconstructed attitude (J2000 -> satellite, scalar last) and inertial rates."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "qx", "qy", "qz", "qw",
+                                         "wx_rad_s", "wy_rad_s", "wz_rad_s")
+    obt_ticks: np.ndarray
+    qx: np.ndarray
+    qy: np.ndarray
+    qz: np.ndarray
+    qw: np.ndarray
+    wx_rad_s: np.ndarray
+    wy_rad_s: np.ndarray
+    wz_rad_s: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class GyroBlock(Block):
+    """Readings of one gyro."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "counts")
+    gyro_id: int
+    quantum_rad: float
+    integration_s: float
+    obt_ticks: np.ndarray            # uint64, start of each reading
+    counts: np.ndarray               # int32, counts over the reading
+
+    @property
+    def rate_rad_s(self) -> np.ndarray:
+        return self.counts * (self.quantum_rad / self.integration_s)
+
+
+@dataclasses.dataclass(frozen=True)
+class ThrusterBlock(Block):
+    """Thruster firings as recorded."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "thruster", "on_time_units")
+    obt_ticks: np.ndarray            # uint64, frame start of the firing
+    thruster: np.ndarray             # uint8, 0 +x, 1 -x, 2 +y, 3 -y, 4 +z, 5 -z
+    on_time_units: np.ndarray        # uint16, units of 1/75 s
+
+
+@dataclasses.dataclass(frozen=True)
+class OperationsEvent(Block):
+    """One entry of the operations reports (no arrays)."""
+
+    kind: str
+    utc_s: float
+    gyro_id: int
+    detail: str
+
+
+@dataclasses.dataclass(frozen=True)
+class OrbitEvent(Block):
+    """An orbit event (apogee, perigee, eclipse entry/exit) from the orbit node."""
+
+    orbit: int
+    kind: str
+    utc_s: float
+    obt_ticks: int
+    altitude_m: float
+    eclipse_duration_s: float
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeCorrectionBlock(Block):
+    """Corrected time of the formats of one time-tag block (timetag node)."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("format_counter", "obt_ticks", "utc_emit_s", "tt_s",
+                                         "light_time_s", "delay_correction_s",
+                                         "lockin_seconds", "station", "flags")
+    format_counter: np.ndarray
+    obt_ticks: np.ndarray
+    utc_emit_s: np.ndarray
+    tt_s: np.ndarray
+    light_time_s: np.ndarray
+    delay_correction_s: np.ndarray
+    lockin_seconds: np.ndarray
+    station: np.ndarray
+    flags: np.ndarray
+
+
+#: message type name (``pkg/msg/Type``) -> block class
+BY_TYPE: dict[str, type[Block]] = {
+    f"hipcal_msgs/msg/{cls.__name__}": cls
+    for cls in (TimeTagBlock, EphemerisBlock, AttitudeBlock, GyroBlock, ThrusterBlock,
+                OperationsEvent, OrbitEvent, TimeCorrectionBlock)
+}

@@ -1,0 +1,1 @@
+"""Estimators: one module per calibration, numpy/scipy/pyerfa only (no rclpy)."""
