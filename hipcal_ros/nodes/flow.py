@@ -216,6 +216,8 @@ class FlowMixin:
 
     def _send_ends(self) -> None:
         me = self.get_fully_qualified_name()
+        if any(not o.end_sent and not o.queue for o in self._outputs):
+            self.publish_diagnostics()  # the last status goes out before the stream ends
         for output in self._outputs:
             if not output.end_sent and not output.queue:
                 self._end_pub.publish(FlowEnd(node=me, topic=output.topic,

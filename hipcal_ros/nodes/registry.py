@@ -4,4 +4,5 @@ make one ``hipcal-<name>`` console script per node; nodes register themselves as
 NODES: dict[str, str] = {
     "replay": "hipcal_ros.nodes.replay:ReplayNode",
     "recorder": "hipcal_ros.nodes.recorder:RecorderNode",
+    "orbit": "hipcal_ros.nodes.orbit:OrbitNode",
 }

@@ -1,11 +1,11 @@
 """Test-only stand-in for a calibration node: consumes every raw topic as a flow-controlled
-consumer (optionally slowly) and publishes, per input block, a solution-style count."""
+consumer (optionally slowly) and, once every input has ended, publishes a solution-style
+count of the blocks it processed."""
 import time
 
 from hipcal_msgs.msg import StationDelayCalibration
 
 from hipcal_ros.convert import message_class
-from hipcal_ros.nodes import qos
 from hipcal_ros.nodes.base import HipcalNode
 from hipcal_ros.topics import RAW_TOPICS
 
@@ -13,10 +13,14 @@ OUT_TOPIC = "/hipcal/test/passthrough"
 
 
 class PassThrough(HipcalNode):
+    default_name = "passthrough"
+    flow_inputs = tuple(t.name for t in RAW_TOPICS)
+    flow_outputs = (OUT_TOPIC,)
+
     def __init__(self, **kwargs):
-        super().__init__("passthrough", **kwargs)
+        super().__init__(self.default_name, **kwargs)
         self.delay_s = self.param("delay_s", 0.0, "Sleep this long per message (a slow consumer)")
-        self.pub = self.create_publisher(StationDelayCalibration, OUT_TOPIC, qos.SOLUTION)
+        self.out = self.flow_output(StationDelayCalibration, OUT_TOPIC)
         self.seen = 0
         for topic in RAW_TOPICS:
             self.subscribe_flow(message_class(topic.type), topic.name, self.on_block)
@@ -27,6 +31,7 @@ class PassThrough(HipcalNode):
         self.seen += 1
         self.counters["seen"] += 1
 
-    def finish(self):
+    def on_inputs_ended(self):
         # the last "solution": how many blocks this node processed
-        self.pub.publish(StationDelayCalibration(station="ALL", n_samples=self.seen))
+        self.publish_flow(self.out, StationDelayCalibration(station="ALL", n_samples=self.seen))
+        super().on_inputs_ended()

@@ -11,7 +11,7 @@ from rosbags.highlevel import AnyReader
 
 from hipcal_ros.bag import BagReader
 
-HERE = pathlib.Path(__file__).parent
+HERE = pathlib.Path(__file__).resolve().parents[1]  # tests/
 HIPCAL = [sys.executable, "-m", "hipcal_ros.cli"]
 
 

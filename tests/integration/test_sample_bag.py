@@ -8,7 +8,7 @@ import yaml
 
 from hipcal_ros.sim.scenario import load
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "bags" / "sample"
 
 

@@ -291,7 +291,7 @@ def test_shipped_launch_examples_and_params_files_are_valid():
     import yaml
 
     from hipcal_ros.launch import command, load_launch
-    config = pathlib.Path(__file__).resolve().parents[1] / "hipcal_ros" / "config"
+    config = pathlib.Path(__file__).resolve().parents[2] / "hipcal_ros" / "config"
     for path in sorted((config / "launch").glob("*.yaml")):
         specs = load_launch(path)
         for spec in specs:
@@ -299,7 +299,7 @@ def test_shipped_launch_examples_and_params_files_are_valid():
                 if isinstance(params, str):
                     assert pathlib.Path(params).is_file(), f"{path}: {params}"
             assert command(spec, pathlib.Path("/tmp"))[3] == spec.node
-    for name in ("replay", "recorder"):
+    for name in ("replay", "recorder", "orbit"):
         doc = yaml.safe_load((config / f"{name}.yaml").read_text())
         assert set(doc) == {name}
 
@@ -307,12 +307,16 @@ def test_shipped_launch_examples_and_params_files_are_valid():
 def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
     from rosgraph_msgs.msg import Clock
     clocks = []
-    spinner.node.create_subscription(Clock, "/clock", clocks.append, 10)
+    sub = spinner.node.create_subscription(Clock, "/clock", clocks.append, 10)
     out = tmp_path / "live"
     recorder = record(out)
+    # start paused and resume only once /clock is matched: no race with discovery
     replay = start_node("replay", "-p", "sim_days:=0.05", "-p", "sim_seed:=4",
                         "-p", f"sim_truth_dir:={tmp_path / 'truth'}", "-p", "clock:=20.0",
-                        "-p", "rate:=2000.0", "-p", "expect_consumers:=[/recorder]")
+                        "-p", "rate:=2000.0", "-p", "expect_consumers:=[/recorder]",
+                        "-p", "start_paused:=true")
+    assert wait_until(lambda: sub.get_publisher_count() >= 1, 60), "/clock never matched"
+    assert spinner.call(Trigger, "/replay/resume", timeout=60).success
     log, code = finish(replay, 120)
     assert code == 0, log
     recorder.send_signal(signal.SIGINT)

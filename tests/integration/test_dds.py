@@ -17,7 +17,7 @@ from helpers.samples import MSG_TYPES, sample
 from hipcal_ros.convert import message_class
 from hipcal_ros.nodes import qos
 
-HERE = pathlib.Path(__file__).parent
+HERE = pathlib.Path(__file__).resolve().parents[1]  # tests/
 
 
 @pytest.fixture

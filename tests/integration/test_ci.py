@@ -5,7 +5,7 @@ import re
 import shutil
 import subprocess
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def readme_commands():

@@ -1,0 +1,48 @@
+"""Two chained test nodes built on the calibration node base: A re-publishes every time-tag
+block on /test/a; B, slow by a parameter and with a shallow input queue, re-publishes what
+it gets on /test/b. Without credits on every edge B would lose messages."""
+import time
+
+from hipcal_msgs.msg import TimeTagBlock
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from hipcal_ros.nodes.calibration import CalibrationNode
+
+TAGS = "/hipparcos/tm/time_tags"
+
+
+class ChainA(CalibrationNode):
+    default_name = "chain_a"
+    flow_inputs = (TAGS,)
+    flow_outputs = ("/test/a",)
+
+    def __init__(self, **kwargs):
+        super().__init__(self.default_name, **kwargs)
+        self.declare_params()
+        self.out = self.add_output(TimeTagBlock, "/test/a")
+        self.add_input(TimeTagBlock, TAGS, lambda block: self.emit(self.out, block))
+
+    def declare_params(self):
+        self.declare_flow_params()
+
+
+class ChainB(CalibrationNode):
+    default_name = "chain_b"
+    flow_inputs = ("/test/a",)
+    flow_outputs = ("/test/b",)
+
+    def __init__(self, **kwargs):
+        super().__init__(self.default_name, **kwargs)
+        self.declare_params()
+        self.out = self.add_output(TimeTagBlock, "/test/b")
+        shallow = QoSProfile(depth=self.input_depth, reliability=ReliabilityPolicy.RELIABLE)
+        self.add_input(TimeTagBlock, "/test/a", self.on_block, shallow)
+
+    def declare_params(self):
+        self.delay_s = self.param("delay_s", 0.0, "Sleep this long per message, s")
+        self.input_depth = self.param("input_depth", 10, "Depth of the input queue")
+        self.declare_flow_params()
+
+    def on_block(self, block):
+        time.sleep(self.delay_s)
+        self.emit(self.out, block)

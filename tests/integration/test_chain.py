@@ -1,0 +1,124 @@
+"""A chain replay -> A -> B (slow) -> recorder over real DDS: nothing lost, in order, the
+ends of stream counted; the same composed in one process; a node killed mid-run."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, finish, popen, wait_until
+
+from hipcal_ros.bag import BagReader
+
+N_TAGS = BagReader(SAMPLE).topics["/hipparcos/tm/time_tags"].message_count
+
+
+def params(tmp_path, delay_s, window=8):
+    path = tmp_path / "chain.yaml"
+    path.write_text("/**:\n  ros__parameters:\n"
+                    f"    delay_s: {delay_s}\n    output_window: {window}\n")
+    return path
+
+
+def reprocess(tmp_path, *extra, delay_s=0.003):
+    out = tmp_path / "out"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--quiet", "--node", "helpers.chain:ChainA",
+                  "--node", "helpers.chain:ChainB", "--params", str(params(tmp_path, delay_s)),
+                  *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return out, proc
+
+
+def recorded(out):
+    with AnyReader([out]) as reader:
+        by_topic = {}
+        for conn, _, raw in reader.messages():
+            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return by_topic
+
+
+@pytest.mark.parametrize("mode", [[], ["--single-process"]], ids=["processes", "composed"])
+def test_slow_node_in_a_chain_loses_nothing_and_ends_with_the_counts(tmp_path, mode):
+    out, proc = reprocess(tmp_path, *mode)
+    log, code = finish(proc, 180)
+    assert code == 0, log
+    got = recorded(out)
+    for topic in ("/test/a", "/test/b"):
+        counters = np.concatenate([np.asarray(m.format_counter) for m in got[topic]])
+        assert len(got[topic]) == N_TAGS, (topic, log)
+        assert (np.diff(counters.astype(np.int64)) > 0).all()   # in order, none repeated
+    a = [np.asarray(m.gst_utc_s) for m in got["/test/a"]]
+    b = [np.asarray(m.gst_utc_s) for m in got["/test/b"]]
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    # each node saw its input end with the count its producer announced
+    assert f"/hipparcos/tm/time_tags ({N_TAGS})" in log and f"/test/a ({N_TAGS})" in log
+    assert f"/test/b ({N_TAGS})" in log
+
+
+def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
+    """The control: A publishing without a window (output_window huge) overruns B's
+    10-deep queue, so the test above would fail without flow control on the A -> B edge."""
+    out = tmp_path / "out"
+    path = tmp_path / "nowindow.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    delay_s: 0.01\n    output_window: 100000\n")
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--quiet", "--node", "helpers.chain:ChainA",
+                  "--node", "helpers.chain:ChainB", "--params", str(path)],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    # B never gets all of A's messages, so the run cannot end by itself: once A has taken
+    # its whole input (and so published everything), stop the run (twice: at once)
+    a_done = f"[cal0_chaina]: every input has ended: /hipparcos/tm/time_tags ({N_TAGS})"
+    assert wait_until(lambda: any(a_done in line for line in lines), 120), "".join(lines)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(60)
+    reader.join(10)
+    log = "".join(lines)
+    got = recorded(out)
+    assert len(got.get("/test/a", [])) == N_TAGS, log
+    assert len(got.get("/test/b", [])) < N_TAGS, log
+
+
+def _children(pid):
+    path = f"/proc/{pid}/task/{pid}/children"
+    try:
+        with open(path) as f:
+            return [int(p) for p in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def _cmdline(pid):
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read().replace(b"\0", b" ").decode()
+    except FileNotFoundError:
+        return ""
+
+
+def test_killing_a_node_mid_run_is_reported_and_ends_the_run(tmp_path):
+    out, proc = reprocess(tmp_path, delay_s=0.05)  # B takes ~12 s for the bag
+    assert wait_until(lambda: any("ChainB" in _cmdline(c) for c in _children(proc.pid)), 60)
+    assert wait_until(lambda: out.exists(), 60)
+    children = _children(proc.pid)
+    b_pid = next(c for c in children if "ChainB" in _cmdline(c))
+    time.sleep(2.0)  # let data flow
+    os.kill(b_pid, signal.SIGKILL)
+    killed = time.monotonic()
+    log, code = finish(proc, 60)
+    took = time.monotonic() - killed
+    assert code == 1, log
+    assert "node cal1_chainb died with status -9 (SIGKILL)" in log
+    assert took < 15, (took, log)
+    assert not [c for c in children if os.path.exists(f"/proc/{c}") and _cmdline(c)], log
+    # what was recorded is a finished, readable bag
+    assert recorded(out)
