@@ -177,7 +177,9 @@ class Player:
         return True
 
     def seek(self, utc_s: float) -> bool:
-        target = int(utc_s * 1e9)
+        # a float of UTC seconds holds ~0.1 µs at today's epoch: round to the microsecond so
+        # that seeking to a message's own time lands on it, not just after it
+        target = int(round(utc_s * 1e6)) * 1000
         if not (self.first_ns <= target <= self.last_ns) or self.ended:
             return False
         self.restart(target)
