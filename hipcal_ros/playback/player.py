@@ -122,7 +122,7 @@ class Player:
         if self.state != PLAYING:
             return 0
         count = 0
-        for _ in range(batch):
+        while count < batch:
             item = self.peek()
             if item is None:
                 if self.options.loop and self.published:
