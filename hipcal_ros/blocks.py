@@ -4,8 +4,9 @@ conversion to and from messages (with validation) is :func:`hipcal_ros.convert.t
 :func:`hipcal_ros.convert.from_block`.
 
 Units and time scales are those of the message fields (SI; ``*_utc_s`` UTC POSIX s,
-``obt_ticks`` on-board time counts, ``tt_s`` TT seconds since J2000.0). ``stamp_utc_s`` is the
-header stamp: for raw blocks the ground receipt time (ordering only, never a precise time).
+``obt_ticks`` on-board time counts, ``tt_s`` TT seconds since J2000.0). ``stamp_utc_ns`` is the
+header stamp, exact (POSIX ns): for raw blocks the ground receipt time (ordering only, never a
+precise time of a sample).
 """
 from __future__ import annotations
 
@@ -17,12 +18,21 @@ import numpy as np
 B = TypeVar("B", bound="Block")
 
 
+def stamp_ns(utc_s: float) -> int:
+    """UTC POSIX s -> the nearest POSIX ns (a block's ``stamp_utc_ns``)."""
+    return int(round(utc_s * 1e9))
+
+
 @dataclasses.dataclass(frozen=True)
 class Block:
     """Parallel arrays of equal length (``ARRAYS``) plus scalars."""
 
     ARRAYS: ClassVar[tuple[str, ...]] = ()
-    stamp_utc_s: float
+    stamp_utc_ns: int
+
+    @property
+    def stamp_utc_s(self) -> float:
+        return self.stamp_utc_ns * 1e-9
 
     def __len__(self) -> int:
         return int(getattr(self, self.ARRAYS[0]).size) if self.ARRAYS else 0

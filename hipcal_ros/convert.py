@@ -284,16 +284,21 @@ def to_block(msg) -> Any:
         raise BlockError(type_name, "-", "no block class for this type")
     values = from_msg(msg)
     names = {f.name for f in dataclasses.fields(cls)}
-    return cls(**{k: v for k, v in values.items() if k in names})
+    stamp = msg.header.stamp
+    return cls(stamp_utc_ns=stamp.sec * 1_000_000_000 + stamp.nanosec,
+               **{k: v for k, v in values.items() if k in names})
 
 
 def from_block(block) -> Any:
     """The message of a typed block, validated as :func:`to_msg` does (the header stamp is
-    the block's ``stamp_utc_s``)."""
+    the block's ``stamp_utc_ns``, exactly)."""
     from . import blocks
     type_name = next((t for t, c in blocks.BY_TYPE.items() if c is type(block)), None)
     if type_name is None:
         raise BlockError(type(block).__name__, "-", "not a block class")
     fields = {f.name: getattr(block, f.name) for f in dataclasses.fields(block)
-              if f.name != "stamp_utc_s"}
-    return to_msg(type_name, stamp_utc_s=block.stamp_utc_s, **fields)
+              if f.name != "stamp_utc_ns"}
+    msg = to_msg(type_name, **fields)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(block.stamp_utc_ns),
+                                                            1_000_000_000)
+    return msg

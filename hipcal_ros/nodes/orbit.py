@@ -12,6 +12,7 @@ from hipcal_msgs.msg import EphemerisBlock, OrbitEvent
 
 from ..blocks import EphemerisBlock as Ephemeris
 from ..blocks import OrbitEvent as OrbitEventBlock
+from ..blocks import stamp_ns
 from ..estimators.orbit_events import ApsisAccumulator
 from .calibration import CalibrationNode
 
@@ -46,7 +47,7 @@ class OrbitNode(CalibrationNode):
                         "one taken (out of order or repeated)", refused)
         for e in events:
             self.emit(self.events, OrbitEventBlock(
-                stamp_utc_s=e.utc_s, orbit=e.orbit, kind=e.kind, utc_s=e.utc_s,
+                stamp_utc_ns=stamp_ns(e.utc_s), orbit=e.orbit, kind=e.kind, utc_s=e.utc_s,
                 obt_ticks=0, altitude_m=e.altitude_m, eclipse_duration_s=0.0))
 
     def diagnostic_values(self):

@@ -27,7 +27,7 @@ def kepler_states(t):
 
 
 def block(t, r, v):
-    return EphemerisBlock(stamp_utc_s=float(t[0]), utc_s=t, x_m=r[:, 0], y_m=r[:, 1],
+    return EphemerisBlock(stamp_utc_ns=int(t[0] * 1e9), utc_s=t, x_m=r[:, 0], y_m=r[:, 1],
                           z_m=r[:, 2], vx_m_s=v[:, 0], vy_m_s=v[:, 1], vz_m_s=v[:, 2])
 
 

@@ -19,7 +19,7 @@ class Samples(Block):
 
 def block(t0, t1, step=100.0):
     t = np.arange(t0, t1, step)
-    return t, Samples(stamp_utc_s=float(t0), t=t)
+    return t, Samples(stamp_utc_ns=int(t0 * 1e9), t=t)
 
 
 def feed(seg, name, t0, t1, step=100.0):

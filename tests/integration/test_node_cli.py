@@ -1,0 +1,76 @@
+"""Nodes and commands as a new user meets them: --help, bad parameters, bad inputs — one
+clear line and exit 2, never a traceback; params files list every declared parameter."""
+import pathlib
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from helpers.rosproc import REPO, SAMPLE
+from hipcal_ros.nodes.registry import NODES
+
+BIN = pathlib.Path(sys.executable).parent
+CONFIG = REPO / "hipcal_ros" / "config"
+
+
+def run(*cmd, timeout=60):
+    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def declared_parameters(node):
+    """Parameter names of ``hipcal-<node> --help``."""
+    out = run(BIN / f"hipcal-{node}", "--help").stdout
+    return {line.split()[0] for line in out.splitlines()
+            if line.startswith("  ") and not line.startswith("      ")}
+
+
+@pytest.mark.parametrize("node", sorted(NODES))
+def test_help_lists_every_parameter_with_type_default_description_and_starts_nothing(node):
+    result = run(BIN / f"hipcal-{node}", "--help", timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert "parameters:" in result.stdout and "Traceback" not in result.stderr
+    assert "diagnostics_period_s (float, default 1.0)" in result.stdout
+    assert "simulating" not in result.stdout + result.stderr
+
+
+@pytest.mark.parametrize("node", sorted(NODES))
+def test_params_file_lists_exactly_the_declared_parameters(node):
+    doc = yaml.safe_load((CONFIG / f"{node}.yaml").read_text())
+    assert set(doc) == {node}
+    in_file = set(doc[node]["ros__parameters"])
+    declared = declared_parameters(node) - {"start_type_description_service", "use_sim_time"}
+    assert in_file == declared, (sorted(in_file - declared), sorted(declared - in_file))
+
+
+@pytest.mark.parametrize("args, says", [
+    (["hipcal-replay", "--ros-args", "-p", "rate:=fast"], "parameter rate"),
+    (["hipcal-replay", "--ros-args", "-p", "bag:=/nope"], "/nope"),
+    (["hipcal-replay", "--ros-args", "-p", "window:=abc"], "parameter window"),
+    (["hipcal-recorder"], "parameter 'output'"),
+    (["hipcal-orbit", "--ros-args", "-p", "first_orbit:=-3"], "parameter first_orbit"),
+])
+def test_bad_parameters_give_one_line_and_exit_2(args, says):
+    result = run(BIN / args[0], *args[1:])
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and says in result.stderr
+    assert len([l for l in result.stderr.splitlines() if "error" in l]) == 1, result.stderr
+
+
+def test_reprocess_checks_its_inputs_before_starting_anything(tmp_path):
+    hipcal = BIN / "hipcal"
+    cases = [
+        ([tmp_path / "nonexistent", "--out", tmp_path / "o1" / "x"], "no such"),
+        ([tmp_path / "empty", "--out", tmp_path / "o2"], ""),
+        ([SAMPLE, "--out", tmp_path / "o3", "--node", "bogus"], "unknown node 'bogus'"),
+        ([SAMPLE, "--out", tmp_path / "o4", "--params", tmp_path / "none.yaml"], "params file"),
+    ]
+    (tmp_path / "empty").mkdir()
+    for args, says in cases:
+        result = run(hipcal, "reprocess", *args, "--quiet")
+        assert result.returncode == 2, result.stderr
+        assert "Traceback" not in result.stderr and says in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    for name in ("o1", "o2", "o3", "o4"):
+        assert not (tmp_path / name).exists()   # nothing left behind

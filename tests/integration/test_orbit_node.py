@@ -1,0 +1,89 @@
+"""The orbit node over real DDS: events on the sample bag against the simulator's truth and
+against the accumulator run on the bag without ROS; a malformed block is a counted
+rejection, not a dead node."""
+import csv
+import subprocess
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from hipcal_msgs.msg import EphemerisBlock
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, Spinner, finish, popen, start_node, wait_until
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.orbit_events import ApsisAccumulator
+from hipcal_ros.nodes import qos
+
+TRUTH = SAMPLE.parent / "truth"
+
+
+def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_path):
+    out = tmp_path / "solutions"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--node", "orbit", "--quiet"],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, 120)
+    assert code == 0, log
+    with AnyReader([out]) as reader:
+        events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                  if c.topic == "/hipcal/orbit/events"]
+    # the same accumulator on the bag, no DDS
+    acc = ApsisAccumulator(first_orbit=1)
+    direct = []
+    for _, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
+        direct += acc.add(to_block(msg))[0]
+    assert [(e.orbit, e.kind, e.utc_s, e.altitude_m) for e in events] == \
+        [(d.orbit, d.kind, d.utc_s, d.altitude_m) for d in direct]
+    with open(TRUTH / "orbits.csv") as f:
+        truth = list(csv.DictReader(f))
+    apogees = [e for e in events if e.kind == "apogee"]
+    perigees = [e for e in events if e.kind == "perigee"]
+    assert len(apogees) >= 2 and [a.orbit for a in apogees] == list(range(1, len(apogees) + 1))
+    true_apogees = np.array([float(t["apogee_utc_s"]) for t in truth])
+    true_perigees = np.array([float(t["perigee_utc_s"]) for t in truth])
+    for e in apogees:
+        assert np.min(np.abs(true_apogees - e.utc_s)) < 0.1
+    for e in perigees:
+        assert np.min(np.abs(true_perigees - e.utc_s)) < 0.1
+    heights = {round(float(t["perigee_utc_s"])): float(t["perigee_height_m"]) for t in truth}
+    for e in perigees:
+        nearest = min(heights, key=lambda t: abs(t - e.utc_s))
+        # the truth table gives each orbit's perigee height at the orbit's apogee epoch; the
+        # height swings with the perigee's local time by ~0.4 km/orbit, so half an orbit
+        # apart they differ by a few hundred metres (the node's own accuracy is the unit test's)
+        assert abs(heights[nearest] - e.altitude_m) < 400.0
+
+
+def test_a_malformed_block_is_counted_and_the_node_goes_on(tmp_path):
+    spinner = Spinner()
+    try:
+        status = []
+        spinner.node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: status.extend(s for s in m.status if s.name == "/orbit"), 10)
+        pub = spinner.node.create_publisher(EphemerisBlock, "/hipparcos/orbit/ephemeris",
+                                            qos.RAW)
+        node = start_node("orbit")
+        assert wait_until(lambda: pub.get_subscription_count() >= 1, 60)
+        bad = EphemerisBlock(utc_s=[1.0, 2.0], x_m=[1.0], y_m=[1.0, 2.0], z_m=[1.0, 2.0],
+                             vx_m_s=[1.0, 2.0], vy_m_s=[1.0, 2.0], vz_m_s=[1.0, 2.0])
+        good = next(iter(BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"])))[1]
+        pub.publish(bad)
+        pub.publish(good)
+
+        def values():
+            return {kv.key: kv.value for kv in status[-1].values} if status else {}
+
+        assert wait_until(lambda: values().get("count.received/hipparcos/orbit/ephemeris")
+                          == "1", 30), status[-1:] if status else "no diagnostics"
+        assert values()["rejected.bad_block.EphemerisBlock"] == "1"
+        assert status[-1].level == status[-1].WARN and "rejected" in status[-1].message
+        assert node.poll() is None
+        node.send_signal(2)
+        log, code = finish(node, 30)
+        assert code == 0, log
+        assert "EphemerisBlock.x_m: parallel arrays differ in length" in log
+    finally:
+        spinner.close()

@@ -1,0 +1,55 @@
+"""Typed blocks: every block type round-trips through its message, field for field, and bad
+messages are refused with a BlockError naming the field (no DDS)."""
+import numpy as np
+import pytest
+
+from helpers.samples import sample
+from hipcal_ros import blocks
+from hipcal_ros.convert import BlockError, from_block, message_class, to_block, to_msg
+
+
+@pytest.mark.parametrize("type_name", sorted(blocks.BY_TYPE))
+def test_every_block_type_round_trips_through_its_message(type_name):
+    msg = sample(type_name, seed=3)
+    block = to_block(msg)
+    assert type(block) is blocks.BY_TYPE[type_name]
+    assert block.stamp_utc_s == pytest.approx(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+    back = from_block(block)
+    for field in message_class(type_name).get_fields_and_field_types():
+        if field == "header":
+            assert back.header.stamp == msg.header.stamp
+            continue
+        a, b = getattr(back, field), getattr(msg, field)
+        if isinstance(b, str) or np.isscalar(b):
+            assert a == b, field
+        else:
+            assert list(a) == list(b), field
+    if block.ARRAYS:
+        assert len(block) == 7
+        picked = block.select(np.array([0, 2]))
+        assert len(picked) == 2
+        for name in block.ARRAYS:
+            assert list(getattr(picked, name)) == list(getattr(block, name)[[0, 2]])
+
+
+def test_a_block_with_unequal_arrays_or_nan_is_refused_naming_the_field():
+    good = dict(format_counter=[1, 2], obt_ticks=[3, 4], gst_utc_s=[1.0, 2.0],
+                reported_delay_s=[0.1, 0.1], station=["ODW", "PER"])
+    cls = message_class("hipcal_msgs/msg/TimeTagBlock")
+    bad = cls(**{**good, "gst_utc_s": [1.0]})
+    with pytest.raises(BlockError, match="TimeTagBlock.*differ in length"):
+        to_block(bad)
+    nan = to_msg(cls, **good)
+    nan.gst_utc_s[1] = float("nan")
+    with pytest.raises(BlockError, match="gst_utc_s.*NaN"):
+        to_block(nan)
+    block = to_block(to_msg(cls, **good))
+    with pytest.raises(BlockError, match="obt_ticks"):
+        from_block(blocks.TimeTagBlock(**{**block.__dict__, "obt_ticks": np.array([-1, 2])}))
+
+
+def test_blocks_are_frozen():
+    block = to_block(sample("hipcal_msgs/msg/GyroBlock"))
+    with pytest.raises(Exception):
+        block.gyro_id = 2
+    assert np.allclose(block.rate_rad_s, block.counts * block.quantum_rad / block.integration_s)
