@@ -105,19 +105,19 @@ def check_input(bag) -> str | None:
 
 
 class Progress:
-    """A progress bar fed by the replay status (data time, real-time factor)."""
+    """Follows the replay status (for the final report), with a progress bar (data time,
+    real-time factor) when ``show_bar``."""
 
-    def __init__(self, env: dict, enabled: bool):
-        self.enabled = enabled
+    def __init__(self, env: dict, show_bar: bool):
+        self.show_bar = show_bar
         self.status = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._env = env
 
     def start(self):
-        if self.enabled:
-            self._thread = threading.Thread(target=self._run, daemon=True)
-            self._thread.start()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
 
     def _run(self):
         import datetime as dt
@@ -133,8 +133,9 @@ class Progress:
         node = rclpy.create_node("reprocess_progress", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        bar = tqdm(total=1000, desc="reprocess", unit="", bar_format=(
-            "{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]"))
+        bar = tqdm(total=1000, desc="reprocess", unit="", disable=not self.show_bar,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} "
+                   "[{elapsed}<{remaining}]")
 
         def on_status(msg):
             self.status = msg

@@ -185,6 +185,12 @@ class HipcalNode(FlowMixin, Node):
         self._diag_pub.publish(array)
 
     # -- lifecycle ----------------------------------------------------------------------
+    def publishers_to_flush(self) -> list:
+        """Publishers whose last messages must be acknowledged before shutdown: all but
+        status-like ones and flow outputs their consumers have credited in full."""
+        quiet = {id(p) for p in self.quiet_publishers()} | {id(self._diag_pub)}
+        return [p for p in self.publishers if id(p) not in quiet]
+
     def finish(self) -> None:
         """Called once before shutdown: close files, log a summary."""
 
@@ -198,11 +204,11 @@ def _finish(nodes: list[HipcalNode]) -> None:
         node.finish()
         node.release_flow()
         node.publish_diagnostics()
-    # The last messages must reach reliable subscribers before the participant goes; a dead
-    # subscriber must not hold us long, so the wait is bounded in all.
+    # What a subscriber has not confirmed by credits must reach it before the participant
+    # goes; a dead subscriber must not hold us long, so the wait is bounded in all.
     deadline = time.monotonic() + ACK_TIMEOUT_S
     for node in nodes:
-        for publisher in node.publishers:
+        for publisher in node.publishers_to_flush():
             left = deadline - time.monotonic()
             if left <= 0:
                 return

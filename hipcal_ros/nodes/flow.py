@@ -229,6 +229,14 @@ class FlowMixin:
         return all(o.end_sent for o in self._outputs) and (
             self._out_credits is None or self._out_credits.drained(self._outputs_by_topic))
 
+    def quiet_publishers(self) -> list:
+        """Publishers that need no acknowledgement wait at shutdown: credits (moot once we
+        stop), and every flow output its consumers have credited in full (with its end)."""
+        quiet = [self._ack_pub] if self._ack_pub is not None else []
+        if self._outputs and self.outputs_taken():
+            quiet += [o.publisher for o in self._outputs] + [self._end_pub]
+        return quiet
+
     def _check_consumers(self) -> None:
         """A consumer that left the graph without its last credit (it crashed) must not hold
         the outputs forever. The graph learns of a node later than its first credit, so only a

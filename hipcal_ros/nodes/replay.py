@@ -182,10 +182,17 @@ class ReplayNode(HipcalNode):
         self._ends_sent = True
 
     def _on_ack(self, msg: FlowAck) -> None:
-        topic = self._bag_topic.get(msg.topic)
-        if topic is not None:
-            self.player.ack(msg.node, topic, msg.processed, msg.final)
-            self.pump()
+        # a consumer of a topic this bag lacks still announces itself (expect_consumers);
+        # nothing is published there, so it holds nothing back
+        self.player.ack(msg.node, self._bag_topic.get(msg.topic, msg.topic), msg.processed,
+                        msg.final)
+        self.pump()
+
+    def quiet_publishers(self) -> list:
+        quiet = [self.status_pub] + ([self.clock_pub] if self.clock_pub else [])
+        if self.player.state == FINISHED:   # every consumer credited every message
+            quiet += list(self.publishers_by_topic.values()) + [self._end_pub]
+        return quiet + super().quiet_publishers()
 
     def request_stop(self) -> None:
         self.player.stop()

@@ -1,0 +1,128 @@
+"""Faults of a reprocess run: a signal stops replay first and what was played still reaches
+the bag; a killed recorder ends the run with a pointer to recovery; parameters with any
+character survive composition; an old run's diagnostics are not replayed."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, finish, popen, wait_until
+from hipcal_ros.bag import BagReader
+
+N_TAGS = BagReader(SAMPLE).topics["/hipparcos/tm/time_tags"].message_count
+
+
+def chain_run(tmp_path, delay_s, *extra, window=16):
+    out = tmp_path / "out"
+    params = tmp_path / "chain.yaml"
+    params.write_text("/**:\n  ros__parameters:\n"
+                      f"    delay_s: {delay_s}\n    output_window: 8\n    window: {window}\n")
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--quiet", "--node", "helpers.chain:ChainA",
+                  "--node", "helpers.chain:ChainB", "--params", str(params), *extra],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+    return out, proc, lines
+
+
+def recorded(out):
+    with AnyReader([out]) as reader:
+        by_topic = {}
+        for conn, _, raw in reader.messages():
+            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return by_topic
+
+
+def children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(p) for p in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def cmdline(pid):
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read().replace(b"\0", b" ").decode()
+    except FileNotFoundError:
+        return ""
+
+
+def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_path):
+    out, proc, lines = chain_run(tmp_path, delay_s=0.03)   # ~7 s of work for B
+    assert wait_until(lambda: any("replay: 6 topic(s)" in line for line in lines), 60)
+    assert wait_until(lambda: out.exists(), 30)
+    time.sleep(1.5)                                        # mid-run (B needs ~7 s)
+    proc.send_signal(signal.SIGINT)
+    signalled = time.monotonic()
+    proc.wait(60)
+    took = time.monotonic() - signalled
+    log = "".join(lines)
+    assert proc.returncode == 130, log
+    assert took < 3.0, (took, log)
+    got = recorded(out)
+    played = len(got["/test/a"])
+    assert 0 < played < N_TAGS, log               # stopped mid-run...
+    assert len(got["/test/b"]) == played, log     # ...and nothing played was lost downstream
+    assert "replay stopped:" in log and f"of {BagReader(SAMPLE).message_count} messages" in log
+
+
+def test_a_killed_recorder_ends_the_run_within_seconds_and_points_to_recovery(tmp_path):
+    out, proc, lines = chain_run(tmp_path, delay_s=0.05)
+    assert wait_until(lambda: any("recorder" in cmdline(c) and "RecorderNode" not in cmdline(c)
+                                  for c in children(proc.pid)), 60)
+    assert wait_until(lambda: any("replay: 6 topic(s)" in line for line in lines), 60)
+    kids = children(proc.pid)
+    recorder = next(c for c in kids if " recorder " in cmdline(c) + " ")
+    time.sleep(1.0)
+    os.kill(recorder, signal.SIGKILL)
+    killed = time.monotonic()
+    proc.wait(60)
+    took = time.monotonic() - killed
+    log = "".join(lines)
+    assert proc.returncode == 1, log
+    assert "node recorder died with status -9 (SIGKILL)" in log
+    assert f"hipcal bag recover {out}" in log and "solutions in" not in log
+    assert took < 10.0, (took, log)
+    assert not [c for c in kids if cmdline(c)], log   # no orphans
+
+
+def test_single_process_passes_parameters_with_any_character(tmp_path):
+    params = tmp_path / "odd.yaml"
+    params.write_text('/**:\n  ros__parameters:\n    note: "a|b\\"c\'d"\n')
+    out = tmp_path / "out"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--quiet", "--single-process", "--node", "orbit",
+                  "--params", str(params)],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, 120)
+    assert code == 0, log
+    assert "/hipcal/orbit/events" in recorded(out)
+
+
+def test_replaying_a_solutions_bag_does_not_replay_its_diagnostics(tmp_path):
+    first = tmp_path / "first"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(first), "--quiet", "--node", "orbit"],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, 120)
+    assert code == 0, log
+    old = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+           for m in recorded(first)["/diagnostics"]}
+    assert old
+    # the solutions bag as input: its orbit events replay, its diagnostics do not
+    second = tmp_path / "second"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(first), "--out",
+                  str(second), "--quiet", "--node", "orbit"],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, 120)
+    assert code == 0, log
+    new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+           for m in recorded(second).get("/diagnostics", [])}
+    assert not (old & new)
