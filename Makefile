@@ -23,13 +23,13 @@ $(STAMPS)/deps: requirements.lock tools/fix_ros_wheel_paths.py
 	@mkdir -p $(STAMPS) && touch $@
 
 $(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SOURCES)
-	rm -rf $(BUILD)/msgs
+	rm -rf $(BUILD)/msgs && mkdir -p $(BUILD)
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(CURDIR)/$(VENV)" AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" \
 	  $(VENV)/bin/cmake -S msg_defs -B $(BUILD)/msgs -G Ninja -DCMAKE_INSTALL_PREFIX="$(CURDIR)/$(VENV)" \
-	  -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(CURDIR)/$(VPY)" --log-level=WARNING > $(BUILD)-msgs.log 2>&1 \
-	  || { tail -40 $(BUILD)-msgs.log; exit 1; }
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/cmake --build $(BUILD)/msgs --target install >> $(BUILD)-msgs.log 2>&1 \
-	  || { tail -40 $(BUILD)-msgs.log; exit 1; }
+	  -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(CURDIR)/$(VPY)" --log-level=WARNING > $(BUILD)/msgs.log 2>&1 \
+	  || { tail -40 $(BUILD)/msgs.log; exit 1; }
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/cmake --build $(BUILD)/msgs --target install >> $(BUILD)/msgs.log 2>&1 \
+	  || { tail -40 $(BUILD)/msgs.log; exit 1; }
 	$(VPY) -c "import hipcal_msgs.msg, hipcal_msgs.srv"
 	@touch $@
 
@@ -56,7 +56,7 @@ lock:
 	$(VPY) tools/write_lock.py > requirements.lock
 
 clean:
-	rm -rf $(BUILD) $(BUILD)-msgs.log out .pytest_cache
+	rm -rf $(BUILD) out .pytest_cache
 
 distclean: clean
 	rm -rf $(VENV)
