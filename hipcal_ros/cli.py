@@ -7,38 +7,75 @@ import sys
 from . import __version__
 
 
+def _print_warning(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr, flush=True)
+
+
+def _final_summary(command: str, warnings: list[str], damage: str | None) -> None:
+    """Repeat the notes about damaged input at the end, where a user looks first."""
+    if not warnings:
+        return
+    print(f"hipcal {command}: {len(warnings)} warning(s) about the input:", file=sys.stderr)
+    for text in warnings:
+        print(f"  - {text}", file=sys.stderr)
+    if damage:
+        print(f"hipcal {command}: DAMAGED INPUT: {damage}", file=sys.stderr)
+    sys.stderr.flush()
+
+
 def _cmd_bag_info(args) -> int:
+    """Topics, types, counts and QoS; every chunk is read once so that damage is found.
+    Exit 0, 1 when damaged chunks were skipped, 2 when the path is not a bag."""
     from .bag import BagReader, BagReadError
     try:
-        reader = BagReader(args.path)
+        reader = BagReader(args.path, on_warning=_print_warning)
+        skipped = reader.verify() if getattr(args, "check", True) else []
     except BagReadError as exc:
         print(f"hipcal bag info: {exc}", file=sys.stderr)
         return 2
     print(f"bag:       {reader.path}")
     print(f"files:     {', '.join(f.name for f in reader.files)}")
     print(f"complete:  {'yes' if reader.complete else 'NO (writer did not finish)'}")
-    print(f"messages:  {reader.message_count}")
+    # indexed files count every message of the summary; scanned (torn) files only the
+    # readable ones
+    lost = sum(c.message_count or 0 for c in skipped if c.file not in reader.torn_files)
+    print(f"messages:  {reader.message_count}"
+          + (f" ({lost} of them in damaged chunks, not readable)" if lost else ""))
+    if skipped:
+        print(f"damaged:   {len(skipped)} chunk(s) skipped")
     width = max((len(t) for t in reader.topics), default=0)
     for info in sorted(reader.topics.values(), key=lambda t: t.name):
         qos = info.qos[0] if info.qos else {}
         qos_text = f"{qos.get('reliability', '?')}/{qos.get('durability', '?')}" if qos else "-"
         print(f"  {info.name:<{width}}  {info.type:<40} {info.message_count:>8}  {qos_text}")
-    for warning in reader.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    return 0
+    sys.stdout.flush()
+    _final_summary("bag info", reader.warnings, reader.damage_summary())
+    return 1 if skipped else 0
 
 
 def _cmd_bag_recover(args) -> int:
+    """Exit 0 when every complete chunk was copied, 1 when damaged chunks were skipped."""
     from .bag import BagReadError, recover
     try:
-        out, count, warnings = recover(args.path, args.out)
+        out, count, warnings, reader = recover(args.path, args.out, on_warning=_print_warning,
+                                               with_reader=True)
     except (BagReadError, FileExistsError) as exc:
         print(f"hipcal bag recover: {exc}", file=sys.stderr)
         return 2
-    for warning in warnings:
-        print(f"warning: {warning}", file=sys.stderr)
     print(f"recovered {count} message(s) into {out}")
-    return 0
+    sys.stdout.flush()
+    _final_summary("bag recover", warnings, reader.damage_summary())
+    return 1 if reader.skipped_chunks else 0
+
+
+def _check_days(command: str, days: float) -> bool:
+    """A simulated span must be a positive, finite number of days (one line when not)."""
+    import math
+    if not (math.isfinite(days) and days > 0):
+        print(f"hipcal {command}: --days must be a positive number of days, not {days:g}",
+              file=sys.stderr)
+        return False
+    return True
 
 
 def _cmd_simulate(args) -> int:
@@ -46,6 +83,8 @@ def _cmd_simulate(args) -> int:
     import pathlib
 
     from .sim.run import simulate
+    if not _check_days("simulate", args.days):
+        return 2
     out = pathlib.Path(args.out)
     if (out / "raw").exists() and any((out / "raw").iterdir()):
         print(f"hipcal simulate: {out / 'raw'} exists; choose another --out", file=sys.stderr)
@@ -60,6 +99,35 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+#: What `hipcal demo --out DIR` writes into DIR; a rerun replaces these and nothing else.
+DEMO_OUTPUTS = ("raw", "truth", "solutions")
+DEMO_MARKER = ".hipcal-demo"
+
+
+def _clear_demo_output(out) -> None:
+    """Make ``out`` ready for a demo run: an absent or empty directory is used as it is; a
+    previous demo output (only the demo's own entries in it) loses those entries; anything
+    else is refused with FileExistsError, so that a demo never deletes a user's files."""
+    import shutil
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out {out} is a file, not a directory")
+    if not out.exists():
+        return
+    entries = {p.name for p in out.iterdir()}
+    foreign = sorted(entries - set(DEMO_OUTPUTS) - {DEMO_MARKER})
+    if foreign:
+        raise FileExistsError(
+            f"--out {out} is not empty and not a previous demo output (it holds "
+            f"{', '.join(foreign[:5])}{', ...' if len(foreign) > 5 else ''}); "
+            "choose an empty or new directory")
+    for name in DEMO_OUTPUTS:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        elif target.exists() or target.is_symlink():
+            target.unlink()
+
+
 def _cmd_demo(args) -> int:
     """The main job on the built-in simulated mission: simulate, then summarise."""
     import csv
@@ -67,10 +135,17 @@ def _cmd_demo(args) -> int:
 
     from .sim.run import simulate
     out = pathlib.Path(args.out)
-    if out.exists() and any(out.iterdir()):
-        import shutil
-        shutil.rmtree(out)
+    if not _check_days("demo", args.days):
+        return 2
+    try:
+        _clear_demo_output(out)
+    except (FileExistsError, NotADirectoryError) as exc:
+        print(f"hipcal demo: {exc}", file=sys.stderr)
+        return 2
     print(f"hipcal demo: simulating {args.days:g} days (seed {args.seed}) into {out}")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / DEMO_MARKER).write_text("written by hipcal demo; a rerun replaces "
+                                   f"{', '.join(DEMO_OUTPUTS)} here\n")
     summary = simulate(out, args.days, args.seed, progress=True)
     _cmd_bag_info(argparse.Namespace(path=out / "raw"))
     with open(out / "truth" / "orbits.csv") as f:
@@ -146,7 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     lau.set_defaults(func=_cmd_launch)
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")
-    demo.add_argument("--out", default="out/demo", help="output directory (replaced)")
+    demo.add_argument("--out", default="out/demo", help="output directory: new, empty, or a "
+                      "previous demo output (whose raw/, truth/, solutions/ are replaced)")
     demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
     demo.add_argument("--seed", type=int, default=1, help="random seed")
     demo.set_defaults(func=_cmd_demo)
@@ -166,7 +242,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # the reader of our output left (`hipcal bag info BAG | head`): end quietly, as
+        # command-line tools do, with the status of a process ended by SIGPIPE
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + 13
 
 
 if __name__ == "__main__":

@@ -4,9 +4,10 @@ Conventions follow DESIGN.md so that rosbags, mcap-ros2-support, Foxglove and ``
 read what we write: profile ``ros2``, ``ros2msg`` schemas with dependencies appended, ``cdr``
 channels carrying ``offered_qos_profiles`` and ``topic_type_hash``.
 """
-from .reader import BagReader, BagReadError, RawMessage, TopicInfo
+from .reader import BagReader, BagReadError, NotMcapError, RawMessage, SkippedChunk, TopicInfo
 from .writer import BagWriter, close_open_writers, install_signal_finalizer
 from .recover import recover
 
-__all__ = ["BagReader", "BagReadError", "BagWriter", "RawMessage", "TopicInfo",
+__all__ = ["BagReader", "BagReadError", "BagWriter", "NotMcapError", "RawMessage",
+           "SkippedChunk", "TopicInfo",
            "close_open_writers", "install_signal_finalizer", "recover"]
