@@ -173,8 +173,19 @@ class BagWriter:
                             compression=self._compression)
         self._mcap.start(profile="ros2", library=f"hipcal_ros {__version__} (mcap python)")
         self._files.append(state)
+        self._write_rosbag2_record()
+
+    def _write_rosbag2_record(self) -> None:
+        """The bag's metadata so far as the ``rosbag2`` metadata record of the current file,
+        as rosbag2's MCAP storage plugin writes it (``MCAPStorage::update_metadata``: key
+        ``serialized_metadata``, the YAML of rosbag2_bagfile_information, ``ros_distro``
+        inside). rosbag2 writes one when a file opens and one before it closes; readers take
+        the last, so a file whose writer was killed still names its bag and distro."""
+        text = yaml.safe_dump(self._bag_info(), sort_keys=False)
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": text})
 
     def _finish_file(self) -> None:
+        self._write_rosbag2_record()
         self._mcap.finish()
         self._stream.close()
         self._mcap = None
@@ -265,6 +276,13 @@ class BagWriter:
                 self._write_metadata()
 
     def _write_metadata(self) -> None:
+        text = yaml.safe_dump({"rosbag2_bagfile_information": self._bag_info()}, sort_keys=False)
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, self.path / "metadata.yaml")
+
+    def _bag_info(self) -> dict:
+        """rosbag2_bagfile_information (version 9) of what has been written so far."""
         starts = [f.start_ns for f in self._files if f.start_ns is not None]
         ends = [f.end_ns for f in self._files if f.end_ns is not None]
         start = min(starts) if starts else 0
@@ -292,10 +310,7 @@ class BagWriter:
             "custom_data": {"writer": f"hipcal_ros {__version__}"},
             "ros_distro": ROS_DISTRO,
         }
-        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, self.path / "metadata.yaml")
+        return info
 
     def __enter__(self) -> "BagWriter":
         return self

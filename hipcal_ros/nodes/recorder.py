@@ -103,11 +103,11 @@ class RecorderNode(HipcalNode):
         topic = self.resolve_topic_name(given)  # record what is on the graph (remaps applied)
         specs, digest = self._offered(topic)
         self.writer.add_topic(topic, type_name, specs, digest)
-        # subscribe with the publishers' durability so that transient_local history arrives
-        durable = any(s.durability == "transient_local" for s in specs)
-        profile = qos.profile(QosSpec(reliability="reliable",
-                                      durability="transient_local" if durable else "volatile",
-                                      depth=max(1000, max(s.depth for s in specs))))
+        # request what all publishers serve, as rosbag2 does (qos.adapt_request_to_offers)
+        request, notes = qos.adapt_request_to_offers(specs, topic)
+        for note in notes:
+            self.get_logger().warning(note)
+        profile = qos.profile(request)
 
         def on_message_info(data: bytes, info: dict, topic=topic) -> None:
             self._last_message = time.monotonic()
