@@ -179,7 +179,8 @@ def _cmd_reprocess(args) -> int:
 def _cmd_launch(args) -> int:
     from .launch import run_launch
     try:
-        return run_launch(args.file)
+        return run_launch(args.file, sigterm_timeout=args.sigterm_timeout,
+                          sigkill_timeout=args.sigkill_timeout)
     except (ValueError, FileNotFoundError) as exc:
         print(f"hipcal launch: {exc}", file=sys.stderr)
         return 2
@@ -217,7 +218,14 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_cmd_reprocess)
 
     lau = commands.add_parser("launch", help="start the nodes of a launch YAML as processes")
-    lau.add_argument("file", help="launch file (see config/launch/)")
+    lau.add_argument("file", help="launch file: ros2 launch YAML (launch: - node: {pkg, exec, "
+                     "name, namespace, param, remap}) or the older nodes: list; see "
+                     "config/launch/")
+    lau.add_argument("--sigterm-timeout", type=float, default=5.0, metavar="S",
+                     help="after the forwarded SIGINT, SIGTERM the nodes still running after "
+                     "S seconds (ros2 launch's sigterm_timeout; default 5)")
+    lau.add_argument("--sigkill-timeout", type=float, default=5.0, metavar="S",
+                     help="then SIGKILL those still running S seconds later (default 5)")
     lau.set_defaults(func=_cmd_launch)
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")

@@ -1,31 +1,63 @@
 """A small launch system: node descriptions (YAML or code) started as processes, with
-parameters, remappings and namespaces, signals forwarded, deaths reported.
+parameters, remappings and namespaces, signals forwarded and escalated, deaths reported.
 
-A launch file::
+Launch files are in the ros2 launch YAML format (launch_ros's YAML frontend), so that they
+move to ``ros2 launch`` unchanged::
+
+    launch:
+      - node:
+          pkg: hipcal_ros
+          exec: hipcal-replay             # the console script, or the node's registry name
+          name: replay                    # node name (default: the node's own)
+          namespace: /                    # default: /
+          param:                          # params files and/or single parameters, in order
+            - {from: $(dirname)/../replay.yaml}
+            - {name: rate, value: 100.0}
+          remap:
+            - {from: /hipparcos/tm/gyro, to: /other/gyro}
+
+Substitutions: ``$(dirname)`` (the launch file's directory) and ``$(env NAME [default])``.
+``exec`` may also be ``module:Class`` (hipcal launch only). The older format keeps working::
 
     nodes:
       - node: replay                  # a name of registry.NODES, or module:Class
-        name: replay                  # node name (default: the node's own)
-        namespace: /                  # default: /
-        parameters:                   # params files and/or inline dicts, in order
+        name: replay
+        namespace: /
+        parameters:                   # params files (relative to the launch file) and dicts
           - config/replay.yaml
           - {bag: bags/sample/raw, rate: 100}
         remappings: {/hipparcos/tm/gyro: /other/gyro}
+
+Children end with their parent: each node process asks the kernel for SIGTERM when the
+process that started it dies (``PR_SET_PDEATHSIG``, see :func:`die_with_parent`), so a
+``kill -9`` of ``hipcal launch`` or ``hipcal reprocess`` still finalises the recorder's bag.
 """
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
+import re
+import shlex
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import yaml
 
 from . import rosenv
 from .nodes.registry import NODES
+
+#: Environment variable naming the pid of the process that started a node (ProcessGroup).
+PARENT_VAR = "HIPCAL_PARENT_PID"
+#: As ros2 launch: after the forwarded signal, SIGTERM after this long, then SIGKILL.
+SIGTERM_TIMEOUT_S = 5.0
+SIGKILL_TIMEOUT_S = 5.0
+PACKAGE = "hipcal_ros"
+PR_SET_PDEATHSIG = 1
 
 
 @dataclasses.dataclass
@@ -35,6 +67,7 @@ class NodeSpec:
     namespace: str = ""
     parameters: list = dataclasses.field(default_factory=list)
     remappings: dict = dataclasses.field(default_factory=dict)
+    ros_args: list = dataclasses.field(default_factory=list)
 
     def __post_init__(self):
         if self.node not in NODES and ":" not in self.node:
@@ -45,12 +78,27 @@ class NodeSpec:
         return self.name or self.node
 
 
+# -- launch files ------------------------------------------------------------------------
 def load_launch(path) -> list[NodeSpec]:
-    """Node specs of a launch YAML; relative params-file paths are relative to the file."""
+    """Node specs of a launch YAML: the ros2 launch format (``launch:``) or the older
+    ``nodes:`` format. Raises ValueError (with the file and the entry) for anything else."""
     path = pathlib.Path(path)
-    doc = yaml.safe_load(path.read_text()) or {}
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not YAML ({exc})") from None
+    if not isinstance(doc, dict) or not ({"launch", "nodes"} & set(doc)):
+        raise ValueError(f"{path}: a launch file holds 'launch:' (ros2 launch YAML) or 'nodes:'")
+    specs = _load_ros2(path, doc["launch"]) if "launch" in doc else _load_nodes(path, doc)
+    if not specs:
+        raise ValueError(f"{path}: no nodes")
+    return specs
+
+
+def _load_nodes(path: pathlib.Path, doc: dict) -> list[NodeSpec]:
+    """The older format; relative params-file paths are relative to the file."""
     specs = []
-    for entry in doc.get("nodes", []):
+    for entry in doc.get("nodes") or []:
         entry = dict(entry)
         params = []
         for p in entry.pop("parameters", []) or []:
@@ -62,8 +110,115 @@ def load_launch(path) -> list[NodeSpec]:
         if unknown:
             raise ValueError(f"{path}: unknown key(s) {sorted(unknown)} in a node entry")
         specs.append(NodeSpec(parameters=params, **entry))
-    if not specs:
-        raise ValueError(f"{path}: no nodes")
+    return specs
+
+
+_SUBST = re.compile(r"\$\(([^)]*)\)")
+
+
+def substitute(text, launch_file: pathlib.Path):
+    """Expand ``$(dirname)`` and ``$(env NAME [default])`` in a string (other values as
+    they are); any other substitution is refused with ValueError."""
+    if not isinstance(text, str):
+        return text
+
+    def one(match):
+        words = match.group(1).split()
+        if words == ["dirname"]:
+            return str(launch_file.resolve().parent)
+        if words and words[0] == "env" and len(words) in (2, 3):
+            value = os.environ.get(words[1], words[2] if len(words) == 3 else None)
+            if value is None:
+                raise ValueError(f"{launch_file}: environment variable {words[1]} is not set")
+            return value
+        raise ValueError(f"{launch_file}: substitution $({match.group(1)}) is not supported "
+                         "by hipcal launch ($(dirname), $(env NAME [default]))")
+    return _SUBST.sub(one, text)
+
+
+def node_of_exec(executable: str) -> str:
+    """The registry name of ``exec``: ``hipcal-thruster-cal`` or ``thruster_cal`` (the
+    console script or the node name), or a ``module:Class``."""
+    if ":" in executable:
+        return executable
+    name = executable[len("hipcal-"):] if executable.startswith("hipcal-") else executable
+    name = name.replace("-", "_")
+    if name not in NODES:
+        scripts = sorted(f"hipcal-{n.replace('_', '-')}" for n in NODES)
+        raise ValueError(f"unknown exec '{executable}': one of {scripts} or module:Class")
+    return name
+
+
+_NODE_KEYS = {"pkg", "exec", "name", "namespace", "param", "remap", "output", "ros_args"}
+
+
+def _flatten_param(entry: dict, where: str, prefix: str = "") -> dict:
+    """A ``{name, value}`` or ``{name, param: [...]}`` entry as {dotted name: value}."""
+    unknown = set(entry) - {"name", "value", "param", "type"}
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {sorted(unknown)} in a param entry")
+    if "name" not in entry:
+        raise ValueError(f"{where}: a param entry needs 'from' or 'name'")
+    name = f"{prefix}{entry['name']}"
+    if ("value" in entry) == ("param" in entry):
+        raise ValueError(f"{where}: param {name} needs either 'value' or nested 'param'")
+    if "value" in entry:
+        return {name: entry["value"]}
+    out = {}
+    for child in entry["param"] or []:
+        out.update(_flatten_param(child, where, prefix=f"{name}."))
+    return out
+
+
+def _load_ros2(path: pathlib.Path, actions) -> list[NodeSpec]:
+    """The ros2 launch YAML format (launch_ros/launch_ros/actions/node.py ``parse``)."""
+    if not isinstance(actions, list):
+        raise ValueError(f"{path}: 'launch' must be a list of actions")
+    specs = []
+    for k, action in enumerate(actions):
+        where = f"{path}: launch entry {k + 1}"
+        if not isinstance(action, dict) or len(action) != 1:
+            raise ValueError(f"{where}: each entry is one action, e.g. '- node: {{...}}'")
+        (kind, entry), = action.items()
+        if kind != "node":
+            raise ValueError(f"{where}: action '{kind}' is not supported by hipcal launch "
+                             "(only 'node')")
+        if not isinstance(entry, dict):
+            raise ValueError(f"{where}: a node is a mapping of pkg, exec, name, ...")
+        unknown = set(entry) - _NODE_KEYS
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {sorted(unknown)} in a node")
+        if "exec" not in entry:
+            raise ValueError(f"{where}: a node needs 'exec'")
+        pkg = entry.get("pkg", PACKAGE)
+        executable = substitute(str(entry["exec"]), path)
+        if pkg != PACKAGE and ":" not in executable:
+            raise ValueError(f"{where}: pkg '{pkg}': hipcal launch starts {PACKAGE} nodes only")
+        params: list = []
+        for p in entry.get("param") or []:
+            if not isinstance(p, dict):
+                raise ValueError(f"{where}: a param entry is {{from: FILE}} or {{name, value}}")
+            if "from" in p:
+                if set(p) - {"from", "allow_substs"}:
+                    raise ValueError(f"{where}: 'from' excludes other keys in a param entry")
+                params.append(os.path.abspath(substitute(str(p["from"]), path)))
+                continue
+            values = {name: substitute(value, path)
+                      for name, value in _flatten_param(p, where).items()}
+            if params and isinstance(params[-1], dict):
+                params[-1].update(values)  # consecutive single parameters: one file
+            else:
+                params.append(values)
+        remaps = {}
+        for r in entry.get("remap") or []:
+            if not isinstance(r, dict) or set(r) != {"from", "to"}:
+                raise ValueError(f"{where}: a remap entry is {{from: NAME, to: NAME}}")
+            remaps[substitute(str(r["from"]), path)] = substitute(str(r["to"]), path)
+        ros_args = shlex.split(substitute(str(entry.get("ros_args", "")), path))
+        specs.append(NodeSpec(node=node_of_exec(executable),
+                              name=substitute(str(entry.get("name", "")), path),
+                              namespace=substitute(str(entry.get("namespace", "")), path),
+                              parameters=params, remappings=remaps, ros_args=ros_args))
     return specs
 
 
@@ -82,34 +237,95 @@ def command(spec: NodeSpec, workdir: pathlib.Path) -> list[str]:
         args += ["--params-file", str(params)]
     for source, target in spec.remappings.items():
         args += ["-r", f"{source}:={target}"]
+    args += list(spec.ros_args)
     return args
 
 
-class ProcessGroup:
-    """Node processes started together; signals to this process are forwarded to them."""
+# -- children end with their parent --------------------------------------------------------
+def die_with_parent(signum: int = signal.SIGTERM, parent_pid: int | None = None) -> bool:
+    """In a child process: ask the kernel to send ``signum`` when the parent dies
+    (``prctl(PR_SET_PDEATHSIG)``), then check that the parent is still the one that started
+    us; if it already died (the child was re-parented before the prctl), end now with
+    ``signum``. ``parent_pid`` defaults to ``$HIPCAL_PARENT_PID``; without one, nothing is
+    done. Returns True when the death signal is armed (Linux only)."""
+    if parent_pid is None:
+        # taken out of the environment: this process's own children have another parent
+        value = os.environ.pop(PARENT_VAR, "")
+        if not value.isdigit():
+            return False
+        parent_pid = int(value)
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, int(signum), 0, 0, 0) != 0:
+        return False
+    if os.getppid() != parent_pid:
+        os.kill(os.getpid(), signum)
+    return True
 
-    def __init__(self, env: dict | None = None, log=print):
+
+# -- process groups ------------------------------------------------------------------------
+class ProcessGroup:
+    """Node processes started together; signals to this process are forwarded to them.
+
+    Every child ends (SIGTERM, then its clean shutdown) when this process dies, even by
+    SIGKILL. With ``prefix_output`` each line a node prints is prefixed with ``[label]``.
+    """
+
+    def __init__(self, env: dict | None = None, log=print, prefix_output: bool = False):
         self.env = env or rosenv.child_env(rosenv.run_domain_id())
         self.procs: dict[str, subprocess.Popen] = {}
         self.log = log
+        self.prefix_output = prefix_output
         self._tmp = tempfile.TemporaryDirectory(prefix="hipcal-launch-")
         self.workdir = pathlib.Path(self._tmp.name)
         self.reported: set[str] = set()
+        self._pumps: list[threading.Thread] = []
+        self._print_lock = threading.Lock()
 
     def start(self, spec: NodeSpec, stdout=None) -> subprocess.Popen:
         label = spec.label
         if label in self.procs:
             raise ValueError(f"two nodes named {label}")
-        proc = subprocess.Popen(command(spec, self.workdir), env=self.env, stdout=stdout,
-                                stderr=subprocess.STDOUT if stdout else None)
+        env = {**self.env, PARENT_VAR: str(os.getpid())}
+        prefix = self.prefix_output and stdout is None
+        if prefix:
+            env.setdefault("PYTHONUNBUFFERED", "1")  # lines as they are printed
+            proc = subprocess.Popen(command(spec, self.workdir), env=env,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+            for pipe, sink in ((proc.stdout, sys.stdout), (proc.stderr, sys.stderr)):
+                pump = threading.Thread(target=self._pump, args=(label, pipe, sink),
+                                        daemon=True)
+                pump.start()
+                self._pumps.append(pump)
+        else:
+            proc = subprocess.Popen(command(spec, self.workdir), env=env, stdout=stdout,
+                                    stderr=subprocess.STDOUT if stdout else None)
         self.procs[label] = proc
         return proc
+
+    def _pump(self, label: str, pipe, sink) -> None:
+        for raw in iter(pipe.readline, b""):
+            line = raw.decode(errors="replace").rstrip("\n")
+            with self._print_lock:
+                try:
+                    print(f"[{label}] {line}", file=sink, flush=True)
+                except (BrokenPipeError, ValueError):
+                    pass
+        pipe.close()
 
     def signal(self, labels, signum=signal.SIGTERM) -> None:
         for label in labels:
             proc = self.procs[label]
             if proc.poll() is None:
-                proc.send_signal(signum)
+                try:
+                    proc.send_signal(signum)
+                except ProcessLookupError:
+                    pass
+
+    def running(self) -> list[str]:
+        return [label for label, proc in self.procs.items() if proc.poll() is None]
 
     def wait(self, labels, timeout: float | None = None) -> dict[str, int | None]:
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -144,19 +360,63 @@ class ProcessGroup:
         return codes
 
     def close(self) -> None:
+        for pump in self._pumps:
+            pump.join(timeout=2.0)
         self._tmp.cleanup()
 
 
-def run_launch(path) -> int:
-    """``hipcal launch FILE``: start every node, forward SIGINT/SIGTERM, report deaths; exit
-    when all have ended (status: the worst node status, 0 when all ended cleanly)."""
+class Escalation:
+    """ros2 launch's shutdown of its processes: the signal received is forwarded; a node
+    still running ``sigterm_timeout`` later gets SIGTERM, and ``sigkill_timeout`` after that
+    SIGKILL. :meth:`poll` does the next step when it is due."""
+
+    def __init__(self, group: ProcessGroup, sigterm_timeout: float = SIGTERM_TIMEOUT_S,
+                 sigkill_timeout: float = SIGKILL_TIMEOUT_S, clock=time.monotonic):
+        self.group = group
+        self.sigterm_timeout = sigterm_timeout
+        self.sigkill_timeout = sigkill_timeout
+        self.clock = clock
+        self.signum: int | None = None
+        self.step = 0            # 0 none, 1 forwarded, 2 SIGTERM sent, 3 SIGKILL sent
+        self.since = 0.0
+
+    def begin(self, signum: int) -> None:
+        if self.step:
+            return
+        self.signum, self.step, self.since = signum, 1, self.clock()
+        self.group.signal(self.group.running(), signum)
+
+    def poll(self) -> None:
+        running = self.group.running()
+        if not self.step or not running:
+            return
+        waited = self.clock() - self.since
+        if self.step == 1 and waited >= self.sigterm_timeout:
+            self.group.log(f"node(s) {', '.join(running)} still running "
+                           f"{self.sigterm_timeout:g} s after "
+                           f"{signal.Signals(self.signum).name}; sending SIGTERM")
+            self.group.signal(running, signal.SIGTERM)
+            self.step, self.since = 2, self.clock()
+        elif self.step == 2 and waited >= self.sigkill_timeout:
+            self.group.log(f"node(s) {', '.join(running)} still running "
+                           f"{self.sigkill_timeout:g} s after SIGTERM; sending SIGKILL")
+            self.group.signal(running, signal.SIGKILL)
+            self.step = 3
+
+
+def run_launch(path, sigterm_timeout: float = SIGTERM_TIMEOUT_S,
+               sigkill_timeout: float = SIGKILL_TIMEOUT_S) -> int:
+    """``hipcal launch FILE``: start every node (output prefixed with its name), forward
+    SIGINT/SIGTERM and escalate as ros2 launch does, report deaths; exit when all have ended
+    (status: the worst node status, 0 when all ended cleanly)."""
     specs = load_launch(path)
-    group = ProcessGroup(log=lambda m: print(f"hipcal launch: {m}", file=sys.stderr, flush=True))
-    stopping = []
+    group = ProcessGroup(log=lambda m: print(f"hipcal launch: {m}", file=sys.stderr, flush=True),
+                         prefix_output=True)
+    escalation = Escalation(group, sigterm_timeout, sigkill_timeout)
+    received: list[int] = []
 
     def forward(signum, _frame):
-        stopping.append(signum)
-        group.signal(list(group.procs), signum)
+        received.append(signum)
 
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -164,12 +424,17 @@ def run_launch(path) -> int:
               f"{len(specs)} node(s)", file=sys.stderr, flush=True)
         for spec in specs:
             group.start(spec)
-        codes = {}
+        codes: dict[str, int] = {}
         while len(codes) < len(group.procs):
+            if received:
+                escalation.begin(received[0])
+            escalation.poll()
             codes.update(group.report_deaths())
-            time.sleep(0.1)
+            time.sleep(0.05)
         return 0 if all(c == 0 for c in codes.values()) else max(abs(c) or 1 for c in codes.values() if c)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        if group.running():
+            group.stop_all(timeout=sigterm_timeout + sigkill_timeout)
         group.close()

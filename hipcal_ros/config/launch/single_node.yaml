@@ -1,9 +1,12 @@
 # One node alone, with a params file and inline overrides (same as
 #   hipcal-replay --ros-args --params-file hipcal_ros/config/replay.yaml -p rate:=10.0):
 #   hipcal launch hipcal_ros/config/launch/single_node.yaml
-nodes:
-  - node: replay
-    name: replay
-    parameters:
-      - ../replay.yaml
-      - {rate: 10.0}
+# ros2 launch YAML format (launch_ros): the same file runs under `ros2 launch`.
+launch:
+  - node:
+      pkg: hipcal_ros
+      exec: hipcal-replay
+      name: replay
+      param:
+        - {from: $(dirname)/../replay.yaml}
+        - {name: rate, value: 10.0}
