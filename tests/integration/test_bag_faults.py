@@ -6,6 +6,7 @@ rosbags."""
 import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 from rosbags.highlevel import AnyReader
@@ -139,3 +140,14 @@ def test_simulate_refuses_a_span_that_is_not_positive(tmp_path, days):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "--days" in result.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_reprocess_refuses_a_text_file_before_starting_anything(tmp_path):
+    path = tmp_path / "t.mcap"
+    path.write_text("some long line of text, not a bag\n" * 5000)
+    start = time.monotonic()
+    result = hipcal("reprocess", path, "--out", tmp_path / "x", "--record-raw", "--quiet")
+    assert_no_traceback(result)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"hipcal reprocess: not an MCAP file: {path}"
+    assert time.monotonic() - start < 30 and not (tmp_path / "x").exists()
