@@ -270,7 +270,9 @@ class ProcessGroup:
     """Node processes started together; signals to this process are forwarded to them.
 
     Every child ends (SIGTERM, then its clean shutdown) when this process dies, even by
-    SIGKILL. With ``prefix_output`` each line a node prints is prefixed with ``[label]``.
+    SIGKILL. The kernel sends that signal when the *thread* that started the child ends, so
+    start nodes from a thread that lives as long as the group (the main thread, as the CLI
+    does). With ``prefix_output`` each line a node prints is prefixed with ``[label]``.
     """
 
     def __init__(self, env: dict | None = None, log=print, prefix_output: bool = False):
