@@ -151,3 +151,31 @@ def test_reprocess_refuses_a_text_file_before_starting_anything(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip() == f"hipcal reprocess: not an MCAP file: {path}"
     assert time.monotonic() - start < 30 and not (tmp_path / "x").exists()
+
+
+def test_reprocess_of_a_damaged_bag_forwards_no_undecodable_block(tmp_path):
+    bag = damaged_copy(tmp_path)
+    out = tmp_path / "solutions"
+    result = hipcal("reprocess", bag, "--out", out, "--record-raw", "--quiet",
+                    "--node", "helpers.passthrough:PassThrough",
+                    env={**__import__("os").environ, "PYTHONPATH": str(REPO / "tests")})
+    assert_no_traceback(result)
+    text = result.stdout + result.stderr
+    assert "damaged chunk at byte" in text and ATTITUDE in text, text
+    # the recorder's log time is its receive time, and replay re-serializes (rclpy leaves
+    # CDR padding bytes unset): compare topics and decoded field values
+    from rclpy.serialization import deserialize_message
+
+    from hipcal_ros.convert import message_class
+
+    def fields(type_name, data):
+        return repr(deserialize_message(bytes(data), message_class(type_name)))
+    readable = sorted((m.topic, fields(m.type, m.data)) for m in BagReader(bag).messages())
+    with AnyReader([out]) as reader:
+        raw = [c for c in reader.connections if c.topic.startswith("/hipparcos/")]
+        got = sorted((c.topic, fields(c.msgtype, d))
+                     for c, _t, d in reader.messages(connections=raw))
+        for conn, _t, data in reader.messages(connections=[c for c in raw
+                                                           if c.topic == ATTITUDE]):
+            reader.deserialize(data, conn.msgtype)  # every recorded AttitudeBlock decodes
+    assert len(got) == len(readable) and got == readable
