@@ -16,19 +16,25 @@ class QosSpec:
     history: str = "keep_last"           # keep_last | keep_all
     depth: int = 10
     liveliness: str = "automatic"
+    # durations as (sec, nsec), rmw's infinite by default (what discovery reports for them)
+    deadline: tuple[int, int] = INFINITE_DURATION
+    lifespan: tuple[int, int] = INFINITE_DURATION
+    liveliness_lease_duration: tuple[int, int] = INFINITE_DURATION
+    avoid_ros_namespace_conventions: bool = False
 
     def as_dict(self) -> dict:
-        inf = {"sec": INFINITE_DURATION[0], "nsec": INFINITE_DURATION[1]}
+        def duration(value):
+            return {"sec": int(value[0]), "nsec": int(value[1])}
         return {
             "history": self.history,
             "depth": self.depth,
             "reliability": self.reliability,
             "durability": self.durability,
-            "deadline": dict(inf),
-            "lifespan": dict(inf),
+            "deadline": duration(self.deadline),
+            "lifespan": duration(self.lifespan),
             "liveliness": self.liveliness,
-            "liveliness_lease_duration": dict(inf),
-            "avoid_ros_namespace_conventions": False,
+            "liveliness_lease_duration": duration(self.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(self.avoid_ros_namespace_conventions),
         }
 
 

@@ -45,7 +45,7 @@ _LIVELINESS = {LivelinessPolicy.SYSTEM_DEFAULT: "system_default",
 
 def spec(qos: QoSProfile) -> QosSpec:
     """The plain spec of an rclpy profile (what a recorder writes as offered QoS): each policy
-    as the publisher offered it. Discovery does not carry a publisher's history and depth, so
+    and duration as the publisher offered it. Discovery does not carry a publisher's history and depth, so
     a discovered profile has history "unknown" and depth 0, written as such (as rosbag2 does),
     never passed off as keep_last 0."""
     return QosSpec(
@@ -54,7 +54,17 @@ def spec(qos: QoSProfile) -> QosSpec:
         history=_HISTORY.get(qos.history, "unknown"),
         depth=int(qos.depth),
         liveliness=_LIVELINESS.get(qos.liveliness, "unknown"),
+        deadline=_duration(qos.deadline),
+        lifespan=_duration(qos.lifespan),
+        liveliness_lease_duration=_duration(qos.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
     )
+
+
+def _duration(value) -> tuple[int, int]:
+    """(sec, nsec) of an rclpy Duration, as rosbag2 writes an rmw_time_t."""
+    sec, nsec = divmod(int(value.nanoseconds), 10**9)
+    return sec, nsec
 
 
 def adapt_request_to_offers(offers: Sequence[QosSpec], topic: str = "",

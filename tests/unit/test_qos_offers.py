@@ -61,3 +61,15 @@ def test_discovered_profile_is_written_with_unknown_history_not_keep_last_0():
     assert known.history == "keep_all" and known.reliability == "reliable"
     # a bag's unknown history replays as a valid keep_last profile
     assert profile(got).history == HistoryPolicy.KEEP_LAST and profile(got).depth == 10
+
+
+def test_offered_durations_are_written_as_offered():
+    from rclpy.duration import Duration
+    offered = QoSProfile(depth=1, deadline=Duration(seconds=1.5), lifespan=Duration(seconds=10),
+                         liveliness_lease_duration=Duration(seconds=2, nanoseconds=5))
+    d = spec(offered).as_dict()
+    assert d["deadline"] == {"sec": 1, "nsec": 500_000_000}
+    assert d["lifespan"] == {"sec": 10, "nsec": 0}
+    assert d["liveliness_lease_duration"] == {"sec": 2, "nsec": 5}
+    # our own profiles keep rmw's infinite, as before
+    assert QosSpec().as_dict()["deadline"] == {"sec": 9223372036, "nsec": 854775807}
