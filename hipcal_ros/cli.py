@@ -245,6 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")
     info = bag_commands.add_parser("info", help="topics, types, counts and QoS of a bag")
     info.add_argument("path", help="bag directory or .mcap file")
+    info.add_argument("--no-check", dest="check", action="store_false",
+                      help="do not read every chunk (no CRC check): summary only, fast on "
+                      "big bags")
     info.set_defaults(func=_cmd_bag_info)
     rec = bag_commands.add_parser("recover", help="rebuild a finished bag from a killed "
                                   "writer's file (every complete chunk)")

@@ -179,3 +179,10 @@ def test_reprocess_of_a_damaged_bag_forwards_no_undecodable_block(tmp_path):
                                                            if c.topic == ATTITUDE]):
             reader.deserialize(data, conn.msgtype)  # every recorded AttitudeBlock decodes
     assert len(got) == len(readable) and got == readable
+
+
+def test_bag_info_no_check_reads_only_the_summary(tmp_path):
+    result = hipcal("bag", "info", "--no-check", damaged_copy(tmp_path))
+    assert_no_traceback(result)
+    assert result.returncode == 0 and "damaged" not in result.stderr
+    assert "messages:  1384" in result.stdout
