@@ -170,13 +170,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_reprocess(args) -> int:
-    from .bag import BagReader, BagReadError
-    try:
-        BagReader(args.bag)  # before any node starts: not a bag, not MCAP -> one line, exit 2
-    except BagReadError as exc:
-        print(f"hipcal reprocess: {exc}", file=sys.stderr)
-        return 2
-    from .reprocess import reprocess
+    from .reprocess import reprocess  # it checks the bag before any node starts
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
                      progress=not args.quiet)

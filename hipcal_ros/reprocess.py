@@ -25,6 +25,7 @@ from typing import Callable
 from . import rosenv
 from .launch import NodeSpec, ProcessGroup
 from .nodes.registry import NODES
+from .playback.player import DAMAGED_INPUT_EXIT
 from .topics import RAW_TOPICS
 
 #: Nodes that are not calibrations (reprocess starts these itself).
@@ -241,6 +242,7 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
     """
     codes: dict[str, int | None] = {}
     failed = False
+    damaged: list[str] = []
     stopping_since: float | None = None
     escalated = 0
     signalled = 0
@@ -252,13 +254,18 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
             if code is None:
                 continue
             codes[label] = code
-            if code != 0:
+            if code == DAMAGED_INPUT_EXIT and label == order[0]:
+                # replay played all it could read: the chain goes on; the run fails at the end
+                damaged.append(label)
+                log("the input bag is damaged: replay skipped what it could not read "
+                    "(its DAMAGED INPUT line above says what)")
+            elif code != 0:
                 failed = True
                 log(f"node {label} {'died' if code < 0 else 'exited'} with status {code}"
                     + (f" ({signal.Signals(-code).name})" if code < 0 else ""))
         alive = [label for label in order if label not in codes]
         if not alive:
-            return codes, failed
+            return codes, failed or bool(damaged)
         now = time.monotonic()
         if len(signals) > signalled:
             signalled = len(signals)

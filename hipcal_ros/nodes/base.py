@@ -290,8 +290,7 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
         _finish(nodes)
         return max((n.exit_code for n in nodes), default=0)
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        # our handlers stay until the end: a signal during shutdown must not kill us midway
         for node in nodes:
             if executor is not None:
                 executor.remove_node(node)
@@ -299,3 +298,5 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -18,6 +18,7 @@ from std_srvs.srv import Trigger
 
 from ..bag import BagReadError
 from ..convert import message_class, utc_s_to_stamp
+from ..playback.player import DAMAGED_INPUT_EXIT
 from ..playback import (FINISHED, PLAYING, BagSource, Player, PlayOptions, Selection,
                         SimSource, parse_rate, qos_for)
 from ..topics import FLOW_END_TOPIC, FLOW_TOPIC, RAW_TOPICS, QosSpec
@@ -45,7 +46,7 @@ class ReplayNode(HipcalNode):
         self.declare_params()
         p = self.p
         try:
-            self.source = (BagSource(p["bag"], p["selection"]) if p["bag"] else
+            self.source = (BagSource(p["bag"], p["selection"], self._input_warning) if p["bag"] else
                            SimSource(p["sim_days"], p["sim_seed"], p["sim_start"],
                                      p["sim_scenario"], p["sim_truth_dir"], p["selection"]))
         except (BagReadError, OSError) as exc:
@@ -91,6 +92,9 @@ class ReplayNode(HipcalNode):
         self.get_logger().info(
             f"replay: {len(self.source.topics)} topic(s), {self.source.total or 'unknown'} "
             f"message(s), rate {'afap' if p['rate'] <= 0 else p['rate']}")
+
+    def _input_warning(self, text: str) -> None:
+        self.get_logger().warning(f"damaged input: {text}")
 
     def declare_params(self) -> None:
         p: dict = {}
@@ -170,6 +174,11 @@ class ReplayNode(HipcalNode):
                 f"replay {'finished' if self.player.end_reason == 'complete' else 'stopped'}: "
                 f"{self.player.published} message(s) in {played:.2f} s "
                 f"({self.player.published / max(played, 1e-9):.0f} msg/s)")
+            summary = getattr(getattr(self.source, "reader", None), "damage_summary", None)
+            damage = summary() if summary else None
+            if damage:
+                self.get_logger().error(f"DAMAGED INPUT: {damage}")
+                self.exit_code = DAMAGED_INPUT_EXIT
             if self.p["exit_when_done"] or self.player.end_reason == "stopped":
                 self.done = True
 

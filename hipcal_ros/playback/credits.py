@@ -56,11 +56,13 @@ class Credits:
                                                        else topics))
 
     def drop(self, node: str) -> list[str]:
-        """Stop waiting for ``node`` (it left without its last credit); the topics it held."""
-        held = [t for t, c in self.processed.items() if node in c and (node, t) not in self.final]
-        for topic in held:
+        """Stop waiting for ``node`` (it left without its last credit); returns the topics
+        it was holding back (those published on)."""
+        dropped = [t for t, c in self.processed.items()
+                   if node in c and (node, t) not in self.final]
+        for topic in dropped:
             self.final.add((node, topic))
-        return held
+        return [t for t in dropped if t in self.published]
 
 
 class Gate:

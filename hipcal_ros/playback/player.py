@@ -21,6 +21,8 @@ PLAYING = "playing"
 PAUSED = "paused"
 FINISHED = "finished"
 
+#: Exit status of a replay that played everything it could read of a damaged bag.
+DAMAGED_INPUT_EXIT = 3
 #: Messages per pump at most, so that service calls and credits stay responsive.
 BATCH = 256
 

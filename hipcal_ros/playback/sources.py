@@ -44,9 +44,11 @@ class BagSource:
     """Messages of a bag in log-time order, translated where the bag's schema is not the
     installed one (``notes`` says which topics and how, once)."""
 
-    def __init__(self, path, selection: Selection):
-        self.reader = BagReader(path)
-        self.notes: list[str] = list(self.reader.warnings)
+    def __init__(self, path, selection: Selection, on_warning=None):
+        # notes about damaged input go to on_warning as the reader finds them (some only
+        # while playing); without it, the reader's notes so far start ``notes``
+        self.reader = BagReader(path, on_warning=on_warning)
+        self.notes: list[str] = [] if on_warning else list(self.reader.warnings)
         self.topics: dict[str, str] = {}
         self.qos: dict[str, list] = {}
         self.translators: dict[str, Translator] = {}

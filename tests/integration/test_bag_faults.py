@@ -162,6 +162,7 @@ def test_reprocess_of_a_damaged_bag_forwards_no_undecodable_block(tmp_path):
     assert_no_traceback(result)
     text = result.stdout + result.stderr
     assert "damaged chunk at byte" in text and ATTITUDE in text, text
+    assert result.returncode == 1 and "DAMAGED INPUT:" in text, text   # a summary, non-zero
     # the recorder's log time is its receive time, and replay re-serializes (rclpy leaves
     # CDR padding bytes unset): compare topics and decoded field values
     from rclpy.serialization import deserialize_message
