@@ -176,6 +176,12 @@ def _cmd_reprocess(args) -> int:
                      progress=not args.quiet)
 
 
+def _cmd_solve(args) -> int:
+    from .solve import solve
+    return solve(args.bag, args.out, params=args.params, nodes=args.node or None,
+                 progress=not args.quiet)
+
+
 def _cmd_launch(args) -> int:
     from .launch import run_launch
     try:
@@ -216,6 +222,16 @@ def build_parser() -> argparse.ArgumentParser:
                      "default: every calibration node)")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(func=_cmd_reprocess)
+
+    sol = commands.add_parser("solve", help="run the calibrations directly on a bag, in one "
+                              "process without DDS (the reference of reprocess)")
+    sol.add_argument("bag", help="bag directory or bare .mcap file")
+    sol.add_argument("--out", required=True, help="solutions bag directory to write")
+    sol.add_argument("--params", help="ROS params file (the nodes' parameters)")
+    sol.add_argument("--node", action="append", metavar="NODE",
+                     help="calibration node whose stage to run (repeatable; default: all)")
+    sol.add_argument("--quiet", action="store_true", help="no progress bar")
+    sol.set_defaults(func=_cmd_solve)
 
     lau = commands.add_parser("launch", help="start the nodes of a launch YAML as processes")
     lau.add_argument("file", help="launch file: ros2 launch YAML (launch: - node: {pkg, exec, "

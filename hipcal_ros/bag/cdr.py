@@ -31,8 +31,10 @@ def _rosbags_class(type_name: str):
     return store.types[type_name]
 
 
-def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "", **fields) -> bytes:
-    """Validate ``fields`` like :func:`hipcal_ros.convert.to_msg` and return canonical CDR."""
+def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
+           stamp_ns: int | None = None, **fields) -> bytes:
+    """Validate ``fields`` like :func:`hipcal_ros.convert.to_msg` and return canonical CDR
+    (the header stamp from ``stamp_ns`` exactly when given, else from ``stamp_utc_s``)."""
     pkg, kind, name = schema.normalize_type(type_name)
     type_name = f"{pkg}/{kind}/{name}"
     cls, values = validated_fields(type_name, **fields)
@@ -42,7 +44,10 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
     kwargs = {}
     for field in cls.get_fields_and_field_types():
         if field == "header":
-            sec, nanosec = split_stamp(stamp_utc_s) if stamp_utc_s is not None else (0, 0)
+            if stamp_ns is not None:
+                sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+            else:
+                sec, nanosec = split_stamp(stamp_utc_s) if stamp_utc_s is not None else (0, 0)
             time_cls = store.types["builtin_interfaces/msg/Time"]
             header_cls = store.types["std_msgs/msg/Header"]
             kwargs[field] = header_cls(stamp=time_cls(sec=sec, nanosec=nanosec),

@@ -229,3 +229,76 @@ class OrbitSegmenter(Generic[T]):
     def held(self) -> int:
         """Blocks (pieces) held, pending or in open orbits (memory bound checks)."""
         return len(self._pending) + sum(len(v) for o in self._open.values() for v in o.values())
+
+
+# -- stages: what a calibration node computes, without ROS --------------------------------
+
+def option(default: Any, description: str, *, min_value: float | None = None,
+           max_value: float | None = None, choices: Sequence[str] | None = None) -> Any:
+    """A field of a stage's config dataclass: its default, meaning and range. The node
+    declares each as a ROS parameter (typed, described) and ``hipcal solve`` reads the same
+    names from a params file, so both run with one set of values."""
+    meta = {"description": description, "min_value": min_value, "max_value": max_value,
+            "choices": tuple(choices) if choices else None}
+    if isinstance(default, list):
+        return dataclasses.field(default_factory=lambda: list(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def config_from(config_class: type, values: dict[str, Any]) -> Any:
+    """An instance of ``config_class`` from ``values`` (unknown names ignored), checked
+    against each field's range and choices; raises ValueError naming the field."""
+    fields = {f.name: f for f in dataclasses.fields(config_class)}
+    picked = {k: v for k, v in values.items() if k in fields}
+    config = config_class(**picked)
+    for name, f in fields.items():
+        value = getattr(config, name)
+        meta = f.metadata
+        if meta.get("choices") and value not in meta["choices"]:
+            raise ValueError(f"{name}={value!r}: must be one of {list(meta['choices'])}")
+        if meta.get("min_value") is not None and value < meta["min_value"]:
+            raise ValueError(f"{name}={value!r}: below {meta['min_value']}")
+        if meta.get("max_value") is not None and value > meta["max_value"]:
+            raise ValueError(f"{name}={value!r}: above {meta['max_value']}")
+    return config
+
+
+Emitted = tuple  # (output topic, block)
+
+
+class Stage:
+    """What one calibration node computes, free of ROS, so that the node (over DDS) and
+    ``hipcal solve`` (on a bag, no DDS) run the same code on the same blocks.
+
+    A subclass names its ``inputs`` and ``outputs`` (topics), its ``Config`` dataclass (fields
+    made with :func:`option`), and implements :meth:`on_block` (a block of one input ->
+    the solutions it completes) and :meth:`on_end` (every input ended -> the rest). Results
+    must depend on the data alone: a stage that needs two inputs aligned in data time holds
+    blocks until the other input's watermark (or its end) allows, never by arrival order.
+    Rejected input is reported through ``report(reason, detail, count)``.
+    """
+
+    name: str = ""
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+    Config: type = type(None)
+
+    def __init__(self, config: Any, report: Any = None):
+        self.config = config
+        self.rejected: dict[str, int] = {}
+        self._report = report
+
+    def reject(self, reason: str, detail: str, count: int = 1) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + count
+        if self._report is not None:
+            self._report(reason, detail, count)
+
+    def on_block(self, topic: str, block: Any) -> list[Emitted]:
+        raise NotImplementedError
+
+    def on_end(self) -> list[Emitted]:
+        return []
+
+    def status(self) -> dict[str, Any]:
+        """Key figures for /diagnostics."""
+        return {}

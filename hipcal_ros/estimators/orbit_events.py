@@ -14,7 +14,8 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
-from ..blocks import EphemerisBlock
+from ..blocks import EphemerisBlock, OrbitEvent, stamp_ns
+from .base import Emitted, Stage, option
 
 #: Earth's equatorial radius (WGS-84), m: altitudes are given above it.
 EARTH_EQUATORIAL_RADIUS_M = 6_378_137.0
@@ -101,3 +102,38 @@ class ApsisAccumulator:
                                      radius - EARTH_EQUATORIAL_RADIUS_M))
         self._last = (float(t[-1]), r[-1].copy(), v[-1].copy())
         return events, refused
+
+
+EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
+EVENTS_TOPIC = "/hipcal/orbit/events"
+
+
+@dataclasses.dataclass(frozen=True)
+class OrbitConfig:
+    first_orbit: int = option(1, "Orbit number of the first apogee seen (events before it "
+                              "get this number minus one)", min_value=1, max_value=2**32 - 1)
+
+
+class OrbitStage(Stage):
+    """Orbit events from the ephemeris (see the module docstring)."""
+
+    name = "orbit"
+    inputs = (EPHEMERIS_TOPIC,)
+    outputs = (EVENTS_TOPIC,)
+    Config = OrbitConfig
+
+    def __init__(self, config: OrbitConfig, report=None):
+        super().__init__(config, report)
+        self.apsides = ApsisAccumulator(first_orbit=config.first_orbit)
+
+    def on_block(self, topic: str, block: EphemerisBlock) -> list[Emitted]:
+        events, refused = self.apsides.add(block)
+        if refused:
+            self.reject("ephemeris_not_increasing", f"{refused} sample(s) not after the last "
+                        "one taken (out of order or repeated)", refused)
+        return [(EVENTS_TOPIC, OrbitEvent(
+            stamp_utc_ns=stamp_ns(e.utc_s), orbit=e.orbit, kind=e.kind, utc_s=e.utc_s,
+            obt_ticks=0, altitude_m=e.altitude_m, eclipse_duration_s=0.0)) for e in events]
+
+    def status(self) -> dict:
+        return {"orbit": self.apsides.orbit}

@@ -1,22 +1,26 @@
 """Base of calibration nodes: inputs subscribed with credits and converted to typed blocks,
-handed to the node's accumulator, solutions published on flow-controlled outputs.
+handed to the node's ROS-free stage (``hipcal_ros.estimators``), what it returns published on
+flow-controlled outputs.
 
 Bad input never kills a node: a message that does not convert (``BlockError``) or that the
-estimator refuses (any exception from the handler) is one counted rejection with one log
-line, and the node goes on with the next.
+stage refuses (any exception from it) is one counted rejection with one log line, and the
+node goes on with the next.
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable
 
 from ..blocks import Block
-from ..convert import BlockError, from_block, to_block
-from .base import HipcalNode
+from ..convert import BlockError, from_block, message_class, to_block
+from ..estimators.base import Stage, config_from
+from ..topics import BY_NAME
+from .base import HipcalNode, StartupError
 from .flow import FlowOutput
 
 
 class CalibrationNode(HipcalNode):
-    """A thin shell around an accumulator (see the module docstring)."""
+    """A thin shell: typed inputs with credits, flow-controlled outputs."""
 
     def add_input(self, msg_type, topic: str, handler: Callable[[Any], None],
                   qos_profile=None) -> None:
@@ -47,3 +51,66 @@ class CalibrationNode(HipcalNode):
         msg = from_block(solution) if isinstance(solution, Block) else solution
         self.publish_flow(output, msg)
         self.counters[f"published{output.topic}"] += 1
+
+    def declare_config(self, config_class: type) -> Any:
+        """Declare every field of a stage's config dataclass as a parameter; the config."""
+        values = {}
+        for f in dataclasses.fields(config_class):
+            meta = f.metadata
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            values[f.name] = self.param(f.name, default, meta.get("description", ""),
+                                        min_value=meta.get("min_value"),
+                                        max_value=meta.get("max_value"),
+                                        choices=meta.get("choices"),
+                                        element_type=str if isinstance(default, list) else None)
+        try:
+            return config_from(config_class, values)
+        except (TypeError, ValueError) as exc:
+            raise StartupError(f"parameter {exc}") from None
+
+
+def topic_type(topic: str):
+    """The message class of a contract topic."""
+    return message_class(BY_NAME[topic].type)
+
+
+class StageNode(CalibrationNode):
+    """A calibration node that runs one :class:`~hipcal_ros.estimators.base.Stage`: its name,
+    inputs and outputs come from the stage class, its parameters from the stage's config."""
+
+    stage_class: type[Stage] = Stage
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.default_name = cls.stage_class.name
+        cls.flow_inputs = tuple(cls.stage_class.inputs)
+        cls.flow_outputs = tuple(cls.stage_class.outputs)
+
+    def __init__(self, **kwargs):
+        super().__init__(self.default_name, **kwargs)
+        self.declare_params()
+        self.stage = self.stage_class(self.config, report=self.reject)
+        self.outputs_by_topic = {t: self.add_output(topic_type(t), t)
+                                 for t in self.stage_class.outputs}
+        for topic in self.stage_class.inputs:
+            self.add_input(topic_type(topic), topic,
+                           lambda block, topic=topic: self._emit(
+                               self.stage.on_block(topic, block)))
+
+    def declare_params(self) -> None:
+        self.config = self.declare_config(self.stage_class.Config)
+        self.declare_flow_params()
+
+    def _emit(self, emitted) -> None:
+        for topic, block in emitted:
+            self.emit(self.outputs_by_topic[topic], block)
+
+    def on_inputs_ended(self) -> None:
+        try:
+            self._emit(self.stage.on_end())
+        except Exception as exc:  # a flush that fails must still end the streams
+            self.reject("estimator_error.flush", f"{type(exc).__name__}: {exc}")
+        super().on_inputs_ended()
+
+    def diagnostic_values(self):
+        return self.stage.status()

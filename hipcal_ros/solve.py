@@ -1,0 +1,157 @@
+"""``hipcal solve BAG --out DIR``: the calibration stages chained in one process directly on
+a bag, no DDS, writing the same solution topics to a bag. It is the reference run (and the
+no-ROS baseline): ``hipcal reprocess`` and ``--single-process`` must record the same
+solution messages, field for field.
+
+Blocks are read in the bag's log-time order and handed to every stage that consumes their
+topic; what a stage emits goes to the bag and, at once, to the stages downstream; at the
+end each stage, upstream first, flushes. Stages depend on data times only, never on this
+order, which is why the DDS runs agree with it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import sys
+import time
+from typing import Any, Callable
+
+import yaml
+
+from .bag import BagWriter, cdr
+from .convert import BlockError, message_class, to_block
+from .estimators.base import Stage, config_from
+from .playback import BagSource, Selection
+from .topics import BY_NAME, SOLUTION_QOS
+
+
+def stage_classes(nodes: list[str] | None = None) -> list[type[Stage]]:
+    """The stages of the registry's calibration nodes (or of ``nodes``), upstream first."""
+    from .nodes.launcher import node_class
+    from .nodes.registry import NODES
+    names = nodes if nodes is not None else sorted(NODES)
+    found = [getattr(node_class(n), "stage_class", None) for n in names]
+    stages = [s for s in found if s is not None]
+    ordered: list[type[Stage]] = []
+    produced_by = {t: s for s in stages for t in s.outputs}
+    def visit(s: type[Stage], path: tuple = ()) -> None:
+        if s in ordered:
+            return
+        if s in path:
+            raise ValueError(f"stages form a cycle: {[p.name for p in path]}")
+        for topic in s.inputs:
+            if topic in produced_by:
+                visit(produced_by[topic], path + (s,))
+        ordered.append(s)
+    for s in stages:
+        visit(s)
+    return ordered
+
+
+def params_for(name: str, params_file: str | None) -> dict[str, Any]:
+    """A node's parameters from a ROS params file: ``/**`` first, then its own section."""
+    if not params_file:
+        return {}
+    doc = yaml.safe_load(pathlib.Path(params_file).read_text()) or {}
+    values: dict[str, Any] = {}
+    for key in ("/**", name, f"/{name}"):
+        values.update((doc.get(key) or {}).get("ros__parameters", {}) or {})
+    return values
+
+
+def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
+          progress: bool = True, log: Callable[[str], None] | None = None) -> int:
+    """Run the stages on ``bag`` into the bag directory ``out``; the exit status."""
+    from .reprocess import check_input
+    log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
+    out = pathlib.Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        log(f"{out} exists and is not empty; choose another --out")
+        return 2
+    problem = check_input(bag)
+    if problem is None and params and not pathlib.Path(params).is_file():
+        problem = f"params file {params}: no such file"
+    if problem is not None:
+        log(problem)
+        return 2
+    try:
+        classes = stage_classes(nodes)
+        rejected: dict[str, int] = {}
+
+        def reporter(stage_name: str):
+            def report(reason: str, detail: str, count: int) -> None:
+                key = f"{stage_name}.{reason}"
+                if key not in rejected:
+                    log(f"{stage_name}: rejected ({reason}): {detail}")
+                rejected[key] = rejected.get(key, 0) + count
+            return report
+        stages = [cls(config_from(cls.Config, params_for(cls.name, params)),
+                      report=reporter(cls.name)) for cls in classes]
+    except (ValueError, TypeError, ImportError) as exc:
+        log(str(exc))
+        return 2
+    consumers: dict[str, list[Stage]] = {}
+    for stage in stages:
+        for topic in stage.inputs:
+            consumers.setdefault(topic, []).append(stage)
+    writer = BagWriter(out)
+    for stage in stages:
+        for topic in stage.outputs:
+            writer.add_topic(topic, BY_NAME[topic].type, [SOLUTION_QOS])
+
+    def deliver(emitted) -> None:
+        for topic, block in emitted:
+            fields = {f.name: getattr(block, f.name) for f in dataclasses.fields(block)
+                      if f.name != "stamp_utc_ns"}
+            writer.write(topic, cdr.encode(BY_NAME[topic].type, stamp_ns=block.stamp_utc_ns,
+                                           **fields), block.stamp_utc_ns)
+            route(topic, block)
+
+    def route(topic: str, block) -> None:
+        for stage in consumers.get(topic, []):
+            try:
+                emitted = stage.on_block(topic, block)
+            except Exception as exc:  # as a node does: count, go on
+                stage.reject(f"estimator_error.{type(block).__name__}",
+                             f"{topic}: {type(exc).__name__}: {exc}")
+                continue
+            deliver(emitted)
+
+    # the bag as replay sees it: older or foreign schemas mapped onto the installed types
+    source = BagSource(bag, Selection(sorted(consumers)),
+                       on_warning=lambda text: log(f"damaged input: {text}"))
+    for note in source.notes:
+        log(note)
+    from rclpy.serialization import deserialize_message
+    began = time.monotonic()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=source.total, desc="solve", unit="msg")
+    for item in source.items():
+        if bar is not None:
+            bar.update()
+        try:
+            block = to_block(deserialize_message(item.data, message_class(item.type)))
+        except BlockError as exc:
+            key = f"bad_block.{item.type.split('/')[-1]}"
+            rejected[key] = rejected.get(key, 0) + 1
+            log(f"rejected a block of {item.topic}: {exc}")
+            continue
+        route(item.topic, block)
+    for stage in stages:   # upstream first, so that what a flush emits reaches downstream
+        deliver(stage.on_end())
+    if bar is not None:
+        bar.close()
+    writer.close()
+    counts = writer.counts
+    log(f"{sum(counts.values())} solution message(s) in {time.monotonic() - began:.1f} s: "
+        + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
+    for key, n in sorted(rejected.items()):
+        log(f"rejected {n}: {key}")
+    summary = source.reader.damage_summary()
+    if summary:
+        log(f"DAMAGED INPUT: {summary}")
+        return 1
+    log(f"solutions in {out}")
+    return 0
