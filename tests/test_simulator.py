@@ -10,9 +10,11 @@ from rosbags.highlevel import AnyReader
 
 from hipcal_ros.mission.constants import (ARCSEC_RAD, C_LIGHT_M_S, FRAME_TICKS, MAS_RAD,
                                           OBT_TICK_HZ)
-from hipcal_ros.mission.geometry import quat_to_matrix, station_gcrs_m, station_itrs_m
+from hipcal_ros.mission.geometry import quat_to_matrix, station_gcrs_m
 from hipcal_ros.mission.orbit import exposure_factor
-from hipcal_ros.sim.attitude import harmonic_basis, solar_coefficients
+from hipcal_ros.mission.stations import STATIONS
+from hipcal_ros.mission.torques import harmonic_basis
+from hipcal_ros.sim.attitude import solar_coefficients
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.scenario import load
 
@@ -223,10 +225,8 @@ def test_time_tags_light_time_and_lockin(run):
     ex = np.stack([np.concatenate([getattr(m, a) for m in eph]) for a in ("x_m", "y_m", "z_m")], 1)
     for code in ("ODW", "PER"):
         sel = np.flatnonzero(station == code)[::50]
-        st = sc["stations"][code]
         sat = np.stack([np.interp(emit[sel], et, ex[:, k]) for k in range(3)], 1)
-        ant = station_gcrs_m(station_itrs_m(st["lat_deg"], st["lon_deg"], st["height_m"]),
-                             emit[sel] + lt[sel])
+        ant = station_gcrs_m(STATIONS[code].itrs_m, emit[sel] + lt[sel])
         assert np.allclose(np.linalg.norm(sat - ant, axis=1) / C_LIGHT_M_S, lt[sel], atol=2e-4)
     residual = gst - emit - lt - reported - s["tag_delay_correction_s"]
     lockin = s["tag_lockin_s"]

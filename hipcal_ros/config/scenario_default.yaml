@@ -42,15 +42,14 @@ clock:
   heater_anomalies: []         # list of {day_offset: d, size_s: s}: near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
 
-stations:                       # code: geodetic WGS84 position, reported receiver delay, true correction
-  ODW: {name: Odenwald, lat_deg: 49.712, lon_deg: 8.972, height_m: 400.0, reported_delay_s: 0.0132,
-        delay_correction_s: 0.0, available_from: "1989-08-08"}     # design; height, delay: assumption
-  PER: {name: Perth, lat_deg: -31.806, lon_deg: 115.888, height_m: 20.0, reported_delay_s: 0.0118,
-        delay_correction_s: 0.0003, available_from: "1989-08-08"}  # design; height, delay: assumption
-  KRU: {name: Kourou, lat_deg: 5.251, lon_deg: -52.805, height_m: 15.0, reported_delay_s: 0.0125,
-        delay_correction_s: -0.0004, available_from: "1989-08-08"} # design; height, delay: assumption
-  GDS: {name: Goldstone, lat_deg: 35.342, lon_deg: -116.874, height_m: 944.0, reported_delay_s: 0.0140,
-        delay_correction_s: 0.021, available_from: "1990-03-15"}   # design (DSS-16, mid-March 1990)
+stations:                       # code: reported receiver delay (s) and its true correction (s, the truth)
+  # Positions and validity come from the station table hipcal_ros/mission/stations.py (what the
+  # ground knows); a station may be given lat_deg, lon_deg, height_m, available_from here to
+  # add one that is not in the table.
+  ODW: {reported_delay_s: 0.0132, delay_correction_s: 0.0}      # assumption
+  PER: {reported_delay_s: 0.0118, delay_correction_s: 0.0003}   # assumption
+  KRU: {reported_delay_s: 0.0125, delay_correction_s: -0.0004}  # assumption
+  GDS: {reported_delay_s: 0.0140, delay_correction_s: 0.021}    # assumption (seed Fig. 8.4: tens of ms)
 
 ground:
   enabled: true

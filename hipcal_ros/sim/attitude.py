@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import (ARCSEC_RAD, DEG_RAD, EARTH_DIPOLE_AM2, MAS_RAD,
-                                 MU0_OVER_4PI, MU_EARTH_M3_S2, THRUSTER_UNIT_S, YEAR_S)
+from ..mission.constants import ARCSEC_RAD, DEG_RAD, MAS_RAD, THRUSTER_UNIT_S, YEAR_S
 from ..mission.geometry import (quat_conj, quat_cumprod, quat_from_matrix, quat_from_rotvec,
                                 quat_mul, quat_to_rotvec, rotate_into_body, spin_phase_rad)
+from ..mission.torques import (dipole_field_t, gravity_gradient_torque_nm, harmonic_basis,
+                               magnetic_torque_nm, solar_coefficients_mas_s2)
 
 OBLIQUITY_RAD = 23.4392911 * DEG_RAD
 ECLIPTIC_POLE = np.array([0.0, -np.sin(OBLIQUITY_RAD), np.cos(OBLIQUITY_RAD)])
@@ -48,35 +49,15 @@ def nominal_attitude(t, sun_m, cfg, t_ref, sun_angle_rad=None):
     return quat_from_matrix(np.stack([x, y, z], axis=-2))
 
 
-# -- torques -----------------------------------------------------------------------------
-
-def gravity_gradient_torque(q, pos_m, inertia):
-    """N_G = 3 mu / r^3 (n x I n), n the unit geocentric direction in satellite axes (Eq. 7.6)."""
-    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    n = rotate_into_body(q, pos_m / r)
-    return 3 * MU_EARTH_M3_S2 / r**3 * np.cross(n, n @ inertia.T)
-
-
-def dipole_field_t(pos_m):
-    """Earth's field as an axial dipole (tilt neglected: assumption), J2000 axes, T."""
-    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    r_hat = pos_m / r
-    moment = np.array([0.0, 0.0, -EARTH_DIPOLE_AM2])
-    return MU0_OVER_4PI * (3 * (r_hat @ moment)[..., None] * r_hat - moment) / r**3
-
-
-def harmonic_basis(term: str, omega):
-    """Value of a term like 'x:sin3' at spin phase omega -> (axis index, values)."""
-    axis, name = term.split(":")
-    k = int(name[3:])
-    return AXES.index(axis), (np.sin if name.startswith("sin") else np.cos)(k * omega)
-
+# -- torques ---
 
 def solar_coefficients(cfg, mission_day):
-    """Table 8.4: coefficient at the reference day + derivative x years, mas/s^2 at 1 AU."""
-    years = (mission_day - cfg["solar_reference_day"]) / 365.25
-    return {term: c0 + c1 * years for term, (c0, c1) in cfg["solar_harmonics"].items()}
+    """The scenario's Table 8.4 (``torques.solar_harmonics``) at a mission day, mas/s^2 at 1 AU."""
+    return solar_coefficients_mas_s2(mission_day, cfg["solar_harmonics"],
+                                     cfg["solar_reference_day"])
 
+
+# -- torques used by the simulator -----------------------------------------------------------------------------
 
 def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg):
     """Torques (N, 3) in satellite axes, without those that depend on the rates (gyro rotors),
@@ -85,7 +66,7 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
     diag = np.diag(inertia)
     parts = {}
     zero = np.zeros((n, 3))
-    parts["gravity_gradient"] = (gravity_gradient_torque(q, pos_m, inertia)
+    parts["gravity_gradient"] = (gravity_gradient_torque_nm(q, pos_m, inertia)
                                  if cfg["gravity_gradient"] else zero)
     omega = spin_phase_rad(q, sun_m)
     solar = np.zeros((n, 3))
@@ -106,7 +87,7 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
         moment = np.broadcast_to(np.asarray(cfg["magnetic_moment_am2"], float), (n, 3)).copy()
         moment[:, 2] += np.where(sunlit > 0.5, 0.0, cfg["eclipse_magnetic_moment_z_am2"])
         b_body = rotate_into_body(q, dipole_field_t(pos_m))
-        parts["magnetic"] = np.cross(moment, b_body)
+        parts["magnetic"] = magnetic_torque_nm(moment, b_body)
     else:
         parts["magnetic"] = zero
     total = sum(parts.values())

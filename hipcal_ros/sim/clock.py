@@ -13,7 +13,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..mission.constants import (ARCSEC_RAD, DAY_S, OBT_TICK_HZ, R_EARTH_EQ_M)
-from ..mission.geometry import celestial_to_terrestrial, in_earth_shadow, sun_geocentric_m
+from ..mission.eclipse import sunlit_fraction
+from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
 
 GRID_S = 10.0
 REFERENCE_ALTITUDE_M = 500_000.0
@@ -48,7 +49,7 @@ class ThermalClock:
     def _inputs(self, t):
         pos, _ = self.orbit.state(t)
         sun, d_au = sun_geocentric_m(t)
-        sunlit = (~in_earth_shadow(pos, sun)).astype(float)
+        sunlit = sunlit_fraction(pos, sun)
         if not self.thermal_cfg["enabled"]:
             return np.ones_like(t), sunlit
         itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(t), pos)

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, OBT_TICK_HZ
-from ..mission.geometry import in_earth_shadow, quat_mul, quat_from_rotvec, sun_geocentric_m
+from ..mission.eclipse import sunlit_fraction
+from ..mission.geometry import quat_mul, quat_from_rotvec, sun_geocentric_m
 from ..mission.timescales import mission_day
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
                        nominal_attitude, plan_firings, propagate_segment)
@@ -35,7 +36,7 @@ class ChunkAttitude:
     angles: np.ndarray             # integral of w over each frame (N, 3), rad
     torque_parts: dict             # N m at frame middles, by part
     spin_phase: np.ndarray         # rad at frame middles
-    sunlit: np.ndarray             # bool at frame middles
+    sunlit: np.ndarray             # bool at frame middles (at least half the Sun visible)
     sun_distance_au: np.ndarray
     rotor_momentum: np.ndarray     # (N, 3) N m s
     error: np.ndarray              # attitude error at frame starts (N, 3), rad
@@ -84,7 +85,7 @@ class AttitudeSim:
         dt = np.diff(utc)
         pos, _ = self.orbit.state(utc)
         sun, d_au = sun_geocentric_m(utc)
-        sunlit = (~in_earth_shadow(pos, sun)).astype(float)
+        sunlit = sunlit_fraction(pos, sun)  # penumbra: partial
         q_nom = nominal_attitude(utc, sun, self.cfg, self.t_ref, self._sun_angle(utc))
         day = mission_day(utc)
         torque, parts, spin_phase = external_torques(

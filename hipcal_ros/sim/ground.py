@@ -11,20 +11,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mission.constants import C_LIGHT_M_S, DEG_RAD
+from ..mission.constants import DEG_RAD
 from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_itrs_m
+from ..mission.light_time import light_time_from_emission
+from ..mission.stations import STATIONS
 from ..mission.timescales import utc_s_from_iso
 
 
-def light_time_s(utc_emit_s, sat_m, station_itrs, c2t_at):
-    """Light time from the satellite at emission to the antenna at reception (iterated for
-    the antenna's motion). ``c2t_at(t)`` gives celestial->terrestrial matrices."""
-    lt = np.linalg.norm(sat_m - np.einsum("...ji,j->...i", c2t_at(utc_emit_s), station_itrs),
-                        axis=-1) / C_LIGHT_M_S
-    for _ in range(2):
-        station = np.einsum("...ji,j->...i", c2t_at(utc_emit_s + lt), station_itrs)
-        lt = np.linalg.norm(sat_m - station, axis=-1) / C_LIGHT_M_S
-    return lt
+def station_positions(scenario_stations: dict):
+    """(ITRS position m, available-from UTC s) per station code: the mission's station table
+    (mission.stations), unless the scenario gives a station its own position (a station not in
+    the table, or a deliberately wrong one)."""
+    out = {}
+    for code, s in scenario_stations.items():
+        if "lat_deg" in s:
+            out[code] = (station_itrs_m(s["lat_deg"], s["lon_deg"], s["height_m"]),
+                         utc_s_from_iso(str(s["available_from"])))
+        else:
+            out[code] = (STATIONS[code].itrs_m, STATIONS[code].valid_from_utc_s)
+    return out
 
 
 @dataclass
@@ -48,10 +53,9 @@ class GroundSegment:
         self.cfg = self.scenario["ground"]
         self.stations = self.scenario["stations"]
         self.codes = sorted(self.stations)
-        self.itrs = {c: station_itrs_m(s["lat_deg"], s["lon_deg"], s["height_m"])
-                     for c, s in self.stations.items()}
-        self.available_from = {c: utc_s_from_iso(str(s["available_from"]))
-                               for c, s in self.stations.items()}
+        positions = station_positions(self.stations)
+        self.itrs = {c: p for c, (p, _) in positions.items()}
+        self.available_from = {c: t for c, (_, t) in positions.items()}
         self.correction = {c: float(s["delay_correction_s"]) for c, s in self.stations.items()}
         self.pass_count = {c: 0 for c in self.codes}
         self.current: Pass | None = None
@@ -136,7 +140,7 @@ class GroundSegment:
         for k, code in enumerate(self.codes):
             sel = idx == k
             if sel.any():
-                lt[sel] = light_time_s(t[sel], sat[sel], self.itrs[code], celestial_to_terrestrial)
+                lt[sel] = light_time_from_emission(t[sel], sat[sel], self.itrs[code])
         reported = np.array([self.stations[self.codes[k]]["reported_delay_s"] for k in idx])
         correction = np.array([p.delay_correction_s for p in self.tag_passes])
         lockin = np.array([p.lockin_s for p in self.tag_passes], dtype=np.int64)

@@ -9,7 +9,8 @@ import numpy as np
 import yaml
 
 from .. import __version__
-from ..mission.geometry import in_earth_shadow, sun_geocentric_m
+from ..mission.eclipse import eclipse_intervals, in_eclipse
+from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
 from ..mission.timescales import mission_day
 
@@ -115,18 +116,25 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
     # orbits and eclipses on a 10 s grid of the whole run, orbit by orbit (bounded memory)
     apogees = orbit.apogees(t_start - orbit.period_s(t_start), t_end + orbit.period_s(t_end))
     orbit_rows, eclipse_rows = [], []
+    open_entry = None   # an eclipse still under way at the end of the previous orbit
     for a, b in zip(apogees[:-1], apogees[1:]):
         t = np.arange(a, b, 10.0)
         pos, _ = orbit.state(t)
         sun, d_au = sun_geocentric_m(t)
-        shadow = in_earth_shadow(pos, sun)
-        edges = np.flatnonzero(np.diff(shadow.astype(int)))
-        for k in edges:
-            if not shadow[k]:
-                entry = t[k]
-                later = edges[edges > k]
-                exit_ = t[later[0]] if later.size else b
-                eclipse_rows.append([f"{entry:.1f}", f"{exit_:.1f}", f"{exit_ - entry:.1f}"])
+        shadow = in_eclipse(pos, sun)
+        entries, exits = eclipse_intervals(t, shadow)
+        # an eclipse spanning the apogee is one eclipse: join its two parts
+        for entry, exit_ in zip(entries, exits):
+            if np.isnan(entry):
+                entry, open_entry = open_entry, None
+                if entry is None:
+                    continue   # began before the first orbit scanned
+            if np.isnan(exit_):
+                open_entry = entry
+                continue
+            eclipse_rows.append([f"{entry:.1f}", f"{exit_:.1f}", f"{exit_ - entry:.1f}"])
+        if not shadow[-1]:
+            open_entry = None
         perigee = orbit.perigees(a, b)
         eclipse_s = float(shadow.sum() * 10.0)
         number = int(orbit.orbit_number(np.array([a + 1.0]))[0])
