@@ -2,7 +2,9 @@
 the raw topics) and DIR/truth (what the estimators estimate; see truth.TRUTH_README)."""
 from __future__ import annotations
 
+import heapq
 import pathlib
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +27,42 @@ TOPIC = {t.type.split("/")[-1]: t for t in RAW_TOPICS}
 FRAMES_PER_FORMAT = FORMAT_TICKS // FRAME_TICKS
 FRAME_S = FRAME_TICKS / OBT_TICK_HZ
 
+
+
+#: Messages whose stamp is this close to the end of the chunk wait for the next one: a later
+#: chunk's receipt stamps can precede them by a lock-in error (up to 2 s) plus noise.
+HOLDBACK_S = 5.0
+
+
+def to_the_minute(utc_s: float) -> float:
+    """A time as an operations report gives it: to the nearest minute."""
+    return float(np.round(utc_s / 60.0) * 60.0)
+
+
+def receipt_stamps_ms(format_counter, tagged, gst_utc_s, utc_emit_s):
+    """Ground receipt time of each format of a chunk, integer ms (CONTRACT.md: raw
+    header.stamp): the station's time tag of the format, which holds light time, station delay,
+    lock-in error and tag noise. A format no station tagged (only if the scenario keeps
+    uncovered telemetry) gets the tags around it interpolated over the format counter, or, with
+    no tag in the chunk, its emission time to the second: no better than the ground knew it."""
+    counter = np.asarray(format_counter, dtype=float)
+    if tagged.any():
+        receipt = np.interp(counter, counter[tagged], gst_utc_s)
+        receipt[tagged] = gst_utc_s
+    else:
+        receipt = np.round(utc_emit_s)
+    return np.round(receipt * 1000.0).astype(np.int64)
+
+
+def encode_stamped(type_name: str, stamp_ns: int, fields: dict) -> bytes:
+    """Canonical CDR with header.stamp exactly ``stamp_ns`` (a float of POSIX seconds cannot
+    hold a whole millisecond exactly: its nanoseconds would come out a few tens off)."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    data = bytearray(cdr.encode(type_name, stamp_utc_s=float(sec), **fields))
+    # CDR little-endian encapsulation (4 bytes), then Header.stamp: int32 sec, uint32 nanosec
+    assert data[:2] == b"\x00\x01" and struct.unpack_from("<i", data, 4)[0] == sec
+    struct.pack_into("<I", data, 8, nanosec)
+    return bytes(data)
 
 
 @dataclass
@@ -52,10 +90,12 @@ def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, 
     if t_start <= tank < t_end:
         events.append(OpsEvent("gas_tank_change", tank, 0, "change to gas tank 2", tank))
     for lo, hi in attitude.sun_pointing:
-        events.append(OpsEvent("sun_pointing_start", lo, 0, "z axis to the Sun", lo))
-        events.append(OpsEvent("sun_pointing_end", hi, 0, "back to the scanning law", hi))
-    for t, size in clock.anomalies:
-        events.append(OpsEvent("heater_anomaly", t, 0, f"heater problem (OBT-UTC shift {size:+.4f} s)", t))
+        events.append(OpsEvent("sun_pointing_start", to_the_minute(lo), 0, "z axis to the Sun", lo))
+        events.append(OpsEvent("sun_pointing_end", to_the_minute(hi), 0, "back to the scanning law", hi))
+    for t, _size in clock.anomalies:
+        # the report says what happened and when, to the minute; the shift is for the clock
+        # calibration to find
+        events.append(OpsEvent("heater_anomaly", to_the_minute(t), 0, "heater problem", t))
     return sorted(events, key=lambda e: e.utc_s)
 
 
@@ -118,6 +158,8 @@ class MissionStream:
         counts = {t.name: 0 for t in RAW_TOPICS}
         n_firings = 0
         event_index = 0
+        pending: list = []   # heap of (stamp_ns, sequence, type, fields) not yet written
+        sequence = 0
         clock_stats: dict[int, list] = {}
         bar = _progress(days, progress)
         frame_ticks = first_frame
@@ -146,6 +188,13 @@ class MissionStream:
             sat_emit, _ = orbit.state(utc_emit)
             chosen, _ = ground.track(utc_emit, sat_emit)
             tagged = chosen >= 0
+            tag_keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)
+            receipt_ms = receipt_stamps_ms(format_counter, tagged, gst, utc_emit)
+            first_format = int(format_counter[0])
+
+            def stamp_ns(obt_ticks):
+                """Receipt time of the format holding a sample at ``obt_ticks``, ns."""
+                return int(receipt_ms[int(obt_ticks) // FORMAT_TICKS - first_format]) * 1_000_000
             covered = (np.repeat(tagged, FRAMES_PER_FORMAT) if scenario["ground"]["drop_uncovered_telemetry"]
                        else np.ones(n_frames, dtype=bool))
             q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon)
@@ -157,7 +206,7 @@ class MissionStream:
             for sl in frame_slices:
                 keep = np.flatnonzero(covered[sl]) + sl.start
                 if keep.size:
-                    messages.append(("AttitudeBlock", chunk.mid_utc_s[keep[0]], dict(
+                    messages.append(("AttitudeBlock", stamp_ns(mid_ticks[keep[0]]), dict(
                         obt_ticks=mid_ticks[keep].astype(np.uint64), qx=q_rec[keep, 0],
                         qy=q_rec[keep, 1], qz=q_rec[keep, 2], qw=q_rec[keep, 3],
                         wx_rad_s=w_rec[keep, 0], wy_rad_s=w_rec[keep, 1], wz_rad_s=w_rec[keep, 2])))
@@ -174,7 +223,7 @@ class MissionStream:
                 for sl in frame_slices:
                     keep = np.flatnonzero(covered[sl] & active[sl]) + sl.start
                     if keep.size:
-                        messages.append(("GyroBlock", float(clock.utc_s(chunk.frame_ticks[keep[0]] / OBT_TICK_HZ)), dict(
+                        messages.append(("GyroBlock", stamp_ns(chunk.frame_ticks[keep[0]]), dict(
                             gyro_id=gid, quantum_rad=float(scenario["gyros"]["quantum_rad"]),
                             integration_s=float(scenario["gyros"]["integration_s"]),
                             obt_ticks=chunk.frame_ticks[keep].astype(np.uint64), counts=counts_g[keep])))
@@ -189,19 +238,18 @@ class MissionStream:
             for sl in _block_slices(fire_ticks, block_edges):
                 idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
                 if idx:
-                    messages.append(("ThrusterBlock", chunk.firings[idx[0]].utc_s, dict(
+                    messages.append(("ThrusterBlock", stamp_ns(fire_ticks[idx[0]]), dict(
                         obt_ticks=fire_ticks[idx].astype(np.uint64),
                         thruster=np.array([chunk.firings[i].thruster for i in idx], np.uint8),
                         on_time_units=np.array([chunk.firings[i].units for i in idx], np.uint16))))
 
             # -- time tags ---------------------------------------------------------------------
-            keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)
-            tag_counter = format_counter[keep]
+            tag_counter = format_counter[tag_keep]
             format_edges = block_edges // FORMAT_TICKS
             stations = np.asarray(stations)
             for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
                 if sl.stop > sl.start:
-                    messages.append(("TimeTagBlock", float(utc_emit[keep][sl.start]), dict(
+                    messages.append(("TimeTagBlock", stamp_ns(tag_counter[sl.start] * FORMAT_TICKS), dict(
                         format_counter=tag_counter[sl], obt_ticks=tag_counter[sl] * np.uint64(FORMAT_TICKS),
                         gst_utc_s=gst[sl], reported_delay_s=reported[sl], station=stations[sl].tolist())))
 
@@ -213,21 +261,27 @@ class MissionStream:
                 for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
                                                         eph_t[-1] + 2 * eph_block, eph_block)):
                     if sl.stop > sl.start:
-                        messages.append(("EphemerisBlock", float(eph_t[sl.start]), dict(
+                        # not telemetry: ESOC's ephemeris, stamped with its first epoch
+                        messages.append(("EphemerisBlock", int(round(eph_t[sl.start] * 1e3)) * 1_000_000, dict(
                             utc_s=eph_t[sl], x_m=pos[sl, 0], y_m=pos[sl, 1], z_m=pos[sl, 2],
                             vx_m_s=vel[sl, 0], vy_m_s=vel[sl, 1], vz_m_s=vel[sl, 2])))
 
             # -- operations events -------------------------------------------------------------
             while event_index < len(events) and events[event_index].utc_s < end_utc:
                 e = events[event_index]
-                messages.append(("OperationsEvent", e.utc_s, dict(kind=e.kind, utc_s=e.utc_s,
+                messages.append(("OperationsEvent", int(round(e.utc_s * 1e3)) * 1_000_000, dict(kind=e.kind, utc_s=e.utc_s,
                                                                    gyro_id=e.gyro_id, detail=e.detail)))
                 event_index += 1
 
-            for type_name, stamp, fields in sorted(messages, key=lambda m: m[1]):
+            # in receipt-time order across chunks: hold back what a later chunk may precede
+            for type_name, stamp, fields in messages:
+                heapq.heappush(pending, (stamp, sequence, type_name, fields))
+                sequence += 1
+            horizon_ns = int((end_utc - HOLDBACK_S) * 1e9)
+            while pending and pending[0][0] < horizon_ns:
+                stamp, _, type_name, fields = heapq.heappop(pending)
                 topic = TOPIC[type_name]
-                yield (topic.name, int(round(stamp * 1e9)),
-                       cdr.encode(topic.type, stamp_utc_s=stamp, **fields))
+                yield topic.name, stamp, encode_stamped(topic.type, stamp, fields)
                 counts[topic.name] += 1
 
             clock_sel = (clock.t >= chunk_start_utc) & (clock.t < end_utc)
@@ -248,6 +302,11 @@ class MissionStream:
                     clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
             bar.update(min(end_utc, t_end) - chunk_start_utc)
             frame_ticks = end_ticks
+        while pending:
+            stamp, _, type_name, fields = heapq.heappop(pending)
+            topic = TOPIC[type_name]
+            yield topic.name, stamp, encode_stamped(topic.type, stamp, fields)
+            counts[topic.name] += 1
         bar.close()
         truth.close()
         write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
