@@ -40,6 +40,11 @@ def first_ticks(topic, msg):
     return int(msg.obt_ticks[0])
 
 
+def format_start_ticks(msg):
+    """OBT at the start of the format holding the block's first sample: what its stamp tags."""
+    return int(msg.obt_ticks[0]) // FORMAT_TICKS * FORMAT_TICKS
+
+
 def test_stamps_are_whole_milliseconds_and_equal_the_log_time(run):
     _, msgs, _ = run
     for topic, items in msgs.items():
@@ -69,7 +74,7 @@ def test_stamps_do_not_give_utc_minus_obt_better_than_a_millisecond(run):
     obt_s, stamp_s = [], []
     for topic in RAW:
         for log_time, m in msgs[topic]:
-            obt_s.append(first_ticks(topic, m) / OBT_TICK_HZ)
+            obt_s.append(format_start_ticks(m) / OBT_TICK_HZ)
             stamp_s.append(log_time * 1e-9)
     obt_s, stamp_s = np.array(obt_s), np.array(stamp_s)
     order = np.argsort(obt_s)
@@ -78,23 +83,27 @@ def test_stamps_do_not_give_utc_minus_obt_better_than_a_millisecond(run):
     grid_obt = truth["clock_utc_s"] - truth["clock_utc_minus_obt_s"]
     true_offset = np.interp(obt_s, grid_obt, truth["clock_utc_minus_obt_s"])
     err = stamp_s - obt_s - true_offset
-    assert np.median(err) > 0.01                      # stamps are late by light time + delay
+    lockin = np.abs(err) > 0.5                        # formats tagged with a lock-in error
+    assert np.median(err[~lockin]) > 0.01             # stamps are late by light time + delay
     # the truth's first sample times: stamps are not them
     mid_ticks = truth["frame_obt_ticks"] + FRAME_TICKS // 2
     att = msgs["/hipparcos/att/reconstructed"]
     true_first = np.interp([int(m.obt_ticks[0]) for _, m in att], mid_ticks, truth["mid_utc_s"])
+    # (the first sample is mid-frame, 1.07 s after the format start the stamp tags)
     late = np.array([lt * 1e-9 for lt, _ in att]) - true_first
-    assert np.abs(late).min() > 0.005 and np.std(late) > 1e-3
-    # best case for a leak: a cubic in OBT fitted over half a day to stamp - OBT - truth,
-    # i.e. what is left if the stamps were used as if they were UTC
+    assert np.abs(late + 16 / 15).min() > 0.005 and np.std(late) > 1e-3
+    # best case for a leak: a cubic in OBT fitted over half a day to stamp - OBT - truth.
+    # Used as if they were UTC, the stamps are off by ~0.1 s (light time, delays); even the
+    # smooth part of that removed, what is left is no finer than the millisecond rounding
+    # (1/sqrt(12) ms) plus the tag noise: the stamps hold no more than the ground's tags.
     span = obt_s - obt_s[0]
     for lo in (0.0, 0.5 * DAYS * 86400):
-        sel = (span >= lo) & (span < lo + 0.5 * DAYS * 86400) & (np.abs(err) < 0.5)
+        sel = (span >= lo) & (span < lo + 0.5 * DAYS * 86400) & ~lockin
         x = (span[sel] - span[sel].mean()) / 1e4
         fit = np.polyval(np.polyfit(x, err[sel], 3), x)
         print(f"stamp - OBT - truth: mean {np.mean(err[sel]) * 1e3:.1f} ms, "
               f"rms about a cubic {np.std(err[sel] - fit) * 1e3:.2f} ms")
-        assert abs(np.mean(err[sel])) > 1e-2 and np.std(err[sel] - fit) > 1e-3
+        assert abs(np.mean(err[sel])) > 1e-2 and np.std(err[sel] - fit) > 0.3e-3
 
 
 def test_operations_reports_say_kind_and_minute_only(run):

@@ -59,7 +59,8 @@ def test_orbit_period_heights_and_eclipses(run):
     out, _ = run
     orbits = rows(out / "truth" / "orbits.csv")
     periods = np.array([float(o["period_s"]) for o in orbits])
-    assert np.all(np.abs(periods - 38340.0) < 2.0)            # seed: 10.650 h
+    # seed: 10.650 h (38340 s) at the start, 38327 s near day 1030; the run is at day ~793
+    assert np.all((periods > 38327.0) & (periods < 38343.0))
     assert abs(9 * periods.mean() / 86400 - 4.0) < 0.01        # seed: 9 orbits ~ 4 days
     numbers = [int(o["orbit"]) for o in orbits]
     assert numbers == list(range(numbers[0], numbers[0] + len(numbers)))
@@ -269,7 +270,7 @@ def test_heater_anomaly_goldstone_jump_and_destorage_reports(tmp_path):
                  "ground": {"goldstone_jumps": [{"pass": 0, "correction_s": 0.047}]},
                  "gyros": {"destorage_first_day_offset": 0.1}}
     out = tmp_path / "events"
-    simulate(out, 0.5, 5, overrides=overrides, progress=False)
+    simulate(out, 1.0, 5, overrides=overrides, progress=False)
     s = series(out, "clock_utc_s", "clock_utc_minus_obt_s")
     from hipcal_ros.mission.timescales import utc_s_from_iso
     t0 = utc_s_from_iso(yaml.safe_load((out / "truth" / "scenario.yaml").read_text())["start"])

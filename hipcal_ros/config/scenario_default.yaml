@@ -3,6 +3,11 @@
 # of the Hipparcos calibration report (../shared/seed), "design" = DESIGN.md's mission model,
 # "assumption" = chosen here where the seed is silent, with the reason.
 # A --scenario FILE is merged over this one key by key; every section has "enabled".
+# Mission days count from 1989-01-01T00:00 UTC (day 0; seed: day 450 is then the March 1990
+# equinox with its long eclipses, day 545 the gyro 4->5 switch, day 900 the tank change). The
+# orbit, the scanning law's phase, period decay and thruster drifts follow the mission date, so
+# a run started on any date reproduces that date; keys named day_offset count from the run's
+# start instead.
 
 start: "1991-03-05"            # default --start (UTC); near Table 8.4's reference day 800 (seed)
 block_s: 320.0                 # length of one raw telemetry block, s (assumption: transport choice, 150 frames)
@@ -13,15 +18,20 @@ mission_start_utc: "1989-08-08"  # launch: orbit numbers count apogees from here
 
 orbit:
   enabled: true
-  period_s: 38340.0            # seed Table 8.2 / DESIGN: 10.650 h at the start of the observations
-  period_decay_s_per_year: 5.0 # assumption: seed gives 38327 s near day 1030 after ~38340 s at the start
+  elements_epoch: "1989-01-01" # UTC at which the elements below hold: mission day 0 (convention above)
+  period_s: 38345.5            # s at the epoch: gives 38343 s at the start of the observations (seed Table 8.2:
+                               # 10.650 h) and 38327 s near day 1030 (seed 8.1) with the decay below
+  period_decay_s_per_year: 5.0 # s/yr at the mean perigee height (assumption, fitted to the two seed periods)
   decay_scale_height_m: 60000.0  # assumption: decay 3-4x the average at the lowest perigees (seed 8.1)
   perigee_height_m: 526000.0   # design: mean perigee height
   perigee_height_swing_m: 80000.0  # assumption: lowest near local noon (seed Fig. 8.2 shape)
   inclination_deg: 6.8         # design
-  raan_deg: 35.0               # assumption: orientation at the start epoch
-  arg_perigee_deg: 200.0       # assumption
-  mean_anomaly_deg: 120.0      # assumption: phase at the start epoch
+  raan_deg: 45.0               # deg at the epoch (assumption). Whatever the node, the Sun crosses the orbital
+                               # plane during each eclipse season, so the longest eclipses (days ~440-465) reach
+                               # ~130 min at this apogee (seed: "almost 90 minutes", Fig. 8.3; DESIGN ~100 min)
+  arg_perigee_deg: 147.0       # deg at the epoch: perigee passes local noon (lowest perigee) near mission
+                               # days 447 and 1032 (seed Fig. 8.2: ~441 and ~1030)
+  mean_anomaly_deg: 120.0      # deg at the epoch (assumption)
   perigee_longitude_rate_deg_day: 0.3741  # seed: 588.7 d between Sun conjunctions = 0.9856 - 360/588.7
   ephemeris_step_s: 60.0       # design: 60 s ephemeris samples
 
@@ -39,7 +49,8 @@ clock:
   rate_offset: 1.0e-6          # mean d(OBT-UTC)/dt (assumption: max drift ~0.07 s/orbit, seed 8.2)
   rate_per_temperature: -1.4e-6  # d rate / d temperature: faster when cold (seed Fig. 8.5, 8.6); magnitude
                                  # assumption: a 90-min eclipse changes the rate by ~1e-6 (seed 8.2)
-  heater_anomalies: []         # list of {day_offset: d, size_s: s}: near-discrete shifts of OBT-UTC (seed 8.2)
+  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s}:
+                               # near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
 
 stations:                       # code: reported receiver delay (s) and its true correction (s, the truth)
@@ -74,7 +85,7 @@ attitude:
   precession_rev_per_year: 6.4 # design
   inertia_kg_m2: [[534.0, -5.3, 4.6], [-5.3, 590.0, 5.9], [4.6, 5.9, 495.0]]
                                # design (A: diagonal from the seed's gyro-4 figures); off-diagonals ~1/100: assumption
-  sun_pointing: []             # list of {day_offset: d, duration_days: n}: z axis on the Sun (seed 8.5)
+  sun_pointing: []             # list of {day | day_offset, duration_days: n}: z axis on the Sun (seed 8.5)
   reconstruction_rate_noise_rad_s: 1.0e-8  # reconstructed-rate noise, rad/s (assumption: 0.002"/s, below gyro noise)
   reconstruction_angle_noise_rad: 5.0e-9   # reconstructed-attitude noise, rad (assumption: 1 mas)
 
@@ -132,6 +143,8 @@ thrusters:
   cross_coupling_minus_z: [-0.089, -0.019] # seed Fig. 8.10
   firing_noise_rad_s: [4.85e-8, 9.70e-8]   # seed: 0.01"/s tank 1, 0.02"/s tank 2
   tank_change_day: 900.0       # seed: change of gas tank at day 900
+  drift_reference_day: 300.0   # mission day at which torque_nm and zero_point_units hold; the drifts count from
+                               # it (assumption: start of the observations, Nov 1989)
   tank2_torque_factor: 1.04    # seed Fig. 8.9: discontinuity at the change (size: assumption)
   tank2_zero_point_increase_units: 0.03  # seed: "some increase coinciding with the gas-tank change-over"
 

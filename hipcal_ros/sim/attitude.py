@@ -98,7 +98,8 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
 
 @dataclass
 class ThrusterModel:
-    """True thruster performance (seed 8.4, Table 8.3, Fig. 8.10) at a given mission day."""
+    """True thruster performance (seed 8.4, Table 8.3, Fig. 8.10) at a given mission day;
+    ``start_day`` is the mission day from which the drifts count (drift_reference_day)."""
     cfg: dict
     inertia_diag: np.ndarray
     start_day: float

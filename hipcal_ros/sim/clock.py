@@ -12,12 +12,21 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-from ..mission.constants import (ARCSEC_RAD, DAY_S, OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.constants import (ARCSEC_RAD, DAY_S, MISSION_DAY0_UTC_S, OBT_TICK_HZ, R_EARTH_EQ_M)
 from ..mission.eclipse import sunlit_fraction
 from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
+from ..mission.timescales import elapsed_s, tt_s_from_utc_s, utc_from_elapsed
 
 GRID_S = 10.0
 REFERENCE_ALTITUDE_M = 500_000.0
+
+
+def event_utc_s(entry: dict, t_start: float) -> float:
+    """UTC of a scenario event given by ``day`` (mission day, day 0 = 1989-01-01) or by
+    ``day_offset`` (days after the run's start)."""
+    if "day" in entry:
+        return MISSION_DAY0_UTC_S + float(entry["day"]) * DAY_S
+    return t_start + float(entry["day_offset"]) * DAY_S
 
 
 def heating_input(sunlit, sun_distance_au, spin_phase, altitude_m, geo_lon_rad, cfg):
@@ -40,7 +49,7 @@ class ThermalClock:
         self.t_start = t_start
         self.obt0_s = self.clock_cfg["obt_start_ticks"] / OBT_TICK_HZ
         anomalies = self.clock_cfg.get("heater_anomalies") or []
-        self.anomalies = [(t_start + a["day_offset"] * DAY_S, float(a["size_s"])) for a in anomalies]
+        self.anomalies = [(event_utc_s(a, t_start), float(a["size_s"])) for a in anomalies]
         self.t = np.array([t_start])
         self.temperature = np.array([self._steady_temperature(t_start)])
         self.offset_s = np.array([0.0])   # OBT - UTC - const, s
@@ -55,7 +64,7 @@ class ThermalClock:
         itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(t), pos)
         altitude = np.linalg.norm(pos, axis=-1) - R_EARTH_EQ_M
         geo_lon = np.arctan2(itrs[..., 1], itrs[..., 0])
-        spin_phase = self.spin_rate * (t - self.t_start)
+        spin_phase = self.spin_rate * (t - MISSION_DAY0_UTC_S)  # follows the date
         return heating_input(sunlit, d_au, spin_phase, altitude, geo_lon, self.thermal_cfg), sunlit
 
     def _steady_temperature(self, t):
@@ -100,16 +109,28 @@ class ThermalClock:
 
     # -- queries -----------------------------------------------------------------------
     def obt_s(self, utc_s):
-        """OBT in seconds at UTC instants."""
+        """OBT in seconds at UTC instants. OBT counts physical time: the leap seconds that
+        POSIX UTC leaves out are in it (UTC - OBT steps by -1 s at each, TT - OBT does not)."""
         utc_s = np.asarray(utc_s, dtype=float)
-        return self.obt0_s + (utc_s - self.t_start) + np.interp(utc_s, self.t, self.offset_s)
+        return (self.obt0_s + elapsed_s(self.t_start, utc_s)
+                + np.interp(utc_s, self.t, self.offset_s))
 
     def utc_s(self, obt_s):
-        """UTC of OBT instants (inverse of obt_s; the offset is smooth on the grid)."""
+        """UTC of OBT instants (inverse of obt_s). The offset changes by < 1e-4 s per s, so
+        three fixed-point steps are exact to far below a ns; an OBT inside a leap second maps
+        to the midnight that ends it (POSIX cannot name 23:59:60)."""
         obt_s = np.asarray(obt_s, dtype=float)
-        grid_obt = self.obt0_s + (self.t - self.t_start) + self.offset_s
-        guess = np.interp(obt_s, grid_obt, self.t)
-        return guess - (self.obt_s(guess) - obt_s)  # one Newton step: exact to < 1 ns
+        elapsed = obt_s - self.obt0_s
+        utc = self.t_start + elapsed
+        for _ in range(3):
+            utc = utc_from_elapsed(self.t_start, elapsed - np.interp(utc, self.t, self.offset_s))
+        return utc.reshape(obt_s.shape)
+
+    def physical_s(self, obt_s, utc_s):
+        """Physical seconds since the start at OBT instants whose UTC is known: OBT less the
+        oscillator's offset. The dynamics integrate over these, which a leap second (when
+        POSIX UTC stands still) does not disturb."""
+        return np.asarray(obt_s, float) - self.obt0_s - np.interp(utc_s, self.t, self.offset_s)
 
     def temperature_at(self, utc_s):
         return np.interp(utc_s, self.t, self.temperature)
@@ -118,5 +139,10 @@ class ThermalClock:
         return np.interp(utc_s, self.t, self.rate)
 
     def utc_minus_obt_s(self, utc_s):
-        """UTC - OBT at UTC instants, s: the quantity ClockSolution models as offset(obt_s)."""
+        """UTC - OBT at UTC instants, s (steps by -1 s at a leap second)."""
         return np.asarray(utc_s, dtype=float) - self.obt_s(utc_s)
+
+    def tt_minus_obt_s(self, utc_s):
+        """TT - OBT at UTC instants, s (TT seconds since J2000; ClockSolution's offset(obt_s),
+        continuous across leap seconds)."""
+        return tt_s_from_utc_s(utc_s) - self.obt_s(utc_s)

@@ -6,10 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, OBT_TICK_HZ
+from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ
 from ..mission.eclipse import sunlit_fraction
 from ..mission.geometry import quat_mul, quat_from_rotvec, sun_geocentric_m
 from ..mission.timescales import mission_day
+from .clock import event_utc_s
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
                        nominal_attitude, plan_firings, propagate_segment)
 
@@ -53,12 +54,13 @@ class AttitudeSim:
         self.inertia = np.asarray(self.cfg["inertia_kg_m2"], float)
         self.inertia_inv = np.linalg.inv(self.inertia)
         self.orbit, self.clock, self.schedule = orbit, clock, schedule
-        self.t_ref = t_start
+        # the scanning law's phases count from mission day 0, so that they follow the date
+        self.t_ref = MISSION_DAY0_UTC_S
         self.rng = rng
         self.thrusters = ThrusterModel(self.thruster_cfg, np.diag(self.inertia),
-                                       float(mission_day(t_start)))
-        self.sun_pointing = [(t_start + s["day_offset"] * DAY_S,
-                              t_start + (s["day_offset"] + s["duration_days"]) * DAY_S)
+                                       float(self.thruster_cfg["drift_reference_day"]))
+        self.sun_pointing = [(event_utc_s(s, t_start),
+                              event_utc_s(s, t_start) + s["duration_days"] * DAY_S)
                              for s in self.cfg.get("sun_pointing") or []]
         self.q = None
         self.w = None
@@ -82,7 +84,7 @@ class AttitudeSim:
         n = n_frames * SUBSTEPS + 1
         ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
         utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
-        dt = np.diff(utc)
+        dt = np.diff(self.clock.physical_s(ticks / OBT_TICK_HZ, utc))
         pos, _ = self.orbit.state(utc)
         sun, d_au = sun_geocentric_m(utc)
         sunlit = sunlit_fraction(pos, sun)  # penumbra: partial

@@ -4,7 +4,8 @@
   conjunctions), split between node and perigee with the J2 node rate;
 - the perigee height swings with the local solar time of perigee (lowest near noon);
 - the period decays by drag, faster at low perigee.
-Mean motion is integrated on an hourly grid (exact for a mean motion linear in between).
+Mean motion is integrated on a daily grid from the elements epoch (exact for a mean motion
+linear in between).
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ import numpy as np
 from ..mission.constants import (DAY_S, DEG_RAD, J2_EARTH, MU_EARTH_M3_S2, R_EARTH_EQ_M,
                                  YEAR_S)
 from ..mission.geometry import sun_geocentric_m
+from ..mission.timescales import utc_s_from_iso
 
-GRID_S = 3600.0
+GRID_S = DAY_S  # the elements change over days: a daily grid anchored at the epoch
 TWO_PI = 2.0 * np.pi
 
 
@@ -46,12 +48,21 @@ def perifocal_to_j2000(raan, inc, argp):
 
 
 class TruthOrbit:
-    """The orbit over [t_start, t_end] (UTC POSIX s), with a day of margin either side."""
+    """The orbit over [t_start, t_end] (UTC POSIX s), with a day of margin either side.
+
+    The elements are given at the elements epoch (``cfg['elements_epoch']``, mission day 0 =
+    1989-01-01 by default) and evolve from there on a grid of whole days anchored at that
+    epoch, so a run reproduces its date's geometry, period and orbit numbers whatever day it
+    starts on (issue 9, "The mission's calendar").
+    """
 
     def __init__(self, cfg: dict, t_start: float, t_end: float, mission_start_utc: float):
         self.cfg = cfg
-        self.t0 = t_start
-        self.grid = np.arange(t_start - DAY_S, t_end + 2 * DAY_S, GRID_S)
+        epoch = utc_s_from_iso(str(cfg.get("elements_epoch", "1989-01-01")))
+        self.t0 = epoch
+        first = epoch + np.floor((min(t_start, mission_start_utc) - DAY_S - epoch) / GRID_S) * GRID_S
+        first = min(first, epoch)
+        self.grid = np.arange(first, t_end + 3 * DAY_S, GRID_S)
         period0 = cfg["period_s"]
         a0 = semi_major_axis_m(period0)
         e0 = 1 - (R_EARTH_EQ_M + cfg["perigee_height_m"]) / a0
@@ -63,7 +74,7 @@ class TruthOrbit:
         apsidal_rate = cfg["perigee_longitude_rate_deg_day"] * DEG_RAD / DAY_S
         self.argp_rate = apsidal_rate - self.raan_rate
         self.inc = inc
-        dt = self.grid - t_start
+        dt = self.grid - epoch
         self.raan_grid = cfg["raan_deg"] * DEG_RAD + self.raan_rate * dt
         self.argp_grid = cfg["arg_perigee_deg"] * DEG_RAD + self.argp_rate * dt
         rot = perifocal_to_j2000(self.raan_grid, inc, self.argp_grid)
@@ -74,15 +85,14 @@ class TruthOrbit:
         pdot = -(cfg["period_decay_s_per_year"] / YEAR_S) * np.exp(
             -(self.hp_grid - cfg["perigee_height_m"]) / cfg["decay_scale_height_m"])
         period = np.concatenate([[0.0], np.cumsum(0.5 * (pdot[1:] + pdot[:-1]) * GRID_S)])
-        i0 = int(np.searchsorted(self.grid, t_start))
+        i0 = int(np.searchsorted(self.grid, epoch))
         self.period_grid = period0 + period - period[i0]
         self.n_grid = TWO_PI / self.period_grid
         m = np.concatenate([[0.0], np.cumsum(0.5 * (self.n_grid[1:] + self.n_grid[:-1]) * GRID_S)])
         self.m_grid = cfg["mean_anomaly_deg"] * DEG_RAD + m - m[i0]
-        # orbit numbers: apogees since launch at the mean period (the count before the start)
-        apogees_before = int(np.floor((t_start - mission_start_utc) / period0))
-        m_start = self.mean_anomaly(np.array([t_start]))[0]
-        self._orbit_base = apogees_before - int(np.floor((m_start - np.pi) / TWO_PI))
+        # orbit numbers: apogees since launch (the first apogee after launch is orbit 1)
+        self._orbit_base = 0
+        self._orbit_base = -int(self.orbit_number(np.array([mission_start_utc]))[0])
 
     # -- elements ----------------------------------------------------------------------
     def _cell(self, t):

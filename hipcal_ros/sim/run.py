@@ -299,7 +299,8 @@ class MissionStream:
                     tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
                     clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
                     clock_rate=clock.rate[clock_sel],
-                    clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]))
+                    clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]),
+                    clock_tt_minus_obt_s=clock.tt_minus_obt_s(clock.t[clock_sel]))
             bar.update(min(end_utc, t_end) - chunk_start_utc)
             frame_ticks = end_ticks
         while pending:

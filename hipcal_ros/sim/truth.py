@@ -25,7 +25,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
 - `orbits.csv`: one row per orbit (apogee to apogee): orbit, apogee_utc_s, perigee_utc_s,
   next_apogee_utc_s, period_s, perigee_height_m, eclipse_s, sun_distance_au, exposure_factor
   (eq. 8.1), mean_temperature, clock_rate_mean/min/max (d(OBT-UTC)/dt).
-- `eclipses.csv`: entry_utc_s, exit_utc_s, duration_s.
+- `eclipses.csv`: entry_utc_s, exit_utc_s, duration_s (half the Sun hidden; an eclipse spanning an
+  apogee is one row).
 - `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s, delay_correction_s, n_tags.
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
   (true velocity change of the firing).
@@ -39,7 +40,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   `gyro<i>_true_rate_rad_s`, `gyro<i>_drift_rad_s`, `gyro<i>_noise_scale`, `gyro<i>_active`,
   `format_counter`, `format_utc_emit_s`, `format_tagged`, `tag_light_time_s`,
   `tag_delay_correction_s`, `tag_lockin_s`, `clock_utc_s`, `clock_temperature`, `clock_rate`,
-  `clock_utc_minus_obt_s` (UTC - OBT on a 10 s grid).
+  `clock_utc_minus_obt_s` (UTC - OBT on a 10 s grid; steps by -1 s at a leap second),
+  `clock_tt_minus_obt_s` (TT s since J2000 - OBT s, the ClockSolution offset; no leap steps).
 """
 
 
