@@ -21,7 +21,8 @@ from .gyros import GyroReadout, GyroSchedule
 from .ground import GroundSegment
 from .orbit import TruthOrbit
 from .scenario import load
-from .truth import TruthWriter, accumulate_orbit_clock, write_truth_tables
+from .truth import (TagSegments, TruthWriter, accumulate_orbit_clock, accumulate_orbit_gyros,
+                    orbit_events_in, write_truth_tables)
 
 TOPIC = {t.type.split("/")[-1]: t for t in RAW_TOPICS}
 FRAMES_PER_FORMAT = FORMAT_TICKS // FRAME_TICKS
@@ -161,6 +162,8 @@ class MissionStream:
         pending: list = []   # heap of (stamp_ns, sequence, type, fields) not yet written
         sequence = 0
         clock_stats: dict[int, list] = {}
+        tables = {"tag_segments": TagSegments(), "orbit_events": [], "clock_breaks": [],
+                  "gyro_stats": {}}
         bar = _progress(days, progress)
         frame_ticks = first_frame
         while True:
@@ -216,6 +219,8 @@ class MissionStream:
                 active = schedule.active(gid, chunk.mid_utc_s)
                 counts_g, true_rate, drift, scale = readout.read(
                     chunk.angles, chunk.mid_utc_s, temperature, schedule.failing(gid, chunk.mid_utc_s))
+                accumulate_orbit_gyros(tables["gyro_stats"], orbit.orbit_number(chunk.mid_utc_s),
+                                       gid, drift, active, scale)
                 series_gyro.update({f"gyro{gid}_true_rate_rad_s": true_rate,
                                     f"gyro{gid}_drift_rad_s": drift.astype(np.float32),
                                     f"gyro{gid}_noise_scale": scale.astype(np.float32),
@@ -245,6 +250,15 @@ class MissionStream:
 
             # -- time tags ---------------------------------------------------------------------
             tag_counter = format_counter[tag_keep]
+            tables["tag_segments"].add(format_counter, tagged, stations, correction, lockin, utc_emit)
+            chunk_end = min(end_utc, t_end)
+            tables["orbit_events"] += orbit_events_in(orbit, clock, chunk_start_utc, chunk_end)
+            for t_anomaly, size in clock.anomalies:
+                if chunk_start_utc <= t_anomaly < chunk_end:
+                    duration = scenario["clock"]["heater_shift_duration_s"]
+                    # TT - OBT changes by -size (OBT gains size) over the shift
+                    tables["clock_breaks"].append([f"{t_anomaly:.3f}", f"{float(clock.obt_s(t_anomaly + duration / 2)):.6f}",
+                                                   f"{-size:.6f}", duration, "heater_anomaly"])
             format_edges = block_edges // FORMAT_TICKS
             stations = np.asarray(stations)
             for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
@@ -311,7 +325,7 @@ class MissionStream:
         bar.close()
         truth.close()
         write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
-                            readouts, attitude, t_start, t_end)
+                            readouts, attitude, t_start, t_end, tables)
         self.summary = {"messages": counts, "firings": n_firings, "passes": len(ground.passes),
                         "lockins": sum(1 for p in ground.passes if p.lockin_s),
                         "truth": str(self.truth_dir)}

@@ -12,7 +12,9 @@ from .. import __version__
 from ..mission.eclipse import eclipse_intervals, in_eclipse
 from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
+from ..mission.constants import ARCSEC_RAD, MAS_RAD, OBT_TICK_HZ
 from ..mission.timescales import mission_day
+from ..mission.torques import inertia_ratios
 
 TRUTH_README = """# Truth of a simulated mission (hipcal simulate)
 
@@ -42,6 +44,21 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   `tag_delay_correction_s`, `tag_lockin_s`, `clock_utc_s`, `clock_temperature`, `clock_rate`,
   `clock_utc_minus_obt_s` (UTC - OBT on a 10 s grid; steps by -1 s at a leap second),
   `clock_tt_minus_obt_s` (TT s since J2000 - OBT s, the ClockSolution offset; no leap steps).
+
+In the estimators' terms (read them with `hipcal_ros.sim.truth.load_truth(DIR)`):
+- `tag_segments.csv`: station, first_format, last_format, delay_correction_s, lockin_s,
+  start/end_utc_emit_s: stretches of tagged formats with one station, true delay correction
+  and lock-in error.
+- `orbit_events.csv`: orbit, kind (apogee|perigee|eclipse_entry|eclipse_exit), utc_s, obt_ticks.
+- `clock_breaks.csv`: utc_s, obt_s (middle of the shift), size_s (TT - OBT after - before),
+  duration_s, kind.
+- `gyro_orbits.csv`: orbit, gyro_id, response_x/y/z, drift_rad_s (orbit mean), noise_rad_s and
+  lag1_correlation (effective: readout + reset + quantisation), active_fraction,
+  nominal_noise_fraction.
+- `thrusters_daily.csv`: mission_day, thruster, gain_rad_s_per_unit, zero_point_units,
+  torque_nm, noise_rad_s.
+- `torque_orbits.csv`: orbit, term (TorqueCalibration names), value_rad_s2 (solar terms at 1 AU;
+  constants include the running gyros' -w x h).
 """
 
 
@@ -87,7 +104,7 @@ def accumulate_orbit_clock(stats, orbits, rate, temperature):
 
 
 def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
-                        readouts, attitude, t_start, t_end):
+                        readouts, attitude, t_start, t_end, tables=None):
     (truth.root / "scenario.yaml").write_text(yaml.safe_dump(
         {"generator": f"hipcal_ros {__version__}", "seed": seed, "start": start, "days": days,
          "scenario": scenario}, sort_keys=False))
@@ -105,6 +122,9 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
         "magnetic_moment_am2": list(scenario["torques"]["magnetic_moment_am2"]),
         "eclipse_magnetic_moment_z_am2": scenario["torques"]["eclipse_magnetic_moment_z_am2"],
         "first_orbit": int(orbit.orbit_number(np.array([t_start]))[0]),
+        "inertia_ratio": inertia_ratios(attitude.inertia).tolist(),
+        "cross_coupling_plus_z": list(scenario["thrusters"]["cross_coupling_plus_z"]),
+        "cross_coupling_minus_z": list(scenario["thrusters"]["cross_coupling_minus_z"]),
     }
     (truth.root / "constants.yaml").write_text(yaml.safe_dump(constants, sort_keys=False))
     truth.write_rows("passes.csv", ["station", "pass", "start_utc_s", "end_utc_s", "lockin_s",
@@ -154,3 +174,158 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
                                     "exposure_factor", "mean_temperature", "clock_rate_mean",
                                     "clock_rate_min", "clock_rate_max"], orbit_rows)
     truth.write_rows("eclipses.csv", ["entry_utc_s", "exit_utc_s", "duration_s"], eclipse_rows)
+    if tables is not None:
+        _write_estimator_tables(truth, scenario, orbit, readouts, attitude, t_start, t_end,
+                                orbit_rows, tables)
+
+
+def _write_estimator_tables(truth, scenario, orbit, readouts, attitude, t_start, t_end,
+                            orbit_rows, tables):
+    """The truth in the solution messages' terms (read back by truth_reader.load_truth)."""
+    truth.write_rows("tag_segments.csv", TagSegments.HEADER, tables["tag_segments"].close())
+    truth.write_rows("orbit_events.csv", ["orbit", "kind", "utc_s", "obt_ticks"],
+                     tables["orbit_events"])
+    truth.write_rows("clock_breaks.csv", ["utc_s", "obt_s", "size_s", "duration_s", "kind"],
+                     tables["clock_breaks"])
+    gcfg = scenario["gyros"]
+    rows = []
+    for (number, gid), (n, drift_sum, n_active, n_nominal) in sorted(tables["gyro_stats"].items()):
+        r = readouts[gid]
+        noise, lag1 = gyro_effective_noise(r.unit["noise_arcsec_s"] * ARCSEC_RAD,
+                                           gcfg["quantum_rad"], gcfg["integration_s"])
+        rows.append([number, gid, *(f"{v:.9f}" for v in r.response), f"{drift_sum / n:.6e}",
+                     f"{noise:.6e}", f"{lag1:.4f}", f"{n_active / n:.4f}", f"{n_nominal / n:.4f}"])
+    truth.write_rows("gyro_orbits.csv", ["orbit", "gyro_id", "response_x", "response_y",
+                                         "response_z", "drift_rad_s", "noise_rad_s",
+                                         "lag1_correlation", "active_fraction",
+                                         "nominal_noise_fraction"], rows)
+    thr = attitude.thrusters
+    rows = []
+    for day in np.arange(np.floor(mission_day(t_start)), np.ceil(mission_day(t_end)) + 1):
+        gains, zps = thr.gain_rad_s_per_unit(day), thr.zero_point_units(day)
+        torque = gains * np.repeat(np.diag(attitude.inertia), 2) / (1 / 75.0)
+        rows += [[int(day), k, f"{gains[k]:.6e}", f"{zps[k]:.5f}", f"{torque[k]:.6e}",
+                  f"{thr.noise_rad_s(day):.4e}"] for k in range(6)]
+    truth.write_rows("thrusters_daily.csv", ["mission_day", "thruster", "gain_rad_s_per_unit",
+                                             "zero_point_units", "torque_nm", "noise_rad_s"], rows)
+    # torque coefficients per orbit (rad/s^2, solar terms at 1 AU), TorqueCalibration terms
+    from .attitude import solar_coefficients
+    tcfg = scenario["torques"]
+    spin = scenario["attitude"]["spin_rate_arcsec_s"] * ARCSEC_RAD
+    diag = np.diag(attitude.inertia)
+    rows = []
+    for row in orbit_rows:
+        a, b = float(row[1]), float(row[3])
+        mid = 0.5 * (a + b)
+        terms = {}
+        if tcfg["solar"]:
+            terms.update(solar_coefficients(tcfg, float(mission_day(mid))))
+        for term, value in tcfg["other_harmonics"].items():
+            terms[term] = terms.get(term, 0.0) + value
+        # constants: the scenario's plus the running gyros' -w x h (seed 8.6), w ~ (0, 0, w_z)
+        h = attitude.schedule.rotor_momentum(np.array([mid]))[0] if tcfg["gyro_induced"] else np.zeros(3)
+        induced = np.array([spin * h[1], -spin * h[0], 0.0]) / diag
+        for k, axis in enumerate("xyz"):
+            terms[f"{axis}:const"] = tcfg["constants_mas_s2"][axis] + induced[k] / MAS_RAD
+        rows += [[row[0], term, f"{value * MAS_RAD:.6e}"] for term, value in terms.items()]
+    truth.write_rows("torque_orbits.csv", ["orbit", "term", "value_rad_s2"], rows)
+
+
+# -- tables in the estimators' terms, accumulated chunk by chunk (bounded memory) ----------
+
+class TagSegments:
+    """Stretches of consecutive tagged formats with one station, one true delay correction and
+    one lock-in error: what the time tagging must find (truth/tag_segments.csv). A stretch
+    ends where any of the three changes or a format goes untagged; it may span chunks."""
+
+    HEADER = ["station", "first_format", "last_format", "delay_correction_s", "lockin_s",
+              "start_utc_emit_s", "end_utc_emit_s"]
+
+    def __init__(self):
+        self.rows: list[list] = []
+        self.open: list | None = None
+
+    def add(self, format_counter, tagged, station, correction_s, lockin_s, utc_emit_s):
+        """One chunk: per-format arrays (``station`` etc. only for tagged formats)."""
+        counter = np.asarray(format_counter, dtype=np.int64)[tagged]
+        emit = np.asarray(utc_emit_s)[tagged]
+        for k in range(len(counter)):
+            key = (station[k], float(correction_s[k]), int(lockin_s[k]))
+            o = self.open
+            if o is not None and (o[0], o[3], o[4]) == key and counter[k] == o[2] + 1:
+                o[2] = int(counter[k])
+                o[6] = float(emit[k])
+                continue
+            if o is not None:
+                self.rows.append(o)
+            self.open = [key[0], int(counter[k]), int(counter[k]), key[1], key[2],
+                         float(emit[k]), float(emit[k])]
+
+    def close(self):
+        if self.open is not None:
+            self.rows.append(self.open)
+            self.open = None
+        return [[r[0], r[1], r[2], f"{r[3]:.6f}", r[4], f"{r[5]:.3f}", f"{r[6]:.3f}"]
+                for r in self.rows]
+
+
+def orbit_events_in(orbit, clock, t_lo, t_hi, step_s=10.0):
+    """Apogees, perigees and eclipse entries/exits with UTC in [t_lo, t_hi), as rows (orbit,
+    kind, utc_s, obt_ticks). Eclipse edges (half the Sun hidden) are found on a global 10 s
+    grid, each pair of samples belonging to the chunk of its later sample, and refined by
+    bisection to 1 ms."""
+    from ..mission.eclipse import in_eclipse as eclipsed
+    rows = []
+    for kind, times in (("apogee", orbit.apogees(t_lo, t_hi)),
+                        ("perigee", orbit.perigees(t_lo, t_hi))):
+        rows += [(kind, float(t)) for t in times]
+    right = step_s * np.arange(np.ceil(t_lo / step_s), np.ceil(t_hi / step_s))
+    if right.size:
+        grid = np.concatenate([[right[0] - step_s], right])
+        pos, _ = orbit.state(grid)
+        sun, _ = sun_geocentric_m(grid)
+        state = eclipsed(pos, sun)
+        edges = np.flatnonzero(state[1:] != state[:-1])
+        if edges.size:
+            lo, hi = grid[edges], grid[edges + 1]
+            entering = ~state[edges]
+            for _ in range(14):   # 10 s / 2^14 < 1 ms
+                mid = 0.5 * (lo + hi)
+                p, _ = orbit.state(mid)
+                s, _ = sun_geocentric_m(mid)
+                now = eclipsed(p, s)
+                moved = now == entering     # the edge lies before mid
+                hi = np.where(moved, mid, hi)
+                lo = np.where(moved, lo, mid)
+            rows += [("eclipse_entry" if e else "eclipse_exit", float(t))
+                     for e, t in zip(entering, 0.5 * (lo + hi))]
+    out = []
+    for kind, t in sorted(rows, key=lambda r: r[1]):
+        # an apogee opens its orbit: number it by the instant just after
+        number = int(orbit.orbit_number(np.array([t + (1.0 if kind == "apogee" else 0.0)]))[0])
+        out.append([number, kind, f"{t:.3f}", int(round(float(clock.obt_s(t)) * OBT_TICK_HZ))])
+    return out
+
+
+def gyro_effective_noise(sigma_readout_rad_s, quantum_rad, integration_s):
+    """Standard deviation and lag-1 correlation of a gyro's rate errors as observed: readout
+    a_n plus reset b_n - b_{n-1} (sigma_b = sigma_a / sqrt(3)) plus quantisation with carry
+    (variance q^2/6, lag-1 covariance -q^2/12, q = quantum / integration), seed 8.3."""
+    q2 = (quantum_rad / integration_s) ** 2
+    var = sigma_readout_rad_s**2 * (1 + 2 / 3) + q2 / 6
+    cov1 = -sigma_readout_rad_s**2 / 3 - q2 / 12
+    return np.sqrt(var), cov1 / var
+
+
+def accumulate_orbit_gyros(stats, orbits, gyro_id, drift, active, scale):
+    """Per (orbit, gyro): samples, drift sum, active samples, nominal-noise samples."""
+    for number in np.unique(orbits):
+        sel = orbits == number
+        entry = stats.setdefault((int(number), gyro_id), [0, 0.0, 0, 0])
+        entry[0] += int(sel.sum())
+        entry[1] += float(drift[sel].astype(float).sum())
+        entry[2] += int(active[sel].sum())
+        entry[3] += int((scale[sel] == 1).sum())
+
+
+from .truth_reader import load_truth  # noqa: E402,F401  (the reader of what this module writes)

@@ -1,0 +1,134 @@
+"""load_truth: the simulator's truth in the solution messages' names and units, checked
+against the raw bag it came with (issue 9, "Truth in the estimators' terms")."""
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from hipcal_ros.mission.constants import MAS_RAD, OBT_TICK_HZ
+from hipcal_ros.mission.timescales import tt_s_from_utc_s
+from hipcal_ros.sim.run import simulate
+from hipcal_ros.sim.truth import load_truth
+
+OVERRIDES = {"clock": {"heater_anomalies": [{"day_offset": 0.3, "size_s": 0.005}]},
+             "ground": {"lockin_events": [{"station": "PER", "pass": 0, "seconds": 1}]}}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("truth") / "run"
+    simulate(out, 1.0, 3, overrides=OVERRIDES, progress=False)
+    with AnyReader([out / "raw"]) as reader:
+        msgs = {}
+        for conn, _, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return out, load_truth(out), msgs
+
+
+def tags(msgs):
+    m = msgs["/hipparcos/tm/time_tags"]
+    return (np.concatenate([x.format_counter for x in m]).astype(np.int64),
+            np.concatenate([x.obt_ticks for x in m]) / OBT_TICK_HZ,
+            np.concatenate([x.gst_utc_s for x in m]),
+            np.concatenate([x.reported_delay_s for x in m]),
+            np.concatenate([x.station for x in m]))
+
+
+def test_clock_truth_is_tt_minus_obt_and_explains_the_time_tags(run):
+    _, truth, msgs = run
+    counter, obt_s, gst, reported, _ = tags(msgs)
+    tt = truth.time_tagging
+    k = np.searchsorted(tt.format_counter, counter)
+    assert np.array_equal(tt.format_counter[k], counter) and tt.tagged[k].all()
+    utc_emit = gst - tt.light_time_s[k] - reported - tt.delay_correction_s[k] - tt.lockin_seconds[k]
+    offset = tt_s_from_utc_s(utc_emit) - obt_s
+    assert np.abs(offset - truth.clock.offset_at(obt_s)).max() < 5 * 0.0002 + 1e-6
+    # the break: TT - OBT drops by the shift within its minute
+    (b_obt,), (b_size,) = truth.clock.break_obt_s, truth.clock.break_size_s
+    assert b_size == pytest.approx(-0.005)
+    off = truth.clock.offset_at
+    extrapolated = off(b_obt - 60) + 2 * (off(b_obt - 60) - off(b_obt - 120))  # to b + 60 s
+    jump = off(b_obt + 60) - extrapolated
+    assert jump == pytest.approx(b_size, abs=5e-5)
+    assert truth.clock.break_kind == ("heater_anomaly",)
+
+
+def test_lockin_stretches_and_delay_segments(run):
+    _, truth, msgs = run
+    counter, _, _, _, station = tags(msgs)
+    tt = truth.time_tagging
+    (lock,) = tt.lockins
+    assert lock.station == "PER" and lock.lockin_seconds == 1
+    inside = (counter >= lock.first_format) & (counter <= lock.last_format)
+    assert inside.any() and np.all(station[inside] == "PER")
+    k = np.searchsorted(tt.format_counter, counter)
+    assert np.all(tt.lockin_seconds[k][inside] == 1) and np.all(tt.lockin_seconds[k][~inside] == 0)
+    # the segments partition the tagged formats
+    covered = np.zeros(counter.size, bool)
+    for seg in tt.segments:
+        sel = (counter >= seg.first_format) & (counter <= seg.last_format)
+        assert not covered[sel].any() and np.all(station[sel] == seg.station)
+        assert np.allclose(tt.delay_correction_s[k][sel], seg.delay_correction_s)
+        covered |= sel
+    assert covered.all()
+    gds = [s for s in tt.segments if s.station == "GDS"]
+    if gds:
+        assert tt.relative_delay_s("GDS", "PER", gds[0].end_utc_emit_s) == pytest.approx(
+            gds[0].delay_correction_s - truth.scenario["stations"]["PER"]["delay_correction_s"])
+
+
+def test_orbit_events_are_ordered_numbered_and_on_the_clock(run):
+    _, truth, _ = run
+    ev = truth.orbit_events
+    assert np.all(np.diff(ev.utc_s) > 0) and np.all(np.diff(ev.obt_ticks) > 0)
+    kinds = list(ev.kind)
+    apogee = [i for i, k in enumerate(kinds) if k == "apogee"]
+    assert len(apogee) >= 2
+    assert np.all(np.diff(ev.orbit[apogee]) == 1)
+    assert set(kinds) == {"apogee", "perigee", "eclipse_entry", "eclipse_exit"}
+    # OBT of each event from the clock truth: utc -> obt
+    utc = ev.utc_s
+    obt = np.interp(utc, truth.clock.utc_s, truth.clock.obt_s)
+    assert np.abs(obt - ev.obt_ticks / OBT_TICK_HZ).max() < 1e-3
+    entries = [i for i, k in enumerate(kinds) if k == "eclipse_entry"]
+    exits = [i for i, k in enumerate(kinds) if k == "eclipse_exit"]
+    assert all(kinds[i + 1:].count("eclipse_exit") > 0 for i in entries[:-1])
+    assert len(exits) >= len(entries) - 1
+
+
+def test_gyro_truth_per_orbit_matches_the_readings(run):
+    _, truth, msgs = run
+    sc = truth.scenario["gyros"]
+    q, integ = sc["quantum_rad"], sc["integration_s"]
+    g = truth.gyros[2]
+    assert g.response.shape == (len(g.orbit), 3)
+    assert np.all(np.abs(g.drift_rad_s) < 0.5 * 4.85e-6)         # seed: 0.1-0.4 "/s
+    assert np.all((g.lag1_correlation < -0.18) & (g.lag1_correlation > -0.55))
+    # the effective noise is what the readings show about their true rates (clean stretches)
+    from hipcal_ros.sim.truth import gyro_effective_noise
+    noise, lag1 = gyro_effective_noise(sc["units"][2]["noise_arcsec_s"] * 4.84813681109536e-06, q, integ)
+    assert g.noise_rad_s[0] == pytest.approx(noise, rel=1e-6) and g.lag1_correlation[0] == pytest.approx(lag1, abs=1e-4)
+
+
+def test_thruster_and_torque_truth(run):
+    out, truth, _ = run
+    th = truth.thrusters
+    day = float(th.mission_day[0])
+    row = th.on_day(day + 0.5)
+    assert row["zero_point_units"].shape == (6,)
+    # each firing's true velocity change = gain (units - zero point) on its axis, plus noise
+    import csv
+    with open(out / "truth" / "firings.csv") as f:
+        firings = list(csv.DictReader(f))
+    dw = np.array([[float(r[f"dw{a}_rad_s"]) for a in "xyz"] for r in firings])
+    thr = np.array([int(r["thruster"]) for r in firings])
+    units = np.array([int(r["units"]) for r in firings])
+    axis = thr // 2
+    predicted = row["gain_rad_s_per_unit"][thr] * (units - row["zero_point_units"][thr])
+    got = np.abs(dw[np.arange(len(thr)), axis])
+    assert np.abs(got - predicted).max() < 6 * th.noise_rad_s[0]
+    tq = truth.torques
+    assert tq.inertia_ratio.shape == (6,)
+    assert tq.inertia_ratio[0] == pytest.approx((495.0 - 590.0) / 534.0)
+    o = int(tq.orbit[0])
+    assert abs(tq.value(o, "x:sin1") / MAS_RAD - (-2.28005)) < 0.01      # Table 8.4 at ~day 793
+    assert set(["x:const", "y:const", "z:const", "z:sin3"]) <= set(tq.term)
