@@ -52,6 +52,16 @@ clock:
   heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s}:
                                # near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
+  heater_anomaly_rate_per_year: 1.5   # random heater anomalies besides the listed ones (seed 8.2 gives no count:
+                                      # assumption, a few over the mission's ~3.4 years)
+  heater_anomaly_size_s: [0.001, 0.010]  # magnitude of a random shift, uniform, either sign (assumption: ms level,
+                                         # "almost discrete shifts", seed 8.2)
+  rate_flicker_sigma: 1.0e-8   # oscillator rate noise besides the thermal law (no exact smooth model fits it):
+                               # stationary std of each of the Markov components below, dimensionless (assumption:
+                               # a few % of the 2-5e-7 thermal swings per orbit, seed 8.2)
+  rate_flicker_time_constants_s: [1000.0, 10000.0, 100000.0]  # flicker-like (1/f) as Markov processes a decade
+                                                              # apart (assumption)
+  rate_random_walk_per_sqrt_s: 1.0e-12  # random walk of the rate, 1/sqrt(s) (assumption: ~1e-8 over the mission)
 
 stations:                       # code: reported receiver delay (s) and its true correction (s, the truth)
   # Positions and validity come from the station table hipcal_ros/mission/stations.py (what the
@@ -70,13 +80,22 @@ ground:
   handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
   tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
   drop_uncovered_telemetry: true  # no station, no telemetry (seed: contact > 60 % of the time)
-  lockin_probability_per_pass: {ODW: 0.0, PER: 0.0003, KRU: 0.0013, GDS: 0.0022}
-                               # seed: 11 cases in ~1230 days: 1 Perth, 4 Kourou, 6 Goldstone (~2.5 passes/day)
+  relock_rate_per_hour: 0.25   # re-locks on the 1-s block signal during a pass, per hour of tracking (assumption:
+                               # a lock-in stretch lasts "from a (re)lock to the next re-lock", minutes to hours)
+  lockin_probability_per_lock: {ODW: 0.0, PER: 0.00028, KRU: 0.0019, GDS: 0.0032}
+                               # per (re)lock: seed 11 cases in the mission, 1 Perth, 4 Kourou, 6 Goldstone, over
+                               # the locks a 9-day run makes (PER 3.9, KRU 2.3, GDS 2.4 a day) in ~920 days of
+                               # observations (Goldstone ~790)
   lockin_two_second_fraction: 0.09  # seed: one of the 11 was 2 s
-  lockin_events: []            # forced: list of {station: KRU, pass: n (n-th pass of that station), seconds: 1}
-  goldstone_jump_probability_per_pass: 0.08  # seed Fig. 8.4: sudden changes of several tens of ms (rate: assumption)
-  goldstone_jump_sigma_s: 0.03 # seed: "several tens of milliseconds"
-  goldstone_jumps: []          # forced: list of {pass: n, correction_s: c}
+  lockin_events: []            # forced: list of {station: KRU, pass: n (n-th pass of that station in the run),
+                               # seconds: 1, start_h: hours into the pass (0 = acquisition), duration_h: until a
+                               # re-lock (absent: the next random re-lock)}
+  goldstone_delay_states_s: [0.021, 0.048, -0.004, 0.067]
+                               # true delay corrections of Goldstone's equipment configurations, s (seed Fig. 8.4:
+                               # sudden changes of several tens of ms; values: assumption)
+  goldstone_change_probability_per_pass: 0.08  # a change of configuration at a pass start (assumption)
+  goldstone_change_rate_per_hour: 0.01         # a change inside a pass, per hour (assumption)
+  goldstone_jumps: []          # forced: list of {pass: n, correction_s: c, at_h: hours into the pass (0 = start)}
 
 attitude:
   enabled: true

@@ -41,7 +41,7 @@ def heating_input(sunlit, sun_distance_au, spin_phase, altitude_m, geo_lon_rad, 
 class ThermalClock:
     """Temperature and OBT from ``t_start`` on; :meth:`extend` before asking for later times."""
 
-    def __init__(self, scenario: dict, orbit, t_start: float):
+    def __init__(self, scenario: dict, orbit, t_start: float, rng=None, t_end: float | None = None):
         self.thermal_cfg = scenario["thermal"]
         self.clock_cfg = scenario["clock"]
         self.spin_rate = scenario["attitude"]["spin_rate_arcsec_s"] * ARCSEC_RAD
@@ -50,10 +50,26 @@ class ThermalClock:
         self.obt0_s = self.clock_cfg["obt_start_ticks"] / OBT_TICK_HZ
         anomalies = self.clock_cfg.get("heater_anomalies") or []
         self.anomalies = [(event_utc_s(a, t_start), float(a["size_s"])) for a in anomalies]
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        c = self.clock_cfg
+        if t_end is not None and c.get("heater_anomaly_rate_per_year", 0) > 0:
+            n = self.rng.poisson(c["heater_anomaly_rate_per_year"] * (t_end - t_start) / (365.25 * DAY_S))
+            times = np.sort(self.rng.uniform(t_start, t_end, n))
+            lo, hi = c["heater_anomaly_size_s"]
+            sizes = self.rng.uniform(lo, hi, n) * self.rng.choice([-1.0, 1.0], n)
+            self.anomalies += [(float(t), float(v)) for t, v in zip(times, sizes)]
+            self.anomalies.sort()
+        self.flicker_tau = np.asarray(c.get("rate_flicker_time_constants_s") or [], float)
+        self.flicker_sigma = float(c.get("rate_flicker_sigma", 0.0))
+        self.rw_sigma = float(c.get("rate_random_walk_per_sqrt_s", 0.0))
+        # the noise state carried from grid point to grid point (stationary start)
+        self.flicker_state = self.rng.normal(0.0, self.flicker_sigma, len(self.flicker_tau))
+        self.rw_state = 0.0
+        self.noise = np.array([self.flicker_state.sum()])
         self.t = np.array([t_start])
         self.temperature = np.array([self._steady_temperature(t_start)])
         self.offset_s = np.array([0.0])   # OBT - UTC - const, s
-        self.rate = self._rate(self.t, self.temperature)
+        self.rate = self._rate(self.t, self.temperature) + self.noise
 
     def _inputs(self, t):
         pos, _ = self.orbit.state(t)
@@ -84,6 +100,24 @@ class ThermalClock:
                                    size / duration, 0.0)
         return rate
 
+    def _rate_noise(self, n: int):
+        """The oscillator's own noise over the next ``n`` grid points: Markov (first-order)
+        components a decade apart in time constant (a flicker-like spectrum) plus a random walk."""
+        if not self.clock_cfg["enabled"]:
+            return np.zeros(n)
+        total = np.zeros(n)
+        for k, tau in enumerate(self.flicker_tau):
+            a = np.exp(-GRID_S / tau)
+            drive = self.rng.normal(0.0, self.flicker_sigma * np.sqrt(1 - a * a), n)
+            x, _ = lfilter([1.0], [1.0, -a], drive, zi=[a * self.flicker_state[k]])
+            self.flicker_state[k] = x[-1]
+            total += x
+        if self.rw_sigma > 0:
+            walk = self.rw_state + np.cumsum(self.rng.normal(0.0, self.rw_sigma * np.sqrt(GRID_S), n))
+            self.rw_state = walk[-1]
+            total += walk
+        return total
+
     def extend(self, t_end: float, keep_from: float | None = None) -> None:
         """Extend the grid to cover ``t_end``; drop points before ``keep_from``."""
         if t_end > self.t[-1]:
@@ -95,7 +129,7 @@ class ThermalClock:
                 temp_new, _ = lfilter([1 - a], [1, -a], p, zi=[a * self.temperature[-1]])
             else:
                 temp_new = np.ones_like(t_new)
-            rate_new = self._rate(t_new, temp_new)
+            rate_new = self._rate(t_new, temp_new) + self._rate_noise(n)
             rates = np.concatenate([self.rate[-1:], rate_new])
             off_new = self.offset_s[-1] + np.cumsum(0.5 * (rates[1:] + rates[:-1]) * GRID_S)
             self.t = np.concatenate([self.t, t_new])

@@ -3,7 +3,11 @@
 
 A tag is the UTC at which the station tagged the start of a telemetry format:
   gst = utc_emit + light_time + reported_delay + delay_correction + noise + lock-in seconds.
-A lock-in error lasts for a whole pass (from lock to the next re-lock).
+The receiver locks on the satellite's 1-s block signal at acquisition and re-locks now and
+then during a pass; a lock may be off by whole seconds, and the error lasts until the next
+re-lock: minutes to hours, not always a whole pass (seed 8.2). Goldstone's delay changes with
+its equipment: a few configurations whose delays differ by tens of ms, switched at pass
+starts and inside passes, and which may come back (seed Fig. 8.4).
 """
 from __future__ import annotations
 
@@ -38,9 +42,10 @@ class Pass:
     index: int               # n-th pass of this station in the run (0-based)
     start_utc: float
     end_utc: float = np.nan
-    lockin_s: int = 0
-    delay_correction_s: float = 0.0
+    lockin_s: int = 0             # lock-in error of the acquisition lock
+    delay_correction_s: float = 0.0   # true correction at acquisition
     n_tags: int = 0
+    n_relocks: int = 0
 
 
 @dataclass
@@ -60,26 +65,85 @@ class GroundSegment:
         self.pass_count = {c: 0 for c in self.codes}
         self.current: Pass | None = None
         self.pending: tuple[str, float] | None = None  # hand-over target and acquisition time
-        self.forced_lockins = {(e["station"], int(e["pass"])): int(e["seconds"])
-                               for e in self.cfg.get("lockin_events") or []}
-        self.forced_jumps = {int(e["pass"]): float(e["correction_s"])
-                             for e in self.cfg.get("goldstone_jumps") or []}
+        # forced cases (scenarios, tests): per (station, pass), lock-ins at a time into the pass
+        # (hours; 0 = the acquisition lock) lasting until a forced re-lock after duration_h
+        # (absent: until the next random re-lock); Goldstone changes likewise
+        self.forced_lockins: dict = {}
+        for e in self.cfg.get("lockin_events") or []:
+            self.forced_lockins.setdefault((e["station"], int(e["pass"])), []).append(
+                (float(e.get("start_h", 0.0)) * 3600.0, int(e["seconds"]),
+                 float(e["duration_h"]) * 3600.0 if e.get("duration_h") is not None else None))
+        self.forced_jumps: dict = {}
+        for e in self.cfg.get("goldstone_jumps") or []:
+            self.forced_jumps.setdefault(int(e["pass"]), []).append(
+                (float(e.get("at_h", 0.0)) * 3600.0, float(e["correction_s"])))
+        self.lockin_now = 0
+        self.next_relock = np.inf
+        self.next_gds_change = np.inf
+        self.pass_events: list = []   # forced (time, kind, value) of the current pass, sorted
+
+    def _draw_lockin(self, code: str) -> int:
+        """Lock-in error of one (re)lock: whole seconds, mostly 0 (seed 8.2: 11 in the mission)."""
+        if self.rng.random() < self.cfg["lockin_probability_per_lock"].get(code, 0.0):
+            size = 2 if self.rng.random() < self.cfg["lockin_two_second_fraction"] else 1
+            return size * (1 if self.rng.random() < 0.5 else -1)
+        return 0
+
+    def _next_after(self, t: float, rate_per_hour: float) -> float:
+        return t + self.rng.exponential(3600.0 / rate_per_hour) if rate_per_hour > 0 else np.inf
+
+    def _gds_switch(self) -> None:
+        """Goldstone changes to another of its equipment configurations."""
+        states = self.cfg["goldstone_delay_states_s"]
+        others = [c for c in states if c != self.correction["GDS"]]
+        if others:
+            self.correction["GDS"] = float(others[int(self.rng.integers(len(others)))])
 
     def _start_pass(self, code: str, t: float) -> None:
         index = self.pass_count[code]
         self.pass_count[code] += 1
-        lockin = self.forced_lockins.get((code, index), 0)
-        if not lockin and self.rng.random() < self.cfg["lockin_probability_per_pass"].get(code, 0.0):
-            size = 2 if self.rng.random() < self.cfg["lockin_two_second_fraction"] else 1
-            lockin = size * (1 if self.rng.random() < 0.5 else -1)
+        forced = self.forced_lockins.get((code, index), [])
+        self.pass_events = []
+        for start, seconds, duration in forced:
+            self.pass_events.append((t + start, "lock", seconds))
+            if duration is not None:
+                self.pass_events.append((t + start + duration, "lock", 0))
+        self.pass_events += [(t + at, "gds", value) for at, value in self.forced_jumps.get(index, [])
+                             if code == "GDS"]
+        self.pass_events.sort(key=lambda e: e[0])
+        self.lockin_now = self._draw_lockin(code)
+        self.next_relock = self._next_after(t, self.cfg["relock_rate_per_hour"])
         if code == "GDS":
-            if index in self.forced_jumps:
-                self.correction[code] = self.forced_jumps[index]
-            elif self.rng.random() < self.cfg["goldstone_jump_probability_per_pass"]:
-                self.correction[code] += self.rng.normal(0.0, self.cfg["goldstone_jump_sigma_s"])
-        self.current = Pass(code, index, t, lockin_s=lockin,
+            if self.rng.random() < self.cfg["goldstone_change_probability_per_pass"]:
+                self._gds_switch()
+            self.next_gds_change = self._next_after(t, self.cfg["goldstone_change_rate_per_hour"])
+        self.current = Pass(code, index, t, lockin_s=self.lockin_now,
                             delay_correction_s=self.correction[code])
         self.passes.append(self.current)
+        self._apply_forced(t)
+        self.current.lockin_s = self.lockin_now
+        self.current.delay_correction_s = self.correction[code]
+
+    def _apply_forced(self, t: float) -> None:
+        while self.pass_events and self.pass_events[0][0] <= t:
+            _, kind, value = self.pass_events.pop(0)
+            if kind == "lock":
+                self.lockin_now = value
+                self.current.n_relocks += 1
+            else:
+                self.correction["GDS"] = value
+
+    def _during_pass(self, t: float) -> None:
+        """Re-locks and equipment changes inside the current pass, up to ``t``."""
+        code = self.current.station
+        if t >= self.next_relock:
+            self.lockin_now = self._draw_lockin(code)
+            self.current.n_relocks += 1
+            self.next_relock = self._next_after(t, self.cfg["relock_rate_per_hour"])
+        if code == "GDS" and t >= self.next_gds_change:
+            self._gds_switch()
+            self.next_gds_change = self._next_after(t, self.cfg["goldstone_change_rate_per_hour"])
+        self._apply_forced(t)
 
     def _end_pass(self, t: float) -> None:
         self.current.end_utc = t
@@ -96,6 +160,8 @@ class GroundSegment:
         handover_el = self.cfg["handover_at_elevation_deg"]
         chosen = np.full(len(utc_emit_s), -1, dtype=np.int64)
         self.tag_passes: list[Pass] = []  # the pass of each tagged format, in order
+        self.tag_lockin: list[int] = []   # lock-in error and true correction of each
+        self.tag_correction: list[float] = []
         index = {c: k for k, c in enumerate(self.codes)}
         for i, t in enumerate(utc_emit_s):
             el = elevation[i]
@@ -126,9 +192,13 @@ class GroundSegment:
                         self.pending = (self.codes[max(up, key=lambda j: el[j])],
                                         t + self.rng.uniform(*self.cfg["handover_gap_s"]))
             if self.current is not None:
+                if self.current.n_tags:
+                    self._during_pass(t)
                 chosen[i] = index[self.current.station]
                 self.current.n_tags += 1
                 self.tag_passes.append(self.current)
+                self.tag_lockin.append(self.lockin_now)
+                self.tag_correction.append(self.correction[self.current.station])
         return chosen, elevation
 
     def tags(self, utc_emit_s, sat_m, chosen):
@@ -142,8 +212,8 @@ class GroundSegment:
             if sel.any():
                 lt[sel] = light_time_from_emission(t[sel], sat[sel], self.itrs[code])
         reported = np.array([self.stations[self.codes[k]]["reported_delay_s"] for k in idx])
-        correction = np.array([p.delay_correction_s for p in self.tag_passes])
-        lockin = np.array([p.lockin_s for p in self.tag_passes], dtype=np.int64)
+        correction = np.array(self.tag_correction, dtype=float)
+        lockin = np.array(self.tag_lockin, dtype=np.int64)
         noise = self.rng.normal(0.0, self.cfg["tag_noise_s"], len(t))
         gst = t + lt + reported + correction + noise + lockin
         return keep, gst, lt, reported, correction, lockin, [self.codes[k] for k in idx]

@@ -136,7 +136,7 @@ class MissionStream:
         streams = np.random.SeedSequence(seed).spawn(8)
         rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
         orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
-        clock = ThermalClock(scenario, orbit, t_start)
+        clock = ThermalClock(scenario, orbit, t_start, np.random.default_rng(streams[4]), t_end)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
         ground = GroundSegment(scenario, rng_ground)
         attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)

@@ -29,7 +29,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   (eq. 8.1), mean_temperature, clock_rate_mean/min/max (d(OBT-UTC)/dt).
 - `eclipses.csv`: entry_utc_s, exit_utc_s, duration_s (half the Sun hidden; an eclipse spanning an
   apogee is one row).
-- `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s, delay_correction_s, n_tags.
+- `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s and delay_correction_s at
+  acquisition, n_tags, n_relocks (lock-ins and Goldstone changes inside a pass: tag_segments.csv).
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
   (true velocity change of the firing).
 - `events.csv`: kind, utc_s, gyro_id, detail: every operations event at its true time
@@ -128,9 +129,9 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
     }
     (truth.root / "constants.yaml").write_text(yaml.safe_dump(constants, sort_keys=False))
     truth.write_rows("passes.csv", ["station", "pass", "start_utc_s", "end_utc_s", "lockin_s",
-                                    "delay_correction_s", "n_tags"],
+                                    "delay_correction_s", "n_tags", "n_relocks"],
                      [[p.station, p.index, f"{p.start_utc:.3f}", f"{p.end_utc:.3f}", p.lockin_s,
-                       f"{p.delay_correction_s:.6f}", p.n_tags] for p in ground.passes])
+                       f"{p.delay_correction_s:.6f}", p.n_tags, p.n_relocks] for p in ground.passes])
     rows = [[e.kind, f"{e.true_utc_s:.3f}", e.gyro_id, e.detail] for e in events]
     for gid, r in readouts.items():
         rows += [["noise_burst", f"{lo:.3f}", gid, f"until {hi:.3f}"] for lo, hi in r.bursts]
