@@ -105,9 +105,10 @@ class GroundSegment:
         forced = self.forced_lockins.get((code, index), [])
         self.pass_events = []
         for start, seconds, duration in forced:
-            self.pass_events.append((t + start, "lock", seconds))
-            if duration is not None:
-                self.pass_events.append((t + start + duration, "lock", 0))
+            end = t + start + duration if duration is not None else None
+            self.pass_events.append((t + start, "lock", (seconds, end)))
+            if end is not None:
+                self.pass_events.append((end, "lock", (0, None)))
         self.pass_events += [(t + at, "gds", value) for at, value in self.forced_jumps.get(index, [])
                              if code == "GDS"]
         self.pass_events.sort(key=lambda e: e[0])
@@ -128,8 +129,10 @@ class GroundSegment:
         while self.pass_events and self.pass_events[0][0] <= t:
             _, kind, value = self.pass_events.pop(0)
             if kind == "lock":
-                self.lockin_now = value
+                self.lockin_now, end = value
                 self.current.n_relocks += 1
+                if end is not None:   # a forced stretch ends with its own re-lock
+                    self.next_relock = max(self.next_relock, end + 1.0)
             else:
                 self.correction["GDS"] = value
 

@@ -14,8 +14,9 @@ def merge(base: dict, override: dict, path: str = "") -> dict:
     out = copy.deepcopy(base)
     for key, value in (override or {}).items():
         where = f"{path}.{key}" if path else str(key)
+        # a station may bring its own position (stations.X.lat_deg, ...): free keys there
         if key not in out and path not in ("stations", "gyros.units", "torques.solar_harmonics",
-                                           "torques.other_harmonics"):
+                                           "torques.other_harmonics") and not path.startswith("stations."):
             raise KeyError(f"scenario: unknown key '{where}'")
         if isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = merge(out[key], value, where)
