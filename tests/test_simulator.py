@@ -128,7 +128,14 @@ def test_gyro_noise_and_lag1_correlation_as_configured(run):
 def test_firings_within_limits_and_pointing_within_10_arcmin(run):
     out, summary = run
     units = np.concatenate([m.on_time_units for m in bag_messages(out, "/hipparcos/tm/thrusters")])
-    assert units.size > 300 and units.min() >= 4 and units.max() <= 42   # seed: 4..42 units
+    assert units.size > 300 and units.min() >= 4 and units.max() <= 84   # seed: 4..42 units,
+    ticks_all = np.concatenate([m.obt_ticks for m in bag_messages(out, "/hipparcos/tm/thrusters")])
+    long_ticks = ticks_all[units > 42]                                    # longer near perigee
+    s = series(out, "frame_obt_ticks", "mid_utc_s")
+    long_utc = np.interp(long_ticks, s["frame_obt_ticks"], s["mid_utc_s"])
+    perigees = np.array([float(o["perigee_utc_s"]) for o in rows(out / "truth" / "orbits.csv")
+                         if o["perigee_utc_s"]])
+    assert all(np.abs(perigees - t).min() < 3600 for t in long_utc)
     ticks = np.concatenate([m.obt_ticks for m in bag_messages(out, "/hipparcos/tm/thrusters")])
     assert np.all(ticks % FRAME_TICKS == 0)                 # firings at frame starts
     err = series(out, "error_rad")["error_rad"]
@@ -186,6 +193,8 @@ def test_torque_free_spin_conserves_angular_momentum(tmp_path):
                                      "constants_mas_s2": {"x": 0.0, "y": 0.0, "z": 0.0}},
                          "thrusters": {"enabled": False}, "gyros": {"destorage": False}})
     sc["torques"]["other_harmonics"] = {}
+    sc["torques"]["constant_y_modulation"] = None
+    sc["torques"]["perigee_windmill"] = None
     t0 = utc_s_from_iso(sc["start"])
     orbit = TruthOrbit(sc["orbit"], t0, t0 + 86400, t0 - 1e7)
     clock = ThermalClock(sc, orbit, t0)

@@ -143,6 +143,14 @@ torques:
   magnetic_moment_am2: [0.0, -2.7, 0.3]
   eclipse_magnetic_moment_z_am2: -2.2
   constants_mas_s2: {x: 0.05, y: 0.55, z: 0.0}  # seed Fig. 8.15 (y constant ~0.5): assumption
+  constant_y_modulation: {amplitude_mas_s2: 0.08, period_days: 57.07, phase_deg: 0.0}
+                               # seed Fig. 8.15: 57-day modulation of the y constant (the spin axis's period,
+                               # 365.25/6.4 d; amplitude, phase: assumption), a sine of mission day
+  perigee_windmill: {amplitude_mas_s2: 0.15, decay_s: 14400.0}
+                               # seed Fig. 8.16: y torque after a perigee passage, scaled by the thermal model's
+                               # perigee heating (1 at 500 km), decaying with decay_s (values: assumption)
+  earth_dipole_pole_lat_deg: 78.9   # geomagnetic north pole of a centred tilted dipole, geocentric (IGRF 1990)
+  earth_dipole_pole_lon_deg: -71.1
   gyro_induced: true           # seed 8.6: offsets of an additional running gyro
 
 thrusters:
@@ -154,6 +162,13 @@ thrusters:
   max_units: 42                # seed: 0.5 s at the start
   min_units_late: 2            # seed: later in the mission 2/75 s
   min_units_late_from_day: 1100.0  # assumption
+  max_units_perigee: 84        # seed: "close to perigee longer on-times were allowed" (value: assumption, 1.12 s)
+  perigee_altitude_m: 5000000.0  # below this altitude the perigee limit applies (assumption)
+  all_thrusters_until_day: 420.0  # seed: "initially ... all thrusters were fired" when one axis reached its limit
+                                  # (end: assumption)
+  z_zero_length_from_day: 1100.0  # seed: later, z fired only if at least 8/75 s was needed, else a zero-length
+                                  # firing is recorded (start: assumption, with min_units_late)
+  z_min_units_late: 8          # seed: 8/75 s
   torque_nm: [0.0280, 0.0280, 0.0300, 0.0300, 0.0240, 0.0240]  # +x -x +y -y +z -z (assumption; seed Fig. 8.9 ~20 mN thrust)
   torque_drift_per_year: 0.02  # seed Fig. 8.9: slow increase as the tanks empty (rate: assumption)
   zero_point_units: [0.65, 0.90, 0.70, 0.90, 0.60, 0.70]  # seed Table 8.3
@@ -186,10 +201,15 @@ gyros:
         noise_arcsec_s: 0.020, angular_momentum_nms: [0.0060, -0.0040, 0.0], active: [[1390, 2000]],
         heater: false, wave_arcsec_s: 0.025, wave_hz: 0.1488}
     4: {axis: [0.4695, -0.2711, 0.8403], scale: 0.99990, drift_arcsec_s: -0.27, drift_per_temperature_arcsec_s: 0.05,
-        noise_arcsec_s: 0.015, angular_momentum_nms: [-0.011540, 0.006966, 0.0], active: [[0, 545], [740, 760]]}
+        noise_arcsec_s: 0.015, angular_momentum_nms: [-0.011540, 0.006966, 0.0], active: [[0, 545], [740, 760]],
+        momentum_variation: {days: [[505, 545]], amplitude: 0.04, period_h: 5.0}}
+        # gyro 4 breaking down before the switch (seed 8.3): its momentum wobbling by 4 % (amplitude, period,
+        # days: assumption; 4 % echoes the seed's 8.6 excess)
     5: {axis: [0.0, 0.5422, 0.8403], scale: 1.00010, drift_arcsec_s: 0.12, drift_per_temperature_arcsec_s: 0.05,
         noise_arcsec_s: 0.010, angular_momentum_nms: [0.0050, 0.0070, 0.0], active: [[545, 2000]]}
-  failing_noise_factor: 8.0    # seed Fig. 8.8: gyro 1 breaking up (assumption: noise x8)
+  failing_noise_factor: 8.0    # seed Fig. 8.8: gyro 1 breaking up (assumption: noise x8); a failing gyro is emitted
+  drift_random_walk_arcsec_s_per_sqrt_day: 0.01  # random-walk part of every drift, arcsec/s per sqrt(day)
+                                                 # (assumption: Fig. 8.8's slow wander, ~0.1"/s over 100 days)
   burst_rate_per_day: 0.3      # seed: noise bursts, erratic (rate: assumption)
   burst_duration_s: [300.0, 1800.0]
   burst_noise_factor: 10.0

@@ -59,7 +59,8 @@ def solar_coefficients(cfg, mission_day):
 
 # -- torques used by the simulator -----------------------------------------------------------------------------
 
-def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg):
+def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg,
+                     utc_s=None):
     """Torques (N, 3) in satellite axes, without those that depend on the rates (gyro rotors),
     and a dict of their parts (N m) for the truth."""
     n = len(q)
@@ -83,10 +84,16 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
     parts["solar"] = solar * MAS_RAD * diag
     parts["other_harmonics"] = other * MAS_RAD * diag
     parts["constant"] = np.broadcast_to(constants * MAS_RAD * diag, (n, 3)).copy()
+    mod = cfg.get("constant_y_modulation")
+    if mod:   # seed Fig. 8.15: the y constant's modulation with the 57-day spin-axis period
+        phase = 2 * np.pi * np.asarray(mission_day) / mod["period_days"] + np.radians(mod["phase_deg"])
+        parts["constant"][:, 1] += mod["amplitude_mas_s2"] * np.sin(phase) * MAS_RAD * diag[1]
     if cfg["magnetic"]:
         moment = np.broadcast_to(np.asarray(cfg["magnetic_moment_am2"], float), (n, 3)).copy()
         moment[:, 2] += np.where(sunlit > 0.5, 0.0, cfg["eclipse_magnetic_moment_z_am2"])
-        b_body = rotate_into_body(q, dipole_field_t(pos_m))
+        b_body = rotate_into_body(q, dipole_field_t(
+            pos_m, pole_lat_deg=cfg["earth_dipole_pole_lat_deg"],
+            pole_lon_deg=cfg["earth_dipole_pole_lon_deg"], utc_s=utc_s))
         parts["magnetic"] = magnetic_torque_nm(moment, b_body)
     else:
         parts["magnetic"] = zero
@@ -131,6 +138,8 @@ class ThrusterModel:
         on the thruster's axis, z cross-coupling onto x and y, and firing noise."""
         axis, sign = divmod(thruster, 2)
         sign = -1.0 if sign else 1.0
+        if units == 0:   # a zero-length firing: recorded, no valve opened (seed 8.4)
+            return np.zeros(3)
         magnitude = self.gain_rad_s_per_unit(day)[thruster] * max(
             units - self.zero_point_units(day)[thruster], 0.0)
         dw = np.zeros(3)
@@ -142,22 +151,41 @@ class ThrusterModel:
         return dw + rng.normal(0.0, self.noise_rad_s(day), 3)
 
 
-def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg):
+def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg, altitude_m=np.inf):
     """The on-board law at one frame: for each axis whose error has passed the trigger and
     moves outward, the thruster and on-time that reverse it at the return rate.
-    Returns [(thruster index, units)]."""
+    Returns [(thruster index, units)].
+
+    Seed 8.4's regimes: early in the mission (before ``all_thrusters_until_day``) an axis
+    reaching its limit fired all thrusters, each axis towards its own nominal; near perigee
+    (below ``perigee_altitude_m``) on-times up to ``max_units_perigee`` were allowed; later
+    (from ``z_zero_length_from_day``) a z firing needing less than ``z_min_units_late`` units
+    is recorded with zero length instead."""
     plan = []
     limit = cfg["trigger_fraction"] * cfg["deadband_rad"]
     gains = thrusters.gain_rad_s_per_unit(day)
     zero_points = np.asarray(cfg["zero_point_units"])  # the on-board table (seed Table 8.3)
+    triggered = [abs(error[a]) >= limit and error[a] * error_rate[a] > 0 for a in range(3)]
+    early = day < cfg["all_thrusters_until_day"]
+    late_z = day >= cfg["z_zero_length_from_day"]
+    max_units = cfg["max_units_perigee"] if altitude_m < cfg["perigee_altitude_m"] else cfg["max_units"]
     for axis in range(3):
         e, de = error[axis], error_rate[axis]
-        if abs(e) < limit or e * de <= 0:
+        # with any axis at its limit, the others are commanded too: all of them early in the
+        # mission, z later (mostly below 8/75 s, so recorded with zero length)
+        companion = any(triggered) and (early or (axis == 2 and late_z))
+        if not (triggered[axis] or companion):
             continue
-        wanted = -np.sign(e) * cfg["return_rate_rad_s"] - de
+        if triggered[axis]:
+            wanted = -np.sign(e) * cfg["return_rate_rad_s"] - de
+        else:   # a companion axis: back towards nominal in proportion to its error
+            wanted = -e / limit * cfg["return_rate_rad_s"]
         thruster = 2 * axis + (0 if wanted > 0 else 1)
         units = int(round(abs(wanted) / gains[thruster] + zero_points[thruster]))
-        units = int(np.clip(units, thrusters.min_units(day), cfg["max_units"]))
+        if axis == 2 and day >= cfg["z_zero_length_from_day"] and units < cfg["z_min_units_late"]:
+            plan.append((thruster, 0))
+            continue
+        units = int(np.clip(units, thrusters.min_units(day), max_units))
         plan.append((thruster, units))
     return plan
 

@@ -29,13 +29,17 @@ def event_utc_s(entry: dict, t_start: float) -> float:
     return t_start + float(entry["day_offset"]) * DAY_S
 
 
+def perigee_heating_factor(altitude_m, geo_lon_rad, cfg):
+    """Heating by the atmosphere relative to that at the reference altitude: denser lower down,
+    and different with longitude (seed Fig. 8.7)."""
+    return ((1 + cfg["perigee_longitude_modulation"] * np.cos(geo_lon_rad))
+            * np.exp(-(altitude_m - REFERENCE_ALTITUDE_M) / cfg["perigee_heating_scale_height_m"]))
+
+
 def heating_input(sunlit, sun_distance_au, spin_phase, altitude_m, geo_lon_rad, cfg):
     """Heating input relative to full sunlight at 1 AU (thermal model above)."""
     solar = sunlit / sun_distance_au**2 * (1 + cfg["spin_modulation"] * np.sin(spin_phase))
-    perigee = (cfg["perigee_heating"]
-               * (1 + cfg["perigee_longitude_modulation"] * np.cos(geo_lon_rad))
-               * np.exp(-(altitude_m - REFERENCE_ALTITUDE_M) / cfg["perigee_heating_scale_height_m"]))
-    return solar + perigee
+    return solar + cfg["perigee_heating"] * perigee_heating_factor(altitude_m, geo_lon_rad, cfg)
 
 
 class ThermalClock:

@@ -6,11 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ
+from ..mission.constants import (ARCSEC_RAD, DAY_S, MAS_RAD, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ,
+                                 R_EARTH_EQ_M)
 from ..mission.eclipse import sunlit_fraction
-from ..mission.geometry import quat_mul, quat_from_rotvec, sun_geocentric_m
+from ..mission.geometry import (celestial_to_terrestrial, quat_from_rotvec, quat_mul,
+                                sun_geocentric_m)
 from ..mission.timescales import mission_day
-from .clock import event_utc_s
+from .clock import event_utc_s, perigee_heating_factor
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
                        nominal_attitude, plan_firings, propagate_segment)
 
@@ -50,6 +52,7 @@ class AttitudeSim:
     def __init__(self, scenario, orbit, clock, schedule, t_start, rng):
         self.cfg = scenario["attitude"]
         self.torque_cfg = scenario["torques"]
+        self.thermal_cfg = scenario["thermal"]
         self.thruster_cfg = scenario["thrusters"]
         self.inertia = np.asarray(self.cfg["inertia_kg_m2"], float)
         self.inertia_inv = np.linalg.inv(self.inertia)
@@ -80,6 +83,31 @@ class AttitudeSim:
             mask |= (t >= lo) & (t < hi)
         return mask
 
+    def _perigee_windmill(self, utc):
+        """y torque after each perigee passage, N m (seed Fig. 8.16: one side heated at perigee
+        by an amount that depends on the atmosphere there, so alternate orbits, 40 deg apart in
+        perigee longitude, are alike; the heat loss over the following orbit makes the windmill
+        torque). Scaled by the perigee heating of the thermal model, decaying after perigee."""
+        cfg = self.torque_cfg.get("perigee_windmill")
+        out = np.zeros((len(utc), 3))
+        if not cfg:
+            return out
+        period = float(self.orbit.period_s(utc[0]))
+        perigees = self.orbit.perigees(utc[0] - 2 * period, utc[-1] + 1.0)
+        if perigees.size == 0:
+            return out
+        pos, _ = self.orbit.state(perigees)
+        itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(perigees), pos)
+        altitude = np.linalg.norm(pos, axis=-1) - R_EARTH_EQ_M
+        heating = perigee_heating_factor(altitude, np.arctan2(itrs[:, 1], itrs[:, 0]),
+                                         self.thermal_cfg)
+        k = np.searchsorted(perigees, utc, side="right") - 1
+        valid = k >= 0
+        since = utc - perigees[np.maximum(k, 0)]
+        level = np.where(valid, heating[np.maximum(k, 0)] * np.exp(-since / cfg["decay_s"]), 0.0)
+        out[:, 1] = cfg["amplitude_mas_s2"] * level * MAS_RAD * self.inertia[1, 1]
+        return out
+
     def run(self, first_frame_ticks: int, n_frames: int) -> ChunkAttitude:
         n = n_frames * SUBSTEPS + 1
         ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
@@ -92,7 +120,10 @@ class AttitudeSim:
         day = mission_day(utc)
         torque, parts, spin_phase = external_torques(
             q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,
-            self.torque_cfg)
+            self.torque_cfg, utc)
+        windmill = self._perigee_windmill(utc)
+        parts["constant"] = parts["constant"] + windmill
+        torque = torque + windmill
         rotor = (self.schedule.rotor_momentum(utc) if self.torque_cfg["gyro_induced"]
                  else np.zeros((n, 3)))
         spin_torque = self.schedule.spin_torque(utc)
@@ -125,7 +156,8 @@ class AttitudeSim:
                     m = int(np.argmax(hit)) + 1
                     jf = j + frames[m]
                     plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
-                                        self.thruster_cfg)
+                                        self.thruster_cfg,
+                                        float(np.linalg.norm(pos[jf])) - R_EARTH_EQ_M)
                     dw = np.zeros(3)
                     for thruster, units in plan:
                         delta = self.thrusters.delta_omega(thruster, units, float(day[jf]),

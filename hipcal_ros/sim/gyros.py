@@ -78,8 +78,25 @@ class GyroSchedule:
             t += interval
 
     def active(self, gyro_id: int, utc_s):
-        """True where the gyro is in operational use (its readings are in the telemetry)."""
-        return in_intervals(mission_day(utc_s), self.units[gyro_id]["active"])
+        """True where the gyro is in operational use (its readings are in the telemetry),
+        failing stretches included: the seed's gyro 1 "breaking up" was seen in its data."""
+        unit = self.units[gyro_id]
+        days = mission_day(utc_s)
+        return in_intervals(days, unit["active"]) | in_intervals(days, unit.get("failing"))
+
+    def momentum_factor(self, gyro_id: int, utc_s):
+        """Rotor momentum relative to nominal and its rate (1/s): 1 and 0 except in a
+        breakdown stretch, where the momentum wobbles (seed 8.3: gyro 4's breakdown showed
+        as torque changes, most likely of its angular momentum)."""
+        utc_s = np.asarray(utc_s, dtype=float)
+        var = self.units[gyro_id].get("momentum_variation")
+        if not var:
+            return np.ones(utc_s.shape), np.zeros(utc_s.shape)
+        inside = in_intervals(mission_day(utc_s), var["days"])
+        omega = 2 * np.pi / (var["period_h"] * 3600.0)
+        factor = 1 + inside * var["amplitude"] * np.sin(omega * utc_s)
+        rate = inside * var["amplitude"] * omega * np.cos(omega * utc_s)
+        return factor, rate
 
     def failing(self, gyro_id: int, utc_s):
         return in_intervals(mission_day(utc_s), self.units[gyro_id].get("failing"))
@@ -90,7 +107,8 @@ class GyroSchedule:
         total = np.zeros(utc_s.shape + (3,))
         for gyro_id, unit in self.units.items():
             h = np.asarray(unit["angular_momentum_nms"], float)
-            total += self.active(gyro_id, utc_s)[..., None] * h
+            factor, _ = self.momentum_factor(gyro_id, utc_s)
+            total += (self.active(gyro_id, utc_s) * factor)[..., None] * h
         for d in self.destorages:
             total += d.level(utc_s)[..., None] * d.momentum
         return total
@@ -101,6 +119,11 @@ class GyroSchedule:
         total = np.zeros(utc_s.shape + (3,))
         for d in self.destorages:
             total -= d.level_rate(utc_s)[..., None] * d.momentum
+        for gyro_id, unit in self.units.items():
+            if unit.get("momentum_variation"):
+                _, rate = self.momentum_factor(gyro_id, utc_s)
+                h = np.asarray(unit["angular_momentum_nms"], float)
+                total -= (self.active(gyro_id, utc_s) * rate)[..., None] * h
         return total
 
 
@@ -119,6 +142,7 @@ class GyroReadout:
         self.response = unit["scale"] * axis / np.linalg.norm(axis)
         self.remainder = 0.0         # running angle mod one count, counts
         self.last_reset = 0.0        # b_{n-1}, rad/s
+        self.drift_walk = 0.0        # random-walk part of the drift, rad/s
         self.bursts: list[tuple[float, float]] = []
 
     def drift_rad_s(self, temperature, utc_s):
@@ -147,7 +171,13 @@ class GyroReadout:
         Returns (counts int32, true rate rad/s = response . w_mean + drift, drift rad/s,
         noise scale)."""
         n = len(frame_angles)
-        drift = self.drift_rad_s(temperature, utc_mid_s)
+        # the drift's own random walk (seed 8.3: "the background of the drift variations is
+        # unknown"), carried from chunk to chunk
+        sigma_walk = self.cfg["drift_random_walk_arcsec_s_per_sqrt_day"] * ARCSEC_RAD * np.sqrt(
+            self.integration_s / DAY_S)
+        walk = self.drift_walk + np.cumsum(self.rng.normal(0.0, sigma_walk, n))
+        self.drift_walk = walk[-1] if n else self.drift_walk
+        drift = self.drift_rad_s(temperature, utc_mid_s) + walk
         true_rate = frame_angles @ self.response / self.integration_s + drift
         sigma_a = self.unit["noise_arcsec_s"] * ARCSEC_RAD
         scale = self._noise_scale(utc_mid_s, failing)

@@ -163,7 +163,7 @@ class MissionStream:
         sequence = 0
         clock_stats: dict[int, list] = {}
         tables = {"tag_segments": TagSegments(), "orbit_events": [], "clock_breaks": [],
-                  "gyro_stats": {}}
+                  "gyro_stats": {}, "constant_stats": {}}
         bar = _progress(days, progress)
         frame_ticks = first_frame
         while True:
@@ -214,6 +214,15 @@ class MissionStream:
                         qy=q_rec[keep, 1], qz=q_rec[keep, 2], qw=q_rec[keep, 3],
                         wx_rad_s=w_rec[keep, 0], wy_rad_s=w_rec[keep, 1], wz_rad_s=w_rec[keep, 2])))
             temperature = clock.temperature_at(chunk.mid_utc_s)
+            # per-orbit mean of the constant torques (with the 57-day and perigee terms) for
+            # the truth's x/y/z:const
+            frame_orbits = orbit.orbit_number(chunk.mid_utc_s)
+            for number in np.unique(frame_orbits):
+                sel = frame_orbits == number
+                entry = tables["constant_stats"].setdefault(int(number), [0, np.zeros(3), np.zeros(3)])
+                entry[0] += int(sel.sum())
+                entry[1] += chunk.torque_parts["constant"][sel].sum(axis=0)
+                entry[2] += chunk.rotor_momentum[sel].sum(axis=0)
             series_gyro = {}
             for gid, readout in readouts.items():
                 active = schedule.active(gid, chunk.mid_utc_s)

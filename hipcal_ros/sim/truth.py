@@ -224,10 +224,17 @@ def _write_estimator_tables(truth, scenario, orbit, readouts, attitude, t_start,
         for term, value in tcfg["other_harmonics"].items():
             terms[term] = terms.get(term, 0.0) + value
         # constants: the scenario's plus the running gyros' -w x h (seed 8.6), w ~ (0, 0, w_z)
-        h = attitude.schedule.rotor_momentum(np.array([mid]))[0] if tcfg["gyro_induced"] else np.zeros(3)
+        n, total, rotor = tables["constant_stats"].get(row[0], (0, None, None))
+        # running rotors (operational and de-stored) averaged over the orbit
+        h = (rotor / n if n else attitude.schedule.rotor_momentum(np.array([mid]))[0]) \
+            if tcfg["gyro_induced"] else np.zeros(3)
         induced = np.array([spin * h[1], -spin * h[0], 0.0]) / diag
+        # the constant torques as simulated, averaged over the orbit (with the 57-day
+        # modulation and the perigee windmill), else the scenario's constants
+        const = (total / n / diag / MAS_RAD if n else
+                 np.array([tcfg["constants_mas_s2"][a] for a in "xyz"]))
         for k, axis in enumerate("xyz"):
-            terms[f"{axis}:const"] = tcfg["constants_mas_s2"][axis] + induced[k] / MAS_RAD
+            terms[f"{axis}:const"] = const[k] + induced[k] / MAS_RAD
         rows += [[row[0], term, f"{value * MAS_RAD:.6e}"] for term, value in terms.items()]
     truth.write_rows("torque_orbits.csv", ["orbit", "term", "value_rad_s2"], rows)
 
