@@ -192,6 +192,15 @@ def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg, altitude
 
 # -- dynamics ----------------------------------------------------------------------------
 
+def cross3(a, b):
+    """a x b for (n, 3) arrays (np.cross's generality costs more than the arithmetic here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
                       tol=1e-16, max_iter=12):
     """Rates and attitude over one smooth segment.
@@ -204,7 +213,7 @@ def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
     n = len(torque)
     w = np.broadcast_to(w0, (n, 3)).copy()
     for _ in range(max_iter):
-        accel = (torque - np.cross(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
+        accel = (torque - cross3(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
         increments = 0.5 * (accel[1:] + accel[:-1]) * dt[:, None]
         w_new = np.empty_like(w)
         w_new[0] = w0
