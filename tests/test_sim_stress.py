@@ -81,3 +81,20 @@ def test_operations_cases_and_oscillator_noise(truth):
     # the oscillator's own noise: 10 s steps of the rate far above what the thermal law makes
     assert np.std(np.diff(truth.clock.rate)) > 1e-9
     assert truth.thrusters.zero_point_units[-1, 0] > truth.thrusters.zero_point_units[0, 0]  # tank 2
+
+
+def test_out_of_margin_recovery_fires_every_frame_alternating(truth):
+    import csv
+    with open(truth.directory / "events.csv") as f:
+        rec = [r for r in csv.DictReader(f) if r["kind"] == "recovery"]
+    assert len(rec) == 1
+    start, end = float(rec[0]["utc_s"]), float(rec[0]["detail"].split()[-1])
+    assert 60 < end - start < 15 * 60                                  # "several minutes"
+    with open(truth.directory / "firings.csv") as f:
+        fired = [r for r in csv.DictReader(f) if start <= float(r["utc_s"]) <= end]
+    ticks = np.array([int(r["frame_obt_ticks"]) for r in fired])
+    assert np.all(np.diff(ticks) == 491_520)                           # every frame
+    thrusters = [int(r["thruster"]) for r in fired]
+    assert all(a != b and a // 2 == b // 2 for a, b in zip(thrusters, thrusters[1:]))  # alternating
+    units = {int(r["units"]) for r in fired}
+    assert min(units) == truth.scenario["thrusters"]["min_units"]

@@ -169,6 +169,10 @@ thrusters:
   z_zero_length_from_day: 1100.0  # seed: later, z fired only if at least 8/75 s was needed, else a zero-length
                                   # firing is recorded (start: assumption, with min_units_late)
   z_min_units_late: 8          # seed: 8/75 s
+  attitude_updates: []         # list of {day | day_offset, offset_arcmin: [x, y, z], drift_hours: h}: a ground
+                               # update reveals that the on-board attitude had drifted by offset over h hours; beyond
+                               # the 10' margin the controller fires minimum lengths every frame, alternating
+                               # (seed 8.4, "a number of times during the mission")
   torque_nm: [0.0280, 0.0280, 0.0300, 0.0300, 0.0240, 0.0240]  # +x -x +y -y +z -z (assumption; seed Fig. 8.9 ~20 mN thrust)
   torque_drift_per_year: 0.02  # seed Fig. 8.9: slow increase as the tanks empty (rate: assumption)
   zero_point_units: [0.65, 0.90, 0.70, 0.90, 0.60, 0.70]  # seed Table 8.3

@@ -56,6 +56,9 @@ attitude:
 thrusters:
   # case 8, the gas-tank change (zero points up, torques x1.04, firing noise doubled), 1.6 days in
   tank_change_day: 365.85      # mission day (override: the mission changed tanks on day 900)
+  # case 11, an out-of-margin recovery: a ground update 2.0 days in reveals the on-board
+  # attitude 14' off in y; minimum-length firings in every frame, alternating, for minutes
+  attitude_updates: [{day_offset: 2.0, offset_arcmin: [0.0, 14.0, 0.0], drift_hours: 6.0}]
 
 gyros:
   # case 9, a de-storage of each idle gyro (3 and 5 at this date) 0.4 days in, only its day reported

@@ -65,8 +65,51 @@ class AttitudeSim:
         self.sun_pointing = [(event_utc_s(s, t_start),
                               event_utc_s(s, t_start) + s["duration_days"] * DAY_S)
                              for s in self.cfg.get("sun_pointing") or []]
+        # ground updates of the on-board attitude (seed 8.4): the on-board estimate drifted
+        # by ``offset_arcmin`` over ``drift_hours`` unnoticed, and the update reveals it
+        self.updates = [(event_utc_s(u, t_start), np.radians(np.asarray(u["offset_arcmin"], float) / 60.0),
+                         float(u["drift_hours"]) * 3600.0)
+                        for u in self.thruster_cfg.get("attitude_updates") or []]
+        self.recovery_parity = 0
+        self.recoveries: list[list[float]] = []   # [start, end] UTC of out-of-margin stretches
         self.q = None
         self.w = None
+
+    def _estimate_bias(self, t):
+        """On-board attitude estimate minus truth (rad, (n, 3)) before each ground update."""
+        bias = np.zeros((len(t), 3))
+        for t_update, offset, drift in self.updates:
+            ramp = np.clip((t - (t_update - drift)) / drift, 0.0, 1.0) * (t < t_update)
+            bias += ramp[:, None] * offset
+        return bias
+
+    def _after_update(self, t):
+        """True within an hour after a ground update of the on-board attitude."""
+        out = np.zeros(len(t), dtype=bool)
+        for t_update, _, _ in self.updates:
+            out |= (t >= t_update) & (t < t_update + 3600.0)
+        return out
+
+    def _recovery_plan(self, error, error_rate, day):
+        """The control software out of its depth (seed 8.4): with an error beyond the margin,
+        minimum-length firings in every frame in alternating directions; the one towards
+        nominal is doubled while the return is slower than the return rate, so the stretch
+        ends after minutes."""
+        cfg = self.thruster_cfg
+        unit = self.thrusters.min_units(day)
+        plan = []
+        for axis in range(3):
+            e, de = error[axis], error_rate[axis]
+            if abs(e) <= cfg["deadband_rad"]:
+                continue
+            toward = -np.sign(e)
+            direction = toward if self.recovery_parity == 0 else -toward
+            units = unit
+            if direction == toward and toward * de < cfg["return_rate_rad_s"]:
+                units = 2 * unit
+            plan.append((2 * axis + (0 if direction > 0 else 1), int(units)))
+        self.recovery_parity ^= 1
+        return plan
 
     def _sun_angle(self, t):
         """43 deg, slewing to 0 over 3 h into sun-pointing mode and back (assumption)."""
@@ -149,15 +192,28 @@ class AttitudeSim:
             if control:
                 frames = np.arange(0, j_end - j + 1, SUBSTEPS)
                 err = attitude_error(q[frames], q_nom[j + frames])
+                if self.updates:   # the controller sees its own estimate
+                    err = err - self._estimate_bias(utc[j + frames])
                 derr = np.diff(err, axis=0) / FRAME_S
                 limit = self.thruster_cfg["trigger_fraction"] * self.thruster_cfg["deadband_rad"]
                 hit = np.any((np.abs(err[1:]) >= limit) & (err[1:] * derr > 0), axis=1)
-                if hit.any():
-                    m = int(np.argmax(hit)) + 1
+                # out of margin after a ground update: the case the software was not made for
+                # (elsewhere, e.g. in sun-pointing slews, the normal law goes on)
+                over = (np.any(np.abs(err[1:]) > self.thruster_cfg["deadband_rad"], axis=1)
+                        & self._after_update(utc[j + frames[1:]]))
+                if hit.any() or over.any():
+                    m = int(np.argmax(hit | over)) + 1
                     jf = j + frames[m]
-                    plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
-                                        self.thruster_cfg,
-                                        float(np.linalg.norm(pos[jf])) - R_EARTH_EQ_M)
+                    if over[m - 1]:
+                        plan = self._recovery_plan(err[m], derr[m - 1], float(day[jf]))
+                        if self.recoveries and utc[jf] - self.recoveries[-1][1] < 2 * FRAME_S + 1:
+                            self.recoveries[-1][1] = float(utc[jf])
+                        else:
+                            self.recoveries.append([float(utc[jf]), float(utc[jf])])
+                    else:
+                        plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
+                                            self.thruster_cfg,
+                                            float(np.linalg.norm(pos[jf])) - R_EARTH_EQ_M)
                     dw = np.zeros(3)
                     for thruster, units in plan:
                         delta = self.thrusters.delta_omega(thruster, units, float(day[jf]),

@@ -34,7 +34,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
   (true velocity change of the firing).
 - `events.csv`: kind, utc_s, gyro_id, detail: every operations event at its true time
-  (de-storages with their true spin-up start), bursts, heater anomalies.
+  (de-storages with their true spin-up start), bursts and recovery stretches (detail "until
+  END"), heater anomalies, ground updates of the on-board attitude.
 - `series/chunk_NNNNN.npz`: per chunk of frames, arrays named
   `frame_obt_ticks` (frame starts), `mid_utc_s`, `w_true_rad_s` (N,3), `q_true` (N,4),
   `torque_<part>_nm` (N,3: gravity_gradient, solar, other_harmonics, constant, magnetic,
@@ -143,6 +144,9 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
     rows = [[e.kind, f"{e.true_utc_s:.3f}", e.gyro_id, e.detail] for e in events]
     for gid, r in readouts.items():
         rows += [["noise_burst", f"{lo:.3f}", gid, f"until {hi:.3f}"] for lo, hi in r.bursts]
+    rows += [["recovery", f"{lo:.3f}", 0, f"until {hi:.3f}"] for lo, hi in attitude.recoveries]
+    rows += [["attitude_update", f"{t:.3f}", 0, "ground update of the on-board attitude"]
+             for t, _, _ in attitude.updates]
     truth.write_rows("events.csv", ["kind", "utc_s", "gyro_id", "detail"], rows)
     # orbits and eclipses on a 10 s grid of the whole run, orbit by orbit (bounded memory)
     apogees = orbit.apogees(t_start - orbit.period_s(t_start), t_end + orbit.period_s(t_end))
