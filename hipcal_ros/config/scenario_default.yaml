@@ -105,8 +105,15 @@ attitude:
   inertia_kg_m2: [[534.0, -5.3, 4.6], [-5.3, 590.0, 5.9], [4.6, 5.9, 495.0]]
                                # design (A: diagonal from the seed's gyro-4 figures); off-diagonals ~1/100: assumption
   sun_pointing: []             # list of {day | day_offset, duration_days: n}: z axis on the Sun (seed 8.5)
-  reconstruction_rate_noise_rad_s: 1.0e-8  # reconstructed-rate noise, rad/s (assumption: 0.002"/s, below gyro noise)
-  reconstruction_angle_noise_rad: 5.0e-9   # reconstructed-attitude noise, rad (assumption: 1 mas)
+  # the ground's attitude reconstruction (sim/reconstruction.py): star transits fitted by a B-spline
+  reconstruction_transits_per_s: [0.125, 0.125, 0.25]  # x, y (inclined slits), z (vertical slits), per s (seed 8.3:
+                               # one every 8 s vertical, 16 s inclined, per field of view; two fields)
+  reconstruction_transit_noise_arcsec: 0.05  # error of one transit, arcsec (seed 8.3: "typical error ... 0.05 arcsec")
+  reconstruction_star_density_modulation: 0.6  # transit rate x (1 + m cos 2 psi): galactic plane crossed twice a
+                               # rotation (assumption)
+  reconstruction_knot_spacing_s: 60.0  # B-spline knot spacing, s (assumption)
+  reconstruction_firing_rate_error_arcsec_s: 0.01  # error of the calibrated velocity change the fit removes at
+                               # each firing, per axis, arcsec/s (seed 8.4: 0.01-0.02 arcsec/s after a firing)
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)

@@ -44,6 +44,9 @@ class ChunkAttitude:
     rotor_momentum: np.ndarray     # (N, 3) N m s
     error: np.ndarray              # attitude error at frame starts (N, 3), rad
     firings: list
+    grid_utc_s: np.ndarray         # quarter-frame grid (4N + 1,)
+    grid_error_rad: np.ndarray     # true attitude relative to nominal on it (4N + 1, 3)
+    q_nom_mid: np.ndarray          # nominal attitude at frame middles (N, 4)
 
 
 class AttitudeSim:
@@ -245,14 +248,5 @@ class AttitudeSim:
             angles=angles, torque_parts={k: v[mid] for k, v in parts.items()},
             spin_phase=spin_phase[mid], sunlit=sunlit[mid] > 0.5, sun_distance_au=d_au[mid],
             rotor_momentum=rotor[mid], error=attitude_error(q_all[starts], q_nom[starts]),
-            firings=firings)
-
-
-def reconstruct(chunk: ChunkAttitude, cfg: dict, rng):
-    """Reconstructed attitude = truth + the scenario's stated noise (white, per sample)."""
-    n = len(chunk.mid_utc_s)
-    w = chunk.w_mid + rng.normal(0.0, cfg["reconstruction_rate_noise_rad_s"], (n, 3))
-    q = quat_mul(chunk.q_mid, quat_from_rotvec(
-        rng.normal(0.0, cfg["reconstruction_angle_noise_rad"], (n, 3))))
-    q = np.where(q[:, 3:] < 0, -q, q)
-    return q, w
+            firings=firings, grid_utc_s=utc, grid_error_rad=attitude_error(q_all, q_nom),
+            q_nom_mid=q_nom[mid])

@@ -16,7 +16,8 @@ from ..mission.constants import (DAY_S, FORMAT_TICKS, FRAME_TICKS, MISSION_DAY0_
 from ..mission.timescales import utc_s_from_iso
 from ..topics import RAW_TOPICS
 from .clock import ThermalClock
-from .dynamics import AttitudeSim, reconstruct
+from .dynamics import AttitudeSim
+from .reconstruction import reconstruct
 from .gyros import GyroReadout, GyroSchedule
 from .ground import GroundSegment
 from .orbit import TruthOrbit
