@@ -6,11 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import (ARCSEC_RAD, DAY_S, MAS_RAD, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ,
-                                 R_EARTH_EQ_M)
+from ..mission.constants import (ARCSEC_RAD, DAY_S, FRAME_TICKS, MAS_RAD, MISSION_DAY0_UTC_S,
+                                 OBT_TICK_HZ, R_EARTH_EQ_M)
 from ..mission.eclipse import sunlit_fraction
-from ..mission.geometry import (celestial_to_terrestrial, quat_from_rotvec, quat_mul,
-                                sun_geocentric_m)
+from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
 from ..mission.timescales import mission_day
 from .clock import event_utc_s, perigee_heating_factor
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
