@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 77625074524416
+    nanoseconds: 77492978000000
   starting_time:
     nanoseconds_since_epoch: 668131200000000000
-  message_count: 1384
+  message_count: 1385
   topics_with_message_count:
   - topic_metadata:
       name: /hipparcos/tm/time_tags
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_438c3269f5bd58073f285852998cb4fac10c6d8b9c7b2e52092b8a6077c0260d
-    message_count: 233
+    message_count: 232
   - topic_metadata:
       name: /hipparcos/orbit/ephemeris
       type: hipcal_msgs/msg/EphemerisBlock
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e227e26af69e4e1c1028b0bedeb6febffacff6dbde994ddfe290d07bc4e837f8
-    message_count: 233
+    message_count: 232
   - topic_metadata:
       name: /hipparcos/tm/gyro
       type: hipcal_msgs/msg/GyroBlock
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_927db1bb4bc8bfc96f336d67e097e055b53645938601d88a101ef9ceeaa457c0
-    message_count: 699
+    message_count: 696
   - topic_metadata:
       name: /hipparcos/tm/thrusters
       type: hipcal_msgs/msg/ThrusterBlock
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_ed620e2590b3bc5135f098e76e9adb070a07fed549d194c96673ab0ea7bbf09a
-    message_count: 192
+    message_count: 198
   - topic_metadata:
       name: /hipparcos/ops/events
       type: hipcal_msgs/msg/OperationsEvent
@@ -148,8 +148,8 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 668131200000000000
     duration:
-      nanoseconds: 77625074524416
-    message_count: 1384
+      nanoseconds: 77492978000000
+    message_count: 1385
   custom_data:
     writer: hipcal_ros 0.1.0
   ros_distro: jazzy

@@ -11,14 +11,15 @@ scenario:
   mission_start_utc: '1989-08-08'
   orbit:
     enabled: true
-    period_s: 38340.0
+    elements_epoch: '1989-01-01'
+    period_s: 38345.5
     period_decay_s_per_year: 5.0
     decay_scale_height_m: 60000.0
     perigee_height_m: 526000.0
     perigee_height_swing_m: 80000.0
     inclination_deg: 6.8
-    raan_deg: 35.0
-    arg_perigee_deg: 200.0
+    raan_deg: 45.0
+    arg_perigee_deg: 147.0
     mean_anomaly_deg: 120.0
     perigee_longitude_rate_deg_day: 0.3741
     ephemeris_step_s: 60.0
@@ -36,39 +37,29 @@ scenario:
     rate_per_temperature: -1.4e-06
     heater_anomalies: []
     heater_shift_duration_s: 60.0
+    heater_anomaly_rate_per_year: 1.5
+    heater_anomaly_size_s:
+    - 0.001
+    - 0.01
+    rate_flicker_sigma: 1.0e-08
+    rate_flicker_time_constants_s:
+    - 1000.0
+    - 10000.0
+    - 100000.0
+    rate_random_walk_per_sqrt_s: 1.0e-12
   stations:
     ODW:
-      name: Odenwald
-      lat_deg: 49.712
-      lon_deg: 8.972
-      height_m: 400.0
       reported_delay_s: 0.0132
       delay_correction_s: 0.0
-      available_from: '1989-08-08'
     PER:
-      name: Perth
-      lat_deg: -31.806
-      lon_deg: 115.888
-      height_m: 20.0
       reported_delay_s: 0.0118
       delay_correction_s: 0.0003
-      available_from: '1989-08-08'
     KRU:
-      name: Kourou
-      lat_deg: 5.251
-      lon_deg: -52.805
-      height_m: 15.0
       reported_delay_s: 0.0125
       delay_correction_s: -0.0004
-      available_from: '1989-08-08'
     GDS:
-      name: Goldstone
-      lat_deg: 35.342
-      lon_deg: -116.874
-      height_m: 944.0
       reported_delay_s: 0.014
       delay_correction_s: 0.021
-      available_from: '1990-03-15'
   ground:
     enabled: true
     elevation_mask_deg: 5.0
@@ -79,15 +70,21 @@ scenario:
     handover_at_elevation_deg: 8.0
     tag_noise_s: 0.0002
     drop_uncovered_telemetry: true
-    lockin_probability_per_pass:
+    relock_rate_per_hour: 0.25
+    lockin_probability_per_lock:
       ODW: 0.0
-      PER: 0.0003
-      KRU: 0.0013
-      GDS: 0.0022
+      PER: 0.00028
+      KRU: 0.0019
+      GDS: 0.0032
     lockin_two_second_fraction: 0.09
     lockin_events: []
-    goldstone_jump_probability_per_pass: 0.08
-    goldstone_jump_sigma_s: 0.03
+    goldstone_delay_states_s:
+    - 0.021
+    - 0.048
+    - -0.004
+    - 0.067
+    goldstone_change_probability_per_pass: 0.08
+    goldstone_change_rate_per_hour: 0.01
     goldstone_jumps: []
   attitude:
     enabled: true
@@ -105,8 +102,14 @@ scenario:
       - 5.9
       - 495.0
     sun_pointing: []
-    reconstruction_rate_noise_rad_s: 1.0e-08
-    reconstruction_angle_noise_rad: 5.0e-09
+    reconstruction_transits_per_s:
+    - 0.125
+    - 0.125
+    - 0.25
+    reconstruction_transit_noise_arcsec: 0.05
+    reconstruction_star_density_modulation: 0.6
+    reconstruction_knot_spacing_s: 60.0
+    reconstruction_firing_rate_error_arcsec_s: 0.01
   torques:
     gravity_gradient: true
     solar: true
@@ -188,6 +191,15 @@ scenario:
       x: 0.05
       y: 0.55
       z: 0.0
+    constant_y_modulation:
+      amplitude_mas_s2: 0.08
+      period_days: 57.07
+      phase_deg: 0.0
+    perigee_windmill:
+      amplitude_mas_s2: 0.15
+      decay_s: 14400.0
+    earth_dipole_pole_lat_deg: 78.9
+    earth_dipole_pole_lon_deg: -71.1
     gyro_induced: true
   thrusters:
     enabled: true
@@ -198,6 +210,12 @@ scenario:
     max_units: 42
     min_units_late: 2
     min_units_late_from_day: 1100.0
+    max_units_perigee: 84
+    perigee_altitude_m: 5000000.0
+    all_thrusters_until_day: 420.0
+    z_zero_length_from_day: 1100.0
+    z_min_units_late: 8
+    attitude_updates: []
     torque_nm:
     - 0.028
     - 0.028
@@ -224,6 +242,7 @@ scenario:
     - 4.85e-08
     - 9.7e-08
     tank_change_day: 900.0
+    drift_reference_day: 300.0
     tank2_torque_factor: 1.04
     tank2_zero_point_increase_units: 0.03
   gyros:
@@ -305,6 +324,12 @@ scenario:
           - 545
         - - 740
           - 760
+        momentum_variation:
+          days:
+          - - 505
+            - 545
+          amplitude: 0.04
+          period_h: 5.0
       5:
         axis:
         - 0.0
@@ -322,6 +347,7 @@ scenario:
         - - 545
           - 2000
     failing_noise_factor: 8.0
+    drift_random_walk_arcsec_s_per_sqrt_day: 0.01
     burst_rate_per_day: 0.3
     burst_duration_s:
     - 300.0
