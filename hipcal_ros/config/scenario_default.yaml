@@ -3,6 +3,11 @@
 # of the Hipparcos calibration report (../shared/seed), "design" = DESIGN.md's mission model,
 # "assumption" = chosen here where the seed is silent, with the reason.
 # A --scenario FILE is merged over this one key by key; every section has "enabled".
+# Mission days count from 1989-01-01T00:00 UTC (day 0; seed: day 450 is then the March 1990
+# equinox with its long eclipses, day 545 the gyro 4->5 switch, day 900 the tank change). The
+# orbit, the scanning law's phase, period decay and thruster drifts follow the mission date, so
+# a run started on any date reproduces that date; keys named day_offset count from the run's
+# start instead.
 
 start: "1991-03-05"            # default --start (UTC); near Table 8.4's reference day 800 (seed)
 block_s: 320.0                 # length of one raw telemetry block, s (assumption: transport choice, 150 frames)
@@ -13,15 +18,20 @@ mission_start_utc: "1989-08-08"  # launch: orbit numbers count apogees from here
 
 orbit:
   enabled: true
-  period_s: 38340.0            # seed Table 8.2 / DESIGN: 10.650 h at the start of the observations
-  period_decay_s_per_year: 5.0 # assumption: seed gives 38327 s near day 1030 after ~38340 s at the start
+  elements_epoch: "1989-01-01" # UTC at which the elements below hold: mission day 0 (convention above)
+  period_s: 38345.5            # s at the epoch: gives 38343 s at the start of the observations (seed Table 8.2:
+                               # 10.650 h) and 38327 s near day 1030 (seed 8.1) with the decay below
+  period_decay_s_per_year: 5.0 # s/yr at the mean perigee height (assumption, fitted to the two seed periods)
   decay_scale_height_m: 60000.0  # assumption: decay 3-4x the average at the lowest perigees (seed 8.1)
   perigee_height_m: 526000.0   # design: mean perigee height
   perigee_height_swing_m: 80000.0  # assumption: lowest near local noon (seed Fig. 8.2 shape)
   inclination_deg: 6.8         # design
-  raan_deg: 35.0               # assumption: orientation at the start epoch
-  arg_perigee_deg: 200.0       # assumption
-  mean_anomaly_deg: 120.0      # assumption: phase at the start epoch
+  raan_deg: 45.0               # deg at the epoch (assumption). Whatever the node, the Sun crosses the orbital
+                               # plane during each eclipse season, so the longest eclipses (days ~440-465) reach
+                               # ~130 min at this apogee (seed: "almost 90 minutes", Fig. 8.3; DESIGN ~100 min)
+  arg_perigee_deg: 147.0       # deg at the epoch: perigee passes local noon (lowest perigee) near mission
+                               # days 447 and 1032 (seed Fig. 8.2: ~441 and ~1030)
+  mean_anomaly_deg: 120.0      # deg at the epoch (assumption)
   perigee_longitude_rate_deg_day: 0.3741  # seed: 588.7 d between Sun conjunctions = 0.9856 - 360/588.7
   ephemeris_step_s: 60.0       # design: 60 s ephemeris samples
 
@@ -39,18 +49,28 @@ clock:
   rate_offset: 1.0e-6          # mean d(OBT-UTC)/dt (assumption: max drift ~0.07 s/orbit, seed 8.2)
   rate_per_temperature: -1.4e-6  # d rate / d temperature: faster when cold (seed Fig. 8.5, 8.6); magnitude
                                  # assumption: a 90-min eclipse changes the rate by ~1e-6 (seed 8.2)
-  heater_anomalies: []         # list of {day_offset: d, size_s: s}: near-discrete shifts of OBT-UTC (seed 8.2)
+  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s}:
+                               # near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
+  heater_anomaly_rate_per_year: 1.5   # random heater anomalies besides the listed ones (seed 8.2 gives no count:
+                                      # assumption, a few over the mission's ~3.4 years)
+  heater_anomaly_size_s: [0.001, 0.010]  # magnitude of a random shift, uniform, either sign (assumption: ms level,
+                                         # "almost discrete shifts", seed 8.2)
+  rate_flicker_sigma: 1.0e-8   # oscillator rate noise besides the thermal law (no exact smooth model fits it):
+                               # stationary std of each of the Markov components below, dimensionless (assumption:
+                               # a few % of the 2-5e-7 thermal swings per orbit, seed 8.2)
+  rate_flicker_time_constants_s: [1000.0, 10000.0, 100000.0]  # flicker-like (1/f) as Markov processes a decade
+                                                              # apart (assumption)
+  rate_random_walk_per_sqrt_s: 1.0e-12  # random walk of the rate, 1/sqrt(s) (assumption: ~1e-8 over the mission)
 
-stations:                       # code: geodetic WGS84 position, reported receiver delay, true correction
-  ODW: {name: Odenwald, lat_deg: 49.712, lon_deg: 8.972, height_m: 400.0, reported_delay_s: 0.0132,
-        delay_correction_s: 0.0, available_from: "1989-08-08"}     # design; height, delay: assumption
-  PER: {name: Perth, lat_deg: -31.806, lon_deg: 115.888, height_m: 20.0, reported_delay_s: 0.0118,
-        delay_correction_s: 0.0003, available_from: "1989-08-08"}  # design; height, delay: assumption
-  KRU: {name: Kourou, lat_deg: 5.251, lon_deg: -52.805, height_m: 15.0, reported_delay_s: 0.0125,
-        delay_correction_s: -0.0004, available_from: "1989-08-08"} # design; height, delay: assumption
-  GDS: {name: Goldstone, lat_deg: 35.342, lon_deg: -116.874, height_m: 944.0, reported_delay_s: 0.0140,
-        delay_correction_s: 0.021, available_from: "1990-03-15"}   # design (DSS-16, mid-March 1990)
+stations:                       # code: reported receiver delay (s) and its true correction (s, the truth)
+  # Positions and validity come from the station table hipcal_ros/mission/stations.py (what the
+  # ground knows); a station may be given lat_deg, lon_deg, height_m, available_from here to
+  # add one that is not in the table.
+  ODW: {reported_delay_s: 0.0132, delay_correction_s: 0.0}      # assumption
+  PER: {reported_delay_s: 0.0118, delay_correction_s: 0.0003}   # assumption
+  KRU: {reported_delay_s: 0.0125, delay_correction_s: -0.0004}  # assumption
+  GDS: {reported_delay_s: 0.0140, delay_correction_s: 0.021}    # assumption (seed Fig. 8.4: tens of ms)
 
 ground:
   enabled: true
@@ -60,13 +80,22 @@ ground:
   handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
   tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
   drop_uncovered_telemetry: true  # no station, no telemetry (seed: contact > 60 % of the time)
-  lockin_probability_per_pass: {ODW: 0.0, PER: 0.0003, KRU: 0.0013, GDS: 0.0022}
-                               # seed: 11 cases in ~1230 days: 1 Perth, 4 Kourou, 6 Goldstone (~2.5 passes/day)
+  relock_rate_per_hour: 0.25   # re-locks on the 1-s block signal during a pass, per hour of tracking (assumption:
+                               # a lock-in stretch lasts "from a (re)lock to the next re-lock", minutes to hours)
+  lockin_probability_per_lock: {ODW: 0.0, PER: 0.00028, KRU: 0.0019, GDS: 0.0032}
+                               # per (re)lock: seed 11 cases in the mission, 1 Perth, 4 Kourou, 6 Goldstone, over
+                               # the locks a 9-day run makes (PER 3.9, KRU 2.3, GDS 2.4 a day) in ~920 days of
+                               # observations (Goldstone ~790)
   lockin_two_second_fraction: 0.09  # seed: one of the 11 was 2 s
-  lockin_events: []            # forced: list of {station: KRU, pass: n (n-th pass of that station), seconds: 1}
-  goldstone_jump_probability_per_pass: 0.08  # seed Fig. 8.4: sudden changes of several tens of ms (rate: assumption)
-  goldstone_jump_sigma_s: 0.03 # seed: "several tens of milliseconds"
-  goldstone_jumps: []          # forced: list of {pass: n, correction_s: c}
+  lockin_events: []            # forced: list of {station: KRU, pass: n (n-th pass of that station in the run),
+                               # seconds: 1, start_h: hours into the pass (0 = acquisition), duration_h: until a
+                               # re-lock (absent: the next random re-lock)}
+  goldstone_delay_states_s: [0.021, 0.048, -0.004, 0.067]
+                               # true delay corrections of Goldstone's equipment configurations, s (seed Fig. 8.4:
+                               # sudden changes of several tens of ms; values: assumption)
+  goldstone_change_probability_per_pass: 0.08  # a change of configuration at a pass start (assumption)
+  goldstone_change_rate_per_hour: 0.01         # a change inside a pass, per hour (assumption)
+  goldstone_jumps: []          # forced: list of {pass: n, correction_s: c, at_h: hours into the pass (0 = start)}
 
 attitude:
   enabled: true
@@ -75,9 +104,16 @@ attitude:
   precession_rev_per_year: 6.4 # design
   inertia_kg_m2: [[534.0, -5.3, 4.6], [-5.3, 590.0, 5.9], [4.6, 5.9, 495.0]]
                                # design (A: diagonal from the seed's gyro-4 figures); off-diagonals ~1/100: assumption
-  sun_pointing: []             # list of {day_offset: d, duration_days: n}: z axis on the Sun (seed 8.5)
-  reconstruction_rate_noise_rad_s: 1.0e-8  # reconstructed-rate noise, rad/s (assumption: 0.002"/s, below gyro noise)
-  reconstruction_angle_noise_rad: 5.0e-9   # reconstructed-attitude noise, rad (assumption: 1 mas)
+  sun_pointing: []             # list of {day | day_offset, duration_days: n}: z axis on the Sun (seed 8.5)
+  # the ground's attitude reconstruction (sim/reconstruction.py): star transits fitted by a B-spline
+  reconstruction_transits_per_s: [0.125, 0.125, 0.25]  # x, y (inclined slits), z (vertical slits), per s (seed 8.3:
+                               # one every 8 s vertical, 16 s inclined, per field of view; two fields)
+  reconstruction_transit_noise_arcsec: 0.05  # error of one transit, arcsec (seed 8.3: "typical error ... 0.05 arcsec")
+  reconstruction_star_density_modulation: 0.6  # transit rate x (1 + m cos 2 psi): galactic plane crossed twice a
+                               # rotation (assumption)
+  reconstruction_knot_spacing_s: 60.0  # B-spline knot spacing, s (assumption)
+  reconstruction_firing_rate_error_arcsec_s: 0.01  # error of the calibrated velocity change the fit removes at
+                               # each firing, per axis, arcsec/s (seed 8.4: 0.01-0.02 arcsec/s after a firing)
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)
@@ -114,6 +150,14 @@ torques:
   magnetic_moment_am2: [0.0, -2.7, 0.3]
   eclipse_magnetic_moment_z_am2: -2.2
   constants_mas_s2: {x: 0.05, y: 0.55, z: 0.0}  # seed Fig. 8.15 (y constant ~0.5): assumption
+  constant_y_modulation: {amplitude_mas_s2: 0.08, period_days: 57.07, phase_deg: 0.0}
+                               # seed Fig. 8.15: 57-day modulation of the y constant (the spin axis's period,
+                               # 365.25/6.4 d; amplitude, phase: assumption), a sine of mission day
+  perigee_windmill: {amplitude_mas_s2: 0.15, decay_s: 14400.0}
+                               # seed Fig. 8.16: y torque after a perigee passage, scaled by the thermal model's
+                               # perigee heating (1 at 500 km), decaying with decay_s (values: assumption)
+  earth_dipole_pole_lat_deg: 78.9   # geomagnetic north pole of a centred tilted dipole, geocentric (IGRF 1990)
+  earth_dipole_pole_lon_deg: -71.1
   gyro_induced: true           # seed 8.6: offsets of an additional running gyro
 
 thrusters:
@@ -125,6 +169,17 @@ thrusters:
   max_units: 42                # seed: 0.5 s at the start
   min_units_late: 2            # seed: later in the mission 2/75 s
   min_units_late_from_day: 1100.0  # assumption
+  max_units_perigee: 84        # seed: "close to perigee longer on-times were allowed" (value: assumption, 1.12 s)
+  perigee_altitude_m: 5000000.0  # below this altitude the perigee limit applies (assumption)
+  all_thrusters_until_day: 420.0  # seed: "initially ... all thrusters were fired" when one axis reached its limit
+                                  # (end: assumption)
+  z_zero_length_from_day: 1100.0  # seed: later, z fired only if at least 8/75 s was needed, else a zero-length
+                                  # firing is recorded (start: assumption, with min_units_late)
+  z_min_units_late: 8          # seed: 8/75 s
+  attitude_updates: []         # list of {day | day_offset, offset_arcmin: [x, y, z], drift_hours: h}: a ground
+                               # update reveals that the on-board attitude had drifted by offset over h hours; beyond
+                               # the 10' margin the controller fires minimum lengths every frame, alternating
+                               # (seed 8.4, "a number of times during the mission")
   torque_nm: [0.0280, 0.0280, 0.0300, 0.0300, 0.0240, 0.0240]  # +x -x +y -y +z -z (assumption; seed Fig. 8.9 ~20 mN thrust)
   torque_drift_per_year: 0.02  # seed Fig. 8.9: slow increase as the tanks empty (rate: assumption)
   zero_point_units: [0.65, 0.90, 0.70, 0.90, 0.60, 0.70]  # seed Table 8.3
@@ -133,6 +188,8 @@ thrusters:
   cross_coupling_minus_z: [-0.089, -0.019] # seed Fig. 8.10
   firing_noise_rad_s: [4.85e-8, 9.70e-8]   # seed: 0.01"/s tank 1, 0.02"/s tank 2
   tank_change_day: 900.0       # seed: change of gas tank at day 900
+  drift_reference_day: 300.0   # mission day at which torque_nm and zero_point_units hold; the drifts count from
+                               # it (assumption: start of the observations, Nov 1989)
   tank2_torque_factor: 1.04    # seed Fig. 8.9: discontinuity at the change (size: assumption)
   tank2_zero_point_increase_units: 0.03  # seed: "some increase coinciding with the gas-tank change-over"
 
@@ -155,10 +212,15 @@ gyros:
         noise_arcsec_s: 0.020, angular_momentum_nms: [0.0060, -0.0040, 0.0], active: [[1390, 2000]],
         heater: false, wave_arcsec_s: 0.025, wave_hz: 0.1488}
     4: {axis: [0.4695, -0.2711, 0.8403], scale: 0.99990, drift_arcsec_s: -0.27, drift_per_temperature_arcsec_s: 0.05,
-        noise_arcsec_s: 0.015, angular_momentum_nms: [-0.011540, 0.006966, 0.0], active: [[0, 545], [740, 760]]}
+        noise_arcsec_s: 0.015, angular_momentum_nms: [-0.011540, 0.006966, 0.0], active: [[0, 545], [740, 760]],
+        momentum_variation: {days: [[505, 545]], amplitude: 0.04, period_h: 5.0}}
+        # gyro 4 breaking down before the switch (seed 8.3): its momentum wobbling by 4 % (amplitude, period,
+        # days: assumption; 4 % echoes the seed's 8.6 excess)
     5: {axis: [0.0, 0.5422, 0.8403], scale: 1.00010, drift_arcsec_s: 0.12, drift_per_temperature_arcsec_s: 0.05,
         noise_arcsec_s: 0.010, angular_momentum_nms: [0.0050, 0.0070, 0.0], active: [[545, 2000]]}
-  failing_noise_factor: 8.0    # seed Fig. 8.8: gyro 1 breaking up (assumption: noise x8)
+  failing_noise_factor: 8.0    # seed Fig. 8.8: gyro 1 breaking up (assumption: noise x8); a failing gyro is emitted
+  drift_random_walk_arcsec_s_per_sqrt_day: 0.01  # random-walk part of every drift, arcsec/s per sqrt(day)
+                                                 # (assumption: Fig. 8.8's slow wander, ~0.1"/s over 100 days)
   burst_rate_per_day: 0.3      # seed: noise bursts, erratic (rate: assumption)
   burst_duration_s: [300.0, 1800.0]
   burst_noise_factor: 10.0

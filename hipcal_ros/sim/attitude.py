@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import (ARCSEC_RAD, DEG_RAD, EARTH_DIPOLE_AM2, MAS_RAD,
-                                 MU0_OVER_4PI, MU_EARTH_M3_S2, THRUSTER_UNIT_S, YEAR_S)
+from ..mission.constants import ARCSEC_RAD, DEG_RAD, MAS_RAD, THRUSTER_UNIT_S, YEAR_S
 from ..mission.geometry import (quat_conj, quat_cumprod, quat_from_matrix, quat_from_rotvec,
                                 quat_mul, quat_to_rotvec, rotate_into_body, spin_phase_rad)
+from ..mission.torques import (dipole_field_t, gravity_gradient_torque_nm, harmonic_basis,
+                               magnetic_torque_nm, solar_coefficients_mas_s2)
 
 OBLIQUITY_RAD = 23.4392911 * DEG_RAD
 ECLIPTIC_POLE = np.array([0.0, -np.sin(OBLIQUITY_RAD), np.cos(OBLIQUITY_RAD)])
@@ -48,44 +49,25 @@ def nominal_attitude(t, sun_m, cfg, t_ref, sun_angle_rad=None):
     return quat_from_matrix(np.stack([x, y, z], axis=-2))
 
 
-# -- torques -----------------------------------------------------------------------------
-
-def gravity_gradient_torque(q, pos_m, inertia):
-    """N_G = 3 mu / r^3 (n x I n), n the unit geocentric direction in satellite axes (Eq. 7.6)."""
-    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    n = rotate_into_body(q, pos_m / r)
-    return 3 * MU_EARTH_M3_S2 / r**3 * np.cross(n, n @ inertia.T)
-
-
-def dipole_field_t(pos_m):
-    """Earth's field as an axial dipole (tilt neglected: assumption), J2000 axes, T."""
-    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    r_hat = pos_m / r
-    moment = np.array([0.0, 0.0, -EARTH_DIPOLE_AM2])
-    return MU0_OVER_4PI * (3 * (r_hat @ moment)[..., None] * r_hat - moment) / r**3
-
-
-def harmonic_basis(term: str, omega):
-    """Value of a term like 'x:sin3' at spin phase omega -> (axis index, values)."""
-    axis, name = term.split(":")
-    k = int(name[3:])
-    return AXES.index(axis), (np.sin if name.startswith("sin") else np.cos)(k * omega)
-
+# -- torques ---
 
 def solar_coefficients(cfg, mission_day):
-    """Table 8.4: coefficient at the reference day + derivative x years, mas/s^2 at 1 AU."""
-    years = (mission_day - cfg["solar_reference_day"]) / 365.25
-    return {term: c0 + c1 * years for term, (c0, c1) in cfg["solar_harmonics"].items()}
+    """The scenario's Table 8.4 (``torques.solar_harmonics``) at a mission day, mas/s^2 at 1 AU."""
+    return solar_coefficients_mas_s2(mission_day, cfg["solar_harmonics"],
+                                     cfg["solar_reference_day"])
 
 
-def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg):
+# -- torques used by the simulator -----------------------------------------------------------------------------
+
+def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg,
+                     utc_s=None):
     """Torques (N, 3) in satellite axes, without those that depend on the rates (gyro rotors),
     and a dict of their parts (N m) for the truth."""
     n = len(q)
     diag = np.diag(inertia)
     parts = {}
     zero = np.zeros((n, 3))
-    parts["gravity_gradient"] = (gravity_gradient_torque(q, pos_m, inertia)
+    parts["gravity_gradient"] = (gravity_gradient_torque_nm(q, pos_m, inertia)
                                  if cfg["gravity_gradient"] else zero)
     omega = spin_phase_rad(q, sun_m)
     solar = np.zeros((n, 3))
@@ -102,11 +84,17 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
     parts["solar"] = solar * MAS_RAD * diag
     parts["other_harmonics"] = other * MAS_RAD * diag
     parts["constant"] = np.broadcast_to(constants * MAS_RAD * diag, (n, 3)).copy()
+    mod = cfg.get("constant_y_modulation")
+    if mod:   # seed Fig. 8.15: the y constant's modulation with the 57-day spin-axis period
+        phase = 2 * np.pi * np.asarray(mission_day) / mod["period_days"] + np.radians(mod["phase_deg"])
+        parts["constant"][:, 1] += mod["amplitude_mas_s2"] * np.sin(phase) * MAS_RAD * diag[1]
     if cfg["magnetic"]:
         moment = np.broadcast_to(np.asarray(cfg["magnetic_moment_am2"], float), (n, 3)).copy()
         moment[:, 2] += np.where(sunlit > 0.5, 0.0, cfg["eclipse_magnetic_moment_z_am2"])
-        b_body = rotate_into_body(q, dipole_field_t(pos_m))
-        parts["magnetic"] = np.cross(moment, b_body)
+        b_body = rotate_into_body(q, dipole_field_t(
+            pos_m, pole_lat_deg=cfg["earth_dipole_pole_lat_deg"],
+            pole_lon_deg=cfg["earth_dipole_pole_lon_deg"], utc_s=utc_s))
+        parts["magnetic"] = magnetic_torque_nm(moment, b_body)
     else:
         parts["magnetic"] = zero
     total = sum(parts.values())
@@ -117,7 +105,8 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
 
 @dataclass
 class ThrusterModel:
-    """True thruster performance (seed 8.4, Table 8.3, Fig. 8.10) at a given mission day."""
+    """True thruster performance (seed 8.4, Table 8.3, Fig. 8.10) at a given mission day;
+    ``start_day`` is the mission day from which the drifts count (drift_reference_day)."""
     cfg: dict
     inertia_diag: np.ndarray
     start_day: float
@@ -149,6 +138,8 @@ class ThrusterModel:
         on the thruster's axis, z cross-coupling onto x and y, and firing noise."""
         axis, sign = divmod(thruster, 2)
         sign = -1.0 if sign else 1.0
+        if units == 0:   # a zero-length firing: recorded, no valve opened (seed 8.4)
+            return np.zeros(3)
         magnitude = self.gain_rad_s_per_unit(day)[thruster] * max(
             units - self.zero_point_units(day)[thruster], 0.0)
         dw = np.zeros(3)
@@ -160,27 +151,55 @@ class ThrusterModel:
         return dw + rng.normal(0.0, self.noise_rad_s(day), 3)
 
 
-def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg):
+def plan_firings(error, error_rate, thrusters: ThrusterModel, day, cfg, altitude_m=np.inf):
     """The on-board law at one frame: for each axis whose error has passed the trigger and
     moves outward, the thruster and on-time that reverse it at the return rate.
-    Returns [(thruster index, units)]."""
+    Returns [(thruster index, units)].
+
+    Seed 8.4's regimes: early in the mission (before ``all_thrusters_until_day``) an axis
+    reaching its limit fired all thrusters, each axis towards its own nominal; near perigee
+    (below ``perigee_altitude_m``) on-times up to ``max_units_perigee`` were allowed; later
+    (from ``z_zero_length_from_day``) a z firing needing less than ``z_min_units_late`` units
+    is recorded with zero length instead."""
     plan = []
     limit = cfg["trigger_fraction"] * cfg["deadband_rad"]
     gains = thrusters.gain_rad_s_per_unit(day)
     zero_points = np.asarray(cfg["zero_point_units"])  # the on-board table (seed Table 8.3)
+    triggered = [abs(error[a]) >= limit and error[a] * error_rate[a] > 0 for a in range(3)]
+    early = day < cfg["all_thrusters_until_day"]
+    late_z = day >= cfg["z_zero_length_from_day"]
+    max_units = cfg["max_units_perigee"] if altitude_m < cfg["perigee_altitude_m"] else cfg["max_units"]
     for axis in range(3):
         e, de = error[axis], error_rate[axis]
-        if abs(e) < limit or e * de <= 0:
+        # with any axis at its limit, the others are commanded too: all of them early in the
+        # mission, z later (mostly below 8/75 s, so recorded with zero length)
+        companion = any(triggered) and (early or (axis == 2 and late_z))
+        if not (triggered[axis] or companion):
             continue
-        wanted = -np.sign(e) * cfg["return_rate_rad_s"] - de
+        if triggered[axis]:
+            wanted = -np.sign(e) * cfg["return_rate_rad_s"] - de
+        else:   # a companion axis: back towards nominal in proportion to its error
+            wanted = -e / limit * cfg["return_rate_rad_s"]
         thruster = 2 * axis + (0 if wanted > 0 else 1)
         units = int(round(abs(wanted) / gains[thruster] + zero_points[thruster]))
-        units = int(np.clip(units, thrusters.min_units(day), cfg["max_units"]))
+        if axis == 2 and day >= cfg["z_zero_length_from_day"] and units < cfg["z_min_units_late"]:
+            plan.append((thruster, 0))
+            continue
+        units = int(np.clip(units, thrusters.min_units(day), max_units))
         plan.append((thruster, units))
     return plan
 
 
 # -- dynamics ----------------------------------------------------------------------------
+
+def cross3(a, b):
+    """a x b for (n, 3) arrays (np.cross's generality costs more than the arithmetic here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
 
 def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
                       tol=1e-16, max_iter=12):
@@ -194,7 +213,7 @@ def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
     n = len(torque)
     w = np.broadcast_to(w0, (n, 3)).copy()
     for _ in range(max_iter):
-        accel = (torque - np.cross(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
+        accel = (torque - cross3(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
         increments = 0.5 * (accel[1:] + accel[:-1]) * dt[:, None]
         w_new = np.empty_like(w)
         w_new[0] = w0

@@ -6,9 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, OBT_TICK_HZ
-from ..mission.geometry import in_earth_shadow, quat_mul, quat_from_rotvec, sun_geocentric_m
+from ..mission.constants import (ARCSEC_RAD, DAY_S, FRAME_TICKS, MAS_RAD, MISSION_DAY0_UTC_S,
+                                 OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.eclipse import sunlit_fraction
+from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
 from ..mission.timescales import mission_day
+from .clock import event_utc_s, perigee_heating_factor
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
                        nominal_attitude, plan_firings, propagate_segment)
 
@@ -35,11 +38,14 @@ class ChunkAttitude:
     angles: np.ndarray             # integral of w over each frame (N, 3), rad
     torque_parts: dict             # N m at frame middles, by part
     spin_phase: np.ndarray         # rad at frame middles
-    sunlit: np.ndarray             # bool at frame middles
+    sunlit: np.ndarray             # bool at frame middles (at least half the Sun visible)
     sun_distance_au: np.ndarray
     rotor_momentum: np.ndarray     # (N, 3) N m s
     error: np.ndarray              # attitude error at frame starts (N, 3), rad
     firings: list
+    grid_utc_s: np.ndarray         # quarter-frame grid (4N + 1,)
+    grid_error_rad: np.ndarray     # true attitude relative to nominal on it (4N + 1, 3)
+    q_nom_mid: np.ndarray          # nominal attitude at frame middles (N, 4)
 
 
 class AttitudeSim:
@@ -48,19 +54,64 @@ class AttitudeSim:
     def __init__(self, scenario, orbit, clock, schedule, t_start, rng):
         self.cfg = scenario["attitude"]
         self.torque_cfg = scenario["torques"]
+        self.thermal_cfg = scenario["thermal"]
         self.thruster_cfg = scenario["thrusters"]
         self.inertia = np.asarray(self.cfg["inertia_kg_m2"], float)
         self.inertia_inv = np.linalg.inv(self.inertia)
         self.orbit, self.clock, self.schedule = orbit, clock, schedule
-        self.t_ref = t_start
+        # the scanning law's phases count from mission day 0, so that they follow the date
+        self.t_ref = MISSION_DAY0_UTC_S
         self.rng = rng
         self.thrusters = ThrusterModel(self.thruster_cfg, np.diag(self.inertia),
-                                       float(mission_day(t_start)))
-        self.sun_pointing = [(t_start + s["day_offset"] * DAY_S,
-                              t_start + (s["day_offset"] + s["duration_days"]) * DAY_S)
+                                       float(self.thruster_cfg["drift_reference_day"]))
+        self.sun_pointing = [(event_utc_s(s, t_start),
+                              event_utc_s(s, t_start) + s["duration_days"] * DAY_S)
                              for s in self.cfg.get("sun_pointing") or []]
+        # ground updates of the on-board attitude (seed 8.4): the on-board estimate drifted
+        # by ``offset_arcmin`` over ``drift_hours`` unnoticed, and the update reveals it
+        self.updates = [(event_utc_s(u, t_start), np.radians(np.asarray(u["offset_arcmin"], float) / 60.0),
+                         float(u["drift_hours"]) * 3600.0)
+                        for u in self.thruster_cfg.get("attitude_updates") or []]
+        self.recovery_parity = 0
+        self.recoveries: list[list[float]] = []   # [start, end] UTC of out-of-margin stretches
         self.q = None
         self.w = None
+
+    def _estimate_bias(self, t):
+        """On-board attitude estimate minus truth (rad, (n, 3)) before each ground update."""
+        bias = np.zeros((len(t), 3))
+        for t_update, offset, drift in self.updates:
+            ramp = np.clip((t - (t_update - drift)) / drift, 0.0, 1.0) * (t < t_update)
+            bias += ramp[:, None] * offset
+        return bias
+
+    def _after_update(self, t):
+        """True within an hour after a ground update of the on-board attitude."""
+        out = np.zeros(len(t), dtype=bool)
+        for t_update, _, _ in self.updates:
+            out |= (t >= t_update) & (t < t_update + 3600.0)
+        return out
+
+    def _recovery_plan(self, error, error_rate, day):
+        """The control software out of its depth (seed 8.4): with an error beyond the margin,
+        minimum-length firings in every frame in alternating directions; the one towards
+        nominal is doubled while the return is slower than the return rate, so the stretch
+        ends after minutes."""
+        cfg = self.thruster_cfg
+        unit = self.thrusters.min_units(day)
+        plan = []
+        for axis in range(3):
+            e, de = error[axis], error_rate[axis]
+            if abs(e) <= cfg["deadband_rad"]:
+                continue
+            toward = -np.sign(e)
+            direction = toward if self.recovery_parity == 0 else -toward
+            units = unit
+            if direction == toward and toward * de < cfg["return_rate_rad_s"]:
+                units = 2 * unit
+            plan.append((2 * axis + (0 if direction > 0 else 1), int(units)))
+        self.recovery_parity ^= 1
+        return plan
 
     def _sun_angle(self, t):
         """43 deg, slewing to 0 over 3 h into sun-pointing mode and back (assumption)."""
@@ -77,19 +128,47 @@ class AttitudeSim:
             mask |= (t >= lo) & (t < hi)
         return mask
 
+    def _perigee_windmill(self, utc):
+        """y torque after each perigee passage, N m (seed Fig. 8.16: one side heated at perigee
+        by an amount that depends on the atmosphere there, so alternate orbits, 40 deg apart in
+        perigee longitude, are alike; the heat loss over the following orbit makes the windmill
+        torque). Scaled by the perigee heating of the thermal model, decaying after perigee."""
+        cfg = self.torque_cfg.get("perigee_windmill")
+        out = np.zeros((len(utc), 3))
+        if not cfg:
+            return out
+        period = float(self.orbit.period_s(utc[0]))
+        perigees = self.orbit.perigees(utc[0] - 2 * period, utc[-1] + 1.0)
+        if perigees.size == 0:
+            return out
+        pos, _ = self.orbit.state(perigees)
+        itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(perigees), pos)
+        altitude = np.linalg.norm(pos, axis=-1) - R_EARTH_EQ_M
+        heating = perigee_heating_factor(altitude, np.arctan2(itrs[:, 1], itrs[:, 0]),
+                                         self.thermal_cfg)
+        k = np.searchsorted(perigees, utc, side="right") - 1
+        valid = k >= 0
+        since = utc - perigees[np.maximum(k, 0)]
+        level = np.where(valid, heating[np.maximum(k, 0)] * np.exp(-since / cfg["decay_s"]), 0.0)
+        out[:, 1] = cfg["amplitude_mas_s2"] * level * MAS_RAD * self.inertia[1, 1]
+        return out
+
     def run(self, first_frame_ticks: int, n_frames: int) -> ChunkAttitude:
         n = n_frames * SUBSTEPS + 1
         ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
         utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
-        dt = np.diff(utc)
+        dt = np.diff(self.clock.physical_s(ticks / OBT_TICK_HZ, utc))
         pos, _ = self.orbit.state(utc)
         sun, d_au = sun_geocentric_m(utc)
-        sunlit = (~in_earth_shadow(pos, sun)).astype(float)
+        sunlit = sunlit_fraction(pos, sun)  # penumbra: partial
         q_nom = nominal_attitude(utc, sun, self.cfg, self.t_ref, self._sun_angle(utc))
         day = mission_day(utc)
         torque, parts, spin_phase = external_torques(
             q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,
-            self.torque_cfg)
+            self.torque_cfg, utc)
+        windmill = self._perigee_windmill(utc)
+        parts["constant"] = parts["constant"] + windmill
+        torque = torque + windmill
         rotor = (self.schedule.rotor_momentum(utc) if self.torque_cfg["gyro_induced"]
                  else np.zeros((n, 3)))
         spin_torque = self.schedule.spin_torque(utc)
@@ -115,14 +194,28 @@ class AttitudeSim:
             if control:
                 frames = np.arange(0, j_end - j + 1, SUBSTEPS)
                 err = attitude_error(q[frames], q_nom[j + frames])
+                if self.updates:   # the controller sees its own estimate
+                    err = err - self._estimate_bias(utc[j + frames])
                 derr = np.diff(err, axis=0) / FRAME_S
                 limit = self.thruster_cfg["trigger_fraction"] * self.thruster_cfg["deadband_rad"]
                 hit = np.any((np.abs(err[1:]) >= limit) & (err[1:] * derr > 0), axis=1)
-                if hit.any():
-                    m = int(np.argmax(hit)) + 1
+                # out of margin after a ground update: the case the software was not made for
+                # (elsewhere, e.g. in sun-pointing slews, the normal law goes on)
+                over = (np.any(np.abs(err[1:]) > self.thruster_cfg["deadband_rad"], axis=1)
+                        & self._after_update(utc[j + frames[1:]]))
+                if hit.any() or over.any():
+                    m = int(np.argmax(hit | over)) + 1
                     jf = j + frames[m]
-                    plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
-                                        self.thruster_cfg)
+                    if over[m - 1]:
+                        plan = self._recovery_plan(err[m], derr[m - 1], float(day[jf]))
+                        if self.recoveries and utc[jf] - self.recoveries[-1][1] < 2 * FRAME_S + 1:
+                            self.recoveries[-1][1] = float(utc[jf])
+                        else:
+                            self.recoveries.append([float(utc[jf]), float(utc[jf])])
+                    else:
+                        plan = plan_firings(err[m], derr[m - 1], self.thrusters, float(day[jf]),
+                                            self.thruster_cfg,
+                                            float(np.linalg.norm(pos[jf])) - R_EARTH_EQ_M)
                     dw = np.zeros(3)
                     for thruster, units in plan:
                         delta = self.thrusters.delta_omega(thruster, units, float(day[jf]),
@@ -154,14 +247,5 @@ class AttitudeSim:
             angles=angles, torque_parts={k: v[mid] for k, v in parts.items()},
             spin_phase=spin_phase[mid], sunlit=sunlit[mid] > 0.5, sun_distance_au=d_au[mid],
             rotor_momentum=rotor[mid], error=attitude_error(q_all[starts], q_nom[starts]),
-            firings=firings)
-
-
-def reconstruct(chunk: ChunkAttitude, cfg: dict, rng):
-    """Reconstructed attitude = truth + the scenario's stated noise (white, per sample)."""
-    n = len(chunk.mid_utc_s)
-    w = chunk.w_mid + rng.normal(0.0, cfg["reconstruction_rate_noise_rad_s"], (n, 3))
-    q = quat_mul(chunk.q_mid, quat_from_rotvec(
-        rng.normal(0.0, cfg["reconstruction_angle_noise_rad"], (n, 3))))
-    q = np.where(q[:, 3:] < 0, -q, q)
-    return q, w
+            firings=firings, grid_utc_s=utc, grid_error_rad=attitude_error(q_all, q_nom),
+            q_nom_mid=q_nom[mid])

@@ -10,9 +10,11 @@ from rosbags.highlevel import AnyReader
 
 from hipcal_ros.mission.constants import (ARCSEC_RAD, C_LIGHT_M_S, FRAME_TICKS, MAS_RAD,
                                           OBT_TICK_HZ)
-from hipcal_ros.mission.geometry import quat_to_matrix, station_gcrs_m, station_itrs_m
+from hipcal_ros.mission.geometry import quat_to_matrix, station_gcrs_m
 from hipcal_ros.mission.orbit import exposure_factor
-from hipcal_ros.sim.attitude import harmonic_basis, solar_coefficients
+from hipcal_ros.mission.stations import STATIONS
+from hipcal_ros.mission.torques import harmonic_basis
+from hipcal_ros.sim.attitude import solar_coefficients
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.scenario import load
 
@@ -57,7 +59,8 @@ def test_orbit_period_heights_and_eclipses(run):
     out, _ = run
     orbits = rows(out / "truth" / "orbits.csv")
     periods = np.array([float(o["period_s"]) for o in orbits])
-    assert np.all(np.abs(periods - 38340.0) < 2.0)            # seed: 10.650 h
+    # seed: 10.650 h (38340 s) at the start, 38327 s near day 1030; the run is at day ~793
+    assert np.all((periods > 38327.0) & (periods < 38343.0))
     assert abs(9 * periods.mean() / 86400 - 4.0) < 0.01        # seed: 9 orbits ~ 4 days
     numbers = [int(o["orbit"]) for o in orbits]
     assert numbers == list(range(numbers[0], numbers[0] + len(numbers)))
@@ -125,7 +128,14 @@ def test_gyro_noise_and_lag1_correlation_as_configured(run):
 def test_firings_within_limits_and_pointing_within_10_arcmin(run):
     out, summary = run
     units = np.concatenate([m.on_time_units for m in bag_messages(out, "/hipparcos/tm/thrusters")])
-    assert units.size > 300 and units.min() >= 4 and units.max() <= 42   # seed: 4..42 units
+    assert units.size > 300 and units.min() >= 4 and units.max() <= 84   # seed: 4..42 units,
+    ticks_all = np.concatenate([m.obt_ticks for m in bag_messages(out, "/hipparcos/tm/thrusters")])
+    long_ticks = ticks_all[units > 42]                                    # longer near perigee
+    s = series(out, "frame_obt_ticks", "mid_utc_s")
+    long_utc = np.interp(long_ticks, s["frame_obt_ticks"], s["mid_utc_s"])
+    perigees = np.array([float(o["perigee_utc_s"]) for o in rows(out / "truth" / "orbits.csv")
+                         if o["perigee_utc_s"]])
+    assert all(np.abs(perigees - t).min() < 3600 for t in long_utc)
     ticks = np.concatenate([m.obt_ticks for m in bag_messages(out, "/hipparcos/tm/thrusters")])
     assert np.all(ticks % FRAME_TICKS == 0)                 # firings at frame starts
     err = series(out, "error_rad")["error_rad"]
@@ -183,6 +193,8 @@ def test_torque_free_spin_conserves_angular_momentum(tmp_path):
                                      "constants_mas_s2": {"x": 0.0, "y": 0.0, "z": 0.0}},
                          "thrusters": {"enabled": False}, "gyros": {"destorage": False}})
     sc["torques"]["other_harmonics"] = {}
+    sc["torques"]["constant_y_modulation"] = None
+    sc["torques"]["perigee_windmill"] = None
     t0 = utc_s_from_iso(sc["start"])
     orbit = TruthOrbit(sc["orbit"], t0, t0 + 86400, t0 - 1e7)
     clock = ThermalClock(sc, orbit, t0)
@@ -223,10 +235,8 @@ def test_time_tags_light_time_and_lockin(run):
     ex = np.stack([np.concatenate([getattr(m, a) for m in eph]) for a in ("x_m", "y_m", "z_m")], 1)
     for code in ("ODW", "PER"):
         sel = np.flatnonzero(station == code)[::50]
-        st = sc["stations"][code]
         sat = np.stack([np.interp(emit[sel], et, ex[:, k]) for k in range(3)], 1)
-        ant = station_gcrs_m(station_itrs_m(st["lat_deg"], st["lon_deg"], st["height_m"]),
-                             emit[sel] + lt[sel])
+        ant = station_gcrs_m(STATIONS[code].itrs_m, emit[sel] + lt[sel])
         assert np.allclose(np.linalg.norm(sat - ant, axis=1) / C_LIGHT_M_S, lt[sel], atol=2e-4)
     residual = gst - emit - lt - reported - s["tag_delay_correction_s"]
     lockin = s["tag_lockin_s"]
@@ -269,7 +279,7 @@ def test_heater_anomaly_goldstone_jump_and_destorage_reports(tmp_path):
                  "ground": {"goldstone_jumps": [{"pass": 0, "correction_s": 0.047}]},
                  "gyros": {"destorage_first_day_offset": 0.1}}
     out = tmp_path / "events"
-    simulate(out, 0.5, 5, overrides=overrides, progress=False)
+    simulate(out, 1.0, 5, overrides=overrides, progress=False)
     s = series(out, "clock_utc_s", "clock_utc_minus_obt_s")
     from hipcal_ros.mission.timescales import utc_s_from_iso
     t0 = utc_s_from_iso(yaml.safe_load((out / "truth" / "scenario.yaml").read_text())["start"])
