@@ -242,12 +242,14 @@ def print_help(node_class, prog: str) -> int:
 
 
 def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
-        args: list[str] | None = None, prog: str | None = None) -> int:
+        args: list[str] | None = None, prog: str | None = None,
+        restore_signals: bool = True) -> int:
     """Run one node (or several composed in one process) on one executor until every node is
     ``done``; SIGINT/SIGTERM ask each node to stop (publish what it has, end its outputs;
     at most STOP_GRACE_S), a second signal ends at once. Then ``finish()`` each, send final
     credits and a last diagnostics status, and shut down. Returns the largest exit code; a
-    start-up error prints one line and returns 2."""
+    start-up error prints one line and returns 2. ``restore_signals=False`` keeps this
+    run's SIGINT/SIGTERM handlers installed after it returns (a process about to exit)."""
     args = list(sys.argv if args is None else args)
     prog = prog or (args[0].rsplit("/", 1)[-1] if args else "hipcal-node")
     rosenv.localhost_discovery()
@@ -298,5 +300,6 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if restore_signals:
+            for s, handler in previous.items():
+                signal.signal(s, handler)

@@ -23,8 +23,15 @@ def node_main(node: str, args: list[str] | None = None) -> int:
     by a ProcessGroup, it ends (SIGTERM, clean shutdown) when that process dies."""
     from ..launch import die_with_parent
     die_with_parent()
+    try:
+        cls = node_class(node)
+    except (ValueError, ImportError, AttributeError) as exc:
+        print(f"hipcal node {node}: error: {exc}", file=sys.stderr)
+        return 2
     from .base import run
-    return run(node_class(node), args)
+    # the process ends right after: keep our signal handlers to the end, so that a signal
+    # during the interpreter's exit does not kill it with SIGTERM's status
+    return run(cls, args, restore_signals=False)
 
 
 def __getattr__(attr: str):
