@@ -29,9 +29,14 @@ def node_main(node: str, args: list[str] | None = None) -> int:
         print(f"hipcal node {node}: error: {exc}", file=sys.stderr)
         return 2
     from .base import run
-    # the process ends right after: keep our signal handlers to the end, so that a signal
-    # during the interpreter's exit does not kill it with SIGTERM's status
-    return run(cls, args, restore_signals=False)
+    code = run(cls, args, restore_signals=False)
+    # The node has ended cleanly; the interpreter's exit (which puts back the default
+    # handlers of Python-handled signals) can take a while with DDS unloading: a SIGINT or
+    # SIGTERM then must not turn the status into a death by signal.
+    import signal
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+    return code
 
 
 def __getattr__(attr: str):
