@@ -143,7 +143,13 @@ class OrbitEvent(Block):
     utc_s: float
     obt_ticks: int
     altitude_m: float
-    eclipse_duration_s: float
+    eclipse_duration_s: float = 0.0
+    penumbra_utc_s: float = 0.0       # eclipse edges: penumbra entry / exit
+    umbra_utc_s: float = 0.0          # eclipse edges: umbra entry / exit (0: none)
+    period_s: float = 0.0             # apogee: the orbit that ended (eq. 8.1's T_orb)
+    eclipse_s: float = 0.0            # apogee: its time in eclipse (T_ecl)
+    sun_distance_au: float = 0.0      # apogee: d at its middle
+    exposure_factor: float = 0.0      # apogee: eq. 8.1
 
 
 @dataclasses.dataclass(frozen=True)

@@ -102,3 +102,22 @@ def eclipse_intervals(utc_s, eclipsed):
     if e[-1]:
         exits.append(np.nan)
     return np.array(entries), np.array(exits)
+
+
+def shadow_margins_rad(sat_m, sun_m):
+    """How far the satellite is outside the Earth's penumbra and umbra, as angles.
+
+    Parameters
+    ----------
+    sat_m, sun_m : ndarray, shape (n, 3)
+        Geocentric satellite and Sun positions, same axes, m.
+
+    Returns
+    -------
+    penumbra_rad, umbra_rad : ndarray, shape (n,)
+        Separation of the Sun's and the Earth's discs minus the sum (penumbra) and the
+        difference (umbra) of their apparent radii: positive outside, negative inside, smooth
+        in time (so that an edge is the root of a smooth function).
+    """
+    a, b, c = _angles(np.asarray(sat_m, float), np.asarray(sun_m, float))
+    return c - (a + b), c - (b - a)

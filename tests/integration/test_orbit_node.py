@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 from helpers.rosproc import SAMPLE, Spinner, finish, popen, start_node, wait_until
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
-from hipcal_ros.estimators.orbit_events import ApsisAccumulator
+from hipcal_ros.estimators.orbit_events import OrbitAccumulator
 from hipcal_ros.nodes import qos
 
 TRUTH = SAMPLE.parent / "truth"
@@ -30,12 +30,13 @@ def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_pa
         events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                   if c.topic == "/hipcal/orbit/events"]
     # the same accumulator on the bag, no DDS
-    acc = ApsisAccumulator(first_orbit=1)
+    acc = OrbitAccumulator(first_orbit=1)
     direct = []
     for _, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
         direct += acc.add(to_block(msg))[0]
-    assert [(e.orbit, e.kind, e.utc_s, e.altitude_m) for e in events] == \
-        [(d.orbit, d.kind, d.utc_s, d.altitude_m) for d in direct]
+    direct += acc.flush()
+    assert [(e.orbit, e.kind, e.utc_s, e.altitude_m, e.exposure_factor) for e in events] == \
+        [(d.orbit, d.kind, d.utc_s, d.altitude_m, d.exposure_factor) for d in direct]
     with open(TRUTH / "orbits.csv") as f:
         truth = list(csv.DictReader(f))
     apogees = [e for e in events if e.kind == "apogee"]

@@ -1,10 +1,20 @@
-"""Apsides from the ephemeris against the simulator's Keplerian orbit (no DDS)."""
+"""Orbit events from the ephemeris: apsides against a Keplerian orbit, and the sample bag's
+events, eclipses and eq. 8.1 against the simulator's truth (no DDS)."""
 import numpy as np
 import pytest
 
+import csv
+import pathlib
+
+from hipcal_ros.bag import BagReader
 from hipcal_ros.blocks import EphemerisBlock
-from hipcal_ros.estimators.orbit_events import (APOGEE, EARTH_EQUATORIAL_RADIUS_M, PERIGEE,
-                                                ApsisAccumulator, apsis_passages)
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.orbit_events import (APOGEE, EARTH_EQUATORIAL_RADIUS_M,
+                                                ECLIPSE_ENTRY, ECLIPSE_EXIT, PERIGEE,
+                                                OrbitAccumulator, apsis_passages)
+
+SAMPLE = pathlib.Path(__file__).resolve().parents[2] / "bags" / "sample" / "raw"
+TRUTH = SAMPLE.parent / "truth"
 
 MU = 3.986004418e14
 A = (6_378_137.0 * 2 + 526e3 + 35_900e3) / 2
@@ -47,22 +57,64 @@ def test_apsides_are_interpolated_between_60_s_samples():
 
 def test_accumulator_numbers_orbits_at_apogee_across_blocks_and_refuses_old_samples():
     _, _, period = kepler_states(np.zeros(1))
-    t = np.arange(0.0, 3.1 * period, 60.0) + 5.0
-    r, v, _ = kepler_states(t)
-    acc = ApsisAccumulator(first_orbit=100)
+    t = np.arange(0.0, 3.1 * period, 60.0) + 5.0 + 6.3e8   # 1989-12: pyerfa's Sun is valid
+    r, v, _ = kepler_states(t - 6.3e8)
+    whole = OrbitAccumulator(first_orbit=100)
+    expected = whole.add(block(t, r, v))[0] + whole.flush()
+    acc = OrbitAccumulator(first_orbit=100)
     events, refused = [], 0
     for chunk in np.array_split(np.arange(t.size), 37):   # blocks cut anywhere
         got, bad = acc.add(block(t[chunk], r[chunk], v[chunk]))
         events += got
         refused += bad
-    # a repeated block is refused whole, finds nothing
-    got, bad = acc.add(block(t[:10], r[:10], v[:10]))
+    got, bad = acc.add(block(t[:10], r[:10], v[:10]))     # a repeated block: refused whole
     assert got == [] and bad == 10 and refused == 0
-    whole = apsis_passages(t, r, v)
-    assert [(e.kind, e.utc_s) for e in events] == [(k, te) for k, te, _ in whole]
+    events += acc.flush()
+    assert [(e.kind, e.orbit) for e in events] == [(e.kind, e.orbit) for e in expected]
+    np.testing.assert_allclose([e.utc_s for e in events], [e.utc_s for e in expected],
+                               atol=1e-3)
     apogees = [e for e in events if e.kind == APOGEE]
     assert [e.orbit for e in apogees] == [100, 101, 102]
-    perigees = [e for e in events if e.kind == PERIGEE]
-    assert [e.orbit for e in perigees] == [100, 101, 102]  # the first at t≈0 is cut (t0 = 5 s)
+    assert [e.orbit for e in events if e.kind == PERIGEE] == [100, 101, 102]
     assert apogees[0].altitude_m == pytest.approx(A * (1 + E) - EARTH_EQUATORIAL_RADIUS_M,
                                                   abs=2.0)
+    assert apogees[0].period_s == 0.0 and apogees[1].period_s == pytest.approx(period, abs=0.1)
+
+
+def test_sample_bag_events_match_the_simulators_truth():
+    """Apsides to 0.1 s; eclipse edges (half the disc hidden) within the truth's 10 s grid,
+    penumbra before and umbra inside; T_ecl and eq. 8.1 per orbit as the truth has them."""
+    acc = OrbitAccumulator(first_orbit=1)
+    events = []
+    for _, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
+        events += acc.add(to_block(msg))[0]
+    events += acc.flush()
+    assert [e.utc_s for e in events] == sorted(e.utc_s for e in events)
+    with open(TRUTH / "orbits.csv") as f:
+        orbits = list(csv.DictReader(f))
+    with open(TRUTH / "eclipses.csv") as f:
+        eclipses = list(csv.DictReader(f))
+    apogees = [e for e in events if e.kind == APOGEE]
+    true_apogee = np.array([float(o["apogee_utc_s"]) for o in orbits])
+    for e in apogees:
+        assert np.min(np.abs(true_apogee - e.utc_s)) < 0.1
+    entries = [e for e in events if e.kind == ECLIPSE_ENTRY]
+    exits = [e for e in events if e.kind == ECLIPSE_EXIT]
+    assert entries and len(exits) >= len(entries) - 1
+    true_entry = np.array([float(x["entry_utc_s"]) for x in eclipses])
+    true_exit = np.array([float(x["exit_utc_s"]) for x in eclipses])
+    for e in entries:
+        assert np.min(np.abs(true_entry - e.utc_s)) <= 10.0
+        assert e.penumbra_utc_s < e.utc_s and (e.umbra_utc_s == 0 or e.umbra_utc_s > e.utc_s)
+    for e in exits:
+        assert np.min(np.abs(true_exit - e.utc_s)) <= 10.0
+        assert e.penumbra_utc_s > e.utc_s and e.eclipse_duration_s > 0
+    by_start = {round(float(o["apogee_utc_s"])): o for o in orbits}
+    complete = [a for a in apogees if a.period_s > 0]
+    assert complete
+    for a in complete:
+        truth = by_start[min(by_start, key=lambda s: abs(s - (a.utc_s - a.period_s)))]
+        assert a.period_s == pytest.approx(float(truth["period_s"]), abs=0.2)
+        assert a.eclipse_s == pytest.approx(float(truth["eclipse_s"]), abs=20.0)   # 10 s grid
+        assert a.sun_distance_au == pytest.approx(float(truth["sun_distance_au"]), abs=1e-5)
+        assert a.exposure_factor == pytest.approx(float(truth["exposure_factor"]), rel=1e-3)
