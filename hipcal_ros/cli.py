@@ -166,6 +166,10 @@ def _cmd_demo(args) -> int:
                      progress=True)
     if code == 0:
         _cmd_bag_info(argparse.Namespace(path=out / "solutions"))
+        from .accuracy import evaluate
+        lines, _ = evaluate(out / "solutions", out / "truth")
+        print(f"\naccuracy against the simulator's truth ({out / 'truth'}):")
+        print("\n".join(f"  {line}" for line in lines))
     return code
 
 
