@@ -84,6 +84,7 @@ def _layout(cls) -> tuple[dict[str, str | None], dict[str, str], tuple[tuple[str
                 others[name] = idl_type
         else:
             others[name] = idl_type
+    groups: tuple[tuple[str, ...], ...]
     if cls.__name__.endswith("Block"):
         groups = (tuple(sequences),)
     else:
@@ -120,7 +121,7 @@ def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.nda
         if kind not in "iub":
             raise BlockError(type_name, field,
                              f"expected integers ({element}), got {arr.dtype} values")
-        info = np.iinfo(target)
+        info = np.iinfo(target.type)  # type: ignore[type-var]  # kind "iu": an integer type
         lo, hi = arr.min(), arr.max()
         if (kind == "i" and lo < 0 and target.kind == "u") or lo < info.min or hi > info.max:
             raise BlockError(type_name, field,
@@ -157,7 +158,7 @@ def utc_s_to_stamp(utc_s: float, stamp=None):
     return stamp
 
 
-def validated_fields(cls_or_type, **fields: Any) -> tuple[type, dict[str, Any]]:
+def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
     """Check every field against the message type; return (class, values) with numeric
     sequences as numpy arrays of the field's dtype and string sequences as lists of str.
 
@@ -233,7 +234,7 @@ def from_msg(msg, fields: Iterable[str] | None = None) -> dict[str, Any]:
     Raises :class:`BlockError` naming the field when parallel arrays differ in length or a
     float array holds NaN/inf.
     """
-    cls = type(msg)
+    cls: Any = type(msg)
     type_name = type_name_of(cls)
     sequences, others, groups = _layout(cls)
     wanted = set(fields) if fields is not None else None

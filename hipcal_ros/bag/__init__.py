@@ -5,8 +5,8 @@ read what we write: profile ``ros2``, ``ros2msg`` schemas with dependencies appe
 channels carrying ``offered_qos_profiles`` and ``topic_type_hash``.
 """
 from .reader import BagReader, BagReadError, NotMcapError, RawMessage, SkippedChunk, TopicInfo
-from .writer import BagWriter, close_open_writers, install_signal_finalizer
 from .recover import recover
+from .writer import BagWriter, close_open_writers, install_signal_finalizer
 
 __all__ = ["BagReader", "BagReadError", "BagWriter", "NotMcapError", "RawMessage",
            "SkippedChunk", "TopicInfo",

@@ -11,7 +11,6 @@ import array
 import functools
 
 import numpy as np
-
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from ..convert import split_stamp, validated_fields

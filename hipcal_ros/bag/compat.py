@@ -3,7 +3,9 @@ decode by the bag's own schema, map fields by name onto the current type, fill a
 with defaults."""
 from __future__ import annotations
 
+import dataclasses
 import functools
+from typing import Any
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -39,7 +41,8 @@ class Translator:
         self.store = get_typestore(Stores.ROS2_JAZZY)
         self.store.register(get_types_from_msg(bag_msgdef, type_name))
         current = set(message_class(type_name).get_fields_and_field_types())
-        bag_fields = set(self.store.types[type_name].__dataclass_fields__) - {"__msgtype__"}
+        bag_cls: Any = self.store.types[type_name]   # a dataclass made by rosbags
+        bag_fields = {f.name for f in dataclasses.fields(bag_cls)} - {"__msgtype__"}
         self.dropped = sorted(bag_fields - current)
         self.added = sorted(current - bag_fields)
 
@@ -56,7 +59,8 @@ class Translator:
         fields = {}
         stamp_utc_s = None
         frame_id = ""
-        for name in self.store.types[self.type_name].__dataclass_fields__:
+        bag_cls: Any = self.store.types[self.type_name]
+        for name in (f.name for f in dataclasses.fields(bag_cls)):
             if name == "__msgtype__" or name in self.dropped:
                 continue
             value = getattr(msg, name)

@@ -32,8 +32,9 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import (Channel, Chunk, ChunkIndex, Footer, Message, MessageIndex, Schema)
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import breakup_chunk
+from mcap.summary import Summary
 
 log = logging.getLogger(__name__)
 
@@ -223,7 +224,7 @@ class BagReader:
         self._skipped_at: set[tuple[pathlib.Path, int]] = set()
         self.files: list[pathlib.Path] = self._find_files()
         self._complete: dict[pathlib.Path, bool] = {}
-        self._summaries: dict[pathlib.Path, object] = {}
+        self._summaries: dict[pathlib.Path, Summary] = {}
         self._channels: dict[pathlib.Path, dict[int, Channel]] = {}
         self.topics: dict[str, TopicInfo] = {}
         self._scan_topics()
@@ -250,8 +251,8 @@ class BagReader:
         if self.skipped_chunks:
             topics = sorted({t for c in self.skipped_chunks for t in c.topics})
             counts = [c.message_count for c in self.skipped_chunks]
-            lost = (f", {sum(counts)} message(s)" if all(n is not None for n in counts)
-                    else "")
+            known = [n for n in counts if n is not None]
+            lost = f", {sum(known)} message(s)" if len(known) == len(counts) else ""
             parts.append(f"{len(self.skipped_chunks)} damaged chunk(s) skipped{lost} on "
                          f"{', '.join(topics) or 'unknown topics'}, log time "
                          f"{_utc(min(c.start_ns for c in self.skipped_chunks))} .. "
@@ -365,10 +366,10 @@ class BagReader:
             if summary is not None:
                 self._summaries[path] = summary
                 self._channels[path] = dict(summary.channels)
-                counts = summary.statistics.channel_message_counts if summary.statistics else {}
+                stats = summary.statistics.channel_message_counts if summary.statistics else {}
                 for channel in summary.channels.values():
                     self._add_channel(channel, summary.schemas.get(channel.schema_id),
-                                      counts.get(channel.id, 0))
+                                      stats.get(channel.id, 0))
             else:
                 schemas: dict[int, Schema] = {}
                 channels: dict[int, Channel] = {}

@@ -169,11 +169,18 @@ class BagWriter:
         state = _FileState(self._file_path(len(self._files)))
         # Unbuffered: each chunk reaches the OS when written (survives SIGKILL).
         self._stream = _DirectFile(state.path)
-        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,
+        self._mcap = Writer(self._stream, chunk_size=self._chunk_size,  # type: ignore[arg-type]
                             compression=self._compression)
         self._mcap.start(profile="ros2", library=f"hipcal_ros {__version__} (mcap python)")
         self._files.append(state)
         self._write_rosbag2_record()
+
+    def _open(self) -> tuple[Writer, _DirectFile]:
+        """The current file's MCAP writer and stream (a file is open between add_topic and
+        close)."""
+        if self._mcap is None or self._stream is None:
+            raise ValueError(f"bag {self.path}: no file is open")
+        return self._mcap, self._stream
 
     def _write_rosbag2_record(self) -> None:
         """The bag's metadata so far as the ``rosbag2`` metadata record of the current file,
@@ -182,12 +189,13 @@ class BagWriter:
         inside). rosbag2 writes one when a file opens and one before it closes; readers take
         the last, so a file whose writer was killed still names its bag and distro."""
         text = yaml.safe_dump(self._bag_info(), sort_keys=False)
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": text})
+        self._open()[0].add_metadata("rosbag2", {"serialized_metadata": text})
 
     def _finish_file(self) -> None:
         self._write_rosbag2_record()
-        self._mcap.finish()
-        self._stream.close()
+        mcap, stream = self._open()
+        mcap.finish()
+        stream.close()
         self._mcap = None
         self._stream = None
 
@@ -199,10 +207,10 @@ class BagWriter:
         state = self._topics[topic]
         schema_id = current.schemas.get(state.type)
         if schema_id is None:
-            schema_id = self._mcap.register_schema(
+            schema_id = self._open()[0].register_schema(
                 name=state.type, encoding="ros2msg", data=schema.msgdef(state.type).encode())
             current.schemas[state.type] = schema_id
-        channel_id = self._mcap.register_channel(
+        channel_id = self._open()[0].register_channel(
             topic=topic, message_encoding="cdr", schema_id=schema_id,
             metadata={"offered_qos_profiles": qos_text(state.qos),
                       "topic_type_hash": state.type_hash})
@@ -213,8 +221,9 @@ class BagWriter:
         current = self._files[-1]
         if current.count == 0:
             return
-        too_big = self._split_size and self._stream.tell() >= self._split_size
-        too_long = self._split_ns and log_time_ns - current.start_ns >= self._split_ns
+        too_big = self._split_size and self._open()[1].tell() >= self._split_size
+        too_long = (self._split_ns and current.start_ns is not None
+                    and log_time_ns - current.start_ns >= self._split_ns)
         if too_big or too_long:
             self._finish_file()
             self._open_file()
@@ -235,7 +244,7 @@ class BagWriter:
         log_time_ns = int(log_time_ns)
         self._maybe_split(log_time_ns)
         channel_id = self._channel(topic)
-        self._mcap.add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
+        self._open()[0].add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
                                publish_time=int(log_time_ns if publish_time_ns is None
                                                 else publish_time_ns),
                                sequence=int(sequence))

@@ -61,7 +61,8 @@ class OrbitData(Generic[T]):
     pieces: dict[str, list[T]]
 
     def samples(self, name: str) -> int:
-        return sum(len(p) for p in self.pieces.get(name, []))  # type: ignore[arg-type]
+        pieces: list[Any] = list(self.pieces.get(name, []))
+        return sum(len(p) for p in pieces)
 
 
 class Accumulator(Protocol):

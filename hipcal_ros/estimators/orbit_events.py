@@ -147,14 +147,15 @@ class OrbitAccumulator:
         if t.size < 2:
             return [], refused
         edges = eclipse_edges(t, r, v)
-        timeline = ([(te, "apsis", kind, radius) for kind, te, radius in apsis_passages(t, r, v)]
+        # (time, edge, leaving, radius): an apsis is the edge "apogee"/"perigee"
+        timeline = ([(te, kind, False, radius) for kind, te, radius in apsis_passages(t, r, v)]
                     + [(te, name, leaving, radius) for name, items in edges.items()
                        for te, leaving, radius in items])
-        for te, what, detail, radius in sorted(timeline, key=lambda e: e[0]):
-            if what == "apsis":
-                self._apsis(detail, te, radius)
+        for te, what, leaving, radius in sorted(timeline, key=lambda e: e[0]):
+            if what in (APOGEE, PERIGEE):
+                self._apsis(what, te, radius)
             else:
-                self._edge(what, bool(detail), te, radius - EARTH_EQUATORIAL_RADIUS_M)
+                self._edge(what, leaving, te, radius - EARTH_EQUATORIAL_RADIUS_M)
         return self._release(), refused
 
     def flush(self) -> list[OrbitEvent]:

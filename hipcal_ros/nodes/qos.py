@@ -1,11 +1,23 @@
 """rclpy QoS profiles from the plain specs of hipcal_ros.topics (CONTRACT.md)."""
 from typing import Sequence
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
-from ..topics import (DIAGNOSTICS_QOS, FLOW_END_QOS, FLOW_QOS, RAW_QOS, REPLAY_STATUS_QOS,
-                      SOLUTION_QOS, QosSpec)
+from ..topics import (
+    DIAGNOSTICS_QOS,
+    FLOW_END_QOS,
+    FLOW_QOS,
+    RAW_QOS,
+    REPLAY_STATUS_QOS,
+    SOLUTION_QOS,
+    QosSpec,
+)
 
 
 def profile(spec: QosSpec) -> QoSProfile:

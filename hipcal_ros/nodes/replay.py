@@ -18,9 +18,18 @@ from std_srvs.srv import Trigger
 
 from ..bag import BagReadError
 from ..convert import message_class, utc_s_to_stamp
+from ..playback import (
+    FINISHED,
+    PLAYING,
+    BagSource,
+    Player,
+    PlayOptions,
+    Selection,
+    SimSource,
+    parse_rate,
+    qos_for,
+)
 from ..playback.player import DAMAGED_INPUT_EXIT
-from ..playback import (FINISHED, PLAYING, BagSource, Player, PlayOptions, Selection,
-                        SimSource, parse_rate, qos_for)
 from ..topics import FLOW_END_TOPIC, FLOW_TOPIC, RAW_TOPICS, QosSpec
 from . import qos
 from .base import HipcalNode, StartupError

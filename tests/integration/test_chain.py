@@ -12,7 +12,6 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from helpers.rosproc import SAMPLE, finish, popen, wait_until
-
 from hipcal_ros.bag import BagReader
 
 N_TAGS = BagReader(SAMPLE).topics["/hipparcos/tm/time_tags"].message_count

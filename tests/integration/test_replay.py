@@ -10,12 +10,24 @@ import pytest
 from hipcal_msgs.msg import TimeTagBlock
 from hipcal_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from std_srvs.srv import Trigger
 
-from helpers.rosproc import (BASE_S, SAMPLE, TAGS, FlowCounter, Spinner, finish, popen,
-                             replay_status, start_node, tag_bag, wait_until)
+from helpers.rosproc import (
+    BASE_S,
+    SAMPLE,
+    TAGS,
+    FlowCounter,
+    Spinner,
+    finish,
+    popen,
+    replay_status,
+    start_node,
+    tag_bag,
+    wait_until,
+)
 from hipcal_ros.bag import BagReader
 from hipcal_ros.nodes import qos
 from hipcal_ros.topics import RAW_TOPICS

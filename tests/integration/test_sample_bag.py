@@ -2,9 +2,8 @@
 import pathlib
 import re
 
-from rosbags.highlevel import AnyReader
-
 import yaml
+from rosbags.highlevel import AnyReader
 
 from hipcal_ros.sim.scenario import load
 

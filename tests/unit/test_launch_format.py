@@ -14,19 +14,19 @@ def test_ros2_launch_format_gives_the_same_command_as_the_old_format(tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters: {rate: 2.0}\n")
     ros2 = tmp_path / "ros2.yaml"
-    ros2.write_text(f"""launch:
+    ros2.write_text("""launch:
   - node:
       pkg: hipcal_ros
       exec: hipcal-replay
       name: player
       namespace: /ground
       param:
-        - {{from: $(dirname)/p.yaml}}
-        - {{name: bag, value: bags/sample/raw}}
-        - {{name: expect_consumers, value: [/ground/recorder]}}
-        - {{name: qos, param: [{{name: depth, value: 5}}]}}
+        - {from: $(dirname)/p.yaml}
+        - {name: bag, value: bags/sample/raw}
+        - {name: expect_consumers, value: [/ground/recorder]}
+        - {name: qos, param: [{name: depth, value: 5}]}
       remap:
-        - {{from: /hipparcos/tm/gyro, to: /other/gyro}}
+        - {from: /hipparcos/tm/gyro, to: /other/gyro}
 """)
     old = tmp_path / "old.yaml"
     old.write_text("""nodes:

@@ -1,17 +1,23 @@
 """Orbit events from the ephemeris: apsides against a Keplerian orbit, and the sample bag's
 events, eclipses and eq. 8.1 against the simulator's truth (no DDS)."""
-import numpy as np
-import pytest
-
 import csv
 import pathlib
+
+import numpy as np
+import pytest
 
 from hipcal_ros.bag import BagReader
 from hipcal_ros.blocks import EphemerisBlock
 from hipcal_ros.convert import to_block
-from hipcal_ros.estimators.orbit_events import (APOGEE, EARTH_EQUATORIAL_RADIUS_M,
-                                                ECLIPSE_ENTRY, ECLIPSE_EXIT, PERIGEE,
-                                                OrbitAccumulator, apsis_passages)
+from hipcal_ros.estimators.orbit_events import (
+    APOGEE,
+    EARTH_EQUATORIAL_RADIUS_M,
+    ECLIPSE_ENTRY,
+    ECLIPSE_EXIT,
+    PERIGEE,
+    OrbitAccumulator,
+    apsis_passages,
+)
 
 SAMPLE = pathlib.Path(__file__).resolve().parents[2] / "bags" / "sample" / "raw"
 TRUTH = SAMPLE.parent / "truth"

@@ -1,9 +1,20 @@
 """The player state machine and flow bookkeeping without DDS or sleeping (injected now())."""
 import pytest
 
-from hipcal_ros.playback import (FINISHED, PAUSED, PLAYING, WAITING, Credits, Gate,
-                                 InputLedger, Item, PacingClock, Player, PlayOptions,
-                                 parse_rate)
+from hipcal_ros.playback import (
+    FINISHED,
+    PAUSED,
+    PLAYING,
+    WAITING,
+    Credits,
+    Gate,
+    InputLedger,
+    Item,
+    PacingClock,
+    Player,
+    PlayOptions,
+    parse_rate,
+)
 
 T0 = 1_000_000_000_000_000_000  # data time of the first message, ns
 

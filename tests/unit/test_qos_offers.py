@@ -1,8 +1,13 @@
 """The recorder's request adapts to its publishers' offers as rosbag2's
 ``Rosbag2QoS::adapt_request_to_offers`` does (issue 8, item 12), and discovered QoS is written
 as offered, ``history: unknown`` where discovery does not say (item 14). No DDS."""
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 from hipcal_ros.nodes.qos import adapt_request_to_offers, profile, spec
 from hipcal_ros.topics import QosSpec
