@@ -117,6 +117,8 @@ attitude:
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)
+  on_true_attitude: true       # torques act on the true attitude (up to 10' off the nominal): spin-phase harmonics
+                               # to first order in the error, gravity gradient and magnetic exactly (issue 9)
   solar: true                  # seed Table 8.4: coefficient at day 800 (mas/s^2), derivative (mas/s^2/yr), at 1 AU
   solar_reference_day: 800.0
   solar_sun_pointing_factor: 0.02  # seed: "virtually disappeared" in sun-pointing mode (assumption: 2 %)

@@ -16,6 +16,7 @@ import numpy as np
 from ..mission.constants import ARCSEC_RAD, DEG_RAD, MAS_RAD, THRUSTER_UNIT_S, YEAR_S
 from ..mission.geometry import (quat_conj, quat_cumprod, quat_from_matrix, quat_from_rotvec,
                                 quat_mul, quat_to_rotvec, rotate_into_body, spin_phase_rad)
+from ..mission.constants import MU_EARTH_M3_S2
 from ..mission.torques import (dipole_field_t, gravity_gradient_torque_nm, harmonic_basis,
                                magnetic_torque_nm, solar_coefficients_mas_s2)
 
@@ -59,10 +60,18 @@ def solar_coefficients(cfg, mission_day):
 
 # -- torques used by the simulator -----------------------------------------------------------------------------
 
+def _basis_derivative(term, omega):
+    """d/dOmega of a harmonic term's basis."""
+    from ..mission.torques import parse_term
+    _, kind, k = parse_term(term)
+    return k * (np.cos(k * omega) if kind == "sin" else -np.sin(k * omega))
+
+
 def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg,
                      utc_s=None):
     """Torques (N, 3) in satellite axes, without those that depend on the rates (gyro rotors),
-    and a dict of their parts (N m) for the truth."""
+    a dict of their parts (N m) for the truth, the spin phase, and what
+    :func:`true_attitude_corrections` needs to move them onto an attitude a little off q."""
     n = len(q)
     diag = np.diag(inertia)
     parts = {}
@@ -71,15 +80,19 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
                                  if cfg["gravity_gradient"] else zero)
     omega = spin_phase_rad(q, sun_m)
     solar = np.zeros((n, 3))
+    d_solar = np.zeros((n, 3))    # derivatives by the spin phase, for torques on the true attitude
     if cfg["solar"]:
         scale = sunlit / d_au**2 * np.where(sun_pointing, cfg["solar_sun_pointing_factor"], 1.0)
         for term, coeff in solar_coefficients(cfg, mission_day).items():
             axis, basis = harmonic_basis(term, omega)
             solar[:, axis] += coeff * basis * scale
+            d_solar[:, axis] += coeff * _basis_derivative(term, omega) * scale
     other = np.zeros((n, 3))
+    d_other = np.zeros((n, 3))
     for term, coeff in cfg["other_harmonics"].items():
         axis, basis = harmonic_basis(term, omega)
         other[:, axis] += coeff * basis
+        d_other[:, axis] += coeff * _basis_derivative(term, omega)
     constants = np.array([cfg["constants_mas_s2"][a] for a in AXES])
     parts["solar"] = solar * MAS_RAD * diag
     parts["other_harmonics"] = other * MAS_RAD * diag
@@ -97,8 +110,36 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
         parts["magnetic"] = magnetic_torque_nm(moment, b_body)
     else:
         parts["magnetic"] = zero
+        moment, b_body = zero, zero
+    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
+    lin = {"sun_body": rotate_into_body(q, sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True)),
+           "d_solar": d_solar * MAS_RAD * diag, "d_other": d_other * MAS_RAD * diag,
+           "nadir_body": rotate_into_body(q, pos_m / r),
+           "gg_scale": (3 * MU_EARTH_M3_S2 / r**3) if cfg["gravity_gradient"] else np.zeros((n, 1)),
+           "moment": moment, "b_body": b_body}
     total = sum(parts.values())
-    return total, parts, omega
+    return total, parts, omega, lin
+
+
+def true_attitude_corrections(lin, sl, error_rad, inertia):
+    """Changes of the torque parts (N m) and of the spin phase (rad) when the attitude is
+    q_nominal * exp(error) instead of q_nominal, to first order in the error for the
+    spin-phase harmonics and exactly for gravity gradient and magnetic torques (their body
+    vectors rotated by the error: v' = v - error x v). ``sl``: the grid slice of ``error``."""
+    e = error_rad
+
+    def rotated(v):
+        return v - cross3(e, v)
+    s = lin["sun_body"][sl]
+    ds = -cross3(e, s)
+    d_omega = (s[:, 0] * ds[:, 1] - s[:, 1] * ds[:, 0]) / np.maximum(s[:, 0]**2 + s[:, 1]**2, 1e-12)
+    out = {"solar": lin["d_solar"][sl] * d_omega[:, None],
+           "other_harmonics": lin["d_other"][sl] * d_omega[:, None]}
+    n0, n1 = lin["nadir_body"][sl], rotated(lin["nadir_body"][sl])
+    out["gravity_gradient"] = lin["gg_scale"][sl] * (cross3(n1, n1 @ inertia.T)
+                                                     - cross3(n0, n0 @ inertia.T))
+    out["magnetic"] = cross3(lin["moment"][sl], rotated(lin["b_body"][sl]) - lin["b_body"][sl])
+    return out, d_omega
 
 
 # -- thrusters and controller ------------------------------------------------------------

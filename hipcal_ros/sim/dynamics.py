@@ -9,11 +9,13 @@ import numpy as np
 from ..mission.constants import (ARCSEC_RAD, DAY_S, FRAME_TICKS, MAS_RAD, MISSION_DAY0_UTC_S,
                                  OBT_TICK_HZ, R_EARTH_EQ_M)
 from ..mission.eclipse import sunlit_fraction
-from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
+from ..mission.geometry import (celestial_to_terrestrial, quat_conj, quat_mul, quat_to_rotvec,
+                                sun_geocentric_m)
 from ..mission.timescales import mission_day
 from .clock import event_utc_s, perigee_heating_factor
 from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
-                       nominal_attitude, plan_firings, propagate_segment)
+                       nominal_attitude, plan_firings, propagate_segment,
+                       true_attitude_corrections)
 
 HORIZON_FRAMES = 96
 FRAME_S = FRAME_TICKS / OBT_TICK_HZ
@@ -163,9 +165,17 @@ class AttitudeSim:
         sunlit = sunlit_fraction(pos, sun)  # penumbra: partial
         q_nom = nominal_attitude(utc, sun, self.cfg, self.t_ref, self._sun_angle(utc))
         day = mission_day(utc)
-        torque, parts, spin_phase = external_torques(
+        torque, parts, spin_phase, lin = external_torques(
             q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,
             self.torque_cfg, utc)
+        # torques act on the true attitude, up to 10' off the nominal one: each segment moves
+        # them there with the error predicted from its start (the error changes by < 1e-5 rad
+        # over a segment beyond that prediction)
+        on_true = self.torque_cfg.get("on_true_attitude", False)
+        corrections = {k: np.zeros((n, 3)) for k in ("solar", "other_harmonics",
+                                                     "gravity_gradient", "magnetic")}
+        d_phase = np.zeros(n)
+        w_nom = quat_to_rotvec(quat_mul(quat_conj(q_nom[:-1]), q_nom[1:])) / dt[:, None]
         windmill = self._perigee_windmill(utc)
         parts["constant"] = parts["constant"] + windmill
         torque = torque + windmill
@@ -187,7 +197,18 @@ class AttitudeSim:
         while j < n - 1:
             j_end = min(j + SUBSTEPS * HORIZON_FRAMES, n - 1)
             sl = slice(j, j_end + 1)
-            w, q = propagate_segment(self.q, self.w, dt[j:j_end], torque[sl], rotor[sl],
+            seg_torque = torque[sl]
+            if on_true:
+                e0 = attitude_error(self.q[None, :], q_nom[j:j + 1])[0]
+                de0 = self.w - w_nom[j]
+                tau = np.concatenate([[0.0], np.cumsum(dt[j:j_end])])
+                corr, dph = true_attitude_corrections(lin, sl, e0 + tau[:, None] * de0,
+                                                      self.inertia)
+                for key, value in corr.items():
+                    corrections[key][sl] = value
+                d_phase[sl] = dph
+                seg_torque = seg_torque + sum(corr.values())
+            w, q = propagate_segment(self.q, self.w, dt[j:j_end], seg_torque, rotor[sl],
                                      self.inertia, self.inertia_inv)
             w_all[sl], q_all[sl] = w, q
             fired_at = None
@@ -232,6 +253,10 @@ class AttitudeSim:
                 j = j_end
             else:
                 j = fired_at
+        if on_true:   # the truth holds the torques and spin phase as they acted
+            for key, value in corrections.items():
+                parts[key] = parts[key] + value
+            spin_phase = spin_phase + d_phase
         mid = np.arange(SUBSTEPS // 2, n - 1, SUBSTEPS)
         starts = np.arange(0, n - 1, SUBSTEPS)
         # Simpson over the four quarter-frame intervals of each frame; a frame that ends at a
