@@ -112,6 +112,7 @@ scenario:
     reconstruction_firing_rate_error_arcsec_s: 0.01
   torques:
     gravity_gradient: true
+    on_true_attitude: true
     solar: true
     solar_reference_day: 800.0
     solar_sun_pointing_factor: 0.02
