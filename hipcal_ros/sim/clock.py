@@ -10,7 +10,6 @@ extended chunk by chunk (bounded memory); the first-order filter is exact per st
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..mission.constants import (ARCSEC_RAD, DAY_S, MISSION_DAY0_UTC_S, OBT_TICK_HZ, R_EARTH_EQ_M)
 from ..mission.eclipse import sunlit_fraction
@@ -19,6 +18,21 @@ from ..mission.timescales import elapsed_s, tt_s_from_utc_s, utc_from_elapsed
 
 GRID_S = 10.0
 REFERENCE_ALTITUDE_M = 500_000.0
+
+
+def first_order_filter(x, a: float, gain: float, y_prev: float):
+    """y_n = a y_(n-1) + gain x_n from y_(-1) = y_prev, exactly, in closed form per block
+    (a^-k kept below 1e3, so no precision is lost). numpy only: scipy.signal, for lfilter
+    alone, cost the simulator 0.6 s of start-up."""
+    x = np.asarray(x, dtype=float)
+    out = np.empty_like(x)
+    block = len(x) if a >= 1.0 else max(1, min(len(x), int(np.log(1e3) / -np.log(a))))
+    for lo in range(0, len(x), max(block, 1)):
+        seg = x[lo:lo + block]
+        powers = a ** np.arange(len(seg))
+        out[lo:lo + len(seg)] = a * powers * y_prev + gain * powers * np.cumsum(seg / powers)
+        y_prev = out[lo + len(seg) - 1]
+    return out
 
 
 def event_utc_s(entry: dict, t_start: float) -> float:
@@ -113,7 +127,7 @@ class ThermalClock:
         for k, tau in enumerate(self.flicker_tau):
             a = np.exp(-GRID_S / tau)
             drive = self.rng.normal(0.0, self.flicker_sigma * np.sqrt(1 - a * a), n)
-            x, _ = lfilter([1.0], [1.0, -a], drive, zi=[a * self.flicker_state[k]])
+            x = first_order_filter(drive, a, 1.0, self.flicker_state[k])
             self.flicker_state[k] = x[-1]
             total += x
         if self.rw_sigma > 0:
@@ -130,7 +144,7 @@ class ThermalClock:
             p, _ = self._inputs(t_new)
             a = np.exp(-GRID_S / self.thermal_cfg["time_constant_s"])
             if self.thermal_cfg["enabled"]:
-                temp_new, _ = lfilter([1 - a], [1, -a], p, zi=[a * self.temperature[-1]])
+                temp_new = first_order_filter(p, a, 1 - a, self.temperature[-1])
             else:
                 temp_new = np.ones_like(t_new)
             rate_new = self._rate(t_new, temp_new) + self._rate_noise(n)
