@@ -44,9 +44,7 @@ def test_replay_to_recorder_round_trip_is_message_for_message(tmp_path):
     replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p", "expect_consumers:=[/recorder]")
     replay_log, code = finish(replay, 120)
     assert code == 0, replay_log
-    from hipcal_ros.bag import BagReader
-    n = BagReader(SAMPLE).message_count   # the sample bag changes with the simulator
-    assert f"replay finished: {n} message(s)" in replay_log
+    assert f"replay finished: {BagReader(SAMPLE).message_count} message(s)" in replay_log
     recorder.send_signal(signal.SIGINT)
     recorder_log, code = finish(recorder)
     assert code == 0, recorder_log
