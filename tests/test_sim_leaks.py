@@ -131,3 +131,16 @@ def test_stream_is_in_stamp_order_for_replay(tmp_path):
         "chunk_s": 3600.0, "truth_series": False})
     stamps = [s for _, s, _ in stream]
     assert len(stamps) > 100 and all(b >= a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_reported_delays_and_other_reports_hold_no_truth(run):
+    """The reported receiver delay is the station's constant claim, not the true correction;
+    every operations report is at a whole minute (a de-storage at its day)."""
+    out, msgs, _ = run
+    per_station = {}
+    for _, m in msgs["/hipparcos/tm/time_tags"]:
+        for code, delay in zip(m.station, m.reported_delay_s):
+            per_station.setdefault(code, set()).add(float(delay))
+    assert per_station and all(len(v) == 1 for v in per_station.values())
+    for _, e in msgs["/hipparcos/ops/events"]:
+        assert e.utc_s % 60 == 0, e.kind
