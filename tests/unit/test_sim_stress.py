@@ -10,7 +10,7 @@ from hipcal_ros.mission.timescales import utc_s_from_iso
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth import load_truth
 
-STRESS = pathlib.Path(__file__).resolve().parents[1] / "hipcal_ros" / "config" / "scenario_stress.yaml"
+STRESS = pathlib.Path(__file__).resolve().parents[2] / "hipcal_ros" / "config" / "scenario_stress.yaml"
 
 
 @pytest.fixture(scope="module")
