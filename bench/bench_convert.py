@@ -7,10 +7,10 @@ validation from_msg does.
 import time
 
 import numpy as np
+from hipcal_msgs.msg import AttitudeBlock
 from rclpy.serialization import deserialize_message, serialize_message
 
 from hipcal_ros.convert import from_msg, to_msg
-from hipcal_msgs.msg import AttitudeBlock
 
 N = 100_000
 FIELDS = ("qx", "qy", "qz", "qw", "wx_rad_s", "wy_rad_s", "wz_rad_s")

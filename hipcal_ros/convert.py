@@ -121,7 +121,7 @@ def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.nda
         if kind not in "iub":
             raise BlockError(type_name, field,
                              f"expected integers ({element}), got {arr.dtype} values")
-        info = np.iinfo(target.type)  # type: ignore[type-var]  # kind "iu": an integer type
+        info = np.iinfo(target.type)  # kind "iu": an integer type
         lo, hi = arr.min(), arr.max()
         if (kind == "i" and lo < 0 and target.kind == "u") or lo < info.min or hi > info.max:
             raise BlockError(type_name, field,

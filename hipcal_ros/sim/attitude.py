@@ -13,12 +13,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import ARCSEC_RAD, DEG_RAD, MAS_RAD, THRUSTER_UNIT_S, YEAR_S
-from ..mission.geometry import (quat_conj, quat_cumprod, quat_from_matrix, quat_from_rotvec,
-                                quat_mul, quat_to_rotvec, rotate_into_body, spin_phase_rad)
-from ..mission.constants import MU_EARTH_M3_S2
-from ..mission.torques import (dipole_field_t, gravity_gradient_torque_nm, harmonic_basis,
-                               magnetic_torque_nm, solar_coefficients_mas_s2)
+from ..mission.constants import (
+    ARCSEC_RAD,
+    DEG_RAD,
+    MAS_RAD,
+    MU_EARTH_M3_S2,
+    THRUSTER_UNIT_S,
+    YEAR_S,
+)
+from ..mission.geometry import (
+    quat_conj,
+    quat_cumprod,
+    quat_from_matrix,
+    quat_from_rotvec,
+    quat_mul,
+    quat_to_rotvec,
+    rotate_into_body,
+    spin_phase_rad,
+)
+from ..mission.torques import (
+    dipole_field_t,
+    gravity_gradient_torque_nm,
+    harmonic_basis,
+    magnetic_torque_nm,
+    solar_coefficients_mas_s2,
+)
 
 OBLIQUITY_RAD = 23.4392911 * DEG_RAD
 ECLIPTIC_POLE = np.array([0.0, -np.sin(OBLIQUITY_RAD), np.cos(OBLIQUITY_RAD)])
@@ -177,8 +196,8 @@ class ThrusterModel:
     def delta_omega(self, thruster: int, units: int, day: float, rng) -> np.ndarray:
         """Velocity change (rad/s, satellite axes) of one firing: gain (units - zero point)
         on the thruster's axis, z cross-coupling onto x and y, and firing noise."""
-        axis, sign = divmod(thruster, 2)
-        sign = -1.0 if sign else 1.0
+        axis, negative = divmod(thruster, 2)
+        sign = -1.0 if negative else 1.0
         if units == 0:   # a zero-length firing: recorded, no valve opened (seed 8.4)
             return np.zeros(3)
         magnitude = self.gain_rad_s_per_unit(day)[thruster] * max(

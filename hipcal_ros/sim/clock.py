@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mission.constants import (ARCSEC_RAD, DAY_S, MISSION_DAY0_UTC_S, OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.constants import ARCSEC_RAD, DAY_S, MISSION_DAY0_UTC_S, OBT_TICK_HZ, R_EARTH_EQ_M
 from ..mission.eclipse import sunlit_fraction
 from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
 from ..mission.timescales import elapsed_s, tt_s_from_utc_s, utc_from_elapsed

@@ -6,16 +6,35 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.constants import (ARCSEC_RAD, DAY_S, FRAME_TICKS, MAS_RAD, MISSION_DAY0_UTC_S,
-                                 OBT_TICK_HZ, R_EARTH_EQ_M)
+from ..mission.constants import (
+    ARCSEC_RAD,
+    DAY_S,
+    FRAME_TICKS,
+    MAS_RAD,
+    MISSION_DAY0_UTC_S,
+    OBT_TICK_HZ,
+    R_EARTH_EQ_M,
+)
 from ..mission.eclipse import sunlit_fraction
-from ..mission.geometry import (celestial_to_terrestrial, quat_conj, quat_mul, quat_to_rotvec,
-                                sun_geocentric_m)
+from ..mission.geometry import (
+    celestial_to_terrestrial,
+    quat_conj,
+    quat_mul,
+    quat_to_rotvec,
+    sun_geocentric_m,
+)
 from ..mission.timescales import mission_day
+from .attitude import (
+    SUBSTEPS,
+    ThrusterModel,
+    attitude_error,
+    external_torques,
+    nominal_attitude,
+    plan_firings,
+    propagate_segment,
+    true_attitude_corrections,
+)
 from .clock import event_utc_s, perigee_heating_factor
-from .attitude import (SUBSTEPS, ThrusterModel, attitude_error, external_torques,
-                       nominal_attitude, plan_firings, propagate_segment,
-                       true_attitude_corrections)
 
 HORIZON_FRAMES = 96
 FRAME_S = FRAME_TICKS / OBT_TICK_HZ

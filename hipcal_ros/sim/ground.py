@@ -125,12 +125,18 @@ class GroundSegment:
         self.current.lockin_s = self.lockin_now
         self.current.delay_correction_s = self.correction[code]
 
+    def _in_pass(self) -> Pass:
+        """The pass under way (these steps run only inside one)."""
+        if self.current is None:
+            raise RuntimeError("no pass under way")
+        return self.current
+
     def _apply_forced(self, t: float) -> None:
         while self.pass_events and self.pass_events[0][0] <= t:
             _, kind, value = self.pass_events.pop(0)
             if kind == "lock":
                 self.lockin_now, end = value
-                self.current.n_relocks += 1
+                self._in_pass().n_relocks += 1
                 if end is not None:   # a forced stretch ends with its own re-lock
                     self.next_relock = max(self.next_relock, end + 1.0)
             else:
@@ -138,10 +144,10 @@ class GroundSegment:
 
     def _during_pass(self, t: float) -> None:
         """Re-locks and equipment changes inside the current pass, up to ``t``."""
-        code = self.current.station
+        code = self._in_pass().station
         if t >= self.next_relock:
             self.lockin_now = self._draw_lockin(code)
-            self.current.n_relocks += 1
+            self._in_pass().n_relocks += 1
             self.next_relock = self._next_after(t, self.cfg["relock_rate_per_hour"])
         if code == "GDS" and t >= self.next_gds_change:
             self._gds_switch()
@@ -149,7 +155,7 @@ class GroundSegment:
         self._apply_forced(t)
 
     def _end_pass(self, t: float) -> None:
-        self.current.end_utc = t
+        self._in_pass().end_utc = t
         self.current = None
 
     def track(self, utc_emit_s, sat_m):

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mission.constants import (DAY_S, DEG_RAD, J2_EARTH, MU_EARTH_M3_S2, R_EARTH_EQ_M,
-                                 YEAR_S)
+from ..mission.constants import DAY_S, DEG_RAD, J2_EARTH, MU_EARTH_M3_S2, R_EARTH_EQ_M, YEAR_S
 from ..mission.geometry import sun_geocentric_m
 from ..mission.timescales import utc_s_from_iso
 

@@ -9,21 +9,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bag import BagWriter
-from ..bag import cdr
-from ..mission.constants import (DAY_S, FORMAT_TICKS, FRAME_TICKS, MISSION_DAY0_UTC_S,
-                                 OBT_TICK_HZ)
+from ..bag import BagWriter, cdr
+from ..mission.constants import DAY_S, FORMAT_TICKS, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ
 from ..mission.timescales import utc_s_from_iso
 from ..topics import RAW_TOPICS
 from .clock import ThermalClock
 from .dynamics import AttitudeSim
-from .reconstruction import reconstruct
-from .gyros import GyroReadout, GyroSchedule
 from .ground import GroundSegment
+from .gyros import GyroReadout, GyroSchedule
 from .orbit import TruthOrbit
+from .reconstruction import reconstruct
 from .scenario import load
-from .truth import (TagSegments, TruthWriter, accumulate_orbit_clock, accumulate_orbit_gyros,
-                    orbit_events_in, write_truth_tables)
+from .truth import (
+    TagSegments,
+    TruthWriter,
+    accumulate_orbit_clock,
+    accumulate_orbit_gyros,
+    orbit_events_in,
+    write_truth_tables,
+)
 
 TOPIC = {t.type.split("/")[-1]: t for t in RAW_TOPICS}
 FRAMES_PER_FORMAT = FORMAT_TICKS // FRAME_TICKS
@@ -352,7 +356,7 @@ def simulate(out, days: float, seed: int, start: str | None = None, scenario_pat
             writer.add_topic(topic.name, topic.type, [topic.qos])
         for topic, stamp_ns, data in stream:
             writer.write(topic, data, stamp_ns)
-    return {**stream.summary, "bag": str(out / "raw")}
+    return {**(stream.summary or {}), "bag": str(out / "raw")}
 
 
 def _progress(days, enabled):

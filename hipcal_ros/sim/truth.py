@@ -9,10 +9,10 @@ import numpy as np
 import yaml
 
 from .. import __version__
+from ..mission.constants import ARCSEC_RAD, MAS_RAD, OBT_TICK_HZ
 from ..mission.eclipse import eclipse_intervals, in_eclipse
 from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
-from ..mission.constants import ARCSEC_RAD, MAS_RAD, OBT_TICK_HZ
 from ..mission.timescales import mission_day
 from ..mission.torques import inertia_ratios
 

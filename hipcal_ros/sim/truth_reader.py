@@ -197,7 +197,7 @@ def _series(root: pathlib.Path, names):
     files = sorted(glob.glob(str(root / "series" / "*.npz")))
     if not files:
         return {n: np.zeros(0) for n in names}
-    out = {n: [] for n in names}
+    out: dict[str, list[np.ndarray]] = {n: [] for n in names}
     for f in files:
         with np.load(f) as d:
             for n in names:
@@ -325,7 +325,7 @@ def load_truth(directory) -> Truth:
 def _merge_lockins(segments) -> tuple:
     """Lock-in stretches: consecutive segments of one station with the same non-zero lock-in
     (a delay change inside a stretch does not end it)."""
-    out = []
+    out: list = []
     for seg in segments:
         if seg.lockin_seconds == 0:
             continue

@@ -2,17 +2,27 @@
 import numpy as np
 import pytest
 
-from hipcal_ros.mission.constants import (C_LIGHT_M_S, MAS_RAD, MU_EARTH_M3_S2, R_EARTH_EQ_M)
-from hipcal_ros.mission.eclipse import (eclipse_intervals, in_eclipse, in_umbra,
-                                        sunlit_fraction)
-from hipcal_ros.mission.light_time import (hermite_state, light_time_from_emission,
-                                           light_time_from_reception, station_gcrs_at)
+from hipcal_ros.mission.constants import C_LIGHT_M_S, MU_EARTH_M3_S2, R_EARTH_EQ_M
+from hipcal_ros.mission.eclipse import eclipse_intervals, in_eclipse, in_umbra, sunlit_fraction
+from hipcal_ros.mission.light_time import (
+    hermite_state,
+    light_time_from_emission,
+    light_time_from_reception,
+    station_gcrs_at,
+)
 from hipcal_ros.mission.stations import STATIONS, station, stations_valid_at
 from hipcal_ros.mission.timescales import utc_s_from_iso
-from hipcal_ros.mission.torques import (TABLE_8_4, dipole_field_t, euler_accelerations_rad_s2,
-                                        gravity_gradient_torque_nm, harmonic_basis,
-                                        harmonic_design, inertia_ratios, parse_term,
-                                        solar_coefficients_mas_s2)
+from hipcal_ros.mission.torques import (
+    TABLE_8_4,
+    dipole_field_t,
+    euler_accelerations_rad_s2,
+    gravity_gradient_torque_nm,
+    harmonic_basis,
+    harmonic_design,
+    inertia_ratios,
+    parse_term,
+    solar_coefficients_mas_s2,
+)
 
 T0 = utc_s_from_iso("1991-03-05")
 

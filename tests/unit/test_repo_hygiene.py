@@ -23,7 +23,7 @@ def test_message_build_writes_its_log_under_build():
     # what `make setup` would run to rebuild the messages (-n: print, run nothing)
     out = subprocess.run(["make", "-n", "-W", "msg_defs/CMakeLists.txt", ".venv/.stamps/msgs"],
                          cwd=REPO, capture_output=True, text=True).stdout
-    targets = re.findall(r">>?\s*([^\s&|;]+)", out)
+    targets = [t for t in re.findall(r">>?\s*([^\s&|;]+)", out) if t != "/dev/null"]
     assert targets, out
     for target in targets:
         assert target.startswith("build/"), f"make setup writes {target} outside build/"

@@ -8,8 +8,13 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from hipcal_ros.mission.constants import DAY_S, MISSION_DAY0_UTC_S, OBT_TICK_HZ
-from hipcal_ros.mission.timescales import (elapsed_s, leap_seconds_between, tt_s_from_utc_s,
-                                           utc_from_elapsed, utc_s_from_iso)
+from hipcal_ros.mission.timescales import (
+    elapsed_s,
+    leap_seconds_between,
+    tt_s_from_utc_s,
+    utc_from_elapsed,
+    utc_s_from_iso,
+)
 from hipcal_ros.sim.clock import ThermalClock
 from hipcal_ros.sim.orbit import TruthOrbit
 from hipcal_ros.sim.run import simulate

@@ -2,7 +2,6 @@
 import csv
 
 import numpy as np
-import pytest
 from rosbags.highlevel import AnyReader
 
 from hipcal_ros.mission.constants import DAY_S, MISSION_DAY0_UTC_S

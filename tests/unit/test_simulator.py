@@ -4,12 +4,11 @@ import csv
 import glob
 
 import numpy as np
-import yaml
 import pytest
+import yaml
 from rosbags.highlevel import AnyReader
 
-from hipcal_ros.mission.constants import (ARCSEC_RAD, C_LIGHT_M_S, FRAME_TICKS, MAS_RAD,
-                                          OBT_TICK_HZ)
+from hipcal_ros.mission.constants import ARCSEC_RAD, C_LIGHT_M_S, FRAME_TICKS, MAS_RAD, OBT_TICK_HZ
 from hipcal_ros.mission.geometry import quat_to_matrix, station_gcrs_m
 from hipcal_ros.mission.orbit import exposure_factor
 from hipcal_ros.mission.stations import STATIONS

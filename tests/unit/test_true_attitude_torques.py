@@ -2,7 +2,7 @@
 nominal attitude to one up to 10' off it matches evaluating them there."""
 import numpy as np
 
-from hipcal_ros.mission.constants import MISSION_DAY0_UTC_S, DAY_S
+from hipcal_ros.mission.constants import DAY_S, MISSION_DAY0_UTC_S
 from hipcal_ros.mission.geometry import quat_from_rotvec, quat_mul, sun_geocentric_m
 from hipcal_ros.sim.attitude import external_torques, nominal_attitude, true_attitude_corrections
 from hipcal_ros.sim.orbit import TruthOrbit
