@@ -107,14 +107,23 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
                                            **fields), block.stamp_utc_ns)
             route(topic, block)
 
+    busy_s = {stage.name: 0.0 for stage in stages}     # time in each stage (speed figures)
+    blocks_in = {stage.name: 0 for stage in stages}
+    samples_in = {stage.name: 0 for stage in stages}
+
     def route(topic: str, block) -> None:
         for stage in consumers.get(topic, []):
+            t0 = time.perf_counter()
             try:
                 emitted = stage.on_block(topic, block)
             except Exception as exc:  # as a node does: count, go on
                 stage.reject(f"estimator_error.{type(block).__name__}",
                              f"{topic}: {type(exc).__name__}: {exc}")
                 continue
+            finally:
+                busy_s[stage.name] += time.perf_counter() - t0
+                blocks_in[stage.name] += 1
+                samples_in[stage.name] += len(block)
             deliver(emitted)
 
     # the bag as replay sees it: older or foreign schemas mapped onto the installed types
@@ -147,6 +156,11 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
     counts = writer.counts
     log(f"{sum(counts.values())} solution message(s) in {time.monotonic() - began:.1f} s: "
         + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
+    for stage in stages:
+        took = busy_s[stage.name]
+        log(f"stage {stage.name}: {blocks_in[stage.name]} block(s), {samples_in[stage.name]} "
+            f"sample(s) in {took:.2f} s ({samples_in[stage.name] / max(took, 1e-9):,.0f} "
+            "samples/s)")
     for key, n in sorted(rejected.items()):
         log(f"rejected {n}: {key}")
     summary = source.reader.damage_summary()
