@@ -105,6 +105,18 @@ def check_input(bag) -> str | None:
     return None
 
 
+def check_run(bag, out, params=None) -> str | None:
+    """Why a run of ``bag`` into ``out`` with ``params`` cannot start (None: it can); checked
+    before anything is created or started, by reprocess and solve alike."""
+    out = pathlib.Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        return f"{out} exists and is not empty; choose another --out"
+    problem = check_input(bag)
+    if problem is None and params and not pathlib.Path(params).is_file():
+        problem = f"params file {params}: no such file"
+    return problem
+
+
 class Progress:
     """Follows the replay status (for the final report), with a progress bar (data time,
     real-time factor) when ``show_bar``."""
@@ -164,12 +176,7 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
     cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted)."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        log(f"{out} exists and is not empty; choose another --out")
-        return 2
-    problem = check_input(bag)
-    if problem is None and params and not pathlib.Path(params).is_file():
-        problem = f"params file {params}: no such file"
+    problem = check_run(bag, out, params)
     if problem is None:
         try:
             recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process)

@@ -62,15 +62,10 @@ def params_for(name: str, params_file: str | None) -> dict[str, Any]:
 def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
           progress: bool = True, log: Callable[[str], None] | None = None) -> int:
     """Run the stages on ``bag`` into the bag directory ``out``; the exit status."""
-    from .reprocess import check_input
+    from .reprocess import check_run
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        log(f"{out} exists and is not empty; choose another --out")
-        return 2
-    problem = check_input(bag)
-    if problem is None and params and not pathlib.Path(params).is_file():
-        problem = f"params file {params}: no such file"
+    problem = check_run(bag, out, params)
     if problem is not None:
         log(problem)
         return 2

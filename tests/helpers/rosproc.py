@@ -163,3 +163,39 @@ def wait_until(condition, timeout=30.0, step=0.01):
 
 def stamps(messages):
     return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages])
+
+
+def hipcal(*args, timeout=240):
+    """Run ``hipcal ARGS`` as a tracked process; (combined output, exit status)."""
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args)],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return finish(proc, timeout)
+
+
+def children(pid):
+    """Process ids of the children of ``pid`` (empty once it has ended)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(p) for p in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def cmdline(pid):
+    """The command line of ``pid`` ('' once it has ended)."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read().replace(b"\0", b" ").decode()
+    except FileNotFoundError:
+        return ""
+
+
+def recorded(bag):
+    """topic -> messages of a bag, decoded by an independent reader (rosbags, with the
+    bag's own schemas), in log-time order."""
+    from rosbags.highlevel import AnyReader
+    by_topic = {}
+    with AnyReader([pathlib.Path(bag)]) as reader:
+        for conn, _, raw in reader.messages():
+            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return by_topic

@@ -9,9 +9,8 @@ import time
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, finish, popen, wait_until
+from helpers.rosproc import SAMPLE, children, cmdline, finish, popen, recorded, wait_until
 from hipcal_ros.bag import BagReader
 
 N_TAGS = BagReader(SAMPLE).topics["/hipparcos/tm/time_tags"].message_count
@@ -31,14 +30,6 @@ def reprocess(tmp_path, *extra, delay_s=0.003):
                   "--node", "helpers.chain:ChainB", "--params", str(params(tmp_path, delay_s)),
                   *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     return out, proc
-
-
-def recorded(out):
-    with AnyReader([out]) as reader:
-        by_topic = {}
-        for conn, _, raw in reader.messages():
-            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return by_topic
 
 
 @pytest.mark.parametrize("mode", [[], ["--single-process"]], ids=["processes", "composed"])
@@ -87,29 +78,12 @@ def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
     assert len(got.get("/test/b", [])) < N_TAGS, log
 
 
-def _children(pid):
-    path = f"/proc/{pid}/task/{pid}/children"
-    try:
-        with open(path) as f:
-            return [int(p) for p in f.read().split()]
-    except FileNotFoundError:
-        return []
-
-
-def _cmdline(pid):
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as f:
-            return f.read().replace(b"\0", b" ").decode()
-    except FileNotFoundError:
-        return ""
-
-
 def test_killing_a_node_mid_run_is_reported_and_ends_the_run(tmp_path):
     out, proc = reprocess(tmp_path, delay_s=0.05)  # B takes ~12 s for the bag
-    assert wait_until(lambda: any("ChainB" in _cmdline(c) for c in _children(proc.pid)), 60)
+    assert wait_until(lambda: any("ChainB" in cmdline(c) for c in children(proc.pid)), 60)
     assert wait_until(lambda: out.exists(), 60)
-    children = _children(proc.pid)
-    b_pid = next(c for c in children if "ChainB" in _cmdline(c))
+    kids = children(proc.pid)
+    b_pid = next(c for c in kids if "ChainB" in cmdline(c))
     time.sleep(2.0)  # let data flow
     os.kill(b_pid, signal.SIGKILL)
     killed = time.monotonic()
@@ -118,6 +92,6 @@ def test_killing_a_node_mid_run_is_reported_and_ends_the_run(tmp_path):
     assert code == 1, log
     assert "node cal1_chainb died with status -9 (SIGKILL)" in log
     assert took < 15, (took, log)
-    assert not [c for c in children if os.path.exists(f"/proc/{c}") and _cmdline(c)], log
+    assert not [c for c in kids if os.path.exists(f"/proc/{c}") and cmdline(c)], log
     # what was recorded is a finished, readable bag
     assert recorded(out)

@@ -1,19 +1,15 @@
 """For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node) and
 `hipcal reprocess --single-process` record the same solution messages: the same count per
 topic and every field equal (header stamps are data times), in the same order."""
-import subprocess
-import sys
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, finish, popen
+from helpers.rosproc import SAMPLE, hipcal
 
 
 def run(*args):
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 240)
+    log, code = hipcal(*args, "--quiet")
     assert code == 0, log
     return log
 

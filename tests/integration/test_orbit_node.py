@@ -2,15 +2,13 @@
 against the accumulator run on the bag without ROS; a malformed block is a counted
 rejection, not a dead node."""
 import csv
-import subprocess
-import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from hipcal_msgs.msg import EphemerisBlock
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, Spinner, finish, popen, start_node, wait_until
+from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, start_node, wait_until
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.orbit_events import OrbitAccumulator
@@ -21,10 +19,7 @@ TRUTH = SAMPLE.parent / "truth"
 
 def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_path):
     out = tmp_path / "solutions"
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
-                  str(out), "--node", "orbit", "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 120)
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--node", "orbit", "--quiet")
     assert code == 0, log
     with AnyReader([out]) as reader:
         events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
@@ -123,10 +118,7 @@ def test_the_same_events_from_a_bag_written_by_rosbags_with_only_the_contract_fi
             writer.write(conn, raw.log_time_ns, store.serialize_cdr(
                 Eph(header=Header(stamp=stamp, frame_id=""), **fields), conn.msgtype))
     for source, out in ((SAMPLE, tmp_path / "ours"), (bag, tmp_path / "theirs")):
-        proc = popen([sys.executable, "-m", "hipcal_ros.cli", "solve", str(source), "--out",
-                      str(out), "--quiet", "--node", "orbit"],
-                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        log, code = finish(proc, 120)
+        log, code = hipcal("solve", source, "--out", out, "--quiet", "--node", "orbit")
         assert code == 0, log
     def events(out):
         with AnyReader([out]) as reader:

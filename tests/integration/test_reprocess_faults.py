@@ -8,9 +8,7 @@ import sys
 import threading
 import time
 
-from rosbags.highlevel import AnyReader
-
-from helpers.rosproc import SAMPLE, finish, popen, wait_until
+from helpers.rosproc import SAMPLE, children, cmdline, hipcal, popen, recorded, wait_until
 from hipcal_ros.bag import BagReader
 
 N_TAGS = BagReader(SAMPLE).topics["/hipparcos/tm/time_tags"].message_count
@@ -28,30 +26,6 @@ def chain_run(tmp_path, delay_s, *extra, window=16):
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
     return out, proc, lines
-
-
-def recorded(out):
-    with AnyReader([out]) as reader:
-        by_topic = {}
-        for conn, _, raw in reader.messages():
-            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return by_topic
-
-
-def children(pid):
-    try:
-        with open(f"/proc/{pid}/task/{pid}/children") as f:
-            return [int(p) for p in f.read().split()]
-    except FileNotFoundError:
-        return []
-
-
-def cmdline(pid):
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as f:
-            return f.read().replace(b"\0", b" ").decode()
-    except FileNotFoundError:
-        return ""
 
 
 def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_path):
@@ -97,31 +71,22 @@ def test_single_process_passes_parameters_with_any_character(tmp_path):
     params = tmp_path / "odd.yaml"
     params.write_text('/**:\n  ros__parameters:\n    note: "a|b\\"c\'d"\n')
     out = tmp_path / "out"
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
-                  str(out), "--quiet", "--single-process", "--node", "orbit",
-                  "--params", str(params)],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 120)
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet", "--single-process",
+                       "--node", "orbit", "--params", params)
     assert code == 0, log
     assert "/hipcal/orbit/events" in recorded(out)
 
 
 def test_replaying_a_solutions_bag_does_not_replay_its_diagnostics(tmp_path):
     first = tmp_path / "first"
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
-                  str(first), "--quiet", "--node", "orbit"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 120)
+    log, code = hipcal("reprocess", SAMPLE, "--out", first, "--quiet", "--node", "orbit")
     assert code == 0, log
     old = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(first)["/diagnostics"]}
     assert old
     # the solutions bag as input: its orbit events replay, its diagnostics do not
     second = tmp_path / "second"
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(first), "--out",
-                  str(second), "--quiet", "--node", "orbit"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 120)
+    log, code = hipcal("reprocess", first, "--out", second, "--quiet", "--node", "orbit")
     assert code == 0, log
     new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(second).get("/diagnostics", [])}
