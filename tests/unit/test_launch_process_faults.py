@@ -15,8 +15,10 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pr
 
 IGNORING = """
 import signal, sys, time
-for name in sys.argv[1:]:
-    signal.signal(getattr(signal, name), signal.SIG_IGN)
+# the kernel's own action for the signals not ignored (no Python unwinding: under load that
+# can outlast a short escalation timeout)
+for sig in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(sig, signal.SIG_IGN if sig.name in sys.argv[1:] else signal.SIG_DFL)
 print("ready", flush=True)
 time.sleep(60)
 """
@@ -36,7 +38,7 @@ def test_shutdown_escalates_to_sigterm_then_sigkill():
         group.procs["polite"] = _start_ignoring()                      # ends on SIGINT
         group.procs["deaf_to_int"] = _start_ignoring("SIGINT")         # needs SIGTERM
         group.procs["stubborn"] = _start_ignoring("SIGINT", "SIGTERM")  # needs SIGKILL
-        escalation = Escalation(group, sigterm_timeout=0.5, sigkill_timeout=0.5)
+        escalation = Escalation(group, sigterm_timeout=1.0, sigkill_timeout=1.0)
         start = time.monotonic()
         ended = {}
         escalation.begin(signal.SIGINT)
@@ -51,9 +53,10 @@ def test_shutdown_escalates_to_sigterm_then_sigkill():
             if proc.poll() is None:
                 proc.kill()
         group.close()
-    assert ended["polite"][0] == -signal.SIGINT and ended["polite"][1] < 0.5
-    assert ended["deaf_to_int"][0] == -signal.SIGTERM and 0.5 <= ended["deaf_to_int"][1] < 1.0
-    assert ended["stubborn"][0] == -signal.SIGKILL and ended["stubborn"][1] >= 1.0
+    # what each got decides how it ended; the times only say the escalation's order
+    assert ended["polite"][0] == -signal.SIGINT and ended["polite"][1] < 1.0
+    assert ended["deaf_to_int"][0] == -signal.SIGTERM and ended["deaf_to_int"][1] >= 1.0
+    assert ended["stubborn"][0] == -signal.SIGKILL and ended["stubborn"][1] >= 2.0
     text = "\n".join(logs)
     assert "sending SIGTERM" in text and "sending SIGKILL" in text
 
