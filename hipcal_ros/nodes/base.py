@@ -203,14 +203,14 @@ def _first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
-def _finish(nodes: list[HipcalNode]) -> None:
+def _finish(nodes: list[HipcalNode], wait_s: float = ACK_TIMEOUT_S) -> None:
     for node in nodes:
         node.finish()
         node.release_flow()
         node.publish_diagnostics()
     # What a subscriber has not confirmed by credits must reach it before the participant
     # goes; a dead subscriber must not hold us long, so the wait is bounded in all.
-    deadline = time.monotonic() + ACK_TIMEOUT_S
+    deadline = time.monotonic() + wait_s
     for node in nodes:
         for publisher in node.publishers_to_flush():
             left = deadline - time.monotonic()
@@ -293,7 +293,8 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
                                     and time.monotonic() > stop_deadline):
                 break
             executor.spin_once(timeout_sec=0.1)
-        _finish(nodes)
+        # a second signal means now: no waiting for acknowledgements either
+        _finish(nodes, 0.0 if len(signals) > 1 else ACK_TIMEOUT_S)
         return max((n.exit_code for n in nodes), default=0)
     finally:
         # our handlers stay until the end: a signal during shutdown must not kill us midway

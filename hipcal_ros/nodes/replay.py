@@ -37,6 +37,8 @@ from .base import HipcalNode, StartupError
 PUMP_PERIOD_S = 0.001
 STATUS_PERIOD_S = 0.5
 PROGRESS_LOG_S = 10.0
+#: After ~/stop, replay stays this long so that the service's answer reaches the caller, s.
+STOP_ANSWER_S = 0.5
 #: Not replayed unless asked for: another run's diagnostics, flow control, replay status.
 DEFAULT_EXCLUDE = r"^/diagnostics$|^/rosout$|^/parameter_events$|^/hipcal/flow/|^/replay/"
 
@@ -80,6 +82,8 @@ class ReplayNode(HipcalNode):
             loop=p["loop"], start_paused=p["start_paused"], delay_s=p["delay"],
             expect=p["expect_consumers"], consumer_timeout_s=p["consumer_timeout"]))
         self._ends_sent = False
+        self._finish_logged = False
+        self._answer_until = 0.0   # a stop request's answer must leave before we do
         self._last_progress_log = time.monotonic()
 
         self.create_subscription(FlowAck, FLOW_TOPIC.name, self._on_ack, qos.FLOW)
@@ -176,7 +180,8 @@ class ReplayNode(HipcalNode):
             self._status()
         if self.player.ended and not self._ends_sent:
             self._send_ends()
-        if self.player.state == FINISHED and not self.done:
+        if self.player.state == FINISHED and not self._finish_logged:
+            self._finish_logged = True
             self._status()
             played = self.player.played_s()
             self.get_logger().info(
@@ -188,8 +193,10 @@ class ReplayNode(HipcalNode):
             if damage:
                 self.get_logger().error(f"DAMAGED INPUT: {damage}")
                 self.exit_code = DAMAGED_INPUT_EXIT
-            if self.p["exit_when_done"] or self.player.end_reason == "stopped":
-                self.done = True
+        if (self.player.state == FINISHED and not self.done
+                and (self.p["exit_when_done"] or self.player.end_reason == "stopped")
+                and time.monotonic() >= self._answer_until):
+            self.done = True
 
     def _send_ends(self) -> None:
         me = self.get_fully_qualified_name()
@@ -294,6 +301,7 @@ class ReplayNode(HipcalNode):
 
     def _srv_stop(self, _req, res):
         self.player.stop()
+        self._answer_until = time.monotonic() + STOP_ANSWER_S
         self.pump()
         res.success, res.message = True, "stopped"
         return res
