@@ -162,11 +162,26 @@ class TimeCorrectionBlock(Block):
     lockin_seconds: np.ndarray
     station: np.ndarray
     flags: np.ndarray
+    revision: int = 0                # 0 first publication; n > 0 the n-th revision of these formats
+
+
+@dataclasses.dataclass(frozen=True)
+class StationDelayCalibration(Block):
+    """Relative receiver delay of a station against a reference station, from one hand-over
+    (timetag node)."""
+
+    reference_station: str
+    station: str
+    utc_s: float                     # UTC POSIX s of the hand-over
+    relative_delay_s: float          # delay correction to add to the station's reported delay, s
+    sigma_s: float                   # formal error, s
+    n_samples: int                   # time tags used (both stations)
 
 
 #: message type name (``pkg/msg/Type``) -> block class
 BY_TYPE: dict[str, type[Block]] = {
     f"hipcal_msgs/msg/{cls.__name__}": cls
     for cls in (TimeTagBlock, EphemerisBlock, AttitudeBlock, GyroBlock, ThrusterBlock,
-                OperationsEvent, OrbitEvent, TimeCorrectionBlock)
+                OperationsEvent, OrbitEvent, TimeCorrectionBlock,
+                StationDelayCalibration)
 }

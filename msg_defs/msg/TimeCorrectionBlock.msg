@@ -1,6 +1,7 @@
 # Corrected time for one input time-tag block. All arrays have equal length.
 uint8 FLAG_BELOW_HORIZON = 1
 uint8 FLAG_REJECTED_OUTLIER = 2
+uint8 FLAG_DELAY_UNCALIBRATED = 4   # no hand-over has tied this station's delay to a reference station yet
 std_msgs/Header header
 uint64[] format_counter     # telemetry format number
 uint64[] obt_ticks          # OBT at the start of the format, ticks
@@ -10,4 +11,5 @@ float64[] light_time_s      # satellite-to-antenna light time removed, s
 float64[] delay_correction_s  # correction added on top of the reported receiver delay, s
 int8[] lockin_seconds       # whole-second tagging error found and removed, s (0 none)
 string[] station            # station code
-uint8[] flags               # bit 0 below horizon, bit 1 rejected outlier
+uint8[] flags               # bit 0 below horizon, bit 1 rejected outlier, bit 2 delay not calibrated
+uint32 revision             # 0 first publication; n > 0 re-publishes these formats with a revised station delay correction

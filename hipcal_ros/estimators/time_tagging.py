@@ -1,0 +1,920 @@
+"""Ground-station time tagging (seed section 8.2, "Satellite to Ground-Station Delays" and
+"Ground-Station Delay Time Checks"), numpy/pyerfa only.
+
+For every telemetry format of ``/hipparcos/tm/time_tags``:
+
+* the seven steps of "Satellite to Ground-Station Delays" (one function each below):
+  sidereal time and equatorial station coordinates (steps 1-2), the satellite's position from
+  the ephemeris by Hermite interpolation (step 3), the antenna-to-satellite vector, horizon
+  check and light time, iterated with the antenna turning with the Earth during the light
+  path (steps 4-6), and emission UTC = tag - reported delay - delay correction - lock-in -
+  light time (step 7), in TT with the leap seconds of the period;
+* the "Delay Time Checks": whole-second lock-in errors found against a running model of
+  emission TT - OBT (TT, so that a leap second is no step), relative station delays from a
+  low-order polynomial with one zero point per station around each hand-over, and
+  re-calibration of a station's delay where it jumps (Goldstone), applied from the jump on;
+  blocks already published with a correction a later hand-over revises are published again
+  with ``revision`` + 1.
+
+The stage holds a time-tag block until the ephemeris stream's watermark covers its formats
+(or the ephemeris ended), so results depend on the data alone, never on how the two topics
+interleave. Memory is bounded: the ephemeris and the corrected blocks of the last
+``revision_horizon_s`` are kept, nothing older.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from ..blocks import EphemerisBlock, StationDelayCalibration, TimeCorrectionBlock, TimeTagBlock, stamp_ns
+from ..mission.constants import C_LIGHT_M_S, OBT_TICK_HZ
+from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_itrs_m
+from ..mission.light_time import hermite_state
+from ..mission.stations import STATIONS
+from ..mission.timescales import tt_s_from_utc_s, utc_s_from_iso
+from .base import Emitted, Stage, option
+
+TIME_TAGS_TOPIC = "/hipparcos/tm/time_tags"
+EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
+CORRECTED_TOPIC = "/hipcal/time/corrected"
+DELAYS_TOPIC = "/hipcal/time/station_delays"
+
+#: TimeCorrectionBlock.flags bits (msg_defs/msg/TimeCorrectionBlock.msg).
+FLAG_BELOW_HORIZON = 1
+FLAG_REJECTED_OUTLIER = 2
+FLAG_DELAY_UNCALIBRATED = 4
+
+
+# -- the station table -------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class StationEntry:
+    """One row of the params file's station table."""
+
+    code: str
+    itrs_m: np.ndarray
+    valid_from_utc_s: float
+    valid_to_utc_s: float
+
+
+def default_station_table() -> list[str]:
+    """The mission's station table (mission.stations) in the params file's row form
+    ``CODE lat_deg lon_deg height_m valid_from valid_to`` (UTC dates)."""
+    import datetime as dt
+
+    def day(t: float) -> str:
+        return dt.datetime.fromtimestamp(t, dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+    return [f"{s.code} {s.lat_deg} {s.lon_deg} {s.height_m} {day(s.valid_from_utc_s)} "
+            f"{day(s.valid_to_utc_s)}" for s in STATIONS.values()]
+
+
+def parse_station_table(rows: list[str]) -> dict[str, StationEntry]:
+    """Rows ``CODE lat_deg lon_deg height_m valid_from valid_to`` -> entries by code (WGS84
+    geodetic, east longitude positive; validity as ISO UTC). Raises ValueError naming the row."""
+    out = {}
+    for row in rows:
+        parts = row.split()
+        if not parts:
+            continue
+        if len(parts) != 6:
+            raise ValueError(f"station row {row!r}: expected 'CODE lat_deg lon_deg height_m "
+                             "valid_from valid_to'")
+        code, lat, lon, height, t0, t1 = parts
+        out[code] = StationEntry(code, station_itrs_m(float(lat), float(lon), float(height)),
+                                 utc_s_from_iso(t0), utc_s_from_iso(t1))
+    return out
+
+
+# -- section 8.2, "Satellite to Ground-Station Delays", steps 1-7 --------------------------
+
+def station_equatorial_m(station_itrs: np.ndarray, utc_s: np.ndarray) -> np.ndarray:
+    """Steps 1-2: sidereal time at the instants and, with it, the antenna's equatorial
+    (J2000 axes) coordinates **a**.
+
+    Parameters
+    ----------
+    station_itrs : (n, 3) array
+        Earth-fixed antenna position of each instant's station, m.
+    utc_s : (n,) array
+        Instants, UTC POSIX s (UT1 taken as UTC: < 2 us of light time).
+
+    Returns
+    -------
+    (n, 3) array
+        Antenna positions, geocentric J2000 axes, m. The Earth's rotation angle is GMST
+        (ERFA gmst06) plus the equation of the equinoxes, with precession-nutation, so that
+        **a** is in the ephemeris' axes (the seed used the mean equinox of date for both).
+    """
+    c2t = celestial_to_terrestrial(np.asarray(utc_s, dtype=float))
+    return np.einsum("nji,nj->ni", c2t, np.asarray(station_itrs, dtype=float))
+
+
+def satellite_position_m(utc_s: np.ndarray, eph_utc_s: np.ndarray, eph_pos_m: np.ndarray,
+                         eph_vel_m_s: np.ndarray) -> np.ndarray:
+    """Step 3: geocentric equatorial satellite coordinates **g0** at the instants, by cubic
+    Hermite interpolation of the ephemeris (positions and velocities; ~0.1 us of light time
+    at perigee with 60 s samples, DESIGN.md).
+
+    Parameters
+    ----------
+    utc_s : (n,) array
+        Instants inside the ephemeris, UTC POSIX s.
+    eph_utc_s, eph_pos_m, eph_vel_m_s : (m,), (m, 3), (m, 3) arrays
+        Ephemeris samples (UTC s, m, m/s).
+
+    Returns
+    -------
+    (n, 3) array, m
+    """
+    return hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s)[0]
+
+
+def light_time_s(utc_recv_s: np.ndarray, station_itrs: np.ndarray, eph_utc_s: np.ndarray,
+                 eph_pos_m: np.ndarray, eph_vel_m_s: np.ndarray, iterations: int = 4
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 4 and 6: the vector **e** = **g0** - **a** from the antenna to the satellite and
+    the light time |**e**| / c, iterated: the satellite is taken at emission (reception minus
+    light time; at perigee it moves ~10 km/s) and the antenna at reception, so the antenna's
+    motion with the Earth during the light path (up to 0.13 s, ~60 m) is in. Each step gains a
+    factor v_sat / c ~ 3e-5.
+
+    Parameters
+    ----------
+    utc_recv_s : (n,) array
+        Reception instants at the antenna (tag minus receiver delays and lock-in), UTC s.
+    station_itrs : (n, 3) array
+        Earth-fixed antenna of each format, m.
+    eph_utc_s, eph_pos_m, eph_vel_m_s
+        Ephemeris samples as for :func:`satellite_position_m`.
+    iterations : int
+        Fixed-point steps after the first.
+
+    Returns
+    -------
+    light_time_s : (n,) array, s
+    sat_m : (n, 3) array
+        Satellite at emission, J2000 axes, m.
+    antenna_m : (n, 3) array
+        Antenna at reception, J2000 axes, m.
+    """
+    t = np.asarray(utc_recv_s, dtype=float)
+    antenna = station_equatorial_m(station_itrs, t)
+    lt = np.zeros_like(t)
+    for _ in range(iterations + 1):
+        sat = satellite_position_m(t - lt, eph_utc_s, eph_pos_m, eph_vel_m_s)
+        lt = np.linalg.norm(sat - antenna, axis=-1) / C_LIGHT_M_S
+    return lt, sat, antenna
+
+
+def below_horizon(sat_m: np.ndarray, antenna_m: np.ndarray) -> np.ndarray:
+    """Step 5: True where the satellite is below the antenna's (geocentric) horizon. A flag
+    only: observations continued with the satellite just below the horizon (seed)."""
+    return elevation_rad(sat_m, antenna_m) < 0.0
+
+
+def emission_utc_s(gst_utc_s, reported_delay_s, delay_correction_s, lockin_seconds,
+                   light_time) -> np.ndarray:
+    """Step 7: UTC at which the format left the satellite: the ground-station tag minus the
+    reported receiver delay, the delay correction found by the checks, the lock-in error and
+    the light time (all s; arrays of one shape)."""
+    return (np.asarray(gst_utc_s, float) - reported_delay_s - delay_correction_s
+            - lockin_seconds - light_time)
+
+
+def emission_tt_s(utc_emit: np.ndarray) -> np.ndarray:
+    """Emission instants in TT, s since J2000.0, with the leap seconds of the period (the
+    ERFA table; TT - OBT has no step at a leap second, UTC - OBT has)."""
+    return tt_s_from_utc_s(utc_emit)
+
+
+# -- section 8.2, "Ground-Station Delay Time Checks" ----------------------------------------
+
+def lockin_seconds_from_model(offset_s: np.ndarray, predicted_s: np.ndarray,
+                              tolerance_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lock-in errors: the whole seconds by which emission TT - OBT departs from the running
+    model of it ("Delay Time Checks": "detected from the examination of the evolution of the
+    differences between ground-station and on-board time"). The clock drifts by milliseconds
+    an hour, so a second stands out; station delay jumps (tens of ms) round to zero.
+
+    Parameters
+    ----------
+    offset_s : (n,) array
+        Emission TT - OBT of the formats computed without lock-in, s.
+    predicted_s : (n,) array
+        The model's value at the formats, s.
+    tolerance_s : float
+        Largest distance from a whole second still taken as a lock-in of that size, s.
+
+    Returns
+    -------
+    lockin : (n,) int array
+        Whole seconds found (0: none).
+    outlier : (n,) bool array
+        Formats further than ``tolerance_s`` from any whole second (flagged, not used).
+    """
+    residual = offset_s - predicted_s
+    lockin = np.rint(residual).astype(np.int64)
+    outlier = np.abs(residual - lockin) > tolerance_s
+    return np.where(outlier, 0, lockin), outlier
+
+
+def delay_steps(offset_s: np.ndarray, threshold_s: float, window: int = 6) -> np.ndarray:
+    """Sudden changes of a station's delay inside a pass (Goldstone: "sudden changes of
+    several tens of milliseconds"): format-to-format jumps of emission TT - OBT beyond
+    ``threshold_s`` once the clock's drift (the median jump) is removed, each sized by the
+    difference of the means of up to ``window`` formats on either side (drift removed).
+
+    Parameters
+    ----------
+    offset_s : (n,) array
+        Emission TT - OBT of consecutive formats of one pass (lock-ins removed), s.
+    threshold_s : float
+        Smallest jump taken as a delay change, s (tag noise is 0.2 ms; a heater anomaly
+        spreads its shift over a minute, i.e. ~1 ms a format, and is the clock node's case).
+    window : int
+        Formats averaged on each side to size a jump.
+
+    Returns
+    -------
+    (n,) array
+        Jump in front of each format (0 where none; the first is 0), s.
+    """
+    out = np.zeros(offset_s.size)
+    if offset_s.size < 2:
+        return out
+    jumps = np.diff(offset_s)
+    drift = np.median(jumps)
+    at = np.flatnonzero(np.abs(jumps - drift) > threshold_s) + 1
+    bounds = np.concatenate([[0], at, [offset_s.size]])
+    idx = np.arange(offset_s.size)
+    for j, k in enumerate(at):   # a handful per pass at most
+        lo, hi = max(bounds[j], k - window), min(bounds[j + 2], k + window)
+        before = offset_s[lo:k] - drift * (idx[lo:k] - k)
+        after = offset_s[k:hi] - drift * (idx[k:hi] - k)
+        out[k] = after.mean() - before.mean()
+    return out
+
+
+def quiet_stretch(obt_s: np.ndarray, offset_s: np.ndarray, window: int, threshold_s: float,
+                  keep_end: bool) -> np.ndarray:
+    """The part of a hand-over stretch free of clock shifts (a heater anomaly shifts OBT by
+    milliseconds within a minute: a step that a zero point would absorb). A step is where the
+    means of ``window`` formats before and after a format differ by more than
+    ``threshold_s`` once a straight line is removed; the stretch is cut behind it.
+
+    Parameters
+    ----------
+    obt_s, offset_s : (n,) arrays
+        OBT and emission TT - OBT of one station's side of a hand-over, in time order.
+    window : int
+        Formats averaged on each side.
+    threshold_s : float
+        Smallest step cut out, s.
+    keep_end : bool
+        True for the side before the hand-over (keep the formats after the last step), False
+        for the side after it (keep those before the first step).
+
+    Returns
+    -------
+    (n,) bool array
+        Formats kept.
+    """
+    n = offset_s.size
+    keep = np.ones(n, bool)
+    if n < 2 * window + 1:
+        return keep
+    x = obt_s - obt_s.mean()
+    resid = offset_s - np.polyval(np.polyfit(x, offset_s, 1), x)
+    c = np.concatenate([[0.0], np.cumsum(resid)])
+    k = np.arange(window, n - window + 1)
+    step = (c[k + window] - c[k]) / window - (c[k] - c[k - window]) / window
+    bad = k[np.abs(step) > threshold_s]
+    if bad.size:
+        if keep_end:
+            keep[:bad.max() + window] = False
+        else:
+            keep[bad.min() - window:] = False
+    return keep
+
+
+def handover_delay(obt_s: np.ndarray, offset_s: np.ndarray, is_second: np.ndarray,
+                   obt_handover_s: float, degree: int) -> tuple[float, float, float]:
+    """Relative station delay at a hand-over ("Delay Time Checks": "represented with a simple
+    second-order polynomial over a short stretch covering data before and after the station
+    switch. Two zero points were used in the solution, one for each station. The difference
+    of these zero points was a measure of the relative ground-station delay correction").
+
+    Parameters
+    ----------
+    obt_s : (n,) array
+        OBT of the formats of both stations, s.
+    offset_s : (n,) array
+        Emission TT - OBT computed with the reported delays only (no correction), s.
+    is_second : (n,) bool array
+        True for the formats of the station after the switch.
+    obt_handover_s : float
+        OBT of the switch, s (the polynomial's origin).
+    degree : int
+        Degree of the shared polynomial in OBT (without its constant: the zero points).
+
+    Returns
+    -------
+    relative_delay_s : float
+        Zero point of the second station minus that of the first: the delay correction of the
+        second relative to the first, s.
+    sigma_s : float
+        Its formal error from the fit's residuals, s.
+    rms_s : float
+        Residual rms, s.
+    """
+    x = (obt_s - obt_handover_s) / 1000.0           # ks: a well-conditioned design
+    columns = [np.where(is_second, 0.0, 1.0), np.where(is_second, 1.0, 0.0)]
+    columns += [x ** p for p in range(1, degree + 1)]
+    design = np.column_stack(columns)
+    coef, *_ = np.linalg.lstsq(design, offset_s, rcond=None)
+    resid = offset_s - design @ coef
+    dof = max(len(offset_s) - design.shape[1], 1)
+    s2 = float(resid @ resid) / dof
+    cov = np.linalg.inv(design.T @ design) * s2
+    sigma = float(np.sqrt(cov[0, 0] + cov[1, 1] - 2 * cov[0, 1]))
+    return float(coef[1] - coef[0]), sigma, float(np.sqrt(s2))
+
+
+# -- the stage ----------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class TimeTagConfig:
+    stations: list = option(default_station_table(),
+                            "Station table, one row per station: 'CODE lat_deg lon_deg height_m "
+                            "valid_from valid_to' (WGS84 geodetic, east positive; ISO UTC). A tag "
+                            "from a station not in it, or outside its validity, is rejected")
+    reference_stations: list = option(["ODW", "PER"],
+                                      "Stations whose reported delays are taken as correct; the "
+                                      "others are re-calibrated against them at hand-overs")
+    ephemeris_lead_s: float = option(180.0, "Hold a time tag until the ephemeris reaches this "
+                                     "far past it (or ends), s", min_value=0.0)
+    ephemeris_max_gap_s: float = option(180.0, "Ephemeris samples further apart than this are "
+                                        "a gap: tags in it are rejected, s", min_value=1.0)
+    lockin_model_span_s: float = option(7200.0, "Span of corrected emission TT - OBT in the "
+                                        "running model the lock-ins are found against, s",
+                                        min_value=60.0)
+    lockin_tolerance_s: float = option(0.2, "Largest distance from a whole second taken as a "
+                                       "lock-in; further is an outlier (flagged), s",
+                                       min_value=0.01, max_value=0.49)
+    handover_max_gap_s: float = option(120.0, "Largest gap between two stations' formats taken "
+                                       "as a hand-over, s", min_value=0.0)
+    handover_span_s: float = option(1800.0, "Stretch of each station's formats fitted at a "
+                                    "hand-over, s", min_value=60.0)
+    handover_degree: int = option(2, "Degree of the polynomial in OBT shared by both stations "
+                                  "at a hand-over", min_value=0, max_value=4)
+    handover_min_formats: int = option(12, "Fewest formats of each station for a hand-over "
+                                       "solution", min_value=3)
+    delay_jump_threshold_s: float = option(0.005, "Smallest sudden change of a station's delay "
+                                           "(format to format, or between hand-overs), s",
+                                           min_value=0.0005)
+    clock_step_threshold_s: float = option(0.002, "Smallest clock shift cut out of a "
+                                           "hand-over stretch, s", min_value=0.0002)
+    clock_step_window: int = option(6, "Formats averaged on each side when looking for clock "
+                                    "shifts in a hand-over stretch", min_value=2)
+    revision_horizon_s: float = option(86400.0, "How long corrected blocks are kept for "
+                                       "revision by a later hand-over, s", min_value=3600.0)
+
+
+@dataclasses.dataclass
+class _Record:
+    """A published TimeCorrectionBlock and what re-computing it needs."""
+
+    stamp_ns: int
+    revision: int
+    format_counter: np.ndarray
+    obt_ticks: np.ndarray
+    gst_utc_s: np.ndarray
+    reported_delay_s: np.ndarray
+    station: np.ndarray
+    lockin: np.ndarray
+    correction: np.ndarray
+    calibrated: np.ndarray
+    outlier: np.ndarray
+    offset_raw_s: np.ndarray      # emission TT - OBT with reported delays only, s
+    block: TimeCorrectionBlock | None = None
+
+
+@dataclasses.dataclass
+class DelayChange:
+    """A change of a station's delay correction found by the checks."""
+
+    station: str
+    first_format: int
+    utc_s: float
+    size_s: float
+    kind: str            # in_pass | pass_start | pass_end
+
+
+@dataclasses.dataclass
+class LockinStretch:
+    station: str
+    first_format: int
+    last_format: int
+    seconds: int
+
+
+class TimeTagStage(Stage):
+    """Time tagging of section 8.2 (see the module docstring)."""
+
+    name = "timetag"
+    inputs = (TIME_TAGS_TOPIC, EPHEMERIS_TOPIC)
+    outputs = (CORRECTED_TOPIC, DELAYS_TOPIC)
+    Config = TimeTagConfig
+
+    def __init__(self, config: TimeTagConfig, report=None):
+        super().__init__(config, report)
+        self.table = parse_station_table(list(config.stations))
+        self.references = set(config.reference_stations)
+        self.eph_t = np.empty(0)
+        self.eph_r = np.empty((0, 3))
+        self.eph_v = np.empty((0, 3))
+        self.eph_ended = False
+        self.pending: list[TimeTagBlock] = []
+        self.last_format: int | None = None
+        self.last_obt: int | None = None
+        self.model_obt = np.empty(0)      # running model of emission TT - OBT
+        self.model_y = np.empty(0)
+        self.records: list[_Record] = []
+        self.correction: dict[str, float] = {c: 0.0 for c in self.table}
+        self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
+        self.pass_station: str | None = None
+        self.pass_last: tuple[int, float] | None = None   # (format, OBT s) of the pass' last
+        self.pass_first_format = 0
+        self.pass_last_offset: float | None = None
+        self.pass_tail = np.empty(0)
+        self.pass_steps: list[tuple[int, float]] = []   # (first format, size) of this pass
+        self.pass_calibrated_start = False
+        self.handovers: list[dict] = []   # waiting for the stretch after the switch
+        self.lockins: list[LockinStretch] = []
+        self.delay_changes: list[DelayChange] = []
+        self.calibrations: list[StationDelayCalibration] = []
+        self.formats_done = 0
+        self.revisions = 0
+
+    # -- input ------------------------------------------------------------------------
+    def on_block(self, topic: str, block) -> list[Emitted]:
+        if topic == EPHEMERIS_TOPIC:
+            self._add_ephemeris(block)
+        else:
+            tags = self._screen(block)
+            if tags is not None:
+                self.pending.append(tags)
+        return self._process_ready()
+
+    def on_end(self) -> list[Emitted]:
+        self.eph_ended = True
+        out = self._process_ready()
+        for h in list(self.handovers):
+            out += self._solve_handover(h)
+        self.handovers = []
+        self._close_lockin(final=True)
+        return out
+
+    def _add_ephemeris(self, block: EphemerisBlock) -> None:
+        t = block.utc_s
+        after = self.eph_t[-1] if self.eph_t.size else -np.inf
+        keep = np.isfinite(t) & (t > np.maximum.accumulate(np.concatenate([[after], t]))[:-1])
+        keep &= np.isfinite(block.position_m).all(1) & np.isfinite(block.velocity_m_s).all(1)
+        if (~keep).any():
+            self.reject("ephemeris_not_increasing", f"{int((~keep).sum())} ephemeris sample(s) "
+                        "not after the last one taken, or not finite", int((~keep).sum()))
+        self.eph_t = np.concatenate([self.eph_t, t[keep]])
+        self.eph_r = np.vstack([self.eph_r, block.position_m[keep]])
+        self.eph_v = np.vstack([self.eph_v, block.velocity_m_s[keep]])
+
+    def _screen(self, block: TimeTagBlock) -> TimeTagBlock | None:
+        """Refuse the formats no correction can be made for, each case counted."""
+        n = len(block)
+        if n == 0:
+            return None
+        ok = np.isfinite(block.gst_utc_s) & np.isfinite(block.reported_delay_s)
+        if (~ok).any():
+            self.reject("nan_values", f"{int((~ok).sum())} format(s) with NaN/inf time tag or "
+                        "delay", int((~ok).sum()))
+        known = np.array([s in self.table for s in block.station.tolist()], bool)
+        if (ok & ~known).any():
+            codes = sorted(set(block.station[ok & ~known].tolist()))
+            self.reject("unknown_station", f"station(s) {codes} not in the station table",
+                        int((ok & ~known).sum()))
+        ok &= known
+        valid = np.zeros(n, bool)
+        for code in set(block.station[ok].tolist()):
+            s = self.table[code]
+            sel = ok & (block.station == code)
+            valid[sel] = (block.gst_utc_s[sel] >= s.valid_from_utc_s) & \
+                (block.gst_utc_s[sel] < s.valid_to_utc_s)
+        if (ok & ~valid).any():
+            self.reject("station_not_valid", "tag(s) outside the station's validity period",
+                        int((ok & ~valid).sum()))
+        ok &= valid
+        fc = block.format_counter.astype(np.int64)
+        prev = -1 if self.last_format is None else self.last_format
+        increasing = fc > np.maximum.accumulate(np.concatenate([[prev], np.where(ok, fc, -1)]))[:-1]
+        if (ok & ~increasing).any():
+            self.reject("format_repeated_or_out_of_order", f"{int((ok & ~increasing).sum())} "
+                        f"format(s) not after format {prev}", int((ok & ~increasing).sum()))
+        ok &= increasing
+        if not ok.any():
+            return None
+        tags = block.select(ok)
+        self.last_format = int(tags.format_counter[-1])
+        return tags
+
+    # -- processing -------------------------------------------------------------------
+    def _process_ready(self) -> list[Emitted]:
+        out: list[Emitted] = []
+        while self.pending:
+            block = self.pending[0]
+            need = float(block.gst_utc_s.max()) + self.config.ephemeris_lead_s
+            if not self.eph_ended and (not self.eph_t.size or self.eph_t[-1] < need):
+                break
+            self.pending.pop(0)
+            out += self._process(block)
+        return out
+
+    def _ephemeris_ok(self, utc_s: np.ndarray) -> np.ndarray:
+        """Instants inside the ephemeris and not in a gap of it (counted rejections)."""
+        t = self.eph_t
+        if t.size < 2:
+            self.reject("before_ephemeris", "no ephemeris for these tags", utc_s.size)
+            return np.zeros(utc_s.size, bool)
+        before, after = utc_s < t[0], utc_s > t[-1]
+        k = np.clip(np.searchsorted(t, utc_s, side="right") - 1, 0, t.size - 2)
+        gap = ~before & ~after & ((t[k + 1] - t[k]) > self.config.ephemeris_max_gap_s)
+        for reason, mask in (("before_ephemeris", before), ("after_ephemeris", after),
+                             ("ephemeris_gap", gap)):
+            if mask.any():
+                self.reject(reason, f"{int(mask.sum())} tag(s) {reason.replace('_', ' ')}",
+                            int(mask.sum()))
+        return ~(before | after | gap)
+
+    def _geometry(self, gst, reported, correction, lockin, stations):
+        itrs = np.array([self.table[s].itrs_m for s in stations.tolist()])
+        recv = gst - reported - correction - lockin
+        lt, sat, antenna = light_time_s(recv, itrs, self.eph_t, self.eph_r, self.eph_v)
+        utc = emission_utc_s(gst, reported, correction, lockin, lt)
+        return utc, lt, below_horizon(sat, antenna)
+
+    def _process(self, block: TimeTagBlock) -> list[Emitted]:
+        out: list[Emitted] = []
+        ok = self._ephemeris_ok(block.gst_utc_s - block.reported_delay_s - 0.1)
+        if not ok.any():
+            return out
+        b = block.select(ok)
+        fc = b.format_counter.astype(np.int64)
+        obt = b.obt_ticks.astype(np.int64)
+        # an OBT counter reset: OBT goes back while formats go on; the model restarts there
+        prev_obt = -1 if self.last_obt is None else self.last_obt
+        back = obt < np.concatenate([[prev_obt], obt[:-1]])
+        if back.any():
+            self.reject("obt_counter_reset", f"OBT went back at format {int(fc[back][0])}: "
+                        "the running model restarts there", int(back.sum()))
+        segments = np.split(np.arange(fc.size), np.flatnonzero(back))
+        records = []
+        for idx in segments:
+            if idx.size == 0:
+                continue
+            if back[idx[0]]:
+                self.model_obt, self.model_y = np.empty(0), np.empty(0)
+                self._close_pass()
+            records.append(self._process_segment(b.select(idx)))
+        self.last_obt = int(obt[-1])
+        rec = records[0] if len(records) == 1 else self._merge(records)
+        self.records.append(rec)
+        self._trim()
+        out.append((CORRECTED_TOPIC, self._publish(rec)))
+        out += self._handovers_ready()
+        return out
+
+    @staticmethod
+    def _merge(records: list[_Record]) -> _Record:
+        fields = {f.name: np.concatenate([getattr(r, f.name) for r in records])
+                  for f in dataclasses.fields(_Record)
+                  if f.name not in ("stamp_ns", "revision", "block")}
+        return _Record(stamp_ns=0, revision=0, **fields)
+
+    def _process_segment(self, b: TimeTagBlock) -> _Record:
+        cfg = self.config
+        fc = b.format_counter.astype(np.int64)
+        obt_s = b.obt_ticks.astype(np.float64) / OBT_TICK_HZ
+        stations = b.station
+        corr0 = np.array([self.correction[s] for s in stations.tolist()])
+        zero = np.zeros(fc.size)
+        utc0, _, _ = self._geometry(b.gst_utc_s, b.reported_delay_s, corr0, zero, stations)
+        y0 = emission_tt_s(utc0) - obt_s + corr0      # reported delays only
+        # lock-ins against the running model (from the data before this block)
+        pred = self._predict(obt_s, y0 - corr0)
+        lockin, outlier = lockin_seconds_from_model(y0 - corr0, pred, cfg.lockin_tolerance_s)
+        offset_raw = y0 - lockin                       # reported delays only, lock-ins removed
+        # passes, in-pass delay steps and hand-overs, in format order (a few per block)
+        correction = np.empty(fc.size)
+        calibrated = np.empty(fc.size, bool)
+        change = np.flatnonzero(stations[1:] != stations[:-1]) + 1
+        for lo, hi in zip(np.concatenate([[0], change]), np.concatenate([change, [fc.size]])):
+            code = str(stations[lo])
+            if code != self.pass_station:
+                self._start_pass(code, int(fc[lo]), float(obt_s[lo]))
+            seg = slice(lo, hi)
+            use = ~outlier[seg]
+            series = offset_raw[seg]
+            steps = np.zeros(hi - lo)
+            if code not in self.references:
+                head = self.pass_tail
+                s = delay_steps(np.concatenate([head, series[use]]), cfg.delay_jump_threshold_s,
+                                cfg.clock_step_window)
+                steps[np.flatnonzero(use)] = s[len(head):]
+                for k in np.flatnonzero(steps):
+                    f = int(fc[lo + k])
+                    self.pass_steps.append((f, float(steps[k])))
+                    self.delay_changes.append(DelayChange(code, f, float(utc0[lo + k]),
+                                                          float(steps[k]), "in_pass"))
+            correction[seg] = self.correction[code] + np.cumsum(steps)
+            self.correction[code] = float(correction[hi - 1])
+            calibrated[seg] = self.calibrated[code]
+            if use.any():
+                self.pass_last_offset = float(series[use][-1])
+                # the pass' last formats, on the current delay (for sizing the next jump)
+                tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
+                self.pass_tail = np.concatenate([self.pass_tail, tail])[-cfg.clock_step_window:]
+            self.pass_last = (int(fc[hi - 1]), float(obt_s[hi - 1]))
+        # the final geometry with the lock-ins and corrections found
+        utc, lt, low = self._geometry(b.gst_utc_s, b.reported_delay_s, correction, lockin,
+                                      stations)
+        self._update_model(obt_s[~outlier], (emission_tt_s(utc) - obt_s)[~outlier])
+        self._note_lockins(fc, stations, lockin)
+        self.formats_done += fc.size
+        return _Record(stamp_ns=0, revision=0, format_counter=b.format_counter,
+                       obt_ticks=b.obt_ticks, gst_utc_s=b.gst_utc_s,
+                       reported_delay_s=b.reported_delay_s, station=stations,
+                       lockin=lockin.astype(np.int8), correction=correction,
+                       calibrated=calibrated, outlier=outlier, offset_raw_s=offset_raw)
+
+    def _predict(self, obt_s: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The running model (a straight line through the corrected offsets of the last
+        ``lockin_model_span_s``) at ``obt_s``; with no history, the block's first format."""
+        if self.model_obt.size < 3:
+            ref = self.model_y[-1] if self.model_y.size else y[0]
+            return np.full(obt_s.size, ref)
+        x0 = self.model_obt[-1]
+        coef = np.polyfit(self.model_obt - x0, self.model_y, 1)
+        return np.polyval(coef, obt_s - x0)
+
+    def _update_model(self, obt_s: np.ndarray, y: np.ndarray) -> None:
+        self.model_obt = np.concatenate([self.model_obt, obt_s])
+        self.model_y = np.concatenate([self.model_y, y])
+        keep = self.model_obt >= self.model_obt[-1] - self.config.lockin_model_span_s \
+            if self.model_obt.size else slice(None)
+        self.model_obt, self.model_y = self.model_obt[keep], self.model_y[keep]
+
+    # -- lock-in stretches ------------------------------------------------------------
+    def _note_lockins(self, fc, stations, lockin) -> None:
+        """Stretches of consecutive formats of one station with one non-zero lock-in."""
+        brk = np.flatnonzero((lockin[1:] != lockin[:-1]) | (stations[1:] != stations[:-1])) + 1
+        for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [fc.size]])):
+            n, code = int(lockin[lo]), str(stations[lo])
+            last = self.lockins[-1] if self.lockins else None
+            open_ = getattr(self, "_lockin_open", False)
+            if n != 0 and open_ and last.station == code and last.seconds == n:
+                last.last_format = int(fc[hi - 1])
+            elif n != 0:
+                self.lockins.append(LockinStretch(code, int(fc[lo]), int(fc[hi - 1]), n))
+                self._lockin_open = True
+            else:
+                self._lockin_open = False
+
+    def _close_lockin(self, final: bool = False) -> None:
+        self._lockin_open = False
+
+    def lockins_per_station(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for s in self.lockins:
+            out[s.station] = out.get(s.station, 0) + 1
+        return out
+
+    # -- passes and hand-overs ----------------------------------------------------------
+    def _close_pass(self) -> None:
+        self.pass_station = None
+        self.pass_last_offset = None
+        self.pass_tail = np.empty(0)
+        self.pass_steps = []
+        self._lockin_open = False
+
+    def _start_pass(self, code: str, first_format: int, obt_s: float) -> None:
+        previous = self.pass_station
+        last = self.pass_last if previous else None
+        if previous is not None and last is not None and \
+                obt_s - last[1] <= self.config.handover_max_gap_s:
+            self.handovers.append({"from": previous, "to": code, "last_from": last[0],
+                                   "first_to": first_format, "obt_s": 0.5 * (obt_s + last[1]),
+                                   "from_start": self.pass_first_format,
+                                   "from_steps": list(self.pass_steps),
+                                   "from_calibrated_start": self.pass_calibrated_start,
+                                   "to_end": None})
+        for h in self.handovers:   # the previous pass of a pending hand-over's second station ends
+            if h["to"] == previous and h["to_end"] is None:
+                h["to_end"] = last[0] if last else first_format - 1
+        self.pass_station = code
+        self.pass_first_format = first_format
+        self.pass_last_offset = None
+        self.pass_tail = np.empty(0)
+        self.pass_steps = []
+        self.pass_calibrated_start = self.calibrated[code]
+        self._lockin_open = False
+
+    def _handovers_ready(self) -> list[Emitted]:
+        out: list[Emitted] = []
+        if not self.records:
+            return out
+        last_obt = float(self.records[-1].obt_ticks[-1]) / OBT_TICK_HZ
+        for h in list(self.handovers):
+            if h["to_end"] is not None or last_obt >= h["obt_s"] + self.config.handover_span_s:
+                self.handovers.remove(h)
+                out += self._solve_handover(h)
+        return out
+
+    def _gather(self, code: str, f0: int, f1: int):
+        """(format, obt_s, offset_raw, lockin-free) of station ``code`` in formats [f0, f1]."""
+        parts = []
+        for rec in self.records:
+            if rec.format_counter[-1] < f0 or rec.format_counter[0] > f1:
+                continue
+            sel = (rec.station == code) & (rec.format_counter >= f0) & \
+                (rec.format_counter <= f1) & ~rec.outlier
+            if sel.any():
+                parts.append((rec.format_counter[sel].astype(np.int64),
+                              rec.obt_ticks[sel].astype(np.float64) / OBT_TICK_HZ,
+                              rec.offset_raw_s[sel]))
+        if not parts:
+            return np.empty(0, np.int64), np.empty(0), np.empty(0)
+        return tuple(np.concatenate(p) for p in zip(*parts))
+
+    def _solve_handover(self, h: dict) -> list[Emitted]:
+        cfg = self.config
+        a, b = h["from"], h["to"]
+        span_formats = int(cfg.handover_span_s * OBT_TICK_HZ / 2_457_600) + 1
+        # side A: after its last in-pass step; side B: up to its first one
+        a_from = max([h["from_start"]] + [f for f, _ in h["from_steps"]]
+                     + [h["last_from"] - span_formats])
+        fa, ta, ya = self._gather(a, a_from, h["last_from"])
+        to_end = h["to_end"] if h["to_end"] is not None else h["first_to"] + span_formats
+        b_steps = [c.first_format for c in self.delay_changes
+                   if c.station == b and c.kind == "in_pass" and h["first_to"] < c.first_format <= to_end]
+        b_to = min([to_end, h["first_to"] + span_formats] + [f - 1 for f in b_steps])
+        fb, tb, yb = self._gather(b, h["first_to"], b_to)
+        ta_s, tb_s = h["obt_s"] - cfg.handover_span_s, h["obt_s"] + cfg.handover_span_s
+        ka, kb = ta >= ta_s, tb <= tb_s
+        fa, ta, ya, fb, tb, yb = fa[ka], ta[ka], ya[ka], fb[kb], tb[kb], yb[kb]
+        # cut clock shifts (heater anomalies) out of each side
+        qa = quiet_stretch(ta, ya, cfg.clock_step_window, cfg.clock_step_threshold_s, True)
+        qb = quiet_stretch(tb, yb, cfg.clock_step_window, cfg.clock_step_threshold_s, False)
+        ta, ya, tb, yb = ta[qa], ya[qa], tb[qb], yb[qb]
+        if ta.size < cfg.handover_min_formats or tb.size < cfg.handover_min_formats:
+            self.reject("handover_too_short", f"hand-over {a}->{b} at format {h['first_to']}: "
+                        f"{ta.size}+{tb.size} formats", 1)
+            return []
+        self._debug = (ta.size, tb.size, int(qa.size), int(qb.size))
+        rel, sigma, _ = handover_delay(np.concatenate([ta, tb]), np.concatenate([ya, yb]),
+                                       np.concatenate([np.zeros(ta.size, bool),
+                                                       np.ones(tb.size, bool)]),
+                                       h["obt_s"], cfg.handover_degree)
+        # the station calibrated: the non-reference one (B, unless only A is)
+        utc_h = self._utc_of_format(h["first_to"])
+        end_utc = self._utc_of_format(int(fb[-1]))
+        if b in self.references and a not in self.references:
+            ref, station, value = b, a, -rel
+        else:
+            ref, station, value = a, b, rel
+        cal = StationDelayCalibration(stamp_utc_ns=stamp_ns(end_utc), reference_station=ref,
+                                      station=station, utc_s=utc_h, relative_delay_s=value,
+                                      sigma_s=sigma, n_samples=int(ta.size + tb.size))
+        self.calibrations.append(cal)
+        out: list[Emitted] = [(DELAYS_TOPIC, cal)]
+        out += self._recalibrate(h, a, b, rel, sigma)
+        return out
+
+    def _utc_of_format(self, f: int) -> float:
+        for rec in reversed(self.records):
+            k = np.searchsorted(rec.format_counter, f)
+            if k < len(rec.format_counter) and rec.format_counter[k] == f and rec.block is not None:
+                return float(rec.block.utc_emit_s[k])
+        return float(self.records[-1].block.utc_emit_s[-1])
+
+    def _applied(self, code: str, f: int) -> tuple[float, bool]:
+        for rec in reversed(self.records):
+            sel = np.flatnonzero((rec.station == code) & (rec.format_counter <= f))
+            if sel.size:
+                return float(rec.correction[sel[-1]]), bool(rec.calibrated[sel[-1]])
+        return self.correction[code], self.calibrated[code]
+
+    def _recalibrate(self, h, a, b, rel, sigma) -> list[Emitted]:
+        """Station re-calibration ("Delay Time Checks": Goldstone "re-calibrated ... relative to
+        the much more reliable Odenwald and Perth timings"): the non-reference station's
+        correction is set from the hand-over; where that differs from what was applied, the
+        formats it concerns are corrected and their blocks published again."""
+        tol = max(3.0 * sigma, 1e-6)
+        if b not in self.references:
+            # start of B's pass: B's correction = A's (at the switch) + relative delay
+            corr_a, cal_a = self._applied(a, h["last_from"])
+            corr_b, _ = self._applied(b, h["first_to"])
+            delta = corr_a + rel - corr_b
+            f1 = h["to_end"] if h["to_end"] is not None else None
+            if not cal_a:
+                return []   # A's own delay is not known: B keeps its own (published all the same)
+            was_calibrated = self._applied(b, h["first_to"])[1]
+            if abs(delta) > tol or not was_calibrated:
+                if abs(delta) > self.config.delay_jump_threshold_s and was_calibrated:
+                    self.delay_changes.append(DelayChange(b, h["first_to"],
+                                                          self._utc_of_format(h["first_to"]),
+                                                          float(delta), "pass_start"))
+                return self._revise(b, h["first_to"], f1, delta, True)
+            return []
+        if a not in self.references:
+            # end of A's pass: A's correction = B's - relative delay
+            corr_b, cal_b = self._applied(b, h["first_to"])
+            corr_a, _ = self._applied(a, h["last_from"])
+            delta = corr_b - rel - corr_a
+            if abs(delta) <= tol and h["from_calibrated_start"]:
+                return []
+            anchor = h["from_start"] if not h["from_calibrated_start"] else \
+                max([h["from_start"]] + [f for f, _ in h["from_steps"]])
+            if abs(delta) > self.config.delay_jump_threshold_s:
+                # an in-pass step the hand-over contradicts was a clock shift, not a delay
+                match = [(f, s) for f, s in h["from_steps"]
+                         if abs(s + delta) < self.config.delay_jump_threshold_s]
+                if match and h["from_calibrated_start"]:
+                    anchor = match[-1][0]
+                    self.delay_changes = [c for c in self.delay_changes
+                                          if not (c.station == a and c.first_format == anchor
+                                                  and c.kind == "in_pass")]
+                elif h["from_calibrated_start"]:
+                    self.delay_changes.append(DelayChange(a, anchor, self._utc_of_format(anchor),
+                                                          float(delta), "pass_end"))
+            return self._revise(a, anchor, h["last_from"], delta, cal_b)
+        return []
+
+    def _revise(self, code: str, f0: int, f1: int | None, delta: float,
+                calibrated: bool) -> list[Emitted]:
+        """Add ``delta`` to the correction of station ``code`` in formats [f0, f1] (f1 None:
+        from f0 on, and the station's running correction), re-publishing the blocks touched."""
+        out: list[Emitted] = []
+        if f1 is None or f1 >= (self.last_format or 0):
+            self.correction[code] += delta
+            self.calibrated[code] = calibrated or self.calibrated[code]
+        for rec in self.records:
+            hi = np.inf if f1 is None else f1
+            sel = (rec.station == code) & (rec.format_counter >= f0) & (rec.format_counter <= hi)
+            if not sel.any():
+                continue
+            rec.correction = np.where(sel, rec.correction + delta, rec.correction)
+            rec.calibrated = np.where(sel, calibrated, rec.calibrated)
+            rec.revision += 1
+            self.revisions += 1
+            out.append((CORRECTED_TOPIC, self._publish(rec)))
+        return out
+
+    # -- output -----------------------------------------------------------------------
+    def _publish(self, rec: _Record) -> TimeCorrectionBlock:
+        utc, lt, low = self._geometry(rec.gst_utc_s, rec.reported_delay_s, rec.correction,
+                                      rec.lockin.astype(float), rec.station)
+        flags = (np.where(low, FLAG_BELOW_HORIZON, 0) | np.where(rec.outlier,
+                                                                 FLAG_REJECTED_OUTLIER, 0)
+                 | np.where(rec.calibrated, 0, FLAG_DELAY_UNCALIBRATED)).astype(np.uint8)
+        if rec.revision == 0:
+            rec.stamp_ns = stamp_ns(float(utc[-1]))
+        rec.block = TimeCorrectionBlock(
+            stamp_utc_ns=rec.stamp_ns, format_counter=rec.format_counter,
+            obt_ticks=rec.obt_ticks, utc_emit_s=utc, tt_s=emission_tt_s(utc), light_time_s=lt,
+            delay_correction_s=rec.correction.copy(), lockin_seconds=rec.lockin,
+            station=rec.station, flags=flags, revision=rec.revision)
+        return rec.block
+
+    def _trim(self) -> None:
+        """Bounded memory: corrected blocks and ephemeris older than the revision horizon."""
+        if not self.records:
+            return
+        newest = float(self.records[-1].gst_utc_s[-1])
+        horizon = newest - self.config.revision_horizon_s
+        while len(self.records) > 1 and float(self.records[0].gst_utc_s[-1]) < horizon:
+            self.records.pop(0)
+        oldest = float(self.records[0].gst_utc_s[0]) - 2 * self.config.ephemeris_max_gap_s
+        if self.pending:
+            oldest = min(oldest, float(self.pending[0].gst_utc_s[0]) - 600.0)
+        k = max(int(np.searchsorted(self.eph_t, oldest)) - 2, 0)
+        if k > 0:
+            self.eph_t, self.eph_r, self.eph_v = self.eph_t[k:], self.eph_r[k:], self.eph_v[k:]
+
+    def status(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"formats": self.formats_done, "revisions": self.revisions,
+                               "held_blocks": len(self.pending),
+                               "handovers_solved": len(self.calibrations),
+                               "delay_changes": len(self.delay_changes)}
+        for code, n in sorted(self.lockins_per_station().items()):
+            out[f"lockins.{code}"] = n
+        return out
