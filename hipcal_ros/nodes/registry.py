@@ -5,4 +5,5 @@ NODES: dict[str, str] = {
     "replay": "hipcal_ros.nodes.replay:ReplayNode",
     "recorder": "hipcal_ros.nodes.recorder:RecorderNode",
     "orbit": "hipcal_ros.nodes.orbit:OrbitNode",
+    "timetag": "hipcal_ros.nodes.timetag:TimeTagNode",
 }
