@@ -1,0 +1,238 @@
+"""The time tagging stage on the stress scenario against the simulator's truth (no DDS):
+every lock-in stretch exact, relative delays at hand-overs, Goldstone's jumps, emission UTC;
+then each kind of bad input, counted and survived."""
+import dataclasses
+import pathlib
+
+import numpy as np
+import pytest
+
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.base import config_from
+from hipcal_ros.estimators.time_tagging import (CORRECTED_TOPIC, DELAYS_TOPIC, EPHEMERIS_TOPIC,
+                                                FLAG_DELAY_UNCALIBRATED, TIME_TAGS_TOPIC,
+                                                TimeTagConfig, TimeTagStage,
+                                                default_station_table)
+from hipcal_ros.sim.run import simulate
+from hipcal_ros.sim.truth_reader import load_truth
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
+DAYS = 1.5   # every time-tagging case of the stress scenario falls in its first 1.4 days
+
+
+def stress_station_table():
+    """The station table as the ground knew it for the stress run: its scenario brings
+    Goldstone forward to 1989-08-08 (a calendar override)."""
+    return [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00")
+            for r in default_station_table()]
+
+
+def read_blocks(run):
+    return [(raw.topic, to_block(msg)) for raw, msg in BagReader(run / "raw").decoded(
+        [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC])]
+
+
+def run_stage(blocks, **params):
+    rejected = {}
+    stage = TimeTagStage(config_from(TimeTagConfig, {"stations": stress_station_table(),
+                                                     **params}),
+                         report=lambda reason, detail, n: rejected.__setitem__(
+                             reason, rejected.get(reason, 0) + n))
+    out = []
+    for topic, block in blocks:
+        out += stage.on_block(topic, block)
+    out += stage.on_end()
+    return stage, out, rejected
+
+
+def latest_per_format(out):
+    """format -> (row fields) of the latest revision published for it."""
+    latest = {}
+    for topic, b in out:
+        if topic != CORRECTED_TOPIC:
+            continue
+        for i, f in enumerate(b.format_counter.tolist()):
+            if f not in latest or latest[f]["revision"] <= b.revision:
+                latest[f] = {"utc": b.utc_emit_s[i], "corr": b.delay_correction_s[i],
+                             "lockin": int(b.lockin_seconds[i]), "flags": int(b.flags[i]),
+                             "lt": b.light_time_s[i], "tt": b.tt_s[i], "revision": b.revision,
+                             "station": str(b.station[i])}
+    return latest
+
+
+@pytest.fixture(scope="module")
+def stress(tmp_path_factory):
+    run = tmp_path_factory.mktemp("timetag") / "stress"
+    simulate(run, DAYS, 1, scenario_path=STRESS, progress=False)
+    blocks = read_blocks(run)
+    stage, out, rejected = run_stage(blocks)
+    return {"run": run, "truth": load_truth(run), "blocks": blocks, "stage": stage, "out": out,
+            "rejected": rejected}
+
+
+def test_every_lockin_stretch_found_exactly_and_no_false_one(stress):
+    truth = stress["truth"].time_tagging
+    found = [(s.station, s.first_format, s.last_format, s.seconds) for s in stress["stage"].lockins]
+    expected = [(s.station, s.first_format, s.last_format, s.lockin_seconds) for s in truth.lockins]
+    assert sorted(s for *_, s in expected) == [-2, -1, 1, 2]   # each size is in the run
+    assert found == expected
+    assert [(lo, hi) for _, lo, hi, _ in expected] == TRUE_LOCKINS
+    latest = latest_per_format(stress["out"])
+    fc = np.array(sorted(latest))
+    got = np.array([latest[f]["lockin"] for f in fc])
+    np.testing.assert_array_equal(got, truth.lockin_seconds[np.searchsorted(truth.format_counter, fc)])
+    per_station = stress["stage"].status()
+    assert {k: v for k, v in per_station.items() if k.startswith("lockins.")} == \
+        {"lockins.GDS": 1, "lockins.PER": 2, "lockins.KRU": 1}
+    assert stress["rejected"] == {}
+
+
+def test_relative_delays_at_hand_overs_within_3_sigma_of_truth(stress):
+    truth = stress["truth"].time_tagging
+    cals = [b for t, b in stress["out"] if t == DELAYS_TOPIC]
+    assert len(cals) == 3     # the three hand-overs of the run (the other changes are after gaps)
+    full = 2 * 0.95 * 1800 / (2_457_600 / 230_400)   # both sides a whole handover_span_s
+    for c in cals:
+        # the hand-over instant is the new station's first format; truth is looked up just after
+        true = truth.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
+        assert abs(c.relative_delay_s - true) <= 3 * c.sigma_s, (c, true)
+        print(f"{c.reference_station}->{c.station}: {c.relative_delay_s * 1e3:+.4f} ms, truth "
+              f"{true * 1e3:+.4f}, sigma {c.sigma_s * 1e6:.1f} us, n {c.n_samples}")
+        if c.n_samples >= full:
+            assert c.sigma_s <= 50e-6
+        else:   # one side cut short by a delay jump or clock shift just before the switch
+            assert c.sigma_s <= 100e-6
+    assert sum(c.n_samples >= full for c in cals) >= 1
+
+
+def test_goldstone_jumps_inside_a_pass_located_and_sized(stress):
+    truth = stress["truth"].time_tagging
+    gds = [s for s in truth.segments if s.station == "GDS"]
+    inside = [(b.first_format, b.delay_correction_s - a.delay_correction_s)
+              for a, b in zip(gds, gds[1:])
+              if b.first_format == a.last_format + 1 and b.delay_correction_s != a.delay_correction_s]
+    assert len(inside) == 2
+    changes = [c for c in stress["stage"].delay_changes if c.station == "GDS"]
+    assert len(changes) == len(inside)            # no false one
+    for (first, size), c in zip(inside, changes):
+        assert c.first_format == first            # to the format, well within one pass
+        assert abs(c.size_s - size) <= 1e-3
+    assert not [c for c in stress["stage"].delay_changes if c.station != "GDS"]
+
+
+def test_emission_utc_within_3x_tag_noise_where_the_delays_are_calibrated(stress):
+    truth = stress["truth"]
+    tt = truth.time_tagging
+    noise = truth.scenario["ground"]["tag_noise_s"]
+    latest = latest_per_format(stress["out"])
+    fc = np.array(sorted(latest))
+    k = np.searchsorted(tt.format_counter, fc)
+    assert np.array_equal(tt.format_counter[k], fc) and tt.tagged[k].all()
+    utc = np.array([latest[f]["utc"] for f in fc])
+    calibrated = np.array([latest[f]["flags"] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
+    error = utc - tt.utc_emit_s[k]
+    rms = np.sqrt(np.mean(error[calibrated] ** 2))
+    print(f"emission UTC: rms {rms * 1e3:.3f} ms on {calibrated.sum()} calibrated formats "
+          f"(tag noise {noise * 1e3:.1f} ms); percentiles 50/90/99 of |error| "
+          f"{np.percentile(np.abs(error[calibrated]), [50, 90, 99]) * 1e3} ms")
+    assert rms <= 3 * noise
+    assert calibrated.sum() > 0.5 * calibrated.size
+    # light time against the simulator's (emission-side, exact orbit) to 0.5 us
+    lt = np.array([latest[f]["lt"] for f in fc])
+    assert np.abs(lt - tt.light_time_s[k]).max() < 0.5e-6
+    # what is left uncalibrated is what no hand-over ties to a reference station: Goldstone's
+    # first pass (handed over to Kourou only) and Kourou (never handed over to ODW/PER here)
+    stations = np.array([latest[f]["station"] for f in fc])
+    assert set(stations[~calibrated]) <= {"GDS", "KRU"}
+    assert (stations[calibrated] == "GDS").sum() > 0    # Goldstone's second pass is
+
+
+def test_a_revised_correction_is_published_again_with_the_same_formats(stress):
+    blocks = [b for t, b in stress["out"] if t == CORRECTED_TOPIC]
+    first = {tuple(b.format_counter.tolist()): b for b in blocks if b.revision == 0}
+    revised = [b for b in blocks if b.revision > 0]
+    assert revised
+    for b in revised:
+        original = first[tuple(b.format_counter.tolist())]
+        assert b.stamp_utc_ns == original.stamp_utc_ns
+        assert not np.array_equal(b.delay_correction_s, original.delay_correction_s)
+    inputs = [b for t, b in stress["blocks"] if t == TIME_TAGS_TOPIC]
+    assert len(first) == len(inputs)       # one corrected block per input block
+
+
+def test_results_do_not_depend_on_how_the_two_inputs_interleave(stress):
+    tags = [x for x in stress["blocks"] if x[0] == TIME_TAGS_TOPIC]
+    eph = [x for x in stress["blocks"] if x[0] == EPHEMERIS_TOPIC]
+    _, out, _ = run_stage(eph + tags)      # the whole ephemeris first
+    _, out2, _ = run_stage(tags + eph)     # every tag held until the ephemeris comes
+
+    def plain(o):
+        return [(t, {f.name: (v.tolist() if isinstance(v, np.ndarray) else v)
+                     for f in dataclasses.fields(b) for v in [getattr(b, f.name)]})
+                for t, b in o]
+    assert plain(out) == plain(stress["out"]) == plain(out2)
+
+
+# -- bad input ----------------------------------------------------------------------------
+
+#: the stress run's lock-in stretches (first, last format), as its truth lists them (checked
+#: against load_truth in the first test of this module)
+TRUE_LOCKINS = [(407076, 407750), (408759, 409265), (412994, 413077), (415884, 416171)]
+
+
+@pytest.fixture(scope="module")
+def first_hours(stress):
+    """The first ~8 hours: tags and ephemeris blocks."""
+    tags = [b for t, b in stress["blocks"] if t == TIME_TAGS_TOPIC][:80]
+    eph = [b for t, b in stress["blocks"] if t == EPHEMERIS_TOPIC][:12]
+    return tags, eph
+
+
+def test_bad_input_is_counted_and_never_stops_the_stage(first_hours):
+    tags, eph = first_hours
+    t = [dataclasses.replace(b) for b in tags]
+    # unknown station; NaN in a tag; a repeated block; formats out of order
+    t[5] = dataclasses.replace(t[5], station=np.array(["XYZ"] * len(t[5])))
+    gst = t[8].gst_utc_s.copy()
+    gst[3] = np.nan
+    t[8] = dataclasses.replace(t[8], gst_utc_s=gst)
+    t.insert(12, tags[11])
+    t.insert(20, tags[15])
+    # an ephemeris gap (two blocks missing) and the first tags before the ephemeris starts
+    e = list(eph)
+    first_eph = e[0]
+    e[0] = first_eph.select(slice(3, None))
+    del e[4:6]
+    blocks = [(EPHEMERIS_TOPIC, b) for b in e] + [(TIME_TAGS_TOPIC, b) for b in t]
+    stage, out, rejected = run_stage(blocks)
+    assert rejected["unknown_station"] == len(tags[5])
+    assert rejected["nan_values"] == 1
+    assert rejected["format_repeated_or_out_of_order"] == len(tags[11]) + len(tags[15])
+    assert rejected["before_ephemeris"] > 0
+    assert rejected["ephemeris_gap"] > 0
+    corrected = [b for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0]
+    done = sum(len(b) for b in corrected)
+    assert done == sum(len(b) for b in tags) - sum(rejected[k] for k in rejected
+                                                  if k != "format_repeated_or_out_of_order")
+    # the real lock-ins are still found (from their first format that was not refused) ...
+    published = np.concatenate([b.format_counter for b in corrected]).astype(np.int64)
+    truth = [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= published.max()]
+    expected = [(int(published[published >= lo].min()), hi) for lo, hi in truth]
+    assert [(s.first_format, s.last_format) for s in stage.lockins] == expected
+
+
+def test_an_obt_counter_reset_restarts_the_model_without_false_lockins(first_hours):
+    tags, eph = first_hours
+    reset = 2_457_600 * 400_000
+    t = [b if i < 40 else dataclasses.replace(b, obt_ticks=b.obt_ticks - np.uint64(reset))
+         for i, b in enumerate(tags)]
+    stage, out, rejected = run_stage([(EPHEMERIS_TOPIC, b) for b in eph]
+                                     + [(TIME_TAGS_TOPIC, b) for b in t])
+    assert rejected == {"obt_counter_reset": 1}
+    last = max(int(b.format_counter[-1]) for b in tags)
+    assert [(s.first_format, s.last_format) for s in stage.lockins] == \
+        [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= last]
+    assert sum(len(b) for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0) == \
+        sum(len(b) for b in tags)
