@@ -457,6 +457,7 @@ class TimeTagStage(Stage):
         self.calibrations: list[StationDelayCalibration] = []
         self.formats_done = 0
         self.revisions = 0
+        self.last_stamp_ns = -1     # stamp of the last corrected block published
 
     # -- input ------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -886,8 +887,14 @@ class TimeTagStage(Stage):
         flags = (np.where(low, FLAG_BELOW_HORIZON, 0) | np.where(rec.outlier,
                                                                  FLAG_REJECTED_OUTLIER, 0)
                  | np.where(rec.calibrated, 0, FLAG_DELAY_UNCALIBRATED)).astype(np.uint8)
-        if rec.revision == 0:
-            rec.stamp_ns = stamp_ns(float(utc[-1]))
+        # the stamp is where the solution's data ends: a first publication's own last format;
+        # a revision's, the data that revised it (the newest block processed), one ns further
+        # per block so that stamps increase in publication order (a bag in log-time order
+        # then reads as it was published)
+        own = stamp_ns(float(utc[-1]))
+        rec.stamp_ns = own if rec.revision == 0 else self.last_stamp_ns + 1
+        rec.stamp_ns = max(rec.stamp_ns, self.last_stamp_ns + 1)
+        self.last_stamp_ns = rec.stamp_ns
         rec.block = TimeCorrectionBlock(
             stamp_utc_ns=rec.stamp_ns, format_counter=rec.format_counter,
             obt_ticks=rec.obt_ticks, utc_emit_s=utc, tt_s=emission_tt_s(utc), light_time_s=lt,

@@ -156,8 +156,10 @@ def test_a_revised_correction_is_published_again_with_the_same_formats(stress):
     assert revised
     for b in revised:
         original = first[tuple(b.format_counter.tolist())]
-        assert b.stamp_utc_ns == original.stamp_utc_ns
+        assert b.stamp_utc_ns > original.stamp_utc_ns   # stamped where the revising data end
         assert not np.array_equal(b.delay_correction_s, original.delay_correction_s)
+    stamps = [b.stamp_utc_ns for b in blocks]
+    assert stamps == sorted(set(stamps))     # increasing in publication order
     inputs = [b for t, b in stress["blocks"] if t == TIME_TAGS_TOPIC]
     assert len(first) == len(inputs)       # one corrected block per input block
 

@@ -1,0 +1,141 @@
+"""The timetag node over real DDS (``hipcal reprocess --node orbit --node timetag``) on a
+stress-scenario bag written by another tool (rosbags, only the contract's fields), against the
+simulator's truth and against ``hipcal solve`` on the simulator's own bag."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from helpers.rosproc import REPO, finish, popen
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.time_tagging import default_station_table
+from hipcal_ros.sim.run import simulate
+from hipcal_ros.sim.truth_reader import load_truth
+
+STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
+
+#: CONTRACT.md's definitions, nothing more (a user's own bag)
+CONTRACT = {
+    "hipcal_msgs/msg/TimeTagBlock": """std_msgs/Header header
+uint64[] format_counter
+uint64[] obt_ticks
+float64[] gst_utc_s
+float64[] reported_delay_s
+string[] station
+""",
+    "hipcal_msgs/msg/EphemerisBlock": """std_msgs/Header header
+float64[] utc_s
+float64[] x_m
+float64[] y_m
+float64[] z_m
+float64[] vx_m_s
+float64[] vy_m_s
+float64[] vz_m_s
+""",
+}
+TOPICS = {"/hipparcos/tm/time_tags": "hipcal_msgs/msg/TimeTagBlock",
+          "/hipparcos/orbit/ephemeris": "hipcal_msgs/msg/EphemerisBlock"}
+
+
+def write_rosbags_copy(raw, bag):
+    """The time tags and ephemeris of ``raw`` rewritten by rosbags from the contract's text."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name, text in CONTRACT.items():
+        store.register(get_types_from_msg(text, name))
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {t: writer.add_connection(t, ty, typestore=store) for t, ty in TOPICS.items()}
+        for item, msg in BagReader(raw).decoded(list(TOPICS)):
+            block = to_block(msg)
+            cls = store.types[TOPICS[item.topic]]
+            fields = {n: (np.asarray(getattr(block, n)).tolist() if n == "station"
+                          else np.asarray(getattr(block, n)))
+                      for n in cls.__dataclass_fields__ if n not in ("header", "__msgtype__")}
+            sec, nsec = divmod(block.stamp_utc_ns, 1_000_000_000)
+            out = cls(header=Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=""), **fields)
+            writer.write(conns[item.topic], item.log_time_ns,
+                         store.serialize_cdr(out, conns[item.topic].msgtype))
+
+
+def run(*args, timeout=240):
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, timeout)
+    assert code == 0, log
+    return log
+
+
+def messages(out):
+    by_topic = {}
+    with AnyReader([out]) as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
+        for conn, _, raw in reader.messages(connections=wanted):
+            by_topic.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return by_topic
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("timetag_dds")
+    sim = root / "sim"
+    simulate(sim, 1.5, 2, scenario_path=STRESS, progress=False)
+    copy = root / "rosbags_copy"
+    write_rosbags_copy(sim / "raw", copy)
+    params = root / "params.yaml"
+    # the ground's station table for this run: Goldstone brought forward as the scenario does
+    rows = [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00")
+            for r in default_station_table()]
+    params.write_text(yaml.safe_dump({"timetag": {"ros__parameters": {"stations": rows}}}))
+    run("reprocess", copy, "--out", root / "dds", "--node", "orbit", "--node", "timetag",
+        "--params", params)
+    run("solve", sim / "raw", "--out", root / "solve", "--params", params)
+    return {"truth": load_truth(sim), "dds": messages(root / "dds"),
+            "solve": messages(root / "solve")}
+
+
+def plain(msg):
+    out = {}
+    for k in msg.__dataclass_fields__:
+        if k == "__msgtype__":
+            continue
+        v = getattr(msg, k)
+        out[k] = v.tolist() if isinstance(v, np.ndarray) else (
+            plain(v) if hasattr(v, "__dataclass_fields__") else v)
+    return out
+
+
+def test_dds_run_on_a_rosbags_bag_matches_solve_on_the_simulators_bag(runs):
+    for topic in ("/hipcal/time/corrected", "/hipcal/time/station_delays"):
+        assert [plain(m) for m in runs["dds"][topic]] == [plain(m) for m in runs["solve"][topic]]
+
+
+def test_dds_results_against_the_truth(runs):
+    truth = runs["truth"]
+    tt = truth.time_tagging
+    latest = {}
+    for m in runs["dds"]["/hipcal/time/corrected"]:
+        for i, f in enumerate(m.format_counter.tolist()):
+            if f not in latest or latest[f][-1] <= m.revision:
+                latest[f] = (m.utc_emit_s[i], int(m.lockin_seconds[i]), int(m.flags[i]),
+                             m.revision)
+    fc = np.array(sorted(latest))
+    k = np.searchsorted(tt.format_counter, fc)
+    lockin = np.array([latest[f][1] for f in fc])
+    np.testing.assert_array_equal(lockin, tt.lockin_seconds[k])     # every stretch, exactly
+    assert len(tt.lockins) == 4 and fc.size == tt.tagged.sum()
+    calibrated = np.array([latest[f][2] & 4 == 0 for f in fc])
+    error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
+    noise = truth.scenario["ground"]["tag_noise_s"]
+    assert np.sqrt(np.mean(error[calibrated] ** 2)) <= 3 * noise
+    cals = runs["dds"]["/hipcal/time/station_delays"]
+    assert cals
+    for c in cals:
+        true = tt.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
+        assert abs(c.relative_delay_s - true) <= 3 * c.sigma_s
