@@ -1,0 +1,101 @@
+"""Time tagging over a long simulated run: lock-ins found / missed / false over the span,
+relative delays at hand-overs against the truth, Goldstone delay changes, emission UTC, and
+formats per second through the stage (reading the bag excluded).
+
+The default scenario has the mission's lock-in rate (11 in ~1230 days: one or two in 120
+days), so the run raises each station's lock-in probability per (re)lock 20-fold to give
+the detector a few dozen stretches; everything else is the default scenario. Usage:
+bench_timetag.py [DAYS] [SEED]  (default 120 days, seed 1; the simulation takes ~4 s a day).
+"""
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.base import config_from
+from hipcal_ros.estimators.time_tagging import (CORRECTED_TOPIC, DELAYS_TOPIC, EPHEMERIS_TOPIC,
+                                                FLAG_DELAY_UNCALIBRATED, TIME_TAGS_TOPIC,
+                                                TimeTagConfig, TimeTagStage)
+from hipcal_ros.sim.run import simulate
+from hipcal_ros.sim.truth_reader import load_truth
+
+LOCKINS_X20 = {"ground": {"lockin_probability_per_lock":
+                          {"ODW": 0.0, "PER": 0.0056, "KRU": 0.038, "GDS": 0.064}}}
+
+
+def main(days: float, seed: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        run = pathlib.Path(tmp) / "run"
+        t0 = time.perf_counter()
+        simulate(run, days, seed, overrides=LOCKINS_X20, progress=False)
+        print(f"  simulated {days:g} d in {time.perf_counter() - t0:.0f} s", flush=True)
+        blocks = [(raw.topic, to_block(msg)) for raw, msg in BagReader(run / "raw").decoded(
+            [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC])]
+        truth = load_truth(run)
+    rejected: dict = {}
+    stage = TimeTagStage(config_from(TimeTagConfig, {}),
+                         report=lambda r, d, n: rejected.__setitem__(r, rejected.get(r, 0) + n))
+    out = []
+    t0 = time.perf_counter()
+    for topic, block in blocks:
+        out += stage.on_block(topic, block)
+    out += stage.on_end()
+    wall = time.perf_counter() - t0
+    tt = truth.time_tagging
+    print(f"  {stage.formats_done} formats through the stage in {wall:.1f} s: "
+          f"{stage.formats_done / wall:.0f} formats/s; rejected {rejected or 'none'}")
+    expected = {(s.station, s.first_format, s.last_format, s.lockin_seconds) for s in tt.lockins}
+    found = {(s.station, s.first_format, s.last_format, s.seconds) for s in stage.lockins}
+    print(f"  lock-in stretches: {len(expected)} injected, {len(found & expected)} found exactly, "
+          f"{len(expected - found)} missed, {len(found - expected)} false; sizes "
+          f"{sorted(s for *_, s in expected)}")
+    for miss in sorted(expected - found):
+        print(f"    missed {miss}")
+    for false in sorted(found - expected):
+        print(f"    false  {false}")
+    cals = [b for t, b in out if t == DELAYS_TOPIC]
+    if cals:
+        err = np.array([c.relative_delay_s - tt.relative_delay_s(c.station, c.reference_station,
+                                                                 c.utc_s + 1.0) for c in cals])
+        sig = np.array([c.sigma_s for c in cals])
+        z = err / sig
+        print(f"  hand-overs solved: {len(cals)}; |error| median {np.median(np.abs(err)) * 1e6:.0f} us, "
+              f"max {np.abs(err).max() * 1e6:.0f} us; sigma median {np.median(sig) * 1e6:.0f} us, "
+              f"{(sig <= 50e-6).mean() * 100:.0f} % <= 50 us; within 3 sigma: "
+              f"{(np.abs(z) <= 3).mean() * 100:.0f} %; rms of error/sigma {np.sqrt(np.mean(z ** 2)):.2f}")
+    latest = {}
+    for t, b in out:
+        if t == CORRECTED_TOPIC:
+            for i, f in enumerate(b.format_counter.tolist()):
+                latest[f] = (b.utc_emit_s[i], int(b.flags[i]))
+    fc = np.array(sorted(latest))
+    k = np.searchsorted(tt.format_counter, fc)
+    error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
+    cal = np.array([latest[f][1] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
+    noise = truth.scenario["ground"]["tag_noise_s"]
+    print(f"  emission UTC on the {cal.mean() * 100:.0f} % of formats with calibrated delays: rms "
+          f"{np.sqrt(np.mean(error[cal] ** 2)) * 1e3:.3f} ms (tag noise {noise * 1e3:.1f} ms), "
+          f"|error| 50/90/99/100 %: "
+          + "/".join(f"{v * 1e3:.2f}" for v in np.percentile(np.abs(error[cal]), [50, 90, 99, 100]))
+          + " ms")
+    gds = [s for s in tt.segments if s.station == "GDS"]
+    changes = [(b.first_format, b.delay_correction_s - a.delay_correction_s)
+               for a, b in zip(gds, gds[1:]) if b.delay_correction_s != a.delay_correction_s]
+    inside = [(f, d) for (f, d), (a, b) in zip(changes, [(a, b) for a, b in zip(gds, gds[1:])
+                                                         if b.delay_correction_s != a.delay_correction_s])
+              if b.first_format == a.last_format + 1]
+    found_in = {c.first_format: c.size_s for c in stage.delay_changes if c.kind == "in_pass"}
+    ok = sum(1 for f, d in inside if f in found_in and abs(found_in[f] - d) <= 1e-3)
+    print(f"  Goldstone delay changes: {len(changes)} in all, {len(inside)} inside a pass, of "
+          f"which {ok} located to the format and sized within 1 ms; "
+          f"{len(set(found_in) - {f for f, _ in inside})} false in-pass changes; revisions "
+          f"published {stage.revisions}")
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    main(float(args[0]) if args else 120.0, int(args[1]) if len(args) > 1 else 1)
