@@ -452,12 +452,14 @@ class TimeTagStage(Stage):
         self.pass_steps: list[tuple[int, float]] = []   # (first format, size) of this pass
         self.pass_calibrated_start = False
         self.handovers: list[dict] = []   # waiting for the stretch after the switch
-        self.lockins: list[LockinStretch] = []
+        self.lockins: list[LockinStretch] = []   # a few a month at most: kept for the record
+        self._lockin_open = False                 # the last stretch may go on in the next block
         self.delay_changes: list[DelayChange] = []
-        self.calibrations: list[StationDelayCalibration] = []
+        self.handovers_solved = 0
         self.formats_done = 0
         self.revisions = 0
         self.last_stamp_ns = -1     # stamp of the last corrected block published
+        self.handovers_unsolved = 0
 
     # -- input ------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -475,7 +477,7 @@ class TimeTagStage(Stage):
         for h in list(self.handovers):
             out += self._solve_handover(h)
         self.handovers = []
-        self._close_lockin(final=True)
+        self._lockin_open = False
         return out
 
     def _add_ephemeris(self, block: EphemerisBlock) -> None:
@@ -681,17 +683,13 @@ class TimeTagStage(Stage):
         for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [fc.size]])):
             n, code = int(lockin[lo]), str(stations[lo])
             last = self.lockins[-1] if self.lockins else None
-            open_ = getattr(self, "_lockin_open", False)
-            if n != 0 and open_ and last.station == code and last.seconds == n:
+            if n != 0 and self._lockin_open and last.station == code and last.seconds == n:
                 last.last_format = int(fc[hi - 1])
             elif n != 0:
                 self.lockins.append(LockinStretch(code, int(fc[lo]), int(fc[hi - 1]), n))
                 self._lockin_open = True
             else:
                 self._lockin_open = False
-
-    def _close_lockin(self, final: bool = False) -> None:
-        self._lockin_open = False
 
     def lockins_per_station(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -777,10 +775,9 @@ class TimeTagStage(Stage):
         qb = quiet_stretch(tb, yb, cfg.clock_step_window, cfg.clock_step_threshold_s, False)
         ta, ya, tb, yb = ta[qa], ya[qa], tb[qb], yb[qb]
         if ta.size < cfg.handover_min_formats or tb.size < cfg.handover_min_formats:
-            self.reject("handover_too_short", f"hand-over {a}->{b} at format {h['first_to']}: "
-                        f"{ta.size}+{tb.size} formats", 1)
+            # not bad input: too little data around this switch (counted in the status)
+            self.handovers_unsolved += 1
             return []
-        self._debug = (ta.size, tb.size, int(qa.size), int(qb.size))
         rel, sigma, _ = handover_delay(np.concatenate([ta, tb]), np.concatenate([ya, yb]),
                                        np.concatenate([np.zeros(ta.size, bool),
                                                        np.ones(tb.size, bool)]),
@@ -795,7 +792,7 @@ class TimeTagStage(Stage):
         cal = StationDelayCalibration(stamp_utc_ns=stamp_ns(end_utc), reference_station=ref,
                                       station=station, utc_s=utc_h, relative_delay_s=value,
                                       sigma_s=sigma, n_samples=int(ta.size + tb.size))
-        self.calibrations.append(cal)
+        self.handovers_solved += 1
         out: list[Emitted] = [(DELAYS_TOPIC, cal)]
         out += self._recalibrate(h, a, b, rel, sigma)
         return out
@@ -920,7 +917,8 @@ class TimeTagStage(Stage):
     def status(self) -> dict[str, Any]:
         out: dict[str, Any] = {"formats": self.formats_done, "revisions": self.revisions,
                                "held_blocks": len(self.pending),
-                               "handovers_solved": len(self.calibrations),
+                               "handovers_solved": self.handovers_solved,
+                               "handovers_unsolved": self.handovers_unsolved,
                                "delay_changes": len(self.delay_changes)}
         for code, n in sorted(self.lockins_per_station().items()):
             out[f"lockins.{code}"] = n

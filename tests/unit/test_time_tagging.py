@@ -238,3 +238,12 @@ def test_an_obt_counter_reset_restarts_the_model_without_false_lockins(first_hou
         [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= last]
     assert sum(len(b) for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0) == \
         sum(len(b) for b in tags)
+
+
+def test_memory_is_bounded_by_the_revision_horizon(stress):
+    stage = stress["stage"]
+    horizon = stage.config.revision_horizon_s
+    kept = sum(len(r.format_counter) for r in stage.records)
+    assert kept <= horizon / (2_457_600 / 230_400) + 30 < stage.formats_done
+    assert stage.eph_t.size <= (horizon + 3600.0) / 60.0
+    assert not stage.pending and not stage.handovers
