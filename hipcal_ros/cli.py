@@ -166,6 +166,9 @@ def _cmd_demo(args) -> int:
                      progress=True)
     if code == 0:
         _cmd_bag_info(argparse.Namespace(path=out / "solutions"))
+        if "timetag" in calibration_nodes():
+            from .truth_checks import timetag_summary
+            print("\n" + "\n".join(timetag_summary(out / "solutions", out / "truth")))
     return code
 
 

@@ -96,7 +96,7 @@ def runs(tmp_path_factory):
     run("reprocess", copy, "--out", root / "dds", "--node", "orbit", "--node", "timetag",
         "--params", params)
     run("solve", sim / "raw", "--out", root / "solve", "--params", params)
-    return {"truth": load_truth(sim), "dds": messages(root / "dds"),
+    return {"truth": load_truth(sim), "dds": messages(root / "dds"), "root": root,
             "solve": messages(root / "solve")}
 
 
@@ -139,3 +139,8 @@ def test_dds_results_against_the_truth(runs):
     for c in cals:
         true = tt.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
         assert abs(c.relative_delay_s - true) <= 3 * c.sigma_s
+    # what hipcal demo prints about the node
+    from hipcal_ros.truth_checks import timetag_summary
+    summary = timetag_summary(runs["root"] / "dds", runs["root"] / "sim")
+    assert "4 injected, 4 found exactly, 0 false" in summary[0], summary
+    assert "100 % within 3 sigma" in summary[1], summary

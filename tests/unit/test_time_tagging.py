@@ -147,6 +147,9 @@ def test_emission_utc_within_3x_tag_noise_where_the_delays_are_calibrated(stress
     stations = np.array([latest[f]["station"] for f in fc])
     assert set(stations[~calibrated]) <= {"GDS", "KRU"}
     assert (stations[calibrated] == "GDS").sum() > 0    # Goldstone's second pass is
+    # step 5 flags the formats tagged with the satellite just below the horizon, keeps them
+    below = np.array([latest[f]["flags"] & 1 for f in fc], bool)
+    assert 0 < below.sum() < 50
 
 
 def test_a_revised_correction_is_published_again_with_the_same_formats(stress):
