@@ -460,6 +460,7 @@ class TimeTagStage(Stage):
         self.revisions = 0
         self.last_stamp_ns = -1     # stamp of the last corrected block published
         self.handovers_unsolved = 0
+        self.station_last_format: dict[str, int] = {}
 
     # -- input ------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -647,6 +648,7 @@ class TimeTagStage(Stage):
                 tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
                 self.pass_tail = np.concatenate([self.pass_tail, tail])[-cfg.clock_step_window:]
             self.pass_last = (int(fc[hi - 1]), float(obt_s[hi - 1]))
+            self.station_last_format[code] = int(fc[hi - 1])
         # the final geometry with the lock-ins and corrections found
         utc, lt, low = self._geometry(b.gst_utc_s, b.reported_delay_s, correction, lockin,
                                       stations)
@@ -862,7 +864,8 @@ class TimeTagStage(Stage):
         """Add ``delta`` to the correction of station ``code`` in formats [f0, f1] (f1 None:
         from f0 on, and the station's running correction), re-publishing the blocks touched."""
         out: list[Emitted] = []
-        if f1 is None or f1 >= (self.last_format or 0):
+        if f1 is None or f1 >= self.station_last_format.get(code, -1):
+            # the station's latest formats are revised: its running correction goes with them
             self.correction[code] += delta
             self.calibrated[code] = calibrated or self.calibrated[code]
         for rec in self.records:
