@@ -484,11 +484,17 @@ class TimeTagStage(Stage):
     def _add_ephemeris(self, block: EphemerisBlock) -> None:
         t = block.utc_s
         after = self.eph_t[-1] if self.eph_t.size else -np.inf
-        keep = np.isfinite(t) & (t > np.maximum.accumulate(np.concatenate([[after], t]))[:-1])
-        keep &= np.isfinite(block.position_m).all(1) & np.isfinite(block.velocity_m_s).all(1)
-        if (~keep).any():
-            self.reject("ephemeris_not_increasing", f"{int((~keep).sum())} ephemeris sample(s) "
-                        "not after the last one taken, or not finite", int((~keep).sum()))
+        finite = np.isfinite(t) & np.isfinite(block.position_m).all(1) & \
+            np.isfinite(block.velocity_m_s).all(1)
+        if (~finite).any():
+            self.reject("nan_values", f"{int((~finite).sum())} ephemeris sample(s) with NaN/inf",
+                        int((~finite).sum()))
+        t_ok = np.where(finite, t, -np.inf)     # a NaN must not block the samples after it
+        keep = finite & (t_ok > np.maximum.accumulate(np.concatenate([[after], t_ok]))[:-1])
+        if (finite & ~keep).any():
+            n = int((finite & ~keep).sum())
+            self.reject("ephemeris_not_increasing", f"{n} ephemeris sample(s) not after the "
+                        "last one taken (out of order or repeated)", n)
         self.eph_t = np.concatenate([self.eph_t, t[keep]])
         self.eph_r = np.vstack([self.eph_r, block.position_m[keep]])
         self.eph_v = np.vstack([self.eph_v, block.velocity_m_s[keep]])

@@ -210,17 +210,24 @@ def test_bad_input_is_counted_and_never_stops_the_stage(first_hours):
     first_eph = e[0]
     e[0] = first_eph.select(slice(3, None))
     del e[4:6]
+    # a NaN in an ephemeris sample, and an ephemeris block repeated
+    x = e[2].x_m.copy()
+    x[7] = np.nan
+    e[2] = dataclasses.replace(e[2], x_m=x)
+    e.insert(3, e[1])
     blocks = [(EPHEMERIS_TOPIC, b) for b in e] + [(TIME_TAGS_TOPIC, b) for b in t]
     stage, out, rejected = run_stage(blocks)
     assert rejected["unknown_station"] == len(tags[5])
-    assert rejected["nan_values"] == 1
+    assert rejected["nan_values"] == 2                     # one tag, one ephemeris sample
+    assert rejected["ephemeris_not_increasing"] == len(e[1])
     assert rejected["format_repeated_or_out_of_order"] == len(tags[11]) + len(tags[15])
     assert rejected["before_ephemeris"] > 0
     assert rejected["ephemeris_gap"] > 0
     corrected = [b for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0]
     done = sum(len(b) for b in corrected)
-    assert done == sum(len(b) for b in tags) - sum(rejected[k] for k in rejected
-                                                  if k != "format_repeated_or_out_of_order")
+    refused_tags = (1 + rejected["unknown_station"] + rejected["before_ephemeris"]
+                    + rejected["ephemeris_gap"])
+    assert done == sum(len(b) for b in tags) - refused_tags   # every other format published
     # the real lock-ins are still found (from their first format that was not refused) ...
     published = np.concatenate([b.format_counter for b in corrected]).astype(np.int64)
     truth = [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= published.max()]
