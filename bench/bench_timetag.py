@@ -82,6 +82,24 @@ def main(days: float, seed: int) -> None:
           f"|error| 50/90/99/100 %: "
           + "/".join(f"{v * 1e3:.2f}" for v in np.percentile(np.abs(error[cal]), [50, 90, 99, 100]))
           + " ms")
+    # the delay correction applied to each true Goldstone configuration stretch (latest
+    # revision, formats with calibrated delays) against the truth relative to the references
+    corr = {}
+    for t, b in out:
+        if t == CORRECTED_TOPIC:
+            for i, f in enumerate(b.format_counter.tolist()):
+                corr[f] = b.delay_correction_s[i]
+    seg_ok = seg_n = 0
+    for seg in (s for s in tt.segments if s.station == "GDS"):
+        fs = [f for f in range(seg.first_format, seg.last_format + 1)
+              if f in latest and latest[f][1] & FLAG_DELAY_UNCALIBRATED == 0]
+        if len(fs) < 10:
+            continue
+        seg_n += 1
+        applied = np.median([corr[f] for f in fs])
+        seg_ok += abs(applied - seg.delay_correction_s) <= 1e-3
+    print(f"  Goldstone stretches with calibrated delays: {seg_ok} of {seg_n} corrected within "
+          "1 ms of the truth (ODW's true correction is 0; PER's, 0.3 ms, is taken as 0)")
     gds = [s for s in tt.segments if s.station == "GDS"]
     changes = [(b.first_format, b.delay_correction_s - a.delay_correction_s)
                for a, b in zip(gds, gds[1:]) if b.delay_correction_s != a.delay_correction_s]
