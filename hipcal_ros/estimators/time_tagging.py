@@ -453,7 +453,6 @@ class TimeTagStage(Stage):
         self.pass_calibrated_start = False
         self.handovers: list[dict] = []   # waiting for the stretch after the switch
         self.lockins: list[LockinStretch] = []   # a few a month at most: kept for the record
-        self._lockin_open = False                 # the last stretch may go on in the next block
         self.delay_changes: list[DelayChange] = []
         self.handovers_solved = 0
         self.formats_done = 0
@@ -478,7 +477,6 @@ class TimeTagStage(Stage):
         for h in list(self.handovers):
             out += self._solve_handover(h)
         self.handovers = []
-        self._lockin_open = False
         return out
 
     def _add_ephemeris(self, block: EphemerisBlock) -> None:
@@ -686,18 +684,22 @@ class TimeTagStage(Stage):
 
     # -- lock-in stretches ------------------------------------------------------------
     def _note_lockins(self, fc, stations, lockin) -> None:
-        """Stretches of consecutive formats of one station with one non-zero lock-in."""
-        brk = np.flatnonzero((lockin[1:] != lockin[:-1]) | (stations[1:] != stations[:-1])) + 1
+        """Stretches of consecutive formats of one station with one non-zero lock-in (a
+        stretch may go on across blocks: it continues where the next format follows)."""
+        # formats missing for less than a hand-over gap (refused, lost) do not end a stretch
+        max_skip = 1 + int(self.config.handover_max_gap_s * OBT_TICK_HZ / 2_457_600)
+        brk = np.flatnonzero((lockin[1:] != lockin[:-1]) | (stations[1:] != stations[:-1])
+                             | (np.diff(fc) > max_skip)) + 1
         for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [fc.size]])):
             n, code = int(lockin[lo]), str(stations[lo])
+            if n == 0:
+                continue
             last = self.lockins[-1] if self.lockins else None
-            if n != 0 and self._lockin_open and last.station == code and last.seconds == n:
+            if last is not None and last.station == code and last.seconds == n \
+                    and 0 < int(fc[lo]) - last.last_format <= max_skip:
                 last.last_format = int(fc[hi - 1])
-            elif n != 0:
-                self.lockins.append(LockinStretch(code, int(fc[lo]), int(fc[hi - 1]), n))
-                self._lockin_open = True
             else:
-                self._lockin_open = False
+                self.lockins.append(LockinStretch(code, int(fc[lo]), int(fc[hi - 1]), n))
 
     def lockins_per_station(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -711,13 +713,17 @@ class TimeTagStage(Stage):
         self.pass_last_offset = None
         self.pass_tail = np.empty(0)
         self.pass_steps = []
-        self._lockin_open = False
 
     def _start_pass(self, code: str, first_format: int, obt_s: float) -> None:
         previous = self.pass_station
         last = self.pass_last if previous else None
-        if previous is not None and last is not None and \
-                obt_s - last[1] <= self.config.handover_max_gap_s:
+        handover = previous is not None and last is not None and \
+            obt_s - last[1] <= self.config.handover_max_gap_s
+        if not handover and code not in self.references:
+            # a pass after a gap: its delay is the last one known until a hand-over ties it
+            # (Goldstone changes configuration at pass starts too)
+            self.calibrated[code] = False
+        if handover:
             self.handovers.append({"from": previous, "to": code, "last_from": last[0],
                                    "first_to": first_format, "obt_s": 0.5 * (obt_s + last[1]),
                                    "from_start": self.pass_first_format,
@@ -733,7 +739,6 @@ class TimeTagStage(Stage):
         self.pass_tail = np.empty(0)
         self.pass_steps = []
         self.pass_calibrated_start = self.calibrated[code]
-        self._lockin_open = False
 
     def _handovers_ready(self) -> list[Emitted]:
         out: list[Emitted] = []

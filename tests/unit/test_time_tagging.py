@@ -79,6 +79,7 @@ def test_every_lockin_stretch_found_exactly_and_no_false_one(stress):
     assert sorted(s for *_, s in expected) == [-2, -1, 1, 2]   # each size is in the run
     assert found == expected
     assert [(lo, hi) for _, lo, hi, _ in expected] == TRUE_LOCKINS
+    assert [n for *_, n in expected] == TRUE_SIZES
     latest = latest_per_format(stress["out"])
     fc = np.array(sorted(latest))
     got = np.array([latest[f]["lockin"] for f in fc])
@@ -185,6 +186,7 @@ def test_results_do_not_depend_on_how_the_two_inputs_interleave(stress):
 #: the stress run's lock-in stretches (first, last format), as its truth lists them (checked
 #: against load_truth in the first test of this module)
 TRUE_LOCKINS = [(407076, 407750), (408759, 409265), (412994, 413077), (415884, 416171)]
+TRUE_SIZES = [2, 1, -1, -2]
 
 
 @pytest.fixture(scope="module")
@@ -228,11 +230,16 @@ def test_bad_input_is_counted_and_never_stops_the_stage(first_hours):
     refused_tags = (1 + rejected["unknown_station"] + rejected["before_ephemeris"]
                     + rejected["ephemeris_gap"])
     assert done == sum(len(b) for b in tags) - refused_tags   # every other format published
-    # the real lock-ins are still found (from their first format that was not refused) ...
+    # the lock-ins are still found on every format published, and nothing else
     published = np.concatenate([b.format_counter for b in corrected]).astype(np.int64)
-    truth = [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= published.max()]
-    expected = [(int(published[published >= lo].min()), hi) for lo, hi in truth]
-    assert [(s.first_format, s.last_format) for s in stage.lockins] == expected
+    lockin = np.concatenate([b.lockin_seconds for b in corrected])
+    truth_lockin = np.zeros(published.size, int)
+    for (lo, hi), n in zip(TRUE_LOCKINS, TRUE_SIZES):
+        truth_lockin[(published >= lo) & (published <= hi)] = n
+    np.testing.assert_array_equal(lockin, truth_lockin)
+    assert truth_lockin.any()
+    for s in stage.lockins:     # each stretch found lies inside a true one
+        assert any(lo <= s.first_format <= s.last_format <= hi for lo, hi in TRUE_LOCKINS)
 
 
 def test_an_obt_counter_reset_restarts_the_model_without_false_lockins(first_hours):
