@@ -62,15 +62,10 @@ def params_for(name: str, params_file: str | None) -> dict[str, Any]:
 def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
           progress: bool = True, log: Callable[[str], None] | None = None) -> int:
     """Run the stages on ``bag`` into the bag directory ``out``; the exit status."""
-    from .reprocess import check_input
+    from .reprocess import check_run
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        log(f"{out} exists and is not empty; choose another --out")
-        return 2
-    problem = check_input(bag)
-    if problem is None and params and not pathlib.Path(params).is_file():
-        problem = f"params file {params}: no such file"
+    problem = check_run(bag, out, params)
     if problem is not None:
         log(problem)
         return 2
@@ -107,14 +102,23 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
                                            **fields), block.stamp_utc_ns)
             route(topic, block)
 
+    busy_s = {stage.name: 0.0 for stage in stages}     # time in each stage (speed figures)
+    blocks_in = {stage.name: 0 for stage in stages}
+    samples_in = {stage.name: 0 for stage in stages}
+
     def route(topic: str, block) -> None:
         for stage in consumers.get(topic, []):
+            t0 = time.perf_counter()
             try:
                 emitted = stage.on_block(topic, block)
             except Exception as exc:  # as a node does: count, go on
                 stage.reject(f"estimator_error.{type(block).__name__}",
                              f"{topic}: {type(exc).__name__}: {exc}")
                 continue
+            finally:
+                busy_s[stage.name] += time.perf_counter() - t0
+                blocks_in[stage.name] += 1
+                samples_in[stage.name] += len(block)
             deliver(emitted)
 
     # the bag as replay sees it: older or foreign schemas mapped onto the installed types
@@ -147,6 +151,11 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
     counts = writer.counts
     log(f"{sum(counts.values())} solution message(s) in {time.monotonic() - began:.1f} s: "
         + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
+    for stage in stages:
+        took = busy_s[stage.name]
+        log(f"stage {stage.name}: {blocks_in[stage.name]} block(s), {samples_in[stage.name]} "
+            f"sample(s) in {took:.2f} s ({samples_in[stage.name] / max(took, 1e-9):,.0f} "
+            "samples/s)")
     for key, n in sorted(rejected.items()):
         log(f"rejected {n}: {key}")
     summary = source.reader.damage_summary()

@@ -28,7 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from ..blocks import EphemerisBlock, StationDelayCalibration, TimeCorrectionBlock, TimeTagBlock, stamp_ns
+from ..blocks import (
+    EphemerisBlock,
+    StationDelayCalibration,
+    TimeCorrectionBlock,
+    TimeTagBlock,
+    stamp_ns,
+)
 from ..mission.constants import C_LIGHT_M_S, OBT_TICK_HZ
 from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_itrs_m
 from ..mission.light_time import hermite_state
@@ -432,15 +438,15 @@ class TimeTagStage(Stage):
         super().__init__(config, report)
         self.table = parse_station_table(list(config.stations))
         self.references = set(config.reference_stations)
-        self.eph_t = np.empty(0)
-        self.eph_r = np.empty((0, 3))
-        self.eph_v = np.empty((0, 3))
+        self.eph_t: np.ndarray = np.empty(0)
+        self.eph_r: np.ndarray = np.empty((0, 3))
+        self.eph_v: np.ndarray = np.empty((0, 3))
         self.eph_ended = False
         self.pending: list[TimeTagBlock] = []
         self.last_format: int | None = None
         self.last_obt: int | None = None
-        self.model_obt = np.empty(0)      # running model of emission TT - OBT
-        self.model_y = np.empty(0)
+        self.model_obt: np.ndarray = np.empty(0)      # running model of emission TT - OBT
+        self.model_y: np.ndarray = np.empty(0)
         self.records: list[_Record] = []
         self.correction: dict[str, float] = {c: 0.0 for c in self.table}
         self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
@@ -717,13 +723,12 @@ class TimeTagStage(Stage):
     def _start_pass(self, code: str, first_format: int, obt_s: float) -> None:
         previous = self.pass_station
         last = self.pass_last if previous else None
-        handover = previous is not None and last is not None and \
-            obt_s - last[1] <= self.config.handover_max_gap_s
+        handover = last is not None and obt_s - last[1] <= self.config.handover_max_gap_s
         if not handover and code not in self.references:
             # a pass after a gap: its delay is the last one known until a hand-over ties it
             # (Goldstone changes configuration at pass starts too)
             self.calibrated[code] = False
-        if handover:
+        if handover and last is not None:
             self.handovers.append({"from": previous, "to": code, "last_from": last[0],
                                    "first_to": first_format, "obt_s": 0.5 * (obt_s + last[1]),
                                    "from_start": self.pass_first_format,
@@ -815,7 +820,9 @@ class TimeTagStage(Stage):
             k = np.searchsorted(rec.format_counter, f)
             if k < len(rec.format_counter) and rec.format_counter[k] == f and rec.block is not None:
                 return float(rec.block.utc_emit_s[k])
-        return float(self.records[-1].block.utc_emit_s[-1])
+        block = self.records[-1].block
+        assert block is not None   # every record is published when it is made
+        return float(block.utc_emit_s[-1])
 
     def _applied(self, code: str, f: int) -> tuple[float, bool]:
         for rec in reversed(self.records):

@@ -24,8 +24,12 @@ rosenv.localhost_discovery()  # before rclpy creates any context
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
-                                ParameterDescriptor, ParameterType)
+from rcl_interfaces.msg import (  # noqa: E402
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.exceptions import ParameterException  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -199,14 +203,14 @@ def _first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
-def _finish(nodes: list[HipcalNode]) -> None:
+def _finish(nodes: list[HipcalNode], wait_s: float = ACK_TIMEOUT_S) -> None:
     for node in nodes:
         node.finish()
         node.release_flow()
         node.publish_diagnostics()
     # What a subscriber has not confirmed by credits must reach it before the participant
     # goes; a dead subscriber must not hold us long, so the wait is bounded in all.
-    deadline = time.monotonic() + ACK_TIMEOUT_S
+    deadline = time.monotonic() + wait_s
     for node in nodes:
         for publisher in node.publishers_to_flush():
             left = deadline - time.monotonic()
@@ -242,12 +246,14 @@ def print_help(node_class, prog: str) -> int:
 
 
 def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
-        args: list[str] | None = None, prog: str | None = None) -> int:
+        args: list[str] | None = None, prog: str | None = None,
+        restore_signals: bool = True) -> int:
     """Run one node (or several composed in one process) on one executor until every node is
     ``done``; SIGINT/SIGTERM ask each node to stop (publish what it has, end its outputs;
     at most STOP_GRACE_S), a second signal ends at once. Then ``finish()`` each, send final
     credits and a last diagnostics status, and shut down. Returns the largest exit code; a
-    start-up error prints one line and returns 2."""
+    start-up error prints one line and returns 2. ``restore_signals=False`` keeps this
+    run's SIGINT/SIGTERM handlers installed after it returns (a process about to exit)."""
     args = list(sys.argv if args is None else args)
     prog = prog or (args[0].rsplit("/", 1)[-1] if args else "hipcal-node")
     rosenv.localhost_discovery()
@@ -287,7 +293,8 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
                                     and time.monotonic() > stop_deadline):
                 break
             executor.spin_once(timeout_sec=0.1)
-        _finish(nodes)
+        # a second signal means now: no waiting for acknowledgements either
+        _finish(nodes, 0.0 if len(signals) > 1 else ACK_TIMEOUT_S)
         return max((n.exit_code for n in nodes), default=0)
     finally:
         # our handlers stay until the end: a signal during shutdown must not kill us midway
@@ -298,5 +305,6 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if restore_signals:
+            for s, handler in previous.items():
+                signal.signal(s, handler)

@@ -23,8 +23,20 @@ def node_main(node: str, args: list[str] | None = None) -> int:
     by a ProcessGroup, it ends (SIGTERM, clean shutdown) when that process dies."""
     from ..launch import die_with_parent
     die_with_parent()
+    try:
+        cls = node_class(node)
+    except (ValueError, ImportError, AttributeError) as exc:
+        print(f"hipcal node {node}: error: {exc}", file=sys.stderr)
+        return 2
     from .base import run
-    return run(node_class(node), args)
+    code = run(cls, args, restore_signals=False)
+    # The node has ended cleanly; the interpreter's exit (which puts back the default
+    # handlers of Python-handled signals) can take a while with DDS unloading: a SIGINT or
+    # SIGTERM then must not turn the status into a death by signal.
+    import signal
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+    return code
 
 
 def __getattr__(attr: str):

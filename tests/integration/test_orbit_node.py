@@ -2,18 +2,16 @@
 against the accumulator run on the bag without ROS; a malformed block is a counted
 rejection, not a dead node."""
 import csv
-import subprocess
-import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from hipcal_msgs.msg import EphemerisBlock
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, Spinner, finish, popen, start_node, wait_until
+from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, start_node, wait_until
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
-from hipcal_ros.estimators.orbit_events import ApsisAccumulator
+from hipcal_ros.estimators.orbit_events import OrbitAccumulator
 from hipcal_ros.nodes import qos
 
 TRUTH = SAMPLE.parent / "truth"
@@ -21,21 +19,19 @@ TRUTH = SAMPLE.parent / "truth"
 
 def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_path):
     out = tmp_path / "solutions"
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
-                  str(out), "--node", "orbit", "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, 120)
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--node", "orbit", "--quiet")
     assert code == 0, log
     with AnyReader([out]) as reader:
         events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                   if c.topic == "/hipcal/orbit/events"]
     # the same accumulator on the bag, no DDS
-    acc = ApsisAccumulator(first_orbit=1)
+    acc = OrbitAccumulator(first_orbit=1)
     direct = []
     for _, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
         direct += acc.add(to_block(msg))[0]
-    assert [(e.orbit, e.kind, e.utc_s, e.altitude_m) for e in events] == \
-        [(d.orbit, d.kind, d.utc_s, d.altitude_m) for d in direct]
+    direct += acc.flush()
+    assert [(e.orbit, e.kind, e.utc_s, e.altitude_m, e.exposure_factor) for e in events] == \
+        [(d.orbit, d.kind, d.utc_s, d.altitude_m, d.exposure_factor) for d in direct]
     with open(TRUTH / "orbits.csv") as f:
         truth = list(csv.DictReader(f))
     apogees = [e for e in events if e.kind == "apogee"]
@@ -87,3 +83,45 @@ def test_a_malformed_block_is_counted_and_the_node_goes_on(tmp_path):
         assert "EphemerisBlock.x_m: parallel arrays differ in length" in log
     finally:
         spinner.close()
+
+
+CONTRACT_EPHEMERIS = """std_msgs/Header header
+float64[] utc_s
+float64[] x_m
+float64[] y_m
+float64[] z_m
+float64[] vx_m_s
+float64[] vy_m_s
+float64[] vz_m_s
+"""
+
+
+def test_the_same_events_from_a_bag_written_by_rosbags_with_only_the_contract_fields(tmp_path):
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as RosbagsWriter
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(CONTRACT_EPHEMERIS, "hipcal_msgs/msg/EphemerisBlock"))
+    Eph = store.types["hipcal_msgs/msg/EphemerisBlock"]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    bag = tmp_path / "foreign"
+    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/hipparcos/orbit/ephemeris",
+                                     "hipcal_msgs/msg/EphemerisBlock",
+                                     msgdef=CONTRACT_EPHEMERIS, typestore=store)
+        for raw, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
+            fields = {k: np.asarray(getattr(msg, k)) for k in
+                      ("utc_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s")}
+            stamp = Time(sec=msg.header.stamp.sec, nanosec=msg.header.stamp.nanosec)
+            writer.write(conn, raw.log_time_ns, store.serialize_cdr(
+                Eph(header=Header(stamp=stamp, frame_id=""), **fields), conn.msgtype))
+    for source, out in ((SAMPLE, tmp_path / "ours"), (bag, tmp_path / "theirs")):
+        log, code = hipcal("solve", source, "--out", out, "--quiet", "--node", "orbit")
+        assert code == 0, log
+    def events(out):
+        with AnyReader([out]) as reader:
+            return [(m.orbit, m.kind, m.utc_s, m.exposure_factor) for m in
+                    (reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages())]
+    assert events(tmp_path / "theirs") == events(tmp_path / "ours") != []

@@ -10,12 +10,24 @@ import pytest
 from hipcal_msgs.msg import TimeTagBlock
 from hipcal_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from std_srvs.srv import Trigger
 
-from helpers.rosproc import (BASE_S, SAMPLE, TAGS, FlowCounter, Spinner, finish, popen,
-                             replay_status, start_node, tag_bag, wait_until)
+from helpers.rosproc import (
+    BASE_S,
+    SAMPLE,
+    TAGS,
+    FlowCounter,
+    Spinner,
+    finish,
+    popen,
+    replay_status,
+    start_node,
+    tag_bag,
+    wait_until,
+)
 from hipcal_ros.bag import BagReader
 from hipcal_ros.nodes import qos
 from hipcal_ros.topics import RAW_TOPICS
@@ -44,7 +56,7 @@ def test_replay_to_recorder_round_trip_is_message_for_message(tmp_path):
     replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p", "expect_consumers:=[/recorder]")
     replay_log, code = finish(replay, 120)
     assert code == 0, replay_log
-    assert "replay finished: 1384 message(s)" in replay_log
+    assert f"replay finished: {BagReader(SAMPLE).message_count} message(s)" in replay_log
     recorder.send_signal(signal.SIGINT)
     recorder_log, code = finish(recorder)
     assert code == 0, recorder_log

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer as RosbagsWriter
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from helpers.rosproc import REPO, finish, popen
@@ -140,7 +141,10 @@ def test_dds_results_against_the_truth(runs):
         true = tt.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
         assert abs(c.relative_delay_s - true) <= 3 * c.sigma_s
     # what hipcal demo prints about the node
-    from hipcal_ros.truth_checks import timetag_summary
-    summary = timetag_summary(runs["root"] / "dds", runs["root"] / "sim")
-    assert "4 injected, 4 found exactly, 0 false" in summary[0], summary
-    assert "100 % within 3 sigma" in summary[1], summary
+    from hipcal_ros.accuracy import evaluate
+    lines, figures = evaluate(runs["root"] / "dds", runs["root"] / "sim")
+    assert "time tagging:" in lines
+    tagging = figures["time tagging"]
+    assert tagging["lockins_found"] == tagging["lockins_injected"] == 4
+    assert tagging["lockins_false"] == 0 and tagging["handover_within_3_sigma"] == 1.0
+    assert tagging["utc_emit_rms_s"] <= 3 * noise

@@ -10,10 +10,16 @@ import pytest
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.base import config_from
-from hipcal_ros.estimators.time_tagging import (CORRECTED_TOPIC, DELAYS_TOPIC, EPHEMERIS_TOPIC,
-                                                FLAG_DELAY_UNCALIBRATED, TIME_TAGS_TOPIC,
-                                                TimeTagConfig, TimeTagStage,
-                                                default_station_table)
+from hipcal_ros.estimators.time_tagging import (
+    CORRECTED_TOPIC,
+    DELAYS_TOPIC,
+    EPHEMERIS_TOPIC,
+    FLAG_DELAY_UNCALIBRATED,
+    TIME_TAGS_TOPIC,
+    TimeTagConfig,
+    TimeTagStage,
+    default_station_table,
+)
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
 

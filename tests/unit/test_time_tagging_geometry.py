@@ -4,8 +4,7 @@ satellite for the ephemeris, over a whole orbit, perigee included (no DDS)."""
 import numpy as np
 import pytest
 
-from hipcal_ros.estimators.time_tagging import (emission_utc_s, light_time_s,
-                                                station_equatorial_m)
+from hipcal_ros.estimators.time_tagging import emission_utc_s, light_time_s, station_equatorial_m
 from hipcal_ros.mission.constants import C_LIGHT_M_S, MU_EARTH_M3_S2
 from hipcal_ros.mission.stations import STATIONS
 from hipcal_ros.mission.timescales import utc_s_from_iso
