@@ -453,7 +453,6 @@ class TimeTagStage(Stage):
         self.pass_station: str | None = None
         self.pass_last: tuple[int, float] | None = None   # (format, OBT s) of the pass' last
         self.pass_first_format = 0
-        self.pass_last_offset: float | None = None
         self.pass_tail = np.empty(0)
         self.pass_steps: list[tuple[int, float]] = []   # (first format, size) of this pass
         self.pass_calibrated_start = False
@@ -653,7 +652,6 @@ class TimeTagStage(Stage):
             self.correction[code] = float(correction[hi - 1])
             calibrated[seg] = self.calibrated[code]
             if use.any():
-                self.pass_last_offset = float(series[use][-1])
                 # the pass' last formats, on the current delay (for sizing the next jump)
                 tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
                 self.pass_tail = np.concatenate([self.pass_tail, tail])[-cfg.clock_step_window:]
@@ -716,7 +714,6 @@ class TimeTagStage(Stage):
     # -- passes and hand-overs ----------------------------------------------------------
     def _close_pass(self) -> None:
         self.pass_station = None
-        self.pass_last_offset = None
         self.pass_tail = np.empty(0)
         self.pass_steps = []
 
@@ -740,7 +737,6 @@ class TimeTagStage(Stage):
                 h["to_end"] = last[0] if last else first_format - 1
         self.pass_station = code
         self.pass_first_format = first_format
-        self.pass_last_offset = None
         self.pass_tail = np.empty(0)
         self.pass_steps = []
         self.pass_calibrated_start = self.calibrated[code]
