@@ -82,3 +82,6 @@ def orbit_events(solutions, truth):
                      f"{figures['exposure_factor_max_rel_error']:.1e}, T_ecl error max "
                      f"{np.max(np.abs(arr[:, 2] - arr[:, 3])):.1f} s (truth on a 10 s grid)")
     return lines, figures
+
+
+from . import accuracy_timetag  # noqa: E402,F401  (registers the time tagging check)
