@@ -41,7 +41,7 @@ demo: setup
 	$(VENV)/bin/hipcal demo --out out/demo
 
 test: setup
-	$(VPY) -m pytest -q tests
+	$(VPY) -m pytest -q -n 2 --dist loadfile tests
 
 bench: setup
 	$(VPY) bench/run_all.py
