@@ -8,6 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hipcal_msgs.msg import EphemerisBlock
 from rosbags.highlevel import AnyReader
 
+from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, start_node, wait_until
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
@@ -85,38 +86,9 @@ def test_a_malformed_block_is_counted_and_the_node_goes_on(tmp_path):
         spinner.close()
 
 
-CONTRACT_EPHEMERIS = """std_msgs/Header header
-float64[] utc_s
-float64[] x_m
-float64[] y_m
-float64[] z_m
-float64[] vx_m_s
-float64[] vy_m_s
-float64[] vz_m_s
-"""
-
-
 def test_the_same_events_from_a_bag_written_by_rosbags_with_only_the_contract_fields(tmp_path):
-    from rosbags.rosbag2 import StoragePlugin
-    from rosbags.rosbag2 import Writer as RosbagsWriter
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    store.register(get_types_from_msg(CONTRACT_EPHEMERIS, "hipcal_msgs/msg/EphemerisBlock"))
-    Eph = store.types["hipcal_msgs/msg/EphemerisBlock"]
-    Header = store.types["std_msgs/msg/Header"]
-    Time = store.types["builtin_interfaces/msg/Time"]
     bag = tmp_path / "foreign"
-    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        conn = writer.add_connection("/hipparcos/orbit/ephemeris",
-                                     "hipcal_msgs/msg/EphemerisBlock",
-                                     msgdef=CONTRACT_EPHEMERIS, typestore=store)
-        for raw, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
-            fields = {k: np.asarray(getattr(msg, k)) for k in
-                      ("utc_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s")}
-            stamp = Time(sec=msg.header.stamp.sec, nanosec=msg.header.stamp.nanosec)
-            writer.write(conn, raw.log_time_ns, store.serialize_cdr(
-                Eph(header=Header(stamp=stamp, frame_id=""), **fields), conn.msgtype))
+    write_rosbags_copy(SAMPLE, bag)
     for source, out in ((SAMPLE, tmp_path / "ours"), (bag, tmp_path / "theirs")):
         log, code = hipcal("solve", source, "--out", out, "--quiet", "--node", "orbit")
         assert code == 0, log
