@@ -123,11 +123,12 @@ class FlowMixin:
         if self._ack_pub is None:
             return
         me = self.get_fully_qualified_name()
-        for topic in self._inputs:
+        for topic, subscription in self._inputs.items():
             processed = self._ledger.processed[topic]
             if force or final or processed != self._acked[topic]:
-                self._ack_pub.publish(FlowAck(node=me, topic=topic, processed=processed,
-                                              final=final))
+                self._ack_pub.publish(FlowAck(
+                    node=me, topic=topic, processed=processed, final=final,
+                    matched_publishers=subscription.get_publisher_count()))
                 self._acked[topic] = processed
 
     def _on_flow_end(self, msg: FlowEnd) -> None:
@@ -179,7 +180,8 @@ class FlowMixin:
 
     def _on_output_ack(self, msg: FlowAck) -> None:
         if msg.topic in self._outputs_by_topic:
-            self._out_credits.ack(msg.node, msg.topic, msg.processed, msg.final)
+            self._out_credits.ack(msg.node, msg.topic, msg.processed, msg.final,
+                                  msg.matched_publishers)
             self._drain()
             self._check_flow()
 

@@ -24,12 +24,23 @@ class Credits:
         self.published: dict[str, int] = {}
         self.processed: dict[str, dict[str, int]] = {}
         self.final: set[tuple[str, str]] = set()
+        #: (consumer, topic) -> publishers its subscription has matched, as it last said
+        self.reader_matched: dict[tuple[str, str], int] = {}
 
-    def ack(self, node: str, topic: str, processed: int, final: bool = False) -> None:
+    def ack(self, node: str, topic: str, processed: int, final: bool = False,
+            matched_publishers: int | None = None) -> None:
         consumers = self.processed.setdefault(topic, {})
         consumers[node] = max(consumers.get(node, 0), int(processed))
+        if matched_publishers is not None:
+            self.reader_matched[(node, topic)] = int(matched_publishers)
         if final:
             self.final.add((node, topic))
+
+    def reader_unmatched(self, topic: str) -> list[str]:
+        """Consumers of ``topic`` whose own subscription has not matched a publisher yet (the
+        reader side of the DDS match can lag the writer side: a message sent then is lost)."""
+        return [n for n in self.processed.get(topic, {})
+                if self.reader_matched.get((n, topic), 1) < 1 and (n, topic) not in self.final]
 
     def consumers(self) -> set[str]:
         """Every consumer that has announced itself on any topic."""
@@ -66,9 +77,9 @@ class Credits:
 
 
 class Gate:
-    """Holds a producer until every expected consumer has announced itself and the producer's
-    publishers match every consumer announced on their topics, so that no message goes out
-    before it can arrive. Opens anyway after ``timeout_s`` (``warning`` says what was missing).
+    """Holds a producer until every expected consumer has announced itself, the producer's
+    publishers match every consumer announced on their topics and each such consumer says its
+    subscription has matched a publisher, so that no message goes out before it can arrive. Opens anyway after ``timeout_s`` (``warning`` says what was missing).
     """
 
     def __init__(self, expect: Iterable[str], timeout_s: float, now: Callable[[], float]):
@@ -93,7 +104,8 @@ class Gate:
         for topic in topics:
             announced = len(credits.processed.get(topic, {}))
             count = matched(topic)
-            if count is not None and count < announced:
+            # both sides of each match: our writer sees the readers, each reader our writer
+            if count is not None and (count < announced or credits.reader_unmatched(topic)):
                 unmatched.append(topic)
         if not missing and not unmatched:
             self.open = True

@@ -151,8 +151,9 @@ class Player:
         if self.ended and self.state != FINISHED and self.credits.drained():
             self.state = FINISHED
 
-    def ack(self, node: str, topic: str, processed: int, final: bool = False) -> None:
-        self.credits.ack(node, topic, processed, final)
+    def ack(self, node: str, topic: str, processed: int, final: bool = False,
+            matched_publishers: int | None = None) -> None:
+        self.credits.ack(node, topic, processed, final, matched_publishers)
         self.refresh()
 
     def stop(self) -> None:

@@ -4,3 +4,4 @@ string node                 # fully qualified name of the consuming node
 string topic                # topic the count is for
 uint64 processed            # messages of that topic processed since the consumer started
 bool final                  # true in the consumer's last ack (it is shutting down)
+uint32 matched_publishers   # publishers the consumer's subscription of that topic has matched (its reader side of the DDS match)

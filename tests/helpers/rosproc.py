@@ -129,8 +129,9 @@ class FlowCounter:
         self.topic = topic
         self.name = spinner.node.get_fully_qualified_name()
         self._ack = spinner.node.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
-        self._make = lambda: FlowAck(node=self.name, topic=topic, processed=len(self.got))
-        spinner.node.create_subscription(msg_type, topic, self._on, qos.RAW)
+        sub = spinner.node.create_subscription(msg_type, topic, self._on, qos.RAW)
+        self._make = lambda: FlowAck(node=self.name, topic=topic, processed=len(self.got),
+                                     matched_publishers=sub.get_publisher_count())
         spinner.node.create_timer(0.2, lambda: self._ack.publish(self._make()))
 
     def _on(self, msg):

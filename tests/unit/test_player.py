@@ -73,6 +73,12 @@ def test_gate_waits_for_the_match_then_opens_and_times_out_with_a_warning():
     credits.ack("/x", "/a", 0)
     assert not gate.check(credits, lambda t: 0, ["/a"])   # announced, not matched
     assert gate.check(credits, lambda t: 1, ["/a"])
+    # the reader side: a consumer whose own subscription has not matched us yet holds the gate
+    one_sided = Gate(["/y"], timeout_s=10.0, now=now)
+    credits.ack("/y", "/a", 0, matched_publishers=0)
+    assert not one_sided.check(credits, lambda t: 2, ["/a"])
+    credits.ack("/y", "/a", 0, matched_publishers=1)
+    assert one_sided.check(credits, lambda t: 2, ["/a"])
     late = Gate(["/never"], timeout_s=10.0, now=now)
     assert not late.check(credits, lambda t: 1, ["/a"])
     now.t += 11.0
