@@ -10,6 +10,8 @@ import sys
 import tempfile
 import time
 
+from common import bag_from_argv
+
 from hipcal_ros.bag import BagReader
 
 
@@ -25,13 +27,7 @@ def timed(*args) -> float:
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        if len(sys.argv) > 1:
-            bag = pathlib.Path(sys.argv[1])
-        else:
-            subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "simulate", "--days", "10",
-                            "--seed", "1", "--out", str(tmp / "sim"), "--quiet"], check=True,
-                           stdout=subprocess.DEVNULL)
-            bag = tmp / "sim" / "raw"
+        bag = bag_from_argv(tmp)
         reader = BagReader(bag)
         print(f"bag {bag}: {reader.message_count} blocks")
         base = timed("solve", bag, "--out", tmp / "solve")

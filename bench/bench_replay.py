@@ -11,6 +11,8 @@ import sys
 import tempfile
 import time
 
+from common import bag_from_argv
+
 from hipcal_ros.bag import BagReader, BagWriter
 from hipcal_ros.convert import block_length, from_msg
 
@@ -48,13 +50,7 @@ def reprocess(bag, out, *extra) -> tuple[float, float]:
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        if len(sys.argv) > 1:
-            bag = pathlib.Path(sys.argv[1])
-        else:
-            subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "simulate", "--days", "10",
-                            "--seed", "1", "--out", str(tmp / "sim"), "--quiet"], check=True,
-                           stdout=subprocess.DEVNULL)
-            bag = tmp / "sim" / "raw"
+        bag = bag_from_argv(tmp)
         messages, samples = samples_in(bag)
         print(f"bag {bag}: {messages} blocks, {samples} samples")
         base = copy_baseline(bag, tmp / "copy")
