@@ -33,6 +33,13 @@ OUTPUT_WINDOW = 64
 VANISHED_CHECKS = 2
 
 
+def only_credited_subscribers(publisher, credits: Credits | None, topic: str) -> bool:
+    """Every subscription ``publisher`` has matched belongs to a flow consumer that credits
+    ``topic`` (so that its credits, not DDS acknowledgements, say what it has)."""
+    consumers = len(credits.processed.get(topic, {})) if credits is not None else 0
+    return publisher.get_subscription_count() <= consumers
+
+
 class FlowOutput:
     """One flow-controlled output topic of a node: a publisher and the messages waiting for
     credits."""
@@ -233,10 +240,14 @@ class FlowMixin:
 
     def quiet_publishers(self) -> list:
         """Publishers that need no acknowledgement wait at shutdown: credits (moot once we
-        stop), and every flow output its consumers have credited in full (with its end)."""
+        stop), and every flow output whose subscribers are all flow consumers that have
+        credited it in full (a plain subscriber, e.g. a recorder not told to give credits,
+        has confirmed nothing: its output is waited for)."""
         quiet = [self._ack_pub] if self._ack_pub is not None else []
         if self._outputs and self.outputs_taken():
-            quiet += [o.publisher for o in self._outputs] + [self._end_pub]
+            quiet += [o.publisher for o in self._outputs
+                      if only_credited_subscribers(o.publisher, self._out_credits, o.topic)]
+            quiet.append(self._end_pub)
         return quiet
 
     def _check_consumers(self) -> None:

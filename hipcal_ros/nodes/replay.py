@@ -33,6 +33,7 @@ from ..playback.player import DAMAGED_INPUT_EXIT
 from ..topics import FLOW_END_TOPIC, FLOW_TOPIC, RAW_TOPICS, QosSpec
 from . import qos
 from .base import HipcalNode, StartupError
+from .flow import only_credited_subscribers
 
 PUMP_PERIOD_S = 0.001
 STATUS_PERIOD_S = 0.5
@@ -215,8 +216,9 @@ class ReplayNode(HipcalNode):
 
     def quiet_publishers(self) -> list:
         quiet = [self.status_pub] + ([self.clock_pub] if self.clock_pub else [])
-        if self.player.state == FINISHED:   # every consumer credited every message
-            quiet += list(self.publishers_by_topic.values()) + [self._end_pub]
+        if self.player.state == FINISHED:   # every flow consumer credited every message
+            quiet += [pub for topic, pub in self.publishers_by_topic.items()
+                      if only_credited_subscribers(pub, self.player.credits, topic)]
         return quiet + super().quiet_publishers()
 
     def request_stop(self) -> None:
