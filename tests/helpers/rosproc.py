@@ -31,7 +31,13 @@ STARTED: list[subprocess.Popen] = []
 
 def popen(cmd, **kwargs):
     """subprocess.Popen in a session of its own (its children end with it), tracked."""
-    proc = subprocess.Popen(cmd, env=env(), start_new_session=True, **kwargs)
+    return popen_session(cmd, **kwargs)
+
+
+def popen_session(cmd, environ=None, **kwargs):
+    """subprocess.Popen in a session of its own, tracked (``environ``: default the tests')."""
+    proc = subprocess.Popen(cmd, env=environ if environ is not None else env(),
+                            start_new_session=True, **kwargs)
     STARTED.append(proc)
     return proc
 

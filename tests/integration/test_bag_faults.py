@@ -11,7 +11,7 @@ import time
 import pytest
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import REPO, SAMPLE
+from helpers.rosproc import REPO, SAMPLE, popen_session
 from hipcal_ros.bag import BagReader, BagReadError, NotMcapError
 
 HIPCAL = [sys.executable, "-m", "hipcal_ros.cli"]
@@ -20,9 +20,20 @@ DAMAGE = slice(900000, 900016)
 ATTITUDE = "/hipparcos/att/reconstructed"
 
 
-def hipcal(*args, **kwargs):
-    return subprocess.run(HIPCAL + [str(a) for a in args], capture_output=True, text=True,
-                          cwd=REPO, timeout=120, **kwargs)
+def hipcal(*args, env=None):
+    """Run hipcal in a session of its own, tracked: if it overstays, it is killed with every
+    node it started (left running, they would share the next test's ROS domain)."""
+    import os
+    proc = popen_session(HIPCAL + [str(a) for a in args], cwd=REPO, environ=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, 9)
+        stdout, stderr = proc.communicate()
+        raise AssertionError(f"hipcal {' '.join(map(str, args))} did not end in 120 s:\n"
+                             f"{stderr[-4000:]}")
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
 
 def damaged_copy(tmp_path, truncate: int | None = None):
