@@ -7,18 +7,10 @@ import subprocess
 import sys
 import time
 
-from helpers.rosproc import TAGS, popen, tag_bag, wait_until
+from helpers.rosproc import TAGS, children, popen, tag_bag, wait_until
 from hipcal_ros.bag import BagReader
 
 HIPCAL = [sys.executable, "-m", "hipcal_ros.cli"]
-
-
-def _children(pid):
-    try:
-        with open(f"/proc/{pid}/task/{pid}/children") as f:
-            return [int(p) for p in f.read().split()]
-    except OSError:
-        return []
 
 
 def _alive(pid):
@@ -83,9 +75,9 @@ def test_sigkill_of_the_launcher_ends_and_finalises_the_recorder(tmp_path):
     proc = popen(HIPCAL + ["launch", str(launch)], stdout=subprocess.PIPE,
                  stderr=subprocess.STDOUT, text=True)
     assert wait_until(lambda: (out / "rec_0.mcap").exists(), timeout=60), "recorder not up"
-    children = _children(proc.pid)
-    assert len(children) == 1
-    recorder = children[0]
+    kids = children(proc.pid)
+    assert len(kids) == 1
+    recorder = kids[0]
     time.sleep(0.5)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
