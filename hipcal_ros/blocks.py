@@ -184,10 +184,43 @@ class StationDelayCalibration(Block):
     n_samples: int                   # time tags used (both stations)
 
 
+@dataclasses.dataclass(frozen=True)
+class ClockSolution(Block):
+    """One orbit's OBT model from the clock node (CONTRACT.md): offset(obt_s) = tt_emit_s -
+    obt_s as ``scipy.interpolate.BSpline(knots_obt_s, coefficients, degree)``; a break is a
+    knot of multiplicity degree + 1. Evaluate with :mod:`hipcal_ros.clock_model`."""
+
+    QUALITY_FEW_TAGS: ClassVar[int] = 1
+    QUALITY_SINGLE_STATION: ClassVar[int] = 2
+    QUALITY_COUNTER_RESET: ClassVar[int] = 4
+    QUALITY_OUTLIERS: ClassVar[int] = 8
+    QUALITY_NO_DATA: ClassVar[int] = 16
+
+    orbit: int
+    obt_start_ticks: int
+    obt_end_ticks: int
+    model: str
+    degree: int
+    knots_obt_s: np.ndarray
+    coefficients: np.ndarray
+    coefficient_sigma_s: np.ndarray
+    information_band: np.ndarray     # (degree + 1) x len(coefficients), row-major, s^-2
+    mean_rate: float
+    min_rate: float
+    max_rate: float
+    rms_residual_s: float
+    n_used: int
+    n_rejected: int
+    revision: int
+    break_obt_s: np.ndarray
+    break_size_s: np.ndarray
+    quality: int = 0
+
+
 #: message type name (``pkg/msg/Type``) -> block class
 BY_TYPE: dict[str, type[Block]] = {
     f"hipcal_msgs/msg/{cls.__name__}": cls
     for cls in (TimeTagBlock, EphemerisBlock, AttitudeBlock, GyroBlock, ThrusterBlock,
                 OperationsEvent, OrbitEvent, TimeCorrectionBlock,
-                StationDelayCalibration)
+                StationDelayCalibration, ClockSolution)
 }

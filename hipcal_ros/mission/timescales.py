@@ -47,6 +47,14 @@ def tt_s_from_utc_s(utc_s):
     return (utc_s - _J2000_TT_POSIX_LIKE) + tai_minus_utc_s(utc_s) + TT_MINUS_TAI_S
 
 
+def utc_s_from_tt_s(tt_s):
+    """UTC POSIX s of a TT instant (inverse of :func:`tt_s_from_utc_s`; an instant inside a
+    leap second maps to the second after it, which POSIX cannot name)."""
+    posix_like = np.asarray(tt_s, dtype=float) + _J2000_TT_POSIX_LIKE - TT_MINUS_TAI_S
+    utc_s = posix_like - tai_minus_utc_s(posix_like)
+    return posix_like - tai_minus_utc_s(utc_s)   # TAI - UTC steps by 1 s: one pass settles it
+
+
 def utc_s_from_iso(text: str) -> float:
     """'YYYY-MM-DD[THH:MM:SS]' (UTC) -> POSIX s."""
     import datetime as dt

@@ -1,4 +1,11 @@
-# On-board-time model: offset(obt_s) = utc_emit - obt_s as scipy BSpline(knots, coefficients, degree).
+# On-board-time model of one orbit: offset(obt_s) = tt_emit_s - obt_s (TT s since J2000 at emission,
+# so a leap second is no break) as scipy BSpline(knots_obt_s, coefficients, degree). A break is
+# a knot of multiplicity degree + 1: the pieces either side share no coefficient.
+uint8 QUALITY_FEW_TAGS = 1          # fewer tags than the model needs over part of the span
+uint8 QUALITY_SINGLE_STATION = 2    # one station only: a delay jump cannot be told from a break
+uint8 QUALITY_COUNTER_RESET = 4     # the OBT counter was reset; the fit stops at the reset
+uint8 QUALITY_OUTLIERS = 8          # more than the configured fraction of tags rejected
+uint8 QUALITY_NO_DATA = 16          # no usable tag in the orbit; the solution carries no model
 std_msgs/Header header
 uint32 orbit                # orbit number of the solution
 uint64 obt_start_ticks      # first OBT covered, ticks
@@ -8,6 +15,8 @@ uint8 degree                # spline degree
 float64[] knots_obt_s       # full knot vector, OBT s (obt_ticks / 230400)
 float64[] coefficients      # B-spline coefficients of the offset, s
 float64[] coefficient_sigma_s  # formal error of each coefficient, s
+float64[] information_band   # inverse covariance of the coefficients, s^-2: its upper band, LAPACK 'U' banded
+                             # storage, (degree + 1) rows x len(coefficients) columns, row-major
 float64 mean_rate           # mean of d(OBT - UTC)/dt over the span, dimensionless
 float64 min_rate            # minimum of d(OBT - UTC)/dt, dimensionless
 float64 max_rate            # maximum of d(OBT - UTC)/dt, dimensionless
@@ -17,3 +26,4 @@ uint32 n_rejected           # time tags rejected
 uint32 revision             # 0 for the first publication, +1 at each revision
 float64[] break_obt_s       # OBT of each discontinuity, s
 float64[] break_size_s      # offset just after minus offset just before each discontinuity, s
+uint8 quality               # QUALITY_* bits above; 0 = nominal

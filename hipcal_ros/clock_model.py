@@ -1,0 +1,156 @@
+"""OBT -> TT/UTC through clock solutions (ROS-free): the one place that evaluates a
+``ClockSolution`` (CONTRACT.md), used by the clock node's ``~/obt_to_utc`` service, the SCLK
+export, the report and the accuracy checks.
+
+A solution holds offset(obt_s) = tt_emit_s - obt_s as ``scipy.interpolate.BSpline(knots,
+coefficients, degree)``; a break is a knot of multiplicity degree + 1, so the spline is
+discontinuous there (right-continuous: the value at the break is the one after it). The
+formal error of the offset at obt_s is sqrt(b(x)^T C b(x)) with C the coefficients'
+covariance, whose inverse the solution carries as a band (``information_band``).
+"""
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+import scipy.linalg
+from scipy.interpolate import BSpline
+
+from .blocks import ClockSolution
+from .mission.constants import OBT_TICK_HZ
+from .mission.timescales import utc_s_from_tt_s
+
+
+class ClockModelError(ValueError):
+    """A solution that cannot be evaluated (inconsistent knots, coefficients or band)."""
+
+
+def spline_of(solution: ClockSolution) -> BSpline:
+    """The offset spline of one solution (TT - OBT, s, as a function of OBT s)."""
+    knots = np.asarray(solution.knots_obt_s, float)
+    coefficients = np.asarray(solution.coefficients, float)
+    k = int(solution.degree)
+    if coefficients.size == 0 or knots.size != coefficients.size + k + 1:
+        raise ClockModelError(f"orbit {solution.orbit}: {knots.size} knots and "
+                              f"{coefficients.size} coefficients do not make a degree-{k} spline")
+    if np.any(np.diff(knots) < 0):
+        raise ClockModelError(f"orbit {solution.orbit}: knots decrease")
+    return BSpline(knots, coefficients, k, extrapolate=False)
+
+
+def basis_matrix(knots: np.ndarray, degree: int, obt_s: np.ndarray) -> np.ndarray:
+    """B-spline basis values, one row per obt_s (dense; only degree + 1 are non-zero)."""
+    x = np.clip(np.asarray(obt_s, float), knots[degree], np.nextafter(knots[-degree - 1], -np.inf))
+    return BSpline.design_matrix(x, knots, degree).toarray()
+
+
+def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
+    """(offset TT - OBT, its formal error), s, at ``obt_s`` within the solution's span
+    (NaN outside it)."""
+    obt_s = np.asarray(obt_s, float)
+    spline = spline_of(solution)
+    inside = ((obt_s >= solution.obt_start_ticks / OBT_TICK_HZ)
+              & (obt_s <= solution.obt_end_ticks / OBT_TICK_HZ))
+    # the span's ends are whole ticks, the knots' ends may lie a fraction of a tick inside
+    x = np.clip(obt_s, spline.t[spline.k], spline.t[-spline.k - 1])
+    value = np.where(inside, spline(x), np.nan)
+    sigma = np.full(obt_s.shape, np.nan)
+    band = np.asarray(solution.information_band, float)
+    n, k = spline.c.size, spline.k
+    if band.size == (k + 1) * n and inside.any():
+        b = basis_matrix(spline.t, k, x[inside])            # (m, n)
+        try:
+            # C b^T = N^-1 b^T with N banded (upper storage)
+            cb = scipy.linalg.solveh_banded(band.reshape(k + 1, n), b.T)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ClockModelError(f"orbit {solution.orbit}: information band is not "
+                                  f"positive definite ({exc})") from None
+        sigma[inside] = np.sqrt(np.maximum(np.einsum("mn,nm->m", b, cb), 0.0))
+    elif band.size and band.size != (k + 1) * n:
+        raise ClockModelError(f"orbit {solution.orbit}: information band has {band.size} values, "
+                              f"expected {(k + 1) * n}")
+    return value, sigma
+
+
+def rate(solution: ClockSolution, obt_s) -> np.ndarray:
+    """d(OBT - UTC)/dt (dimensionless, CONTRACT.md) at ``obt_s``: with s = d offset / d obt,
+    dt/dobt = 1 + s, so dOBT/dt - 1 = -s / (1 + s)."""
+    slope = spline_of(solution).derivative()(np.asarray(obt_s, float))
+    return -slope / (1.0 + slope)
+
+
+class ClockModel:
+    """OBT ticks -> TT and UTC through a set of solutions (e.g. every ClockSolution of a
+    bag): for each orbit the latest revision counts; a tick is evaluated with the solution
+    whose span holds it (the later-starting one where two spans touch). Solutions flagged
+    QUALITY_NO_DATA carry no model and are skipped.
+
+    After an OBT counter reset the same tick value recurs; pass ``orbit`` to pick the
+    solution explicitly there.
+    """
+
+    def __init__(self, solutions: Iterable[ClockSolution]):
+        latest: dict[int, ClockSolution] = {}
+        for s in solutions:
+            if s.quality & ClockSolution.QUALITY_NO_DATA or len(s.coefficients) == 0:
+                continue
+            if s.orbit not in latest or s.revision >= latest[s.orbit].revision:
+                latest[s.orbit] = s
+        self.solutions = sorted(latest.values(), key=lambda s: (s.obt_start_ticks, s.orbit))
+        self._starts = np.array([s.obt_start_ticks for s in self.solutions], dtype=np.uint64)
+        self._ends = np.array([s.obt_end_ticks for s in self.solutions], dtype=np.uint64)
+
+    def __len__(self) -> int:
+        return len(self.solutions)
+
+    def which(self, obt_ticks, orbit=None) -> np.ndarray:
+        """Index into ``self.solutions`` of the solution used for each tick (-1: none)."""
+        ticks = np.asarray(obt_ticks, dtype=np.uint64)
+        if orbit is not None:
+            by_orbit = {s.orbit: i for i, s in enumerate(self.solutions)}
+            index = np.array([by_orbit.get(int(o), -1)
+                              for o in np.broadcast_to(orbit, ticks.shape).ravel()],
+                             dtype=int).reshape(ticks.shape)
+        else:
+            index = np.searchsorted(self._starts, ticks, side="right") - 1
+        ok = index >= 0
+        ok[ok] &= ticks[ok] <= self._ends[index[ok]]
+        ok[ok] &= ticks[ok] >= self._starts[index[ok]]
+        return np.where(ok, index, -1)
+
+    def _each(self, obt_ticks, orbit, fn):
+        ticks = np.asarray(obt_ticks, dtype=np.uint64)
+        index = self.which(ticks, orbit)
+        obt_s = ticks / OBT_TICK_HZ
+        outs = None
+        for i in np.unique(index[index >= 0]):
+            mask = index == i
+            result = fn(self.solutions[i], obt_s[mask])
+            result = result if isinstance(result, tuple) else (result,)
+            if outs is None:
+                outs = tuple(np.full(ticks.shape, np.nan) for _ in result)
+            for out, r in zip(outs, result):
+                out[mask] = r
+        return outs, obt_s
+
+    def tt_s(self, obt_ticks, orbit=None) -> tuple[np.ndarray, np.ndarray]:
+        """(TT s since J2000 at emission, formal error s) of each tick; NaN where no
+        solution covers it."""
+        outs, obt_s = self._each(obt_ticks, orbit, offset_s)
+        if outs is None:
+            nan = np.full(obt_s.shape, np.nan)
+            return nan, nan.copy()
+        return obt_s + outs[0], outs[1]
+
+    def utc_s(self, obt_ticks, orbit=None) -> tuple[np.ndarray, np.ndarray]:
+        """(UTC POSIX s at emission, formal error s) of each tick; NaN where not covered."""
+        tt, sigma = self.tt_s(obt_ticks, orbit)
+        utc = np.full(tt.shape, np.nan)
+        ok = np.isfinite(tt)
+        utc[ok] = utc_s_from_tt_s(tt[ok])
+        return utc, sigma
+
+    def rate(self, obt_ticks, orbit=None) -> np.ndarray:
+        """d(OBT - UTC)/dt of each tick (NaN where not covered)."""
+        outs, obt_s = self._each(obt_ticks, orbit, rate)
+        return np.full(obt_s.shape, np.nan) if outs is None else outs[0]
