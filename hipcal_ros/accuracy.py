@@ -84,4 +84,7 @@ def orbit_events(solutions, truth):
     return lines, figures
 
 
-from . import accuracy_timetag  # noqa: E402,F401  (registers the time tagging check)
+from . import (
+    accuracy_clock,  # noqa: E402,F401  (registers the clock check)
+    accuracy_timetag,  # noqa: E402,F401  (registers the time tagging check)
+)

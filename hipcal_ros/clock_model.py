@@ -72,11 +72,42 @@ def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
     return value, sigma
 
 
+def slope(knots: np.ndarray, coefficients: np.ndarray, degree: int, obt_s) -> np.ndarray:
+    """d offset / d OBT of a spline that may have breaks (knots of multiplicity degree + 1,
+    where scipy's ``BSpline.derivative`` refuses): each undisturbed piece differentiated on
+    its own, right-continuous at a break like the value. NaN outside the knots."""
+    t = np.asarray(knots, float)
+    c = np.asarray(coefficients, float)
+    k = int(degree)
+    x = np.asarray(obt_s, float)
+    out = np.full(x.shape, np.nan)
+    values, first, counts = np.unique(t, return_index=True, return_counts=True)
+    cuts = [int(i) for v, i, n in zip(values, first, counts) if n >= k + 1]
+    # piece p: knots t[cuts[p] : cuts[p+1] + k + 1], coefficients c[cuts[p] : cuts[p+1]]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b <= a:
+            continue
+        piece = BSpline(t[a:b + k + 1], c[a:b], k).derivative()
+        lo, hi = t[a], t[b]
+        last = b == cuts[-1]
+        inside = (x >= lo) & ((x <= hi) if last else (x < hi))
+        out[inside] = piece(x[inside])
+    return out
+
+
+def rate_from_slope(slope_s_per_s):
+    """Seed 8.2, "the clock drift was given by the derivative of the spline functions", in
+    CONTRACT.md's terms: d(OBT - UTC)/dt (dimensionless) from s = d offset / d OBT, with
+    offset = TT - OBT: dt/dOBT = 1 + s, so dOBT/dt - 1 = -s / (1 + s)."""
+    s = np.asarray(slope_s_per_s, float)
+    return -s / (1.0 + s)
+
+
 def rate(solution: ClockSolution, obt_s) -> np.ndarray:
-    """d(OBT - UTC)/dt (dimensionless, CONTRACT.md) at ``obt_s``: with s = d offset / d obt,
-    dt/dobt = 1 + s, so dOBT/dt - 1 = -s / (1 + s)."""
-    slope = spline_of(solution).derivative()(np.asarray(obt_s, float))
-    return -slope / (1.0 + slope)
+    """d(OBT - UTC)/dt (dimensionless, CONTRACT.md) at ``obt_s`` (:func:`rate_from_slope`);
+    right-continuous at a break."""
+    spline = spline_of(solution)
+    return rate_from_slope(slope(spline.t, spline.c, spline.k, obt_s))
 
 
 class ClockModel:

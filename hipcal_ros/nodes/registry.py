@@ -6,4 +6,5 @@ NODES: dict[str, str] = {
     "recorder": "hipcal_ros.nodes.recorder:RecorderNode",
     "orbit": "hipcal_ros.nodes.orbit:OrbitNode",
     "timetag": "hipcal_ros.nodes.timetag:TimeTagNode",
+    "clock": "hipcal_ros.nodes.clock:ClockNode",
 }

@@ -1,0 +1,150 @@
+"""The clock node's accuracy check of :mod:`hipcal_ros.accuracy` (``hipcal demo``, benchmarks,
+reports): clock solutions against the simulator's truth. Never used by the pipeline itself.
+
+Two yardsticks, because the clock node fits the corrected times it is given: the model
+against the true TT - OBT (``offset_*``: what a user gets), and against the true TT - OBT
+shifted by the station delay error left in each corrected format (``fit_*``: the truth knows
+each format's true delay correction; the residual of the timetag's calibration, e.g. a
+reference station's own delay error, is invisible to the clock node). Both at the formats'
+OBT over undisturbed stretches (more than ``BREAK_MARGIN_S`` from a true break), with the
+latest revision of each orbit and of each format.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .accuracy import check
+
+BREAK_MARGIN_S = 120.0
+FLAG_UNCALIBRATED = 4
+
+
+def latest_solutions(solutions) -> dict:
+    best: dict = {}
+    for s in solutions:
+        if s.orbit not in best or s.revision >= best[s.orbit].revision:
+            best[s.orbit] = s
+    return best
+
+
+def latest_formats(corrected) -> dict[str, np.ndarray]:
+    """The latest revision of each corrected format, as arrays sorted by format counter."""
+    rows: dict[int, tuple] = {}
+    for b in corrected:
+        for i, f in enumerate(b.format_counter.tolist()):
+            if f not in rows or rows[f][-1] <= b.revision:
+                rows[f] = (int(b.obt_ticks[i]), float(b.delay_correction_s[i]),
+                           int(b.flags[i]), b.revision)
+    fc = np.array(sorted(rows), dtype=np.int64)
+    return {"format_counter": fc,
+            "obt_ticks": np.array([rows[f][0] for f in fc], dtype=np.uint64),
+            "delay_correction_s": np.array([rows[f][1] for f in fc]),
+            "flags": np.array([rows[f][2] for f in fc], dtype=int)}
+
+
+def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
+    """Figures of the clock solutions (blocks) against the truth (see the module docstring)."""
+    from .clock_model import ClockModel, offset_s
+    from .mission.constants import OBT_TICK_HZ
+    clock = truth.clock
+    best = latest_solutions(solutions)
+    model = ClockModel(best.values())
+    fig: dict[str, float] = {"orbits": float(len(best))}
+    # breaks: every true break >= 1 ms found within one format, sized within 10 %
+    found = [(b, s) for sol in best.values() for b, s in zip(sol.break_obt_s, sol.break_size_s)]
+    t_b, t_s = np.asarray(clock.break_obt_s), np.asarray(clock.break_size_s)
+    matched = 0
+    located = sized = 0
+    loc_err = []
+    for b, s in zip(t_b, t_s):
+        near = [(fb, fs) for fb, fs in found if abs(fb - b) < 120.0]
+        if near:
+            matched += 1
+            fb, fs = min(near, key=lambda p: abs(p[0] - b))
+            loc_err.append(abs(fb - b))
+            located += abs(fb - b) <= 2_457_600 / OBT_TICK_HZ
+            sized += abs(fs / s - 1) <= 0.1
+    fig.update(breaks_true=float(t_b.size), breaks_found=float(matched),
+               breaks_located=float(located), breaks_sized=float(sized),
+               breaks_false=float(sum(1 for fb, _ in found
+                                      if not np.any(np.abs(t_b - fb) < 120.0))))
+    if loc_err:
+        fig["break_location_error_max_s"] = float(max(loc_err))
+    if not corrected or clock.obt_s.size == 0:
+        return fig
+    f = latest_formats(corrected)
+    tt = truth.time_tagging
+    obt_s = f["obt_ticks"] / OBT_TICK_HZ
+    if t_b.size:
+        away = np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S
+    else:
+        away = np.ones(obt_s.size, bool)
+    value, sigma = np.full(obt_s.size, np.nan), np.full(obt_s.size, np.nan)
+    which = model.which(f["obt_ticks"])
+    for i in np.unique(which[which >= 0]):
+        m = which == i
+        value[m], sigma[m] = offset_s(model.solutions[i], obt_s[m])
+    ok = away & np.isfinite(value) & np.isfinite(sigma) & (sigma > 0)
+    true = clock.offset_at(obt_s)
+    err = value - true
+    # the delay error each corrected format still carries (true correction - applied one)
+    k = np.clip(np.searchsorted(tt.format_counter, f["format_counter"]), 0,
+                max(tt.format_counter.size - 1, 0))
+    known = tt.format_counter.size > 0 and np.array_equal(tt.format_counter[k],
+                                                          f["format_counter"])
+    calibrated = (f["flags"] & FLAG_UNCALIBRATED) == 0
+    if ok.any():
+        fig["offset_rms_s"] = float(np.sqrt(np.mean(err[ok] ** 2)))
+        fig["offset_within_3_sigma"] = float(np.mean(np.abs(err[ok]) <= 3 * sigma[ok]))
+        fig["sigma_median_s"] = float(np.median(sigma[ok]))
+    if known:
+        residual_delay = tt.delay_correction_s[k] - f["delay_correction_s"]
+        sel = ok & calibrated
+        if sel.any():
+            e = err[sel] - residual_delay[sel]
+            fig["fit_rms_s"] = float(np.sqrt(np.mean(e ** 2)))
+            fig["fit_within_3_sigma"] = float(np.mean(np.abs(e) <= 3 * sigma[sel]))
+            fig["delay_residual_rms_s"] = float(np.sqrt(np.mean(residual_delay[sel] ** 2)))
+    # drift rate: each orbit's mean rate against the truth's mean over the same span
+    rate_err = []
+    for sol in best.values():
+        if not len(sol.coefficients):
+            continue
+        lo, hi = sol.obt_start_ticks / OBT_TICK_HZ, sol.obt_end_ticks / OBT_TICK_HZ
+        m = (clock.obt_s >= lo) & (clock.obt_s <= hi)
+        for b, d in zip(t_b, np.asarray(clock.break_duration_s, float)):
+            m &= np.abs(clock.obt_s - b) > d   # the shift itself is no drift
+        if m.sum() > 10:
+            rate_err.append(sol.mean_rate - float(np.mean(clock.rate[m])))
+    if rate_err:
+        r = np.abs(np.array(rate_err))
+        fig["mean_rate_error_rms"] = float(np.sqrt(np.mean(r ** 2)))
+        fig["mean_rate_error_max"] = float(r.max())
+    return fig
+
+
+@check("clock")
+def clock(solutions, truth) -> tuple[list[str], dict[str, float]]:
+    """The clock node's accuracy (module docstring)."""
+    from .convert import to_block
+    sols = [to_block(m) for m in solutions.get("/hipcal/clock/solution", [])]
+    if not sols:
+        return ["no clock solution in the solutions"], {}
+    corrected = [to_block(m) for m in solutions.get("/hipcal/time/corrected", [])]
+    fig = clock_accuracy(sols, corrected, truth)
+    lines = [f"{int(fig['orbits'])} orbit(s); breaks {int(fig['breaks_true'])} true, "
+             f"{int(fig['breaks_found'])} found, {int(fig['breaks_located'])} within one format, "
+             f"{int(fig['breaks_sized'])} sized within 10 %, {int(fig['breaks_false'])} false"]
+    if "offset_rms_s" in fig:
+        lines.append(f"offset vs truth rms {fig['offset_rms_s'] * 1e6:.1f} us, within 3 sigma "
+                     f"{fig['offset_within_3_sigma'] * 100:.0f} % (sigma median "
+                     f"{fig['sigma_median_s'] * 1e6:.1f} us)")
+    if "fit_rms_s" in fig:
+        lines.append(f"fit vs truth + the station delay error left in the corrected times "
+                     f"({fig['delay_residual_rms_s'] * 1e6:.0f} us rms): rms "
+                     f"{fig['fit_rms_s'] * 1e6:.1f} us, within 3 sigma "
+                     f"{fig['fit_within_3_sigma'] * 100:.0f} %")
+    if "mean_rate_error_rms" in fig:
+        lines.append(f"mean rate per orbit error rms {fig['mean_rate_error_rms']:.1e}, max "
+                     f"{fig['mean_rate_error_max']:.1e}")
+    return lines, fig

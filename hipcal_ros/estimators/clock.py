@@ -1,0 +1,798 @@
+"""On-board-time drift (seed section 8.2, "On-Board Time Drifts"), numpy/scipy only.
+
+Per orbit (apogee to apogee, from ``/hipcal/orbit/events``) the offset TT_emit - OBT of the
+corrected formats (``/hipcal/time/corrected``) is fitted against OBT by least squares with
+cubic B-splines "over undisturbed intervals": the fit is split at each discontinuity (a knot
+of multiplicity degree + 1), found as a step in the residuals (as sharp as one format) or
+near a ``heater_anomaly`` of ``/hipparcos/ops/events``. The knot spacing is chosen per orbit
+by generalised cross-validation, so it is as fine as the tag noise allows. The clock drift is
+the derivative. ``model: cubic`` is FAST's alternative: a third-order polynomial per orbit
+(a spline with no interior knot); the residual rms of both is kept per orbit.
+
+Streaming rules (DESIGN.md):
+
+* deterministic: corrected blocks are taken in their stream's order, each only once the
+  orbit events' watermark has passed it (or that stream ended), so the orbit boundaries known
+  when an orbit closes never depend on how the two topics interleave;
+* an orbit closes when the corrected stream has passed its end by ``overlap_s`` +
+  ``margin_s``; the fit also takes ``overlap_s`` of the neighbouring orbits' data, so that
+  neighbouring solutions agree in value and rate at the boundary within their errors;
+* rolling revisions: a corrected block that changes formats of an orbit already solved (a
+  ``revision`` > 0 of the timetag node, e.g. a station delay revised at the next hand-over)
+  re-solves that orbit and publishes it again with ``revision`` + 1 if the solution changed;
+* bounded memory: formats are kept only for the orbits still open plus
+  ``revision_horizon_s``.
+
+Station delay jump vs clock break (DESIGN.md): formats whose delay the timetag node has not
+calibrated yet (flag bit 2) are left out until a revision calibrates them, and a step found
+inside one station's pass that the next hand-over undoes (the next station continues the
+curve from before the step) is a station delay change, not a clock break: those formats are
+left out (counted), as the timetag node will re-calibrate them.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.interpolate import BSpline
+
+from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
+from ..clock_model import rate_from_slope, slope
+from ..mission.constants import OBT_TICK_HZ
+from .base import Emitted, Stage, option
+
+CORRECTED_TOPIC = "/hipcal/time/corrected"
+ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
+OPS_EVENTS_TOPIC = "/hipparcos/ops/events"
+SOLUTION_TOPIC = "/hipcal/clock/solution"
+
+#: TimeCorrectionBlock.flags bits (see estimators.time_tagging)
+FLAG_REJECTED_OUTLIER = 2
+FLAG_DELAY_UNCALIBRATED = 4
+
+DEGREE = 3
+
+
+@dataclasses.dataclass
+class ClockConfig:
+    model: str = option("spline", "offset model per orbit: spline (knots from the data) or "
+                        "cubic (FAST: third-order polynomial per orbit)",
+                        choices=("spline", "cubic"))
+    min_knot_spacing_s: float = option(900.0, "finest knot spacing tried by the cross-validation, "
+                                       "s", min_value=60.0)
+    max_knot_spacing_s: float = option(14400.0, "coarsest knot spacing tried (beyond it: no "
+                                       "interior knot), s", min_value=60.0)
+    overlap_s: float = option(3600.0, "data of each neighbouring orbit taken into an orbit's fit "
+                              "(continuity at the boundary), s", min_value=0.0)
+    margin_s: float = option(600.0, "how far past the end + overlap the corrected stream must be "
+                             "before an orbit closes, s", min_value=0.0)
+    outlier_sigma: float = option(5.0, "residuals beyond this many robust sigmas are rejected",
+                                  min_value=2.0)
+    outlier_fraction: float = option(0.05, "fraction of an orbit's tags rejected above which the "
+                                     "solution is flagged QUALITY_OUTLIERS", min_value=0.0,
+                                     max_value=1.0)
+    step_window: int = option(12, "formats on each side of a candidate step (step detection)",
+                              min_value=3)
+    step_sigma: float = option(8.0, "step detection threshold in sigmas of the step statistic",
+                               min_value=3.0)
+    heater_step_sigma: float = option(5.0, "threshold near a reported heater anomaly, sigmas",
+                                      min_value=3.0)
+    heater_window_s: float = option(3600.0, "how far from a reported heater anomaly the lower "
+                                    "threshold applies (reports give the minute or the day), s",
+                                    min_value=0.0)
+    min_break_s: float = option(0.0005, "smallest step taken as a discontinuity, s", min_value=0.0)
+    break_guard_s: float = option(40.0, "formats this close to a break (the shift takes up to a "
+                                  "minute) are left out of the fit, s", min_value=0.0)
+    curvature_sigma_per_s: float = option(3e-10, "prior on the offset's second derivative (rate "
+                                          "change per s; seed: 1e-6 in under an hour), bridges "
+                                          "gaps with honest errors, 1/s", min_value=1e-15)
+    uncalibrated_sigma_s: float = option(0.1, "prior on the zero point of a stretch whose station "
+                                         "delay is not calibrated yet (flag bit 2), s",
+                                         min_value=1e-6)
+    min_tags: int = option(100, "fewest usable tags in an orbit before it is flagged "
+                           "QUALITY_FEW_TAGS", min_value=1)
+    revision_horizon_s: float = option(86400.0, "how long solved orbits stay open to revision by "
+                                       "revised corrected times, s", min_value=0.0)
+    max_breaks: int = option(10, "most discontinuities looked for in one orbit", min_value=0)
+
+
+# -- seed 8.2: the spline fit over undisturbed intervals ----------------------------------
+
+def knot_vector(lo_s: float, hi_s: float, breaks_s: np.ndarray, spacing_s: float | None,
+                degree: int = DEGREE) -> np.ndarray:
+    """Knots of the offset spline over [lo_s, hi_s]: uniform interior knots about
+    ``spacing_s`` apart (None: none, the cubic model) within each undisturbed interval, and
+    each break a knot of multiplicity degree + 1 (seed 8.2: "no solutions could be made
+    across such data").
+
+    Parameters
+    ----------
+    lo_s, hi_s : float
+        The fit's domain, OBT s.
+    breaks_s : (b,) array
+        Discontinuities inside the domain, OBT s, increasing.
+    spacing_s : float or None
+        Target knot spacing, s.
+
+    Returns
+    -------
+    (m,) array
+        Full knot vector, OBT s.
+    """
+    edges = np.concatenate([[lo_s], np.asarray(breaks_s, float), [hi_s]])
+    knots: list[np.ndarray] = [np.full(degree + 1, lo_s)]
+    for a, b in zip(edges[:-1], edges[1:]):
+        n = 0 if spacing_s is None else max(0, int(round((b - a) / spacing_s)) - 1)
+        if n:
+            knots.append(np.linspace(a, b, n + 2)[1:-1])
+        knots.append(np.full(degree + 1, b))
+    return np.concatenate(knots)
+
+
+def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.ndarray,
+                            curvature_sigma_per_s: float, degree: int = DEGREE):
+    """Seed 8.2, "fitting spline functions to the differences between ground-station and
+    on-board time": the least-squares B-spline fit of offset(OBT) = TT_emit - OBT, with a weak
+    prior on the second derivative (sigma ``curvature_sigma_per_s``) so that a knot interval
+    without data is bridged with an honest, large error rather than left singular.
+
+    Parameters
+    ----------
+    obt_s, offset_s : (n,) arrays
+        OBT s and offset s of the tags used.
+    knots : (m,) array
+        Knot vector (:func:`knot_vector`).
+
+    Returns
+    -------
+    design : (n, p) array
+        B-spline basis at the tags.
+    data_normal : (p, p) array
+        design^T design (unit weights).
+    prior : (p, p) array
+        The curvature prior's information (s^-2, independent of the tag weights).
+    rhs : (p,) array
+        design^T offset.
+    """
+    design = BSpline.design_matrix(obt_s, knots, degree).toarray()
+    p = design.shape[1]
+    # second differences of the coefficients ~ h^2 f''; none across a break (where a knot of
+    # multiplicity degree + 1 separates the pieces)
+    rows = []
+    for j in range(p - 2):
+        span = knots[j + degree + 2] - knots[j + 1]
+        if span <= 0 or _crosses_break(knots, j, j + 2, degree):
+            continue
+        h = span / (degree + 1)     # the knot spacing where knots are uniform
+        row = np.zeros(p)
+        row[j:j + 3] = np.array([1.0, -2.0, 1.0]) / (h * h * curvature_sigma_per_s)
+        rows.append(row)
+    d = np.array(rows) if rows else np.zeros((0, p))
+    return design, design.T @ design, d.T @ d, design.T @ offset_s
+
+
+def _crosses_break(knots: np.ndarray, j0: int, j1: int, degree: int) -> bool:
+    """Do coefficients j0..j1 belong to different pieces (a knot of multiplicity degree + 1
+    between their supports)?"""
+    inner = knots[j0 + 1:j1 + degree + 1]
+    values, counts = np.unique(inner, return_counts=True)
+    return bool(np.any(counts >= degree + 1))
+
+
+@dataclasses.dataclass(frozen=True)
+class Fit:
+    knots: np.ndarray
+    coefficients: np.ndarray        # of the offset less its reference
+    information: np.ndarray         # (p, p), s^-2, scaled by the residual variance
+    residuals: np.ndarray           # at every tag given (used or not)
+    rms_s: float
+    edf: float
+    gcv: float
+    spacing_s: float | None
+
+
+def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots: np.ndarray,
+               curvature_sigma_per_s: float, spacing_s: float | None,
+               zero_id: np.ndarray | None = None, zero_sigma_s: float = 0.1) -> Fit:
+    """One least-squares spline fit (:func:`spline_normal_equations`) on the tags ``used``.
+
+    Tags whose station delay the timetag node has not calibrated (``zero_id`` >= 0: one
+    stretch of one station each) get one zero point per stretch, as the seed's hand-over
+    solutions do ("two zero points were used in the solution, one for each station"), with a
+    prior ``zero_sigma_s``: they give the curve's shape, the calibrated tags its level.
+
+    Returns the residuals at every tag (zero points removed), the generalised
+    cross-validation score n RSS / (n - edf)^2 and the coefficients' marginal information
+    (zero points eliminated) scaled by the residual variance RSS / (n - edf), so that the
+    errors are honest for the scatter the data show.
+    """
+    x, y = obt_s[used], offset_s[used]
+    design, data_n, prior, _ = spline_normal_equations(x, y, knots, curvature_sigma_per_s)
+    p = design.shape[1]
+    zid = np.full(obt_s.size, -1) if zero_id is None else np.asarray(zero_id)
+    stretches = np.unique(zid[zid >= 0])
+    m = stretches.size
+    if m:
+        zu = zid[used]
+        zcols = (zu[:, None] == stretches[None, :]).astype(float)
+        full_design = np.hstack([design, zcols])
+    else:
+        full_design = design
+    data_full = full_design.T @ full_design
+    prior_full = np.zeros((p + m, p + m))
+    prior_full[:p, :p] = prior
+    prior_full[p:, p:] = np.eye(m) / zero_sigma_s ** 2
+    rhs = full_design.T @ y
+    var = max(np.var(y - np.median(y)), 1e-14)
+    n = x.size
+    for _ in range(3):
+        normal = data_full / var + prior_full
+        c = scipy.linalg.solve(normal, rhs / var, assume_a="pos")
+        r_used = y - full_design @ c
+        edf = float(np.trace(scipy.linalg.solve(normal, data_full / var, assume_a="pos")))
+        rss = float(r_used @ r_used)
+        var = max(rss / max(n - edf, 1.0), 1e-16)
+    normal = data_full / var + prior_full
+    info = normal[:p, :p]
+    if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
+        czz = np.diag(normal[p:, p:])
+        info = info - (normal[:p, p:] / czz) @ normal[p:, :p]
+    fitted = BSpline.design_matrix(obt_s, knots, DEGREE).toarray() @ c[:p]
+    if m:
+        k = np.searchsorted(stretches, zid)
+        has = zid >= 0
+        fitted[has] += c[p:][k[has]]
+    gcv = n * rss / max(n - edf, 1.0) ** 2
+    return Fit(knots, c[:p], info, offset_s - fitted, float(np.sqrt(rss / max(n, 1))),
+               edf, gcv, spacing_s)
+
+
+def step_statistic(residuals_s: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Step detection on the fit residuals: at each split i (between tag i-1 and i) the
+    median of the ``window`` residuals after less the median of those before, and its
+    significance against the robust scatter (median of w values: sigma 1.2533 s/sqrt(w)).
+    Returns (step_s, z) for splits window..n-window (NaN elsewhere)."""
+    n = residuals_s.size
+    step = np.full(n, np.nan)
+    z = np.full(n, np.nan)
+    if n < 2 * window + 1:
+        return step, z
+    med = np.median(sliding_window_view(residuals_s, window), axis=1)   # med[k]: k..k+w-1
+    i = np.arange(window, n - window + 1)
+    step[i] = med[i] - med[i - window]
+    sigma = 1.4826 * np.median(np.abs(residuals_s - np.median(residuals_s)))
+    z[i] = step[i] / max(sigma * 1.2533 * np.sqrt(2.0 / window), 1e-15)
+    return step, z
+
+
+def locate_step(obt_s: np.ndarray, residuals_s: np.ndarray, guess: int, window: int
+                ) -> tuple[int, float]:
+    """The split (tag index: the first after the step) within ``window`` of ``guess`` where a
+    line plus a step fits the residuals best, and that step's size, s."""
+    lo, hi = max(1, guess - window), min(obt_s.size - 1, guess + window)
+    a, b = max(0, lo - 3 * window), min(obt_s.size, hi + 3 * window)
+    x = obt_s[a:b] - obt_s[guess]
+    y = residuals_s[a:b]
+    best = (np.inf, guess, 0.0)
+    for split in range(lo, hi + 1):
+        design = np.column_stack([np.ones_like(x), x, (np.arange(a, b) >= split).astype(float)])
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        rss = float(np.sum((y - design @ coef) ** 2))
+        if rss < best[0]:
+            best = (rss, split, float(coef[2]))
+    return best[1], best[2]
+
+
+def upper_band(normal: np.ndarray, k: int) -> np.ndarray:
+    """LAPACK 'U' band storage (k + 1 rows) of a symmetric banded matrix."""
+    n = normal.shape[0]
+    band = np.zeros((k + 1, n))
+    for d in range(k + 1):
+        band[k - d, d:] = np.diagonal(normal, d)
+    return band
+
+
+# -- the stage ------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class _Orbit:
+    orbit: int
+    start_utc_s: float | None
+    end_utc_s: float | None
+    solution: ClockSolution | None = None
+    eclipse_s: float = 0.0
+
+
+class ClockStage(Stage):
+    """OBT drift per orbit (see the module docstring)."""
+
+    name = "clock"
+    inputs = (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, OPS_EVENTS_TOPIC)
+    outputs = (SOLUTION_TOPIC,)
+    Config = ClockConfig
+
+    def __init__(self, config: ClockConfig, report=None):
+        super().__init__(config, report)
+        self.pending: list[TimeCorrectionBlock] = []   # held until the events' watermark passes
+        self.events_watermark = -np.inf
+        self.events_ended = False
+        self.boundaries: list[tuple[int, float]] = []  # (orbit, apogee UTC), increasing
+        self.eclipse_by_end: dict[float, float] = {}   # apogee UTC -> T_ecl of the orbit ended
+        self.heater_utc_s: list[float] = []
+        # the formats kept, sorted by format counter
+        self.fc = np.empty(0, np.int64)
+        self.obt = np.empty(0, np.int64)
+        self.utc = np.empty(0)
+        self.tt = np.empty(0)
+        self.flags = np.empty(0, np.uint8)
+        self.station = np.empty(0, object)
+        self.rev = np.empty(0, np.int64)
+        self.watermark = -np.inf
+        self.orbits: dict[int, _Orbit] = {}
+        self.closed_through: int | None = None
+        self.solutions_published = 0
+        self.revisions = 0
+        self.breaks_found = 0
+        self.delay_steps = 0
+        self.late_formats = 0
+        self.rms_by_orbit: dict[int, tuple[float, float, float]] = {}   # spline, cubic, T_ecl
+        self.last: dict[str, Any] = {}
+
+    # -- input ------------------------------------------------------------------------------
+    def on_block(self, topic: str, block) -> list[Emitted]:
+        if topic == ORBIT_EVENTS_TOPIC:
+            self._add_event(block)
+        elif topic == OPS_EVENTS_TOPIC:
+            if block.kind == "heater_anomaly" and np.isfinite(block.utc_s):
+                self.heater_utc_s.append(float(block.utc_s))
+                self.heater_utc_s.sort()
+            return []
+        else:
+            self._screen_and_hold(block)
+        return self._process_ready()
+
+    def on_end(self) -> list[Emitted]:
+        self.events_ended = True
+        out = self._process_ready()
+        out += self._close(final=True)
+        return out
+
+    def _add_event(self, event: OrbitEvent) -> None:
+        self.events_watermark = max(self.events_watermark, float(event.utc_s))
+        if event.kind != "apogee":
+            return
+        if self.boundaries and event.orbit <= self.boundaries[-1][0]:
+            self.reject("event_not_increasing", f"apogee of orbit {event.orbit} after orbit "
+                        f"{self.boundaries[-1][0]}")
+            return
+        self.boundaries.append((int(event.orbit), float(event.utc_s)))
+        self.eclipse_by_end[float(event.utc_s)] = float(event.eclipse_s)
+
+    def _screen_and_hold(self, block: TimeCorrectionBlock) -> None:
+        if len(block) == 0:
+            return
+        ok = np.isfinite(block.tt_s) & np.isfinite(block.utc_emit_s)
+        if (~ok).any():
+            self.reject("nan_values", f"{int((~ok).sum())} corrected format(s) with NaN/inf",
+                        int((~ok).sum()))
+            if not ok.any():
+                return
+            block = block.select(ok)
+        self.pending.append(block)
+
+    def _process_ready(self) -> list[Emitted]:
+        out: list[Emitted] = []
+        while self.pending:
+            head = self.pending[0]
+            if not self.events_ended and self.events_watermark < float(head.utc_emit_s.max()):
+                break
+            self.pending.pop(0)
+            out += self._take(head)
+        return out
+
+    def _take(self, block: TimeCorrectionBlock) -> list[Emitted]:
+        fc = block.format_counter.astype(np.int64)
+        utc = block.utc_emit_s.astype(float)
+        # an orbit already solved whose fit these formats fall in: re-solve it (a revision)
+        dirty = [o for o in self.orbits.values() if o.solution is not None
+                 and self._in_fit_range(o, utc).any()]
+        if block.revision == 0 and dirty:
+            self.late_formats += int(sum(self._in_fit_range(o, utc).sum() for o in dirty))
+        keep_from = self._keep_from()
+        old = utc < keep_from
+        if old.any():
+            self.reject("revision_too_late", f"{int(old.sum())} format(s) revised after their "
+                        "orbit left the revision horizon", int(old.sum()))
+        self._merge(block, fc)
+        self.watermark = max(self.watermark, float(utc.max()))
+        out: list[Emitted] = []
+        for o in sorted(dirty, key=lambda o: o.orbit):
+            if o.start_utc_s is not None and o.start_utc_s < keep_from:
+                continue
+            out += self._publish(o, self._solve(o))
+        out += self._close(final=False)
+        self._trim()
+        return out
+
+    def _merge(self, block: TimeCorrectionBlock, fc: np.ndarray) -> None:
+        """Add the block's formats; a format already held is replaced by the latest revision
+        (ties: the later arrival, which carries the same revision's values)."""
+        n_old = self.fc.size
+        cat = {
+            "fc": np.concatenate([self.fc, fc]),
+            "obt": np.concatenate([self.obt, block.obt_ticks.astype(np.int64)]),
+            "utc": np.concatenate([self.utc, block.utc_emit_s]),
+            "tt": np.concatenate([self.tt, block.tt_s]),
+            "flags": np.concatenate([self.flags, block.flags.astype(np.uint8)]),
+            "station": np.concatenate([self.station, block.station.astype(object)]),
+            "rev": np.concatenate([self.rev, np.full(fc.size, block.revision, np.int64)]),
+        }
+        arrival = np.arange(n_old + fc.size)
+        order = np.lexsort((arrival, cat["rev"], cat["fc"]))
+        sorted_fc = cat["fc"][order]
+        last = np.r_[sorted_fc[1:] != sorted_fc[:-1], True]
+        pick = order[last]
+        for name, values in cat.items():
+            setattr(self, name, values[pick])
+
+    def _keep_from(self) -> float:
+        """Formats before this UTC are no longer needed (bounded memory)."""
+        open_starts = [o.start_utc_s for o in self.orbits.values() if o.solution is None
+                       and o.start_utc_s is not None]
+        horizon = self.watermark - self.config.revision_horizon_s
+        first_open = self._next_open_start()
+        lo = min([horizon] + open_starts + ([first_open] if first_open is not None else []))
+        return lo - self.config.overlap_s - self.config.margin_s
+
+    def _next_open_start(self) -> float | None:
+        for orbit, start in self.boundaries:
+            if self.closed_through is None or orbit > self.closed_through:
+                return start
+        return None
+
+    def _trim(self) -> None:
+        if self.closed_through is None:
+            return
+        keep = self.utc >= self._keep_from()
+        if not keep.all():
+            for name in ("fc", "obt", "utc", "tt", "flags", "station", "rev"):
+                setattr(self, name, getattr(self, name)[keep])
+        horizon = self.watermark - self.config.revision_horizon_s
+        for k in [k for k, o in self.orbits.items() if o.solution is not None
+                  and o.end_utc_s is not None and o.end_utc_s < horizon]:
+            del self.orbits[k]
+
+    def _in_fit_range(self, o: _Orbit, utc: np.ndarray) -> np.ndarray:
+        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - self.config.overlap_s
+        hi = np.inf if o.end_utc_s is None else o.end_utc_s + self.config.overlap_s
+        return (utc >= lo) & (utc < hi)
+
+    # -- orbits -------------------------------------------------------------------------------
+    def _windows(self) -> list[_Orbit]:
+        """Every orbit the boundaries define (and the one before the first), in order."""
+        if not self.boundaries:
+            return []
+        out = [_Orbit(self.boundaries[0][0] - 1, None, self.boundaries[0][1])]
+        for k, (orbit, start) in enumerate(self.boundaries):
+            end = self.boundaries[k + 1][1] if k + 1 < len(self.boundaries) else None
+            out.append(_Orbit(orbit, start, end, eclipse_s=self.eclipse_by_end.get(end, 0.0)
+                              if end is not None else 0.0))
+        return out
+
+    def _close(self, final: bool) -> list[Emitted]:
+        out: list[Emitted] = []
+        windows = self._windows()
+        if final and not windows and self.fc.size:
+            windows = [_Orbit(0, None, None)]
+        for w in windows:
+            if self.closed_through is not None and w.orbit <= self.closed_through:
+                continue
+            if not final and (w.end_utc_s is None or self.watermark <
+                              w.end_utc_s + self.config.overlap_s + self.config.margin_s):
+                break
+            self.closed_through = w.orbit
+            if w.start_utc_s is None and not (self.utc < (w.end_utc_s if w.end_utc_s is not None
+                                                          else np.inf)).any():
+                continue   # nothing before the first apogee: no orbit to report
+            if w.end_utc_s is None and w.start_utc_s is not None and not (
+                    self.utc >= w.start_utc_s).any():
+                continue   # the last apogee ends the data
+            self.orbits[w.orbit] = w
+            out += self._publish(w, self._solve(w))
+        return out
+
+    def _publish(self, o: _Orbit, solution: ClockSolution) -> list[Emitted]:
+        if o.solution is not None:
+            same = (_same(o.solution, solution))
+            if same:
+                return []
+            solution = dataclasses.replace(solution, revision=o.solution.revision + 1)
+            self.revisions += 1
+        o.solution = solution
+        self.solutions_published += 1
+        return [(SOLUTION_TOPIC, solution)]
+
+    # -- one orbit's fit ------------------------------------------------------------------------
+    def _solve(self, o: _Orbit) -> ClockSolution:
+        cfg = self.config
+        first = o.solution is None
+        counts: dict[str, int] = {}
+        quality = 0
+        in_fit = self._in_fit_range(o, self.utc)
+        own_all = self._own(o, self.utc)
+        idx = np.flatnonzero(in_fit)
+        flags = self.flags[idx]
+        usable = np.ones(idx.size, bool)
+        hit = (flags & FLAG_REJECTED_OUTLIER) != 0
+        counts["timetag_outlier"] = int((hit & own_all[idx]).sum())
+        usable &= ~hit
+        # an OBT counter reset: OBT goes back while formats go on; never fit across it
+        obt = self.obt[idx]
+        back = np.flatnonzero(obt[1:] < obt[:-1]) + 1
+        if back.size:
+            quality |= ClockSolution.QUALITY_COUNTER_RESET
+            seg_id = np.searchsorted(back, np.arange(idx.size), side="right")
+            own_counts = np.bincount(seg_id[usable & own_all[idx]], minlength=back.size + 1)
+            keep_seg = int(np.argmax(own_counts))
+            other = seg_id != keep_seg
+            counts["counter_reset"] = int((other & usable & own_all[idx]).sum())
+            usable &= ~other
+        sel = idx[usable]
+        own = own_all[sel]
+        n_own_total = int(own_all.sum())
+        stamp = stamp_ns(self.watermark if np.isfinite(self.watermark) else 0.0)
+        if own.sum() < DEGREE + 1:
+            if own.any():
+                quality |= ClockSolution.QUALITY_FEW_TAGS
+            if first:
+                self._count(counts)
+            return self._empty(o, stamp, n_own_total, quality | ClockSolution.QUALITY_NO_DATA)
+        x = self.obt[sel] / OBT_TICK_HZ
+        y_full = self.tt[sel] - x
+        y0 = float(np.round(np.median(y_full), 3))
+        y = y_full - y0
+        utc = self.utc[sel]
+        stations = self.station[sel]
+        zero_id = uncalibrated_stretches(self.fc[sel], stations,
+                                         (self.flags[sel] & FLAG_DELAY_UNCALIBRATED) != 0)
+        if len(set(stations[own].tolist())) < 2:
+            quality |= ClockSolution.QUALITY_SINGLE_STATION
+        # the span: OBT at the orbit's boundaries (from the formats' own UTC/OBT pairs)
+        span_lo = x[own][0] if o.start_utc_s is None else self._obt_at(o.start_utc_s, utc, x)
+        span_hi = x[own][-1] if o.end_utc_s is None else self._obt_at(o.end_utc_s, utc, x)
+        lo, hi = min(span_lo, x[0]), max(span_hi, x[-1])
+        heaters = np.array([h for h in self.heater_utc_s if utc[0] - cfg.heater_window_s <= h
+                            <= utc[-1] + cfg.heater_window_s])
+        used = np.ones(x.size, bool)
+        breaks: list[float] = []
+        delay_excluded = np.zeros(x.size, bool)
+        guard = np.zeros(x.size, bool)
+        fit = None
+        for _ in range(4 * cfg.max_breaks + 12):
+            fit = self._select_fit(x, y, used & ~guard & ~delay_excluded, lo, hi, breaks,
+                                   cfg.model, zero_id)
+            r = fit.residuals
+            candidate = self._find_step(x, utc, r, used & ~guard & ~delay_excluded, heaters,
+                                        stations)
+            if candidate is not None and len(breaks) < cfg.max_breaks:
+                split, size, kind_is_delay, stretch = candidate
+                if kind_is_delay:
+                    delay_excluded |= stretch
+                    if first:
+                        self.delay_steps += 1
+                else:
+                    b = 0.5 * (x[split - 1] + x[split])
+                    breaks = sorted(breaks + [b])
+                    guard |= np.abs(x - b) < cfg.break_guard_s
+                used[:] = True
+                continue
+            sigma = 1.4826 * np.median(np.abs(r[used & ~guard & ~delay_excluded]))
+            new_used = np.abs(r) <= cfg.outlier_sigma * max(sigma, 1e-9)
+            if np.array_equal(new_used, used):
+                break
+            used = new_used
+        assert fit is not None
+        counts["break_transition"] = int((guard & own).sum())
+        counts["station_delay_step"] = int((delay_excluded & own).sum())
+        fitted = used & ~guard & ~delay_excluded
+        counts["outlier"] = int((~used & ~guard & ~delay_excluded & own).sum())
+        # the other model's rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines)
+        other = self._select_fit(x, y, fitted, lo, hi, breaks, other_name(cfg.model), zero_id)
+        rms = {cfg.model: _rms(fit.residuals[fitted & own]),
+               other_name(cfg.model): _rms(other.residuals[fitted & own])}
+        n_used = int((fitted & own).sum())
+        n_rejected = sum(counts.values())
+        if n_used < cfg.min_tags:
+            quality |= ClockSolution.QUALITY_FEW_TAGS
+        if n_rejected > cfg.outlier_fraction * max(n_own_total, 1):
+            quality |= ClockSolution.QUALITY_OUTLIERS
+        if first:
+            self._count(counts)
+            self.breaks_found += sum(1 for b in breaks if span_lo <= b < span_hi)
+        coefficients = fit.coefficients + y0
+        spline = BSpline(fit.knots, coefficients, DEGREE, extrapolate=False)
+        brk = np.array([b for b in breaks if span_lo <= b < span_hi])
+        left = BSpline(fit.knots, coefficients, DEGREE)(np.nextafter(brk, -np.inf)) \
+            if brk.size else np.zeros(0)
+        size = spline(brk) - left if brk.size else np.zeros(0)
+        grid = np.linspace(span_lo, span_hi, max(2, int((span_hi - span_lo) / 60.0)))
+        if brk.size:
+            grid = grid[np.min(np.abs(grid[:, None] - brk[None, :]), axis=1) > 1.0]
+        rates = rate_from_slope(slope(fit.knots, coefficients, DEGREE,
+                                       np.clip(grid, fit.knots[0], fit.knots[-1])))
+        rates = rates[np.isfinite(rates)]
+        covariance_diag = np.diag(scipy.linalg.inv(fit.information))
+        self.rms_by_orbit[o.orbit] = (rms["spline"], rms["cubic"], o.eclipse_s)
+        while len(self.rms_by_orbit) > 1000:
+            del self.rms_by_orbit[min(self.rms_by_orbit)]
+        self.last = {"orbit": o.orbit, "rms_spline_s": rms["spline"], "rms_cubic_s": rms["cubic"],
+                     "knot_spacing_s": fit.spacing_s or 0.0, "n_used": n_used,
+                     "n_rejected": n_rejected, "quality": quality, "breaks": int(brk.size)}
+        return ClockSolution(
+            stamp_utc_ns=stamp, orbit=int(o.orbit),
+            obt_start_ticks=int(np.ceil(span_lo * OBT_TICK_HZ)),
+            obt_end_ticks=int(np.floor(span_hi * OBT_TICK_HZ)), model=cfg.model, degree=DEGREE,
+            knots_obt_s=fit.knots, coefficients=coefficients,
+            coefficient_sigma_s=np.sqrt(np.maximum(covariance_diag, 0.0)),
+            information_band=upper_band(fit.information, DEGREE).ravel(),
+            mean_rate=float(np.mean(rates)) if rates.size else 0.0,
+            min_rate=float(np.min(rates)) if rates.size else 0.0,
+            max_rate=float(np.max(rates)) if rates.size else 0.0,
+            rms_residual_s=rms[cfg.model], n_used=n_used, n_rejected=int(n_rejected), revision=0,
+            break_obt_s=brk, break_size_s=np.asarray(size, float), quality=int(quality))
+
+    def _own(self, o: _Orbit, utc: np.ndarray) -> np.ndarray:
+        lo = -np.inf if o.start_utc_s is None else o.start_utc_s
+        hi = np.inf if o.end_utc_s is None else o.end_utc_s
+        return (utc >= lo) & (utc < hi)
+
+    @staticmethod
+    def _obt_at(utc_s: float, utc: np.ndarray, obt_s: np.ndarray) -> float:
+        """OBT s at a UTC instant from the formats' pairs (the difference varies slowly, so
+        holding it constant beyond the data's ends is good to the rate times the gap)."""
+        return float(utc_s + np.interp(utc_s, utc, obt_s - utc))
+
+    def _select_fit(self, x, y, used, lo, hi, breaks, model: str, zero_id) -> Fit:
+        """The fit of ``model``; for a spline the knot spacing with the least generalised
+        cross-validation score among spacings a factor sqrt(2) apart."""
+        cfg = self.config
+        b = np.asarray(breaks, float)
+        if model == "cubic":
+            return fit_spline(x, y, used, knot_vector(lo, hi, b, None),
+                              cfg.curvature_sigma_per_s, None, zero_id, cfg.uncalibrated_sigma_s)
+        spacings = [None]
+        h = cfg.max_knot_spacing_s
+        while h >= cfg.min_knot_spacing_s * 0.999:
+            spacings.append(h)
+            h /= np.sqrt(2.0)
+        best = None
+        for h in spacings:
+            knots = knot_vector(lo, hi, b, h)
+            if knots.size - DEGREE - 1 > max(4, used.sum() // 4):
+                continue
+            f = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, h, zero_id,
+                           cfg.uncalibrated_sigma_s)
+            if best is None or f.gcv < best.gcv:
+                best = f
+        assert best is not None
+        return best
+
+    def _find_step(self, x, utc, r, used, heaters, stations):
+        """The most significant step in the residuals of the tags ``used``, if any beats the
+        threshold: (split index into x, size, is a station delay change, stretch of that
+        station's formats to leave out)."""
+        cfg = self.config
+        w = cfg.step_window
+        k = np.flatnonzero(used)
+        if k.size < 2 * w + 1:
+            return None
+        step, z = step_statistic(r[k], w)
+        threshold = np.full(k.size, cfg.step_sigma)
+        if len(heaters):
+            near = np.min(np.abs(utc[k][:, None] - np.asarray(heaters)[None, :]), axis=1)
+            threshold[near <= cfg.heater_window_s] = cfg.heater_step_sigma
+        ok = np.isfinite(z) & (np.abs(z) > threshold) & (np.abs(step) >= cfg.min_break_s)
+        if not ok.any():
+            return None
+        i = int(np.flatnonzero(ok)[np.argmax(np.abs(z[ok]))])
+        split_k, size = locate_step(x[k], r[k], i, w)
+        if abs(size) < cfg.min_break_s:
+            return None
+        split = int(k[split_k])
+        is_delay, stretch = self._delay_change(x, r, used, split, size, stations)
+        return split, size, is_delay, stretch
+
+    def _delay_change(self, x, r, used, split, size, stations):
+        """DESIGN.md, "station delay jump vs clock break": a step inside one station's pass
+        that the next hand-over undoes (the next station's formats continue the curve from
+        before the step) is that station's delay change. Returns (is a delay change, the
+        station's formats from the step to the end of its pass)."""
+        s = stations[split]
+        stretch = np.zeros(x.size, bool)
+        if split == 0 or stations[split - 1] != s:
+            return False, stretch     # at a hand-over: a clock break (timetag tied the delays)
+        after = np.flatnonzero(stations[split:] != s)
+        if after.size == 0:
+            return False, stretch     # no hand-over yet: cannot tell; taken as a break
+        end = split + int(after[0])  # first format of the next station
+        w = self.config.step_window
+        a = used.copy()
+        a[:split] = False
+        nxt = np.flatnonzero(a[end:])[:w] + end
+        mine = np.flatnonzero(a[split:end])[-w:] + split
+        if nxt.size < 3 or mine.size < 3:
+            return False, stretch
+        back = float(np.median(r[nxt]) - np.median(r[mine]))
+        if abs(back + size) < 0.5 * abs(size):
+            stretch[split:end] = True
+            return True, stretch
+        return False, stretch
+
+    def _count(self, counts: dict[str, int]) -> None:
+        for reason, n in counts.items():
+            if n:
+                self.reject(reason, f"{n} tag(s) left out of the clock fit ({reason})", n)
+
+    def _empty(self, o: _Orbit, stamp: int, n_rejected: int, quality: int) -> ClockSolution:
+        self.last = {"orbit": o.orbit, "quality": quality, "n_used": 0, "n_rejected": n_rejected}
+        e = np.zeros(0)
+        return ClockSolution(
+            stamp_utc_ns=stamp, orbit=max(int(o.orbit), 0), obt_start_ticks=0, obt_end_ticks=0,
+            model=self.config.model, degree=DEGREE, knots_obt_s=e, coefficients=e,
+            coefficient_sigma_s=e, information_band=e, mean_rate=0.0, min_rate=0.0,
+            max_rate=0.0, rms_residual_s=0.0, n_used=0, n_rejected=int(n_rejected), revision=0,
+            break_obt_s=e, break_size_s=e, quality=int(quality))
+
+    def status(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"solutions_published": self.solutions_published,
+                               "revisions": self.revisions, "breaks_found": self.breaks_found,
+                               "station_delay_steps": self.delay_steps,
+                               "late_formats": self.late_formats,
+                               "formats_held": int(self.fc.size),
+                               "blocks_waiting_for_events": len(self.pending)}
+        out.update({f"last_{k}": v for k, v in self.last.items()})
+        return out
+
+
+
+def uncalibrated_stretches(format_counter: np.ndarray, station: np.ndarray,
+                           uncalibrated: np.ndarray, max_gap_formats: int = 60) -> np.ndarray:
+    """Stretch number (0, 1, ...) of each tag whose station delay is not calibrated (runs of
+    one station without another station's formats or a gap of more than
+    ``max_gap_formats`` between), -1 for calibrated tags."""
+    n = format_counter.size
+    out = np.full(n, -1)
+    if not uncalibrated.any():
+        return out
+    new = np.ones(n, bool)
+    new[1:] = ((station[1:] != station[:-1]) | (uncalibrated[1:] != uncalibrated[:-1])
+               | (np.diff(format_counter) > max_gap_formats))
+    run = np.cumsum(new) - 1
+    ids = np.unique(run[uncalibrated])
+    out[uncalibrated] = np.searchsorted(ids, run[uncalibrated])
+    return out
+
+
+def other_name(model: str) -> str:
+    return "cubic" if model == "spline" else "spline"
+
+
+def _rms(r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(r * r))) if r.size else 0.0
+
+
+def _same(a: ClockSolution, b: ClockSolution) -> bool:
+    """Same solution content (revision and stamp aside)."""
+    for f in dataclasses.fields(a):
+        if f.name in ("revision", "stamp_utc_ns"):
+            continue
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(va, np.ndarray):
+            if va.shape != vb.shape or not np.array_equal(va, vb):
+                return False
+        elif va != vb:
+            return False
+    return True

@@ -1,0 +1,66 @@
+"""The clock stage's real inputs: a simulated bag run through the orbit and time tagging
+stages (no DDS), as `hipcal solve` chains them, and the clock stage on their outputs."""
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.base import config_from
+from hipcal_ros.estimators.clock import (
+    CORRECTED_TOPIC,
+    OPS_EVENTS_TOPIC,
+    ORBIT_EVENTS_TOPIC,
+    ClockConfig,
+    ClockStage,
+)
+from hipcal_ros.estimators.orbit_events import OrbitStage
+from hipcal_ros.estimators.time_tagging import TimeTagConfig, TimeTagStage, default_station_table
+
+RAW = ("/hipparcos/tm/time_tags", "/hipparcos/orbit/ephemeris", OPS_EVENTS_TOPIC)
+
+
+def station_table(goldstone_from_launch: bool):
+    rows = default_station_table()
+    if goldstone_from_launch:   # the stress scenario brings Goldstone forward
+        rows = [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00") for r in rows]
+    return rows
+
+
+def upstream(run, goldstone_from_launch=True):
+    """[(topic, block)] the clock stage consumes, in the order `hipcal solve` delivers them."""
+    orbit = OrbitStage(config_from(OrbitStage.Config, {}))
+    timetag = TimeTagStage(config_from(TimeTagConfig, {
+        "stations": station_table(goldstone_from_launch)}))
+    out = []
+
+    def route(topic, block):
+        if topic == OPS_EVENTS_TOPIC:
+            out.append((topic, block))
+        for stage in (orbit, timetag):
+            if topic in stage.inputs:
+                for t, b in stage.on_block(topic, block):
+                    out.append((t, b))
+    for raw, msg in BagReader(run / "raw").decoded(list(RAW)):
+        route(raw.topic, to_block(msg))
+    for stage in (orbit, timetag):
+        out += [(t, b) for t, b in stage.on_end()]
+    return [(t, b) for t, b in out if t in (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC,
+                                             OPS_EVENTS_TOPIC)]
+
+
+def run_clock(blocks, **params):
+    rejected = {}
+    stage = ClockStage(config_from(ClockConfig, params),
+                       report=lambda reason, detail, n: rejected.__setitem__(
+                           reason, rejected.get(reason, 0) + n))
+    out = []
+    for topic, block in blocks:
+        out += stage.on_block(topic, block)
+    out += stage.on_end()
+    return stage, [b for _, b in out], rejected
+
+
+def latest(solutions):
+    """orbit -> the latest revision."""
+    best = {}
+    for s in solutions:
+        if s.orbit not in best or s.revision >= best[s.orbit].revision:
+            best[s.orbit] = s
+    return best
