@@ -110,6 +110,27 @@ def rate(solution: ClockSolution, obt_s) -> np.ndarray:
     return rate_from_slope(slope(spline.t, spline.c, spline.k, obt_s))
 
 
+def rate_sigma(solution: ClockSolution, obt_s) -> np.ndarray:
+    """Formal error of :func:`rate` at ``obt_s`` (from the information band; NaN where the
+    solution has none): the slope's error sqrt(d^T C d), d the basis' derivative (central
+    differences of the basis over 1 s, exact for the cubic's derivative to ~1e-6 relative),
+    carried through rate = -s / (1 + s) (d rate / d s = -1 / (1 + s)^2)."""
+    spline = spline_of(solution)
+    t, k, n = spline.t, spline.k, spline.c.size
+    x = np.atleast_1d(np.asarray(obt_s, float))
+    band = np.asarray(solution.information_band, float)
+    out = np.full(x.shape, np.nan)
+    if band.size != (k + 1) * n:
+        return out
+    lo = np.clip(x - 0.5, t[k], t[-k - 1])
+    hi = np.clip(x + 0.5, t[k], t[-k - 1])
+    d = (basis_matrix(t, k, hi) - basis_matrix(t, k, lo)) / np.maximum(hi - lo, 1e-9)[:, None]
+    cd = scipy.linalg.solveh_banded(band.reshape(k + 1, n), d.T)
+    sigma_slope = np.sqrt(np.maximum(np.einsum("mn,nm->m", d, cd), 0.0))
+    s = slope(t, spline.c, k, np.clip(x, t[k], t[-k - 1]))
+    return sigma_slope / (1.0 + s) ** 2
+
+
 class ClockModel:
     """OBT ticks -> TT and UTC through a set of solutions (e.g. every ClockSolution of a
     bag): for each orbit the latest revision counts; a tick is evaluated with the solution

@@ -54,6 +54,7 @@ FLAG_REJECTED_OUTLIER = 2
 FLAG_DELAY_UNCALIBRATED = 4
 
 DEGREE = 3
+LEVEL_SIGMA_S = 1.0    # prior on each coefficient about the orbit's median offset, s
 
 
 @dataclasses.dataclass
@@ -223,7 +224,9 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
         full_design = design
     data_full = full_design.T @ full_design
     prior_full = np.zeros((p + m, p + m))
-    prior_full[:p, :p] = prior
+    # and a very weak prior (1 s) on each coefficient about the reference: a piece of the
+    # curve without a single tag (between two breaks) stays defined, with an error to match
+    prior_full[:p, :p] = prior + np.eye(p) / LEVEL_SIGMA_S ** 2
     prior_full[p:, p:] = np.eye(m) / zero_sigma_s ** 2
     rhs = full_design.T @ y
     var = max(np.var(y - np.median(y)), 1e-14)
@@ -532,11 +535,13 @@ class ClockStage(Stage):
         # an OBT counter reset: OBT goes back while formats go on; never fit across it
         obt = self.obt[idx]
         back = np.flatnonzero(obt[1:] < obt[:-1]) + 1
+        reset_before = reset_after = False
         if back.size:
             quality |= ClockSolution.QUALITY_COUNTER_RESET
             seg_id = np.searchsorted(back, np.arange(idx.size), side="right")
             own_counts = np.bincount(seg_id[usable & own_all[idx]], minlength=back.size + 1)
             keep_seg = int(np.argmax(own_counts))
+            reset_before, reset_after = keep_seg > 0, keep_seg < back.size
             other = seg_id != keep_seg
             counts["counter_reset"] = int((other & usable & own_all[idx]).sum())
             usable &= ~other
@@ -563,6 +568,11 @@ class ClockStage(Stage):
         # the span: OBT at the orbit's boundaries (from the formats' own UTC/OBT pairs)
         span_lo = x[own][0] if o.start_utc_s is None else self._obt_at(o.start_utc_s, utc, x)
         span_hi = x[own][-1] if o.end_utc_s is None else self._obt_at(o.end_utc_s, utc, x)
+        # the counter's values on the other side of a reset never existed on this side
+        if reset_before:
+            span_lo = max(span_lo, x[0])
+        if reset_after:
+            span_hi = min(span_hi, x[-1])
         lo, hi = min(span_lo, x[0]), max(span_hi, x[-1])
         heaters = np.array([h for h in self.heater_utc_s if utc[0] - cfg.heater_window_s <= h
                             <= utc[-1] + cfg.heater_window_s])
@@ -571,9 +581,13 @@ class ClockStage(Stage):
         delay_excluded = np.zeros(x.size, bool)
         guard = np.zeros(x.size, bool)
         fit = None
+        spacing: Any = "select"     # chosen again after a new break and once converged
         for _ in range(4 * cfg.max_breaks + 12):
+            # breaks and outliers are found with the spline, whichever model is published
             fit = self._select_fit(x, y, used & ~guard & ~delay_excluded, lo, hi, breaks,
-                                   cfg.model, zero_id)
+                                   "spline", zero_id, spacing)
+            selected = spacing == "select"
+            spacing = fit.spacing_s
             r = fit.residuals
             candidate = self._find_step(x, utc, r, used & ~guard & ~delay_excluded, heaters,
                                         stations)
@@ -588,21 +602,27 @@ class ClockStage(Stage):
                     breaks = sorted(breaks + [b])
                     guard |= np.abs(x - b) < cfg.break_guard_s
                 used[:] = True
+                spacing = "select"
                 continue
             sigma = 1.4826 * np.median(np.abs(r[used & ~guard & ~delay_excluded]))
             new_used = np.abs(r) <= cfg.outlier_sigma * max(sigma, 1e-9)
             if np.array_equal(new_used, used):
-                break
+                if selected:
+                    break
+                spacing = "select"     # converged: is the spacing still the best one?
+                continue
             used = new_used
         assert fit is not None
         counts["break_transition"] = int((guard & own).sum())
         counts["station_delay_step"] = int((delay_excluded & own).sum())
         fitted = used & ~guard & ~delay_excluded
         counts["outlier"] = int((~used & ~guard & ~delay_excluded & own).sum())
-        # the other model's rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines)
-        other = self._select_fit(x, y, fitted, lo, hi, breaks, other_name(cfg.model), zero_id)
-        rms = {cfg.model: _rms(fit.residuals[fitted & own]),
-               other_name(cfg.model): _rms(other.residuals[fitted & own])}
+        # both models' rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines)
+        cubic = self._select_fit(x, y, fitted, lo, hi, breaks, "cubic", zero_id)
+        rms = {"spline": _rms(fit.residuals[fitted & own]),
+               "cubic": _rms(cubic.residuals[fitted & own])}
+        if cfg.model == "cubic":
+            fit = cubic
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
         if n_used < cfg.min_tags:
@@ -655,19 +675,22 @@ class ClockStage(Stage):
         holding it constant beyond the data's ends is good to the rate times the gap)."""
         return float(utc_s + np.interp(utc_s, utc, obt_s - utc))
 
-    def _select_fit(self, x, y, used, lo, hi, breaks, model: str, zero_id) -> Fit:
+    def _select_fit(self, x, y, used, lo, hi, breaks, model: str, zero_id,
+                    spacing: Any = "select") -> Fit:
         """The fit of ``model``; for a spline the knot spacing with the least generalised
-        cross-validation score among spacings a factor sqrt(2) apart."""
+        cross-validation score among spacings a factor sqrt(2) apart (or ``spacing``)."""
         cfg = self.config
         b = np.asarray(breaks, float)
         if model == "cubic":
             return fit_spline(x, y, used, knot_vector(lo, hi, b, None),
                               cfg.curvature_sigma_per_s, None, zero_id, cfg.uncalibrated_sigma_s)
-        spacings = [None]
+        spacings: list[float | None] = [None]
         h = cfg.max_knot_spacing_s
         while h >= cfg.min_knot_spacing_s * 0.999:
             spacings.append(h)
             h /= np.sqrt(2.0)
+        if spacing != "select":
+            spacings = [spacing]
         best = None
         for h in spacings:
             knots = knot_vector(lo, hi, b, h)
@@ -774,10 +797,6 @@ def uncalibrated_stretches(format_counter: np.ndarray, station: np.ndarray,
     ids = np.unique(run[uncalibrated])
     out[uncalibrated] = np.searchsorted(ids, run[uncalibrated])
     return out
-
-
-def other_name(model: str) -> str:
-    return "cubic" if model == "spline" else "spline"
 
 
 def _rms(r: np.ndarray) -> float:

@@ -1,0 +1,314 @@
+"""The clock stage (no DDS) on simulated bags run through the orbit and time tagging stages:
+accuracy against the truth, the heater break of the stress scenario, spline vs cubic on long
+eclipses, continuity at orbit boundaries, revisions, order independence; then each kind of
+bad input, flagged and counted, never a crash."""
+import dataclasses
+import pathlib
+
+import numpy as np
+import pytest
+
+from helpers.clock_data import latest, run_clock, upstream
+from hipcal_ros.accuracy_clock import clock_accuracy
+from hipcal_ros.blocks import ClockSolution
+from hipcal_ros.clock_model import ClockModel, offset_s, rate, rate_sigma
+from hipcal_ros.estimators.clock import CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, knot_vector
+from hipcal_ros.mission.constants import OBT_TICK_HZ
+from hipcal_ros.sim.run import simulate
+from hipcal_ros.sim.truth_reader import load_truth
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
+FORMAT_S = 2_457_600 / OBT_TICK_HZ
+
+
+@pytest.fixture(scope="module")
+def stress(tmp_path_factory):
+    run = tmp_path_factory.mktemp("clock") / "stress"
+    simulate(run, 3.0, 1, scenario_path=STRESS, progress=False)
+    blocks = upstream(run, goldstone_from_launch=True)
+    stage, out, rejected = run_clock(blocks)
+    return {"truth": load_truth(run), "blocks": blocks, "stage": stage, "out": out,
+            "rejected": rejected}
+
+
+@pytest.fixture(scope="module")
+def default(tmp_path_factory):
+    run = tmp_path_factory.mktemp("clock") / "default"
+    simulate(run, 2.5, 3, progress=False)
+    blocks = upstream(run, goldstone_from_launch=False)
+    stage, out, rejected = run_clock(blocks)
+    return {"truth": load_truth(run), "blocks": blocks, "stage": stage, "out": out,
+            "rejected": rejected}
+
+
+def corrected(blocks):
+    return [b for t, b in blocks if t == CORRECTED_TOPIC]
+
+
+def figures(case):
+    return clock_accuracy(case["out"], corrected(case["blocks"]), case["truth"])
+
+
+@pytest.mark.parametrize("case", ["default", "stress"])
+def test_offset_and_rate_against_the_truth_with_honest_errors(case, request):
+    data = request.getfixturevalue(case)
+    fig = figures(data)
+    # the fit against what the corrected times can tell (truth + the delay error the timetag
+    # calibration leaves, which no clock fit can see): within 3 sigma, at the level of the
+    # tag noise averaged down (0.2 ms per format, ~3000 formats and ~30 parameters per orbit:
+    # ~20 us), and each orbit's mean rate within the station delay errors' reach
+    assert fig["fit_within_3_sigma"] >= 0.97, fig
+    assert fig["fit_rms_s"] <= 2.0 * fig["sigma_median_s"], fig
+    assert fig["fit_rms_s"] < 30e-6, fig
+    # against the bare truth the reference stations' own delay errors (PER: 0.3 ms) dominate
+    assert fig["offset_rms_s"] <= 1.5 * fig["delay_residual_rms_s"] + 30e-6, fig
+    assert fig["mean_rate_error_rms"] < 1.5e-8, fig
+    for s in latest(data["out"]).values():
+        assert s.quality & ClockSolution.QUALITY_NO_DATA == 0
+        assert s.rms_residual_s == pytest.approx(2e-4, rel=0.1)   # the tag noise
+
+
+def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
+    fig = figures(stress)
+    assert fig["breaks_true"] == 1
+    assert fig["breaks_found"] == fig["breaks_located"] == fig["breaks_sized"] == 1, fig
+    assert fig["break_location_error_max_s"] <= FORMAT_S
+    assert fig["breaks_false"] == 0
+    [with_break] = [s for s in latest(stress["out"]).values() if s.break_obt_s.size]
+    b = float(with_break.break_obt_s[0])
+    assert np.sum(with_break.knots_obt_s == b) == with_break.degree + 1   # full multiplicity
+    # no solution fitted across it: the value jumps by the size there
+    before, _ = offset_s(with_break, [b - 1e-3])
+    after, _ = offset_s(with_break, [b])
+    assert after[0] - before[0] == pytest.approx(with_break.break_size_s[0], abs=1e-9)
+    assert with_break.break_size_s[0] == pytest.approx(stress["truth"].clock.break_size_s[0],
+                                                       rel=0.1)
+
+
+def test_no_false_break_on_the_default_mission(default):
+    assert figures(default)["breaks_false"] == 0
+    assert default["truth"].clock.break_obt_s.size == 0
+
+
+def test_spline_beats_the_cubic_on_long_eclipse_orbits(stress):
+    long = {o: v for o, v in stress["stage"].rms_by_orbit.items() if v[2] > 5400.0}
+    assert len(long) >= 4
+    for orbit, (spline, cubic, _ecl) in long.items():
+        assert spline < 0.8 * cubic, (orbit, spline, cubic)
+
+
+def test_the_cubic_model_is_a_spline_without_interior_knots(stress):
+    _stage, out, _ = run_clock(stress["blocks"], model="cubic")
+    for s in latest(out).values():
+        assert s.model == "cubic"
+        interior = np.unique(s.knots_obt_s[4:-4])
+        # within the span only breaks (the fit's overlap with a neighbour may hold its break)
+        inside = interior[(interior > s.obt_start_ticks / OBT_TICK_HZ)
+                          & (interior < s.obt_end_ticks / OBT_TICK_HZ)]
+        assert set(inside.tolist()) <= set(s.break_obt_s.tolist())
+
+
+def test_neighbouring_orbits_agree_in_value_and_rate_at_the_boundary(default):
+    sols = [s for _, s in sorted(latest(default["out"]).items()) if len(s.coefficients)]
+    assert len(sols) >= 5
+    formats = np.concatenate([b.obt_ticks for b in corrected(default["blocks"])])
+    flags = np.concatenate([b.flags for b in corrected(default["blocks"])])
+    tied = 0
+    for a, b in zip(sols[:-1], sols[1:]):
+        x = np.array([b.obt_start_ticks / OBT_TICK_HZ])
+        va, sa = offset_s(a, np.minimum(x, a.obt_end_ticks / OBT_TICK_HZ))
+        vb, sb = offset_s(b, x)
+        nearest = int(np.argmin(np.abs(formats.astype(float) - b.obt_start_ticks)))
+        if flags[nearest] & 4 == 0:
+            tied += 1
+            assert abs(va[0] - vb[0]) <= 3 * np.hypot(sa[0], sb[0]), (a.orbit, va - vb, sa, sb)
+        else:
+            # inside a stretch whose delay is not calibrated, each fit ties its level to other
+            # stations' passes (PER's own 0.3 ms delay error against ODW shows): a known limit
+            assert abs(va[0] - vb[0]) < 0.5e-3, (a.orbit, va - vb)
+        ra, rb = rate(a, x)[0], rate(b, x)[0]
+        assert abs(ra - rb) <= 3 * np.hypot(rate_sigma(a, x)[0], rate_sigma(b, x)[0]), (ra, rb)
+        assert abs(ra - rb) < 2e-8
+    assert tied >= 3
+
+
+def test_rates_and_figures_of_each_solution(default):
+    truth = default["truth"].clock
+    by_orbit = latest(default["out"])
+    for s in by_orbit.values():
+        assert s.min_rate <= s.mean_rate <= s.max_rate
+        lo, hi = s.obt_start_ticks / OBT_TICK_HZ, s.obt_end_ticks / OBT_TICK_HZ
+        m = (truth.obt_s >= lo) & (truth.obt_s <= hi)
+        assert abs(s.mean_rate - truth.rate[m].mean()) < 2e-8
+        complete = min(by_orbit) < s.orbit < max(by_orbit)   # not the run's partial ends
+        assert s.n_used > (1000 if complete else 100)
+        assert s.information_band.size == 4 * s.coefficients.size
+        assert np.all(s.coefficient_sigma_s > 0)
+    status = default["stage"].status()
+    assert status["last_rms_spline_s"] > 0 and status["last_rms_cubic_s"] > 0
+
+
+def test_order_of_the_inputs_does_not_change_a_solution(default):
+    blocks = default["blocks"]
+    events = [tb for tb in blocks if tb[0] != CORRECTED_TOPIC]
+    tags = [tb for tb in blocks if tb[0] == CORRECTED_TOPIC]
+    for order in (events + tags, tags + events):
+        _stage, out, _ = run_clock(order)
+        assert len(out) == len(default["out"])
+        for a, b in zip(out, default["out"]):
+            assert a.orbit == b.orbit and a.revision == b.revision
+            np.testing.assert_array_equal(a.coefficients, b.coefficients)
+            np.testing.assert_array_equal(a.knots_obt_s, b.knots_obt_s)
+
+
+def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
+    blocks = list(default["blocks"])
+    first = latest(default["out"])
+    # a later revision of a block of orbit 2 (a station delay re-calibrated by 3 ms) arriving
+    # after that orbit closed
+    target = next(s for s in first.values() if s.orbit == 2)
+    k, block = next((i, b) for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
+                    and b.obt_ticks[0] > target.obt_start_ticks + 230400 * 7200)
+    revised = dataclasses.replace(block, tt_s=block.tt_s + 0.003, revision=block.revision + 3)
+    closes_at = next(i for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
+                     and b.obt_ticks[0] > target.obt_end_ticks + 230400 * 9000)
+    blocks.insert(closes_at + 1, (CORRECTED_TOPIC, revised))
+    stage, out, _ = run_clock(blocks)
+    revs = [s for s in out if s.orbit == 2]
+    assert [s.revision for s in revs] == [0, 1]
+    assert stage.status()["revisions"] >= 1
+    x = block.obt_ticks / OBT_TICK_HZ
+    shift = offset_s(revs[1], x)[0] - offset_s(revs[0], x)[0]
+    assert 0.0005 < np.median(shift) < 0.0035       # the level follows the revised tags
+    # the latest revision is what ClockModel uses
+    assert ClockModel(out).solutions[[s.orbit for s in ClockModel(out).solutions].index(2)] \
+        .revision == 1
+
+
+def test_memory_is_bounded(default):
+    stage = default["stage"]
+    per_orbit = 38_400 / FORMAT_S
+    assert stage.fc.size < 2 * per_orbit + (stage.config.revision_horizon_s
+                                            + 2 * stage.config.overlap_s) / FORMAT_S
+    assert not stage.pending
+
+
+def test_knot_vector_splits_at_breaks_with_full_multiplicity():
+    knots = knot_vector(0.0, 10_000.0, np.array([4000.0]), 1000.0)
+    values, counts = np.unique(knots, return_counts=True)
+    assert dict(zip(values.tolist(), counts.tolist()))[4000.0] == 4
+    assert counts[0] == counts[-1] == 4
+    assert np.all(np.diff(values) <= 1000.0 + 1e-9)
+
+
+# -- bad input -------------------------------------------------------------------------------
+
+def _orbit_span_utc(blocks, orbit):
+    apogees = {b.orbit: b.utc_s for t, b in blocks if t == ORBIT_EVENTS_TOPIC
+               and b.kind == "apogee"}
+    return apogees[orbit], apogees[orbit + 1]
+
+
+def test_an_orbit_without_tags_is_flagged_no_data(default):
+    lo, hi = _orbit_span_utc(default["blocks"], 3)
+    blocks = []
+    for t, b in default["blocks"]:
+        if t == CORRECTED_TOPIC:
+            b = b.select((b.utc_emit_s < lo) | (b.utc_emit_s >= hi))
+        blocks.append((t, b))
+    _stage, out, _ = run_clock(blocks)
+    by_orbit = latest(out)
+    assert by_orbit[3].quality & ClockSolution.QUALITY_NO_DATA
+    assert by_orbit[3].coefficients.size == 0
+    assert all(s.quality & ClockSolution.QUALITY_NO_DATA == 0 for o, s in by_orbit.items()
+               if o != 3)
+    assert len(ClockModel(out)) == len(by_orbit) - 1
+
+
+def test_a_single_station_for_a_day_is_flagged(default):
+    lo, hi = _orbit_span_utc(default["blocks"], 2)
+    day = [b.select((b.utc_emit_s >= lo) & (b.utc_emit_s < hi))
+           for b in corrected(default["blocks"])]   # the station that has most of orbit 2
+    codes, counts = np.unique(np.concatenate([b.station for b in day]).astype(str),
+                              return_counts=True)
+    station = codes[np.argmax(counts)]
+    blocks = []
+    for t, b in default["blocks"]:
+        if t == CORRECTED_TOPIC:
+            inside = (b.utc_emit_s >= lo) & (b.utc_emit_s < lo + 86400.0)
+            b = b.select(~inside | (b.station == station))
+        blocks.append((t, b))
+    _stage, out, _ = run_clock(blocks)
+    by_orbit = latest(out)
+    assert by_orbit[2].quality & ClockSolution.QUALITY_SINGLE_STATION
+    assert by_orbit[2].quality & ClockSolution.QUALITY_NO_DATA == 0
+    assert all(np.isfinite(s.coefficients).all() for s in by_orbit.values())
+
+
+def test_outliers_are_rejected_counted_and_do_not_move_the_fit(default):
+    # 3 % of the formats (picked by format counter, so every revision of a format carries
+    # its error) 3-50 ms off
+    def error_s(fc):
+        h = (fc.astype(np.uint64) * np.uint64(2654435761)) % np.uint64(100_003)
+        bad = h < np.uint64(3000)
+        size = 0.003 + 0.047 * (h.astype(float) / 3000.0)
+        return np.where(bad, np.where(fc % 2 == 0, size, -size), 0.0), bad
+    blocks, bad_formats = [], set()
+    for t, b in default["blocks"]:
+        if t == CORRECTED_TOPIC and len(b):
+            err, bad = error_s(b.format_counter)
+            bad &= (b.flags & 2) == 0        # not those the timetag node rejected already
+            bad_formats |= set(b.format_counter[bad].tolist())
+            b = dataclasses.replace(b, tt_s=b.tt_s + np.where(bad, err, 0.0))
+        blocks.append((t, b))
+    n_bad = len(bad_formats)
+    stage, out, rejected = run_clock(blocks)
+    assert n_bad > 300
+    assert n_bad <= rejected["outlier"] <= n_bad + 0.003 * sum(len(b) for b in
+                                                                corrected(default["blocks"]))
+    fig = clock_accuracy(out, corrected(default["blocks"]), default["truth"])
+    assert fig["fit_within_3_sigma"] >= 0.97 and fig["breaks_false"] == 0
+    assert sum(s.n_rejected for s in latest(out).values()) >= n_bad
+
+
+def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
+    lo, hi = _orbit_span_utc(default["blocks"], 3)
+    mid = 0.5 * (lo + hi)
+    reset = np.uint64(2_457_600 * 300_000)
+    blocks = []
+    for t, b in default["blocks"]:
+        if t == CORRECTED_TOPIC:
+            after = b.utc_emit_s >= mid
+            b = dataclasses.replace(b, obt_ticks=np.where(after, b.obt_ticks - reset,
+                                                          b.obt_ticks))
+        blocks.append((t, b))
+    stage, out, rejected = run_clock(blocks)
+    by_orbit = latest(out)
+    s = by_orbit[3]
+    assert s.quality & ClockSolution.QUALITY_COUNTER_RESET
+    assert rejected["counter_reset"] > 100
+    # one side of the reset only: the span holds none of the other side's formats
+    sides = [b.select(b.utc_emit_s < mid) for b in corrected(blocks) if len(b)]
+    before = np.concatenate([b.obt_ticks for b in sides if len(b)])
+    after = np.concatenate([b.select(b.utc_emit_s >= mid).obt_ticks
+                            for b in corrected(blocks) if len(b)])
+    inside = lambda ticks: (ticks >= s.obt_start_ticks) & (ticks <= s.obt_end_ticks)  # noqa: E731
+    assert inside(before).any() != inside(after).any()
+    assert np.all(np.isfinite(s.coefficients))
+    # the orbits after the reset are fitted on the new counter, without a flag
+    later = [o for o in by_orbit if o > 4]
+    assert later and all(by_orbit[o].quality & ClockSolution.QUALITY_COUNTER_RESET == 0
+                         for o in later)
+
+
+def test_bad_corrected_values_are_counted_not_fatal(default):
+    blocks = list(default["blocks"])
+    k = next(i for i, (t, _) in enumerate(blocks) if t == CORRECTED_TOPIC)
+    b = blocks[k][1]
+    tt = b.tt_s.copy()
+    tt[:5] = np.nan
+    blocks[k] = (CORRECTED_TOPIC, dataclasses.replace(b, tt_s=tt))
+    _stage, out, rejected = run_clock(blocks)
+    assert rejected["nan_values"] == 5
+    assert len(latest(out)) == len(latest(default["out"]))
