@@ -720,7 +720,27 @@ class ClockStage(Stage):
         ok = np.isfinite(z) & (np.abs(z) > threshold) & (np.abs(step) >= cfg.min_break_s)
         if not ok.any():
             return None
-        i = int(np.flatnonzero(ok)[np.argmax(np.abs(z[ok]))])
+        # a step inside a pass first: a delay change shows there and again at the hand-over
+        # that undoes it, and must be read from the former (DESIGN.md)
+        st = stations[k]
+        change = np.zeros(k.size, int)
+        change[1:] = st[1:] != st[:-1]
+        changes = np.cumsum(change)      # in_pass: no station change within the windows
+        lo_i = np.clip(np.arange(k.size) - w + 1, 0, k.size - 1)
+        hi_i = np.clip(np.arange(k.size) + w - 1, 0, k.size - 1)
+        in_pass = changes[hi_i] == changes[lo_i]
+        pick = ok & in_pass if (ok & in_pass).any() else ok
+        i = int(np.flatnonzero(pick)[np.argmax(np.abs(z[pick]))])
+        if not in_pass[i]:
+            # at a hand-over: is it undoing a step inside the pass before it?
+            before = np.flatnonzero(st[:i] != st[i - 1])
+            a = int(before[-1]) + 1 if before.size else 0
+            inner = np.zeros(k.size, bool)
+            inner[a + 1:i] = True
+            undone = (inner & np.isfinite(z) & (step * step[i] < 0)
+                      & (np.abs(step) > 0.5 * abs(step[i])) & (np.abs(z) > cfg.heater_step_sigma))
+            if undone.any():
+                i = int(np.flatnonzero(undone)[np.argmax(np.abs(z[undone]))])
         split_k, size = locate_step(x[k], r[k], i, w)
         if abs(size) < cfg.min_break_s:
             return None
@@ -749,7 +769,7 @@ class ClockStage(Stage):
         if nxt.size < 3 or mine.size < 3:
             return False, stretch
         back = float(np.median(r[nxt]) - np.median(r[mine]))
-        if abs(back + size) < 0.5 * abs(size):
+        if back * size < 0 and abs(back) > 0.5 * abs(size):
             stretch[split:end] = True
             return True, stretch
         return False, stretch

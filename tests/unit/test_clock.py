@@ -312,3 +312,45 @@ def test_bad_corrected_values_are_counted_not_fatal(default):
     _stage, out, rejected = run_clock(blocks)
     assert rejected["nan_values"] == 5
     assert len(latest(out)) == len(latest(default["out"]))
+
+
+def _calibrated_pass_before_another(blocks):
+    """(first, last) format of a delay-calibrated pass of one station that another calibrated
+    station's formats follow within two minutes (a hand-over)."""
+    rows = {}
+    for b in corrected(blocks):      # the latest revision of each format
+        for f, s, g in zip(b.format_counter.tolist(), b.station.tolist(), b.flags.tolist()):
+            if f not in rows or rows[f][2] <= b.revision:
+                rows[f] = (s, g, b.revision)
+    fc = np.array(sorted(rows), dtype=np.int64)
+    st = np.array([rows[f][0] for f in fc])
+    fl = np.array([rows[f][1] for f in fc])
+    new = np.r_[True, (st[1:] != st[:-1]) | (np.diff(fc) > 12)]
+    starts = np.flatnonzero(new)
+    ends = np.r_[starts[1:], fc.size]
+    for (a, b), (c, d) in zip(zip(starts, ends), zip(starts[1:], ends[1:])):
+        if (b - a > 300 and d - c > 50 and st[a] != st[c] and not (fl[a:b] & 4).any()
+                and not (fl[c:d] & 4).any() and fc[c] - fc[b - 1] < 12):
+            return int(fc[a]), int(fc[b - 1])
+    raise AssertionError("no hand-over between calibrated passes in the run")
+
+
+@pytest.mark.parametrize("kind", ["station_delay", "clock_break"])
+def test_a_step_the_next_hand_over_undoes_is_a_delay_change_not_a_break(default, kind):
+    first, last = _calibrated_pass_before_another(default["blocks"])
+    step_from = (first + last) // 2
+    blocks = []
+    for t, b in default["blocks"]:
+        if t == CORRECTED_TOPIC:
+            fc = b.format_counter.astype(np.int64)
+            hit = fc >= step_from if kind == "clock_break" else (fc >= step_from) & (fc <= last)
+            b = dataclasses.replace(b, tt_s=b.tt_s + np.where(hit, 0.005, 0.0))
+        blocks.append((t, b))
+    stage, out, rejected = run_clock(blocks)
+    breaks = [b for s in latest(out).values() for b in s.break_obt_s]
+    if kind == "station_delay":
+        assert breaks == [] and stage.delay_steps == 1
+        assert rejected["station_delay_step"] >= 0.9 * (last - step_from)
+    else:
+        assert len(breaks) == 1 and stage.delay_steps == 0
+        assert abs(breaks[0] - (step_from - 0.5) * FORMAT_S) <= FORMAT_S

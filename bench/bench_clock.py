@@ -1,0 +1,109 @@
+"""The clock stage over a long simulated run (seed 8.2 accuracy): offset and per-orbit mean
+rate against the truth with the fraction within 3 sigma, per orbit and over all formats,
+heater breaks found / located within one format / sized within 10 % / false, spline against
+cubic residual rms on the orbits with long eclipses, and formats per second through the stage.
+
+The run starts on 1990-03-10 (mission day 433: the eclipse season with the mission's longest
+eclipses) and raises the rate of random heater anomalies to 36 a year (the default, 1.5 a
+year, gives none in most 30-day runs) so that a few breaks of 1-10 ms are in it; everything
+else is the default scenario. Inputs come from the orbit and time tagging stages run on the
+bag (no DDS). Usage: bench_clock.py [DAYS] [SEED]  (default 30 days, seed 1).
+"""
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
+from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
+from hipcal_ros.accuracy_clock import clock_accuracy  # noqa: E402
+from hipcal_ros.clock_model import offset_s  # noqa: E402
+from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
+from hipcal_ros.mission.constants import OBT_TICK_HZ  # noqa: E402
+from hipcal_ros.sim.run import simulate  # noqa: E402
+from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
+
+START = "1990-03-10"
+BREAKS = {"clock": {"heater_anomaly_rate_per_year": 36.0}}
+
+
+def per_orbit_fit(solution, corrected, truth) -> float | None:
+    """Fraction of the orbit's calibrated formats whose fit error (against truth + the
+    format's remaining delay error) is within 3 sigma."""
+    fig = clock_accuracy([solution], corrected, truth)
+    return fig.get("fit_within_3_sigma")
+
+
+def main(days: float, seed: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        run = pathlib.Path(tmp) / "run"
+        t0 = time.perf_counter()
+        simulate(run, days, seed, start=START, overrides=BREAKS, progress=False)
+        print(f"  simulated {days:g} d from {START} in {time.perf_counter() - t0:.0f} s",
+              flush=True)
+        t0 = time.perf_counter()
+        blocks = upstream(run, goldstone_from_launch=False)
+        print(f"  orbit + timetag stages in {time.perf_counter() - t0:.0f} s", flush=True)
+        truth = load_truth(run)
+    n_formats = sum(len(b) for t, b in blocks if t == CORRECTED_TOPIC)
+    t0 = time.perf_counter()
+    stage, out, rejected = run_clock(blocks)
+    wall = time.perf_counter() - t0
+    print(f"  clock stage: {n_formats} corrected formats (all revisions) in {wall:.1f} s: "
+          f"{n_formats / wall:.0f} formats/s; {len(out)} solutions, {stage.revisions} "
+          f"revisions; rejected {rejected or 'none'}")
+    corrected = [b for t, b in blocks if t == CORRECTED_TOPIC]
+    fig = clock_accuracy(out, corrected, truth)
+    print(f"  breaks: {fig['breaks_true']:.0f} true (sizes "
+          f"{np.round(np.sort(np.abs(truth.clock.break_size_s)) * 1e3, 1).tolist()} ms), "
+          f"{fig['breaks_found']:.0f} found, {fig['breaks_located']:.0f} within one format "
+          f"(worst {fig.get('break_location_error_max_s', float('nan')):.1f} s), "
+          f"{fig['breaks_sized']:.0f} sized within 10 %, {fig['breaks_false']:.0f} false")
+    print(f"  offset vs truth over all formats: rms {fig['offset_rms_s'] * 1e6:.1f} us, within "
+          f"3 sigma {fig['offset_within_3_sigma'] * 100:.1f} % (sigma median "
+          f"{fig['sigma_median_s'] * 1e6:.1f} us); the delay error left in the corrected times "
+          f"{fig['delay_residual_rms_s'] * 1e6:.0f} us rms")
+    print(f"  fit vs truth + that delay error: rms {fig['fit_rms_s'] * 1e6:.1f} us, within "
+          f"3 sigma {fig['fit_within_3_sigma'] * 100:.1f} %")
+    print(f"  mean rate per orbit: error rms {fig['mean_rate_error_rms']:.2e}, max "
+          f"{fig['mean_rate_error_max']:.2e}")
+    best = latest(out)
+    fractions = []
+    for o, s in sorted(best.items()):
+        f = per_orbit_fit(s, corrected, truth)
+        if f is not None:
+            fractions.append(f)
+    fractions = np.array(fractions)
+    print(f"  per orbit ({fractions.size}): fraction of formats within 3 sigma median "
+          f"{np.median(fractions) * 100:.1f} %, worst {fractions.min() * 100:.1f} %; orbits with "
+          f">= 99 %: {(fractions >= 0.99).mean() * 100:.0f} %, >= 95 %: "
+          f"{(fractions >= 0.95).mean() * 100:.0f} %")
+    quality = {}
+    for s in best.values():
+        quality[s.quality] = quality.get(s.quality, 0) + 1
+    print(f"  quality bits per orbit: {quality}")
+    long = [(o, v) for o, v in sorted(stage.rms_by_orbit.items()) if v[2] >= 3600.0]
+    if long:
+        spl = np.array([v[0] for _, v in long])
+        cub = np.array([v[1] for _, v in long])
+        print(f"  {len(long)} orbits with eclipses >= 60 min: residual rms spline median "
+              f"{np.median(spl) * 1e6:.0f} us (max {spl.max() * 1e6:.0f}), cubic median "
+              f"{np.median(cub) * 1e6:.0f} us (max {cub.max() * 1e6:.0f}); spline below cubic on "
+              f"{(spl < cub).sum()} of {len(long)}")
+        for o, (a, b, e) in long[:6]:
+            print(f"    orbit {o}: eclipse {e / 60:.0f} min, spline {a * 1e6:.0f} us, cubic "
+                  f"{b * 1e6:.0f} us")
+    spans = [s for s in best.values() if len(s.coefficients)]
+    if spans:
+        s = spans[len(spans) // 2]
+        x = np.linspace(s.obt_start_ticks, s.obt_end_ticks, 5) / OBT_TICK_HZ
+        print(f"  e.g. orbit {s.orbit}: sigma at 5 points "
+              f"{np.round(offset_s(s, x)[1] * 1e6, 1).tolist()} us; knots "
+              f"{len(s.knots_obt_s)}; rates {s.min_rate:.3e}..{s.max_rate:.3e}")
+
+
+if __name__ == "__main__":
+    main(float(sys.argv[1]) if len(sys.argv) > 1 else 30.0,
+         int(sys.argv[2]) if len(sys.argv) > 2 else 1)
