@@ -7,7 +7,7 @@ The run starts on 1990-03-10 (mission day 433: the eclipse season with the missi
 eclipses) and raises the rate of random heater anomalies to 36 a year (the default, 1.5 a
 year, gives none in most 30-day runs) so that a few breaks of 1-10 ms are in it; everything
 else is the default scenario. Inputs come from the orbit and time tagging stages run on the
-bag (no DDS). Usage: bench_clock.py [DAYS] [SEED]  (default 30 days, seed 1).
+bag (no DDS). Usage: bench_clock.py [DAYS] [SEED] [KEEP_DIR]  (default 30 days, seed 1; KEEP_DIR keeps the run).
 """
 import pathlib
 import sys
@@ -38,7 +38,7 @@ def per_orbit_fit(solution, corrected, truth) -> float | None:
 
 def main(days: float, seed: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        run = pathlib.Path(tmp) / "run"
+        run = pathlib.Path(sys.argv[3]) if len(sys.argv) > 3 else pathlib.Path(tmp) / "run"
         t0 = time.perf_counter()
         simulate(run, days, seed, start=START, overrides=BREAKS, progress=False)
         print(f"  simulated {days:g} d from {START} in {time.perf_counter() - t0:.0f} s",

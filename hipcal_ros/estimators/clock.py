@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.interpolate import BSpline
 
@@ -149,7 +150,7 @@ def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.n
 
     Returns
     -------
-    design : (n, p) array
+    design : (n, p) sparse matrix (CSR)
         B-spline basis at the tags.
     data_normal : (p, p) array
         design^T design (unit weights).
@@ -158,7 +159,7 @@ def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.n
     rhs : (p,) array
         design^T offset.
     """
-    design = BSpline.design_matrix(obt_s, knots, degree).toarray()
+    design = BSpline.design_matrix(obt_s, knots, degree).tocsr()   # degree + 1 per row
     p = design.shape[1]
     # second differences of the coefficients ~ h^2 f''; none across a break (where a knot of
     # multiplicity degree + 1 separates the pieces)
@@ -172,7 +173,7 @@ def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.n
         row[j:j + 3] = np.array([1.0, -2.0, 1.0]) / (h * h * curvature_sigma_per_s)
         rows.append(row)
     d = np.array(rows) if rows else np.zeros((0, p))
-    return design, design.T @ design, d.T @ d, design.T @ offset_s
+    return design, (design.T @ design).toarray(), d.T @ d, design.T @ offset_s
 
 
 def _crosses_break(knots: np.ndarray, j0: int, j1: int, degree: int) -> bool:
@@ -218,11 +219,14 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     m = stretches.size
     if m:
         zu = zid[used]
-        zcols = (zu[:, None] == stretches[None, :]).astype(float)
-        full_design = np.hstack([design, zcols])
+        rows = np.flatnonzero(zu >= 0)
+        zcols = scipy.sparse.csr_matrix(
+            (np.ones(rows.size), (rows, np.searchsorted(stretches, zu[rows]))),
+            shape=(x.size, m))
+        full_design = scipy.sparse.hstack([design, zcols]).tocsr()
     else:
         full_design = design
-    data_full = full_design.T @ full_design
+    data_full = (full_design.T @ full_design).toarray()
     prior_full = np.zeros((p + m, p + m))
     # and a very weak prior (1 s) on each coefficient about the reference: a piece of the
     # curve without a single tag (between two breaks) stays defined, with an error to match
@@ -233,9 +237,10 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     n = x.size
     for _ in range(3):
         normal = data_full / var + prior_full
-        c = scipy.linalg.solve(normal, rhs / var, assume_a="pos")
+        factor = scipy.linalg.cho_factor(normal)
+        c = scipy.linalg.cho_solve(factor, rhs / var)
         r_used = y - full_design @ c
-        edf = float(np.trace(scipy.linalg.solve(normal, data_full / var, assume_a="pos")))
+        edf = float(np.trace(scipy.linalg.cho_solve(factor, data_full / var)))
         rss = float(r_used @ r_used)
         var = max(rss / max(n - edf, 1.0), 1e-16)
     normal = data_full / var + prior_full
@@ -243,7 +248,7 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
         czz = np.diag(normal[p:, p:])
         info = info - (normal[:p, p:] / czz) @ normal[p:, :p]
-    fitted = BSpline.design_matrix(obt_s, knots, DEGREE).toarray() @ c[:p]
+    fitted = BSpline.design_matrix(obt_s, knots, DEGREE) @ c[:p]
     if m:
         k = np.searchsorted(stretches, zid)
         has = zid >= 0
