@@ -464,6 +464,12 @@ class ClockStage(Stage):
     def _trim(self) -> None:
         if self.closed_through is None:
             return
+        # boundaries of closed orbits are no longer needed (the last closed one starts the
+        # next window); solved orbits keep their own window for revisions
+        self.boundaries = [b for b in self.boundaries if b[0] >= self.closed_through]
+        if self.boundaries:
+            first = self.boundaries[0][1]
+            self.eclipse_by_end = {t: e for t, e in self.eclipse_by_end.items() if t > first}
         keep = self.utc >= self._keep_from()
         if not keep.all():
             for name in ("fc", "obt", "utc", "tt", "flags", "station", "rev"):

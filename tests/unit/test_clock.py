@@ -192,6 +192,8 @@ def test_memory_is_bounded(default):
     assert stage.fc.size < 2 * per_orbit + (stage.config.revision_horizon_s
                                             + 2 * stage.config.overlap_s) / FORMAT_S
     assert not stage.pending
+    assert len(stage.boundaries) <= 2 and len(stage.eclipse_by_end) <= 2
+    assert len(stage.orbits) <= 2 + stage.config.revision_horizon_s / 38_000
 
 
 def test_knot_vector_splits_at_breaks_with_full_multiplicity():
