@@ -100,7 +100,7 @@ def _cmd_simulate(args) -> int:
 
 
 #: What `hipcal demo --out DIR` writes into DIR; a rerun replaces these and nothing else.
-DEMO_OUTPUTS = ("raw", "truth", "solutions")
+DEMO_OUTPUTS = ("raw", "truth", "solutions", "report")
 DEMO_MARKER = ".hipcal-demo"
 
 
@@ -170,6 +170,14 @@ def _cmd_demo(args) -> int:
         lines, _ = evaluate(out / "solutions", out / "truth")
         print(f"\naccuracy against the simulator's truth ({out / 'truth'}):")
         print("\n".join(f"  {line}" for line in lines))
+        from .report.build import build_report, describe
+        from .report.data import ReportInputError
+        try:
+            report = build_report(out / "solutions", out / "report", truth_dir=out / "truth",
+                                  raw_bag=out / "raw", progress=True)
+            print("\nhipcal demo: " + "\n".join(describe(report)))
+        except ReportInputError as exc:
+            print(f"\nhipcal demo: no report: {exc}")
     return code
 
 
@@ -184,6 +192,20 @@ def _cmd_solve(args) -> int:
     from .solve import solve
     return solve(args.bag, args.out, params=args.params, nodes=args.node or None,
                  progress=not args.quiet)
+
+
+def _cmd_report(args) -> int:
+    """Figures, tables, summary.md and index.html of a solutions bag; exit 2 on bad input."""
+    from .report.build import build_report, describe
+    from .report.data import ReportInputError
+    try:
+        result = build_report(args.bag, args.out, truth_dir=args.truth, raw_bag=args.raw,
+                              progress=not args.quiet)
+    except ReportInputError as exc:
+        print(f"hipcal report: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(describe(result)))
+    return 0
 
 
 def _cmd_launch(args) -> int:
@@ -237,6 +259,18 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument("--quiet", action="store_true", help="no progress bar")
     sol.set_defaults(func=_cmd_solve)
 
+    rpt = commands.add_parser("report", help="figures (PNG), tables, summary.md and index.html "
+                              "of a solutions bag")
+    rpt.add_argument("bag", help="solutions bag directory or .mcap (of hipcal solve/reprocess)")
+    rpt.add_argument("--out", required=True, help="report directory: new, empty or a previous "
+                     "report (replaced)")
+    rpt.add_argument("--truth", help="simulator truth directory: overlays, residual panels and "
+                     "the accuracy checks")
+    rpt.add_argument("--raw", help="the raw bag the solutions came from (its ephemeris gives "
+                     "the perigee longitude and local time)")
+    rpt.add_argument("--quiet", action="store_true", help="no progress bar")
+    rpt.set_defaults(func=_cmd_report)
+
     lau = commands.add_parser("launch", help="start the nodes of a launch YAML as processes")
     lau.add_argument("file", help="launch file: ros2 launch YAML (launch: - node: {pkg, exec, "
                      "name, namespace, param, remap}) or the older nodes: list; see "
@@ -250,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")
     demo.add_argument("--out", default="out/demo", help="output directory: new, empty, or a "
-                      "previous demo output (whose raw/, truth/, solutions/ are replaced)")
+                      "previous demo output (whose raw/, truth/, solutions/, report/ are "
+                      "replaced)")
     demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
     demo.add_argument("--seed", type=int, default=1, help="random seed")
     demo.set_defaults(func=_cmd_demo)

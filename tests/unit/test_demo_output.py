@@ -24,7 +24,7 @@ def test_demo_refuses_a_folder_with_other_files_and_keeps_them(tmp_path):
 
 def test_a_previous_demo_output_loses_only_its_own_entries(tmp_path):
     out = tmp_path / "demo"
-    for name in ("raw", "truth", "solutions"):
+    for name in ("raw", "truth", "solutions", "report"):
         (out / name).mkdir(parents=True)
         (out / name / "f").write_text("old")
     (out / DEMO_MARKER).write_text("")
