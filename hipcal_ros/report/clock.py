@@ -10,11 +10,13 @@ from ..clock_model import ClockModel
 from ..mission.constants import OBT_TICK_HZ
 from .orbit import EVENTS, latest_events
 from .registry import Skip, Table, figure, table
-from .style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis
+from .style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis, with_gaps
 
 CLOCK = "/hipcal/clock/solution"
 #: spacing of the evaluation grid inside each solution, s
 GRID_S = 60.0
+#: a hole in the truth comparison longer than this (days) is not bridged by lines
+GAP_DAYS = 300.0 / 86400
 #: orbits in the within-orbit figure (Figures 8.6, 8.7 cover four)
 WITHIN_ORBITS = 4
 QUALITY_NAMES = {ClockSolution.QUALITY_FEW_TAGS: "few tags",
@@ -105,58 +107,55 @@ def offset_and_rate_span(fig, data, truth):
     hi = np.array([s.max_rate for s in sols]) * 1e6
     tc = _truth_clock(truth)
     tr = _truth_orbit_rates(truth, mid_utc)
-    has_res = tc is not None or tr is not None
-    axes = new_axes(fig, 4 if has_res else 2,
-                    height_ratios=[3, 3, 1.4, 1.4] if has_res else None)
+    n_res = (tc is not None) + (tr is not None)
+    axes = new_axes(fig, 2 + n_res, height_ratios=[3, 3] + [1.4] * n_res)
+    ax_off, ax_rate = axes[0], axes[1]
+    ax_res = axes[2] if tc is not None else None
+    ax_rres = axes[-1] if tr is not None else None
     x = day(g["utc_s"])
-    axes[0].plot(_gaps(x, g["index"]), _gaps((obt_minus_utc - ref) * scale, g["index"]),
-                 lw=1.2, label="clock solutions")
-    axes[0].set_ylabel(f"OBT − UTC − {ref:.3f} s\n({unit})")
-    axes[1].plot(_gaps(x, g["index"]), _gaps(g["rate"] * 1e6, g["index"]), lw=0.8,
+    ax_off.plot(_gaps(x, g["index"]), _gaps((obt_minus_utc - ref) * scale, g["index"]),
+                lw=1.2, label="clock solutions")
+    ax_off.set_ylabel(f"OBT − UTC − c\n({unit})")
+    ax_off.set_title(f"c = {ref:,.3f} s (the first value)".replace(",", " ").replace("-", "−"),
+                     loc="left", fontsize="small")
+    ax_rate.plot(_gaps(x, g["index"]), _gaps(g["rate"] * 1e6, g["index"]), lw=0.8,
                  color="tab:blue", alpha=0.6, label="spline derivative")
-    axes[1].errorbar(day(mid_utc), mean, yerr=[mean - lo, hi - mean], fmt="o", ms=5,
+    ax_rate.errorbar(day(mid_utc), mean, yerr=[mean - lo, hi - mean], fmt="o", ms=5,
                      capsize=3, color="tab:orange", label="orbit mean (min–max)")
-    axes[1].set_ylabel("rate d(OBT − UTC)/dt\n(µs/s)")
+    ax_rate.set_ylabel("rate d(OBT − UTC)/dt\n(µs/s)")
     plotted = {"offset": int(ok.sum()), "rate": int(np.isfinite(g["rate"]).sum()),
                "orbit_rates": len(sols)}
-    if tc is not None:
+    if tc is not None and ax_res is not None:
         inside = (tc.utc_s >= np.nanmin(g["utc_s"])) & (tc.utc_s <= np.nanmax(g["utc_s"]))
-        axes[0].plot(day(tc.utc_s[inside]), (-tc.utc_minus_obt_s[inside] - ref) * scale, **TRUTH)
-        axes[1].plot(day(tc.utc_s[inside]), tc.rate[inside] * 1e6, color="0.25", lw=0.6,
+        ax_off.plot(day(tc.utc_s[inside]), (-tc.utc_minus_obt_s[inside] - ref) * scale, **TRUTH)
+        ax_rate.plot(day(tc.utc_s[inside]), tc.rate[inside] * 1e6, color="0.25", lw=0.6,
                      ls="--", label="truth")
         ticks = np.round(tc.obt_s[inside] * OBT_TICK_HZ).astype(np.uint64)
         utc, sigma = model.utc_s(ticks)
         res = (utc - tc.utc_s[inside]) * 1e6
         good = np.isfinite(res)
-        axes[2].plot(day(tc.utc_s[inside][good]), res[good], ".", ms=1.5)
-        axes[2].fill_between(day(tc.utc_s[inside][good]), -sigma[good] * 1e6,
-                             sigma[good] * 1e6, color="tab:green", alpha=0.3, lw=0,
-                             label="±1σ formal")
-        axes[2].set_ylabel("UTC est −\ntruth (µs)")
-        legend(axes[2], loc="upper right")
+        xr, yr, sr = with_gaps(day(tc.utc_s[inside][good]), res[good], sigma[good] * 1e6,
+                               max_step=GAP_DAYS)
+        ax_res.plot(xr, yr, lw=1.2)
+        ax_res.fill_between(xr, -sr, sr, color="tab:green", alpha=0.4, lw=0,
+                            label="±1σ formal")
+        ax_res.set_ylabel("UTC est −\ntruth (µs)")
+        residual_axis(ax_res)
+        legend(ax_res)
         plotted.update(offset_truth=int(inside.sum()), offset_residual=int(good.sum()))
-    if tr is not None:
+    if tr is not None and ax_rres is not None:
         okr, tmean, tmin, tmax = tr
-        axes[1].plot(day(mid_utc[okr]), tmean[okr] * 1e6, "x", color="0.1", ms=8,
+        ax_rate.plot(day(mid_utc[okr]), tmean[okr] * 1e6, "x", color="0.1", ms=8,
                      label="truth orbit mean")
-        axes[3].plot(day(mid_utc[okr]), (mean[okr] - tmean[okr] * 1e6) * 1e3, "o", ms=5,
+        ax_rres.plot(day(mid_utc[okr]), (mean[okr] - tmean[okr] * 1e6) * 1e3, "o", ms=5,
                      color="tab:orange")
-        axes[3].set_ylabel("mean rate −\ntruth (ns/s)")
+        ax_rres.set_ylabel("mean rate −\ntruth (ns/s)")
+        residual_axis(ax_rres)
         plotted.update(orbit_rate_truth=int(okr.sum()), orbit_rate_residual=int(okr.sum()))
-    if has_res:
-        for ax in axes[2:]:
-            residual_axis(ax)
-        if tc is None:
-            axes[2].text(0.5, 0.5, "no dense truth series in this truth directory",
-                         transform=axes[2].transAxes, ha="center", va="center",
-                         fontsize="small", color="0.4")
-        if tr is None:
-            axes[3].text(0.5, 0.5, "no per-orbit truth rates", transform=axes[3].transAxes,
-                         ha="center", va="center", fontsize="small", color="0.4")
     for ax in axes:
         plain_y(ax)
     legend(axes[0])
-    legend(axes[1], ncols=2)
+    legend(axes[1])
     day_axis(axes[-1])
     return plotted
 
@@ -239,17 +238,19 @@ def within_orbits(fig, data, truth):
         utc, sigma = model.utc_s(ticks)
         res = (utc - tc.utc_s[inside]) * 1e6
         good = np.isfinite(res)
-        axes[2].plot(th[good], res[good], ".", ms=1.5)
-        axes[2].fill_between(th[good], -sigma[good] * 1e6, sigma[good] * 1e6,
-                             color="tab:green", alpha=0.3, lw=0, label="±1σ formal")
+        xr, yr, sr = with_gaps(th[good], res[good], sigma[good] * 1e6,
+                               max_step=GAP_DAYS * 24)
+        axes[2].plot(xr, yr, lw=1.2)
+        axes[2].fill_between(xr, -sr, sr, color="tab:green", alpha=0.4, lw=0,
+                             label="±1σ formal")
         residual_axis(axes[2])
         axes[2].set_ylabel("UTC est −\ntruth (µs)")
-        legend(axes[2], loc="upper right")
+        legend(axes[2])
         plotted.update(offset_truth=int(inside.sum()), residual=int(good.sum()))
     for ax in axes:
         plain_y(ax)
-    legend(axes[0], loc="upper right")
-    legend(axes[1], loc="upper right")
+    legend(axes[0])
+    legend(axes[1])
     axes[-1].set_xlabel(f"hours since UTC mission day {float(day(t0)):.4f}")
     return plotted
 

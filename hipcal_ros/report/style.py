@@ -50,11 +50,20 @@ def plain_y(ax) -> None:
     ax.ticklabel_format(axis="y", useOffset=False, style="plain")
 
 
-def legend(ax, **kwargs) -> None:
-    """A legend outside the data when there is anything to label."""
+def legend(ax) -> None:
+    """A legend right of the axes (never over the data), when there is anything to label."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(fontsize="small", loc=kwargs.pop("loc", "best"), framealpha=0.85, **kwargs)
+        ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  borderaxespad=0.0, framealpha=0.85)
+
+
+def with_gaps(x: np.ndarray, *ys: np.ndarray, max_step: float):
+    """x and ys with NaN inserted where x jumps by more than ``max_step`` (a line or a band
+    never bridges a gap in the data)."""
+    cut = np.flatnonzero(np.diff(x) > max_step) + 1
+    return (np.insert(np.asarray(x, float), cut, np.nan),
+            *(np.insert(np.asarray(y, float), cut, np.nan) for y in ys))
 
 
 def new_axes(fig, rows: int, sharex: bool = True, height_ratios=None):

@@ -87,7 +87,7 @@ def delay_corrections(fig, data, truth):
         axes[0].plot([], [], color="0.1", lw=0.9, ls="--", label="truth")
         residual_axis(axes[1])
         axes[1].set_ylabel("applied − true\n(ms)")
-    legend(axes[0], ncols=5)
+    legend(axes[0])
     day_axis(axes[-1])
     return plotted
 
