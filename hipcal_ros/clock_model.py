@@ -75,7 +75,9 @@ def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
 def rate(solution: ClockSolution, obt_s) -> np.ndarray:
     """d(OBT - UTC)/dt (dimensionless, CONTRACT.md) at ``obt_s``: with s = d offset / d obt,
     dt/dobt = 1 + s, so dOBT/dt - 1 = -s / (1 + s)."""
-    slope = spline_of(solution).derivative()(np.asarray(obt_s, float))
+    # evaluated with nu=1, not .derivative(): scipy refuses to differentiate a spline whose
+    # knots repeat degree + 1 times, i.e. every solution with a break
+    slope = spline_of(solution)(np.asarray(obt_s, float), nu=1)
     return -slope / (1.0 + slope)
 
 

@@ -70,6 +70,9 @@ def test_a_break_is_a_full_multiplicity_knot_and_the_value_there_is_the_one_afte
     after, _ = offset_s(sol, np.array([step_at, step_at + 1e-3]))
     assert after[0] - before[0] == pytest.approx(3e-3, abs=1e-6)
     assert after[0] == pytest.approx(after[1], abs=1e-7)
+    # the rate either side of the break is the drift, not undefined
+    r = rate(sol, np.array([step_at - 100.0, step_at + 100.0]))
+    assert r == pytest.approx(-3e-6 / (1 + 3e-6), rel=1e-3)
 
 
 def test_model_picks_the_latest_revision_and_the_solution_holding_each_tick():
