@@ -8,6 +8,7 @@ import numpy as np
 from ..blocks import ClockSolution
 from ..clock_model import ClockModel
 from ..mission.constants import OBT_TICK_HZ
+from ..mission.timescales import LEAP_SECOND_UTC_S, tai_minus_utc_s
 from .orbit import EVENTS, latest_events
 from .registry import Skip, Table, figure, table
 from .style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis, with_gaps
@@ -55,6 +56,51 @@ def evaluate(model: ClockModel, solutions=None, step_s: float = GRID_S) -> dict[
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+def break_utc_s(model: ClockModel, solutions=None) -> np.ndarray:
+    """UTC of every break (discontinuity) the solutions carry, in time order."""
+    out = []
+    for s in model.solutions if solutions is None else solutions:
+        if len(s.break_obt_s):
+            ticks = np.round(np.asarray(s.break_obt_s) * OBT_TICK_HZ).astype(np.uint64)
+            utc, _ = model.utc_s(ticks, np.full(ticks.size, s.orbit))
+            out.append(utc[np.isfinite(utc)])
+    return np.sort(np.concatenate(out)) if out else np.zeros(0)
+
+
+def mark_breaks(axes, x_of_utc, model: ClockModel, solutions, truth, t0: float,
+                t1: float) -> int:
+    """Vertical lines at the solutions' breaks (and the truth's, dashed); the count drawn."""
+    found = break_utc_s(model, solutions)
+    for i, u in enumerate(found):
+        for ax in axes:
+            ax.axvline(x_of_utc(u), color="tab:purple", lw=1.2,
+                       label="clock break" if i == 0 else None)
+    if truth is not None:
+        true = truth.clock.break_utc_s
+        for i, u in enumerate(true[(true >= t0) & (true <= t1)]):
+            for ax in axes:
+                ax.axvline(x_of_utc(u), color="tab:purple", lw=1.0, ls="--",
+                           label="true break" if i == 0 else None)
+    return int(found.size)
+
+
+def leaps_since_s(utc0_s: float, utc_s: np.ndarray) -> np.ndarray:
+    """Leap seconds inserted between utc0_s and each instant, s: removed from OBT − UTC on
+    the span's plot so that its steps do not hide the drift (rates are unaffected)."""
+    return tai_minus_utc_s(np.asarray(utc_s, float)) - tai_minus_utc_s(utc0_s)
+
+
+def fit_ylim(ax, values: np.ndarray) -> None:
+    """Y limits from the estimate's own values (an overlay such as the truth's rate spike at
+    a heater anomaly must not squash them), with a margin."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size:
+        lo, hi = float(v.min()), float(v.max())
+        pad = 0.1 * (hi - lo) or 0.1 * abs(hi) or 1.0
+        ax.set_ylim(lo - pad, hi + pad)
+
+
 def _gaps(x: np.ndarray, index: np.ndarray) -> np.ndarray:
     """x with NaN inserted between solutions (a line never joins two fits)."""
     cut = np.flatnonzero(np.diff(index) != 0) + 1
@@ -90,16 +136,20 @@ def _truth_orbit_rates(truth, utc_mid: np.ndarray):
         size_in=(10, 7.5))
 def offset_and_rate_span(fig, data, truth):
     """Top: OBT − UTC from the clock solutions (each orbit's latest revision, evaluated
-    every 60 s), relative to its first value. Middle: its rate d(OBT − UTC)/dt in µs/s: the
+    every 60 s), relative to its first value, leap seconds removed (a dash-dotted line marks each). Middle: its rate d(OBT − UTC)/dt in µs/s: the
     line from the splines' derivative, the points each orbit's mean with bars from its
     minimum to its maximum (the solution's fields). With the truth: the simulator's clock
-    (dashed, crosses) and the estimate minus the truth below."""
+    (dashed, crosses) and the estimate minus the truth below. Breaks (discontinuities the
+    solutions carry) are purple lines, the truth's dashed."""
     model = _model(data)
     g = evaluate(model)
     ok = np.isfinite(g["utc_s"])
-    obt_minus_utc = g["obt_s"] - g["utc_s"]
+    utc0 = g["utc_s"][ok][0]
+    obt_minus_utc = g["obt_s"] - g["utc_s"] - leaps_since_s(utc0, g["utc_s"])
     ref = obt_minus_utc[ok][0]
     scale, unit = _offset_unit(obt_minus_utc - ref)
+    leaps = LEAP_SECOND_UTC_S[(LEAP_SECOND_UTC_S > utc0)
+                              & (LEAP_SECOND_UTC_S <= np.nanmax(g["utc_s"]))]
     sols = model.solutions
     mid_utc = np.array([np.nanmedian(g["utc_s"][g["index"] == i]) for i in range(len(sols))])
     mean = np.array([s.mean_rate for s in sols]) * 1e6
@@ -116,6 +166,10 @@ def offset_and_rate_span(fig, data, truth):
     ax_off.plot(_gaps(x, g["index"]), _gaps((obt_minus_utc - ref) * scale, g["index"]),
                 lw=1.2, label="clock solutions")
     ax_off.set_ylabel(f"OBT − UTC − c\n({unit})")
+    for i, u in enumerate(leaps):
+        for ax in (ax_off, ax_rate):
+            ax.axvline(day(u), color="0.5", lw=1.0, ls="-.",
+                       label="leap second (removed above)" if i == 0 else None)
     ax_off.set_title(f"c = {ref:,.3f} s (the first value)".replace(",", " ").replace("-", "−"),
                      loc="left", fontsize="small")
     ax_rate.plot(_gaps(x, g["index"]), _gaps(g["rate"] * 1e6, g["index"]), lw=0.8,
@@ -124,10 +178,13 @@ def offset_and_rate_span(fig, data, truth):
                      capsize=3, color="tab:orange", label="orbit mean (min–max)")
     ax_rate.set_ylabel("rate d(OBT − UTC)/dt\n(µs/s)")
     plotted = {"offset": int(ok.sum()), "rate": int(np.isfinite(g["rate"]).sum()),
-               "orbit_rates": len(sols)}
+               "orbit_rates": len(sols),
+               "breaks": mark_breaks([ax_off, ax_rate], day, model, None, truth,
+                                     np.nanmin(g["utc_s"]), np.nanmax(g["utc_s"]))}
     if tc is not None and ax_res is not None:
         inside = (tc.utc_s >= np.nanmin(g["utc_s"])) & (tc.utc_s <= np.nanmax(g["utc_s"]))
-        ax_off.plot(day(tc.utc_s[inside]), (-tc.utc_minus_obt_s[inside] - ref) * scale, **TRUTH)
+        ax_off.plot(day(tc.utc_s[inside]), (-tc.utc_minus_obt_s[inside] - ref - leaps_since_s(
+            utc0, tc.utc_s[inside])) * scale, **TRUTH)
         ax_rate.plot(day(tc.utc_s[inside]), tc.rate[inside] * 1e6, color="0.25", lw=0.6,
                      ls="--", label="truth")
         ticks = np.round(tc.obt_s[inside] * OBT_TICK_HZ).astype(np.uint64)
@@ -152,6 +209,7 @@ def offset_and_rate_span(fig, data, truth):
         ax_rres.set_ylabel("mean rate −\ntruth (ns/s)")
         residual_axis(ax_rres)
         plotted.update(orbit_rate_truth=int(okr.sum()), orbit_rate_residual=int(okr.sum()))
+    fit_ylim(ax_rate, np.r_[g["rate"] * 1e6, lo, hi])
     for ax in axes:
         plain_y(ax)
     legend(axes[0])
@@ -196,7 +254,8 @@ def within_orbits(fig, data, truth):
     ok = np.isfinite(g["utc_s"])
     t0 = g["utc_s"][ok][0]
     hours = (g["utc_s"] - t0) / 3600
-    dev, slope = detrend(g["utc_s"], g["obt_s"] - g["utc_s"])
+    obt_minus_utc = g["obt_s"] - g["utc_s"] - leaps_since_s(t0, g["utc_s"])
+    dev, slope = detrend(g["utc_s"], obt_minus_utc)
     tc = _truth_clock(truth)
     axes = new_axes(fig, 3 if tc is not None else 2,
                     height_ratios=[3, 3, 1.6] if tc is not None else None)
@@ -206,9 +265,11 @@ def within_orbits(fig, data, truth):
     axes[1].plot(_gaps(hours, g["index"]), _gaps(g["rate"] * 1e6, g["index"]), lw=1.2,
                  color="tab:orange", label="rate")
     axes[1].set_ylabel("rate d(OBT − UTC)/dt\n(µs/s)")
-    plotted = {"offset": int(ok.sum()), "rate": int(np.isfinite(g["rate"]).sum()),
-               "orbits": len(chosen)}
     t1 = np.nanmax(g["utc_s"])
+    plotted = {"offset": int(ok.sum()), "rate": int(np.isfinite(g["rate"]).sum()),
+               "orbits": len(chosen),
+               "breaks": mark_breaks(axes[:2], lambda u: (u - t0) / 3600, model, chosen, truth,
+                                     t0, t1)}
     if EVENTS in data:
         ev = latest_events(data[EVENTS])
         entries = sorted(e.utc_s for (_, k), e in ev.items() if k == "eclipse_entry")
@@ -230,8 +291,8 @@ def within_orbits(fig, data, truth):
     if tc is not None:
         inside = (tc.utc_s >= t0) & (tc.utc_s <= t1)
         th = (tc.utc_s[inside] - t0) / 3600
-        true_dev = (-tc.utc_minus_obt_s[inside]) - (np.interp(
-            tc.utc_s[inside], g["utc_s"][ok], (g["obt_s"] - g["utc_s"] - dev)[ok]))
+        true_dev = (-tc.utc_minus_obt_s[inside] - leaps_since_s(t0, tc.utc_s[inside])) - (
+            np.interp(tc.utc_s[inside], g["utc_s"][ok], (obt_minus_utc - dev)[ok]))
         axes[0].plot(th, true_dev * 1e3, **TRUTH)
         axes[1].plot(th, tc.rate[inside] * 1e6, **TRUTH)
         ticks = np.round(tc.obt_s[inside] * OBT_TICK_HZ).astype(np.uint64)
@@ -247,6 +308,7 @@ def within_orbits(fig, data, truth):
         axes[2].set_ylabel("UTC est −\ntruth (µs)")
         legend(axes[2])
         plotted.update(offset_truth=int(inside.sum()), residual=int(good.sum()))
+    fit_ylim(axes[1], g["rate"] * 1e6)
     for ax in axes:
         plain_y(ax)
     legend(axes[0])

@@ -162,11 +162,22 @@ def lockins(fig, data, truth):
     if per is not None:
         ok = per[0]
         true = per[2].astype(int)
-        xs, ys = _steps(x[ok], true[ok], _runs(f["format_counter"][ok], f["station"][ok],
-                                               true[ok]))
-        ax.plot(xs, ys, color="0.1", lw=0.9, ls="--", label="truth")
+        starts = _runs(f["format_counter"][ok], f["station"][ok], true[ok])
+        ends = np.r_[starts[1:], int(ok.sum())] - 1
+        keep = true[ok][starts] != 0               # the true lock-in stretches only
+        if keep.any():
+            xo, yo = x[ok], true[ok].astype(float)
+            xs = np.column_stack([xo[starts[keep]], xo[ends[keep]],
+                                  np.full(int(keep.sum()), np.nan)]).ravel()
+            ys = np.column_stack([yo[starts[keep]], yo[starts[keep]],
+                                  np.full(int(keep.sum()), np.nan)]).ravel()
+            ax.plot(xs, ys, color="0.1", lw=1.0, ls="--", label="truth")
         wrong = ok & (lock != true)
-        axes[1].plot(x[ok], (lock - true)[ok], ".", ms=2, color="tab:red")
+        axes[1].plot(x[ok & ~wrong], (lock - true)[ok & ~wrong], ".", ms=2, color="0.5",
+                     label="as the truth")
+        axes[1].plot(x[wrong], (lock - true)[wrong], "o", ms=3, color="tab:red",
+                     label="differs")
+        legend(axes[1])
         axes[1].set_ylabel("found − true (s)")
         axes[1].set_ylim(-top - 0.5, top + 0.5)
         axes[1].set_title(f"{int(wrong.sum())} of {int(ok.sum())} formats differ from the truth",

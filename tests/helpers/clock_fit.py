@@ -23,15 +23,21 @@ def upper_band(normal: np.ndarray, k: int) -> np.ndarray:
     return band
 
 
-def fit_orbit(orbit: int, obt_ticks: np.ndarray, tt_s: np.ndarray, utc_end_s: float):
-    """One orbit's ClockSolution from (obt_ticks, tt_s) of its calibrated formats."""
+def fit_orbit(orbit: int, obt_ticks: np.ndarray, tt_s: np.ndarray, utc_end_s: float,
+              breaks=()):
+    """One orbit's ClockSolution from (obt_ticks, tt_s) of its calibrated formats; a break
+    (OBT s) is a knot of multiplicity degree + 1, its size the fit's step there."""
     order = np.argsort(obt_ticks)
     obt_ticks, tt_s = obt_ticks[order], tt_s[order]
     x = obt_ticks / OBT_TICK_HZ
     y = tt_s - x
     n_interior = max(0, int((x[-1] - x[0]) // KNOT_SPACING_S))
     interior = np.quantile(x, np.linspace(0, 1, n_interior + 2)[1:-1]) if n_interior else []
-    knots = np.r_[[x[0]] * (DEGREE + 1), interior, [x[-1]] * (DEGREE + 1)]
+    breaks = np.asarray(breaks, float)
+    if breaks.size:     # two cubics either side of the break (no knot crowding it)
+        interior = []
+    knots = np.r_[[x[0]] * (DEGREE + 1), np.sort(np.r_[interior, np.repeat(breaks, DEGREE + 1)]),
+                  [x[-1]] * (DEGREE + 1)]
     spline = make_lsq_spline(x, y, knots, DEGREE)
     residual = y - spline(x)
     sigma = float(np.sqrt(np.sum(residual ** 2) / max(1, x.size - spline.c.size)))
@@ -43,16 +49,18 @@ def fit_orbit(orbit: int, obt_ticks: np.ndarray, tt_s: np.ndarray, utc_end_s: fl
         coefficients=spline.c, coefficient_sigma_s=np.sqrt(np.diag(np.linalg.inv(normal))),
         information_band=upper_band(normal, DEGREE).ravel(), mean_rate=0.0, min_rate=0.0,
         max_rate=0.0, rms_residual_s=float(np.sqrt(np.mean(residual ** 2))), n_used=x.size,
-        n_rejected=0, revision=0, break_obt_s=np.zeros(0), break_size_s=np.zeros(0))
+        n_rejected=0, revision=0, break_obt_s=breaks,
+        break_size_s=np.array([spline(b) - spline(np.nextafter(b, -np.inf)) for b in breaks]))
     r = rate(sol, np.linspace(x[0], x[-1], 500))
     import dataclasses
     return dataclasses.replace(sol, mean_rate=float(np.mean(r)), min_rate=float(r.min()),
                                max_rate=float(r.max()))
 
 
-def fit_solutions(corrected_blocks, apogees, min_tags: int = 200):
+def fit_solutions(corrected_blocks, apogees, min_tags: int = 200, break_in_orbit=None):
     """ClockSolutions of every orbit between consecutive apogees ((orbit, utc_s) of the
-    orbit events) with enough calibrated tags."""
+    orbit events) with enough calibrated tags; ``break_in_orbit``: that orbit's fit gets a
+    break at the median OBT of its tags."""
     fc = np.concatenate([b.format_counter for b in corrected_blocks])
     obt = np.concatenate([b.obt_ticks for b in corrected_blocks])
     tt = np.concatenate([b.tt_s for b in corrected_blocks])
@@ -69,5 +77,7 @@ def fit_solutions(corrected_blocks, apogees, min_tags: int = 200):
     for (orbit, a), (_, b) in zip(apogees[:-1], apogees[1:]):
         m = good & (utc >= a) & (utc < b)
         if m.sum() >= min_tags:
-            out.append(fit_orbit(int(orbit), obt[m], tt[m], min(b, utc[m].max())))
+            x = obt[m] / OBT_TICK_HZ
+            brk = [float(np.median(x))] if orbit == break_in_orbit else []
+            out.append(fit_orbit(int(orbit), obt[m], tt[m], min(b, utc[m].max()), brk))
     return out

@@ -45,8 +45,9 @@ def bags(tmp_path_factory):
         if raw.topic.startswith("/hipcal/"):
             blocks[raw.topic].append(to_block(msg))
     apogees = [(e.orbit, e.utc_s) for e in blocks["/hipcal/orbit/events"] if e.kind == "apogee"]
-    clock = fit_solutions(blocks["/hipcal/time/corrected"], apogees)
-    assert len(clock) >= 2
+    clock = fit_solutions(blocks["/hipcal/time/corrected"], apogees,
+                          break_in_orbit=apogees[0][0])
+    assert len(clock) >= 2 and sum(len(s.break_obt_s) for s in clock) == 1
     with_clock = root / "with_clock"
     with BagWriter(with_clock) as writer:
         for topic, info in reader.topics.items():
@@ -138,9 +139,10 @@ def test_every_figure_is_drawn_from_the_points_of_the_bag(bags, reports):
                for s in clock)
     p = result.figures["clock_offset_rate_span"].plotted
     assert p["orbit_rates"] == len(clock)
+    assert p["breaks"] == sum(len(s.break_obt_s) for s in clock) == 1
     assert grid - len(clock) <= p["offset"] == p["rate"] <= grid
     p = result.figures["clock_within_orbits"].plotted
-    assert p["orbits"] == min(4, len(clock))
+    assert p["orbits"] == min(4, len(clock)) and p["breaks"] == 1
     assert p["perigees"] >= 1 and p["eclipses"] >= 1
     html = result.index.read_text()
     md = result.summary.read_text()
