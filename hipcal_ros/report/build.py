@@ -62,6 +62,13 @@ def _load_modules() -> None:
     from . import clock, orbit, timetag  # noqa: F401  (they register their figures)
 
 
+def wanted_topics() -> set[str]:
+    """Every topic a registered figure or table draws from."""
+    _load_modules()
+    return ({t for spec in FIGURES for t in spec.topics + spec.optional}
+            | {t for tspec in TABLES for t in tspec.topics})
+
+
 def _accuracy(data: ReportInput, truth) -> list[str]:
     """The registered checks of :mod:`hipcal_ros.accuracy`, on the messages already read."""
     from ..accuracy import CHECKS
@@ -93,19 +100,19 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
             raise ReportInputError(f"--truth {truth_dir}: not a simulator truth directory "
                                    f"({type(exc).__name__}: {exc})") from None
     data = read_input(solutions_bag, raw_bag, keep_messages=truth is not None,
-                      progress=progress)
+                      progress=progress, wanted=wanted_topics())
     _prepare_out(out)
     figures: dict[str, FigureResult] = {}
     skipped: dict[str, str] = {}
     for spec in FIGURES:
-        missing = data.present(spec.topics)
+        missing = data.missing(spec.topics)
         if missing:
             skipped[spec.name] = f"no {', '.join(missing)} in the input"
             continue
         fig = Figure(figsize=spec.size_in, dpi=DPI, layout="constrained")
         try:
-            wanted = spec.topics + tuple(t for t in spec.optional if data.blocks.get(t))
-            plotted = spec.function(fig, {t: data.blocks[t] for t in wanted}, truth)
+            given = spec.topics + tuple(t for t in spec.optional if data.blocks.get(t))
+            plotted = spec.function(fig, {t: data.blocks[t] for t in given}, truth)
         except Skip as why:
             skipped[spec.name] = str(why)
             continue
@@ -115,7 +122,7 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
         figures[spec.name] = FigureResult(spec.name, spec.title, spec.caption, path, plotted)
     tables: dict[str, tuple[str, Table]] = {}
     for tspec in TABLES:
-        missing = data.present(tspec.topics)
+        missing = data.missing(tspec.topics)
         if missing:
             skipped[tspec.name] = f"no {', '.join(missing)} in the input"
             continue

@@ -30,7 +30,7 @@ class ReportInput:
     warnings: list[str]
     sources: list[pathlib.Path]
 
-    def present(self, topics: Iterable[str]) -> list[str]:
+    def missing(self, topics: Iterable[str]) -> list[str]:
         """Which of ``topics`` hold no message."""
         return [t for t in topics if not self.blocks.get(t)]
 
@@ -47,15 +47,19 @@ def _open(path, warnings: list[str]):
 
 
 def read_input(solutions_bag, raw_bag=None, keep_messages: bool = False,
-               progress: bool = False) -> ReportInput:
-    """Decode every solution topic (types of :data:`hipcal_ros.blocks.BY_TYPE`) of
-    ``solutions_bag`` and, from ``raw_bag`` when given, the ephemeris."""
+               progress: bool = False, wanted: Iterable[str] | None = None) -> ReportInput:
+    """Decode the solution topics (types of :data:`hipcal_ros.blocks.BY_TYPE`) of
+    ``solutions_bag`` and, from ``raw_bag`` when given, the ephemeris. ``wanted``: the
+    topics to decode besides every /hipcal/ one (default: every typed topic), so that raw
+    topics recorded alongside (``--record-raw``) are not decoded for nothing."""
     from ..convert import BlockError, to_block
     warnings: list[str] = []
     plan = []
     solutions = _open(solutions_bag, warnings)
+    keep = None if wanted is None else set(wanted)
     topics = sorted(t for t, info in solutions.topics.items()
-                    if info.type in BY_TYPE and info.message_count > 0)
+                    if info.type in BY_TYPE and info.message_count > 0
+                    and (keep is None or t in keep or t.startswith("/hipcal/")))
     if not any(t.startswith("/hipcal/") for t in topics):
         raise ReportInputError(f"{solutions.path}: no solution topic (/hipcal/...) with "
                                "messages in this bag; is it a solutions bag of hipcal "
@@ -63,11 +67,13 @@ def read_input(solutions_bag, raw_bag=None, keep_messages: bool = False,
     plan.append((solutions, topics))
     if raw_bag is not None:
         raw = _open(raw_bag, warnings)
-        if EPHEMERIS_TOPIC in raw.topics and EPHEMERIS_TOPIC not in topics:
+        if EPHEMERIS_TOPIC in topics:
+            warnings.append(f"{EPHEMERIS_TOPIC} read from {solutions.path}, not {raw.path}")
+        elif EPHEMERIS_TOPIC in raw.topics:
             plan.append((raw, [EPHEMERIS_TOPIC]))
         else:
-            warnings.append(f"{raw.path}: no {EPHEMERIS_TOPIC} to add")
-    total = sum(reader.topics[t].message_count for reader, wanted in plan for t in wanted)
+            warnings.append(f"{raw.path}: no {EPHEMERIS_TOPIC} in it")
+    total = sum(reader.topics[t].message_count for reader, names in plan for t in names)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -76,8 +82,8 @@ def read_input(solutions_bag, raw_bag=None, keep_messages: bool = False,
     messages: dict[str, list[Any]] = {}
     rejected: collections.Counter = collections.Counter()
     try:
-        for reader, wanted in plan:
-            for raw, msg in reader.decoded(wanted):
+        for reader, names in plan:
+            for raw, msg in reader.decoded(names):
                 if bar is not None:
                     bar.update()
                 try:

@@ -316,3 +316,26 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert re.search(r"report: 5 figure\(s\), 3 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
     assert len(list(out.glob("*.png"))) == 5
+
+
+def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):
+    """A solutions bag recorded with the raw input (reprocess --record-raw): the ephemeris
+    comes from it (no --raw needed), the other raw topics are not decoded."""
+    from hipcal_ros.report.build import wanted_topics
+    from hipcal_ros.report.data import read_input
+    solutions, _ = bags
+    both = tmp_path / "both"
+    with BagWriter(both) as writer:
+        for bag in (solutions, SAMPLE / "raw"):
+            reader = BagReader(bag)
+            for topic, info in reader.topics.items():
+                writer.add_topic(topic, info.type, info.qos)
+            for raw in reader.messages():
+                writer.write(raw.topic, raw.data, raw.log_time_ns)
+    data = read_input(both, wanted=wanted_topics())
+    counts = {t: len(b) for t, b in data.blocks.items()}
+    with AnyReader([both]) as reader:
+        expected = {c.topic: c.msgcount for c in reader.connections
+                    if c.topic.startswith("/hipcal/") or c.topic == "/hipparcos/orbit/ephemeris"}
+    assert counts == expected
+    assert "/hipparcos/att/reconstructed" not in data.blocks
