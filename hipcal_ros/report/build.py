@@ -7,6 +7,7 @@ import dataclasses
 import html
 import pathlib
 import shutil
+import time
 from typing import Any
 
 from .data import ReportInput, ReportInputError, read_input
@@ -22,6 +23,7 @@ class FigureResult:
     caption: str
     path: pathlib.Path
     plotted: dict[str, int]
+    seconds: float = 0.0            # drawing and writing it (a measurement, not in the files)
 
 
 @dataclasses.dataclass
@@ -37,6 +39,7 @@ class ReportResult:
     warnings: list[str]
     index: pathlib.Path
     summary: pathlib.Path
+    read_seconds: float = 0.0       # reading and decoding the input
 
 
 def _check_out(out: pathlib.Path) -> None:
@@ -99,8 +102,10 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
         except (OSError, KeyError, ValueError) as exc:
             raise ReportInputError(f"--truth {truth_dir}: not a simulator truth directory "
                                    f"({type(exc).__name__}: {exc})") from None
+    started = time.perf_counter()
     data = read_input(solutions_bag, raw_bag, keep_messages=truth is not None,
                       progress=progress, wanted=wanted_topics())
+    read_seconds = time.perf_counter() - started
     _prepare_out(out)
     figures: dict[str, FigureResult] = {}
     skipped: dict[str, str] = {}
@@ -109,6 +114,7 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
         if missing:
             skipped[spec.name] = f"no {', '.join(missing)} in the input"
             continue
+        started = time.perf_counter()
         fig = Figure(figsize=spec.size_in, dpi=DPI, layout="constrained")
         try:
             given = spec.topics + tuple(t for t in spec.optional if data.blocks.get(t))
@@ -119,7 +125,8 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
         fig.suptitle(spec.title, fontsize="large")
         path = out / f"{spec.name}.png"
         fig.savefig(path, dpi=DPI)
-        figures[spec.name] = FigureResult(spec.name, spec.title, spec.caption, path, plotted)
+        figures[spec.name] = FigureResult(spec.name, spec.title, spec.caption, path, plotted,
+                                          time.perf_counter() - started)
     tables: dict[str, tuple[str, Table]] = {}
     for tspec in TABLES:
         missing = data.missing(tspec.topics)
@@ -133,7 +140,7 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
             skipped[tspec.name] = str(why)
     accuracy = _accuracy(data, truth) if truth is not None else []
     result = ReportResult(out, figures, tables, skipped, accuracy, dict(data.rejected),
-                          data.warnings, out / "index.html", out / "summary.md")
+                          data.warnings, out / "index.html", out / "summary.md", read_seconds)
     _write_summary(result, data, truth_dir)
     _write_index(result, data, truth_dir)
     return result

@@ -8,6 +8,8 @@ from .registry import Skip, Table, figure, table
 from .style import day, day_axis, legend, min_span, new_axes, residual_axis, station_colour
 
 CORRECTED = "/hipcal/time/corrected"
+#: the hand-over figure's marker per reference station (its colour is the station's)
+REFERENCE_MARKERS = {"PER": "o", "ODW": "s", "GDS": "^", "KRU": "v"}
 DELAYS = "/hipcal/time/station_delays"
 
 
@@ -95,8 +97,8 @@ def delay_corrections(fig, data, truth):
 @figure("handover_delays", topics=[DELAYS],
         title="Relative station delays from hand-overs (cf. seed Figure 8.4)", size_in=(10, 5.5))
 def handover_delays(fig, data, truth):
-    """Each hand-over's relative delay of a station against the reference station, with its
-    formal error (1 sigma bars); with the truth, the true relative delay (crosses) and the
+    """Each hand-over's relative delay of a station (colour) against the reference station
+    (marker), with its formal error (1 sigma bars); with the truth, the true relative delay (crosses) and the
     error in units of the formal error below."""
     cals = data[DELAYS]
     axes = new_axes(fig, 2 if truth is not None else 1,
@@ -108,14 +110,15 @@ def handover_delays(fig, data, truth):
         x = day(np.array([c.utc_s for c in sel]))
         y = np.array([c.relative_delay_s for c in sel]) * 1e3
         s = np.array([c.sigma_s for c in sel]) * 1e3
-        axes[0].errorbar(x, y, yerr=s, fmt="o", ms=5, capsize=3, color=station_colour(st),
+        marker = REFERENCE_MARKERS.get(ref, "D")   # colour: station, marker: reference
+        axes[0].errorbar(x, y, yerr=s, fmt=marker, ms=5, capsize=3, color=station_colour(st),
                          label=f"{st} − {ref}")
         plotted[f"{st}-{ref}"] = len(sel)
         if truth is not None:
             true = np.array([truth.time_tagging.relative_delay_s(c.station, c.reference_station,
                                                                  c.utc_s + 1.0) for c in sel])
             axes[0].plot(x, true * 1e3, "x", color="0.1", ms=8)
-            axes[1].plot(x, (y - true * 1e3) / s, "o", ms=5, color=station_colour(st))
+            axes[1].plot(x, (y - true * 1e3) / s, marker, ms=5, color=station_colour(st))
             plotted[f"{st}-{ref} residual"] = len(sel)
     axes[0].set_ylabel("relative delay (ms)")
     min_span(axes[0], day(np.array([c.utc_s for c in cals])))
