@@ -23,6 +23,11 @@ timetag:
     clock_step_threshold_s: 0.002   # smallest clock shift (heater anomaly) cut out of a hand-over stretch
     clock_step_window: 6            # formats averaged on each side when sizing a delay jump or finding a clock shift
     revision_horizon_s: 86400.0     # how long corrected blocks are kept for revision by a later hand-over
+    # /diagnostics thresholds (the level and reason each node publishes; see README "Diagnostics")
+    diag_max_handover_sigma_s: 0.0005  # WARN when the last relative delay's formal error is above this, s
+    diag_max_unsolved_fraction: 0.5    # WARN when more than this share of hand-overs had too few formats
+    diag_max_rejected_fraction: 0.1    # ERROR above this share of input messages rejected (any rejection: WARN)
+    diag_stale_data_s: 86400.0         # WARN when the inputs' data time is this far past the last solution published, s (0: off)
     output_window: 64               # blocks a flow-controlled consumer may have outstanding
     expect_consumers: [""]          # consumers to wait for before publishing (reprocess sets it)
     consumer_timeout: 60.0          # publish anyway after this long without them, s

@@ -266,6 +266,79 @@ def config_from(config_class: type, values: dict[str, Any]) -> Any:
 
 Emitted = tuple  # (output topic, block)
 
+# -- diagnostics thresholds ---------------------------------------------------------------
+
+OK, WARN, ERROR = 0, 1, 2
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Limit:
+    """A threshold on one figure of :meth:`Stage.status`, read from the stage's config.
+
+    ``below`` / ``above`` name config fields (made with :func:`option`, conventionally
+    ``diag_min_<figure>`` / ``diag_max_<figure>``): the figure is out of range when it is
+    below ``config.<below>`` or above ``config.<above>``; then the node's /diagnostics level
+    is at least ``level`` with the reason ``"<what> <value> <unit> above|below <limit>"``.
+    A figure that ``status()`` does not give (not known yet) is not checked. ``scale``
+    converts the SI figure into the unit shown in the reason (e.g. 1e3 and "ms").
+    """
+
+    figure: str
+    what: str
+    below: str | None = None
+    above: str | None = None
+    level: int = WARN
+    unit: str = ""
+    scale: float = 1.0
+
+
+def check_limits(limits: Sequence[Limit], config: Any,
+                 figures: dict[str, Any]) -> list[tuple[int, str]]:
+    """Every limit that ``figures`` break, as (level, reason), worst first; the reasons
+    name the figure, its value and the limit (the units of :class:`Limit`)."""
+    found: list[tuple[int, str]] = []
+    for limit in limits:
+        value = figures.get(limit.figure)
+        if value is None or isinstance(value, str):
+            continue
+        value = float(value)
+        for field, broken, word in ((limit.below, lambda v, b: v < b, "below"),
+                                    (limit.above, lambda v, b: v > b, "above")):
+            if field is None:
+                continue
+            bound = float(getattr(config, field))
+            if not np.isfinite(value) or broken(value, bound):
+                shown = f"{value * limit.scale:.4g}"
+                unit = f" {limit.unit}" if limit.unit else ""
+                found.append((limit.level, f"{limit.what} {shown}{unit} {word} "
+                              f"{bound * limit.scale:.4g}{unit} ({field})"))
+                break
+    return sorted(found, key=lambda f: -f[0])
+
+
+def flow_findings(received: int, rejected: int, input_utc_s: float | None,
+                  output_utc_s: float | None, max_rejected_fraction: float,
+                  stale_data_s: float) -> list[tuple[int, str]]:
+    """The generic checks of every calibration node, as (level, reason): ERROR when more
+    than ``max_rejected_fraction`` of the input messages were rejected (``received`` taken,
+    ``rejected`` refused); WARN when the inputs' data time (``input_utc_s``, the latest
+    stamp received) is more than ``stale_data_s`` past the last solution published
+    (``output_utc_s``; None: none yet, measured from the first input instead) — a node
+    that takes data but solves nothing. ``stale_data_s`` 0 turns that check off."""
+    found: list[tuple[int, str]] = []
+    total = received + rejected
+    if total and rejected / total > max_rejected_fraction:
+        found.append((ERROR, f"{rejected} of {total} input messages rejected "
+                      f"({100 * rejected / total:.1f} % > {100 * max_rejected_fraction:.1f} %, "
+                      "diag_max_rejected_fraction)"))
+    if stale_data_s > 0 and input_utc_s is not None and output_utc_s is not None:
+        behind = input_utc_s - output_utc_s
+        if behind > stale_data_s:
+            found.append((WARN, f"no solution for {behind / 3600:.2f} h of data time "
+                          f"(> {stale_data_s / 3600:.2f} h, diag_stale_data_s)"))
+    return found
+
 
 class Stage:
     """What one calibration node computes, free of ROS, so that the node (over DDS) and
@@ -277,12 +350,21 @@ class Stage:
     must depend on the data alone: a stage that needs two inputs aligned in data time holds
     blocks until the other input's watermark (or its end) allows, never by arrival order.
     Rejected input is reported through ``report(reason, detail, count)``.
+
+    Diagnostics thresholds: ``limits`` (a tuple of :class:`Limit`) check figures of
+    :meth:`status` against config fields; the node publishes the worst level with the
+    reasons on /diagnostics (``nodes/calibration.py``; the generic ``diag_*`` parameters of
+    every calibration node, rejected fraction and staleness in data time, are the node's).
+    To add one: a config field ``diag_max_x = option(...)``, a figure ``x`` in ``status()``,
+    and ``Limit("x", "what x is", above="diag_max_x")`` in ``limits``; then list the field in
+    the node's params file.
     """
 
     name: str = ""
     inputs: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
     Config: type = type(None)
+    limits: tuple[Limit, ...] = ()
 
     def __init__(self, config: Any, report: Any = None):
         self.config = config
@@ -301,5 +383,9 @@ class Stage:
         return []
 
     def status(self) -> dict[str, Any]:
-        """Key figures for /diagnostics."""
+        """Key figures for /diagnostics (those ``limits`` check: numbers, in SI units)."""
         return {}
+
+    def check(self) -> list[tuple[int, str]]:
+        """The limits :meth:`status` breaks now, as (level, reason), worst first."""
+        return check_limits(self.limits, self.config, self.status())

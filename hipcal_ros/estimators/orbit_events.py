@@ -21,7 +21,7 @@ from ..blocks import EphemerisBlock, OrbitEvent, stamp_ns
 from ..mission.eclipse import shadow_margins_rad, sunlit_fraction
 from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
-from .base import Emitted, Stage, option
+from .base import Emitted, Limit, Stage, option
 
 #: Earth's equatorial radius (WGS-84), m: altitudes are given above it.
 EARTH_EQUATORIAL_RADIUS_M = 6_378_137.0
@@ -120,6 +120,7 @@ class OrbitAccumulator:
         self.orbit = int(first_orbit) - 1
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None
         self._orbit_start: float | None = None   # UTC s of the current orbit's apogee
+        self.last_period_s: float | None = None   # length of the last orbit closed, s
         self._eclipse_in_orbit = 0.0              # s of eclipse so far in the current orbit
         self._shadow_since: float | None = None   # half-disc entry of the eclipse under way
         self._penumbra_entry = 0.0
@@ -177,6 +178,7 @@ class OrbitAccumulator:
             self._eclipse_in_orbit += te - max(self._shadow_since, self._orbit_start or -np.inf)
         if self._orbit_start is not None:
             period = te - self._orbit_start
+            self.last_period_s = period
             _, d_au = sun_geocentric_m(np.array([self._orbit_start + period / 2]))
             fields.update(period_s=period, eclipse_s=self._eclipse_in_orbit,
                           sun_distance_au=float(d_au[0]),
@@ -237,6 +239,11 @@ EVENTS_TOPIC = "/hipcal/orbit/events"
 class OrbitConfig:
     first_orbit: int = option(1, "Orbit number of the first apogee seen (events before it "
                               "get this number minus one)", min_value=1, max_value=2**32 - 1)
+    diag_min_period_s: float = option(36000.0, "/diagnostics WARN when an orbit (apogee to "
+                                      "apogee) is shorter than this, s", min_value=0.0)
+    diag_max_period_s: float = option(40000.0, "/diagnostics WARN when an orbit (apogee to "
+                                      "apogee) is longer than this, s (a missed apogee "
+                                      "doubles it)", min_value=0.0)
 
 
 class OrbitStage(Stage):
@@ -246,6 +253,8 @@ class OrbitStage(Stage):
     inputs = (EPHEMERIS_TOPIC,)
     outputs = (EVENTS_TOPIC,)
     Config = OrbitConfig
+    limits = (Limit("period_s", "orbital period", below="diag_min_period_s",
+                    above="diag_max_period_s", unit="s"),)
 
     def __init__(self, config: OrbitConfig, report=None):
         super().__init__(config, report)
@@ -262,4 +271,7 @@ class OrbitStage(Stage):
         return [(EVENTS_TOPIC, e) for e in self.events.flush()]
 
     def status(self) -> dict:
-        return {"orbit": self.events.orbit}
+        out: dict = {"orbit": self.events.orbit}
+        if self.events.last_period_s is not None:
+            out["period_s"] = self.events.last_period_s
+        return out

@@ -40,7 +40,7 @@ from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_
 from ..mission.light_time import hermite_state
 from ..mission.stations import STATIONS
 from ..mission.timescales import tt_s_from_utc_s, utc_s_from_iso
-from .base import Emitted, Stage, option
+from .base import Emitted, Limit, Stage, option
 
 TIME_TAGS_TOPIC = "/hipparcos/tm/time_tags"
 EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
@@ -386,6 +386,12 @@ class TimeTagConfig:
                                     "shifts in a hand-over stretch", min_value=2)
     revision_horizon_s: float = option(86400.0, "How long corrected blocks are kept for "
                                        "revision by a later hand-over, s", min_value=3600.0)
+    diag_max_handover_sigma_s: float = option(0.0005, "/diagnostics WARN when the formal "
+                                              "error of the last relative delay solved at a "
+                                              "hand-over is above this, s", min_value=0.0)
+    diag_max_unsolved_fraction: float = option(0.5, "/diagnostics WARN when more than this "
+                                               "share of hand-overs had too few formats to "
+                                               "solve", min_value=0.0, max_value=1.0)
 
 
 @dataclasses.dataclass
@@ -433,6 +439,10 @@ class TimeTagStage(Stage):
     inputs = (TIME_TAGS_TOPIC, EPHEMERIS_TOPIC)
     outputs = (CORRECTED_TOPIC, DELAYS_TOPIC)
     Config = TimeTagConfig
+    limits = (Limit("handover_sigma_s", "formal error of the last relative delay",
+                    above="diag_max_handover_sigma_s", unit="ms", scale=1e3),
+              Limit("handovers_unsolved_fraction", "share of hand-overs left unsolved",
+                    above="diag_max_unsolved_fraction"))
 
     def __init__(self, config: TimeTagConfig, report=None):
         super().__init__(config, report)
@@ -460,6 +470,7 @@ class TimeTagStage(Stage):
         self.lockins: list[LockinStretch] = []   # a few a month at most: kept for the record
         self.delay_changes: list[DelayChange] = []
         self.handovers_solved = 0
+        self.last_handover_sigma_s: float | None = None
         self.formats_done = 0
         self.revisions = 0
         self.last_stamp_ns = -1     # stamp of the last corrected block published
@@ -807,6 +818,7 @@ class TimeTagStage(Stage):
                                       station=station, utc_s=utc_h, relative_delay_s=value,
                                       sigma_s=sigma, n_samples=int(ta.size + tb.size))
         self.handovers_solved += 1
+        self.last_handover_sigma_s = float(sigma)
         out: list[Emitted] = [(DELAYS_TOPIC, cal)]
         out += self._recalibrate(h, a, b, rel, sigma)
         return out
@@ -937,6 +949,11 @@ class TimeTagStage(Stage):
                                "handovers_solved": self.handovers_solved,
                                "handovers_unsolved": self.handovers_unsolved,
                                "delay_changes": len(self.delay_changes)}
+        handovers = self.handovers_solved + self.handovers_unsolved
+        if handovers:
+            out["handovers_unsolved_fraction"] = self.handovers_unsolved / handovers
+        if self.last_handover_sigma_s is not None:
+            out["handover_sigma_s"] = self.last_handover_sigma_s
         for code, n in sorted(self.lockins_per_station().items()):
             out[f"lockins.{code}"] = n
         return out

@@ -11,16 +11,80 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Callable
 
+from diagnostic_msgs.msg import KeyValue
+
 from ..blocks import Block
 from ..convert import BlockError, from_block, message_class, to_block
-from ..estimators.base import Stage, config_from
+from ..estimators.base import Stage, config_from, flow_findings
 from ..topics import BY_NAME
 from .base import HipcalNode, StartupError
 from .flow import FlowOutput
 
 
 class CalibrationNode(HipcalNode):
-    """A thin shell: typed inputs with credits, flow-controlled outputs."""
+    """A thin shell: typed inputs with credits, flow-controlled outputs.
+
+    Its /diagnostics level is the worst of: WARN for any rejection (``rejected.<reason>``
+    counters); the generic thresholds of the ``diag_*`` parameters
+    (:func:`~hipcal_ros.estimators.base.flow_findings`: ERROR above
+    ``diag_max_rejected_fraction`` of input messages rejected, WARN when no solution came for
+    ``diag_stale_data_s`` of data time); and what :meth:`findings` adds (a StageNode: its
+    stage's ``limits`` on ``status()``). The message lists every reason; the key values carry
+    the counters and ``data.input_utc_s`` / ``data.solution_utc_s``.
+    """
+
+    _input_utc_s: float | None = None
+    _first_input_utc_s: float | None = None
+    _output_utc_s: float | None = None
+    _rejected_messages = 0
+    _received_messages = 0
+
+    def declare_diag_params(self) -> None:
+        self.diag_max_rejected_fraction = self.param(
+            "diag_max_rejected_fraction", 0.1, "/diagnostics ERROR when more than this share "
+            "of input messages is rejected (any rejection is a WARN)", min_value=0.0,
+            max_value=1.0)
+        self.diag_stale_data_s = self.param(
+            "diag_stale_data_s", 86400.0, "/diagnostics WARN when the inputs' data time is "
+            "this far past the last solution published, s (0: no check)", min_value=0.0)
+
+    def _saw_input(self, msg) -> None:
+        stamp = getattr(msg, "header", None)
+        if stamp is None:
+            return
+        t = stamp.stamp.sec + stamp.stamp.nanosec * 1e-9
+        if self._first_input_utc_s is None:
+            self._first_input_utc_s = t
+        self._input_utc_s = t if self._input_utc_s is None else max(self._input_utc_s, t)
+
+    def _saw_output(self, msg) -> None:
+        stamp = getattr(msg, "header", None)
+        if stamp is not None:
+            t = stamp.stamp.sec + stamp.stamp.nanosec * 1e-9
+            self._output_utc_s = t if self._output_utc_s is None else max(self._output_utc_s, t)
+
+    def findings(self) -> list[tuple[int, str]]:
+        """Thresholds broken now, as (level, reason) (override to add a node's own)."""
+        if not hasattr(self, "diag_stale_data_s"):
+            return []
+        since = self._output_utc_s if self._output_utc_s is not None else self._first_input_utc_s
+        return flow_findings(self._received_messages, self._rejected_messages,
+                             self._input_utc_s, since, self.diag_max_rejected_fraction,
+                             self.diag_stale_data_s)
+
+    def diagnostic_status(self):
+        status = super().diagnostic_status()
+        found = self.findings()
+        if found:
+            level = max(status.level[0], max(lvl for lvl, _ in found))
+            status.level = bytes([level])
+            status.message = "; ".join(([status.message] if status.message != "ok" else [])
+                                       + [reason for _, reason in found])
+        for key, value in (("data.input_utc_s", self._input_utc_s),
+                           ("data.solution_utc_s", self._output_utc_s)):
+            if value is not None:
+                status.values.append(KeyValue(key=key, value=f"{value:.3f}"))
+        return status
 
     def add_input(self, msg_type, topic: str, handler: Callable[[Any], None],
                   qos_profile=None) -> None:
@@ -28,17 +92,21 @@ class CalibrationNode(HipcalNode):
         type_name = msg_type.__name__
 
         def on_message(msg) -> None:
+            self._saw_input(msg)
             try:
                 block = to_block(msg)
             except BlockError as exc:
+                self._rejected_messages += 1
                 self.reject(f"bad_block.{type_name}", f"{topic}: {exc}")
                 return
             try:
                 handler(block)
             except Exception as exc:  # the estimator refused this block: count, go on
+                self._rejected_messages += 1
                 self.reject(f"estimator_error.{type_name}",
                             f"{topic}: {type(exc).__name__}: {exc}")
                 return
+            self._received_messages += 1
             self.counters[f"received{topic}"] += 1
 
         self.subscribe_flow(msg_type, topic, on_message, qos_profile)
@@ -49,6 +117,7 @@ class CalibrationNode(HipcalNode):
     def emit(self, output: FlowOutput, solution: Block | Any) -> None:
         """Publish a block (converted, validated) or a ready message on ``output``."""
         msg = from_block(solution) if isinstance(solution, Block) else solution
+        self._saw_output(msg)
         self.publish_flow(output, msg)
         self.counters[f"published{output.topic}"] += 1
 
@@ -100,6 +169,7 @@ class StageNode(CalibrationNode):
     def declare_params(self) -> None:
         self.config = self.declare_config(self.stage_class.Config)
         self.declare_flow_params()
+        self.declare_diag_params()
 
     def _emit(self, emitted) -> None:
         for topic, block in emitted:
@@ -114,3 +184,6 @@ class StageNode(CalibrationNode):
 
     def diagnostic_values(self):
         return self.stage.status()
+
+    def findings(self) -> list[tuple[int, str]]:
+        return super().findings() + self.stage.check()

@@ -76,7 +76,10 @@ def test_a_malformed_block_is_counted_and_the_node_goes_on(tmp_path):
         assert wait_until(lambda: values().get("count.received/hipparcos/orbit/ephemeris")
                           == "1", 30), status[-1:] if status else "no diagnostics"
         assert values()["rejected.bad_block.EphemerisBlock"] == "1"
-        assert status[-1].level == status[-1].WARN and "rejected" in status[-1].message
+        # one of the two blocks refused: above diag_max_rejected_fraction (0.1), an ERROR
+        assert status[-1].level == status[-1].ERROR, status[-1]
+        assert "1 input(s) rejected" in status[-1].message
+        assert "1 of 2 input messages rejected (50.0 % > 10.0 %" in status[-1].message
         assert node.poll() is None
         node.send_signal(2)
         log, code = finish(node, 30)
