@@ -14,7 +14,7 @@ setup(
     version="0.1.0",
     description="Reprocess scanning-astrometry telemetry into per-orbit calibrations on ROS 2 topics",
     packages=find_packages(include=["hipcal_ros", "hipcal_ros.*"]),
-    package_data={"hipcal_ros": ["config/*.yaml"]},
+    package_data={"hipcal_ros": ["config/*.yaml", "config/foxglove/*.json"]},
     data_files=[("share/ament_index/resource_index/packages", ["resource/hipcal_ros"]),
                 ("share/hipcal_ros", ["package.xml"])],
     python_requires=">=3.11",

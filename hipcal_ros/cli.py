@@ -196,6 +196,13 @@ def _cmd_launch(args) -> int:
         return 2
 
 
+def _cmd_monitor(args) -> int:
+    from .monitor.node import run_monitor
+    timeout = args.timeout if args.timeout is not None else (30.0 if args.once else 0.0)
+    return run_monitor(once=args.once, timeout_s=timeout, foxglove=args.foxglove,
+                       port=args.port, width=args.width)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
@@ -254,6 +261,20 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
     demo.add_argument("--seed", type=int, default=1, help="random seed")
     demo.set_defaults(func=_cmd_demo)
+
+    mon = commands.add_parser("monitor", help="live view of the solution topics, their "
+                              "nodes' diagnostics and the replay (and a Foxglove bridge)")
+    mon.add_argument("--once", action="store_true", help="wait for what is there (matched "
+                     "publishers, their transient_local history, a status of each node) and "
+                     "print one snapshot as text; exit 1 if --timeout came first")
+    mon.add_argument("--timeout", type=float, metavar="S", help="--once: wait at most S s "
+                     "(default 30); live: stop after S s (default: at Ctrl-C)")
+    mon.add_argument("--foxglove", action="store_true", help="also serve the raw and "
+                     "solution topics and /clock (replay time) to Foxglove over WebSocket")
+    mon.add_argument("--port", type=int, default=8765, help="Foxglove WebSocket port "
+                     "(default 8765; 0: any free port)")
+    mon.add_argument("--width", type=int, help="--once: text width (default 120)")
+    mon.set_defaults(func=_cmd_monitor)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")

@@ -1,0 +1,168 @@
+"""``hipcal monitor`` over real DDS: ``--once`` on a solutions bag replayed (its content
+against the bag read back by rosbags), the live view started before a run and ended by
+SIGINT, and /diagnostics thresholds of a node given a tight limit."""
+import re
+import signal
+import subprocess
+import sys
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from hipcal_msgs.msg import ReplayStatus
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, popen, start_node, wait_until
+from hipcal_ros.nodes import qos
+
+WIDTH = "220"
+
+
+@pytest.fixture(scope="module")
+def solutions(tmp_path_factory):
+    out = tmp_path_factory.mktemp("monitor") / "solutions"
+    log, code = hipcal("solve", SAMPLE, "--out", out, "--quiet")
+    assert code == 0, log
+    return out
+
+
+def read_bag(path):
+    by_topic = {}
+    with AnyReader([path]) as reader:
+        for c, _, raw in reader.messages():
+            by_topic.setdefault(c.topic, []).append(reader.deserialize(raw, c.msgtype))
+    return by_topic
+
+
+def panel_text(text, topic):
+    """The part of a snapshot from ``topic``'s panel title to the next panel."""
+    start = text.index(topic)
+    end = text.find("╭", start)
+    return text[start:end if end > 0 else None]
+
+
+def monitor_once(*extra, timeout=60):
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "monitor", "--once", "--timeout",
+                  "40", "--width", WIDTH, *extra],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return finish(proc, timeout)
+
+
+def finished_replay(spinner):
+    done = []
+    spinner.node.create_subscription(ReplayStatus, "/replay/status",
+                                     lambda m: done.append(m.state), qos.REPLAY_STATUS)
+    return done
+
+
+def test_once_on_a_replayed_solutions_bag_shows_what_the_bag_holds(solutions):
+    bag = read_bag(solutions)
+    spinner = Spinner("monitor_test")
+    try:
+        states = finished_replay(spinner)
+        replay = start_node("replay", "-p", f"bag:={solutions}", "-p", "exit_when_done:=false")
+        assert wait_until(lambda: "finished" in states, 60), states
+        text, code = monitor_once()
+        assert code == 0, text
+        assert "Traceback" not in text
+        assert re.search(r"replay /replay: finished \| data .* \| 100\.0 %", text), text
+
+        events = bag["/hipcal/orbit/events"]
+        part = panel_text(text, "/hipcal/orbit/events")
+        n = len(events)
+        assert f"orbit {events[-1].orbit} | received {min(n, 100)} of {n} published" in part
+        last_apogee = [e for e in events if e.kind == "apogee"][-1]
+        if events[-1] is last_apogee and last_apogee.period_s > 0:
+            assert f"{last_apogee.period_s / 3600:.5f} h" in part
+        assert "event  " in part and events[-1].kind in part
+        assert f"{events[-1].altitude_m / 1e3:.1f} km" in part
+
+        delays = bag["/hipcal/time/station_delays"]
+        part = panel_text(text, "/hipcal/time/station_delays")
+        d = delays[-1]
+        assert f"{d.station} vs {d.reference_station}" in part
+        assert f"{d.relative_delay_s * 1e3:.4f} ± {format(d.sigma_s * 1e3, '.2g')} ms" in part
+        assert f"received {min(len(delays), 100)} of {len(delays)} published" in part
+
+        blocks = bag["/hipcal/time/corrected"]
+        part = panel_text(text, "/hipcal/time/corrected")
+        b = blocks[-1]
+        assert f"last format  {b.format_counter[-1]}" in " ".join(part.split("\n")) or \
+            re.search(rf"last format\s+{b.format_counter[-1]}\b", part), part
+        assert re.search(rf"formats\s+{len(b.format_counter)}\b", part), part
+        assert f"{b.light_time_s[-1] * 1e3:.3f} ms" in part
+        # replay republished the bag: it is the publisher whose diagnostics are shown
+        assert "/replay OK" in part
+        # every raw topic was ended by replay with nothing on it
+        assert re.search(r"/hipparcos/tm/time_tags\s+│\s+0\s+│.*yes \(0\)", text), text
+        replay.send_signal(signal.SIGINT)
+        finish(replay, 30)
+    finally:
+        spinner.close()
+
+
+def test_once_with_nothing_running_times_out_with_the_reason():
+    text, code = monitor_once("--timeout", "1.5", timeout=30)
+    assert code == 1, text
+    assert "still waiting for: any hipcal publisher" in text and "Traceback" not in text
+
+
+def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(solutions):
+    monitor = popen([sys.executable, "-m", "hipcal_ros.cli", "monitor", "--width", WIDTH],
+                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    spinner = Spinner("monitor_live_test")
+    try:
+        # the monitor's node is in the graph before anything is published
+        def monitor_subscribed():
+            return any(i.node_name == "hipcal_monitor" for i in
+                       spinner.node.get_subscriptions_info_by_topic("/hipcal/orbit/events"))
+        assert wait_until(monitor_subscribed, 60)
+        states = finished_replay(spinner)
+        orbit = start_node("orbit")
+        replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
+                            "expect_consumers:=[/orbit]")
+        assert wait_until(lambda: "finished" in states, 120), states
+        log, code = finish(orbit, 60)
+        assert code == 0, log
+        finish(replay, 30)
+        expected = read_bag(solutions)["/hipcal/orbit/events"]
+        # let one more redraw happen with everything in, then Ctrl-C
+        assert wait_until(lambda: False, 1.5) is False
+        monitor.send_signal(signal.SIGINT)
+        text, code = finish(monitor, 30)
+        assert code == 0, text
+        assert "Traceback" not in text and "KeyboardInterrupt" not in text
+        last = text[text.rindex("replay /replay"):]       # the last frame drawn
+        part = panel_text(last, "/hipcal/orbit/events")
+        assert (f"orbit {expected[-1].orbit} | received {len(expected)} of "
+                f"{len(expected)} published") in part, part
+        assert f"{expected[-1].altitude_m / 1e3:.1f} km" in part
+        assert re.search(r"/hipparcos/orbit/ephemeris\s+│\s+[1-9]\d*\s+│", last), last
+    finally:
+        spinner.close()
+
+
+def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
+    spinner = Spinner("diag_test")
+    try:
+        status = []
+        spinner.node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: status.extend(s for s in m.status if s.name == "/orbit"), 10)
+        states = finished_replay(spinner)
+        orbit = start_node("orbit", "-p", "diag_max_period_s:=30000.0",
+                           "-p", "diagnostics_period_s:=0.1")
+        replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
+                            "expect_consumers:=[/orbit]")
+        assert wait_until(lambda: any(s.level == s.WARN for s in status), 120), status[-1:]
+        warn = next(s for s in status if s.level == s.WARN)
+        assert re.fullmatch(r"orbital period 3\.8\d\de\+04 s above 3e\+04 s "
+                            r"\(diag_max_period_s\)", warn.message), warn.message
+        values = {kv.key: kv.value for kv in warn.values}
+        assert float(values["period_s"]) > 30000.0
+        assert float(values["data.input_utc_s"]) >= float(values["data.solution_utc_s"])
+        assert wait_until(lambda: "finished" in states, 120)
+        log, code = finish(orbit, 60)
+        assert code == 0, log
+        finish(replay, 30)
+    finally:
+        spinner.close()
