@@ -1,6 +1,8 @@
 """``hipcal monitor`` over real DDS: ``--once`` on a solutions bag replayed (its content
 against the bag read back by rosbags), the live view started before a run and ended by
-SIGINT, and /diagnostics thresholds of a node given a tight limit."""
+SIGINT, the Foxglove WebSocket view decoded by a client with the advertised schema, and
+/diagnostics thresholds of a node given a tight limit."""
+import json
 import re
 import signal
 import subprocess
@@ -12,7 +14,9 @@ from hipcal_msgs.msg import ReplayStatus
 from rosbags.highlevel import AnyReader
 
 from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, popen, start_node, wait_until
+from hipcal_ros.bag.schema import msgdef
 from hipcal_ros.nodes import qos
+from hipcal_ros.topics import RAW_TOPICS, SOLUTION_TOPICS
 
 WIDTH = "220"
 
@@ -164,5 +168,100 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
         log, code = finish(orbit, 60)
         assert code == 0, log
         finish(replay, 30)
+    finally:
+        spinner.close()
+
+
+def ros2msg_typestore(schema_name, text):
+    """A rosbags typestore from a ros2msg schema as our bags embed it (the type, then each
+    dependency after a line of '=' and ``MSG: pkg/Type``)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.EMPTY)
+    types = {}
+    sections = re.split(r"^=+\s*$", text, flags=re.M)
+    types.update(get_types_from_msg(sections[0], schema_name))
+    for section in sections[1:]:
+        head, _, body = section.strip("\n").partition("\n")
+        name = head.removeprefix("MSG: ").strip()
+        if "/msg/" not in name:
+            name = name.replace("/", "/msg/")
+        types.update(get_types_from_msg(body, name))
+    store.register(types)
+    return store
+
+
+def test_foxglove_client_decodes_solutions_with_the_advertised_schema(solutions):
+    import asyncio
+    import struct
+
+    import websockets
+
+    monitor = popen([sys.executable, "-m", "hipcal_ros.cli", "monitor", "--foxglove",
+                     "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                    text=True)
+    line = monitor.stdout.readline()
+    port = int(re.search(r"ws://127\.0\.0\.1:(\d+)", line).group(1))
+    bag = read_bag(solutions)
+    spinner = Spinner("foxglove_test")
+    states = finished_replay(spinner)
+    wanted = {"/hipcal/orbit/events", "/clock"}
+
+    async def client():
+        async with websockets.connect(f"ws://127.0.0.1:{port}",
+                                      subprotocols=["foxglove.sdk.v1"],
+                                      max_size=None) as ws:
+            assert ws.subprotocol == "foxglove.sdk.v1"
+            channels = {}
+            while not wanted <= set(channels):
+                msg = json.loads(await asyncio.wait_for(ws.recv(), 20))
+                if msg["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in msg["channels"]})
+            advertised = set(channels)
+            subs = {}
+            for k, topic in enumerate(sorted(wanted), start=1):
+                subs[k] = channels[topic]
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": k, "channelId": c["id"]} for k, c in subs.items()]}))
+            # the monitor's reader is matched before replay starts: nothing can be missed
+            assert wait_until(lambda: any(
+                i.node_name == "hipcal_monitor" for i in
+                spinner.node.get_subscriptions_info_by_topic("/hipcal/orbit/events")), 30)
+            replay = start_node("replay", "-p", f"bag:={solutions}", "-p",
+                                "exit_when_done:=false")
+            got = {k: [] for k in subs}
+            n_events = len(bag["/hipcal/orbit/events"])
+            while len(got[2]) < n_events or not got[1]:
+                frame = await asyncio.wait_for(ws.recv(), 30)
+                if isinstance(frame, bytes) and frame[0] == 1:
+                    sub, log_ns = struct.unpack_from("<IQ", frame, 1)
+                    got[sub].append((log_ns, frame[13:]))
+            return advertised, subs, got, replay
+
+    try:
+        advertised, subs, got, replay = asyncio.run(client())
+        assert {t.name for t in RAW_TOPICS + SOLUTION_TOPICS} <= advertised
+        events_ch = subs[2]
+        assert events_ch["encoding"] == "cdr" and events_ch["schemaEncoding"] == "ros2msg"
+        assert events_ch["schema"] == msgdef("hipcal_msgs/msg/OrbitEvent")
+        store = ros2msg_typestore(events_ch["schemaName"], events_ch["schema"])
+        decoded = [(log_ns, store.deserialize_cdr(data, events_ch["schemaName"]))
+                   for log_ns, data in got[2]]
+        expected = bag["/hipcal/orbit/events"]
+        assert [(m.orbit, m.kind, m.utc_s, m.period_s, m.exposure_factor) for _, m in decoded] \
+            == [(e.orbit, e.kind, e.utc_s, e.period_s, e.exposure_factor) for e in expected]
+        # logged at data time (the header stamp)
+        assert all(log_ns == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                   for log_ns, m in decoded)
+        clock_store = ros2msg_typestore(subs[1]["schemaName"], subs[1]["schema"])
+        clocks = [clock_store.deserialize_cdr(d, "rosgraph_msgs/msg/Clock").clock
+                  for _, d in got[1]]
+        first = min(e.header.stamp.sec for e in expected) - 86400
+        assert all(first <= c.sec <= expected[-1].header.stamp.sec + 86400 for c in clocks)
+        assert wait_until(lambda: "finished" in states, 60)
+        replay.send_signal(signal.SIGINT)
+        finish(replay, 30)
+        monitor.send_signal(signal.SIGINT)
+        out, code = finish(monitor, 30)
+        assert code == 0 and "Traceback" not in out, out
     finally:
         spinner.close()
