@@ -120,6 +120,10 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
             return any(i.node_name == "hipcal_monitor" for i in
                        spinner.node.get_subscriptions_info_by_topic("/hipcal/orbit/events"))
         assert wait_until(monitor_subscribed, 60)
+        replay_diag = []
+        spinner.node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: replay_diag.extend(s for s in m.status if s.name == "/replay"), 10)
         states = finished_replay(spinner)
         orbit = start_node("orbit")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
@@ -128,6 +132,8 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
         log, code = finish(orbit, 60)
         assert code == 0, log
         finish(replay, 30)
+        # the monitor is no flow consumer: replay counted only the orbit node
+        assert {kv.key: kv.value for kv in replay_diag[-1].values}["consumers"] == "1"
         expected = read_bag(solutions)["/hipcal/orbit/events"]
         # let one more redraw happen with everything in, then Ctrl-C
         assert wait_until(lambda: False, 1.5) is False

@@ -1,5 +1,6 @@
 """The monitor's ROS-free parts: panels on real messages, the state (lag, ends, staleness),
 the text snapshot, and the Foxglove layout's topics and fields."""
+import dataclasses
 import json
 import pathlib
 
@@ -112,3 +113,29 @@ def test_foxglove_layout_plots_existing_topics_and_fields():
     plotted = {p.split("{")[0].split(".")[0] for p in paths}
     assert {"/hipcal/clock/solution", "/hipcal/time/station_delays", "/hipcal/time/corrected",
             "/hipcal/orbit/events", "/replay/status"} <= plotted
+
+
+def test_clock_panel_evaluates_the_solution_at_mid_orbit_with_its_formal_error():
+    import numpy as np
+
+    from hipcal_ros.clock_model import offset_s
+    from hipcal_ros.convert import from_block, to_block
+    from unit.test_clock_model import fitted, truth
+
+    rng = np.random.default_rng(3)
+    obt_s = 1e6 + np.arange(0, 36000, 10.6667)
+    interior = np.linspace(obt_s[0], obt_s[-1], 12)[1:-1]
+    solution = fitted(7, obt_s, truth(obt_s) + rng.normal(0, 20e-6, obt_s.size), 20e-6,
+                      interior)
+    msg = from_block(dataclasses.replace(solution, mean_rate=3e-6, min_rate=2.5e-6,
+                                         max_rate=3.5e-6, quality=2))
+    rows = {r.key: r for r in panels()["/hipcal/clock/solution"].rows(msg)}
+    mid = 0.5 * (msg.obt_start_ticks + msg.obt_end_ticks) / 230400.0
+    value, sigma = offset_s(to_block(msg), np.array([mid]))
+    assert rows["TT − OBT at mid-orbit"].value == pytest.approx(float(value[0]))
+    assert rows["TT − OBT at mid-orbit"].sigma == pytest.approx(float(sigma[0]))
+    assert rows["mean rate"].value == pytest.approx(3.0) and rows["mean rate"].unit == "µs/s"
+    assert rows["rate range"].value == pytest.approx(1.0)
+    assert rows["rms residual"].value == pytest.approx(20.0)
+    assert rows["quality"].value == "single station"
+    assert rows["tags used / rejected"].value == f"{obt_s.size} / 0"
