@@ -197,10 +197,16 @@ def _cmd_launch(args) -> int:
 
 
 def _cmd_monitor(args) -> int:
-    from .monitor.node import run_monitor
     timeout = args.timeout if args.timeout is not None else (30.0 if args.once else 0.0)
-    return run_monitor(once=args.once, timeout_s=timeout, foxglove=args.foxglove,
-                       port=args.port, width=args.width)
+    try:
+        from .monitor.node import run_monitor  # imports rclpy: Ctrl-C may come meanwhile
+        return run_monitor(once=args.once, timeout_s=timeout, foxglove=args.foxglove,
+                           port=args.port, width=args.width)
+    except KeyboardInterrupt:   # before the monitor's own handler is installed
+        return 130
+    except OSError as exc:      # e.g. the Foxglove port is taken
+        print(f"hipcal monitor: {exc}", file=sys.stderr)
+        return 2
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -33,9 +33,12 @@ class FoxgloveBridge:
 
     def __init__(self, port: int = 8765, host: str = "127.0.0.1"):
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name="hipcal", host=host, port=port,
-                                            capabilities=[Capability.Time],
-                                            context=self.context)
+        try:
+            self.server = foxglove.start_server(name="hipcal", host=host, port=port,
+                                                capabilities=[Capability.Time],
+                                                context=self.context)
+        except RuntimeError as exc:   # FoxgloveError: the port is taken, ...
+            raise OSError(f"Foxglove server on {host}:{port}: {exc}") from None
         self.port = self.server.port
         self.channels: dict[str, foxglove.Channel] = {}
         self.state = None

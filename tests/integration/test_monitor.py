@@ -271,3 +271,15 @@ def test_foxglove_client_decodes_solutions_with_the_advertised_schema(solutions)
         assert code == 0 and "Traceback" not in out, out
     finally:
         spinner.close()
+
+
+def test_a_foxglove_port_in_use_is_one_line_and_exit_2():
+    import socket
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out, code = hipcal("monitor", "--foxglove", "--port", port, "--timeout", "5",
+                           timeout=30)
+    assert code == 2, out
+    assert "Address already in use" in out and "Traceback" not in out
