@@ -33,6 +33,8 @@ REPLAY_STATUS_TYPE = "hipcal_msgs/msg/ReplayStatus"
 GRAPH_PERIOD_S = 0.25
 #: --once: the solution topics must have been quiet this long (wall s) before the snapshot
 SETTLE_S = 0.5
+#: ... or, once everything matched, this long (a live run's solutions never go quiet)
+LIVE_SETTLE_S = 2.0
 
 
 def cdr_stamp_utc_s(data: bytes) -> float | None:
@@ -95,6 +97,7 @@ class MonitorNode(Node):
         self.replay_seen: set[str] = set()
         self.graph_signature: tuple = ()
         self.graph_changed_s = self.started_s
+        self.matched_since: float | None = None
         self.create_timer(GRAPH_PERIOD_S, self._graph)
 
     @staticmethod
@@ -171,9 +174,14 @@ class MonitorNode(Node):
             # our reader has matched every writer the graph shows
             if subs[topic].get_publisher_count() < self.count_publishers(topic):
                 waiting.append(f"match on {topic}")
+        now = time.monotonic()
+        if waiting:
+            self.matched_since = None
+        elif self.matched_since is None:
+            self.matched_since = now
         for topic in self.solution_subs:
             ended = self.state.published(topic)
-            if ended is not None:
+            if ended is not None and self.count_publishers(topic):
                 # transient_local: the last `depth` messages of an ended stream are owed
                 want = min(ended, SOLUTION_QOS.depth)
                 if self.state.topics[topic].received < want:
@@ -186,7 +194,8 @@ class MonitorNode(Node):
         if len(self.state.diagnostics) < diag_publishers:
             waiting.append(f"/diagnostics of {diag_publishers} node(s) "
                            f"({len(self.state.diagnostics)} so far)")
-        if time.monotonic() - self.last_solution_s < SETTLE_S:
+        if now - self.last_solution_s < SETTLE_S and (
+                self.matched_since is None or now - self.matched_since < LIVE_SETTLE_S):
             waiting.append("solution topics to settle")
         return waiting
 
