@@ -19,7 +19,7 @@ rosenv.localhost_discovery()  # before rclpy creates any context
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from hipcal_msgs.msg import FlowEnd, ReplayStatus  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
@@ -218,7 +218,7 @@ def run_monitor(once: bool = False, timeout_s: float = 30.0, foxglove: bool = Fa
     state = MonitorState(panels(), [t.name for t in RAW_TOPICS])
     bridge = None
     node = None
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)
     try:
         if foxglove:
             from .foxglove import FoxgloveBridge

@@ -65,9 +65,12 @@ def raw_table(state: MonitorState, now_s: float) -> Table:
                          else "left")
     for topic, raw in sorted(state.raw.items()):
         published = state.published(topic)
+        ended = "-" if published is None else f"yes ({published})"
+        if published is not None and raw.received < published:
+            # volatile topics: what went out before we matched, or while we lagged
+            ended = f"yes ({published}; {published - raw.received} not seen here)"
         table.add_row(topic, str(raw.received), f"{raw.rate_hz(now_s):.1f}/s",
-                      f"{raw.bytes / 1e6:.2f}", iso_utc(raw.data_utc_s),
-                      "-" if published is None else f"yes ({published})")
+                      f"{raw.bytes / 1e6:.2f}", iso_utc(raw.data_utc_s), ended)
     return table
 
 

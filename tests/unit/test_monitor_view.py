@@ -64,7 +64,9 @@ def test_snapshot_shows_levels_reasons_and_staleness():
     state.on_diagnostics("/orbit", 0, "ok", {}, wall_s=1.0)
     state.on_flow_end("/hipcal/time/station_delays", "/timetag", 7)
     state.on_raw("/hipparcos/tm/time_tags", 1000, T0 + 5.0, wall_s=1.0)
+    state.on_flow_end("/hipparcos/tm/time_tags", "/replay", 3)
     text = snapshot_text(state, now_s=2.0, width=160)
+    assert "yes (3; 2 not seen here)" in text
     assert "12.3000 ± 0.045 ms" in text and "45.0 µs" in text
     assert "GDS vs ODW" in text
     assert "/timetag WARN formal error of the last relative delay 0.9 ms" in text
