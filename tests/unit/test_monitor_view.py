@@ -112,6 +112,10 @@ def test_foxglove_layout_plots_existing_topics_and_fields():
         fields = {line.split()[1] for line in msg_text(types[topic]).splitlines()
                   if line.strip() and not line.startswith("#") and "=" not in line.split("#")[0]}
         assert field in fields, (path, sorted(fields))
+    # solutions are plotted at their data time (header stamp): in the live view, a bag
+    # from `solve` (log time = data time) and one from `reprocess` (log time = receipt) alike
+    assert all(p["timestampMethod"] == "headerStamp" for c in configs.values()
+               for p in c.get("paths", []) if p["value"].startswith("/hipcal/"))
     plotted = {p.split("{")[0].split(".")[0] for p in paths}
     assert {"/hipcal/clock/solution", "/hipcal/time/station_delays", "/hipcal/time/corrected",
             "/hipcal/orbit/events", "/replay/status"} <= plotted
