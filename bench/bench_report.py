@@ -58,8 +58,9 @@ def main() -> None:
         simulate(root / "sim", days, seed, progress=False)
         print(f"  simulated {days:g} d in {time.perf_counter() - t:.0f} s")
         t = time.perf_counter()
-        assert solve(root / "sim" / "raw", root / "sol", progress=False,
-                     log=lambda m: None) == 0
+        notes: list[str] = []
+        if solve(root / "sim" / "raw", root / "sol", progress=False, log=notes.append) != 0:
+            raise SystemExit("hipcal solve failed: " + "; ".join(notes))
         n = with_clock(root / "sol", root / "bag")
         size = sum(f.stat().st_size for f in (root / "bag").iterdir())
         print(f"  solved and {n} clock solutions fitted in {time.perf_counter() - t:.0f} s; "

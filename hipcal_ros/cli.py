@@ -205,6 +205,8 @@ def _cmd_report(args) -> int:
         print(f"hipcal report: {exc}", file=sys.stderr)
         return 2
     print("\n".join(describe(result)))
+    for text in result.warnings:
+        _print_warning(text)
     return 0
 
 

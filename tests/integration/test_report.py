@@ -310,8 +310,9 @@ def test_bad_input_is_one_line_and_exit_2(bags, tmp_path):
 def test_command_writes_the_report_and_says_where(bags, tmp_path):
     solutions, _ = bags
     out = tmp_path / "r"
-    result = run_report(solutions, "--truth", SAMPLE / "truth", "--out", out, "--quiet")
+    result = run_report(solutions, "--truth", SAMPLE / "truth", "--out", out)
     assert result.returncode == 0, result.stderr
+    assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
     assert re.search(r"report: 5 figure\(s\), 3 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
