@@ -69,7 +69,7 @@ def wanted_topics() -> set[str]:
     """Every topic a registered figure or table draws from."""
     _load_modules()
     return ({t for spec in FIGURES for t in spec.topics + spec.optional}
-            | {t for tspec in TABLES for t in tspec.topics})
+            | {t for tspec in TABLES for t in tspec.topics + tspec.optional})
 
 
 def _accuracy(data: ReportInput, truth) -> list[str]:
@@ -134,8 +134,9 @@ def build_report(solutions_bag, out, truth_dir=None, raw_bag=None,
             skipped[tspec.name] = f"no {', '.join(missing)} in the input"
             continue
         try:
+            given = tspec.topics + tuple(t for t in tspec.optional if data.blocks.get(t))
             tables[tspec.name] = (tspec.title, tspec.function(
-                {t: data.blocks[t] for t in tspec.topics}, truth))
+                {t: data.blocks[t] for t in given}, truth))
         except Skip as why:
             skipped[tspec.name] = str(why)
     accuracy = _accuracy(data, truth) if truth is not None else []

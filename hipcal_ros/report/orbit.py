@@ -206,27 +206,40 @@ def eclipses_and_exposure(fig, data, truth):
     return plotted
 
 
-@table("orbit_table", topics=[EVENTS], title="Orbits (orbit node)")
+@table("orbit_table", topics=[EVENTS], title="Orbits (orbit node)", optional=[EPHEMERIS_TOPIC])
 def orbit_table(data, truth) -> Table:
     """One row per orbit with a start apogee: its period, perigee height, time in eclipse,
-    Sun distance and exposure factor (eq. 8.1; from the apogee that ends it)."""
+    Sun distance and exposure factor (eq. 8.1; from the apogee that ends it); with the
+    ephemeris, the perigee's longitude and local solar time."""
     events = latest_events(data[EVENTS])
     starts = {o: e for (o, k), e in events.items() if k == "apogee"}
     if not starts:
         raise Skip("no apogee in the orbit events")
-    rows, values = [], []
+    geometry: dict[float, tuple[float, float]] = {}
+    if EPHEMERIS_TOPIC in data:
+        t, lon, lst = perigee_geometry(np.array([e.utc_s for e in _of_kind(events, "perigee")]),
+                                       data[EPHEMERIS_TOPIC])
+        geometry = {float(u): (float(a), float(b)) for u, a, b in zip(t, lon, lst)}
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
+    fmt = ["{}", "{:.4f}", "{:.3f}", "{:.3f}", "{:.2f}", "{:.6f}", "{:.6f}", "{:.1f}", "{:.2f}"]
     for o, start in sorted(starts.items()):
         end = starts.get(o + 1)
+        closing = end if end is not None and end.period_s > 0 else None
         per = events.get((o, "perigee"))
+        lon_lst = geometry.get(float(per.utc_s)) if per is not None else None
         v = (o, float(day(start.utc_s)),
-             end.period_s if end is not None and end.period_s > 0 else None,
+             closing.period_s if closing is not None else None,
              per.altitude_m / 1e3 if per is not None else None,
-             end.eclipse_s / 60 if end is not None and end.period_s > 0 else None,
-             end.sun_distance_au if end is not None and end.period_s > 0 else None,
-             end.exposure_factor if end is not None and end.period_s > 0 else None)
+             closing.eclipse_s / 60 if closing is not None else None,
+             closing.sun_distance_au if closing is not None else None,
+             closing.exposure_factor if closing is not None else None) + (
+            (lon_lst if lon_lst is not None else (None, None)) if geometry else ())
         values.append(v)
-        fmt = ["{}", "{:.4f}", "{:.3f}", "{:.3f}", "{:.2f}", "{:.6f}", "{:.6f}"]
         rows.append(tuple("–" if x is None else f.format(x) for f, x in zip(fmt, v)))
-    return Table(("orbit", "apogee (mission day)", "period (s)", "perigee height (km)",
-                  "eclipse (min)", "d (AU)", "E_x"), rows, values,
-                 note="– : the orbit's end (next apogee) or its perigee is not in the bag.")
+    columns = ("orbit", "apogee (mission day)", "period (s)", "perigee height (km)",
+               "eclipse (min)", "d (AU)", "E_x") + (
+        ("perigee longitude (deg E)", "perigee local time (h)") if geometry else ())
+    return Table(columns, rows, values,
+                 note="– : the orbit's end (next apogee) or its perigee is not in the bag"
+                 + (" (or not inside the ephemeris)." if geometry else "."))

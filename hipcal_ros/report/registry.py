@@ -49,6 +49,7 @@ class TableSpec:
     topics: tuple[str, ...]
     title: str
     function: Callable[[dict[str, list[Any]], Any], Table]
+    optional: tuple[str, ...] = ()
 
 
 FIGURES: list[FigureSpec] = []
@@ -73,10 +74,11 @@ def figure(name: str, topics, title: str, size_in=(10.0, 6.5), caption: str = ""
     return register
 
 
-def table(name: str, topics, title: str):
-    """Register a table computed from ``topics`` (skipped when one of them is absent)."""
+def table(name: str, topics, title: str, optional=()):
+    """Register a table computed from ``topics`` (skipped when one of them is absent) and
+    ``optional`` topics (in ``data`` only when the input has them)."""
     def register(function):
         _unique(name, TABLES)
-        TABLES.append(TableSpec(name, tuple(topics), title, function))
+        TABLES.append(TableSpec(name, tuple(topics), title, function, tuple(optional)))
         return function
     return register

@@ -165,6 +165,11 @@ def test_summary_numbers_are_the_numbers_of_the_bag(bags, reports):
     events = {(e.orbit, e.kind): e for e in msgs["/hipcal/orbit/events"]}
     rows = {int(r[0]): r for r in table_rows(md, "Orbits (orbit node)")}
     assert set(rows) == {o for o, k in events if k == "apogee"}
+    # the ephemeris (--raw) adds the perigee's longitude and local time
+    assert "| perigee longitude (deg E) | perigee local time (h) |" in md
+    local = [float(r[8]) for o, r in rows.items() if (o, "perigee") in events and r[8] != "–"]
+    assert len(local) == result.figures["perigee_longitude_local_time"].plotted["local_time"]
+    assert all(0 <= h < 24 for h in local)
     for (o, k), e in events.items():
         if k == "apogee" and e.period_s > 0:
             row = rows[o - 1]
@@ -237,6 +242,7 @@ def test_a_missing_topic_is_skipped_and_listed(bags, reports, tmp_path):
     for name in result.skipped:
         assert f"- {name}: " in skipped and name in result.index.read_text()
     assert not (tmp_path / "r" / "clock_within_orbits.png").exists()
+    assert "perigee longitude" not in md     # no ephemeris, no such columns
     assert (tmp_path / "r" / "orbit_period_perigee.png").exists()
 
 
