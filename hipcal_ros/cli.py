@@ -196,6 +196,53 @@ def _cmd_launch(args) -> int:
         return 2
 
 
+def _cmd_export_sclk(args) -> int:
+    """Clock solutions of a bag -> NAIF SPICE SCLK kernel (type 1). Exit 0; 1 when the
+    kernel was written but messages were refused or chunks damaged; 2 when nothing could be
+    written (no bag, no ClockSolution, a bad option, a kernel too large)."""
+    import math
+
+    from .bag import BagReadError
+    from .sclk import SclkError, export_sclk
+    name = "hipcal export-sclk"
+    clock_id = args.spacecraft_id if args.id is None else args.id
+    orbits = None
+    try:
+        if args.orbits:
+            first, _, last = args.orbits.partition(":")
+            orbits = (int(first), int(last or first))
+    except ValueError:
+        print(f"{name}: --orbits must be FIRST:LAST (orbit numbers), not {args.orbits!r}",
+              file=sys.stderr)
+        return 2
+    if clock_id == 0 or not math.isfinite(args.max_error_us):
+        print(f"{name}: the SCLK ID must be a non-zero integer and --max-error-us a number",
+              file=sys.stderr)
+        return 2
+    try:
+        table, read = export_sclk(args.bag, args.out, args.max_error_us * 1e-6, clock_id,
+                                  args.spacecraft_id, on_warning=_print_warning,
+                                  progress=not args.quiet, orbits=orbits)
+    except (SclkError, BagReadError, OSError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    for line in read.rejected:
+        _print_warning(f"refused: {line}")
+    negative = sum(j.size_s < 0 for j in table.jumps if j.kind != "reset")
+    print(f"wrote {args.out}: SCLK ID {clock_id}, {table.encoded_ticks.size} records, "
+          f"{table.partition_start.size} partition(s), {len(table.orbits)} orbit(s) "
+          f"{table.orbits[0].orbit}..{table.orbits[-1].orbit}")
+    print(f"max deviation from the clock model {table.achieved_error_s * 1e6:.3f} us "
+          f"(stated maximum {args.max_error_us:g} us) over {table.checked_ticks} ticks")
+    print(f"{len(table.jumps)} discontinuit(ies) ({negative} negative: ET -> SCLK ambiguous "
+          f"there), {len(table.gaps)} gap(s) without a model; see the kernel's comments")
+    if read.rejected:
+        print(f"{len(read.rejected)} ClockSolution message(s) refused (listed in the kernel)")
+    sys.stdout.flush()
+    _final_summary("export-sclk", read.warnings, None)
+    return 1 if read.rejected or read.damaged else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
@@ -254,6 +301,21 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
     demo.add_argument("--seed", type=int, default=1, help="random seed")
     demo.set_defaults(func=_cmd_demo)
+
+    sclk = commands.add_parser("export-sclk", help="write the clock solutions of a bag as a "
+                               "NAIF SPICE SCLK kernel (type 1, OBT -> TDT)")
+    sclk.add_argument("bag", help="solutions bag directory or bare .mcap file")
+    sclk.add_argument("--out", required=True, help="kernel file to write (.tsc)")
+    sclk.add_argument("--max-error-us", type=float, default=1.0, metavar="US",
+                      help="maximum deviation of the kernel from the clock model, us "
+                      "(default 1)")
+    sclk.add_argument("--id", type=int, metavar="N", help="SCLK ID: sct2e's first argument, "
+                      "the kernel's variables are named after |N| (default: the spacecraft ID)")
+    sclk.add_argument("--spacecraft-id", type=int, default=-999, metavar="N",
+                      help="NAIF ID of the spacecraft (default -999, a placeholder)")
+    sclk.add_argument("--orbits", metavar="FIRST:LAST", help="export these orbits only")
+    sclk.add_argument("--quiet", action="store_true", help="no progress bar")
+    sclk.set_defaults(func=_cmd_export_sclk)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")
