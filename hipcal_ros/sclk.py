@@ -17,9 +17,10 @@ Reading, "Type 1 SCLK"; beyond the last record the last one applies). Here:
   counter reset) is two records one tick apart: the last tick before it and the first tick
   after it, each with its own model value. SPICE (N0067, tested) demands positive rates but
   neither increasing SCLK nor increasing parallel times, so a jump of either sign maps
-  OBT -> ET exactly. A negative jump makes TT run backwards: ET -> SCLK (sce2c) is then
-  ambiguous over the |jump| of TT before the break (SPICE answers with one of the two
-  readings); the kernel comments list every such jump;
+  OBT -> ET exactly. A negative jump makes TT run backwards: a TT within |jump| after the
+  value just after the jump is reached from two readings, one up to |jump| before the jump
+  and one up to |jump| after it, and ET -> SCLK (sce2c) answers with either there; the
+  kernel comments list every such jump;
 - an OBT counter reset (an orbit whose first tick lies below the previous orbit's first
   tick) starts a new partition.
 """
@@ -442,9 +443,10 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
         "  exact on both sides for a jump of either sign (SPICE requires positive",
         "  rates only). Where TT runs forward across a jump the record before it",
         "  carries the chord to the next record, so ET -> SCLK stays invertible.",
-        "  A NEGATIVE jump makes TT run backwards: the |jump| of TT just before it",
-        "  is reached from two OBT readings, and ET -> SCLK (sce2c, sce2s) returns",
-        "  one of them there. OBT -> ET (sct2e, scs2e) is unaffected.", "",
+        "  A NEGATIVE jump makes TT run backwards: each TT within |jump| after the",
+        "  value just after it is reached twice, from a reading up to |jump| before",
+        "  the jump and from one up to |jump| after it; there ET -> SCLK (sce2c,",
+        "  sce2s) returns one of the two. OBT -> ET (sct2e, scs2e) is unaffected.", "",
     ]
     if table.jumps:
         lines.append("  partition  first tick after         jump          kind    orbit")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import erfa
 import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 from scipy.special import erf
@@ -129,4 +130,19 @@ def write_bag(path, solutions, topic: str = TOPIC):
             writer.write(topic, cdr.encode("hipcal_msgs/msg/ClockSolution",
                                            stamp_ns=s.stamp_utc_ns, **fields),
                          int(s.stamp_utc_ns))
+    return path
+
+
+MONTHS = "JAN FEB MAR APR MAY JUN JUL AUG SEP OCT NOV DEC".split()
+
+
+def write_lsk(path):
+    """A SPICE leapseconds kernel from ERFA's leap second table, with NAIF's DELTET
+    constants (TDT <-> ET)."""
+    entries = [f"  {int(r['tai_utc'])}, @{r['year']}-{MONTHS[r['month'] - 1]}-1"
+               for r in erfa.leap_seconds.get() if r["year"] >= 1972]
+    path.write_text("KPL/LSK\n\\begindata\n"
+                    "DELTET/DELTA_T_A = 32.184\nDELTET/K = 1.657D-3\nDELTET/EB = 1.671D-2\n"
+                    "DELTET/M = ( 6.239996D0 1.99096871D-7 )\n"
+                    "DELTET/DELTA_AT = (\n" + "\n".join(entries) + " )\n\\begintext\n")
     return path

@@ -3,7 +3,6 @@ exported by the CLI and read back by SPICE itself (spiceypy: furnsh, sct2e / scs
 against ClockModel on a dense grid, breaks and partition edges included."""
 import dataclasses
 
-import erfa
 import numpy as np
 import pytest
 import spiceypy as spice
@@ -20,21 +19,10 @@ from tests.helpers.clock_solutions import (
     fit,
     orbit_solutions,
     write_bag,
+    write_lsk,
 )
 
 SC = -999
-MONTHS = "JAN FEB MAR APR MAY JUN JUL AUG SEP OCT NOV DEC".split()
-
-
-def write_lsk(path):
-    """A leapseconds kernel from ERFA's table, with NAIF's DELTET constants."""
-    entries = [f"  {int(r['tai_utc'])}, @{r['year']}-{MONTHS[r['month'] - 1]}-1"
-               for r in erfa.leap_seconds.get() if r["year"] >= 1972]
-    path.write_text("KPL/LSK\n\\begindata\n"
-                    "DELTET/DELTA_T_A = 32.184\nDELTET/K = 1.657D-3\nDELTET/EB = 1.671D-2\n"
-                    "DELTET/M = ( 6.239996D0 1.99096871D-7 )\n"
-                    "DELTET/DELTA_AT = (\n" + "\n".join(entries) + " )\n\\begintext\n")
-    return path
 
 
 @pytest.fixture
@@ -78,7 +66,7 @@ def mission():
     return published, [revised] + first[1:], second
 
 
-def export(tmp_path, bag, *extra, capsys=None):
+def export(tmp_path, bag, *extra):
     out = tmp_path / "hip.tsc"
     code = cli.main(["export-sclk", str(bag), "--out", str(out), "--quiet", *extra])
     return code, out
@@ -164,15 +152,33 @@ def test_clock_strings_name_the_partition_and_et_to_sclk_inverts_away_from_negat
         assert tdt == pytest.approx(kernel_tt(SC, partition, [tick])[0], abs=1e-9)
         assert spice.scdecd(SC, spice.scencd(SC, text)).replace(" ", "") == \
             f"{partition}/{tick // 230400:010d}:{tick % 230400:06d}"
-    # ET -> SCLK -> ET within a tick, away from the -2 ms break's overlap
+    # ET -> SCLK gives the tick back (within half a tick), away from the -2 ms break's
+    # overlap: SPICE's search copes with the one place where TT runs backwards
     model = ClockModel(part1)
-    # (SPICE does not extrapolate ET -> SCLK before the first record: start inside)
-    ticks = np.linspace(part1[0].obt_start_ticks + 10 ** 6, part1[1].obt_end_ticks,
-                        50).astype(np.int64)
+    start = part1[0].obt_start_ticks
+    broken = sclk.first_tick_at_or_after(float(part1[2].break_obt_s[0]))
+    ticks = np.r_[np.linspace(start + 10 ** 6, part1[2].obt_end_ticks, 80).astype(np.int64),
+                  broken - 300, broken - 3000, broken, broken + 1, broken + 300, broken + 3000]
+    # the 2 ms of TT after the break were also reached in the 2 ms before it
+    overlap = np.abs(ticks - broken) < 2e-3 * OBT_TICK_HZ * 1.01
     tt, _ = model.tt_s(ticks.astype(np.uint64))
-    for tick, value in zip(ticks, tt):
+    for tick, value in zip(ticks[~overlap], tt[~overlap]):
         encoded = spice.sce2c(SC, spice.unitim(value, "TDT", "ET"))
-        assert encoded == pytest.approx(tick - part1[0].obt_start_ticks, abs=0.5)
+        assert encoded == pytest.approx(tick - start, abs=0.5)
+    # inside the overlap it answers with one of the two readings of that TT
+    for tick, value in zip(ticks[overlap], tt[overlap]):
+        encoded = spice.sce2c(SC, spice.unitim(value, "TDT", "ET"))
+        assert spice.unitim(spice.sct2e(SC, encoded), "ET", "TDT") == pytest.approx(
+            value, abs=1e-6)
+        twin = encoded - (tick - start)
+        assert abs(twin) < 0.5 or abs(abs(twin) - 2e-3 * OBT_TICK_HZ) < 0.01 * OBT_TICK_HZ
+    # in the 2 h gap after orbit 3 the kernel interpolates linearly between the spans
+    a, b = int(part1[2].obt_end_ticks), int(part1[3].obt_start_ticks)
+    ends = np.array([a, b], np.uint64)
+    tt_a, tt_b = ClockModel(part1).tt_s(ends)[0]
+    middle = (a + b) // 2
+    assert kernel_tt(SC, 1, [middle])[0] == pytest.approx(
+        tt_a + (tt_b - tt_a) * (middle - a) / (b - a), abs=1e-6)
 
 
 def test_negative_jumps_and_gaps_are_documented_in_the_kernel(tmp_path, mission):
