@@ -45,12 +45,13 @@ MAX_TICKS = SECONDS_MODULUS * TICKS_PER_SECOND
 #: SPICE's kernel pool holds at most 400 000 numeric values (CSPICE N0067, MAXVAL; a kernel
 #: of 140 000 records fails to load); keep room for a leapseconds kernel and a few others.
 POOL_VALUE_LIMIT = 390_000
-#: Below this the doubles of the kernel (|TT| ~ 3e8 s: one unit in the last place is 6e-8 s)
-#: no longer leave room for the chords' deviation.
-MIN_MAX_ERROR_S = 1e-7
-#: Share of the stated maximum the chords may use; the rest absorbs the rounding of the
-#: kernel's numbers and of SPICE's own arithmetic (TDT <-> ET round trip: ~1e-7 s).
-CHORD_SHARE = 0.8
+#: Smallest maximum accepted: a double of TT ~ 3e8 s rounds by up to 3e-8 s (unit in the
+#: last place 6e-8 s), and SPICE rounds again in TDT -> ET, so the chords need room.
+MIN_MAX_ERROR_S = 0.5e-6
+#: Share of the stated maximum the chords may use at most; besides, they leave three units
+#: in the last place of |TT| for the rounding of the kernel's numbers and of SPICE's own
+#: TDT <-> ET arithmetic.
+CHORD_SHARE = 0.9
 #: Check points per chord while refining, and for the final verification (a chord's
 #: deviation from a cubic piece is a cubic vanishing at both ends: 97 points find its
 #: maximum within 0.1 %).
@@ -106,6 +107,7 @@ class SclkTable:
     partition_end: np.ndarray
     max_error_s: float               # stated maximum
     achieved_error_s: float          # max |kernel - model| over every checked tick
+    rounding_s: float                # what SPICE's TDT <-> ET may add: 2 ulp of max |TT|
     checked_ticks: int
     orbits: tuple[OrbitSummary, ...]
     jumps: tuple[Jump, ...]
@@ -132,6 +134,13 @@ def _value_only(solution: ClockSolution) -> ClockSolution:
     """The solution without its information band: offset_s then skips the formal error,
     which the kernel does not carry (90 % of the sampling time otherwise)."""
     return dataclasses.replace(solution, information_band=np.zeros(0))
+
+
+def _ulp_of_tt(solutions: Sequence[ClockSolution]) -> float:
+    """Unit in the last place of the largest |TT| the solutions reach (at their ends)."""
+    ends = [_tt_s(_value_only(s), np.array([s.obt_start_ticks, s.obt_end_ticks], np.int64))
+            for s in solutions]
+    return float(np.spacing(np.max(np.abs(np.concatenate(ends)))))
 
 
 def _mean_slope(solution: ClockSolution) -> float:
@@ -294,13 +303,15 @@ def build_table(solutions: Iterable[ClockSolution], max_error_s: float = 1e-6,
     solution sampled (progress)."""
     if not (math.isfinite(max_error_s) and max_error_s >= MIN_MAX_ERROR_S):
         raise SclkError(f"the maximum error must be at least {MIN_MAX_ERROR_S * 1e6:g} us "
-                        f"(doubles of TT ~ 3e8 s carry 0.06 us), not {max_error_s * 1e6:g} us")
+                        f"(a double of TT ~ 3e8 s rounds by 0.03 us, SPICE's TDT -> ET "
+                        f"again), not {max_error_s * 1e6:g} us")
     chosen = ClockModel(solutions).solutions
     if not chosen:
         raise SclkError("no clock solution carries a model")
     pieces, bounds = _pieces(chosen)
     offsets = np.r_[0, np.cumsum([end - start for start, end in bounds])]
-    target = CHORD_SHARE * max_error_s
+    ulp = _ulp_of_tt(chosen)
+    target = min(CHORD_SHARE * max_error_s, max_error_s - 3 * ulp)
     encoded_all, values_all, rates_all = [], [], []
     per_orbit: dict[int, list] = {}
     jumps: list[Jump] = []
@@ -349,7 +360,7 @@ def build_table(solutions: Iterable[ClockSolution], max_error_s: float = 1e-6,
                       np.concatenate(rates_all),
                       np.array([b[0] for b in bounds], np.int64),
                       np.array([b[1] for b in bounds], np.int64), max_error_s,
-                      max(o.max_error_s for o in orbits), checked, orbits, tuple(jumps),
+                      max(o.max_error_s for o in orbits), 2 * ulp, checked, orbits, tuple(jumps),
                       tuple(gaps))
     n_values = 3 * table.encoded_ticks.size + 2 * len(bounds) + 8
     if n_values > pool_limit:
@@ -430,7 +441,9 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
         "Accuracy",
         f"  Stated maximum deviation from the clock model: {_us(table.max_error_s)}.",
         f"  Achieved maximum over {table.checked_ticks} checked ticks: "
-        f"{_us(table.achieved_error_s)}.",
+        f"{_us(table.achieved_error_s)}",
+        "  in the kernel's own arithmetic; SPICE's TDT <-> ET conversions round by up",
+        f"  to {_us(table.rounding_s)} more (two units in the last place of |TT|).",
         "  Records sit on whole ticks with the model's value there; between records",
         "  the chords were refined until they deviated less than the maximum at",
         "  every checked tick (the model's accuracy itself is the solutions' formal",
@@ -602,7 +615,7 @@ def export_sclk(bag, out, max_error_s: float = 1e-6, clock_id: int = -999,
     if worst > table.achieved_error_s:
         table = dataclasses.replace(table, achieved_error_s=worst)
     table = dataclasses.replace(table, checked_ticks=table.checked_ticks + count)
-    if table.achieved_error_s > max_error_s:   # pragma: no cover - the refinement forbids it
+    if table.achieved_error_s + table.rounding_s > max_error_s:   # pragma: no cover
         raise SclkError(f"achieved {table.achieved_error_s * 1e6:.3f} us exceeds the maximum")
     stamp = max(s.stamp_utc_ns for s in read.solutions) / 1e9
     text = kernel_text(table, clock_id, spacecraft_id, source=str(bag),

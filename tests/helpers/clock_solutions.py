@@ -93,7 +93,7 @@ def fit(orbit: int, obt_ticks: np.ndarray, offset: np.ndarray, sigma_s: float,
 
 def orbit_solutions(truth: ClockTruth, orbits, first_orbit: int = 1, obt0_ticks: int = OBT0_TICKS,
                     elapsed0_s: float = 0.0, sigma_s: float = 10e-6, seed: int = 0,
-                    gap_after=None):
+                    gap_after=None, knot_spacing_s: float = 1800.0):
     """One fitted solution per orbit on the format grid (tags with white noise), spans
     touching (an orbit ends at the tick where the next starts). ``orbits`` = number of
     orbits; ``gap_after`` = {orbit: seconds of missing data after it}."""
@@ -113,7 +113,7 @@ def orbit_solutions(truth: ClockTruth, orbits, first_orbit: int = 1, obt0_ticks:
         breaks = [ticks[np.searchsorted(elapsed, at)] / OBT_TICK_HZ for at, _ in truth.steps
                   if elapsed[0] < at <= elapsed[-1]]
         stamp = int((946_728_000 + truth.tt0_s + elapsed[-1]) * 1e9)
-        out.append(fit(orbit, ticks, offset, sigma_s, breaks_obt_s=breaks,
+        out.append(fit(orbit, ticks, offset, sigma_s, knot_spacing_s, breaks_obt_s=breaks,
                        stamp_utc_ns=stamp))
         start_s += ORBIT_S + gap_after.get(orbit, 0.0)
     return out

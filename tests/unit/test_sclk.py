@@ -110,7 +110,9 @@ def test_kernel_read_by_spice_follows_the_model_within_the_stated_maximum(
     assert code == 0, printed.err
     assert "max deviation from the clock model" in printed.out
     stated = float(printed.out.split("max deviation from the clock model ")[1].split(" us")[0])
-    assert 0 < stated <= 1.0
+    rounding = float(printed.out.split("+ up to ")[1].split(" us")[0])
+    assert 0 < stated and stated + rounding <= 1.0
+    assert rounding == pytest.approx(2 * np.spacing(3.07e8) * 1e6, abs=1e-3)
     text = out.read_text()
     assert "Achieved maximum over" in text and f"{stated:.3f} us" in text
     spice.furnsh(str(out))
@@ -126,8 +128,10 @@ def test_kernel_read_by_spice_follows_the_model_within_the_stated_maximum(
         error = np.abs(got - expected[inside])
         worst = max(worst, error.max())
         assert error.max() <= 1e-6, (partition, ticks[inside][np.argmax(error)], error.max())
-    # SPICE's figure agrees with the one the export states (its TDT <-> ET adds ~0.1 us)
-    assert worst <= stated * 1e-6 + 2e-7
+    # SPICE's figure is within the one the export states (its TDT <-> ET rounding added;
+    # our ET -> TDT back through unitim rounds once more)
+    assert worst <= (stated + rounding) * 1e-6 + np.spacing(3.1e8)
+    assert worst > 0.5 * stated * 1e-6            # and the statement is no loose bound
     # the breaks are in the kernel: +3 ms and -2 ms between the tick before and the break
     for s, size in ((part1[1], 3e-3), (part1[2], -2e-3)):
         t = sclk.first_tick_at_or_after(float(s.break_obt_s[0]))
@@ -294,7 +298,7 @@ def test_no_clock_solution_no_bag_not_mcap_and_bad_options_exit_2(tmp_path, miss
     assert code == 2 and "not an MCAP file" in one_line_error(capsys)
     published, _, _ = mission
     bag = write_bag(tmp_path / "ok.mcap", published[:3])
-    for extra, text in ((("--max-error-us", "0.01"), "at least 0.1 us"),
+    for extra, text in ((("--max-error-us", "0.3"), "at least 0.5 us"),
                         (("--max-error-us", "nan"), "--max-error-us"),
                         (("--orbits", "a:b"), "--orbits"),
                         (("--orbits", "50:60"), "no ClockSolution of orbits 50..60"),
