@@ -233,8 +233,8 @@ def _cmd_export_sclk(args) -> int:
           f"{table.partition_start.size} partition(s), {len(table.orbits)} orbit(s) "
           f"{table.orbits[0].orbit}..{table.orbits[-1].orbit}")
     print(f"max deviation from the clock model {table.achieved_error_s * 1e6:.3f} us in the "
-          f"kernel's arithmetic, + up to {table.rounding_s * 1e6:.3f} us of rounding in "
-          f"SPICE's TDT <-> ET (stated maximum {args.max_error_us:g} us; "
+          f"kernel's arithmetic, + up to {table.rounding_s * 1e6:.3f} us of rounding elsewhere "
+          f"and in SPICE's TDT -> ET (stated maximum {args.max_error_us:g} us; "
           f"{table.checked_ticks} ticks checked)")
     print(f"{len(table.jumps)} discontinuit(ies) ({negative} negative: ET -> SCLK ambiguous "
           f"there), {len(table.gaps)} gap(s) without a model; see the kernel's comments")

@@ -45,13 +45,17 @@ MAX_TICKS = SECONDS_MODULUS * TICKS_PER_SECOND
 #: SPICE's kernel pool holds at most 400 000 numeric values (CSPICE N0067, MAXVAL; a kernel
 #: of 140 000 records fails to load); keep room for a leapseconds kernel and a few others.
 POOL_VALUE_LIMIT = 390_000
-#: Smallest maximum accepted: a double of TT ~ 3e8 s rounds by up to 3e-8 s (unit in the
-#: last place 6e-8 s), and SPICE rounds again in TDT -> ET, so the chords need room.
+#: Smallest maximum accepted: a double of TT ~ 3e8 s has a unit in the last place (ulp) of
+#: 6e-8 s, and the budget below takes six of them.
 MIN_MAX_ERROR_S = 0.5e-6
-#: Share of the stated maximum the chords may use at most; besides, they leave three units
-#: in the last place of |TT| for the rounding of the kernel's numbers and of SPICE's own
-#: TDT <-> ET arithmetic.
+#: The chords' smooth deviation may use 90 % of the stated maximum and at most all but six
+#: ulp of |TT|: rounding at single ticks (the model's value and the kernel's arithmetic, up
+#: to two ulp beyond the smooth curve, measured) and SPICE's TDT -> ET (one more) must fit.
 CHORD_SHARE = 0.9
+CHORD_RESERVE_ULP = 6
+#: What the achieved maximum at the checked ticks may grow by at other ticks and through
+#: SPICE's TDT -> ET: three ulp of |TT| (stated with it).
+ROUNDING_ULP = 3
 #: Check points per chord while refining, and for the final verification (a chord's
 #: deviation from a cubic piece is a cubic vanishing at both ends: 97 points find its
 #: maximum within 0.1 %).
@@ -107,7 +111,7 @@ class SclkTable:
     partition_end: np.ndarray
     max_error_s: float               # stated maximum
     achieved_error_s: float          # max |kernel - model| over every checked tick
-    rounding_s: float                # what SPICE's TDT <-> ET may add: 2 ulp of max |TT|
+    rounding_s: float                # what rounding elsewhere may add: ROUNDING_ULP of |TT|
     checked_ticks: int
     orbits: tuple[OrbitSummary, ...]
     jumps: tuple[Jump, ...]
@@ -311,7 +315,7 @@ def build_table(solutions: Iterable[ClockSolution], max_error_s: float = 1e-6,
     pieces, bounds = _pieces(chosen)
     offsets = np.r_[0, np.cumsum([end - start for start, end in bounds])]
     ulp = _ulp_of_tt(chosen)
-    target = min(CHORD_SHARE * max_error_s, max_error_s - 3 * ulp)
+    target = min(CHORD_SHARE * max_error_s, max_error_s - CHORD_RESERVE_ULP * ulp)
     encoded_all, values_all, rates_all = [], [], []
     per_orbit: dict[int, list] = {}
     jumps: list[Jump] = []
@@ -360,7 +364,7 @@ def build_table(solutions: Iterable[ClockSolution], max_error_s: float = 1e-6,
                       np.concatenate(rates_all),
                       np.array([b[0] for b in bounds], np.int64),
                       np.array([b[1] for b in bounds], np.int64), max_error_s,
-                      max(o.max_error_s for o in orbits), 2 * ulp, checked, orbits, tuple(jumps),
+                      max(o.max_error_s for o in orbits), ROUNDING_ULP * ulp, checked, orbits, tuple(jumps),
                       tuple(gaps))
     n_values = 3 * table.encoded_ticks.size + 2 * len(bounds) + 8
     if n_values > pool_limit:
@@ -442,8 +446,9 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
         f"  Stated maximum deviation from the clock model: {_us(table.max_error_s)}.",
         f"  Achieved maximum over {table.checked_ticks} checked ticks: "
         f"{_us(table.achieved_error_s)}",
-        "  in the kernel's own arithmetic; SPICE's TDT <-> ET conversions round by up",
-        f"  to {_us(table.rounding_s)} more (two units in the last place of |TT|).",
+        "  in the kernel's own arithmetic. Rounding at ticks not checked and in",
+        f"  SPICE's TDT -> ET adds up to {_us(table.rounding_s)} (three units in the last",
+        "  place of |TT|); the sum stays within the stated maximum.",
         "  Records sit on whole ticks with the model's value there; between records",
         "  the chords were refined until they deviated less than the maximum at",
         "  every checked tick (the model's accuracy itself is the solutions' formal",

@@ -112,7 +112,7 @@ def test_kernel_read_by_spice_follows_the_model_within_the_stated_maximum(
     stated = float(printed.out.split("max deviation from the clock model ")[1].split(" us")[0])
     rounding = float(printed.out.split("+ up to ")[1].split(" us")[0])
     assert 0 < stated and stated + rounding <= 1.0
-    assert rounding == pytest.approx(2 * np.spacing(3.07e8) * 1e6, abs=1e-3)
+    assert rounding == pytest.approx(3 * np.spacing(3.07e8) * 1e6, abs=1e-3)
     text = out.read_text()
     assert "Achieved maximum over" in text and f"{stated:.3f} us" in text
     spice.furnsh(str(out))
