@@ -215,9 +215,9 @@ def _cmd_export_sclk(args) -> int:
         print(f"{name}: --orbits must be FIRST:LAST (orbit numbers), not {args.orbits!r}",
               file=sys.stderr)
         return 2
-    if clock_id == 0 or not math.isfinite(args.max_error_us):
-        print(f"{name}: the SCLK ID must be a non-zero integer and --max-error-us a number",
-              file=sys.stderr)
+    if clock_id >= 0 or args.spacecraft_id >= 0 or not math.isfinite(args.max_error_us):
+        print(f"{name}: --id and --spacecraft-id must be negative NAIF codes and "
+              "--max-error-us a number", file=sys.stderr)
         return 2
     try:
         table, read = export_sclk(args.bag, args.out, args.max_error_us * 1e-6, clock_id,
@@ -311,8 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     sclk.add_argument("--max-error-us", type=float, default=1.0, metavar="US",
                       help="maximum deviation of the kernel from the clock model, us "
                       "(default 1)")
-    sclk.add_argument("--id", type=int, metavar="N", help="SCLK ID: sct2e's first argument, "
-                      "the kernel's variables are named after |N| (default: the spacecraft ID)")
+    sclk.add_argument("--id", type=int, metavar="N", help="SCLK ID (negative): sct2e's first "
+                      "argument; the kernel's variables end in -N (default: the spacecraft ID)")
     sclk.add_argument("--spacecraft-id", type=int, default=-999, metavar="N",
                       help="NAIF ID of the spacecraft (default -999, a placeholder)")
     sclk.add_argument("--orbits", metavar="FIRST:LAST", help="export these orbits only")

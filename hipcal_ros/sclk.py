@@ -418,8 +418,10 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
                 rejected: Sequence[str] = (), id_text: str = "@1989-08-08") -> str:
     """The SCLK kernel (KPL/SCLK text: comments, then the \\begindata section). Its text
     depends on the table and the arguments only (no wall time), so one bag gives one kernel.
-    SPICE names the variables after the clock ID's absolute value."""
-    n = abs(clock_id)
+    SPICE names the variables after -ID (NAIF clock IDs are negative)."""
+    if clock_id >= 0:
+        raise SclkError(f"an SCLK ID is a negative NAIF code, not {clock_id}")
+    n = -clock_id
     orbits = [o.orbit for o in table.orbits]
     width = max(len(str(o)) for o in orbits)
     lines = [

@@ -302,7 +302,8 @@ def test_no_clock_solution_no_bag_not_mcap_and_bad_options_exit_2(tmp_path, miss
                         (("--max-error-us", "nan"), "--max-error-us"),
                         (("--orbits", "a:b"), "--orbits"),
                         (("--orbits", "50:60"), "no ClockSolution of orbits 50..60"),
-                        (("--id", "0"), "SCLK ID")):
+                        (("--id", "0"), "negative NAIF codes"),
+                        (("--spacecraft-id", "77"), "negative NAIF codes")):
         code, out = export(tmp_path, bag, *extra)
         assert code == 2 and text in one_line_error(capsys), extra
         assert not out.exists()
