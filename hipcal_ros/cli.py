@@ -231,7 +231,8 @@ def _cmd_export_sclk(args) -> int:
     negative = sum(j.size_s < 0 for j in table.jumps if j.kind != "reset")
     print(f"wrote {args.out}: SCLK ID {clock_id}, {table.encoded_ticks.size} records, "
           f"{table.partition_start.size} partition(s), {len(table.orbits)} orbit(s) "
-          f"{table.orbits[0].orbit}..{table.orbits[-1].orbit}")
+          f"{table.orbits[0].orbit}..{table.orbits[-1].orbit} from {len(read.solutions)} "
+          "ClockSolution message(s)")
     print(f"max deviation from the clock model {table.achieved_error_s * 1e6:.3f} us in the "
           f"kernel's arithmetic, + up to {table.rounding_s * 1e6:.3f} us of rounding elsewhere "
           f"and in SPICE's TDT -> ET (stated maximum {args.max_error_us:g} us; "
@@ -241,7 +242,7 @@ def _cmd_export_sclk(args) -> int:
     if read.rejected:
         print(f"{len(read.rejected)} ClockSolution message(s) refused (listed in the kernel)")
     sys.stdout.flush()
-    _final_summary("export-sclk", read.warnings, None)
+    _final_summary("export-sclk", read.warnings, read.damage)
     return 1 if read.rejected or read.damaged else 0
 
 

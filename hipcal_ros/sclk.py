@@ -546,6 +546,7 @@ class ReadResult:
     rejected: list[str]            # one line per message refused, with the reason
     warnings: list[str]            # the reader's notes (damaged chunks)
     damaged: bool
+    damage: str | None = None      # the reader's summary of what was skipped
 
 
 def read_clock_solutions(bag, on_warning: Callable[[str], None] | None = None,
@@ -585,7 +586,8 @@ def read_clock_solutions(bag, on_warning: Callable[[str], None] | None = None,
     if not solutions:
         raise SclkError(f"no valid ClockSolution in {reader.path} ({len(rejected)} refused"
                         + (f": {rejected[0]}" if rejected else "") + ")")
-    return ReadResult(solutions, rejected, list(reader.warnings), reader.damaged)
+    return ReadResult(solutions, rejected, list(reader.warnings), reader.damaged,
+                      reader.damage_summary())
 
 
 def export_sclk(bag, out, max_error_s: float = 1e-6, clock_id: int = -999,
@@ -626,7 +628,8 @@ def export_sclk(bag, out, max_error_s: float = 1e-6, clock_id: int = -999,
         raise SclkError(f"achieved {table.achieved_error_s * 1e6:.3f} us exceeds the maximum")
     stamp = max(s.stamp_utc_ns for s in read.solutions) / 1e9
     text = kernel_text(table, clock_id, spacecraft_id, source=str(bag),
-                       rejected=read.rejected, id_text=kernel_id(stamp))
+                       rejected=read.rejected + [f"damaged input: {w}" for w in read.warnings],
+                       id_text=kernel_id(stamp))
     partial = out.with_name(out.name + ".partial")
     partial.write_text(text)
     os.replace(partial, out)

@@ -119,10 +119,10 @@ def orbit_solutions(truth: ClockTruth, orbits, first_orbit: int = 1, obt0_ticks:
     return out
 
 
-def write_bag(path, solutions, topic: str = TOPIC):
+def write_bag(path, solutions, topic: str = TOPIC, **writer_args):
     """A solutions bag (rosbag2 directory, or bare .mcap by suffix) holding ``solutions``
     as ClockSolution messages, log time = their stamp."""
-    with BagWriter(path) as writer:
+    with BagWriter(path, **writer_args) as writer:
         writer.add_topic(topic, "hipcal_msgs/msg/ClockSolution", [SOLUTION_QOS])
         for s in solutions:
             fields = {f.name: getattr(s, f.name) for f in dataclasses.fields(s)

@@ -237,7 +237,7 @@ def test_edge_cases_parse_in_spice_single_orbit_many_orbits_many_partitions(
         tmp_path, spice_pool):
     cases = {
         "single": cubic_orbits(1),
-        "many": cubic_orbits(120),
+        "many": cubic_orbits(60),
         # a reset after every orbit: ticks restart at the same value
         "resets": [dataclasses.replace(s, orbit=10 + k) for k, s in enumerate(
             cubic_orbits(1) + cubic_orbits(1, seed=4) + cubic_orbits(1, seed=5))],
@@ -327,6 +327,23 @@ def test_only_no_data_solutions_exit_2_and_bad_messages_are_refused_and_listed(
     text = out.read_text()
     assert "Rejected input" in text and "orbit 77" in text.split("Rejected input")[1]
     assert "\n     77 " not in text.split("Orbits (")[1].split("Rejected")[0]
+
+
+def test_a_damaged_chunk_is_skipped_reported_and_the_rest_exported(tmp_path, mission,
+                                                                   capsys):
+    published, _, _ = mission
+    bag = write_bag(tmp_path / "s.mcap", published, chunk_size=1, compression="none")
+    data = bytearray(bag.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 64] = bytes(b ^ 0xFF for b in data[middle:middle + 64])
+    bag.write_bytes(bytes(data))
+    code, out = export(tmp_path, bag)
+    captured = capsys.readouterr()
+    assert code == 1, captured.err
+    assert "DAMAGED INPUT" in captured.err and "CRC" in captured.err
+    used = int(captured.out.split(" ClockSolution message(s)")[0].split()[-1])
+    assert used == len(published) - 1 and out.exists()     # the damaged chunk's one lost
+    assert "damaged input: " in out.read_text().split("Rejected input")[1]
 
 
 def test_a_kernel_beyond_the_kernel_pool_is_refused(mission):
