@@ -452,10 +452,12 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
         f"  SPICE's TDT -> ET adds up to {_us(table.rounding_s)} (three units in the last",
         "  place of |TT|); the sum stays within the stated maximum.",
         "  Records sit on whole ticks with the model's value there; between records",
-        "  the chords were refined until they deviated less than the maximum at",
-        "  every checked tick (the model's accuracy itself is the solutions' formal",
-        "  error, not repeated here). The claim holds at whole ticks inside the",
-        "  orbits' spans, not in gaps.", "",
+        "  the chords were refined until they deviated less than 90 % of the maximum",
+        "  less six units in the last place at 97 ticks in each (a chord lies in one",
+        "  cubic piece of the spline, so its deviation is a cubic whose maximum these",
+        "  ticks find), and the assembled table was checked again. The model's own",
+        "  accuracy is the solutions' formal error, not repeated here. The claim",
+        "  holds at whole ticks inside the orbits' spans, not in gaps.", "",
         "Discontinuities",
         "  A break (a knot of full multiplicity in a solution), a hand-over between",
         "  orbits whose models differ by more than the maximum, and a counter reset",
@@ -496,8 +498,9 @@ def kernel_text(table: SclkTable, clock_id: int, spacecraft_id: int, source: str
     else:
         lines.append("  (none)")
     lines += ["", "Partitions",
-              "  A new partition starts where the OBT counter was reset (an orbit's first",
-              "  tick below the previous orbit's). Each ends one tick after its last",
+              "  A new partition starts where the OBT counter was reset: an orbit's first",
+              "  tick not above the previous orbit's, or inside the previous span when",
+              "  either is flagged QUALITY_COUNTER_RESET. Each ends one tick after its last",
               "  modelled tick (SPICE counts that reading and the next partition's start",
               "  as one encoded tick).", ""]
     for p, (a, b) in enumerate(zip(table.partition_start, table.partition_end), start=1):
