@@ -350,3 +350,32 @@ def test_a_kernel_beyond_the_kernel_pool_is_refused(mission):
     _, part1, _ = mission
     with pytest.raises(sclk.SclkError, match="kernel pool takes at most 100"):
         sclk.build_table(part1[:1], 1e-6, pool_limit=100)
+
+
+def test_overlapping_spans_follow_clock_model_and_a_flagged_reset_inside_a_span_partitions(
+        tmp_path, spice_pool):
+    a, = cubic_orbits(1, first_orbit=1, seed=6)
+    b, = cubic_orbits(1, first_orbit=2, obt0=a.obt_start_ticks + 4_000_000_000, seed=7)
+    c, = cubic_orbits(1, first_orbit=3, obt0=b.obt_start_ticks + 2_000_000_000, seed=8)
+    b = dataclasses.replace(b, stamp_utc_ns=a.stamp_utc_ns + 1)
+    # the counter was reset before orbit 3 to a value inside orbit 2's span
+    c = dataclasses.replace(c, quality=ClockSolution.QUALITY_COUNTER_RESET,
+                            stamp_utc_ns=a.stamp_utc_ns + 2)
+    assert a.obt_start_ticks < b.obt_start_ticks < a.obt_end_ticks
+    assert b.obt_start_ticks < c.obt_start_ticks < b.obt_end_ticks
+    bag = write_bag(tmp_path / "overlap.mcap", [a, b, c])
+    code, out = export(tmp_path, bag)
+    assert code == 0
+    spice.furnsh(str(out))
+    assert spice.gdpool("SCLK_PARTITION_START_999", 0, 10).size == 2
+    for partition, sols in ((1, [a, b]), (2, [c])):
+        ticks = grid(sols, per_orbit=200)
+        expected, _ = ClockModel(sols).tt_s(ticks.astype(np.uint64))
+        got = kernel_tt(SC, partition, ticks)
+        assert np.max(np.abs(got - expected)) <= 1e-6
+    # in the overlap orbit 2 holds the ticks, as in ClockModel
+    tick = (b.obt_start_ticks + a.obt_end_ticks) // 2
+    by_b = ClockModel([b]).tt_s(np.array([tick], np.uint64))[0][0]
+    by_a = ClockModel([a]).tt_s(np.array([tick], np.uint64))[0][0]
+    assert abs(by_a - by_b) > 5e-6                     # the two models differ there
+    assert kernel_tt(SC, 1, [tick])[0] == pytest.approx(by_b, abs=1e-6)
