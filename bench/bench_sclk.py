@@ -79,8 +79,8 @@ def main() -> None:
             print(f"  max {max_us:g} us: {records} records ({records / orbits:.0f}/orbit, "
                   f"{records / orbits * 3 * 2800 / 1e3:.0f}k pool values for 2800 orbits), "
                   f"kernel {out.stat().st_size / 1e6:.2f} MB, export {export_s:.1f} s "
-                  f"(process included); achieved max {stated:.3f} us (kernel arithmetic); SPICE: furnsh "
-                  f"{load_s:.2f} s, sct2e+unitim {per_call_us:.0f} us/call, |kernel - model| "
+                  f"(process included); achieved max {stated:.3f} us (kernel arithmetic); "
+                  f"SPICE: furnsh {load_s:.2f} s, sct2e+unitim {per_call_us:.0f} us/call, |kernel - model| "
                   f"max {error.max() * 1e6:.3f} us, rms {np.sqrt(np.mean(error ** 2)) * 1e6:.3f}"
                   f" us over {ticks.size} ticks")
         spice.kclear()

@@ -123,7 +123,8 @@ def kernel_tdt_s(table: SclkTable, encoded) -> np.ndarray:
     Reading: par_i + (rate_i / MSF) * (e - e_i), record i the last with e_i <= e)."""
     e = np.asarray(encoded, float)
     i = np.clip(np.searchsorted(table.encoded_ticks, e, side="right") - 1, 0, None)
-    return table.parallel_tdt_s[i] + (table.rate[i] / TICKS_PER_SECOND) * (e - table.encoded_ticks[i])
+    step = (table.rate[i] / TICKS_PER_SECOND) * (e - table.encoded_ticks[i])
+    return table.parallel_tdt_s[i] + step
 
 
 # -- the model ---------------------------------------------------------------------------
@@ -364,8 +365,8 @@ def build_table(solutions: Iterable[ClockSolution], max_error_s: float = 1e-6,
                       np.concatenate(rates_all),
                       np.array([b[0] for b in bounds], np.int64),
                       np.array([b[1] for b in bounds], np.int64), max_error_s,
-                      max(o.max_error_s for o in orbits), ROUNDING_ULP * ulp, checked, orbits, tuple(jumps),
-                      tuple(gaps))
+                      max(o.max_error_s for o in orbits), ROUNDING_ULP * ulp, checked,
+                      orbits, tuple(jumps), tuple(gaps))
     n_values = 3 * table.encoded_ticks.size + 2 * len(bounds) + 8
     if n_values > pool_limit:
         raise SclkError(f"the kernel would hold {table.encoded_ticks.size} records "
