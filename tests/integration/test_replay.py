@@ -75,18 +75,21 @@ def test_replay_to_recorder_round_trip_is_message_for_message(tmp_path):
     assert len(decoded) == len(original)
 
 
-def test_rate_100x_within_2_percent_over_a_minute(tmp_path, spinner):
-    bag = tag_bag(tmp_path / "tags", 121, spacing_s=0.5)  # 60 s of data
+def test_rate_100x_within_2_percent_over_five_minutes_of_data(tmp_path, spinner):
+    bag = tag_bag(tmp_path / "tags", 601, spacing_s=0.5)  # 300 s of data, 3 s at 100x
     counter = FlowCounter(spinner, TimeTagBlock, TAGS)
     replay = start_node("replay", "-p", f"bag:={bag}", "-p", "rate:=100.0",
                         "-p", "expect_consumers:=[/tester]")
     log, code = finish(replay, 60)
     assert code == 0, log
-    assert len(counter.got) == 121  # replay ends only once its consumers have everything
-    wall = counter.got[-1][0] - counter.got[0][0]
-    data = counter.stamps()[-1] - counter.stamps()[0]
-    assert data == pytest.approx(60.0)
-    assert data / wall == pytest.approx(100.0, rel=0.02)
+    assert len(counter.got) == 601  # replay ends only once its consumers have everything
+    wall = np.array([g[0] for g in counter.got])
+    data = np.asarray(counter.stamps())
+    assert data[-1] - data[0] == pytest.approx(300.0)
+    # the rate is the slope of data time against receipt time over all 601 blocks: one block
+    # received late on a loaded machine moves it little, where first-to-last would carry it whole
+    slope = np.polyfit(wall - wall[0], data - data[0], 1)[0]
+    assert slope == pytest.approx(100.0, rel=0.02)
 
 
 def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
