@@ -2,25 +2,19 @@
 exists: per orbit (apogee to apogee of the orbit events), a least-squares cubic spline of
 tt_s - obt_s over the calibrated formats of the timetag node's corrected time, knots at
 data quantiles (every ~3 h), the noise level from the fit's own residuals, and the
-covariance from the normal matrix (as tests/unit/test_clock_model.py builds one)."""
+covariance from the normal matrix (as tests/unit/test_clock_model.py builds one). Unlike
+helpers/clock_solutions.py (synthetic offsets, uniform knots), it fits a bag's own corrected
+time, whose station passes leave holes that uniform knots would fall into."""
 import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
+from helpers.clock_solutions import upper_band
 from hipcal_ros.blocks import ClockSolution, stamp_ns
 from hipcal_ros.clock_model import rate
 from hipcal_ros.mission.constants import OBT_TICK_HZ
 
 DEGREE = 3
 KNOT_SPACING_S = 3 * 3600.0
-
-
-def upper_band(normal: np.ndarray, k: int) -> np.ndarray:
-    n = normal.shape[0]
-    band = np.zeros((k + 1, n))
-    for i in range(n):
-        for j in range(i, min(n, i + k + 1)):
-            band[k + i - j, j] = normal[i, j]
-    return band
 
 
 def fit_orbit(orbit: int, obt_ticks: np.ndarray, tt_s: np.ndarray, utc_end_s: float,
