@@ -58,6 +58,33 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
     return bytes(store.serialize_cdr(target(**kwargs), type_name))
 
 
+def strict_payload(type_name: str, data: bytes) -> tuple[bytes, int]:
+    """``data`` cut to the end of the message it holds, and how many bytes were cut.
+
+    Fast CDR (Jazzy) sizes a message as if every empty sequence of 8-byte elements were
+    aligned to 8, so rclpy and DDS hand over up to 4 bytes per such sequence past the
+    message's end (eProsima/Fast-CDR#299). Fast CDR reads the cut message alike; strict
+    readers (rosbags) refuse the long one ("CDR message size mismatch"). A payload that does
+    not parse, or a type this store cannot build, is returned whole: the recorder keeps what
+    it got.
+    """
+    if len(data) < 8 or data[:2] not in (b"\x00\x00", b"\x00\x01"):
+        return data, 0
+    try:
+        _rosbags_class(type_name)
+        store = _store()
+        msgdef = store.get_msgdef(type_name)
+        parse = msgdef.deserialize_cdr_le if data[1] else msgdef.deserialize_cdr_be
+        _message, pos = parse(memoryview(data)[4:], 0, msgdef.cls, store)
+    except Exception:  # noqa: BLE001 - any failure: not ours to judge, keep the bytes
+        return data, 0
+    end = 4 + pos
+    end += -end % 4          # CDR payloads end on 4 bytes; strict readers allow that
+    if end >= len(data):
+        return data, 0
+    return bytes(data[:end]), len(data) - end
+
+
 def _from_rclpy_default(value):
     """rosbags classes take every field: the ones not given get rclpy's defaults."""
     if isinstance(value, array.array):

@@ -22,7 +22,7 @@ from mcap.writer import CompressionType, Writer
 
 from .. import __version__
 from ..topics import QosSpec
-from . import schema
+from . import cdr, schema
 
 _OPEN_WRITERS: "weakref.WeakSet[BagWriter]" = weakref.WeakSet()
 # A signal that arrives while a writer is inside write()/close() waits until that call is done,
@@ -263,9 +263,13 @@ class BagWriter:
 
     def write_message(self, topic: str, msg, log_time_ns: int,
                       publish_time_ns: int | None = None) -> None:
-        """Serialize a ROS message with rclpy and append it."""
+        """Serialize a ROS message with rclpy and append it (cut to the message's end, see
+        :func:`hipcal_ros.bag.cdr.strict_payload`, so that strict readers read it)."""
         from rclpy.serialization import serialize_message
-        self.write(topic, serialize_message(msg), log_time_ns, publish_time_ns)
+
+        from ..convert import type_name_of
+        data, _cut = cdr.strict_payload(type_name_of(msg), serialize_message(msg))
+        self.write(topic, data, log_time_ns, publish_time_ns)
 
     def flush(self) -> None:
         """Close the chunk being built and hand it to the OS (a SIGKILL keeps it)."""

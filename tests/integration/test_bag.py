@@ -32,7 +32,8 @@ def write_every_type(path, copies=3, **writer_args):
             writer.add_topic(topic_of(type_name), type_name, [qos])
         for k in range(copies):
             for i, type_name in enumerate(MSG_TYPES):
-                msg = sample(type_name, seed=100 * k + i)
+                # the second copy with every sequence empty: rclpy sizes those past the end
+                msg = sample(type_name, seed=100 * k + i, n=0 if k == 1 else 7)
                 t = BASE_NS + (k * len(MSG_TYPES) + i) * 10**9
                 writer.write_message(topic_of(type_name), msg, t, publish_time_ns=t - 5)
                 written.setdefault(topic_of(type_name), []).append((t, msg))

@@ -68,3 +68,45 @@ def test_recorder_records_a_best_effort_publisher_with_its_offered_qos(tmp_path)
     assert final == meta
     assert final["version"] == 9 and final["ros_distro"] == "jazzy"
     assert final["relative_file_paths"] == ["rec_0.mcap"]
+
+
+def test_messages_with_empty_sequences_are_recorded_as_strict_readers_read_them(tmp_path):
+    """ClockSolutions without breaks hold empty float64 sequences, which rclpy's
+    serialize_message sizes with bytes past the message's end (rosbags refuses those); what
+    DDS delivers, and so what the recorder keeps, is read by rosbags field for field."""
+    import numpy as np
+    from hipcal_msgs.msg import ClockSolution
+
+    from hipcal_ros.convert import to_msg
+    from hipcal_ros.nodes.qos import profile
+    from hipcal_ros.topics import SOLUTION_QOS
+
+    out = tmp_path / "rec"
+    spinner = Spinner()
+    sent = [to_msg("hipcal_msgs/msg/ClockSolution", stamp_utc_s=6.3e8 + k, orbit=k,
+                   obt_start_ticks=k, obt_end_ticks=k + 1, model="cubic", degree=3,
+                   knots_obt_s=np.r_[np.zeros(4), np.ones(4)], coefficients=np.arange(4.0) + k,
+                   coefficient_sigma_s=np.ones(4), information_band=np.ones(16),
+                   break_obt_s=np.full(k % 2, 0.5), break_size_s=np.full(k % 2, 1e-3))
+            for k in range(6)]   # odd orbits with one break, even ones with none
+    try:
+        pub = spinner.node.create_publisher(ClockSolution, "/hipcal/clock/solution",
+                                            profile(SOLUTION_QOS))
+        for msg in sent:
+            pub.publish(msg)
+        recorder = start_node("recorder", "-p", f"output:={out}", "-p",
+                              "topics:=[/hipcal/clock/solution]")
+        assert wait_until(lambda: pub.get_subscription_count() > 0, timeout=30)
+        assert pub.wait_for_all_acked(timeout=__import__("rclpy").duration.Duration(seconds=30))
+        recorder.send_signal(signal.SIGINT)
+        log, code = finish(recorder)
+        assert code in (0, 130), log
+    finally:
+        spinner.close()
+    with AnyReader([out]) as reader:
+        got = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
+    assert [m.orbit for m in got] == list(range(6))
+    for msg, m in zip(sent, got):
+        assert list(m.coefficients) == list(msg.coefficients)
+        assert list(m.break_size_s) == list(msg.break_size_s)
+        assert m.quality == msg.quality
