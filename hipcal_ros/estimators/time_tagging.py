@@ -138,7 +138,7 @@ def satellite_position_m(utc_s: np.ndarray, eph_utc_s: np.ndarray, eph_pos_m: np
 
 
 def light_time_s(utc_recv_s: np.ndarray, station_itrs: np.ndarray, eph_utc_s: np.ndarray,
-                 eph_pos_m: np.ndarray, eph_vel_m_s: np.ndarray, iterations: int = 4
+                 eph_pos_m: np.ndarray, eph_vel_m_s: np.ndarray, iterations: int = 2
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Steps 4 and 6: the vector **e** = **g0** - **a** from the antenna to the satellite and
     the light time |**e**| / c, iterated: the satellite is taken at emission (reception minus
@@ -155,7 +155,8 @@ def light_time_s(utc_recv_s: np.ndarray, station_itrs: np.ndarray, eph_utc_s: np
     eph_utc_s, eph_pos_m, eph_vel_m_s
         Ephemeris samples as for :func:`satellite_position_m`.
     iterations : int
-        Fixed-point steps after the first.
+        Fixed-point steps after the first: from 0.13 s the first leaves ~4 us, the next two
+        1e-10 s and 4e-15 s (each step gains v_sat / c), so two are exact to double precision.
 
     Returns
     -------
