@@ -100,7 +100,7 @@ def _cmd_simulate(args) -> int:
 
 
 #: What `hipcal demo --out DIR` writes into DIR; a rerun replaces these and nothing else.
-DEMO_OUTPUTS = ("raw", "truth", "solutions")
+DEMO_OUTPUTS = ("raw", "truth", "solutions", "report")
 DEMO_MARKER = ".hipcal-demo"
 
 
@@ -170,6 +170,14 @@ def _cmd_demo(args) -> int:
         lines, _ = evaluate(out / "solutions", out / "truth")
         print(f"\naccuracy against the simulator's truth ({out / 'truth'}):")
         print("\n".join(f"  {line}" for line in lines))
+        from .report.build import build_report, describe
+        from .report.data import ReportInputError
+        try:
+            report = build_report(out / "solutions", out / "report", truth_dir=out / "truth",
+                                  raw_bag=out / "raw", progress=True)
+            print("\nhipcal demo: " + "\n".join(describe(report)))
+        except ReportInputError as exc:
+            print(f"\nhipcal demo: no report: {exc}")
     return code
 
 
@@ -186,6 +194,22 @@ def _cmd_solve(args) -> int:
                  progress=not args.quiet)
 
 
+def _cmd_report(args) -> int:
+    """Figures, tables, summary.md and index.html of a solutions bag; exit 2 on bad input."""
+    from .report.build import build_report, describe
+    from .report.data import ReportInputError
+    try:
+        result = build_report(args.bag, args.out, truth_dir=args.truth, raw_bag=args.raw,
+                              progress=not args.quiet)
+    except ReportInputError as exc:
+        print(f"hipcal report: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(describe(result)))
+    for text in result.warnings:
+        _print_warning(text)
+    return 0
+
+
 def _cmd_launch(args) -> int:
     from .launch import run_launch
     try:
@@ -194,6 +218,69 @@ def _cmd_launch(args) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"hipcal launch: {exc}", file=sys.stderr)
         return 2
+
+
+def _cmd_monitor(args) -> int:
+    timeout = args.timeout if args.timeout is not None else (30.0 if args.once else 0.0)
+    try:
+        from .monitor.node import run_monitor  # imports rclpy: Ctrl-C may come meanwhile
+        return run_monitor(once=args.once, timeout_s=timeout, foxglove=args.foxglove,
+                           port=args.port, width=args.width)
+    except KeyboardInterrupt:   # before the monitor's own handler is installed
+        return 130
+    except OSError as exc:      # e.g. the Foxglove port is taken
+        print(f"hipcal monitor: {exc}", file=sys.stderr)
+        return 2
+
+
+def _cmd_export_sclk(args) -> int:
+    """Clock solutions of a bag -> NAIF SPICE SCLK kernel (type 1). Exit 0; 1 when the
+    kernel was written but messages were refused or chunks damaged; 2 when nothing could be
+    written (no bag, no ClockSolution, a bad option, a kernel too large)."""
+    import math
+
+    from .bag import BagReadError
+    from .sclk import SclkError, export_sclk
+    name = "hipcal export-sclk"
+    clock_id = args.spacecraft_id if args.id is None else args.id
+    orbits = None
+    try:
+        if args.orbits:
+            first, _, last = args.orbits.partition(":")
+            orbits = (int(first), int(last or first))
+    except ValueError:
+        print(f"{name}: --orbits must be FIRST:LAST (orbit numbers), not {args.orbits!r}",
+              file=sys.stderr)
+        return 2
+    if clock_id >= 0 or args.spacecraft_id >= 0 or not math.isfinite(args.max_error_us):
+        print(f"{name}: --id and --spacecraft-id must be negative NAIF codes and "
+              "--max-error-us a number", file=sys.stderr)
+        return 2
+    try:
+        table, read = export_sclk(args.bag, args.out, args.max_error_us * 1e-6, clock_id,
+                                  args.spacecraft_id, on_warning=_print_warning,
+                                  progress=not args.quiet, orbits=orbits)
+    except (SclkError, BagReadError, OSError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    for line in read.rejected:
+        _print_warning(f"refused: {line}")
+    negative = sum(j.size_s < 0 for j in table.jumps if j.kind != "reset")
+    print(f"wrote {args.out}: SCLK ID {clock_id}, {table.encoded_ticks.size} records, "
+          f"{table.partition_start.size} partition(s), {len(table.orbits)} orbit(s) "
+          f"{table.orbits[0].orbit}..{table.orbits[-1].orbit} from {len(read.solutions)} "
+          "ClockSolution message(s)")
+    print(f"max deviation from the clock model {table.achieved_error_s * 1e6:.3f} us in the "
+          f"kernel's arithmetic, + up to {table.rounding_s * 1e6:.3f} us of rounding elsewhere "
+          f"and in SPICE's TDT -> ET (stated maximum {args.max_error_us:g} us; "
+          f"{table.checked_ticks} ticks checked)")
+    print(f"{len(table.jumps)} discontinuit(ies) ({negative} negative: ET -> SCLK ambiguous "
+          f"there), {len(table.gaps)} gap(s) without a model; see the kernel's comments")
+    if read.rejected:
+        print(f"{len(read.rejected)} ClockSolution message(s) refused (listed in the kernel)")
+    sys.stdout.flush()
+    _final_summary("export-sclk", read.warnings, read.damage)
+    return 1 if read.rejected or read.damaged else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -237,6 +324,18 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument("--quiet", action="store_true", help="no progress bar")
     sol.set_defaults(func=_cmd_solve)
 
+    rpt = commands.add_parser("report", help="figures (PNG), tables, summary.md and index.html "
+                              "of a solutions bag")
+    rpt.add_argument("bag", help="solutions bag directory or .mcap (of hipcal solve/reprocess)")
+    rpt.add_argument("--out", required=True, help="report directory: new, empty or a previous "
+                     "report (replaced)")
+    rpt.add_argument("--truth", help="simulator truth directory: overlays, residual panels and "
+                     "the accuracy checks")
+    rpt.add_argument("--raw", help="the raw bag the solutions came from (its ephemeris gives "
+                     "the perigee longitude and local time)")
+    rpt.add_argument("--quiet", action="store_true", help="no progress bar")
+    rpt.set_defaults(func=_cmd_report)
+
     lau = commands.add_parser("launch", help="start the nodes of a launch YAML as processes")
     lau.add_argument("file", help="launch file: ros2 launch YAML (launch: - node: {pkg, exec, "
                      "name, namespace, param, remap}) or the older nodes: list; see "
@@ -250,10 +349,40 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")
     demo.add_argument("--out", default="out/demo", help="output directory: new, empty, or a "
-                      "previous demo output (whose raw/, truth/, solutions/ are replaced)")
+                      "previous demo output (whose raw/, truth/, solutions/, report/ are "
+                      "replaced)")
     demo.add_argument("--days", type=float, default=2.0, help="simulated span, days")
     demo.add_argument("--seed", type=int, default=1, help="random seed")
     demo.set_defaults(func=_cmd_demo)
+
+    mon = commands.add_parser("monitor", help="live view of the solution topics, their "
+                              "nodes' diagnostics and the replay (and a Foxglove bridge)")
+    mon.add_argument("--once", action="store_true", help="wait for what is there (matched "
+                     "publishers, their transient_local history, a status of each node) and "
+                     "print one snapshot as text; exit 1 if --timeout came first")
+    mon.add_argument("--timeout", type=float, metavar="S", help="--once: wait at most S s "
+                     "(default 30); live: stop after S s (default: at Ctrl-C)")
+    mon.add_argument("--foxglove", action="store_true", help="also serve the raw and "
+                     "solution topics and /clock (replay time) to Foxglove over WebSocket")
+    mon.add_argument("--port", type=int, default=8765, help="Foxglove WebSocket port "
+                     "(default 8765; 0: any free port)")
+    mon.add_argument("--width", type=int, help="--once: text width (default 120)")
+    mon.set_defaults(func=_cmd_monitor)
+
+    sclk = commands.add_parser("export-sclk", help="write the clock solutions of a bag as a "
+                               "NAIF SPICE SCLK kernel (type 1, OBT -> TDT)")
+    sclk.add_argument("bag", help="solutions bag directory or bare .mcap file")
+    sclk.add_argument("--out", required=True, help="kernel file to write (.tsc)")
+    sclk.add_argument("--max-error-us", type=float, default=1.0, metavar="US",
+                      help="maximum deviation of the kernel from the clock model, us "
+                      "(default 1)")
+    sclk.add_argument("--id", type=int, metavar="N", help="SCLK ID (negative): sct2e's first "
+                      "argument; the kernel's variables end in -N (default: the spacecraft ID)")
+    sclk.add_argument("--spacecraft-id", type=int, default=-999, metavar="N",
+                      help="NAIF ID of the spacecraft (default -999, a placeholder)")
+    sclk.add_argument("--orbits", metavar="FIRST:LAST", help="export these orbits only")
+    sclk.add_argument("--quiet", action="store_true", help="no progress bar")
+    sclk.set_defaults(func=_cmd_export_sclk)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")
