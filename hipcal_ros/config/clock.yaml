@@ -20,6 +20,8 @@ clock:
     min_tags: 100                 # fewest usable tags in an orbit before it is flagged QUALITY_FEW_TAGS
     revision_horizon_s: 86400.0   # how long solved orbits stay open to revision by revised corrected times, s
     max_breaks: 10                # most discontinuities looked for in one orbit
+    diag_max_rejected_fraction: 0.1   # ERROR above this share of input messages rejected (any rejection: WARN)
+    diag_stale_data_s: 86400.0        # WARN when the inputs' data time is this far past the last solution published, s (0: off)
     output_window: 64             # solutions a flow-controlled consumer may have outstanding
     expect_consumers: [""]        # consumers to wait for before publishing (reprocess sets it)
     consumer_timeout: 60.0        # publish anyway after this long without them, s

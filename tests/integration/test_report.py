@@ -36,7 +36,9 @@ def bags(tmp_path_factory):
     """(solutions bag of `hipcal solve` on the sample, the same with clock solutions)."""
     root = tmp_path_factory.mktemp("report")
     solutions = root / "solutions"
-    assert solve(SAMPLE / "raw", solutions, progress=False, log=lambda m: None) == 0
+    # without the clock node: the clock solutions are the helper's (one break where wanted)
+    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag"], progress=False,
+                 log=lambda m: None) == 0
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
     raws = []
