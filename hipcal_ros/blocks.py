@@ -215,6 +215,7 @@ class ClockSolution(Block):
     break_obt_s: np.ndarray
     break_size_s: np.ndarray
     quality: int = 0
+    covariance_s2: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 #: message type name (``pkg/msg/Type``) -> block class

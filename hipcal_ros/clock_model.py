@@ -6,7 +6,8 @@ A solution holds offset(obt_s) = tt_emit_s - obt_s as ``scipy.interpolate.BSplin
 coefficients, degree)``; a break is a knot of multiplicity degree + 1, so the spline is
 discontinuous there (right-continuous: the value at the break is the one after it). The
 formal error of the offset at obt_s is sqrt(b(x)^T C b(x)) with C the coefficients'
-covariance, whose inverse the solution carries as a band (``information_band``).
+covariance, which the solution carries packed (``covariance_s2``) or, as its inverse, as a
+band (``information_band``; exact only where the information is banded).
 """
 from __future__ import annotations
 
@@ -55,21 +56,47 @@ def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
     x = np.clip(obt_s, spline.t[spline.k], spline.t[-spline.k - 1])
     value = np.where(inside, spline(x), np.nan)
     sigma = np.full(obt_s.shape, np.nan)
+    if inside.any():
+        var = _variance(solution, basis_matrix(spline.t, spline.k, x[inside]))
+        if var is not None:
+            sigma[inside] = np.sqrt(np.maximum(var, 0.0))
+    return value, sigma
+
+
+def covariance(solution: ClockSolution) -> np.ndarray | None:
+    """The coefficients' covariance, s^2 (n x n), from ``covariance_s2`` (packed upper
+    triangle), or None when the solution carries none."""
+    packed = np.asarray(getattr(solution, "covariance_s2", np.zeros(0)), float)
+    n = len(solution.coefficients)
+    if packed.size == 0:
+        return None
+    if packed.size != n * (n + 1) // 2:
+        raise ClockModelError(f"orbit {solution.orbit}: covariance has {packed.size} values, "
+                              f"expected {n * (n + 1) // 2}")
+    full = np.zeros((n, n))
+    full[np.triu_indices(n)] = packed
+    return full + np.triu(full, 1).T
+
+
+def _variance(solution: ClockSolution, rows: np.ndarray) -> np.ndarray | None:
+    """diag(rows C rows^T) for rows (m, n) of basis values: C from the covariance when given,
+    else from the information band; None when the solution carries neither."""
+    full = covariance(solution)
+    if full is not None:
+        return np.einsum("mn,nk,mk->m", rows, full, rows)
     band = np.asarray(solution.information_band, float)
-    n, k = spline.c.size, spline.k
-    if band.size == (k + 1) * n and inside.any():
-        b = basis_matrix(spline.t, k, x[inside])            # (m, n)
-        try:
-            # C b^T = N^-1 b^T with N banded (upper storage)
-            cb = scipy.linalg.solveh_banded(band.reshape(k + 1, n), b.T)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise ClockModelError(f"orbit {solution.orbit}: information band is not "
-                                  f"positive definite ({exc})") from None
-        sigma[inside] = np.sqrt(np.maximum(np.einsum("mn,nm->m", b, cb), 0.0))
-    elif band.size and band.size != (k + 1) * n:
+    n, k = len(solution.coefficients), int(solution.degree)
+    if band.size == 0:
+        return None
+    if band.size != (k + 1) * n:
         raise ClockModelError(f"orbit {solution.orbit}: information band has {band.size} values, "
                               f"expected {(k + 1) * n}")
-    return value, sigma
+    try:
+        cb = scipy.linalg.solveh_banded(band.reshape(k + 1, n), rows.T)   # C b^T = N^-1 b^T
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ClockModelError(f"orbit {solution.orbit}: information band is not "
+                              f"positive definite ({exc})") from None
+    return np.einsum("mn,nm->m", rows, cb)
 
 
 def slope(knots: np.ndarray, coefficients: np.ndarray, degree: int, obt_s) -> np.ndarray:
@@ -111,24 +138,21 @@ def rate(solution: ClockSolution, obt_s) -> np.ndarray:
 
 
 def rate_sigma(solution: ClockSolution, obt_s) -> np.ndarray:
-    """Formal error of :func:`rate` at ``obt_s`` (from the information band; NaN where the
-    solution has none): the slope's error sqrt(d^T C d), d the basis' derivative (central
+    """Formal error of :func:`rate` at ``obt_s`` (from the covariance or the information
+    band; NaN where the solution has neither): the slope's error sqrt(d^T C d), d the basis' derivative (central
     differences of the basis over 1 s, exact for the cubic's derivative to ~1e-6 relative),
     carried through rate = -s / (1 + s) (d rate / d s = -1 / (1 + s)^2)."""
     spline = spline_of(solution)
-    t, k, n = spline.t, spline.k, spline.c.size
+    t, k = spline.t, spline.k
     x = np.atleast_1d(np.asarray(obt_s, float))
-    band = np.asarray(solution.information_band, float)
-    out = np.full(x.shape, np.nan)
-    if band.size != (k + 1) * n:
-        return out
     lo = np.clip(x - 0.5, t[k], t[-k - 1])
     hi = np.clip(x + 0.5, t[k], t[-k - 1])
     d = (basis_matrix(t, k, hi) - basis_matrix(t, k, lo)) / np.maximum(hi - lo, 1e-9)[:, None]
-    cd = scipy.linalg.solveh_banded(band.reshape(k + 1, n), d.T)
-    sigma_slope = np.sqrt(np.maximum(np.einsum("mn,nm->m", d, cd), 0.0))
+    var = _variance(solution, d)
+    if var is None:
+        return np.full(x.shape, np.nan)
     s = slope(t, spline.c, k, np.clip(x, t[k], t[-k - 1]))
-    return sigma_slope / (1.0 + s) ** 2
+    return np.sqrt(np.maximum(var, 0.0)) / (1.0 + s) ** 2
 
 
 class ClockModel:

@@ -138,7 +138,7 @@ def _tt_s(solution: ClockSolution, ticks: np.ndarray) -> np.ndarray:
 def _value_only(solution: ClockSolution) -> ClockSolution:
     """The solution without its information band: offset_s then skips the formal error,
     which the kernel does not carry (90 % of the sampling time otherwise)."""
-    return dataclasses.replace(solution, information_band=np.zeros(0))
+    return dataclasses.replace(solution, information_band=np.zeros(0), covariance_s2=np.zeros(0))
 
 
 def _ulp_of_tt(solutions: Sequence[ClockSolution]) -> float:

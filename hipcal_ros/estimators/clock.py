@@ -294,15 +294,6 @@ def locate_step(obt_s: np.ndarray, residuals_s: np.ndarray, guess: int, window: 
     return best[1], best[2]
 
 
-def upper_band(normal: np.ndarray, k: int) -> np.ndarray:
-    """LAPACK 'U' band storage (k + 1 rows) of a symmetric banded matrix."""
-    n = normal.shape[0]
-    band = np.zeros((k + 1, n))
-    for d in range(k + 1):
-        band[k - d, d:] = np.diagonal(normal, d)
-    return band
-
-
 # -- the stage ------------------------------------------------------------------------------
 
 @dataclasses.dataclass
@@ -655,7 +646,10 @@ class ClockStage(Stage):
         rates = rate_from_slope(slope(fit.knots, coefficients, DEGREE,
                                        np.clip(grid, fit.knots[0], fit.knots[-1])))
         rates = rates[np.isfinite(rates)]
-        covariance_diag = np.diag(scipy.linalg.inv(fit.information))
+        # the exact covariance: with the zero points eliminated the information is dense, and
+        # a band of it would claim a level the uncalibrated stretches do not give
+        covariance = scipy.linalg.inv(fit.information)
+        covariance_diag = np.diag(covariance)
         self.rms_by_orbit[o.orbit] = (rms["spline"], rms["cubic"], o.eclipse_s)
         while len(self.rms_by_orbit) > 1000:
             del self.rms_by_orbit[min(self.rms_by_orbit)]
@@ -668,7 +662,8 @@ class ClockStage(Stage):
             obt_end_ticks=int(np.floor(span_hi * OBT_TICK_HZ)), model=cfg.model, degree=DEGREE,
             knots_obt_s=fit.knots, coefficients=coefficients,
             coefficient_sigma_s=np.sqrt(np.maximum(covariance_diag, 0.0)),
-            information_band=upper_band(fit.information, DEGREE).ravel(),
+            information_band=np.zeros(0),
+            covariance_s2=covariance[np.triu_indices(covariance.shape[0])],
             mean_rate=float(np.mean(rates)) if rates.size else 0.0,
             min_rate=float(np.min(rates)) if rates.size else 0.0,
             max_rate=float(np.max(rates)) if rates.size else 0.0,

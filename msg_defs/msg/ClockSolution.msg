@@ -17,6 +17,9 @@ float64[] coefficients      # B-spline coefficients of the offset, s
 float64[] coefficient_sigma_s  # formal error of each coefficient, s
 float64[] information_band   # inverse covariance of the coefficients, s^-2: its upper band, LAPACK 'U' banded
                              # storage, (degree + 1) rows x len(coefficients) columns, row-major
+float64[] covariance_s2      # covariance of the coefficients, s^2: its upper triangle row by row, n (n + 1) / 2
+                             # values; when given it supersedes information_band (exact where eliminated
+                             # zero points make the information dense)
 float64 mean_rate           # mean of d(OBT - UTC)/dt over the span, dimensionless
 float64 min_rate            # minimum of d(OBT - UTC)/dt, dimensionless
 float64 max_rate            # maximum of d(OBT - UTC)/dt, dimensionless
