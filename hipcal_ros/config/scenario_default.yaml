@@ -68,7 +68,9 @@ stations:                       # code: reported receiver delay (s) and its true
   # ground knows); a station may be given lat_deg, lon_deg, height_m, available_from here to
   # add one that is not in the table.
   ODW: {reported_delay_s: 0.0132, delay_correction_s: 0.0}      # assumption
-  PER: {reported_delay_s: 0.0118, delay_correction_s: 0.0003}   # assumption
+  PER: {reported_delay_s: 0.0118, delay_correction_s: 0.0}      # a reference as ODW (seed 8.2: "the much more
+                                                                 # reliable Odenwald and Perth timings"): their
+                                                                 # reported delays define the ground time scale
   KRU: {reported_delay_s: 0.0125, delay_correction_s: -0.0004}  # assumption
   GDS: {reported_delay_s: 0.0140, delay_correction_s: 0.021}    # assumption (seed Fig. 8.4: tens of ms)
 

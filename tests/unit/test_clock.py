@@ -61,8 +61,11 @@ def test_offset_and_rate_against_the_truth_with_honest_errors(case, request):
     assert fig["fit_within_3_sigma"] >= 0.97, fig
     assert fig["fit_rms_s"] <= 2.0 * fig["sigma_median_s"], fig
     assert fig["fit_rms_s"] < 30e-6, fig
-    # against the bare truth the reference stations' own delay errors (PER: 0.3 ms) dominate
-    assert fig["offset_rms_s"] <= 1.5 * fig["delay_residual_rms_s"] + 30e-6, fig
+    # against the bare truth, formats of stations not yet tied to a reference carry their
+    # whole delay error: there the level comes from the spline's continuity across the gaps
+    # to calibrated passes (free zero points), with errors to match from the full covariance
+    # (the stress run's Goldstone chains leave the most of it: 89 %, the default run 98 %)
+    assert fig["offset_within_3_sigma"] >= 0.85, fig
     assert fig["mean_rate_error_rms"] < 1.5e-8, fig
     for s in latest(data["out"]).values():
         assert s.quality & ClockSolution.QUALITY_NO_DATA == 0
@@ -143,7 +146,8 @@ def test_rates_and_figures_of_each_solution(default):
         assert abs(s.mean_rate - truth.rate[m].mean()) < 2e-8
         complete = min(by_orbit) < s.orbit < max(by_orbit)   # not the run's partial ends
         assert s.n_used > (1000 if complete else 100)
-        assert s.information_band.size == 4 * s.coefficients.size
+        n = s.coefficients.size
+        assert s.covariance_s2.size == n * (n + 1) // 2 and s.information_band.size == 0
         assert np.all(s.coefficient_sigma_s > 0)
     status = default["stage"].status()
     assert status["last_rms_spline_s"] > 0 and status["last_rms_cubic_s"] > 0
