@@ -117,8 +117,19 @@ class Spinner:
     def close(self):
         self._stop.set()
         self.thread.join(timeout=5)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+
+        def teardown():
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+        # Fast DDS has been seen to block for minutes deleting a writer at teardown on a
+        # loaded machine (after every assertion of the test passed): bound it, say so
+        done = threading.Thread(target=teardown, daemon=True)
+        done.start()
+        done.join(timeout=15)
+        if done.is_alive():
+            import warnings
+            warnings.warn("rclpy teardown of the test node still blocked after 15 s",
+                          stacklevel=2)
 
 
 class FlowCounter:

@@ -100,7 +100,8 @@ def test_obt_to_utc_answers_from_the_published_solutions(runs, tmp_path):
         assert np.isnan(response.utc_s[-1]) and response.orbit[-1] == 0
         assert set(np.array(response.orbit)[:-1].tolist()) <= {first.orbit, first.orbit + 1}
         assert response.n_solutions >= 2
-        # against the truth: the reference stations' own delay errors (0.3 ms) dominate
+        # against the truth: within a stations' delay error (formats of stations not yet tied
+        # to a reference lean on free zero points)
         truth = runs["truth"].clock
         true_utc = np.interp(ticks[:-1] / 230400.0, truth.obt_s, truth.utc_s)
         assert np.max(np.abs(np.array(response.utc_s)[:-1] - true_utc)) < 1e-3

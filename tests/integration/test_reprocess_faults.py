@@ -38,6 +38,7 @@ def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_pat
     proc.wait(60)
     took = time.monotonic() - signalled
     log = "".join(lines)
+    print(log)   # whole, for a failure's report (the assertion's text is cut)
     assert proc.returncode == 130, log
     assert took < 3.0, (took, log)
     got = recorded(out)

@@ -53,7 +53,7 @@ scenario:
       delay_correction_s: 0.0
     PER:
       reported_delay_s: 0.0118
-      delay_correction_s: 0.0003
+      delay_correction_s: 0.0
     KRU:
       reported_delay_s: 0.0125
       delay_correction_s: -0.0004
