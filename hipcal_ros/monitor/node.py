@@ -31,6 +31,7 @@ from .registry import panels  # noqa: E402
 
 REPLAY_STATUS_TYPE = "hipcal_msgs/msg/ReplayStatus"
 GRAPH_PERIOD_S = 0.25
+DIAGNOSTICS_PERIOD_S = 0.5
 #: --once: the solution topics must have been quiet this long (wall s) before the snapshot
 SETTLE_S = 0.5
 #: ... or, once everything matched, this long (a live run's solutions never go quiet)
@@ -99,6 +100,21 @@ class MonitorNode(Node):
         self.graph_changed_s = self.started_s
         self.matched_since: float | None = None
         self.create_timer(GRAPH_PERIOD_S, self._graph)
+        # its own /diagnostics: how many publishers each of its subscriptions has matched, so
+        # that a user (or a test) sees what the view can show before a short-lived node ends
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+    def _publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+        values = [KeyValue(key=f"matched_publishers.{topic}",
+                           value=str(sub.get_publisher_count()))   # type: ignore[attr-defined]
+                  for topic, sub in sorted({**self.solution_subs, **self.raw_subs}.items())]
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
+                                  message="ok", hardware_id="hipcal_monitor", values=values)
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(msg)
 
     @staticmethod
     def _type_of(topic: str) -> str:

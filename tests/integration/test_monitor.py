@@ -12,6 +12,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from hipcal_msgs.msg import ReplayStatus
 from rosbags.highlevel import AnyReader
+from std_srvs.srv import Trigger
 
 from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, popen, start_node, wait_until
 from hipcal_ros.bag.schema import msgdef
@@ -124,10 +125,22 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
         spinner.node.create_subscription(
             DiagnosticArray, "/diagnostics",
             lambda m: replay_diag.extend(s for s in m.status if s.name == "/replay"), 10)
+        monitor_diag = []
+        spinner.node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: monitor_diag.extend(s for s in m.status if s.name == "/hipcal_monitor"), 10)
         states = finished_replay(spinner)
         orbit = start_node("orbit")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
-                            "expect_consumers:=[/orbit]")
+                            "expect_consumers:=[/orbit]", "-p", "start_paused:=true")
+
+        # the orbit node lives only as long as its input: play once the monitor has matched
+        # its publisher (a short-lived node discovered late on a loaded machine is missed)
+        def monitor_matched_orbit():
+            return bool(monitor_diag) and {kv.key: kv.value for kv in monitor_diag[-1].values}.get(
+                "matched_publishers./hipcal/orbit/events") == "1"
+        assert wait_until(monitor_matched_orbit, 60), monitor_diag[-1:]
+        assert spinner.call(Trigger, "/replay/resume").success
         assert wait_until(lambda: "finished" in states, 120), states
         log, code = finish(orbit, 60)
         assert code == 0, log
