@@ -90,6 +90,19 @@ def leaps_since_s(utc0_s: float, utc_s: np.ndarray) -> np.ndarray:
     return tai_minus_utc_s(np.asarray(utc_s, float)) - tai_minus_utc_s(utc0_s)
 
 
+def residual_ylim(ax, residuals: np.ndarray, sigmas: np.ndarray) -> None:
+    """Y limits that show the residuals and their usual error band: an orbit whose level
+    only a weak prior holds (every format uncalibrated: sigma ~0.1 s) must not flatten the
+    rest; its band runs off the axis instead."""
+    r = np.abs(np.asarray(residuals, float))
+    s = np.asarray(sigmas, float)
+    r, s = r[np.isfinite(r)], s[np.isfinite(s)]
+    if r.size:
+        top = max(float(r.max()), float(np.percentile(s, 90)) if s.size else 0.0) * 1.15
+        if top > 0:
+            ax.set_ylim(-top, top)
+
+
 def fit_ylim(ax, values: np.ndarray) -> None:
     """Y limits from the estimate's own values (an overlay such as the truth's rate spike at
     a heater anomaly must not squash them), with a margin."""
@@ -198,6 +211,7 @@ def offset_and_rate_span(fig, data, truth):
                             label="±1σ formal")
         ax_res.set_ylabel("UTC est −\ntruth (µs)")
         residual_axis(ax_res)
+        residual_ylim(ax_res, res[good], sigma[good] * 1e6)
         legend(ax_res)
         plotted.update(offset_truth=int(inside.sum()), offset_residual=int(good.sum()))
     if tr is not None and ax_rres is not None:
@@ -305,6 +319,7 @@ def within_orbits(fig, data, truth):
         axes[2].fill_between(xr, -sr, sr, color="tab:green", alpha=0.4, lw=0,
                              label="±1σ formal")
         residual_axis(axes[2])
+        residual_ylim(axes[2], res[good], sigma[good] * 1e6)
         axes[2].set_ylabel("UTC est −\ntruth (µs)")
         legend(axes[2])
         plotted.update(offset_truth=int(inside.sum()), residual=int(good.sum()))
