@@ -4,21 +4,13 @@ import numpy as np
 import pytest
 from scipy.interpolate import make_lsq_spline
 
+from helpers.clock_solutions import upper_band
 from hipcal_ros.blocks import ClockSolution
 from hipcal_ros.clock_model import ClockModel, ClockModelError, offset_s, rate
 from hipcal_ros.mission.constants import OBT_TICK_HZ
 from hipcal_ros.mission.timescales import tt_s_from_utc_s
 
 DEGREE = 3
-
-
-def upper_band(normal: np.ndarray, k: int) -> np.ndarray:
-    n = normal.shape[0]
-    band = np.zeros((k + 1, n))
-    for i in range(n):
-        for j in range(i, min(n, i + k + 1)):
-            band[k + i - j, j] = normal[i, j]
-    return band
 
 
 def fitted(orbit, obt_s, offset, sigma_s, interior, revision=0, breaks=()):
