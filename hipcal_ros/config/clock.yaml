@@ -17,6 +17,7 @@ clock:
     break_guard_s: 40.0           # formats this close to a break (the shift takes up to a minute) are left out of the fit, s
     curvature_sigma_per_s: 3.0e-10  # prior on the offset's second derivative (bridges gaps with honest errors), 1/s
     uncalibrated_sigma_s: 0.1     # prior on the zero point of a stretch whose station delay is not calibrated yet (flag bit 2), s
+    diag_max_rms_residual_s: 0.0005  # /diagnostics WARN when the last orbit's spline residual rms is above this, s
     min_tags: 100                 # fewest usable tags in an orbit before it is flagged QUALITY_FEW_TAGS
     revision_horizon_s: 86400.0   # how long solved orbits stay open to revision by revised corrected times, s
     max_breaks: 10                # most discontinuities looked for in one orbit

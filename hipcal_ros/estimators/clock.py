@@ -43,7 +43,7 @@ from scipy.interpolate import BSpline
 from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
 from ..clock_model import rate_from_slope, slope
 from ..mission.constants import OBT_TICK_HZ
-from .base import Emitted, Stage, option
+from .base import Emitted, Limit, Stage, option
 
 CORRECTED_TOPIC = "/hipcal/time/corrected"
 ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
@@ -94,6 +94,9 @@ class ClockConfig:
     uncalibrated_sigma_s: float = option(0.1, "prior on the zero point of a stretch whose station "
                                          "delay is not calibrated yet (flag bit 2), s",
                                          min_value=1e-6)
+    diag_max_rms_residual_s: float = option(0.0005, "/diagnostics WARN when the last orbit's "
+                                            "spline residual rms is above this, s (a tag noise "
+                                            "of 0.2 ms fits to ~0.2 ms)", min_value=0.0)
     min_tags: int = option(100, "fewest usable tags in an orbit before it is flagged "
                            "QUALITY_FEW_TAGS", min_value=1)
     revision_horizon_s: float = option(86400.0, "how long solved orbits stay open to revision by "
@@ -312,6 +315,8 @@ class ClockStage(Stage):
     inputs = (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, OPS_EVENTS_TOPIC)
     outputs = (SOLUTION_TOPIC,)
     Config = ClockConfig
+    limits = (Limit("last_rms_spline_s", "residual rms of the last orbit's spline",
+                    above="diag_max_rms_residual_s", unit="us", scale=1e6),)
 
     def __init__(self, config: ClockConfig, report=None):
         super().__init__(config, report)

@@ -58,3 +58,15 @@ def test_timetag_stage_checks_the_handover_sigma(sigma, expect):
     assert len(found) == expect
     if expect:
         assert "formal error of the last relative delay 0.9 ms above 0.5 ms" in found[0][1]
+
+
+def test_the_clock_warns_when_its_spline_fits_worse_than_the_params_file_allows():
+    from hipcal_ros.estimators.base import config_from
+    from hipcal_ros.estimators.clock import ClockConfig, ClockStage
+    stage = ClockStage(config_from(ClockConfig, {"diag_max_rms_residual_s": 3e-4}))
+    assert stage.check() == []                         # nothing solved yet: nothing checked
+    stage.last = {"rms_spline_s": 2e-4}                # as _solve leaves it after an orbit
+    assert stage.check() == []
+    stage.last = {"rms_spline_s": 4.5e-4}
+    [(level, reason)] = stage.check()
+    assert level == WARN and "residual rms of the last orbit's spline 450 us above 300 us" in reason
