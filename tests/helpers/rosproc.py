@@ -1,6 +1,7 @@
 """Helpers for tests that start node processes and talk to them over real DDS."""
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import threading
@@ -67,8 +68,16 @@ def finish(proc, timeout=60):
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
+        # the whole session: a child left behind keeps the pipe open, and reading it to the
+        # end would then hang the run (seen: a reprocess overstayed and its nodes lived on)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            proc.kill()
+        try:
+            out, _ = proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            out = "(output unreadable: a process outside the session holds its pipe)"
         raise AssertionError(f"process did not end in {timeout} s:\n{out}")
     return out, proc.returncode
 
