@@ -1,5 +1,6 @@
 """The clock stage's real inputs: a simulated bag run through the orbit and time tagging
 stages (no DDS), as `hipcal solve` chains them, and the clock stage on their outputs."""
+from helpers.stages import drive
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.base import config_from
@@ -46,14 +47,7 @@ def upstream(run, goldstone_from_launch=True):
 
 
 def run_clock(blocks, **params):
-    rejected = {}
-    stage = ClockStage(config_from(ClockConfig, params),
-                       report=lambda reason, detail, n: rejected.__setitem__(
-                           reason, rejected.get(reason, 0) + n))
-    out = []
-    for topic, block in blocks:
-        out += stage.on_block(topic, block)
-    out += stage.on_end()
+    stage, out, rejected = drive(ClockStage, config_from(ClockConfig, params), blocks)
     return stage, [b for _, b in out], rejected
 
 

@@ -7,6 +7,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from helpers.stages import drive
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.base import config_from
@@ -41,16 +42,8 @@ def read_blocks(run):
 
 
 def run_stage(blocks, **params):
-    rejected = {}
-    stage = TimeTagStage(config_from(TimeTagConfig, {"stations": stress_station_table(),
-                                                     **params}),
-                         report=lambda reason, detail, n: rejected.__setitem__(
-                             reason, rejected.get(reason, 0) + n))
-    out = []
-    for topic, block in blocks:
-        out += stage.on_block(topic, block)
-    out += stage.on_end()
-    return stage, out, rejected
+    return drive(TimeTagStage, config_from(TimeTagConfig, {"stations": stress_station_table(),
+                                                           **params}), blocks)
 
 
 def latest_per_format(out):
