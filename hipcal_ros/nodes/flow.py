@@ -110,6 +110,8 @@ class FlowMixin:
         name = subscription.topic_name
         self._inputs[name] = subscription
         self._ledger.add_topic(name)
+        # the first ack goes out on the ack timer, once the node is spinning: by then every
+        # input subscribed in the constructor is counted in it
         self._acked.setdefault(name, -1)
         if self._ack_pub is None:
             self._ack_pub = self.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
@@ -117,7 +119,6 @@ class FlowMixin:
                                      qos.FLOW_END)
             self.create_timer(ACK_PERIOD_S, self._send_acks)
             self.create_timer(ANNOUNCE_PERIOD_S, self._announce)
-        self._send_acks(force=True)
         return subscription
 
     def _announce(self) -> None:
@@ -135,7 +136,8 @@ class FlowMixin:
             if force or final or processed != self._acked[topic]:
                 self._ack_pub.publish(FlowAck(
                     node=me, topic=topic, processed=processed, final=final,
-                    matched_publishers=subscription.get_publisher_count()))
+                    matched_publishers=subscription.get_publisher_count(),
+                    inputs=len(self._inputs)))
                 self._acked[topic] = processed
 
     def _on_flow_end(self, msg: FlowEnd) -> None:
@@ -188,9 +190,13 @@ class FlowMixin:
     def _on_output_ack(self, msg: FlowAck) -> None:
         if msg.topic in self._outputs_by_topic:
             self._out_credits.ack(msg.node, msg.topic, msg.processed, msg.final,
-                                  msg.matched_publishers)
+                                  msg.matched_publishers, msg.inputs)
             self._drain()
             self._check_flow()
+        else:  # a consumer's other inputs: the gate waits until it has heard of them all
+            self._out_credits.hear(msg.node, msg.topic, msg.inputs)
+            if not self._out_gate.open:
+                self._drain()
 
     def _drain(self) -> None:
         if not self._outputs:

@@ -211,7 +211,7 @@ class ReplayNode(HipcalNode):
         # a consumer of a topic this bag lacks still announces itself (expect_consumers);
         # nothing is published there, so it holds nothing back
         self.player.ack(msg.node, self._bag_topic.get(msg.topic, msg.topic), msg.processed,
-                        msg.final, msg.matched_publishers)
+                        msg.final, msg.matched_publishers, msg.inputs)
         self.pump()
 
     def quiet_publishers(self) -> list:

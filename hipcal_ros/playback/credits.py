@@ -26,21 +26,40 @@ class Credits:
         self.final: set[tuple[str, str]] = set()
         #: (consumer, topic) -> publishers its subscription has matched, as it last said
         self.reader_matched: dict[tuple[str, str], int] = {}
+        #: consumer -> flow-controlled input topics it says it has (0 or absent: not said)
+        self.inputs: dict[str, int] = {}
+        #: consumer -> topics (ours or not) it has acked
+        self.heard: dict[str, set[str]] = {}
 
     def ack(self, node: str, topic: str, processed: int, final: bool = False,
-            matched_publishers: int | None = None) -> None:
+            matched_publishers: int | None = None, inputs: int | None = None) -> None:
         consumers = self.processed.setdefault(topic, {})
         consumers[node] = max(consumers.get(node, 0), int(processed))
         if matched_publishers is not None:
             self.reader_matched[(node, topic)] = int(matched_publishers)
         if final:
             self.final.add((node, topic))
+        self.hear(node, topic, inputs)
+
+    def hear(self, node: str, topic: str, inputs: int | None) -> None:
+        """An ack of ``node`` for ``topic``, which need not be ours: a consumer's inputs may come
+        from several producers, and each producer counts them all (see partly_announced)."""
+        self.heard.setdefault(node, set()).add(topic)
+        if inputs:
+            self.inputs[node] = int(inputs)
 
     def reader_unmatched(self, topic: str) -> list[str]:
         """Consumers of ``topic`` whose own subscription has not matched a publisher yet (the
         reader side of the DDS match can lag the writer side: a message sent then is lost)."""
         return [n for n in self.processed.get(topic, {})
                 if self.reader_matched.get((n, topic), 1) < 1 and (n, topic) not in self.final]
+
+    def partly_announced(self) -> list[str]:
+        """Consumers from which acks of fewer topics have arrived than they say they have (a
+        consumer sends one ack per topic: until the last has arrived, a topic whose ack is on
+        its way looks like one the consumer does not take, and what goes out there is lost)."""
+        return sorted(n for n, k in self.inputs.items()
+                      if n in self.consumers() and len(self.heard.get(n, ())) < k)
 
     def consumers(self) -> set[str]:
         """Every consumer that has announced itself on any topic."""
@@ -99,7 +118,7 @@ class Gate:
         t = self.now()
         if self.since is None:
             self.since = t
-        missing = self.expect - credits.consumers()
+        missing = (self.expect - credits.consumers()) | set(credits.partly_announced())
         unmatched = []
         for topic in topics:
             announced = len(credits.processed.get(topic, {}))
@@ -111,8 +130,8 @@ class Gate:
             self.open = True
         elif t - self.since >= self.timeout_s:
             self.open = True
-            self.warning = (f"after {self.timeout_s:.0f} s: consumers not announced "
-                            f"{sorted(missing)}, topics not matched {sorted(unmatched)}; "
+            self.warning = (f"after {self.timeout_s:.0f} s: consumers not announced (on "
+                            f"every input) {sorted(missing)}, topics not matched {sorted(unmatched)}; "
                             "publishing anyway")
         return self.open
 

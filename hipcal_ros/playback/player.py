@@ -152,8 +152,8 @@ class Player:
             self.state = FINISHED
 
     def ack(self, node: str, topic: str, processed: int, final: bool = False,
-            matched_publishers: int | None = None) -> None:
-        self.credits.ack(node, topic, processed, final, matched_publishers)
+            matched_publishers: int | None = None, inputs: int | None = None) -> None:
+        self.credits.ack(node, topic, processed, final, matched_publishers, inputs)
         self.refresh()
 
     def stop(self) -> None:

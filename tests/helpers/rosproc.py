@@ -157,7 +157,7 @@ class FlowCounter:
         self._ack = spinner.node.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
         sub = spinner.node.create_subscription(msg_type, topic, self._on, qos.RAW)
         self._make = lambda: FlowAck(node=self.name, topic=topic, processed=len(self.got),
-                                     matched_publishers=sub.get_publisher_count())
+                                     matched_publishers=sub.get_publisher_count(), inputs=1)
         spinner.node.create_timer(0.2, lambda: self._ack.publish(self._make()))
 
     def _on(self, msg):

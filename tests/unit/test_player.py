@@ -85,6 +85,25 @@ def test_gate_waits_for_the_match_then_opens_and_times_out_with_a_warning():
     assert late.check(credits, lambda t: 1, ["/a"]) and "/never" in late.warning
 
 
+def test_gate_waits_for_an_ack_on_every_input_a_consumer_says_it_has():
+    # a consumer acks topic by topic: with the ack of /a in and that of /b on its way, /b
+    # looked like a topic the consumer does not take, the gate opened, and what went out on
+    # /b before the consumer's reader matched was lost (replay then waited at 100 % forever)
+    now = FakeClock()
+    credits = Credits(5)
+    gate = Gate(["/rec"], timeout_s=10.0, now=now)
+    credits.ack("/rec", "/a", 0, matched_publishers=1, inputs=3)
+    assert not gate.check(credits, lambda t: 1 if t == "/a" else 0, ["/a", "/b"])
+    credits.ack("/rec", "/b", 0, matched_publishers=1, inputs=3)
+    assert not gate.check(credits, lambda t: 1, ["/a", "/b"])
+    credits.hear("/rec", "/elsewhere", inputs=3)      # an input from another producer
+    assert gate.check(credits, lambda t: 1, ["/a", "/b"])
+    # a consumer that does not say how many inputs it has is taken at its word, as before
+    quiet = Gate(["/old"], timeout_s=10.0, now=now)
+    credits.ack("/old", "/a", 0)
+    assert quiet.check(credits, lambda t: 2, ["/a"])
+
+
 def test_rate_paces_by_the_injected_clock_and_pause_reanchors():
     now = FakeClock()
     player = Player(ListSource(5, spacing_s=10.0), PlayOptions(rate=10.0), now)
