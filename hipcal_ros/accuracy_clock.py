@@ -97,6 +97,10 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         fig["offset_rms_s"] = float(np.sqrt(np.mean(err[ok] ** 2)))
         fig["offset_within_3_sigma"] = float(np.mean(np.abs(err[ok]) <= 3 * sigma[ok]))
         fig["sigma_median_s"] = float(np.median(sigma[ok]))
+    sel = ok & ~calibrated
+    if sel.any():   # where the level comes from bridging to calibrated passes
+        fig["offset_uncalibrated_rms_s"] = float(np.sqrt(np.mean(err[sel] ** 2)))
+        fig["offset_uncalibrated_chi2"] = float(np.mean((err[sel] / sigma[sel]) ** 2))
     if known:
         residual_delay = tt.delay_correction_s[k] - f["delay_correction_s"]
         sel = ok & calibrated
@@ -106,7 +110,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             fig["fit_within_3_sigma"] = float(np.mean(np.abs(e) <= 3 * sigma[sel]))
             fig["delay_residual_rms_s"] = float(np.sqrt(np.mean(residual_delay[sel] ** 2)))
     # drift rate: each orbit's mean rate against the truth's mean over the same span
-    rate_err = []
+    rate_err, rate_sigma = [], []
     for sol in best.values():
         if not len(sol.coefficients):
             continue
@@ -116,10 +120,16 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             m &= np.abs(clock.obt_s - b) > d   # the shift itself is no drift
         if m.sum() > 10:
             rate_err.append(sol.mean_rate - float(np.mean(clock.rate[m])))
+            rate_sigma.append(sol.mean_rate_sigma)
     if rate_err:
         r = np.abs(np.array(rate_err))
         fig["mean_rate_error_rms"] = float(np.sqrt(np.mean(r ** 2)))
         fig["mean_rate_error_max"] = float(r.max())
+        given = np.array(rate_sigma) > 0
+        if given.any():
+            fig["mean_rate_within_3_sigma"] = float(np.mean(r[given]
+                                                            <= 3 * np.array(rate_sigma)[given]))
+            fig["mean_rate_sigma_median"] = float(np.median(np.array(rate_sigma)[given]))
     return fig
 
 

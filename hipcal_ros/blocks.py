@@ -216,6 +216,8 @@ class ClockSolution(Block):
     break_size_s: np.ndarray
     quality: int = 0
     covariance_s2: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    mean_rate_sigma: float = 0.0
+    break_size_sigma_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 #: message type name (``pkg/msg/Type``) -> block class

@@ -99,6 +99,27 @@ def _variance(solution: ClockSolution, rows: np.ndarray) -> np.ndarray | None:
     return np.einsum("mn,nm->m", rows, cb)
 
 
+def jump_rows(knots: np.ndarray, degree: int, at_s) -> np.ndarray:
+    """Rows g (one per ``at_s``) with g @ coefficients = the spline's value just after minus
+    just before ``at_s``: a break's size where a knot of multiplicity degree + 1 is, 0 elsewhere."""
+    at = np.atleast_1d(np.asarray(at_s, float))
+    if at.size == 0:
+        return np.zeros((0, len(knots) - degree - 1))
+    after = BSpline.design_matrix(at, knots, degree).toarray()
+    before = BSpline.design_matrix(np.nextafter(at, -np.inf), knots, degree).toarray()
+    return after - before
+
+
+def mean_rate_row(knots: np.ndarray, degree: int, lo_s: float, hi_s: float,
+                  breaks_s) -> np.ndarray:
+    """Row g with g @ coefficients = the mean slope over [lo_s, hi_s] less the breaks in it
+    (the offset's change that is drift, per second): its error sqrt(g C g^T) is the mean
+    drift rate's (rate = -slope to 1e-6, :func:`rate_from_slope`)."""
+    ends = BSpline.design_matrix([lo_s, np.nextafter(hi_s, -np.inf)], knots, degree).toarray()
+    row = ends[1] - ends[0] - jump_rows(knots, degree, breaks_s).sum(axis=0)
+    return row / max(hi_s - lo_s, 1e-9)
+
+
 def slope(knots: np.ndarray, coefficients: np.ndarray, degree: int, obt_s) -> np.ndarray:
     """d offset / d OBT of a spline that may have breaks (knots of multiplicity degree + 1,
     where scipy's ``BSpline.derivative`` refuses): each undisturbed piece differentiated on

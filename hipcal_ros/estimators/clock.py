@@ -14,8 +14,12 @@ Streaming rules (DESIGN.md):
 * deterministic: corrected blocks are taken in their stream's order, each only once the
   orbit events' watermark has passed it (or that stream ended), so the orbit boundaries known
   when an orbit closes never depend on how the two topics interleave;
-* an orbit closes when the corrected stream has passed its end by ``overlap_s`` +
-  ``margin_s``; the fit also takes ``overlap_s`` of the neighbouring orbits' data, so that
+* an orbit closes when the corrected stream has passed the end of its fit window by
+  ``margin_s``; the window takes ``overlap_s`` of the neighbouring orbits' data, widened (up
+  to ``max_overlap_s``) where it would end inside a stretch whose station delay is not
+  calibrated, so that such a stretch's level is tied by calibrated formats on both sides
+  (one side only: each orbit would bridge it from its own side, and two orbits disagree at
+  their boundary by the difference of their bridges), and so that
   neighbouring solutions agree in value and rate at the boundary within their errors;
 * rolling revisions: a corrected block that changes formats of an orbit already solved (a
   ``revision`` > 0 of the timetag node, e.g. a station delay revised at the next hand-over)
@@ -41,7 +45,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy.interpolate import BSpline
 
 from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
-from ..clock_model import rate_from_slope, slope
+from ..clock_model import jump_rows, mean_rate_row, rate_from_slope, slope
 from ..mission.constants import OBT_TICK_HZ
 from .base import Emitted, Limit, Stage, option
 
@@ -69,6 +73,10 @@ class ClockConfig:
                                        "interior knot), s", min_value=60.0)
     overlap_s: float = option(3600.0, "data of each neighbouring orbit taken into an orbit's fit "
                               "(continuity at the boundary), s", min_value=0.0)
+    max_overlap_s: float = option(28800.0, "widest overlap: a window that would end inside a "
+                                  "stretch of uncalibrated delay is widened to take "
+                                  "``overlap_s`` of calibrated formats beyond it, up to this, s",
+                                  min_value=0.0)
     margin_s: float = option(600.0, "how far past the end + overlap the corrected stream must be "
                              "before an orbit closes, s", min_value=0.0)
     outlier_sigma: float = option(5.0, "residuals beyond this many robust sigmas are rejected",
@@ -401,8 +409,10 @@ class ClockStage(Stage):
         fc = block.format_counter.astype(np.int64)
         utc = block.utc_emit_s.astype(float)
         # an orbit already solved whose fit these formats fall in: re-solve it (a revision)
+        # (a revision may calibrate a stretch and so move a window's ends: within the widest)
         dirty = [o for o in self.orbits.values() if o.solution is not None
-                 and self._in_fit_range(o, utc).any()]
+                 and (self._in_fit_range(o, utc).any() or block.revision > 0
+                      and self._in_fit_range(o, utc, widest=True).any())]
         if block.revision == 0 and dirty:
             self.late_formats += int(sum(self._in_fit_range(o, utc).sum() for o in dirty))
         keep_from = self._keep_from()
@@ -449,7 +459,7 @@ class ClockStage(Stage):
         horizon = self.watermark - self.config.revision_horizon_s
         first_open = self._next_open_start()
         lo = min([horizon] + open_starts + ([first_open] if first_open is not None else []))
-        return lo - self.config.overlap_s - self.config.margin_s
+        return lo - max(self.config.overlap_s, self.config.max_overlap_s) - self.config.margin_s
 
     def _next_open_start(self) -> float | None:
         for orbit, start in self.boundaries:
@@ -475,10 +485,46 @@ class ClockStage(Stage):
                   and o.end_utc_s is not None and o.end_utc_s < horizon]:
             del self.orbits[k]
 
-    def _in_fit_range(self, o: _Orbit, utc: np.ndarray) -> np.ndarray:
-        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - self.config.overlap_s
-        hi = np.inf if o.end_utc_s is None else o.end_utc_s + self.config.overlap_s
+    def _in_fit_range(self, o: _Orbit, utc: np.ndarray, widest: bool = False) -> np.ndarray:
+        lo, hi = self._fit_range(o, widest)
         return (utc >= lo) & (utc < hi)
+
+    def _fit_range(self, o: _Orbit, widest: bool = False) -> tuple[float, float]:
+        """UTC range of the orbit's fit window from the formats held (see the module
+        docstring; ``widest``: the most it can be)."""
+        cfg = self.config
+        reach = max(cfg.overlap_s, cfg.max_overlap_s)
+        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - (
+            reach if widest else self._overlap(o.start_utc_s, -1))
+        hi = np.inf if o.end_utc_s is None else o.end_utc_s + (
+            reach if widest else self._overlap(o.end_utc_s, +1))
+        return lo, hi
+
+    def _overlap(self, edge_utc_s: float, direction: int) -> float:
+        """How far beyond an orbit's edge (``direction`` +1: after its end, -1: before its
+        start) the fit window reaches: ``overlap_s``, or, when the formats there belong to a
+        stretch of uncalibrated delay, to ``overlap_s`` past the first calibrated format
+        beyond that stretch (``max_overlap_s`` at most; that much while none has come)."""
+        cfg = self.config
+        reach = max(cfg.overlap_s, cfg.max_overlap_s)
+        base = edge_utc_s + direction * cfg.overlap_s
+        usable = (self.flags & FLAG_REJECTED_OUTLIER) == 0
+        calibrated = usable & ((self.flags & FLAG_DELAY_UNCALIBRATED) == 0)
+        if direction > 0:
+            inside = np.flatnonzero(usable & (self.utc >= edge_utc_s) & (self.utc < base))
+            if not inside.size or calibrated[inside[-1]]:
+                return cfg.overlap_s
+            beyond = np.flatnonzero(calibrated & (self.utc >= base))
+            if not beyond.size:
+                return reach
+            return float(min(reach, self.utc[beyond[0]] + cfg.overlap_s - edge_utc_s))
+        inside = np.flatnonzero(usable & (self.utc < edge_utc_s) & (self.utc >= base))
+        if not inside.size or calibrated[inside[0]]:
+            return cfg.overlap_s
+        beyond = np.flatnonzero(calibrated & (self.utc < base))
+        if not beyond.size:
+            return reach
+        return float(min(reach, edge_utc_s - (self.utc[beyond[-1]] - cfg.overlap_s)))
 
     # -- orbits -------------------------------------------------------------------------------
     def _windows(self) -> list[_Orbit]:
@@ -501,7 +547,7 @@ class ClockStage(Stage):
             if self.closed_through is not None and w.orbit <= self.closed_through:
                 continue
             if not final and (w.end_utc_s is None or self.watermark <
-                              w.end_utc_s + self.config.overlap_s + self.config.margin_s):
+                              self._fit_range(w)[1] + self.config.margin_s):
                 break
             self.closed_through = w.orbit
             if w.start_utc_s is None and not (self.utc < (w.end_utc_s if w.end_utc_s is not None
@@ -655,6 +701,10 @@ class ClockStage(Stage):
         # a band of it would claim a level the uncalibrated stretches do not give
         covariance = scipy.linalg.inv(fit.information)
         covariance_diag = np.diag(covariance)
+        jumps = jump_rows(fit.knots, DEGREE, brk)
+        size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
+        g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)
+        mean_rate_sigma = float(np.sqrt(max(g @ covariance @ g, 0.0)))
         self.rms_by_orbit[o.orbit] = (rms["spline"], rms["cubic"], o.eclipse_s)
         while len(self.rms_by_orbit) > 1000:
             del self.rms_by_orbit[min(self.rms_by_orbit)]
@@ -670,10 +720,12 @@ class ClockStage(Stage):
             information_band=np.zeros(0),
             covariance_s2=covariance[np.triu_indices(covariance.shape[0])],
             mean_rate=float(np.mean(rates)) if rates.size else 0.0,
+            mean_rate_sigma=mean_rate_sigma,
             min_rate=float(np.min(rates)) if rates.size else 0.0,
             max_rate=float(np.max(rates)) if rates.size else 0.0,
             rms_residual_s=rms[cfg.model], n_used=n_used, n_rejected=int(n_rejected), revision=0,
-            break_obt_s=brk, break_size_s=np.asarray(size, float), quality=int(quality))
+            break_obt_s=brk, break_size_s=np.asarray(size, float),
+            break_size_sigma_s=size_sigma, quality=int(quality))
 
     def _own(self, o: _Orbit, utc: np.ndarray) -> np.ndarray:
         lo = -np.inf if o.start_utc_s is None else o.start_utc_s

@@ -21,6 +21,7 @@ float64[] covariance_s2      # covariance of the coefficients, s^2: its upper tr
                              # values; when given it supersedes information_band (exact where eliminated
                              # zero points make the information dense)
 float64 mean_rate           # mean of d(OBT - UTC)/dt over the span, dimensionless
+float64 mean_rate_sigma     # formal error of mean_rate (0: not given)
 float64 min_rate            # minimum of d(OBT - UTC)/dt, dimensionless
 float64 max_rate            # maximum of d(OBT - UTC)/dt, dimensionless
 float64 rms_residual_s      # rms of the fit residuals, s
@@ -29,4 +30,5 @@ uint32 n_rejected           # time tags rejected
 uint32 revision             # 0 for the first publication, +1 at each revision
 float64[] break_obt_s       # OBT of each discontinuity, s
 float64[] break_size_s      # offset just after minus offset just before each discontinuity, s
+float64[] break_size_sigma_s  # formal error of each break_size_s, s (empty: not given)
 uint8 quality               # QUALITY_* bits above; 0 = nominal

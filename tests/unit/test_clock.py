@@ -72,6 +72,15 @@ def test_offset_and_rate_against_the_truth_with_honest_errors(case, request):
         assert s.rms_residual_s == pytest.approx(2e-4, rel=0.1)   # the tag noise
 
 
+def test_uncalibrated_stretches_are_tied_from_both_sides_with_honest_errors(default):
+    # a stretch of a station not yet tied to a reference gets its level from the calibrated
+    # passes on either side; a window ending inside it (each orbit's fit tying it from its own
+    # side only) gave 121 us rms with errors a quarter too small (chi2 per format 1.7)
+    fig = figures(default)
+    assert fig["offset_uncalibrated_rms_s"] < 100e-6, fig
+    assert fig["offset_uncalibrated_chi2"] < 1.4, fig
+
+
 def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
     fig = figures(stress)
     assert fig["breaks_true"] == 1
@@ -85,8 +94,12 @@ def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
     before, _ = offset_s(with_break, [b - 1e-3])
     after, _ = offset_s(with_break, [b])
     assert after[0] - before[0] == pytest.approx(with_break.break_size_s[0], abs=1e-9)
-    assert with_break.break_size_s[0] == pytest.approx(stress["truth"].clock.break_size_s[0],
-                                                       rel=0.1)
+    true_size = stress["truth"].clock.break_size_s[0]
+    assert with_break.break_size_s[0] == pytest.approx(true_size, rel=0.1)
+    # its formal error covers the truth and is what ~12 formats of 0.2 ms noise a side give
+    [sigma] = with_break.break_size_sigma_s
+    assert abs(with_break.break_size_s[0] - true_size) <= 3 * sigma
+    assert 5e-6 < sigma < 0.2e-3
 
 
 def test_no_false_break_on_the_default_mission(default):
@@ -117,23 +130,31 @@ def test_neighbouring_orbits_agree_in_value_and_rate_at_the_boundary(default):
     assert len(sols) >= 5
     formats = np.concatenate([b.obt_ticks for b in corrected(default["blocks"])])
     flags = np.concatenate([b.flags for b in corrected(default["blocks"])])
-    tied = 0
+    untied = 0
     for a, b in zip(sols[:-1], sols[1:]):
         x = np.array([b.obt_start_ticks / OBT_TICK_HZ])
         va, sa = offset_s(a, np.minimum(x, a.obt_end_ticks / OBT_TICK_HZ))
         vb, sb = offset_s(b, x)
         nearest = int(np.argmin(np.abs(formats.astype(float) - b.obt_start_ticks)))
-        if flags[nearest] & 4 == 0:
-            tied += 1
-            assert abs(va[0] - vb[0]) <= 3 * np.hypot(sa[0], sb[0]), (a.orbit, va - vb, sa, sb)
-        else:
-            # inside a stretch whose delay is not calibrated, each fit ties its level to other
-            # stations' passes (PER's own 0.3 ms delay error against ODW shows): a known limit
-            assert abs(va[0] - vb[0]) < 0.5e-3, (a.orbit, va - vb)
+        # inside a stretch whose delay is not calibrated too: both windows reach the
+        # calibrated passes on either side of it (max_overlap_s), so both tie its level the
+        # same way; with one side each, they disagreed by up to 0.3 ms, beyond their errors
+        untied += bool(flags[nearest] & 4)
+        assert abs(va[0] - vb[0]) <= 3 * np.hypot(sa[0], sb[0]), (a.orbit, va - vb, sa, sb)
         ra, rb = rate(a, x)[0], rate(b, x)[0]
         assert abs(ra - rb) <= 3 * np.hypot(rate_sigma(a, x)[0], rate_sigma(b, x)[0]), (ra, rb)
         assert abs(ra - rb) < 2e-8
-    assert tied >= 3
+    assert untied >= 1   # the case the widened windows are for is in the run
+
+
+@pytest.mark.parametrize("case", ["default", "stress"])
+def test_each_orbits_mean_rate_has_an_honest_formal_error(case, request):
+    fig = figures(request.getfixturevalue(case))
+    # a formal error from the covariance of the offset's change over the span; what stays
+    # outside 3 sigma is the timetag's own delay error (up to 0.15 ms between stations,
+    # 4e-9 over an orbit), which no clock fit can see
+    assert 0 < fig["mean_rate_sigma_median"] < 1e-8, fig
+    assert fig["mean_rate_within_3_sigma"] >= 0.8, fig
 
 
 def test_rates_and_figures_of_each_solution(default):
