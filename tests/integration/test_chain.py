@@ -73,6 +73,7 @@ def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
     proc.wait(60)
     reader.join(10)
     log = "".join(lines)
+    assert (out / "metadata.yaml").exists(), (proc.returncode, log)
     got = recorded(out)
     assert len(got.get("/test/a", [])) == N_TAGS, log
     assert len(got.get("/test/b", [])) < N_TAGS, log
