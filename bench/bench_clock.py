@@ -7,7 +7,8 @@ The run starts on 1990-03-10 (mission day 433: the eclipse season with the missi
 eclipses) and raises the rate of random heater anomalies to 36 a year (the default, 1.5 a
 year, gives none in most 30-day runs) so that a few breaks of 1-10 ms are in it; everything
 else is the default scenario. Inputs come from the orbit and time tagging stages run on the
-bag (no DDS). Usage: bench_clock.py [DAYS] [SEED] [KEEP_DIR]  (default 30 days, seed 1; KEEP_DIR keeps the run).
+bag (no DDS). Usage: bench_clock.py [DAYS] [SEED] [KEEP_DIR]  (default 30 days, seed 1; KEEP_DIR keeps the run,
+and a run kept there is reused).
 """
 import pathlib
 import sys
@@ -40,9 +41,12 @@ def main(days: float, seed: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         run = pathlib.Path(sys.argv[3]) if len(sys.argv) > 3 else pathlib.Path(tmp) / "run"
         t0 = time.perf_counter()
-        simulate(run, days, seed, start=START, overrides=BREAKS, progress=False)
-        print(f"  simulated {days:g} d from {START} in {time.perf_counter() - t0:.0f} s",
-              flush=True)
+        if (run / "raw").exists():   # a kept run of an earlier call
+            print(f"  reusing the simulated run in {run}", flush=True)
+        else:
+            simulate(run, days, seed, start=START, overrides=BREAKS, progress=False)
+            print(f"  simulated {days:g} d from {START} in {time.perf_counter() - t0:.0f} s",
+                  flush=True)
         t0 = time.perf_counter()
         blocks = upstream(run, goldstone_from_launch=False)
         print(f"  orbit + timetag stages in {time.perf_counter() - t0:.0f} s", flush=True)
@@ -67,8 +71,14 @@ def main(days: float, seed: int) -> None:
           f"{fig['delay_residual_rms_s'] * 1e6:.0f} us rms")
     print(f"  fit vs truth + that delay error: rms {fig['fit_rms_s'] * 1e6:.1f} us, within "
           f"3 sigma {fig['fit_within_3_sigma'] * 100:.1f} %")
+    if "offset_uncalibrated_rms_s" in fig:
+        print(f"  formats of uncalibrated delay (level bridged from calibrated passes): rms "
+              f"{fig['offset_uncalibrated_rms_s'] * 1e6:.0f} us, chi2 per format "
+              f"{fig['offset_uncalibrated_chi2']:.2f}")
     print(f"  mean rate per orbit: error rms {fig['mean_rate_error_rms']:.2e}, max "
-          f"{fig['mean_rate_error_max']:.2e}")
+          f"{fig['mean_rate_error_max']:.2e}; within 3 sigma in "
+          f"{fig.get('mean_rate_within_3_sigma', float('nan')) * 100:.0f} % of orbits (sigma "
+          f"median {fig.get('mean_rate_sigma_median', float('nan')):.1e})")
     best = latest(out)
     fractions = []
     for o, s in sorted(best.items()):

@@ -6,7 +6,8 @@ clock:
     min_knot_spacing_s: 900.0     # finest knot spacing tried by the cross-validation, s
     max_knot_spacing_s: 14400.0   # coarsest knot spacing tried (beyond it: no interior knot), s
     overlap_s: 3600.0             # data of each neighbouring orbit taken into an orbit's fit (continuity at the boundary), s
-    margin_s: 600.0               # how far past the end + overlap the corrected stream must be before an orbit closes, s
+    max_overlap_s: 28800.0        # widest overlap: a window ending inside a stretch of uncalibrated delay reaches overlap_s of calibrated formats past it, s
+    margin_s: 600.0               # how far past the end of the fit window the corrected stream must be before an orbit closes, s
     outlier_sigma: 5.0            # residuals beyond this many robust sigmas are rejected
     outlier_fraction: 0.05        # fraction of an orbit's tags rejected above which the solution is flagged QUALITY_OUTLIERS
     step_window: 12               # formats on each side of a candidate step (step detection)

@@ -77,8 +77,8 @@ class ClockConfig:
                                   "stretch of uncalibrated delay is widened to take "
                                   "``overlap_s`` of calibrated formats beyond it, up to this, s",
                                   min_value=0.0)
-    margin_s: float = option(600.0, "how far past the end + overlap the corrected stream must be "
-                             "before an orbit closes, s", min_value=0.0)
+    margin_s: float = option(600.0, "how far past the end of the fit window the corrected "
+                             "stream must be before an orbit closes, s", min_value=0.0)
     outlier_sigma: float = option(5.0, "residuals beyond this many robust sigmas are rejected",
                                   min_value=2.0)
     outlier_fraction: float = option(0.05, "fraction of an orbit's tags rejected above which the "
