@@ -412,7 +412,7 @@ class ClockStage(Stage):
         # (a revision may calibrate a stretch and so move a window's ends: within the widest)
         dirty = [o for o in self.orbits.values() if o.solution is not None
                  and (self._in_fit_range(o, utc).any() or block.revision > 0
-                      and self._in_fit_range(o, utc, widest=True).any())]
+                      and self._in_fit_range(o, utc, "widest").any())]
         if block.revision == 0 and dirty:
             self.late_formats += int(sum(self._in_fit_range(o, utc).sum() for o in dirty))
         keep_from = self._keep_from()
@@ -485,19 +485,27 @@ class ClockStage(Stage):
                   and o.end_utc_s is not None and o.end_utc_s < horizon]:
             del self.orbits[k]
 
-    def _in_fit_range(self, o: _Orbit, utc: np.ndarray, widest: bool = False) -> np.ndarray:
-        lo, hi = self._fit_range(o, widest)
+    def _in_fit_range(self, o: _Orbit, utc: np.ndarray, reach: str = "data") -> np.ndarray:
+        lo, hi = self._fit_range(o, reach)
         return (utc >= lo) & (utc < hi)
 
-    def _fit_range(self, o: _Orbit, widest: bool = False) -> tuple[float, float]:
-        """UTC range of the orbit's fit window from the formats held (see the module
-        docstring; ``widest``: the most it can be)."""
+    def _fit_range(self, o: _Orbit, reach: str = "data") -> tuple[float, float]:
+        """UTC range of the orbit's fit window (see the module docstring): ``data`` as the
+        formats held make it, ``widest`` the most it can be, ``standard`` with ``overlap_s``
+        (FAST's cubic is an orbit's polynomial: it is never widened)."""
         cfg = self.config
-        reach = max(cfg.overlap_s, cfg.max_overlap_s)
-        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - (
-            reach if widest else self._overlap(o.start_utc_s, -1))
-        hi = np.inf if o.end_utc_s is None else o.end_utc_s + (
-            reach if widest else self._overlap(o.end_utc_s, +1))
+        if reach == "standard" or cfg.model == "cubic":
+            before = after = cfg.overlap_s
+        elif reach == "widest":
+            before = after = max(cfg.overlap_s, cfg.max_overlap_s)
+        else:
+            before = after = 0.0
+            if o.start_utc_s is not None:
+                before = self._overlap(o.start_utc_s, -1)
+            if o.end_utc_s is not None:
+                after = self._overlap(o.end_utc_s, +1)
+        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - before
+        hi = np.inf if o.end_utc_s is None else o.end_utc_s + after
         return lo, hi
 
     def _overlap(self, edge_utc_s: float, direction: int) -> float:
@@ -670,10 +678,16 @@ class ClockStage(Stage):
         counts["station_delay_step"] = int((delay_excluded & own).sum())
         fitted = used & ~guard & ~delay_excluded
         counts["outlier"] = int((~used & ~guard & ~delay_excluded & own).sum())
-        # both models' rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines)
-        cubic = self._select_fit(x, y, fitted, lo, hi, breaks, "cubic", zero_id)
+        # both models' rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines); the
+        # cubic over the orbit and overlap_s only, as FAST fitted it
+        standard = self._in_fit_range(o, utc, "standard")
+        c_lo = min(span_lo, x[standard][0]) if standard.any() else lo
+        c_hi = max(span_hi, x[standard][-1]) if standard.any() else hi
+        cubic = self._select_fit(x[standard], y[standard], fitted[standard], c_lo, c_hi,
+                                 [b for b in breaks if c_lo < b < c_hi], "cubic",
+                                 zero_id[standard])
         rms = {"spline": _rms(fit.residuals[fitted & own]),
-               "cubic": _rms(cubic.residuals[fitted & own])}
+               "cubic": _rms(cubic.residuals[(fitted & own)[standard]])}
         if cfg.model == "cubic":
             fit = cubic
         n_used = int((fitted & own).sum())
