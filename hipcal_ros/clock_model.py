@@ -39,10 +39,28 @@ def spline_of(solution: ClockSolution) -> BSpline:
     return BSpline(knots, coefficients, k, extrapolate=False)
 
 
-def basis_matrix(knots: np.ndarray, degree: int, obt_s: np.ndarray) -> np.ndarray:
-    """B-spline basis values, one row per obt_s (dense; only degree + 1 are non-zero)."""
-    x = np.clip(np.asarray(obt_s, float), knots[degree], np.nextafter(knots[-degree - 1], -np.inf))
-    return BSpline.design_matrix(x, knots, degree).toarray()
+def basis_rows(knots: np.ndarray, degree: int, obt_s) -> tuple[np.ndarray, np.ndarray]:
+    """The B-spline basis at ``obt_s`` as its non-zero part: (columns, values), each
+    (m, degree + 1) (a dense row per point costs m x n: 6 M points x 100 coefficients, 5 GB)."""
+    x = np.clip(np.atleast_1d(np.asarray(obt_s, float)), knots[degree],
+                np.nextafter(knots[-degree - 1], -np.inf))
+    b = BSpline.design_matrix(x, knots, degree)
+    return b.indices.reshape(-1, degree + 1), b.data.reshape(-1, degree + 1)
+
+
+def _quadratic(c: np.ndarray, a: tuple[np.ndarray, np.ndarray],
+               b: tuple[np.ndarray, np.ndarray] | None = None,
+               chunk: int = 100_000) -> np.ndarray:
+    """a_i C b_i^T per row i of two sparse row sets (:func:`basis_rows`; b = a by default),
+    in chunks of rows so that memory stays bounded."""
+    b = a if b is None else b
+    out = np.empty(a[0].shape[0])
+    for lo in range(0, out.size, chunk):
+        ca, va = a[0][lo:lo + chunk], a[1][lo:lo + chunk]
+        cb, vb = b[0][lo:lo + chunk], b[1][lo:lo + chunk]
+        block = c[ca[:, :, None], cb[:, None, :]]
+        out[lo:lo + chunk] = np.einsum("mi,mij,mj->m", va, block, vb)
+    return out
 
 
 def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
@@ -56,10 +74,10 @@ def offset_s(solution: ClockSolution, obt_s) -> tuple[np.ndarray, np.ndarray]:
     x = np.clip(obt_s, spline.t[spline.k], spline.t[-spline.k - 1])
     value = np.where(inside, spline(x), np.nan)
     sigma = np.full(obt_s.shape, np.nan)
-    if inside.any():
-        var = _variance(solution, basis_matrix(spline.t, spline.k, x[inside]))
-        if var is not None:
-            sigma[inside] = np.sqrt(np.maximum(var, 0.0))
+    c = full_covariance(solution) if inside.any() else None
+    if c is not None:
+        var = _quadratic(c, basis_rows(spline.t, spline.k, x[inside]))
+        sigma[inside] = np.sqrt(np.maximum(var, 0.0))
     return value, sigma
 
 
@@ -78,12 +96,12 @@ def covariance(solution: ClockSolution) -> np.ndarray | None:
     return full + np.triu(full, 1).T
 
 
-def _variance(solution: ClockSolution, rows: np.ndarray) -> np.ndarray | None:
-    """diag(rows C rows^T) for rows (m, n) of basis values: C from the covariance when given,
-    else from the information band; None when the solution carries neither."""
+def full_covariance(solution: ClockSolution) -> np.ndarray | None:
+    """The coefficients' covariance (n x n, s^2) from ``covariance_s2`` when given, else by
+    inverting the information band; None when the solution carries neither."""
     full = covariance(solution)
     if full is not None:
-        return np.einsum("mn,nk,mk->m", rows, full, rows)
+        return full
     band = np.asarray(solution.information_band, float)
     n, k = len(solution.coefficients), int(solution.degree)
     if band.size == 0:
@@ -92,11 +110,10 @@ def _variance(solution: ClockSolution, rows: np.ndarray) -> np.ndarray | None:
         raise ClockModelError(f"orbit {solution.orbit}: information band has {band.size} values, "
                               f"expected {(k + 1) * n}")
     try:
-        cb = scipy.linalg.solveh_banded(band.reshape(k + 1, n), rows.T)   # C b^T = N^-1 b^T
+        return scipy.linalg.solveh_banded(band.reshape(k + 1, n), np.eye(n))   # N^-1
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ClockModelError(f"orbit {solution.orbit}: information band is not "
                               f"positive definite ({exc})") from None
-    return np.einsum("mn,nm->m", rows, cb)
 
 
 def jump_rows(knots: np.ndarray, degree: int, at_s) -> np.ndarray:
@@ -168,10 +185,13 @@ def rate_sigma(solution: ClockSolution, obt_s) -> np.ndarray:
     x = np.atleast_1d(np.asarray(obt_s, float))
     lo = np.clip(x - 0.5, t[k], t[-k - 1])
     hi = np.clip(x + 0.5, t[k], t[-k - 1])
-    d = (basis_matrix(t, k, hi) - basis_matrix(t, k, lo)) / np.maximum(hi - lo, 1e-9)[:, None]
-    var = _variance(solution, d)
-    if var is None:
+    c = full_covariance(solution)
+    if c is None:
         return np.full(x.shape, np.nan)
+    # var of (b(hi) - b(lo)) / h: both rows' own terms less twice their cross term
+    a, b = basis_rows(t, k, hi), basis_rows(t, k, lo)
+    var = (_quadratic(c, a) + _quadratic(c, b) - 2 * _quadratic(c, a, b)) / np.maximum(
+        hi - lo, 1e-9) ** 2
     s = slope(t, spline.c, k, np.clip(x, t[k], t[-k - 1]))
     return np.sqrt(np.maximum(var, 0.0)) / (1.0 + s) ** 2
 
