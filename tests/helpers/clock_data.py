@@ -1,5 +1,9 @@
 """The clock stage's real inputs: a simulated bag run through the orbit and time tagging
 stages (no DDS), as `hipcal solve` chains them, and the clock stage on their outputs."""
+import pathlib
+
+import yaml
+
 from helpers.stages import drive
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
@@ -14,14 +18,15 @@ from hipcal_ros.estimators.clock import (
 from hipcal_ros.estimators.orbit_events import OrbitStage
 from hipcal_ros.estimators.time_tagging import TimeTagConfig, TimeTagStage, default_station_table
 
+CONFIG = pathlib.Path(__file__).resolve().parents[2] / "hipcal_ros" / "config"
 RAW = ("/hipparcos/tm/time_tags", "/hipparcos/orbit/ephemeris", OPS_EVENTS_TOPIC)
 
 
 def station_table(goldstone_from_launch: bool):
-    rows = default_station_table()
-    if goldstone_from_launch:   # the stress scenario brings Goldstone forward
-        rows = [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00") for r in rows]
-    return rows
+    if goldstone_from_launch:   # the stress scenario brings Goldstone forward: its params file
+        doc = yaml.safe_load((CONFIG / "timetag_stress.yaml").read_text())
+        return doc["timetag"]["ros__parameters"]["stations"]
+    return default_station_table()
 
 
 def upstream(run, goldstone_from_launch=True):

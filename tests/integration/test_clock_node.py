@@ -7,12 +7,10 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 from hipcal_msgs.msg import ClockSolution as ClockSolutionMsg
 from hipcal_msgs.srv import ObtToUtc
 from rosbags.highlevel import AnyReader
 
-from helpers.clock_data import station_table
 from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import REPO, Spinner, finish, popen, start_node, wait_until
 from hipcal_ros.clock_model import ClockModel
@@ -52,9 +50,7 @@ def runs(tmp_path_factory):
     simulate(sim, 1.6, 1, scenario_path=STRESS, progress=False)   # the break is 1.3 days in
     copy = root / "rosbags_copy"
     write_rosbags_copy(sim / "raw", copy)
-    params = root / "params.yaml"
-    params.write_text(yaml.safe_dump({"timetag": {"ros__parameters": {
-        "stations": station_table(goldstone_from_launch=True)}}}))
+    params = REPO / "hipcal_ros" / "config" / "timetag_stress.yaml"   # as shipped
     nodes = ("--node", "orbit", "--node", "timetag", "--node", "clock")
     run("reprocess", copy, "--out", root / "dds", *nodes, "--params", params)
     run("solve", sim / "raw", "--out", root / "solve", *nodes, "--params", params)

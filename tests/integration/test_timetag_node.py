@@ -6,12 +6,10 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 from rosbags.highlevel import AnyReader
 
 from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import REPO, finish, popen
-from hipcal_ros.estimators.time_tagging import default_station_table
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
 
@@ -42,11 +40,8 @@ def runs(tmp_path_factory):
     simulate(sim, 1.5, 2, scenario_path=STRESS, progress=False)
     copy = root / "rosbags_copy"
     write_rosbags_copy(sim / "raw", copy)
-    params = root / "params.yaml"
-    # the ground's station table for this run: Goldstone brought forward as the scenario does
-    rows = [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00")
-            for r in default_station_table()]
-    params.write_text(yaml.safe_dump({"timetag": {"ros__parameters": {"stations": rows}}}))
+    # the ground's station table for this run, as shipped: Goldstone from the launch on
+    params = REPO / "hipcal_ros" / "config" / "timetag_stress.yaml"
     run("reprocess", copy, "--out", root / "dds", "--node", "orbit", "--node", "timetag",
         "--params", params)
     run("solve", sim / "raw", "--out", root / "solve", "--params", params)

@@ -7,6 +7,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from helpers.clock_data import station_table
 from helpers.stages import drive
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
@@ -19,7 +20,6 @@ from hipcal_ros.estimators.time_tagging import (
     TIME_TAGS_TOPIC,
     TimeTagConfig,
     TimeTagStage,
-    default_station_table,
 )
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
@@ -32,8 +32,7 @@ DAYS = 1.5   # every time-tagging case of the stress scenario falls in its first
 def stress_station_table():
     """The station table as the ground knew it for the stress run: its scenario brings
     Goldstone forward to 1989-08-08 (a calendar override)."""
-    return [r.replace("944.0 1990-03-15T00:00:00", "944.0 1989-08-08T00:00:00")
-            for r in default_station_table()]
+    return station_table(goldstone_from_launch=True)   # the shipped timetag_stress.yaml
 
 
 def read_blocks(run):
