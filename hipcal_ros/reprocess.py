@@ -36,6 +36,8 @@ RAW_NAMES = tuple(t.name for t in RAW_TOPICS)
 DRAIN_AFTER_SIGNAL_S = 10.0
 #: After a node died, the others have this long to stop before a second signal, s.
 STOP_AFTER_DEATH_S = 2.0
+#: After the recorder has closed the bag, the other nodes have this long to end by themselves.
+LINGER_AFTER_RECORDER_S = 10.0
 COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
 
 
@@ -253,6 +255,7 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
     stopping_since: float | None = None
     escalated = 0
     signalled = 0
+    recorder_done_at: float | None = None
     while True:
         for label in order:
             if label in codes:
@@ -274,6 +277,14 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
         if not alive:
             return codes, failed or bool(damaged)
         now = time.monotonic()
+        if codes.get(order[-1]) == 0 and recorder_done_at is None:
+            recorder_done_at = now
+        if (recorder_done_at is not None and stopping_since is None
+                and now - recorder_done_at > LINGER_AFTER_RECORDER_S):
+            # the bag is complete; a node that does not end must not hold the run forever
+            failed = True
+            log(f"node(s) {', '.join(alive)} still running {LINGER_AFTER_RECORDER_S:.0f} s "
+                "after the recorder closed the bag (which is complete); stopping them")
         if len(signals) > signalled:
             signalled = len(signals)
             if signalled == 1:

@@ -305,6 +305,9 @@ class FlowMixin:
 
     def request_stop(self) -> None:
         """A signal or a stop request: publish what has been processed and end the outputs."""
+        held = self._out_credits.holding() if self._out_credits is not None else ""
+        if held:   # says why a node that should have ended by itself had not
+            self.get_logger().info(f"stop requested; consumers still holding outputs: {held}")
         self._stop_requested = True
         if not self._ending:
             self.on_inputs_ended()

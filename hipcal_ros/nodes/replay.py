@@ -178,6 +178,9 @@ class ReplayNode(HipcalNode):
             self.get_logger().warning(self.player.gate.warning)
             self.player.gate.warning = ""
         if was_waiting and self.player.state == PLAYING:
+            consumers = sorted(self.player.credits.consumers())
+            self.get_logger().info(f"playing: {len(consumers)} flow-controlled consumer(s) "
+                                   f"ready{': ' + ', '.join(consumers) if consumers else ''}")
             self._status()
         if self.player.ended and not self._ends_sent:
             self._send_ends()
@@ -222,6 +225,9 @@ class ReplayNode(HipcalNode):
         return quiet + super().quiet_publishers()
 
     def request_stop(self) -> None:
+        held = self.player.credits.holding()
+        if held:
+            self.get_logger().info(f"stop requested; consumers still holding: {held}")
         self.player.stop()
         self.pump()
 

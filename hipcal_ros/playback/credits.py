@@ -74,6 +74,16 @@ class Credits:
             return 0
         return self.published.get(topic, 0) - min(consumers)
 
+    def holding(self) -> str:
+        """Who holds what back, for a log line: 'topic: consumer (n outstanding), ...'."""
+        parts = []
+        for topic in sorted(self.published):
+            for node, done in sorted(self.processed.get(topic, {}).items()):
+                left = self.published[topic] - done
+                if left > 0 and (node, topic) not in self.final:
+                    parts.append(f"{topic}: {node} ({left} outstanding)")
+        return ", ".join(parts)
+
     def may_publish(self, topic: str) -> bool:
         return self.outstanding(topic) < self.window
 

@@ -46,3 +46,10 @@ class ChainB(CalibrationNode):
     def on_block(self, block):
         time.sleep(self.delay_s)
         self.emit(self.out, block)
+
+
+class ChainLinger(ChainA):
+    """A's work, but it stays up once its streams have ended (as a node stuck at shutdown
+    would): the run must still end."""
+    default_name = "chain_linger"
+    exit_when_inputs_end = False

@@ -30,9 +30,12 @@ def chain_run(tmp_path, delay_s, *extra, window=16):
 
 def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_path):
     out, proc, lines = chain_run(tmp_path, delay_s=0.03)   # ~7 s of work for B
-    assert wait_until(lambda: any("replay: 6 topic(s)" in line for line in lines), 60)
+    # playing has begun (replay's gate waits for its consumers, as long as they take): then
+    # 1.5 s is mid-run, as B needs ~7 s; a sleep from start-up had once signalled before any
+    # message went out
+    assert wait_until(lambda: any("[replay]: playing:" in line for line in lines), 60)
     assert wait_until(lambda: out.exists(), 30)
-    time.sleep(1.5)                                        # mid-run (B needs ~7 s)
+    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     signalled = time.monotonic()
     proc.wait(60)
@@ -66,6 +69,17 @@ def test_a_killed_recorder_ends_the_run_within_seconds_and_points_to_recovery(tm
     assert f"hipcal bag recover {out}" in log and "solutions in" not in log
     assert took < 10.0, (took, log)
     assert not [c for c in kids if cmdline(c)], log   # no orphans
+
+
+def test_a_node_still_up_after_the_bag_is_closed_is_stopped_and_named(tmp_path):
+    # a node that never ends held `hipcal reprocess` forever (once seen in CI, which node
+    # unknown): it now gets LINGER_AFTER_RECORDER_S, then it is stopped and named
+    out = tmp_path / "out"
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet",
+                       "--node", "helpers.chain:ChainLinger", timeout=120)
+    assert code == 1, log
+    assert "node(s) cal0_chainlinger still running 10 s after the recorder closed the bag" in log
+    assert len(recorded(out)["/test/a"]) == N_TAGS      # the bag is whole
 
 
 def test_single_process_passes_parameters_with_any_character(tmp_path):
