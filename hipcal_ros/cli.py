@@ -185,7 +185,7 @@ def _cmd_reprocess(args) -> int:
     from .reprocess import reprocess  # it checks the bag before any node starts
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
-                     progress=not args.quiet)
+                     progress=not args.quiet, linger_s=args.linger)
 
 
 def _cmd_solve(args) -> int:
@@ -312,6 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="calibration node to run (registry name or module:Class; repeatable; "
                      "default: every calibration node)")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.add_argument("--linger", type=float, default=75.0, metavar="S",
+                     help="after the recorder closed the bag, stop (and name) the nodes still "
+                     "running after S seconds, exit 1 (default 75: beyond a producer's "
+                     "consumer_timeout, 60 s)")
     rep.set_defaults(func=_cmd_reprocess)
 
     sol = commands.add_parser("solve", help="run the calibrations directly on a bag, in one "

@@ -36,8 +36,9 @@ RAW_NAMES = tuple(t.name for t in RAW_TOPICS)
 DRAIN_AFTER_SIGNAL_S = 10.0
 #: After a node died, the others have this long to stop before a second signal, s.
 STOP_AFTER_DEATH_S = 2.0
-#: After the recorder has closed the bag, the other nodes have this long to end by themselves.
-LINGER_AFTER_RECORDER_S = 10.0
+#: After the recorder has closed the bag, the other nodes have this long to end by themselves
+#: (beyond a producer's consumer_timeout, 60 s, after which it publishes to nobody and ends).
+LINGER_AFTER_RECORDER_S = 75.0
 COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
 
 
@@ -173,7 +174,8 @@ class Progress:
 
 
 def reprocess(bag, out, params=None, single_process=False, record_raw=False, nodes=None,
-              progress=True, log: Callable[[str], None] | None = None) -> int:
+              progress=True, log: Callable[[str], None] | None = None,
+              linger_s: float = LINGER_AFTER_RECORDER_S) -> int:
     """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
     cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted)."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
@@ -215,7 +217,7 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
                 group.start(spec)
             group.start(replay)
             order = [replay.label, *(c.label for c in calib), recorder.label]
-        codes, failed = _supervise(group, order, signals, log)
+        codes, failed = _supervise(group, order, signals, log, linger_s)
         bar.stop()
         elapsed = time.monotonic() - start
         if bar.status is not None:
@@ -241,7 +243,8 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
             shutil.rmtree(compose_dir, ignore_errors=True)
 
 
-def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
+def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
+               linger_s: float = LINGER_AFTER_RECORDER_S):
     """Wait until every process has ended; returns (exit codes, whether any failed).
 
     ``order`` runs upstream to downstream (replay first, the recorder last). The run ends
@@ -280,10 +283,10 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log):
         if codes.get(order[-1]) == 0 and recorder_done_at is None:
             recorder_done_at = now
         if (recorder_done_at is not None and stopping_since is None
-                and now - recorder_done_at > LINGER_AFTER_RECORDER_S):
+                and now - recorder_done_at > linger_s):
             # the bag is complete; a node that does not end must not hold the run forever
             failed = True
-            log(f"node(s) {', '.join(alive)} still running {LINGER_AFTER_RECORDER_S:.0f} s "
+            log(f"node(s) {', '.join(alive)} still running {linger_s:g} s "
                 "after the recorder closed the bag (which is complete); stopping them")
         if len(signals) > signalled:
             signalled = len(signals)

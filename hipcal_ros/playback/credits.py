@@ -131,7 +131,9 @@ class Gate:
         missing = (self.expect - credits.consumers()) | set(credits.partly_announced())
         unmatched = []
         for topic in topics:
-            announced = len(credits.processed.get(topic, {}))
+            # a consumer that has said its last (final) has left: no match to wait for
+            announced = sum(1 for n in credits.processed.get(topic, {})
+                            if (n, topic) not in credits.final)
             count = matched(topic)
             # both sides of each match: our writer sees the readers, each reader our writer
             if count is not None and (count < announced or credits.reader_unmatched(topic)):

@@ -73,12 +73,12 @@ def test_a_killed_recorder_ends_the_run_within_seconds_and_points_to_recovery(tm
 
 def test_a_node_still_up_after_the_bag_is_closed_is_stopped_and_named(tmp_path):
     # a node that never ends held `hipcal reprocess` forever (once seen in CI, which node
-    # unknown): it now gets LINGER_AFTER_RECORDER_S, then it is stopped and named
+    # unknown): it now gets --linger seconds, then it is stopped and named
     out = tmp_path / "out"
-    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet",
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet", "--linger", "5",
                        "--node", "helpers.chain:ChainLinger", timeout=120)
     assert code == 1, log
-    assert "node(s) cal0_chainlinger still running 10 s after the recorder closed the bag" in log
+    assert "node(s) cal0_chainlinger still running 5 s after the recorder closed the bag" in log
     assert len(recorded(out)["/test/a"]) == N_TAGS      # the bag is whole
 
 

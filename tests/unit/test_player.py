@@ -98,6 +98,11 @@ def test_gate_waits_for_an_ack_on_every_input_a_consumer_says_it_has():
     assert not gate.check(credits, lambda t: 1, ["/a", "/b"])
     credits.hear("/rec", "/elsewhere", inputs=3)      # an input from another producer
     assert gate.check(credits, lambda t: 1, ["/a", "/b"])
+    # a consumer that has left (its final ack) is no match to wait for: a node whose only
+    # consumer, the recorder, had finished before its gate opened waited 60 s for it
+    gone = Gate(["/rec"], timeout_s=10.0, now=now)
+    credits.ack("/rec", "/c", 5, final=True, matched_publishers=1, inputs=3)
+    assert gone.check(credits, lambda t: 0, ["/c"])
     # a consumer that does not say how many inputs it has is taken at its word, as before
     quiet = Gate(["/old"], timeout_s=10.0, now=now)
     credits.ack("/old", "/a", 0)
