@@ -84,6 +84,8 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
     recorder = NodeSpec(node="recorder", name="recorder", parameters=extra + [{
         "output": str(out), "topics": ["/diagnostics"] + sorted(recorded),
         "regex": SOLUTION_REGEX, "flow_topics": sorted(recorded),
+        "expect_producers": ["/replay"] + [f"/{label}" for label in labels
+                                           if outputs[label] & recorded],
         "exit_when_inputs_end": True, "message_info": not single_process}])
     replay = NodeSpec(node="replay", name="replay", parameters=extra + [{
         "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],

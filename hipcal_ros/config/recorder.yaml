@@ -22,6 +22,7 @@ recorder:
       - /hipparcos/tm/thrusters
       - /hipparcos/tm/time_tags
     exit_when_inputs_end: false # finish the bag once every listed flow topic has ended
+    expect_producers: [""]      # producers whose end of stream must have come first (reprocess names them)
     message_info: true          # source/receive times from message info (single-threaded executor)
     compression: zstd           # zstd | lz4 | none
     max_bag_size: 0             # split at this size, bytes (0: no)

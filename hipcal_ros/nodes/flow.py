@@ -77,6 +77,8 @@ class FlowMixin:
         self._stop_requested = False
         self._missing_checks: dict[str, int] = collections.defaultdict(int)
         self._seen_in_graph: set[str] = set()
+        #: producers whose FlowEnd (on any topic) must have come before the inputs have ended
+        self.expect_producers: set[str] = set()
 
     # -- inputs -------------------------------------------------------------------------
     def subscribe_flow(self, msg_type, topic: str, callback: Callable, qos_profile=None,
@@ -141,6 +143,7 @@ class FlowMixin:
                 self._acked[topic] = processed
 
     def _on_flow_end(self, msg: FlowEnd) -> None:
+        self._ledger.producer_ended(msg.node)
         if msg.topic in self._inputs:
             self._ledger.end(msg.topic, msg.node, msg.published)
             self._ledger.saw_producers(msg.topic, self.count_publishers(msg.topic))
@@ -284,7 +287,7 @@ class FlowMixin:
     # -- end of stream ------------------------------------------------------------------
     def _check_flow(self) -> None:
         if (not self._inputs_ended and self._inputs and self.inputs_complete()
-                and self._ledger.all_ended(self._inputs)):
+                and self._ledger.all_ended(self._inputs, self.expect_producers)):
             self._inputs_ended = True
             self.get_logger().info("every input has ended: " + ", ".join(
                 f"{t} ({self._ledger.received[t]})" for t in sorted(self._inputs)))

@@ -74,6 +74,12 @@ class RecorderNode(HipcalNode):
         self.flow_topics = set(self.param(
             "flow_topics", sorted(DEFAULT_FLOW), "Topics recorded as a flow-controlled consumer "
             "(their publishers wait for the recorder; the run can end on their FlowEnd)"))
+        # a producer the graph has not shown yet counts as no producer: the stream would end
+        # with the others' FlowEnd, before its own (a late node's, say)
+        self.expect_producers = {n for n in self.param(
+            "expect_producers", [""], "Fully qualified names of flow-controlled producers "
+            "whose end of stream must have come before the inputs count as ended",
+            element_type=str) if n}
         self.exit_when_inputs_end = self.param(
             "exit_when_inputs_end", False, "Finish the bag and exit once every listed "
             "flow-controlled topic has ended (FlowEnd received, every message recorded)")

@@ -160,6 +160,7 @@ class InputLedger:
         self._tickets: collections.deque[tuple[str, tuple[int, ...]]] = collections.deque()
         self.ends: dict[str, dict[str, int]] = collections.defaultdict(dict)
         self.producers_seen: dict[str, int] = collections.defaultdict(int)
+        self.producers_ended: set[str] = set()   # sent a FlowEnd on any topic
 
     def add_topic(self, topic: str) -> None:
         self.received[topic] += 0
@@ -184,6 +185,9 @@ class InputLedger:
     def end(self, topic: str, producer: str, published: int) -> None:
         self.ends[topic][producer] = int(published)
 
+    def producer_ended(self, producer: str) -> None:
+        self.producers_ended.add(producer)
+
     def saw_producers(self, topic: str, count: int) -> None:
         self.producers_seen[topic] = max(self.producers_seen[topic], int(count))
 
@@ -198,6 +202,11 @@ class InputLedger:
         expected = self.expected(topic)
         return expected is not None and self.received.get(topic, 0) >= expected
 
-    def all_ended(self, topics: Iterable[str] | None = None) -> bool:
+    def all_ended(self, topics: Iterable[str] | None = None,
+                  expect_producers: Iterable[str] = ()) -> bool:
+        """Every input (of ``topics``) has ended, and each of ``expect_producers`` has ended
+        some stream: a producer the graph has not shown yet counts as none, and the others'
+        ends alone would end a topic it publishes on too."""
         names = list(self.received if topics is None else topics)
-        return bool(names) and all(self.ended(t) for t in names)
+        return (bool(names) and set(expect_producers) <= self.producers_ended
+                and all(self.ended(t) for t in names))

@@ -176,6 +176,21 @@ def test_input_ledger_credits_an_input_only_once_its_outputs_are_out():
     assert ledger.ended("/in") and ledger.all_ended()
 
 
+def test_an_expected_producer_the_graph_has_not_shown_holds_the_end_of_input():
+    # replaying a solutions bag: replay and a late orbit node both publish /events; the
+    # recorder's graph showed replay only, took replay's FlowEnd for the topic's end and left
+    # before orbit's: orbit then waited for it until its consumer timeout
+    ledger = InputLedger()
+    ledger.add_topic("/events")
+    ledger.saw_producers("/events", 1)
+    ledger.receive("/events", [])
+    ledger.end("/events", "/replay", 1)
+    ledger.producer_ended("/replay")
+    assert ledger.all_ended() and not ledger.all_ended(expect_producers={"/replay", "/orbit"})
+    ledger.producer_ended("/orbit")   # its FlowEnd, on whichever topic
+    assert ledger.all_ended(expect_producers={"/replay", "/orbit"})
+
+
 def test_pacing_clock_and_rate_parsing():
     now = FakeClock()
     clock = PacingClock(2.0, now)
