@@ -12,6 +12,7 @@ at once.
 from __future__ import annotations
 
 import collections
+import os
 import signal
 import sys
 import threading
@@ -220,6 +221,24 @@ def _finish(nodes: list[HipcalNode], wait_s: float = ACK_TIMEOUT_S) -> None:
                 publisher.wait_for_all_acked(Duration(seconds=left))
 
 
+#: A process whose node has finished its work (outputs out, bag closed) ends within this long.
+TEARDOWN_TIMEOUT_S = 10.0
+
+
+def _exit_if_teardown_hangs(prog: str, exit_code: list[int]) -> None:
+    """Node teardown (DDS entities, the participant) once hung a finished timetag process for
+    good, deaf to SIGTERM: a process about to exit ends after TEARDOWN_TIMEOUT_S regardless,
+    with the status it had."""
+    def fire() -> None:
+        print(f"{prog}: DDS teardown still running after {TEARDOWN_TIMEOUT_S:.0f} s; exiting",
+              file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(exit_code[0])
+    timer = threading.Timer(TEARDOWN_TIMEOUT_S, fire)
+    timer.daemon = True
+    timer.start()
+
+
 def _help_requested(args: list[str]) -> bool:
     before_ros = args[1:args.index("--ros-args")] if "--ros-args" in args else args[1:]
     return any(a in ("-h", "--help") for a in before_ros)
@@ -270,6 +289,7 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     executor = None
     nodes: list[HipcalNode] = []
+    exit_code = [1]
     try:
         try:
             made = node_factory()
@@ -295,8 +315,11 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
             executor.spin_once(timeout_sec=0.1)
         # a second signal means now: no waiting for acknowledgements either
         _finish(nodes, 0.0 if len(signals) > 1 else ACK_TIMEOUT_S)
-        return max((n.exit_code for n in nodes), default=0)
+        exit_code[0] = max((n.exit_code for n in nodes), default=0)
+        return exit_code[0]
     finally:
+        if not restore_signals:
+            _exit_if_teardown_hangs(prog, exit_code)
         # our handlers stay until the end: a signal during shutdown must not kill us midway
         for node in nodes:
             if executor is not None:
