@@ -82,6 +82,23 @@ def finish(proc, timeout=60):
     return out, proc.returncode
 
 
+def outputs(*procs):
+    """What each process has written so far, for an assertion's message (each is killed,
+    with its session, so that its pipe reads to the end): '--- args\noutput' per process."""
+    parts = []
+    for proc in procs:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        try:
+            out, _ = proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            out = "(output unreadable)"
+        parts.append(f"--- {' '.join(map(str, proc.args[-6:]))}\n{out}")
+    return "\n".join(parts)
+
+
 def tag_bag(path, n, spacing_s=1.0):
     """A bag of ``n`` one-format TimeTagBlocks ``spacing_s`` apart (format counter = index)."""
     with BagWriter(path) as writer:

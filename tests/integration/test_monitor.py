@@ -14,7 +14,16 @@ from hipcal_msgs.msg import ReplayStatus
 from rosbags.highlevel import AnyReader
 from std_srvs.srv import Trigger
 
-from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, popen, start_node, wait_until
+from helpers.rosproc import (
+    SAMPLE,
+    Spinner,
+    finish,
+    hipcal,
+    outputs,
+    popen,
+    start_node,
+    wait_until,
+)
 from hipcal_ros.bag.schema import msgdef
 from hipcal_ros.nodes import qos
 from hipcal_ros.topics import RAW_TOPICS, SOLUTION_TOPICS
@@ -176,7 +185,8 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
                            "-p", "diagnostics_period_s:=0.1")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
                             "expect_consumers:=[/orbit]")
-        assert wait_until(lambda: any(s.level == s.WARN for s in status), 120), status[-1:]
+        assert wait_until(lambda: any(s.level == s.WARN for s in status), 120), (
+            status[-1:], outputs(orbit, replay))
         warn = next(s for s in status if s.level == s.WARN)
         assert re.fullmatch(r"orbital period 3\.8\d\de\+04 s above 3e\+04 s "
                             r"\(diag_max_period_s\)", warn.message), warn.message
