@@ -515,24 +515,21 @@ class ClockStage(Stage):
         beyond that stretch (``max_overlap_s`` at most; that much while none has come)."""
         cfg = self.config
         reach = max(cfg.overlap_s, cfg.max_overlap_s)
-        base = edge_utc_s + direction * cfg.overlap_s
         usable = (self.flags & FLAG_REJECTED_OUTLIER) == 0
         calibrated = usable & ((self.flags & FLAG_DELAY_UNCALIBRATED) == 0)
-        if direction > 0:
-            inside = np.flatnonzero(usable & (self.utc >= edge_utc_s) & (self.utc < base))
-            if not inside.size or calibrated[inside[-1]]:
-                return cfg.overlap_s
-            beyond = np.flatnonzero(calibrated & (self.utc >= base))
-            if not beyond.size:
-                return reach
-            return float(min(reach, self.utc[beyond[0]] + cfg.overlap_s - edge_utc_s))
-        inside = np.flatnonzero(usable & (self.utc < edge_utc_s) & (self.utc >= base))
-        if not inside.size or calibrated[inside[0]]:
+        # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond
+        base = edge_utc_s + direction * cfg.overlap_s
+        lo, hi = (edge_utc_s, base) if direction > 0 else (base, edge_utc_s)
+        near = (self.utc >= lo) & (self.utc < hi)
+        far = self.utc >= hi if direction > 0 else self.utc < lo
+        outward = slice(None) if direction > 0 else slice(None, None, -1)   # utc is sorted
+        inside = np.flatnonzero(usable & near)[outward]
+        if not inside.size or calibrated[inside[-1]]:
             return cfg.overlap_s
-        beyond = np.flatnonzero(calibrated & (self.utc < base))
+        beyond = np.flatnonzero(calibrated & far)[outward]
         if not beyond.size:
             return reach
-        return float(min(reach, edge_utc_s - (self.utc[beyond[-1]] - cfg.overlap_s)))
+        return float(min(reach, abs(self.utc[beyond[0]] - edge_utc_s) + cfg.overlap_s))
 
     # -- orbits -------------------------------------------------------------------------------
     def _windows(self) -> list[_Orbit]:
@@ -700,11 +697,10 @@ class ClockStage(Stage):
             self._count(counts)
             self.breaks_found += sum(1 for b in breaks if span_lo <= b < span_hi)
         coefficients = fit.coefficients + y0
-        spline = BSpline(fit.knots, coefficients, DEGREE, extrapolate=False)
         brk = np.array([b for b in breaks if span_lo <= b < span_hi])
-        left = BSpline(fit.knots, coefficients, DEGREE)(np.nextafter(brk, -np.inf)) \
-            if brk.size else np.zeros(0)
-        size = spline(brk) - left if brk.size else np.zeros(0)
+        # each break's size and its error from one row (value just after less just before)
+        jumps = jump_rows(fit.knots, DEGREE, brk)
+        size = jumps @ coefficients
         grid = np.linspace(span_lo, span_hi, max(2, int((span_hi - span_lo) / 60.0)))
         if brk.size:
             grid = grid[np.min(np.abs(grid[:, None] - brk[None, :]), axis=1) > 1.0]
@@ -715,7 +711,6 @@ class ClockStage(Stage):
         # a band of it would claim a level the uncalibrated stretches do not give
         covariance = scipy.linalg.inv(fit.information)
         covariance_diag = np.diag(covariance)
-        jumps = jump_rows(fit.knots, DEGREE, brk)
         size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
         g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)
         mean_rate_sigma = float(np.sqrt(max(g @ covariance @ g, 0.0)))
