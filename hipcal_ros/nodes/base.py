@@ -43,6 +43,8 @@ from .flow import FlowMixin  # noqa: E402
 
 #: How long finishing nodes wait, in all, for reliable subscribers to acknowledge, s.
 ACK_TIMEOUT_S = 3.0
+#: ... and for their last /diagnostics status, s (short: a stop must stay quick).
+DIAGNOSTICS_ACK_TIMEOUT_S = 0.5
 #: After a stop request, nodes have this long to publish what they have and end, s.
 STOP_GRACE_S = 5.0
 
@@ -216,9 +218,16 @@ def _finish(nodes: list[HipcalNode], wait_s: float = ACK_TIMEOUT_S) -> None:
         for publisher in node.publishers_to_flush():
             left = deadline - time.monotonic()
             if left <= 0:
-                return
+                break
             if publisher.get_subscription_count():
                 publisher.wait_for_all_acked(Duration(seconds=left))
+    # the last status (final counters, what broke a threshold) must not die with the
+    # participant: a live subscriber acks it within milliseconds, a dead one costs a bound
+    deadline = time.monotonic() + DIAGNOSTICS_ACK_TIMEOUT_S
+    for node in nodes:
+        left = deadline - time.monotonic()
+        if left > 0 and node._diag_pub.get_subscription_count():
+            node._diag_pub.wait_for_all_acked(Duration(seconds=left))
 
 
 #: A process whose node has finished its work (outputs out, bag closed) ends within this long.

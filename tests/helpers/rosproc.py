@@ -83,7 +83,7 @@ def finish(proc, timeout=60):
 
 
 def outputs(*procs):
-    """What each process has written so far, for an assertion's message (each is killed,
+    """What each process has written so far, for an assertion's message and printed (each is killed,
     with its session, so that its pipe reads to the end): '--- args\noutput' per process."""
     parts = []
     for proc in procs:
@@ -96,7 +96,9 @@ def outputs(*procs):
         except subprocess.TimeoutExpired:
             out = "(output unreadable)"
         parts.append(f"--- {' '.join(map(str, proc.args[-6:]))}\n{out}")
-    return "\n".join(parts)
+    text = "\n".join(parts)
+    print(text)   # in full under "Captured stdout" (an assertion's message is cut short)
+    return text
 
 
 def tag_bag(path, n, spacing_s=1.0):

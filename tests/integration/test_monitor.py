@@ -184,15 +184,23 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
         orbit = start_node("orbit", "-p", "diag_max_period_s:=30000.0",
                            "-p", "diagnostics_period_s:=0.1")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
-                            "expect_consumers:=[/orbit]")
+                            "expect_consumers:=[/orbit]", "-p", "start_paused:=true")
+        # the orbit node lives only as long as its input: play once its /diagnostics reach us
+        # (a status published before our subscription matched is lost, so is a short life)
+        assert wait_until(lambda: bool(status), 60), outputs(orbit, replay)
+        assert spinner.call(Trigger, "/replay/resume").success
         assert wait_until(lambda: any(s.level == s.WARN for s in status), 120), (
             status[-1:], outputs(orbit, replay))
         warn = next(s for s in status if s.level == s.WARN)
         assert re.fullmatch(r"orbital period 3\.8\d\de\+04 s above 3e\+04 s "
                             r"\(diag_max_period_s\)", warn.message), warn.message
         values = {kv.key: kv.value for kv in warn.values}
-        assert float(values["period_s"]) > 30000.0
-        assert float(values["data.input_utc_s"]) >= float(values["data.solution_utc_s"])
+        period_s = float(values["period_s"])
+        assert period_s > 30000.0
+        # the data times of the status: the solution's event lies in the orbit being fed (it
+        # may be later than the last input block's stamp, the block's first sample)
+        assert abs(float(values["data.input_utc_s"]) - float(values["data.solution_utc_s"])) \
+            < period_s, values
         assert wait_until(lambda: "finished" in states, 120)
         log, code = finish(orbit, 60)
         assert code == 0, log
