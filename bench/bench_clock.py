@@ -71,6 +71,11 @@ def main(days: float, seed: int) -> None:
           f"{fig['delay_residual_rms_s'] * 1e6:.0f} us rms")
     print(f"  fit vs truth + that delay error: rms {fig['fit_rms_s'] * 1e6:.1f} us, within "
           f"3 sigma {fig['fit_within_3_sigma'] * 100:.1f} %")
+    if "offset_calibrated_rms_s" in fig:
+        print(f"  formats of calibrated delay (hand-over errors as zero-point priors): rms "
+              f"{fig['offset_calibrated_rms_s'] * 1e6:.0f} us, chi2 per format "
+              f"{fig['offset_calibrated_chi2']:.2f}, within 3 sigma "
+              f"{fig['offset_calibrated_within_3_sigma'] * 100:.1f} %")
     if "offset_uncalibrated_rms_s" in fig:
         print(f"  formats of uncalibrated delay (level bridged from calibrated passes): rms "
               f"{fig['offset_uncalibrated_rms_s'] * 1e6:.0f} us, chi2 per format "

@@ -97,6 +97,12 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         fig["offset_rms_s"] = float(np.sqrt(np.mean(err[ok] ** 2)))
         fig["offset_within_3_sigma"] = float(np.mean(np.abs(err[ok]) <= 3 * sigma[ok]))
         fig["sigma_median_s"] = float(np.median(sigma[ok]))
+    sel = ok & calibrated
+    if sel.any():   # the bare truth where the delay is calibrated (to within its error)
+        fig["offset_calibrated_rms_s"] = float(np.sqrt(np.mean(err[sel] ** 2)))
+        fig["offset_calibrated_chi2"] = float(np.mean((err[sel] / sigma[sel]) ** 2))
+        fig["offset_calibrated_within_3_sigma"] = float(np.mean(np.abs(err[sel])
+                                                                <= 3 * sigma[sel]))
     sel = ok & ~calibrated
     if sel.any():   # where the level comes from bridging to calibrated passes
         fig["offset_uncalibrated_rms_s"] = float(np.sqrt(np.mean(err[sel] ** 2)))

@@ -158,7 +158,8 @@ class TimeCorrectionBlock(Block):
 
     ARRAYS: ClassVar[tuple[str, ...]] = ("format_counter", "obt_ticks", "utc_emit_s", "tt_s",
                                          "light_time_s", "delay_correction_s",
-                                         "lockin_seconds", "station", "flags")
+                                         "lockin_seconds", "station", "flags",
+                                         "delay_sigma_s")
     format_counter: np.ndarray
     obt_ticks: np.ndarray
     utc_emit_s: np.ndarray
@@ -168,7 +169,14 @@ class TimeCorrectionBlock(Block):
     lockin_seconds: np.ndarray
     station: np.ndarray
     flags: np.ndarray
+    #: formal error of delay_correction_s, s (0: a reference station, or not given)
+    delay_sigma_s: np.ndarray = dataclasses.field(default_factory=lambda: np.empty(0))
     revision: int = 0                # 0 first publication; n > 0 the n-th revision of these formats
+
+    def __post_init__(self) -> None:
+        # a block from a bag that lacks the field: every correction taken as exact
+        if self.delay_sigma_s.size == 0 and self.format_counter.size:
+            object.__setattr__(self, "delay_sigma_s", np.zeros(self.format_counter.size))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -39,6 +39,9 @@ PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
     "TorqueCalibration": (("term", "value_rad_s2", "sigma_rad_s2"),),
 }
 
+#: Sequence fields of blocks that may be empty (not given: the block class fills them in).
+OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_sigma_s",)}
+
 
 class BlockError(ValueError):
     """A message or a set of arrays that is not a valid instance of its type."""
@@ -93,8 +96,10 @@ def _layout(cls) -> tuple[dict[str, str | None], dict[str, str], tuple[tuple[str
 
 
 def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
+    optional = OPTIONAL_ARRAYS.get(type_name.rsplit("/", 1)[-1], ())
     for group in groups:
-        present = [f for f in group if f in lengths]
+        present = [f for f in group if f in lengths
+                   and not (f in optional and lengths[f] == 0)]
         if len({lengths[f] for f in present}) > 1:
             detail = ", ".join(f"{f}={lengths[f]}" for f in present)
             first = next(f for f in present if lengths[f] != lengths[present[0]])
@@ -198,7 +203,8 @@ def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
         else:
             raise BlockError(type_name, name, "no such field")
     if cls.__name__.endswith("Block"):
-        missing = [f for f in sequences if f not in lengths]
+        optional = OPTIONAL_ARRAYS.get(cls.__name__, ())
+        missing = [f for f in sequences if f not in lengths and f not in optional]
         if missing:
             raise BlockError(type_name, missing[0], "array not given")
     _check_lengths(type_name, lengths, groups)

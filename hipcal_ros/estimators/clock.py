@@ -209,13 +209,14 @@ class Fit:
 
 def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots: np.ndarray,
                curvature_sigma_per_s: float, spacing_s: float | None,
-               zero_id: np.ndarray | None = None, zero_sigma_s: float = 0.1) -> Fit:
+               zero_id: np.ndarray | None = None, zero_sigma_s: Any = 0.1) -> Fit:
     """One least-squares spline fit (:func:`spline_normal_equations`) on the tags ``used``.
 
-    Tags whose station delay the timetag node has not calibrated (``zero_id`` >= 0: one
-    stretch of one station each) get one zero point per stretch, as the seed's hand-over
-    solutions do ("two zero points were used in the solution, one for each station"), with a
-    prior ``zero_sigma_s``: they give the curve's shape, the calibrated tags its level.
+    Tags whose station delay is uncertain (``zero_id`` >= 0: one stretch of one station
+    each) get one zero point per stretch, as the seed's hand-over solutions do ("two zero
+    points were used in the solution, one for each station"), with a prior ``zero_sigma_s``
+    (one value, or one per stretch id): a stretch not calibrated gives the curve's shape, one
+    calibrated to within its delay error adds its level with that error.
 
     Returns the residuals at every tag (zero points removed), the generalised
     cross-validation score n RSS / (n - edf)^2 and the coefficients' marginal information
@@ -242,7 +243,9 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     # and a very weak prior (1 s) on each coefficient about the reference: a piece of the
     # curve without a single tag (between two breaks) stays defined, with an error to match
     prior_full[:p, :p] = prior + np.eye(p) / LEVEL_SIGMA_S ** 2
-    prior_full[p:, p:] = np.eye(m) / zero_sigma_s ** 2
+    zero_sigma = np.asarray(zero_sigma_s, float)
+    zero_sigma = np.full(m, float(zero_sigma)) if zero_sigma.ndim == 0 else zero_sigma[stretches]
+    prior_full[p:, p:] = np.diag(1.0 / zero_sigma ** 2)
     rhs = full_design.T @ y
     var = max(np.var(y - np.median(y)), 1e-14)
     n = x.size
@@ -340,6 +343,7 @@ class ClockStage(Stage):
         self.utc = np.empty(0)
         self.tt = np.empty(0)
         self.flags = np.empty(0, np.uint8)
+        self.delay_sigma = np.empty(0)
         self.station = np.empty(0, object)
         self.rev = np.empty(0, np.int64)
         self.watermark = -np.inf
@@ -441,6 +445,7 @@ class ClockStage(Stage):
             "utc": np.concatenate([self.utc, block.utc_emit_s]),
             "tt": np.concatenate([self.tt, block.tt_s]),
             "flags": np.concatenate([self.flags, block.flags.astype(np.uint8)]),
+            "delay_sigma": np.concatenate([self.delay_sigma, block.delay_sigma_s]),
             "station": np.concatenate([self.station, block.station.astype(object)]),
             "rev": np.concatenate([self.rev, np.full(fc.size, block.revision, np.int64)]),
         }
@@ -478,7 +483,7 @@ class ClockStage(Stage):
             self.eclipse_by_end = {t: e for t, e in self.eclipse_by_end.items() if t > first}
         keep = self.utc >= self._keep_from()
         if not keep.all():
-            for name in ("fc", "obt", "utc", "tt", "flags", "station", "rev"):
+            for name in ("fc", "obt", "utc", "tt", "flags", "delay_sigma", "station", "rev"):
                 setattr(self, name, getattr(self, name)[keep])
         horizon = self.watermark - self.config.revision_horizon_s
         for k in [k for k, o in self.orbits.items() if o.solution is not None
@@ -619,8 +624,9 @@ class ClockStage(Stage):
         y = y_full - y0
         utc = self.utc[sel]
         stations = self.station[sel]
-        zero_id = uncalibrated_stretches(self.fc[sel], stations,
-                                         (self.flags[sel] & FLAG_DELAY_UNCALIBRATED) != 0)
+        zero_id, zero_sigma = delay_zero_points(
+            self.fc[sel], stations, (self.flags[sel] & FLAG_DELAY_UNCALIBRATED) != 0,
+            self.delay_sigma[sel], cfg.uncalibrated_sigma_s)
         if len(set(stations[own].tolist())) < 2:
             quality |= ClockSolution.QUALITY_SINGLE_STATION
         # the span: OBT at the orbit's boundaries (from the formats' own UTC/OBT pairs)
@@ -643,7 +649,7 @@ class ClockStage(Stage):
         for _ in range(4 * cfg.max_breaks + 12):
             # breaks and outliers are found with the spline, whichever model is published
             fit = self._select_fit(x, y, used & ~guard & ~delay_excluded, lo, hi, breaks,
-                                   "spline", zero_id, spacing)
+                                   "spline", (zero_id, zero_sigma), spacing)
             selected = spacing == "select"
             spacing = fit.spacing_s
             r = fit.residuals
@@ -682,7 +688,7 @@ class ClockStage(Stage):
         c_hi = max(span_hi, x[standard][-1]) if standard.any() else hi
         cubic = self._select_fit(x[standard], y[standard], fitted[standard], c_lo, c_hi,
                                  [b for b in breaks if c_lo < b < c_hi], "cubic",
-                                 zero_id[standard])
+                                 (zero_id[standard], zero_sigma))
         rms = {"spline": _rms(fit.residuals[fitted & own]),
                "cubic": _rms(cubic.residuals[(fitted & own)[standard]])}
         if cfg.model == "cubic":
@@ -747,15 +753,17 @@ class ClockStage(Stage):
         holding it constant beyond the data's ends is good to the rate times the gap)."""
         return float(utc_s + np.interp(utc_s, utc, obt_s - utc))
 
-    def _select_fit(self, x, y, used, lo, hi, breaks, model: str, zero_id,
+    def _select_fit(self, x, y, used, lo, hi, breaks, model: str, zeros,
                     spacing: Any = "select") -> Fit:
         """The fit of ``model``; for a spline the knot spacing with the least generalised
-        cross-validation score among spacings a factor sqrt(2) apart (or ``spacing``)."""
+        cross-validation score among spacings a factor sqrt(2) apart (or ``spacing``).
+        ``zeros``: (zero point id per tag, prior per id), :func:`delay_zero_points`."""
         cfg = self.config
         b = np.asarray(breaks, float)
+        zero_id, zero_sigma = zeros
         if model == "cubic":
             return fit_spline(x, y, used, knot_vector(lo, hi, b, None),
-                              cfg.curvature_sigma_per_s, None, zero_id, cfg.uncalibrated_sigma_s)
+                              cfg.curvature_sigma_per_s, None, zero_id, zero_sigma)
         spacings: list[float | None] = [None]
         h = cfg.max_knot_spacing_s
         while h >= cfg.min_knot_spacing_s * 0.999:
@@ -769,7 +777,7 @@ class ClockStage(Stage):
             if knots.size - DEGREE - 1 > max(4, used.sum() // 4):
                 continue
             f = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, h, zero_id,
-                           cfg.uncalibrated_sigma_s)
+                           zero_sigma)
             if best is None or f.gcv < best.gcv:
                 best = f
         assert best is not None
@@ -873,22 +881,30 @@ class ClockStage(Stage):
 
 
 
-def uncalibrated_stretches(format_counter: np.ndarray, station: np.ndarray,
-                           uncalibrated: np.ndarray, max_gap_formats: int = 60) -> np.ndarray:
-    """Stretch number (0, 1, ...) of each tag whose station delay is not calibrated (runs of
-    one station without another station's formats or a gap of more than
-    ``max_gap_formats`` between), -1 for calibrated tags."""
+def delay_zero_points(format_counter: np.ndarray, station: np.ndarray,
+                      uncalibrated: np.ndarray, delay_sigma_s: np.ndarray,
+                      uncalibrated_sigma_s: float, max_gap_formats: int = 60
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The zero points of a fit (:func:`fit_spline`): one per stretch of tags whose station
+    delay is uncertain — not calibrated (flag bit 2; prior ``uncalibrated_sigma_s``), or
+    calibrated from a hand-over to within ``delay_sigma_s`` (that prior: the error the
+    corrected times carry, common to the stretch). A stretch is a run of one station with one
+    delay error, without another station's formats or a gap of more than
+    ``max_gap_formats``. Returns (stretch id per tag, -1 where the delay is exact; prior per
+    id, s)."""
     n = format_counter.size
+    sigma = np.where(uncalibrated, uncalibrated_sigma_s, np.asarray(delay_sigma_s, float))
+    uncertain = sigma > 0
     out = np.full(n, -1)
-    if not uncalibrated.any():
-        return out
+    if not uncertain.any():
+        return out, np.zeros(0)
     new = np.ones(n, bool)
-    new[1:] = ((station[1:] != station[:-1]) | (uncalibrated[1:] != uncalibrated[:-1])
+    new[1:] = ((station[1:] != station[:-1]) | (sigma[1:] != sigma[:-1])
                | (np.diff(format_counter) > max_gap_formats))
     run = np.cumsum(new) - 1
-    ids = np.unique(run[uncalibrated])
-    out[uncalibrated] = np.searchsorted(ids, run[uncalibrated])
-    return out
+    ids, first = np.unique(run[uncertain], return_index=True)
+    out[uncertain] = np.searchsorted(ids, run[uncertain])
+    return out, sigma[uncertain][first]
 
 
 def _rms(r: np.ndarray) -> float:

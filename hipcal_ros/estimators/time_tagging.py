@@ -264,6 +264,17 @@ def delay_steps(offset_s: np.ndarray, threshold_s: float, window: int = 6) -> np
     return out
 
 
+def delay_step_sigma(offset_s: np.ndarray, window: int = 6) -> float:
+    """Formal error of a step sized by :func:`delay_steps`: the tag noise (from the scatter of
+    the format-to-format jumps, robustly: a jump is the difference of two tags) times
+    sqrt(2 / window), the error of a difference of two means of ``window`` formats, s."""
+    jumps = np.diff(offset_s)
+    if jumps.size < 2:
+        return 0.0
+    noise = 1.4826 * float(np.median(np.abs(jumps - np.median(jumps)))) / np.sqrt(2.0)
+    return noise * float(np.sqrt(2.0 / window))
+
+
 def quiet_stretch(obt_s: np.ndarray, offset_s: np.ndarray, window: int, threshold_s: float,
                   keep_end: bool) -> np.ndarray:
     """The part of a hand-over stretch free of clock shifts (a heater anomaly shifts OBT by
@@ -408,6 +419,7 @@ class _Record:
     station: np.ndarray
     lockin: np.ndarray
     correction: np.ndarray
+    correction_sigma: np.ndarray  # formal error of the correction, s (0: a reference)
     calibrated: np.ndarray
     outlier: np.ndarray
     offset_raw_s: np.ndarray      # emission TT - OBT with reported delays only, s
@@ -460,6 +472,7 @@ class TimeTagStage(Stage):
         self.model_y: np.ndarray = np.empty(0)
         self.records: list[_Record] = []
         self.correction: dict[str, float] = {c: 0.0 for c in self.table}
+        self.correction_sigma: dict[str, float] = {c: 0.0 for c in self.table}
         self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
         self.pass_station: str | None = None
         self.pass_last: tuple[int, float] | None = None   # (format, OBT s) of the pass' last
@@ -640,6 +653,7 @@ class TimeTagStage(Stage):
         offset_raw = y0 - lockin                       # reported delays only, lock-ins removed
         # passes, in-pass delay steps and hand-overs, in format order (a few per block)
         correction = np.empty(fc.size)
+        correction_sigma = np.empty(fc.size)
         calibrated = np.empty(fc.size, bool)
         change = np.flatnonzero(stations[1:] != stations[:-1]) + 1
         for lo, hi in zip(np.concatenate([[0], change]), np.concatenate([change, [fc.size]])):
@@ -662,6 +676,12 @@ class TimeTagStage(Stage):
                                                           float(steps[k]), "in_pass"))
             correction[seg] = self.correction[code] + np.cumsum(steps)
             self.correction[code] = float(correction[hi - 1])
+            # each step found adds the error of its size to the correction's
+            step_sigma = (delay_step_sigma(np.concatenate([self.pass_tail, series[use]]),
+                                           cfg.clock_step_window) if steps.any() else 0.0)
+            correction_sigma[seg] = np.sqrt(self.correction_sigma[code] ** 2
+                                            + np.cumsum(steps != 0) * step_sigma ** 2)
+            self.correction_sigma[code] = float(correction_sigma[hi - 1])
             calibrated[seg] = self.calibrated[code]
             if use.any():
                 # the pass' last formats, on the current delay (for sizing the next jump)
@@ -679,7 +699,7 @@ class TimeTagStage(Stage):
                        obt_ticks=b.obt_ticks, gst_utc_s=b.gst_utc_s,
                        reported_delay_s=b.reported_delay_s, station=stations,
                        lockin=lockin.astype(np.int8), correction=correction,
-                       calibrated=calibrated, outlier=outlier, offset_raw_s=offset_raw)
+                       correction_sigma=correction_sigma, calibrated=calibrated, outlier=outlier, offset_raw_s=offset_raw)
 
     def _predict(self, obt_s: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The running model (a straight line through the corrected offsets of the last
@@ -833,39 +853,42 @@ class TimeTagStage(Stage):
         assert block is not None   # every record is published when it is made
         return float(block.utc_emit_s[-1])
 
-    def _applied(self, code: str, f: int) -> tuple[float, bool]:
+    def _applied(self, code: str, f: int) -> tuple[float, bool, float]:
+        """Station ``code``'s correction at format ``f``: (value, calibrated, formal error)."""
         for rec in reversed(self.records):
             sel = np.flatnonzero((rec.station == code) & (rec.format_counter <= f))
             if sel.size:
-                return float(rec.correction[sel[-1]]), bool(rec.calibrated[sel[-1]])
-        return self.correction[code], self.calibrated[code]
+                k = sel[-1]
+                return (float(rec.correction[k]), bool(rec.calibrated[k]),
+                        float(rec.correction_sigma[k]))
+        return self.correction[code], self.calibrated[code], self.correction_sigma[code]
 
     def _recalibrate(self, h, a, b, rel, sigma) -> list[Emitted]:
         """Station re-calibration ("Delay Time Checks": Goldstone "re-calibrated ... relative to
         the much more reliable Odenwald and Perth timings"): the non-reference station's
         correction is set from the hand-over; where that differs from what was applied, the
-        formats it concerns are corrected and their blocks published again."""
+        formats it concerns are corrected and their blocks published again. The correction's
+        formal error is the hand-over's and the other station's in quadrature."""
         tol = max(3.0 * sigma, 1e-6)
         if b not in self.references:
             # start of B's pass: B's correction = A's (at the switch) + relative delay
-            corr_a, cal_a = self._applied(a, h["last_from"])
-            corr_b, _ = self._applied(b, h["first_to"])
+            corr_a, cal_a, sigma_a = self._applied(a, h["last_from"])
+            corr_b, was_calibrated, _ = self._applied(b, h["first_to"])
             delta = corr_a + rel - corr_b
             f1 = h["to_end"] if h["to_end"] is not None else None
             if not cal_a:
                 return []   # A's own delay is not known: B keeps its own (published all the same)
-            was_calibrated = self._applied(b, h["first_to"])[1]
             if abs(delta) > tol or not was_calibrated:
                 if abs(delta) > self.config.delay_jump_threshold_s and was_calibrated:
                     self.delay_changes.append(DelayChange(b, h["first_to"],
                                                           self._utc_of_format(h["first_to"]),
                                                           float(delta), "pass_start"))
-                return self._revise(b, h["first_to"], f1, delta, True)
+                return self._revise(b, h["first_to"], f1, delta, True, float(np.hypot(sigma, sigma_a)))
             return []
         if a not in self.references:
             # end of A's pass: A's correction = B's - relative delay
-            corr_b, cal_b = self._applied(b, h["first_to"])
-            corr_a, _ = self._applied(a, h["last_from"])
+            corr_b, cal_b, sigma_b = self._applied(b, h["first_to"])
+            corr_a = self._applied(a, h["last_from"])[0]
             delta = corr_b - rel - corr_a
             if abs(delta) <= tol and h["from_calibrated_start"]:
                 return []
@@ -883,17 +906,21 @@ class TimeTagStage(Stage):
                 elif h["from_calibrated_start"]:
                     self.delay_changes.append(DelayChange(a, anchor, self._utc_of_format(anchor),
                                                           float(delta), "pass_end"))
-            return self._revise(a, anchor, h["last_from"], delta, cal_b)
+            return self._revise(a, anchor, h["last_from"], delta, cal_b,
+                                float(np.hypot(sigma, sigma_b)))
         return []
 
     def _revise(self, code: str, f0: int, f1: int | None, delta: float,
-                calibrated: bool) -> list[Emitted]:
+                calibrated: bool, sigma_s: float) -> list[Emitted]:
         """Add ``delta`` to the correction of station ``code`` in formats [f0, f1] (f1 None:
-        from f0 on, and the station's running correction), re-publishing the blocks touched."""
+        from f0 on, and the station's running correction), its formal error now ``sigma_s``,
+        re-publishing the blocks touched."""
         out: list[Emitted] = []
         if f1 is None or f1 >= self.station_last_format.get(code, -1):
             # the station's latest formats are revised: its running correction goes with them
             self.correction[code] += delta
+            if calibrated or not self.calibrated[code]:
+                self.correction_sigma[code] = sigma_s
             self.calibrated[code] = calibrated or self.calibrated[code]
         for rec in self.records:
             hi = np.inf if f1 is None else f1
@@ -901,6 +928,7 @@ class TimeTagStage(Stage):
             if not sel.any():
                 continue
             rec.correction = np.where(sel, rec.correction + delta, rec.correction)
+            rec.correction_sigma = np.where(sel, sigma_s, rec.correction_sigma)
             rec.calibrated = np.where(sel, calibrated, rec.calibrated)
             rec.revision += 1
             self.revisions += 1
@@ -925,7 +953,9 @@ class TimeTagStage(Stage):
         rec.block = TimeCorrectionBlock(
             stamp_utc_ns=rec.stamp_ns, format_counter=rec.format_counter,
             obt_ticks=rec.obt_ticks, utc_emit_s=utc, tt_s=emission_tt_s(utc), light_time_s=lt,
-            delay_correction_s=rec.correction.copy(), lockin_seconds=rec.lockin,
+            delay_correction_s=rec.correction.copy(),
+            delay_sigma_s=np.where(rec.calibrated, rec.correction_sigma, 0.0),
+            lockin_seconds=rec.lockin,
             station=rec.station, flags=flags, revision=rec.revision)
         return rec.block
 

@@ -9,6 +9,8 @@ float64[] utc_emit_s        # UTC at which the format left the satellite, POSIX 
 float64[] tt_s              # the same instant in TT, s since J2000.0
 float64[] light_time_s      # satellite-to-antenna light time removed, s
 float64[] delay_correction_s  # correction added on top of the reported receiver delay, s
+float64[] delay_sigma_s   # formal error of delay_correction_s, s: 0 for a reference station (and
+                          # where flag bit 2 says the delay is not calibrated); may be empty (unknown: 0)
 int8[] lockin_seconds       # whole-second tagging error found and removed, s (0 none)
 string[] station            # station code
 uint8[] flags               # bit 0 below horizon, bit 1 rejected outlier, bit 2 delay not calibrated

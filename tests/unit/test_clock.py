@@ -81,6 +81,17 @@ def test_uncalibrated_stretches_are_tied_from_both_sides_with_honest_errors(defa
     assert fig["offset_uncalibrated_chi2"] < 1.4, fig
 
 
+def test_formats_calibrated_at_a_hand_over_carry_its_error(stress):
+    # a stretch whose delay a hand-over calibrated gets a zero point with that calibration's
+    # error as its prior (TimeCorrectionBlock.delay_sigma_s): its level error is then in the
+    # formal error; taken as exact, the stress run's calibrated formats had chi2 4.6 per
+    # format and 90 % within 3 sigma against the truth
+    fig = figures(stress)
+    assert fig["offset_calibrated_chi2"] < 2.5, fig
+    assert fig["offset_calibrated_within_3_sigma"] >= 0.94, fig
+    assert fig["offset_calibrated_rms_s"] < 50e-6, fig
+
+
 def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
     fig = figures(stress)
     assert fig["breaks_true"] == 1

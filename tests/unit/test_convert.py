@@ -94,3 +94,21 @@ def test_solution_groups_checked_but_independent_arrays_free():
     with pytest.raises(BlockError, match=r"TorqueCalibration\.value_rad_s2"):
         to_msg("hipcal_msgs/msg/TorqueCalibration", term=["x:sin1", "y:cos1"],
                value_rad_s2=[1e-8], sigma_rad_s2=[1e-10, 1e-10])
+
+
+def test_an_optional_block_array_left_empty_is_filled_in_and_a_wrong_length_refused():
+    from hipcal_ros.convert import to_block
+    n = 3
+    arrays = dict(format_counter=np.arange(n, dtype=np.uint64), obt_ticks=np.arange(n, dtype=np.uint64),
+                  utc_emit_s=np.ones(n), tt_s=np.ones(n), light_time_s=np.full(n, 0.1),
+                  delay_correction_s=np.zeros(n), lockin_seconds=np.zeros(n, np.int8),
+                  station=["ODW"] * n, flags=np.zeros(n, np.uint8))
+    # a bag written before delay_sigma_s existed (or by a tool that lacks it): taken as exact
+    block = to_block(to_msg("hipcal_msgs/msg/TimeCorrectionBlock", **arrays))
+    assert block.delay_sigma_s.tolist() == [0.0] * n
+    assert len(block.select(block.flags == 0)) == n
+    given = to_block(to_msg("hipcal_msgs/msg/TimeCorrectionBlock", delay_sigma_s=[1e-5] * n,
+                            **arrays))
+    assert given.delay_sigma_s.tolist() == [1e-5] * n
+    with pytest.raises(BlockError, match=r"TimeCorrectionBlock\.delay_sigma_s: parallel"):
+        to_msg("hipcal_msgs/msg/TimeCorrectionBlock", delay_sigma_s=[1e-5], **arrays)

@@ -56,7 +56,7 @@ def latest_per_format(out):
                 latest[f] = {"utc": b.utc_emit_s[i], "corr": b.delay_correction_s[i],
                              "lockin": int(b.lockin_seconds[i]), "flags": int(b.flags[i]),
                              "lt": b.light_time_s[i], "tt": b.tt_s[i], "revision": b.revision,
-                             "station": str(b.station[i])}
+                             "station": str(b.station[i]), "sigma": b.delay_sigma_s[i]}
     return latest
 
 
@@ -149,6 +149,28 @@ def test_emission_utc_within_3x_tag_noise_where_the_delays_are_calibrated(stress
     # step 5 flags the formats tagged with the satellite just below the horizon, keeps them
     below = np.array([latest[f]["flags"] & 1 for f in fc], bool)
     assert 0 < below.sum() < 50
+
+
+def test_each_correction_carries_its_formal_error_and_the_truth_lies_within_it(stress):
+    # a station calibrated at a hand-over carries that hand-over's error (and its partner's,
+    # and each in-pass step's): the clock node weighs its level by it; a reference carries none
+    tt = stress["truth"].time_tagging
+    latest = latest_per_format(stress["out"])
+    fc = np.array(sorted(latest))
+    k = np.searchsorted(tt.format_counter, fc)
+    stations = np.array([latest[f]["station"] for f in fc])
+    sigma = np.array([latest[f]["sigma"] for f in fc])
+    calibrated = np.array([latest[f]["flags"] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
+    error = tt.delay_correction_s[k] - np.array([latest[f]["corr"] for f in fc])
+    reference = np.isin(stations, ["ODW", "PER"])
+    assert (sigma[reference] == 0).all() and (error[reference] == 0).all()
+    assert (sigma[~calibrated] == 0).all()          # flag bit 2 says it: not known at all
+    tied = calibrated & ~reference
+    assert tied.sum() > 500
+    cals = [b for t, b in stress["out"] if t == DELAYS_TOPIC]
+    assert sigma[tied].min() >= min(c.sigma_s for c in cals) > 0
+    assert np.mean(np.abs(error[tied]) <= 3 * sigma[tied]) >= 0.99
+    assert np.sqrt(np.mean(error[tied] ** 2)) <= 3 * np.sqrt(np.mean(sigma[tied] ** 2))
 
 
 def test_a_revised_correction_is_published_again_with_the_same_formats(stress):
