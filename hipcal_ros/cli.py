@@ -405,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import stacks
+    stacks.enable()
     args = build_parser().parse_args(argv)
     try:
         code = args.func(args)

@@ -48,7 +48,7 @@ import time
 
 import yaml
 
-from . import rosenv
+from . import rosenv, stacks
 from .nodes.registry import NODES
 
 #: Environment variable naming the pid of the process that started a node (ProcessGroup).
@@ -356,8 +356,9 @@ class ProcessGroup:
         codes = self.wait(list(self.procs), timeout)
         for label, code in codes.items():
             if code is None:
-                self.log(f"node {label} did not stop in {timeout:.0f} s; killing it")
-                self.procs[label].kill()
+                self.log(f"node {label} did not stop in {timeout:.0f} s; its threads' stacks "
+                         "follow, then it is killed")
+                stacks.dump_then_kill(self.procs[label].pid)
                 codes[label] = self.procs[label].wait()
         return codes
 

@@ -22,7 +22,7 @@ import threading
 import time
 from typing import Callable
 
-from . import rosenv
+from . import rosenv, stacks
 from .launch import NodeSpec, ProcessGroup
 from .nodes.registry import NODES
 from .playback.player import DAMAGED_INPUT_EXIT
@@ -312,8 +312,9 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
                 escalated = 1
             elif escalated == 1 and now - stopping_since > limit + 10.0:
                 for label in alive:
-                    log(f"node {label} did not stop; killing it")
-                    group.procs[label].kill()
+                    log(f"node {label} did not stop; its threads' stacks follow, then it is "
+                        "killed")
+                    stacks.dump_then_kill(group.procs[label].pid)
                 escalated = 2
         time.sleep(0.02)
 

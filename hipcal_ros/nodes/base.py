@@ -19,7 +19,7 @@ import threading
 import time
 from typing import Any, Callable, Sequence
 
-from .. import rosenv
+from .. import rosenv, stacks
 
 rosenv.localhost_discovery()  # before rclpy creates any context
 
@@ -284,6 +284,7 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
     run's SIGINT/SIGTERM handlers installed after it returns (a process about to exit)."""
     args = list(sys.argv if args is None else args)
     prog = prog or (args[0].rsplit("/", 1)[-1] if args else "hipcal-node")
+    stacks.enable()   # a supervisor about to kill us first asks where we are stuck
     rosenv.localhost_discovery()
     if isinstance(node_factory, type) and _help_requested(args):
         return print_help(node_factory, prog)

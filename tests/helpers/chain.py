@@ -1,6 +1,7 @@
 """Two chained test nodes built on the calibration node base: A re-publishes every time-tag
 block on /test/a; B, slow by a parameter and with a shallow input queue, re-publishes what
 it gets on /test/b. Without credits on every edge B would lose messages."""
+import signal
 import time
 
 from hipcal_msgs.msg import TimeTagBlock
@@ -53,3 +54,14 @@ class ChainLinger(ChainA):
     would): the run must still end."""
     default_name = "chain_linger"
     exit_when_inputs_end = False
+
+
+class ChainDeaf(ChainA):
+    """A's work, then, its streams ended and taken, stuck on the way out and deaf to
+    SIGINT/SIGTERM (as a timetag process once stayed, in DDS teardown): only a kill ends it."""
+    default_name = "chain_deaf"
+
+    def finish(self):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        while True:
+            time.sleep(3600)   # stuck here: the stack dump before the kill must say so

@@ -11,6 +11,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from hipcal_ros import stacks
 from hipcal_ros.bag import BagWriter, cdr
 from hipcal_ros.topics import RAW_QOS
 
@@ -69,11 +70,9 @@ def finish(proc, timeout=60):
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         # the whole session: a child left behind keeps the pipe open, and reading it to the
-        # end would then hang the run (seen: a reprocess overstayed and its nodes lived on)
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            proc.kill()
+        # end would then hang the run (seen: a reprocess overstayed and its nodes lived on);
+        # each process first writes where it is stuck (hipcal_ros.stacks)
+        stacks.dump_then_kill(proc.pid, group=True)
         try:
             out, _ = proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:

@@ -74,3 +74,24 @@ def test_reprocess_checks_its_inputs_before_starting_anything(tmp_path):
         assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     for name in ("o1", "o2", "o3", "o4"):
         assert not (tmp_path / name).exists()   # nothing left behind
+
+
+def test_sigusr1_makes_a_node_write_its_threads_stacks_and_it_goes_on():
+    # what a supervisor sends before it kills a node that does not stop (hipcal_ros.stacks):
+    # the log then says where the node was stuck, even inside C code
+    import signal
+
+    from helpers.rosproc import Spinner, finish, start_node, wait_until
+    spinner = Spinner("stacks_test")
+    try:
+        orbit = start_node("orbit")
+        assert wait_until(lambda: "orbit" in spinner.node.get_node_names(), 60)
+        orbit.send_signal(signal.SIGUSR1)
+        assert not wait_until(lambda: orbit.poll() is not None, 1.0), "SIGUSR1 ended the node"
+        orbit.send_signal(signal.SIGINT)
+        log, code = finish(orbit, 30)
+        assert code == 0, log
+        assert "thread 0x" in log.lower() and "(most recent call first)" in log, log
+        assert "hipcal_ros/nodes/base.py" in log, log    # where its main thread was
+    finally:
+        spinner.close()
