@@ -5,6 +5,7 @@ process that does not stop sends it first, so that the log says where the proces
 from __future__ import annotations
 
 import faulthandler
+import io
 import os
 import signal
 import sys
@@ -16,8 +17,12 @@ DUMP_WAIT_S = 1.0
 
 
 def enable() -> None:
-    """Answer DUMP_SIGNAL with a dump of every thread's stack (once per process)."""
-    faulthandler.register(DUMP_SIGNAL, file=sys.stderr, all_threads=True, chain=False)
+    """Answer DUMP_SIGNAL with a dump of every thread's stack, to stderr. Not where stderr is
+    no file (a caller that captured it, e.g. a test calling ``cli.main`` in-process)."""
+    try:
+        faulthandler.register(DUMP_SIGNAL, file=sys.stderr, all_threads=True, chain=False)
+    except (AttributeError, ValueError, io.UnsupportedOperation):
+        pass
 
 
 def dump_then_kill(pid: int, group: bool = False) -> None:
