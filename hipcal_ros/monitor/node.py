@@ -109,7 +109,8 @@ class MonitorNode(Node):
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         values = [KeyValue(key=f"matched_publishers.{topic}",
                            value=str(sub.get_publisher_count()))   # type: ignore[attr-defined]
-                  for topic, sub in sorted({**self.solution_subs, **self.raw_subs}.items())]
+                  for topic, sub in sorted({**self.solution_subs, **self.raw_subs,
+                                            **self.replay_subs}.items())]
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
                                   message="ok", hardware_id="hipcal_monitor", values=values)
         msg = DiagnosticArray(status=[status])

@@ -143,12 +143,14 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
                             "expect_consumers:=[/orbit]", "-p", "start_paused:=true")
 
-        # the orbit node lives only as long as its input: play once the monitor has matched
-        # its publisher (a short-lived node discovered late on a loaded machine is missed)
-        def monitor_matched_orbit():
-            return bool(monitor_diag) and {kv.key: kv.value for kv in monitor_diag[-1].values}.get(
-                "matched_publishers./hipcal/orbit/events") == "1"
-        assert wait_until(monitor_matched_orbit, 60), monitor_diag[-1:]
+        # the orbit node and replay live only as long as the input: play once the monitor has
+        # matched both publishers (a short-lived node discovered late is missed: on an idle
+        # machine replay had played and left before the monitor's graph showed its status)
+        def monitor_matched_orbit_and_replay():
+            matched = {kv.key: kv.value for kv in monitor_diag[-1].values} if monitor_diag else {}
+            return (matched.get("matched_publishers./hipcal/orbit/events") == "1"
+                    and matched.get("matched_publishers./replay/status") == "1")
+        assert wait_until(monitor_matched_orbit_and_replay, 60), monitor_diag[-1:]
         assert spinner.call(Trigger, "/replay/resume").success
         assert wait_until(lambda: "finished" in states, 120), states
         log, code = finish(orbit, 60)
