@@ -32,11 +32,20 @@ def test_recorder_records_a_best_effort_publisher_with_its_offered_qos(tmp_path)
         matched = wait_until(lambda: (pub.publish(String(data="ping")) or
                                       pub.get_subscription_count() > 0), timeout=30, step=0.1)
         assert matched, "the recorder never connected to a best-effort publisher"
-        for k in range(20):
+        recorded = []
+        spinner.node.create_subscription(
+            DiagnosticArray, "/diagnostics", lambda m: recorded.extend(
+                int(kv.value) for st in m.status if st.name == "/recorder" for kv in st.values
+                if kv.key == f"count.recorded{TOPIC}"), 10)
+        # best effort: publish until the recorder's own count says some arrived (its reader
+        # side of the match can lag the writer side, and what goes out before it is lost)
+        k = 0
+        while not (recorded and recorded[-1] > 0) and k < 3000:
             pub.publish(String(data=f"m{k}"))
             diag.publish(DiagnosticArray())
+            k += 1
             time.sleep(0.02)
-        time.sleep(1.0)
+        assert recorded and recorded[-1] > 0, "the recorder recorded none of the messages"
         recorder.send_signal(signal.SIGINT)
         log, code = finish(recorder)
         assert code in (0, 130), log

@@ -252,12 +252,12 @@ def test_an_older_schema_bag_replays_onto_the_current_types(tmp_path):
             writer.write(conn, int((BASE_S + k) * 1e9), store.serialize_cdr(msg, conn.msgtype))
     out = tmp_path / "copy"
     recorder = start_node("recorder", "-p", f"output:={out}", "-p", "topics:=[/hipcal/orbit/events]")
-    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "delay:=2.0")
+    # replay waits for the recorder's match and ends once it has credited every message
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "expect_consumers:=[/recorder]")
     log, code = finish(replay, 60)
     assert code == 0, log
     assert log.count("differs from the installed one") == 1
     assert "fields filled with defaults: altitude_m, eclipse_duration_s" in log
-    time.sleep(1.0)
     recorder.send_signal(signal.SIGINT)
     finish(recorder)
     from hipcal_msgs.msg import OrbitEvent
@@ -349,12 +349,15 @@ def test_replay_from_the_simulator_on_the_fly_with_clock(tmp_path, spinner):
     assert np.all(np.diff(data_times) >= 0) and np.ptp(data_times) > 1000  # advancing at 2000x
 
 
-def test_a_consumer_that_dies_does_not_hold_replay_forever(tmp_path):
+def test_a_consumer_that_dies_does_not_hold_replay_forever(tmp_path, spinner):
     bag = tag_bag(tmp_path / "many", 1500, spacing_s=0.1)
+    status = replay_status(spinner)
     slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.01")
     replay = start_node("replay", "-p", f"bag:={bag}", "-p", "expect_consumers:=[/passthrough]",
                         "-p", "window:=100")
-    time.sleep(4.0)
+    # mid-run (its credits hold replay: 1500 messages take the consumer 15 s), not before it
+    # announced itself (a kill then would leave replay waiting for its consumer_timeout)
+    assert wait_until(lambda: status and status[-1].messages_published >= 200, 60), status[-1:]
     slow.kill()  # dies without its final credit
     log, code = finish(replay, 60)
     assert code == 0, log
