@@ -693,6 +693,9 @@ class ClockStage(Stage):
                "cubic": _rms(cubic.residuals[(fitted & own)[standard]])}
         if cfg.model == "cubic":
             fit = cubic
+            bias = np.zeros(fit.coefficients.size)
+        else:
+            bias = self._smoothing_bias(fit, x, y, fitted, lo, hi, breaks, (zero_id, zero_sigma))
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
         if n_used < cfg.min_tags:
@@ -715,7 +718,9 @@ class ClockStage(Stage):
         rates = rates[np.isfinite(rates)]
         # the exact covariance: with the zero points eliminated the information is dense, and
         # a band of it would claim a level the uncalibrated stretches do not give
-        covariance = scipy.linalg.inv(fit.information)
+        # (and the smoothing bias as one systematic term: the cross-validation's spacing
+        # leaves a bias that the noise alone does not hold)
+        covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias)
         covariance_diag = np.diag(covariance)
         size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
         g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)
@@ -782,6 +787,28 @@ class ClockStage(Stage):
                 best = f
         assert best is not None
         return best
+
+    def _smoothing_bias(self, fit: Fit, x, y, used, lo, hi, breaks, zeros) -> np.ndarray:
+        """The smoothing bias of ``fit`` as coefficients in its own basis: the spline one
+        factor sqrt(2) finer (less smoothed, less biased) less this one at the tags used,
+        projected by least squares. Over 20 seeds the errors without it were 1.4-1.8x too
+        small against the truth. Zero when no finer spacing is allowed."""
+        cfg = self.config
+        none = np.zeros(fit.coefficients.size)
+        finer = cfg.max_knot_spacing_s if fit.spacing_s is None else fit.spacing_s / np.sqrt(2)
+        knots = knot_vector(lo, hi, np.asarray(breaks, float), finer)
+        if finer < cfg.min_knot_spacing_s * 0.999 or \
+                knots.size - DEGREE - 1 > max(4, used.sum() // 4):
+            return none
+        zero_id, zero_sigma = zeros
+        fine = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, finer, zero_id,
+                          zero_sigma)
+        at = x[used]
+        basis = BSpline.design_matrix(at, fit.knots, DEGREE)
+        diff = (BSpline.design_matrix(at, fine.knots, DEGREE) @ fine.coefficients
+                - basis @ fit.coefficients)
+        d, *_ = np.linalg.lstsq(basis.toarray(), diff, rcond=None)
+        return d
 
     def _find_step(self, x, utc, r, used, heaters, stations):
         """The most significant step in the residuals of the tags ``used``, if any beats the

@@ -92,6 +92,17 @@ def test_formats_calibrated_at_a_hand_over_carry_its_error(stress):
     assert fig["offset_calibrated_rms_s"] < 50e-6, fig
 
 
+def test_the_smoothing_bias_is_in_the_formal_errors(stress):
+    # the knot spacing cross-validation picks leaves a bias the noise does not hold: the
+    # spline one factor sqrt(2) finer, less the published one, enters the covariance as one
+    # systematic term (over 20 seeds of 2 days the errors were 1.4-1.8x too small without
+    # it); on the stress run 98.0 % of all formats were within 3 sigma of the truth without
+    fig = figures(stress)
+    assert fig["offset_within_3_sigma"] >= 0.99, fig
+    # grown by the bias, not blown up: the typical error stays at the size of the real ones
+    assert fig["sigma_median_s"] < 1.5 * fig["offset_rms_s"], fig
+
+
 def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
     fig = figures(stress)
     assert fig["breaks_true"] == 1
