@@ -699,7 +699,8 @@ class TimeTagStage(Stage):
                        obt_ticks=b.obt_ticks, gst_utc_s=b.gst_utc_s,
                        reported_delay_s=b.reported_delay_s, station=stations,
                        lockin=lockin.astype(np.int8), correction=correction,
-                       correction_sigma=correction_sigma, calibrated=calibrated, outlier=outlier, offset_raw_s=offset_raw)
+                       correction_sigma=correction_sigma, calibrated=calibrated,
+                       outlier=outlier, offset_raw_s=offset_raw)
 
     def _predict(self, obt_s: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The running model (a straight line through the corrected offsets of the last
@@ -883,7 +884,8 @@ class TimeTagStage(Stage):
                     self.delay_changes.append(DelayChange(b, h["first_to"],
                                                           self._utc_of_format(h["first_to"]),
                                                           float(delta), "pass_start"))
-                return self._revise(b, h["first_to"], f1, delta, True, float(np.hypot(sigma, sigma_a)))
+                return self._revise(b, h["first_to"], f1, delta, True,
+                                    float(np.hypot(sigma, sigma_a)))
             return []
         if a not in self.references:
             # end of A's pass: A's correction = B's - relative delay
