@@ -234,6 +234,13 @@ class OrbitSegmenter(Generic[T]):
 
 # -- stages: what a calibration node computes, without ROS --------------------------------
 
+def robust_sigma(values: np.ndarray) -> float:
+    """The standard deviation of Gaussian ``values`` from their median absolute deviation
+    (1.4826 MAD), which outliers and steps barely move."""
+    v = np.asarray(values, float)
+    return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
 def option(default: Any, description: str, *, min_value: float | None = None,
            max_value: float | None = None, choices: Sequence[str] | None = None) -> Any:
     """A field of a stage's config dataclass: its default, meaning and range. The node

@@ -47,7 +47,7 @@ from scipy.interpolate import BSpline
 from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
 from ..clock_model import jump_rows, mean_rate_row, rate_from_slope, slope
 from ..mission.constants import OBT_TICK_HZ
-from .base import Emitted, Limit, Stage, option
+from .base import Emitted, Limit, Stage, option, robust_sigma
 
 CORRECTED_TOPIC = "/hipcal/time/corrected"
 ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
@@ -143,6 +143,11 @@ def knot_vector(lo_s: float, hi_s: float, breaks_s: np.ndarray, spacing_s: float
             knots.append(np.linspace(a, b, n + 2)[1:-1])
         knots.append(np.full(degree + 1, b))
     return np.concatenate(knots)
+
+
+def too_many_knots(knots: np.ndarray, used: np.ndarray) -> bool:
+    """More spline coefficients than the tags used can fix (a quarter of them, 4 at least)."""
+    return knots.size - DEGREE - 1 > max(4, int(used.sum()) // 4)
 
 
 def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.ndarray,
@@ -285,7 +290,7 @@ def step_statistic(residuals_s: np.ndarray, window: int) -> tuple[np.ndarray, np
     med = np.median(sliding_window_view(residuals_s, window), axis=1)   # med[k]: k..k+w-1
     i = np.arange(window, n - window + 1)
     step[i] = med[i] - med[i - window]
-    sigma = 1.4826 * np.median(np.abs(residuals_s - np.median(residuals_s)))
+    sigma = robust_sigma(residuals_s)
     z[i] = step[i] / max(sigma * 1.2533 * np.sqrt(2.0 / window), 1e-15)
     return step, z
 
@@ -779,7 +784,7 @@ class ClockStage(Stage):
         best = None
         for h in spacings:
             knots = knot_vector(lo, hi, b, h)
-            if knots.size - DEGREE - 1 > max(4, used.sum() // 4):
+            if too_many_knots(knots, used):
                 continue
             f = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, h, zero_id,
                            zero_sigma)
@@ -797,8 +802,7 @@ class ClockStage(Stage):
         none = np.zeros(fit.coefficients.size)
         finer = cfg.max_knot_spacing_s if fit.spacing_s is None else fit.spacing_s / np.sqrt(2)
         knots = knot_vector(lo, hi, np.asarray(breaks, float), finer)
-        if finer < cfg.min_knot_spacing_s * 0.999 or \
-                knots.size - DEGREE - 1 > max(4, used.sum() // 4):
+        if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, used):
             return none
         zero_id, zero_sigma = zeros
         fine = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, finer, zero_id,

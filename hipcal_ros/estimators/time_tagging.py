@@ -40,7 +40,7 @@ from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_
 from ..mission.light_time import hermite_state
 from ..mission.stations import STATIONS
 from ..mission.timescales import tt_s_from_utc_s, utc_s_from_iso
-from .base import Emitted, Limit, Stage, option
+from .base import Emitted, Limit, Stage, option, robust_sigma
 
 TIME_TAGS_TOPIC = "/hipparcos/tm/time_tags"
 EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
@@ -271,7 +271,7 @@ def delay_step_sigma(offset_s: np.ndarray, window: int = 6) -> float:
     jumps = np.diff(offset_s)
     if jumps.size < 2:
         return 0.0
-    noise = 1.4826 * float(np.median(np.abs(jumps - np.median(jumps)))) / np.sqrt(2.0)
+    noise = robust_sigma(jumps) / np.sqrt(2.0)
     return noise * float(np.sqrt(2.0 / window))
 
 

@@ -306,11 +306,16 @@ class FlowMixin:
         Override to flush; call ``super().on_inputs_ended()`` last."""
         self.end_outputs("stopped" if self._stop_requested else "complete")
 
+    def log_held_outputs(self, credits: Credits | None) -> None:
+        """On a stop request, say which consumers still hold outputs back (why a node that
+        should have ended by itself had not)."""
+        held = credits.holding() if credits is not None else ""
+        if held:
+            self.get_logger().info(f"stop requested; consumers still holding outputs: {held}")
+
     def request_stop(self) -> None:
         """A signal or a stop request: publish what has been processed and end the outputs."""
-        held = self._out_credits.holding() if self._out_credits is not None else ""
-        if held:   # says why a node that should have ended by itself had not
-            self.get_logger().info(f"stop requested; consumers still holding outputs: {held}")
+        self.log_held_outputs(self._out_credits)
         self._stop_requested = True
         if not self._ending:
             self.on_inputs_ended()

@@ -225,9 +225,7 @@ class ReplayNode(HipcalNode):
         return quiet + super().quiet_publishers()
 
     def request_stop(self) -> None:
-        held = self.player.credits.holding()
-        if held:
-            self.get_logger().info(f"stop requested; consumers still holding: {held}")
+        self.log_held_outputs(self.player.credits)
         self.player.stop()
         self.pump()
 
