@@ -17,7 +17,8 @@ timetag:
     lockin_tolerance_s: 0.2         # largest distance from a whole second taken as a lock-in; further: outlier (flag bit 1)
     handover_max_gap_s: 120.0       # largest gap between two stations' formats taken as a hand-over
     handover_span_s: 1800.0         # stretch of each station's formats fitted at a hand-over
-    handover_degree: 2              # degree of the OBT polynomial both stations share at a hand-over (seed: second order)
+    handover_degree: 2              # degree of the OBT polynomial both stations share at a hand-over (seed: second order), the lowest tried
+    handover_max_degree: 6          # the highest tried: the degree of least Bayesian information score is used
     handover_min_formats: 12        # fewest formats of each station for a hand-over solution
     delay_jump_threshold_s: 0.005   # smallest sudden change of a station's delay (format to format, or between hand-overs)
     clock_step_threshold_s: 0.002   # smallest clock shift (heater anomaly) cut out of a hand-over stretch

@@ -20,7 +20,10 @@ from hipcal_ros.estimators.time_tagging import (
     TIME_TAGS_TOPIC,
     TimeTagConfig,
     TimeTagStage,
+    handover_delay,
+    handover_delay_selected,
 )
+from hipcal_ros.mission.constants import OBT_TICK_HZ
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
 
@@ -284,3 +287,40 @@ def test_memory_is_bounded_by_the_revision_horizon(stress):
     assert kept <= horizon / (2_457_600 / 230_400) + 30 < stage.formats_done
     assert stage.eph_t.size <= (horizon + 3600.0) / 60.0
     assert not stage.pending and not stage.handovers
+
+
+
+@pytest.fixture(scope="module")
+def long_eclipses(tmp_path_factory):
+    """The true clock of 1.5 days from 1990-03-10 (the mission's longest eclipses)."""
+    run = tmp_path_factory.mktemp("timetag") / "long_eclipses"
+    simulate(run, 1.5, 1, start="1990-03-10", progress=False)
+    return load_truth(run).clock
+
+
+def test_the_hand_over_polynomial_bends_as_far_as_the_clock_does(long_eclipses):
+    # the seed's second-order polynomial over a hand-over stretch: where the clock bends more
+    # (eclipse cooling, perigee heating) than the tag noise hides, it leaves a bias in the zero
+    # points that its error does not hold; the degree of least Bayesian information score (up
+    # to handover_max_degree) follows the bend. Hand-overs built on the true clock, one an hour,
+    # with 20 us of tag noise and a known relative delay.
+    clock = long_eclipses
+    rng = np.random.default_rng(7)
+    span, step, noise, relative = 1800.0, 2_457_600 / OBT_TICK_HZ, 20e-6, 0.005
+    top = TimeTagConfig().handover_max_degree
+    z2, z = [], []
+    for centre in np.arange(clock.obt_s[0] + span, clock.obt_s[-1] - span, 3600.0):
+        x = np.arange(centre - span, centre + span, step)
+        second = x >= centre
+        y = clock.offset_at(x) + np.where(second, relative, 0.0) + rng.normal(0, noise, x.size)
+        rel, sigma, _ = handover_delay(x, y, second, centre, 2)
+        z2.append((rel - relative) / sigma)
+        rel, sigma, _ = handover_delay_selected(x, y, second, centre, 2, top)
+        z.append((rel - relative) / sigma)
+    rms2, rms = np.sqrt(np.mean(np.square(z2))), np.sqrt(np.mean(np.square(z)))
+    print(f"{len(z)} hand-overs: rms z {rms2:.2f} at second order, {rms:.2f} chosen; within "
+          f"3 sigma {np.mean(np.abs(z2) <= 3):.2f}, {np.mean(np.abs(z) <= 3):.2f}")
+    assert len(z) >= 30
+    assert rms2 > 2.0                                  # the case: second order is biased
+    assert rms < 0.7 * rms2 and rms < 1.8
+    assert np.mean(np.abs(z) <= 3) >= 0.9
