@@ -7,8 +7,9 @@ The run starts on 1990-03-10 (mission day 433: the eclipse season with the missi
 eclipses) and raises the rate of random heater anomalies to 36 a year (the default, 1.5 a
 year, gives none in most 30-day runs) so that a few breaks of 1-10 ms are in it; everything
 else is the default scenario. Inputs come from the orbit and time tagging stages run on the
-bag (no DDS). Usage: bench_clock.py [DAYS] [SEED] [KEEP_DIR]  (default 30 days, seed 1; KEEP_DIR keeps the run,
-and a run kept there is reused).
+bag (no DDS). Usage: bench_clock.py [DAYS] [SEED] [KEEP_DIR] [TAG_NOISE_US]  (default 30 days,
+seed 1; KEEP_DIR keeps the run, and a run kept there is reused; TAG_NOISE_US replaces the
+scenario's assumed 200 us white noise of a ground time tag, to see how the errors scale).
 """
 import pathlib
 import sys
@@ -37,14 +38,17 @@ def per_orbit_fit(solution, corrected, truth) -> float | None:
     return fig.get("fit_within_3_sigma")
 
 
-def main(days: float, seed: int) -> None:
+def main(days: float, seed: int, tag_noise_us: float | None = None) -> None:
+    overrides = {**BREAKS}
+    if tag_noise_us is not None:
+        overrides["ground"] = {"tag_noise_s": tag_noise_us * 1e-6}
     with tempfile.TemporaryDirectory() as tmp:
         run = pathlib.Path(sys.argv[3]) if len(sys.argv) > 3 else pathlib.Path(tmp) / "run"
         t0 = time.perf_counter()
         if (run / "raw").exists():   # a kept run of an earlier call
             print(f"  reusing the simulated run in {run}", flush=True)
         else:
-            simulate(run, days, seed, start=START, overrides=BREAKS, progress=False)
+            simulate(run, days, seed, start=START, overrides=overrides, progress=False)
             print(f"  simulated {days:g} d from {START} in {time.perf_counter() - t0:.0f} s",
                   flush=True)
         t0 = time.perf_counter()
@@ -63,8 +67,14 @@ def main(days: float, seed: int) -> None:
     print(f"  breaks: {fig['breaks_true']:.0f} true (sizes "
           f"{np.round(np.sort(np.abs(truth.clock.break_size_s)) * 1e3, 1).tolist()} ms), "
           f"{fig['breaks_found']:.0f} found, {fig['breaks_located']:.0f} within one format "
-          f"(worst {fig.get('break_location_error_max_s', float('nan')):.1f} s), "
-          f"{fig['breaks_sized']:.0f} sized within 10 %, {fig['breaks_false']:.0f} false")
+          f"({fig['breaks_located_in_gap']:.0f} of them in the gap of the data where it fell; "
+          f"worst {fig.get('break_location_error_max_s', float('nan')):.1f} s), "
+          f"{fig['breaks_sized']:.0f} sized within 10 %, size within 3 sigma "
+          f"{fig['breaks_size_within_3_sigma']:.0f}, {fig['breaks_false']:.0f} false")
+    for sol in sorted(latest(out).values(), key=lambda s: s.orbit):
+        for b, v, e in zip(sol.break_obt_s, sol.break_size_s, sol.break_size_sigma_s):
+            print(f"    orbit {sol.orbit}: break at OBT {b:.1f} s, size {v * 1e3:+.3f} "
+                  f"+- {e * 1e3:.3f} ms")
     print(f"  offset vs truth over all formats: rms {fig['offset_rms_s'] * 1e6:.1f} us, within "
           f"3 sigma {fig['offset_within_3_sigma'] * 100:.1f} % (sigma median "
           f"{fig['sigma_median_s'] * 1e6:.1f} us); the delay error left in the corrected times "
@@ -84,6 +94,13 @@ def main(days: float, seed: int) -> None:
           f"{fig['mean_rate_error_max']:.2e}; within 3 sigma in "
           f"{fig.get('mean_rate_within_3_sigma', float('nan')) * 100:.0f} % of orbits (sigma "
           f"median {fig.get('mean_rate_sigma_median', float('nan')):.1e})")
+    if "mean_rate_calibrated_error_rms" in fig:
+        print(f"  mean rate on the {fig['mean_rate_calibrated_orbits']:.0f} orbits whose every "
+              f"format has a calibrated delay: error rms {fig['mean_rate_calibrated_error_rms']:.2e}")
+    if "orbits_within_3_sigma" in fig:
+        print(f"  one z per orbit and yardstick (offset at a calibrated and at an uncalibrated "
+              f"format, mean rate): orbits with every |z| <= 3: "
+              f"{fig['orbits_within_3_sigma'] * 100:.1f} % of {fig['orbits_judged']:.0f}")
     best = latest(out)
     fractions = []
     for o, s in sorted(best.items()):
@@ -121,4 +138,5 @@ def main(days: float, seed: int) -> None:
 
 if __name__ == "__main__":
     main(float(sys.argv[1]) if len(sys.argv) > 1 else 30.0,
-         int(sys.argv[2]) if len(sys.argv) > 2 else 1)
+         int(sys.argv[2]) if len(sys.argv) > 2 else 1,
+         float(sys.argv[4]) if len(sys.argv) > 4 else None)

@@ -19,39 +19,10 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
-from hipcal_ros.accuracy_clock import FLAG_UNCALIBRATED, latest_formats  # noqa: E402
-from hipcal_ros.clock_model import offset_s  # noqa: E402
+from hipcal_ros.accuracy_clock import latest_formats, orbit_z  # noqa: E402
 from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
-from hipcal_ros.mission.constants import OBT_TICK_HZ  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
-
-
-def orbit_samples(solutions, corrected, truth) -> dict[str, list[float]]:
-    """One z per closed orbit and yardstick (module docstring)."""
-    clock = truth.clock
-    f = latest_formats(corrected)
-    obt_s = f["obt_ticks"] / OBT_TICK_HZ
-    uncalibrated = (f["flags"] & FLAG_UNCALIBRATED) != 0
-    z: dict[str, list[float]] = {"offset": [], "offset_uncalibrated": [], "mean_rate": []}
-    for sol in solutions.values():
-        if not len(sol.coefficients) or sol.quality:
-            continue
-        lo, hi = sol.obt_start_ticks / OBT_TICK_HZ, sol.obt_end_ticks / OBT_TICK_HZ
-        inside = (obt_s >= lo) & (obt_s < hi) & ((f["flags"] & 3) == 0)
-        for key, sel in (("offset", inside & ~uncalibrated), ("offset_uncalibrated",
-                                                             inside & uncalibrated)):
-            k = np.flatnonzero(sel)
-            if k.size:
-                x = obt_s[k[k.size // 2]]
-                value, sigma = offset_s(sol, [x])
-                if sigma[0] > 0:
-                    z[key].append(float((value[0] - clock.offset_at(np.array([x]))[0]) / sigma[0]))
-        m = (clock.obt_s >= lo) & (clock.obt_s <= hi)
-        if m.sum() > 10 and sol.mean_rate_sigma > 0:
-            z["mean_rate"].append((sol.mean_rate - float(np.mean(clock.rate[m])))
-                                  / sol.mean_rate_sigma)
-    return z
 
 
 def main(seeds: int, days: float) -> None:
@@ -64,7 +35,12 @@ def main(seeds: int, days: float) -> None:
             blocks = upstream(run, goldstone_from_launch=False)
             truth = load_truth(run)
         _stage, out, _rejected = run_clock(blocks)
-        got = orbit_samples(latest(out), [b for t, b in blocks if t == CORRECTED_TOPIC], truth)
+        z = orbit_z(latest(out), latest_formats([b for t, b in blocks if t == CORRECTED_TOPIC]),
+                    truth)
+        got: dict[str, list[float]] = {"offset": [], "offset_uncalibrated": [], "mean_rate": []}
+        for by_key in z.values():
+            for key, value in by_key.items():
+                got[key].append(value)
         for key, values in got.items():
             samples.setdefault(key, []).extend(values)
         print(f"  seed {seed}: " + ", ".join(f"{k} {len(v)}" for k, v in got.items())

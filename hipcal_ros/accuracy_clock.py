@@ -42,6 +42,52 @@ def latest_formats(corrected) -> dict[str, np.ndarray]:
             "flags": np.array([rows[f][2] for f in fc], dtype=int)}
 
 
+def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]]:
+    """One z = (model - truth) / sigma per closed orbit (latest revision, quality 0) and
+    yardstick, as formats within an orbit share most of their error: ``offset`` at the
+    orbit's middle format of calibrated delay, ``offset_uncalibrated`` at its middle format of
+    uncalibrated delay (if it has one), ``mean_rate`` the orbit's mean drift rate against the
+    truth's mean over the same span (a break's shift itself is no drift). ``formats``:
+    :func:`latest_formats`; those within ``BREAK_MARGIN_S`` of a true break are not taken."""
+    from .clock_model import offset_s
+    from .mission.constants import OBT_TICK_HZ
+    clock = truth.clock
+    f = formats
+    obt_s = f["obt_ticks"] / OBT_TICK_HZ
+    uncalibrated = (f["flags"] & FLAG_UNCALIBRATED) != 0
+    t_b = np.asarray(clock.break_obt_s, float)
+    away = (np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S if t_b.size
+            else np.ones(obt_s.size, bool))
+    out: dict[int, dict[str, float]] = {}
+    for sol in solutions.values():
+        if not len(sol.coefficients) or sol.quality:
+            continue
+        z: dict[str, float] = {}
+        lo, hi = sol.obt_start_ticks / OBT_TICK_HZ, sol.obt_end_ticks / OBT_TICK_HZ
+        inside = (obt_s >= lo) & (obt_s < hi) & ((f["flags"] & 3) == 0) & away
+        for key, sel in (("offset", inside & ~uncalibrated),
+                         ("offset_uncalibrated", inside & uncalibrated)):
+            k = np.flatnonzero(sel)
+            if k.size:
+                x = obt_s[k[k.size // 2]]
+                value, sigma = offset_s(sol, [x])
+                if sigma[0] > 0:
+                    z[key] = float((value[0] - clock.offset_at(np.array([x]))[0]) / sigma[0])
+        m = (clock.obt_s >= lo) & (clock.obt_s <= hi)
+        for b, d in zip(t_b, np.asarray(clock.break_duration_s, float)):
+            m &= np.abs(clock.obt_s - b) > d
+        if m.sum() > 10 and sol.mean_rate_sigma > 0:
+            z["mean_rate"] = (sol.mean_rate - float(np.mean(clock.rate[m]))) / sol.mean_rate_sigma
+        out[int(sol.orbit)] = z
+    return out
+
+
+def _padded(values, n: int) -> np.ndarray:
+    """An optional per-break array (empty in bags without it) as n values, NaN if absent."""
+    values = np.asarray(values, float)
+    return values if values.size == n else np.full(n, np.nan)
+
+
 def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
     """Figures of the clock solutions (blocks) against the truth (see the module docstring)."""
     from .clock_model import ClockModel, offset_s
@@ -50,29 +96,38 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
     best = latest_solutions(solutions)
     model = ClockModel(best.values())
     fig: dict[str, float] = {"orbits": float(len(best))}
-    # breaks: every true break >= 1 ms found within one format, sized within 10 %
-    found = [(b, s) for sol in best.values() for b, s in zip(sol.break_obt_s, sol.break_size_s)]
+    # breaks: every true break >= 1 ms found within one format, sized within 10 %; one that
+    # fell in a gap of the data is located when put in that gap (between the same two formats)
+    found = [(b, s, e) for sol in best.values()
+             for b, s, e in zip(sol.break_obt_s, sol.break_size_s,
+                                _padded(sol.break_size_sigma_s, len(sol.break_obt_s)))]
     t_b, t_s = np.asarray(clock.break_obt_s), np.asarray(clock.break_size_s)
-    matched = 0
-    located = sized = 0
+    f = latest_formats(corrected) if corrected else None
+    format_obt_s = np.zeros(0) if f is None else f["obt_ticks"] / OBT_TICK_HZ   # sorted
+    matched = located = in_gap = sized = size_covered = 0
     loc_err = []
     for b, s in zip(t_b, t_s):
-        near = [(fb, fs) for fb, fs in found if abs(fb - b) < 120.0]
+        near = [(fb, fs, fe) for fb, fs, fe in found if abs(fb - b) < 120.0]
         if near:
             matched += 1
-            fb, fs = min(near, key=lambda p: abs(p[0] - b))
+            fb, fs, fe = min(near, key=lambda p: abs(p[0] - b))
             loc_err.append(abs(fb - b))
-            located += abs(fb - b) <= 2_457_600 / OBT_TICK_HZ
+            gap = (format_obt_s.size > 0 and np.searchsorted(format_obt_s, fb)
+                   == np.searchsorted(format_obt_s, b))
+            one = abs(fb - b) <= 2_457_600 / OBT_TICK_HZ
+            located += one or gap
+            in_gap += gap and not one
             sized += abs(fs / s - 1) <= 0.1
+            size_covered += abs(fs - s) <= 3 * fe
     fig.update(breaks_true=float(t_b.size), breaks_found=float(matched),
-               breaks_located=float(located), breaks_sized=float(sized),
-               breaks_false=float(sum(1 for fb, _ in found
+               breaks_located=float(located), breaks_located_in_gap=float(in_gap),
+               breaks_sized=float(sized), breaks_size_within_3_sigma=float(size_covered),
+               breaks_false=float(sum(1 for fb, _, _ in found
                                       if not np.any(np.abs(t_b - fb) < 120.0))))
     if loc_err:
         fig["break_location_error_max_s"] = float(max(loc_err))
-    if not corrected or clock.obt_s.size == 0:
+    if f is None or clock.obt_s.size == 0:
         return fig
-    f = latest_formats(corrected)
     tt = truth.time_tagging
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
     if t_b.size:
@@ -116,7 +171,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             fig["fit_within_3_sigma"] = float(np.mean(np.abs(e) <= 3 * sigma[sel]))
             fig["delay_residual_rms_s"] = float(np.sqrt(np.mean(residual_delay[sel] ** 2)))
     # drift rate: each orbit's mean rate against the truth's mean over the same span
-    rate_err, rate_sigma = [], []
+    rate_err, rate_sigma, rate_whole_calibrated = [], [], []
     for sol in best.values():
         if not len(sol.coefficients):
             continue
@@ -127,8 +182,14 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         if m.sum() > 10:
             rate_err.append(sol.mean_rate - float(np.mean(clock.rate[m])))
             rate_sigma.append(sol.mean_rate_sigma)
+            span = (obt_s >= lo) & (obt_s < hi)
+            rate_whole_calibrated.append(span.any() and bool(calibrated[span].all()))
     if rate_err:
         r = np.abs(np.array(rate_err))
+        whole = np.array(rate_whole_calibrated, bool)
+        if whole.any():   # the orbits whose every format has a calibrated delay
+            fig["mean_rate_calibrated_error_rms"] = float(np.sqrt(np.mean(r[whole] ** 2)))
+            fig["mean_rate_calibrated_orbits"] = float(whole.sum())
         fig["mean_rate_error_rms"] = float(np.sqrt(np.mean(r ** 2)))
         fig["mean_rate_error_max"] = float(r.max())
         given = np.array(rate_sigma) > 0
@@ -136,6 +197,11 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             fig["mean_rate_within_3_sigma"] = float(np.mean(r[given]
                                                             <= 3 * np.array(rate_sigma)[given]))
             fig["mean_rate_sigma_median"] = float(np.median(np.array(rate_sigma)[given]))
+    z = orbit_z(best, f, truth)
+    if z:   # the issue's yardstick: |error| <= 3 sigma in >= 99 % of orbits
+        fig["orbits_within_3_sigma"] = float(np.mean([all(abs(v) <= 3 for v in d.values())
+                                                      for d in z.values()]))
+        fig["orbits_judged"] = float(len(z))
     return fig
 
 
@@ -149,7 +215,8 @@ def clock(solutions, truth) -> tuple[list[str], dict[str, float]]:
     corrected = [to_block(m) for m in solutions.get("/hipcal/time/corrected", [])]
     fig = clock_accuracy(sols, corrected, truth)
     lines = [f"{int(fig['orbits'])} orbit(s); breaks {int(fig['breaks_true'])} true, "
-             f"{int(fig['breaks_found'])} found, {int(fig['breaks_located'])} within one format, "
+             f"{int(fig['breaks_found'])} found, {int(fig['breaks_located'])} within one format "
+             f"({int(fig['breaks_located_in_gap'])} in a gap of the data), "
              f"{int(fig['breaks_sized'])} sized within 10 %, {int(fig['breaks_false'])} false"]
     if "offset_rms_s" in fig:
         lines.append(f"offset vs truth rms {fig['offset_rms_s'] * 1e6:.1f} us, within 3 sigma "

@@ -4,7 +4,8 @@ Per orbit (apogee to apogee, from ``/hipcal/orbit/events``) the offset TT_emit -
 corrected formats (``/hipcal/time/corrected``) is fitted against OBT by least squares with
 cubic B-splines "over undisturbed intervals": the fit is split at each discontinuity (a knot
 of multiplicity degree + 1), found as a step in the residuals (as sharp as one format) or
-near a ``heater_anomaly`` of ``/hipparcos/ops/events``. The knot spacing is chosen per orbit
+near a ``heater_anomaly`` of ``/hipparcos/ops/events`` (at the report's time where it fell in
+a gap of the data, where no step can be seen). The knot spacing is chosen per orbit
 by generalised cross-validation, so it is as fine as the tag noise allows. The clock drift is
 the derivative. ``model: cubic`` is FAST's alternative: a third-order polynomial per orbit
 (a spline with no interior knot); the residual rms of both is kept per orbit.
@@ -92,6 +93,10 @@ class ClockConfig:
                                       min_value=3.0)
     heater_window_s: float = option(3600.0, "how far from a reported heater anomaly the lower "
                                     "threshold applies (reports give the minute or the day), s",
+                                    min_value=0.0)
+    heater_report_s: float = option(60.0, "how close to its reported time a heater anomaly "
+                                    "happened (reports give the minute): where no format lies "
+                                    "that close, the break is put in that gap of the data, s",
                                     min_value=0.0)
     min_break_s: float = option(0.0005, "smallest step taken as a discontinuity, s", min_value=0.0)
     break_guard_s: float = option(40.0, "formats this close to a break (the shift takes up to a "
@@ -646,9 +651,11 @@ class ClockStage(Stage):
         heaters = np.array([h for h in self.heater_utc_s if utc[0] - cfg.heater_window_s <= h
                             <= utc[-1] + cfg.heater_window_s])
         used = np.ones(x.size, bool)
-        breaks: list[float] = []
+        breaks = self._breaks_in_gaps(x, utc, heaters)
         delay_excluded = np.zeros(x.size, bool)
         guard = np.zeros(x.size, bool)
+        for b in breaks:
+            guard |= np.abs(x - b) < cfg.break_guard_s
         fit = None
         spacing: Any = "select"     # chosen again after a new break and once converged
         for _ in range(4 * cfg.max_breaks + 12):
@@ -813,6 +820,20 @@ class ClockStage(Stage):
                 - basis @ fit.coefficients)
         d, *_ = np.linalg.lstsq(basis.toarray(), diff, rcond=None)
         return d
+
+    def _breaks_in_gaps(self, x, utc, heaters) -> list[float]:
+        """A break (OBT s) at each reported heater anomaly with no format within
+        ``heater_report_s`` of its time: the shift happened in a gap of the data, where no step
+        can be seen (a zero point of an uncalibrated pass on the far side takes it up) and the
+        curve must not be bridged (seed 8.2: "no solutions could be made across such data").
+        Put at the report's time, inside the gap."""
+        out: list[float] = []
+        for h in heaters:
+            i = int(np.searchsorted(utc, h))
+            if 0 < i < utc.size and min(h - utc[i - 1], utc[i] - h) > self.config.heater_report_s:
+                out.append(float(np.clip(self._obt_at(h, utc, x), x[i - 1] + 1e-3,
+                                         x[i] - 1e-3)))
+        return sorted(out)
 
     def _find_step(self, x, utc, r, used, heaters, stations):
         """The most significant step in the residuals of the tags ``used``, if any beats the

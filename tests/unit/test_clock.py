@@ -124,6 +124,45 @@ def test_the_heater_break_is_found_located_and_sized_and_no_other(stress):
     assert 5e-6 < sigma < 0.2e-3
 
 
+@pytest.fixture(scope="module")
+def gap_break(tmp_path_factory):
+    """A heater anomaly in the perigee gap between a Perth pass and a Kourou pass that no
+    hand-over calibrates (1990-03-10: the gap from 20.6 h to 21.1 h after the start)."""
+    run = tmp_path_factory.mktemp("clock") / "gap_break"
+    simulate(run, 1.5, 1, start="1990-03-10", progress=False, overrides={"clock": {
+        "heater_anomalies": [{"day_offset": 0.87, "size_s": -0.002}],
+        "heater_anomaly_rate_per_year": 0.0}})
+    return {"truth": load_truth(run), "blocks": upstream(run, goldstone_from_launch=False)}
+
+
+def test_a_reported_heater_anomaly_in_a_gap_of_the_data_splits_the_fit_there(gap_break):
+    truth, blocks = gap_break["truth"], gap_break["blocks"]
+    [b_true] = truth.clock.break_obt_s
+    formats = corrected(blocks)
+    obt = np.sort(np.concatenate([b.obt_ticks for b in formats]) / OBT_TICK_HZ)
+    k = int(np.searchsorted(obt, b_true))
+    assert obt[k] - obt[k - 1] > 1200.0                  # the case: it fell in a gap
+    after = np.concatenate([b.flags[(b.obt_ticks / OBT_TICK_HZ >= obt[k])
+                                    & (b.obt_ticks / OBT_TICK_HZ < obt[k] + 3600)]
+                            for b in formats if b.revision == 0])
+    assert np.all(after & 4)                           # ... before a pass not calibrated
+    # the pass's free zero point takes the shift up: no step for the data to show, and a
+    # fit bridged across the gap puts the level there 2 ms wrong in the truth's eyes
+    _, out_blind, _ = run_clock(blocks, heater_report_s=1e9)
+    assert clock_accuracy(out_blind, formats, truth)["breaks_found"] == 0
+    # the operations report (to the minute) puts a break in the gap: found, between the same
+    # two formats as the truth, with a size the data there can hardly tell and an error to say so
+    _, out, _ = run_clock(blocks)
+    fig = clock_accuracy(out, formats, truth)
+    assert fig["breaks_found"] == fig["breaks_located"] == fig["breaks_located_in_gap"] == 1, fig
+    assert fig["breaks_size_within_3_sigma"] == 1 and fig["breaks_false"] == 0, fig
+    [with_break] = [s for s in latest(out).values() if s.break_obt_s.size]
+    assert obt[k - 1] < with_break.break_obt_s[0] < obt[k]
+    assert np.sum(with_break.knots_obt_s == with_break.break_obt_s[0]) == with_break.degree + 1
+    blind = clock_accuracy(out_blind, formats, truth)
+    assert fig["offset_uncalibrated_chi2"] < blind["offset_uncalibrated_chi2"], (fig, blind)
+
+
 def test_no_false_break_on_the_default_mission(default):
     assert figures(default)["breaks_false"] == 0
     assert default["truth"].clock.break_obt_s.size == 0
