@@ -95,8 +95,10 @@ def main(days: float, seed: int, tag_noise_us: float | None = None) -> None:
           f"{fig.get('mean_rate_within_3_sigma', float('nan')) * 100:.0f} % of orbits (sigma "
           f"median {fig.get('mean_rate_sigma_median', float('nan')):.1e})")
     if "mean_rate_calibrated_error_rms" in fig:
-        print(f"  mean rate on the {fig['mean_rate_calibrated_orbits']:.0f} orbits whose every "
-              f"format has a calibrated delay: error rms {fig['mean_rate_calibrated_error_rms']:.2e}")
+        print(f"  mean rate on the {fig['mean_rate_calibrated_orbits']:.0f} orbits (quality 0) "
+              f"whose every format has a calibrated delay: error rms "
+              f"{fig['mean_rate_calibrated_error_rms']:.2e}, max "
+              f"{fig['mean_rate_calibrated_error_max']:.2e}")
     if "orbits_within_3_sigma" in fig:
         print(f"  one z per orbit and yardstick (offset at a calibrated and at an uncalibrated "
               f"format, mean rate): orbits with every |z| <= 3: "

@@ -183,12 +183,14 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             rate_err.append(sol.mean_rate - float(np.mean(clock.rate[m])))
             rate_sigma.append(sol.mean_rate_sigma)
             span = (obt_s >= lo) & (obt_s < hi)
-            rate_whole_calibrated.append(span.any() and bool(calibrated[span].all()))
+            rate_whole_calibrated.append(sol.quality == 0 and span.any()
+                                         and bool(calibrated[span].all()))
     if rate_err:
         r = np.abs(np.array(rate_err))
         whole = np.array(rate_whole_calibrated, bool)
-        if whole.any():   # the orbits whose every format has a calibrated delay
+        if whole.any():   # the orbits (quality 0) whose every format has a calibrated delay
             fig["mean_rate_calibrated_error_rms"] = float(np.sqrt(np.mean(r[whole] ** 2)))
+            fig["mean_rate_calibrated_error_max"] = float(r[whole].max())
             fig["mean_rate_calibrated_orbits"] = float(whole.sum())
         fig["mean_rate_error_rms"] = float(np.sqrt(np.mean(r ** 2)))
         fig["mean_rate_error_max"] = float(r.max())

@@ -14,6 +14,7 @@ clock:
     step_sigma: 8.0               # step detection threshold in sigmas of the step statistic
     heater_step_sigma: 5.0        # threshold near a reported heater anomaly, sigmas
     heater_window_s: 3600.0       # how far from a reported heater anomaly the lower threshold applies, s
+    heater_report_s: 60.0         # reports give the minute: no format that close to one, the break goes in that gap of the data, s
     min_break_s: 0.0005           # smallest step taken as a discontinuity, s
     break_guard_s: 40.0           # formats this close to a break (the shift takes up to a minute) are left out of the fit, s
     curvature_sigma_per_s: 3.0e-10  # prior on the offset's second derivative (bridges gaps with honest errors), 1/s
