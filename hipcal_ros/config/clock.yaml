@@ -17,6 +17,7 @@ clock:
     heater_report_s: 60.0         # reports give the minute: no format that close to one, the break goes in that gap of the data, s
     min_break_s: 0.0005           # smallest step taken as a discontinuity, s
     break_guard_s: 40.0           # formats this close to a break (the shift takes up to a minute) are left out of the fit, s
+    gap_min_s: 120.0              # gaps of the data longer than this put the unknown timing of the rate change inside them into the errors, s
     curvature_sigma_per_s: 3.0e-10  # prior on the offset's second derivative (bridges gaps with honest errors), 1/s
     uncalibrated_sigma_s: 0.1     # prior on the zero point of a stretch whose station delay is not calibrated yet (flag bit 2), s
     diag_max_rms_residual_s: 0.0005  # /diagnostics WARN when the last orbit's spline residual rms is above this, s

@@ -101,6 +101,9 @@ class ClockConfig:
     min_break_s: float = option(0.0005, "smallest step taken as a discontinuity, s", min_value=0.0)
     break_guard_s: float = option(40.0, "formats this close to a break (the shift takes up to a "
                                   "minute) are left out of the fit, s", min_value=0.0)
+    gap_min_s: float = option(120.0, "gaps of the data longer than this put the unknown "
+                              "timing of the rate change inside them into the errors (seed "
+                              "8.2: perigee heating), s", min_value=1.0)
     curvature_sigma_per_s: float = option(3e-10, "prior on the offset's second derivative (rate "
                                           "change per s; seed: 1e-6 in under an hour), bridges "
                                           "gaps with honest errors, 1/s", min_value=1e-15)
@@ -215,11 +218,13 @@ class Fit:
     edf: float
     gcv: float
     spacing_s: float | None
+    responses: np.ndarray | None = None   # (k, p): the curve fitted to each response row
 
 
 def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots: np.ndarray,
                curvature_sigma_per_s: float, spacing_s: float | None,
-               zero_id: np.ndarray | None = None, zero_sigma_s: Any = 0.1) -> Fit:
+               zero_id: np.ndarray | None = None, zero_sigma_s: Any = 0.1,
+               responses: np.ndarray | None = None) -> Fit:
     """One least-squares spline fit (:func:`spline_normal_equations`) on the tags ``used``.
 
     Tags whose station delay is uncertain (``zero_id`` >= 0: one stretch of one station
@@ -232,6 +237,9 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     cross-validation score n RSS / (n - edf)^2 and the coefficients' marginal information
     (zero points eliminated) scaled by the residual variance RSS / (n - edf), so that the
     errors are honest for the scatter the data show.
+
+    ``responses`` (k, n): data rows fitted with the same weights and priors, the estimator
+    being linear in the data: the curve's coefficients for each are returned in the Fit.
     """
     x, y = obt_s[used], offset_s[used]
     design, data_n, prior, _ = spline_normal_equations(x, y, knots, curvature_sigma_per_s)
@@ -268,6 +276,10 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
         rss = float(r_used @ r_used)
         var = max(rss / max(n - edf, 1.0), 1e-16)
     normal = data_full / var + prior_full
+    response = None
+    if responses is not None and len(responses):
+        rhs_r = full_design.T @ np.asarray(responses, float)[:, used].T
+        response = scipy.linalg.cho_solve(scipy.linalg.cho_factor(normal), rhs_r / var)[:p].T
     info = normal[:p, :p]
     if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
         czz = np.diag(normal[p:, p:])
@@ -279,7 +291,35 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
         fitted[has] += c[p:][k[has]]
     gcv = n * rss / max(n - edf, 1.0) ** 2
     return Fit(knots, c[:p], info, offset_s - fitted, float(np.sqrt(rss / max(n, 1))),
-               edf, gcv, spacing_s)
+               edf, gcv, spacing_s, response)
+
+
+def gap_steps(obt_s: np.ndarray, used: np.ndarray, fit: Fit, min_gap_s: float,
+              degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray]:
+    """The unknown timing of the rate change inside each gap of the data: across a gap
+    [a, b] of T = b - a s (no break in it) the fit knows the slope on either side, not when
+    in the gap it changed (a perigee passage heats the spacecraft there, seed 8.2 and Figure
+    8.7; the curve's smoothness prior takes it as spread over the gap). A change of the slope
+    by d at a time uniform in the gap shifts the curve after it by d (T/2 - tau): sigma
+    |d| T / sqrt(12). Returns (k, n) rows, one per gap longer than ``min_gap_s`` among the
+    tags ``used``, each 0 at the tags before the gap and 1 after, and those sigmas."""
+    x = obt_s[used]
+    order = np.argsort(x)
+    xs = x[order]
+    k = np.flatnonzero(np.diff(xs) > min_gap_s)
+    values, counts = np.unique(fit.knots, return_counts=True)
+    brk = values[counts >= degree + 1]
+    rows, sigmas = [], []
+    for i in k:
+        a, b = xs[i], xs[i + 1]
+        if np.any((brk > a) & (brk < b)):
+            continue
+        d = np.diff(slope(fit.knots, fit.coefficients, degree, [a, b]))[0]
+        sigma = abs(float(d)) * (b - a) / np.sqrt(12.0)
+        if np.isfinite(sigma) and sigma > 0:
+            rows.append((obt_s >= b).astype(float))
+            sigmas.append(sigma)
+    return np.array(rows).reshape(len(rows), obt_s.size), np.array(sigmas)
 
 
 def step_statistic(residuals_s: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -703,11 +743,22 @@ class ClockStage(Stage):
                                  (zero_id[standard], zero_sigma))
         rms = {"spline": _rms(fit.residuals[fitted & own]),
                "cubic": _rms(cubic.residuals[(fitted & own)[standard]])}
+        gap_cov: Any = 0.0
         if cfg.model == "cubic":
             fit = cubic
             bias = np.zeros(fit.coefficients.size)
         else:
             bias = self._smoothing_bias(fit, x, y, fitted, lo, hi, breaks, (zero_id, zero_sigma))
+            steps, step_sigma = gap_steps(x, fitted, fit, cfg.gap_min_s)
+            if step_sigma.size:
+                # the curve's error were the truth to step by one in a gap: what the fit makes
+                # of that step less the step, at the tags used, in the curve's basis
+                fit = fit_spline(x, y, fitted, fit.knots, cfg.curvature_sigma_per_s,
+                                 fit.spacing_s, zero_id, zero_sigma, steps)
+                basis = BSpline.design_matrix(x[fitted], fit.knots, DEGREE).toarray()
+                proj, *_ = np.linalg.lstsq(basis, steps[:, fitted].T, rcond=None)
+                d = fit.responses - proj.T
+                gap_cov = (d * step_sigma[:, None] ** 2).T @ d
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
         if n_used < cfg.min_tags:
@@ -731,8 +782,8 @@ class ClockStage(Stage):
         # the exact covariance: with the zero points eliminated the information is dense, and
         # a band of it would claim a level the uncalibrated stretches do not give
         # (and the smoothing bias as one systematic term: the cross-validation's spacing
-        # leaves a bias that the noise alone does not hold)
-        covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias)
+        # leaves a bias that the noise alone does not hold; and the gaps' rate changes)
+        covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias) + gap_cov
         covariance_diag = np.diag(covariance)
         size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
         g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)

@@ -163,6 +163,37 @@ def test_a_reported_heater_anomaly_in_a_gap_of_the_data_splits_the_fit_there(gap
     assert fig["offset_uncalibrated_chi2"] < blind["offset_uncalibrated_chi2"], (fig, blind)
 
 
+@pytest.fixture(scope="module")
+def low_noise(tmp_path_factory):
+    """2 days from 1990-03-10 (long eclipses, perigee heating in the gaps) with a tag noise
+    of 20 us: the bridges across gaps, not the noise, set the uncalibrated passes' level."""
+    run = tmp_path_factory.mktemp("clock") / "low_noise"
+    simulate(run, 2.0, 1, start="1990-03-10", progress=False, overrides={
+        "clock": {"heater_anomaly_rate_per_year": 0.0}, "ground": {"tag_noise_s": 20e-6}})
+    return {"truth": load_truth(run), "blocks": upstream(run, goldstone_from_launch=False)}
+
+
+def test_the_unknown_timing_of_a_rate_change_in_a_gap_is_in_the_errors(low_noise):
+    # a pass whose delay no hand-over calibrated takes its level from the bridges across the
+    # gaps to calibrated passes; the clock's rate changes in those gaps (perigee heating), and
+    # when is unknown: each gap's step of sigma |d rate| T / sqrt(12), propagated through the
+    # fit, enters the covariance (the estimates are the same)
+    truth, blocks = low_noise["truth"], low_noise["blocks"]
+    formats = corrected(blocks)
+    _, out_without, _ = run_clock(blocks, gap_min_s=1e9)
+    _, out, _ = run_clock(blocks)
+    without = clock_accuracy(out_without, formats, truth)
+    fig = clock_accuracy(out, formats, truth)
+    assert fig["offset_uncalibrated_rms_s"] == pytest.approx(
+        without["offset_uncalibrated_rms_s"], rel=1e-6)
+    assert without["offset_uncalibrated_chi2"] > 2.0, without          # the case
+    assert fig["offset_uncalibrated_chi2"] < 1.5, fig
+    assert fig["offset_within_3_sigma"] >= 0.99, fig
+    # grown where the bridges are, not everywhere: the calibrated formats keep their errors
+    assert fig["offset_calibrated_chi2"] == pytest.approx(without["offset_calibrated_chi2"],
+                                                          rel=0.2)
+
+
 def test_no_false_break_on_the_default_mission(default):
     assert figures(default)["breaks_false"] == 0
     assert default["truth"].clock.break_obt_s.size == 0
