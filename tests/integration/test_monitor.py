@@ -145,11 +145,14 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
 
         # the orbit node and replay live only as long as the input: play once the monitor has
         # matched both publishers (a short-lived node discovered late is missed: on an idle
-        # machine replay had played and left before the monitor's graph showed its status)
+        # machine replay had played and left before the monitor's graph showed its status),
+        # and replay's raw ephemeris, whose count the view must show (under load the monitor
+        # once matched it only after the whole bag had gone by: 0 counted)
         def monitor_matched_orbit_and_replay():
             matched = {kv.key: kv.value for kv in monitor_diag[-1].values} if monitor_diag else {}
             return (matched.get("matched_publishers./hipcal/orbit/events") == "1"
-                    and matched.get("matched_publishers./replay/status") == "1")
+                    and matched.get("matched_publishers./replay/status") == "1"
+                    and matched.get("matched_publishers./hipparcos/orbit/ephemeris") == "1")
         assert wait_until(monitor_matched_orbit_and_replay, 60), monitor_diag[-1:]
         assert spinner.call(Trigger, "/replay/resume").success
         assert wait_until(lambda: "finished" in states, 120), states
