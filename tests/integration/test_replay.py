@@ -28,6 +28,7 @@ from helpers.rosproc import (
     tag_bag,
     wait_until,
 )
+from hipcal_ros import stacks
 from hipcal_ros.bag import BagReader
 from hipcal_ros.nodes import qos
 from hipcal_ros.topics import RAW_TOPICS
@@ -198,7 +199,14 @@ def reprocess(tmp_path, *extra):
     proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
                   str(out), "--node", "helpers.passthrough:PassThrough", "--quiet", *extra],
                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    stdout, stderr = proc.communicate(timeout=300)
+    try:
+        stdout, stderr = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        # once (1 loaded run in 10) it overstayed: each process of the run writes where it
+        # is stuck (hipcal_ros.stacks), and the run's own log says how far it got
+        stacks.dump_then_kill(proc.pid, group=True)
+        stdout, stderr = proc.communicate(timeout=15)
+        raise AssertionError(f"reprocess did not end in 300 s:\n{stderr}") from None
     return out, subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
 
