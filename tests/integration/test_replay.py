@@ -202,10 +202,15 @@ def reprocess(tmp_path, *extra):
     try:
         stdout, stderr = proc.communicate(timeout=300)
     except subprocess.TimeoutExpired:
-        # once (1 loaded run in 10) it overstayed: each process of the run writes where it
-        # is stuck (hipcal_ros.stacks), and the run's own log says how far it got
-        stacks.dump_then_kill(proc.pid, group=True)
-        stdout, stderr = proc.communicate(timeout=15)
+        # it has overstayed (2 loaded runs in ~70, the passthrough's inputs ended): stop it
+        # as a user would, with Ctrl-C; reprocess then says which node does not stop and
+        # who holds its outputs, and writes that node's stacks (hipcal_ros.stacks)
+        proc.send_signal(signal.SIGINT)
+        try:
+            stdout, stderr = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            stacks.dump_then_kill(proc.pid, group=True)
+            stdout, stderr = proc.communicate(timeout=15)
         raise AssertionError(f"reprocess did not end in 300 s:\n{stderr}") from None
     return out, subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
