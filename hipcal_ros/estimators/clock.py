@@ -218,13 +218,24 @@ class Fit:
     edf: float
     gcv: float
     spacing_s: float | None
-    responses: np.ndarray | None = None   # (k, p): the curve fitted to each response row
+    # the fit's final normal system, for :meth:`respond` (not part of the result)
+    normal: Any = dataclasses.field(default=None, repr=False, compare=False)
+    full_design: Any = dataclasses.field(default=None, repr=False, compare=False)
+    variance_s2: float = dataclasses.field(default=0.0, repr=False, compare=False)
+    used: Any = dataclasses.field(default=None, repr=False, compare=False)
+
+    def respond(self, rows: np.ndarray) -> np.ndarray:
+        """(k, p): the curve's coefficients this fit makes of each data row (k, n: a value per
+        tag given), with the same weights and priors, the estimator being linear in the data."""
+        p = self.coefficients.size
+        rhs = self.full_design.T @ np.asarray(rows, float)[:, self.used].T
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(self.normal),
+                                      rhs / self.variance_s2)[:p].T
 
 
 def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots: np.ndarray,
                curvature_sigma_per_s: float, spacing_s: float | None,
-               zero_id: np.ndarray | None = None, zero_sigma_s: Any = 0.1,
-               responses: np.ndarray | None = None) -> Fit:
+               zero_id: np.ndarray | None = None, zero_sigma_s: Any = 0.1) -> Fit:
     """One least-squares spline fit (:func:`spline_normal_equations`) on the tags ``used``.
 
     Tags whose station delay is uncertain (``zero_id`` >= 0: one stretch of one station
@@ -237,9 +248,6 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     cross-validation score n RSS / (n - edf)^2 and the coefficients' marginal information
     (zero points eliminated) scaled by the residual variance RSS / (n - edf), so that the
     errors are honest for the scatter the data show.
-
-    ``responses`` (k, n): data rows fitted with the same weights and priors, the estimator
-    being linear in the data: the curve's coefficients for each are returned in the Fit.
     """
     x, y = obt_s[used], offset_s[used]
     design, data_n, prior, _ = spline_normal_equations(x, y, knots, curvature_sigma_per_s)
@@ -276,10 +284,6 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
         rss = float(r_used @ r_used)
         var = max(rss / max(n - edf, 1.0), 1e-16)
     normal = data_full / var + prior_full
-    response = None
-    if responses is not None and len(responses):
-        rhs_r = full_design.T @ np.asarray(responses, float)[:, used].T
-        response = scipy.linalg.cho_solve(scipy.linalg.cho_factor(normal), rhs_r / var)[:p].T
     info = normal[:p, :p]
     if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
         czz = np.diag(normal[p:, p:])
@@ -291,10 +295,10 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
         fitted[has] += c[p:][k[has]]
     gcv = n * rss / max(n - edf, 1.0) ** 2
     return Fit(knots, c[:p], info, offset_s - fitted, float(np.sqrt(rss / max(n, 1))),
-               edf, gcv, spacing_s, response)
+               edf, gcv, spacing_s, normal, full_design, var, np.asarray(used, bool))
 
 
-def gap_steps(obt_s: np.ndarray, used: np.ndarray, fit: Fit, min_gap_s: float,
+def gap_steps(obt_s: np.ndarray, used: np.ndarray, fit: Fit, breaks_s, min_gap_s: float,
               degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray]:
     """The unknown timing of the rate change inside each gap of the data: across a gap
     [a, b] of T = b - a s (no break in it) the fit knows the slope on either side, not when
@@ -302,13 +306,11 @@ def gap_steps(obt_s: np.ndarray, used: np.ndarray, fit: Fit, min_gap_s: float,
     8.7; the curve's smoothness prior takes it as spread over the gap). A change of the slope
     by d at a time uniform in the gap shifts the curve after it by d (T/2 - tau): sigma
     |d| T / sqrt(12). Returns (k, n) rows, one per gap longer than ``min_gap_s`` among the
-    tags ``used``, each 0 at the tags before the gap and 1 after, and those sigmas."""
-    x = obt_s[used]
-    order = np.argsort(x)
-    xs = x[order]
+    tags ``used`` with none of the fit's ``breaks_s`` in it, each 0 at the tags before the gap
+    and 1 after, and those sigmas."""
+    xs = np.sort(obt_s[used])
     k = np.flatnonzero(np.diff(xs) > min_gap_s)
-    values, counts = np.unique(fit.knots, return_counts=True)
-    brk = values[counts >= degree + 1]
+    brk = np.asarray(breaks_s, float)
     rows, sigmas = [], []
     for i in k:
         a, b = xs[i], xs[i + 1]
@@ -749,15 +751,13 @@ class ClockStage(Stage):
             bias = np.zeros(fit.coefficients.size)
         else:
             bias = self._smoothing_bias(fit, x, y, fitted, lo, hi, breaks, (zero_id, zero_sigma))
-            steps, step_sigma = gap_steps(x, fitted, fit, cfg.gap_min_s)
+            steps, step_sigma = gap_steps(x, fitted, fit, breaks, cfg.gap_min_s)
             if step_sigma.size:
                 # the curve's error were the truth to step by one in a gap: what the fit makes
                 # of that step less the step, at the tags used, in the curve's basis
-                fit = fit_spline(x, y, fitted, fit.knots, cfg.curvature_sigma_per_s,
-                                 fit.spacing_s, zero_id, zero_sigma, steps)
                 basis = BSpline.design_matrix(x[fitted], fit.knots, DEGREE).toarray()
                 proj, *_ = np.linalg.lstsq(basis, steps[:, fitted].T, rcond=None)
-                d = fit.responses - proj.T
+                d = fit.respond(steps) - proj.T
                 gap_cov = (d * step_sigma[:, None] ** 2).T @ d
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
