@@ -42,6 +42,24 @@ def latest_formats(corrected) -> dict[str, np.ndarray]:
             "flags": np.array([rows[f][2] for f in fc], dtype=int)}
 
 
+def away_from_breaks(clock, obt_s: np.ndarray) -> np.ndarray:
+    """The OBTs more than ``BREAK_MARGIN_S`` from every true break (undisturbed)."""
+    t_b = np.asarray(clock.break_obt_s, float)
+    if not t_b.size:
+        return np.ones(obt_s.size, bool)
+    return np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S
+
+
+def true_mean_rate(clock, lo_s: float, hi_s: float) -> float | None:
+    """The truth's mean drift rate over OBT [lo_s, hi_s], a break's shift left out (it is no
+    drift); None with 10 samples or fewer."""
+    m = (clock.obt_s >= lo_s) & (clock.obt_s <= hi_s)
+    for b, d in zip(np.asarray(clock.break_obt_s, float),
+                    np.asarray(clock.break_duration_s, float)):
+        m &= np.abs(clock.obt_s - b) > d
+    return float(np.mean(clock.rate[m])) if m.sum() > 10 else None
+
+
 def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]]:
     """One z = (model - truth) / sigma per closed orbit (latest revision, quality 0) and
     yardstick, as formats within an orbit share most of their error: ``offset`` at the
@@ -55,9 +73,7 @@ def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]
     f = formats
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
     uncalibrated = (f["flags"] & FLAG_UNCALIBRATED) != 0
-    t_b = np.asarray(clock.break_obt_s, float)
-    away = (np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S if t_b.size
-            else np.ones(obt_s.size, bool))
+    away = away_from_breaks(clock, obt_s)
     out: dict[int, dict[str, float]] = {}
     for sol in solutions.values():
         if not len(sol.coefficients) or sol.quality:
@@ -73,11 +89,9 @@ def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]
                 value, sigma = offset_s(sol, [x])
                 if sigma[0] > 0:
                     z[key] = float((value[0] - clock.offset_at(np.array([x]))[0]) / sigma[0])
-        m = (clock.obt_s >= lo) & (clock.obt_s <= hi)
-        for b, d in zip(t_b, np.asarray(clock.break_duration_s, float)):
-            m &= np.abs(clock.obt_s - b) > d
-        if m.sum() > 10 and sol.mean_rate_sigma > 0:
-            z["mean_rate"] = (sol.mean_rate - float(np.mean(clock.rate[m]))) / sol.mean_rate_sigma
+        true_rate = true_mean_rate(clock, lo, hi)
+        if true_rate is not None and sol.mean_rate_sigma > 0:
+            z["mean_rate"] = (sol.mean_rate - true_rate) / sol.mean_rate_sigma
         out[int(sol.orbit)] = z
     return out
 
@@ -130,10 +144,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         return fig
     tt = truth.time_tagging
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
-    if t_b.size:
-        away = np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S
-    else:
-        away = np.ones(obt_s.size, bool)
+    away = away_from_breaks(clock, obt_s)
     value, sigma = np.full(obt_s.size, np.nan), np.full(obt_s.size, np.nan)
     which = model.which(f["obt_ticks"])
     for i in np.unique(which[which >= 0]):
@@ -176,11 +187,9 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         if not len(sol.coefficients):
             continue
         lo, hi = sol.obt_start_ticks / OBT_TICK_HZ, sol.obt_end_ticks / OBT_TICK_HZ
-        m = (clock.obt_s >= lo) & (clock.obt_s <= hi)
-        for b, d in zip(t_b, np.asarray(clock.break_duration_s, float)):
-            m &= np.abs(clock.obt_s - b) > d   # the shift itself is no drift
-        if m.sum() > 10:
-            rate_err.append(sol.mean_rate - float(np.mean(clock.rate[m])))
+        true_rate = true_mean_rate(clock, lo, hi)
+        if true_rate is not None:
+            rate_err.append(sol.mean_rate - true_rate)
             rate_sigma.append(sol.mean_rate_sigma)
             span = (obt_s >= lo) & (obt_s < hi)
             rate_whole_calibrated.append(sol.quality == 0 and span.any()
