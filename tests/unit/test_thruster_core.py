@@ -350,3 +350,16 @@ def test_measurement_stops_at_gaps_and_other_firings():
     room_before = (ev.start_ticks[1:] - ev.end_ticks[:-1]) // FRAME_TICKS
     assert np.all(ch.n_after[:-1] <= room_after) and np.all(ch.n_before[1:] <= room_before)
     assert np.any(ch.n_after[:-1] < 30)                       # some stretches were cut short
+
+
+def test_outlier_event_dropped_not_fitted():
+    s = scenario(days=2.0, seed=61)
+    rates = s["rates"].copy()
+    i = int(np.flatnonzero(s["thruster"] == 0)[3])           # a +x firing
+    frame = s["frames"][i]
+    rates[frame + 1:frame + 12, 0] += 1.5e-6                 # rates gone wrong after it
+    res = solve_window(s["ticks"], rates, s["firing_ticks"], s["thruster"], s["units"])
+    f = res.fit
+    assert res.events.firing_event[i] in f.outliers and len(f.outliers) == 1
+    assert np.all(np.abs(f.zero_point_units - ZERO_POINT) < 3 * f.sigma_zero_point_units)
+    assert abs(f.noise_rad_s[0] / NOISE - 1) < 0.1

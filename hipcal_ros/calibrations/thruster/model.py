@@ -57,11 +57,16 @@ class FitParams:
         point are not separable).
     max_iterations : int
         Gauss-Newton iterations (the model is bilinear only through the z cross-coupling).
+    clip_sigma : float
+        An event with a residual beyond this many sigma of the scatter is dropped as an
+        outlier (and the fit repeated, up to ``clip_rounds`` times).
     """
 
     min_firings: int = 6
     min_units_spread: int = 2
     max_iterations: int = 12
+    clip_sigma: float = 5.0
+    clip_rounds: int = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +98,10 @@ class ThrusterFit:
         Of the final weighted fit (1 by construction where the noise term is free).
     quality : int
         QUALITY_* bits.
+    outliers : (K,) int
+        Events dropped as outliers (their residual beyond FitParams.clip_sigma).
+    torque_nm, sigma_torque_nm : (6,)
+        Filled by ``window.with_torques`` (NaN from the fit alone).
     """
 
     n_firings: np.ndarray
@@ -113,6 +122,7 @@ class ThrusterFit:
     n_events_used: int
     chi2_per_dof: float
     quality: int
+    outliers: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.full(6, np.nan))
     sigma_torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.full(6, np.nan))
 
@@ -225,33 +235,26 @@ def fit_calibration(events: FiringEvents, changes: VelocityChanges,
     var = np.where(rows, changes.sigma_rad_s**2, 1.0)
     n_params_axis = np.array([active[[0, 1, 6, 7, 12, 14]].sum(), active[[2, 3, 8, 9, 13, 15]].sum(),
                               active[[4, 5, 10, 11]].sum()])
-    p = np.zeros(N_PARAMS)
-    s2 = np.zeros(3)
-    converged = False
     idx = np.flatnonzero(active)
-    lines = idx[idx < 12]   # first step without the couplings (their columns vanish at 0)
-    normal = np.eye(len(idx))
-    for it in range(params.max_iterations if len(idx) else 0):
-        model, jac = model_and_jacobian(p, u)
-        r = np.where(rows, y - model, 0.0)
-        if it > 0:
-            s2 = _excess_noise(r**2, var, rows, n_params_axis)
-        w = np.where(rows, 1.0 / (var + s2), 0.0)
-        if it == 0:
-            ja = jac[:, :, lines]
-            normal0, grad0 = _normal(ja, w, r)
-            p[lines] += np.linalg.solve(normal0, grad0)
-            continue
-        ja = jac[:, :, idx]
-        normal, grad = _normal(ja, w, r)
-        step = np.linalg.solve(normal, grad)
-        p[idx] += step
-        # settled: every step well below its own sigma
-        if it > 1 and np.all(np.abs(step) <= 1e-6 * np.sqrt(np.diag(np.linalg.inv(normal)))):
-            converged = True
+    p = np.zeros(N_PARAMS)
+    p, s2, converged = _gauss_newton(p, u, y, var, rows, idx, n_params_axis, params.max_iterations)
+    # outliers (the reconstructed rates go wrong near some firings): drop the events with a
+    # row beyond clip_sigma of the scatter found, refit, until none is left
+    outlier = np.zeros(len(u), dtype=bool)
+    for _ in range(params.clip_rounds if len(idx) else 0):
+        model, _ = model_and_jacobian(p, u)
+        z = np.where(rows, (y - model) / np.sqrt(var + s2), 0.0)
+        new = np.any(np.abs(z) > params.clip_sigma, axis=1) & ~outlier
+        if not new.any():
             break
+        outlier |= new
+        rows &= ~outlier[:, None]
+        p, s2, converged = _gauss_newton(p, u, y, var, rows, idx, n_params_axis,
+                                         params.max_iterations, start_linear=False)
     if not converged and len(idx):
         quality |= QUALITY_NOT_CONVERGED
+    on &= ~outlier[:, None]
+    n_firings = on.sum(axis=0)
     model, jac = model_and_jacobian(p, u)
     r = np.where(rows, y - model, 0.0)
     w = np.where(rows, 1.0 / (var + s2), 0.0)
@@ -284,7 +287,33 @@ def fit_calibration(events: FiringEvents, changes: VelocityChanges,
         cross_coupling_plus_z=c[:2].copy(), cross_coupling_minus_z=c[2:].copy(),
         sigma_cross_coupling_plus_z=sc[:2].copy(), sigma_cross_coupling_minus_z=sc[2:].copy(),
         determined=determined, noise_rad_s=np.sqrt(s2), parameters=p_out, covariance=cov,
-        n_events_used=int(usable.sum()), chi2_per_dof=chi2, quality=int(quality))
+        n_events_used=int((usable & ~outlier).sum()), chi2_per_dof=chi2, quality=int(quality),
+        outliers=np.flatnonzero(outlier))
+
+
+def _gauss_newton(p, u, y, var, rows, idx, n_params_axis, max_iterations, start_linear=True):
+    """Weighted Gauss-Newton of the model on ``rows`` for the parameters ``idx``, the
+    per-axis scatter re-found each step. Returns (parameters, scatter^2 (3,), converged)."""
+    p = p.copy()
+    s2 = np.zeros(3)
+    lines = idx[idx < 12]   # a first step without the couplings (their columns vanish at 0)
+    for it in range(max_iterations if len(idx) else 0):
+        model, jac = model_and_jacobian(p, u)
+        r = np.where(rows, y - model, 0.0)
+        if it > 0 or not start_linear:
+            s2 = _excess_noise(r**2, var, rows, n_params_axis)
+        w = np.where(rows, 1.0 / (var + s2), 0.0)
+        if it == 0 and start_linear:
+            normal0, grad0 = _normal(jac[:, :, lines], w, r)
+            p[lines] += np.linalg.solve(normal0, grad0)
+            continue
+        normal, grad = _normal(jac[:, :, idx], w, r)
+        step = np.linalg.solve(normal, grad)
+        p[idx] += step
+        # settled: every step well below its own sigma
+        if it > 1 and np.all(np.abs(step) <= 1e-6 * np.sqrt(np.diag(np.linalg.inv(normal)))):
+            return p, s2, True
+    return p, s2, not len(idx)
 
 
 def predict_changes(fit: ThrusterFit, events: FiringEvents):
