@@ -53,9 +53,11 @@ def load_run(run: pathlib.Path):
                  "dw": np.array([[float(r[k]) for k in ("dwx_rad_s", "dwy_rad_s", "dwz_rad_s")]
                                  for r in firings])}
     daily = list(csv.DictReader(open(truth / "thrusters_daily.csv")))
+    events = list(csv.DictReader(open(truth / "events.csv")))
     return dict(ticks=ticks, rates=rates, f_ticks=f_ticks[order], f_thr=f_thr[order],
                 f_units=f_units[order], spins=spins, true_fire=true_fire, daily=daily,
-                frame_ticks=frame_ticks, w_true=w_true, scenario=scenario)
+                frame_ticks=frame_ticks, w_true=w_true, scenario=scenario,
+                events=events, obt_of_utc=obt)
 
 
 def true_event_changes(events, true_fire):

@@ -295,7 +295,7 @@ def test_bad_firing_records_flagged_counted_never_fitted():
     assert flags[25] & FLAG_NO_ATTITUDE
     for reason in ("unknown_thruster", "on_time_out_of_range", "not_at_frame_start",
                    "two_firings_one_axis_one_frame", "firing_in_destorage_spin",
-                   "firing_in_attitude_gap"):
+                   "no_rates_around_firing"):
         assert res.rejections[reason] >= 1
     f = res.fit
     assert np.all(f.determined)

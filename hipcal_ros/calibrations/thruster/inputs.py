@@ -22,7 +22,7 @@ FLAG_ON_TIME_RANGE = 1 << 1       # on-time beyond max_units
 FLAG_NOT_FRAME_START = 1 << 2     # not at a frame start (seed: firings start at a frame start)
 FLAG_AXIS_TWICE = 1 << 3          # two firings on one axis in one frame: their shares unknown
 FLAG_IN_DESTORAGE = 1 << 4        # inside a de-storage spin (rates too fast to model, seed 8.3)
-FLAG_NO_ATTITUDE = 1 << 5         # no usable rates on one side (attitude gap, excluded stretch)
+FLAG_NO_ATTITUDE = 1 << 5         # too few rates on a side (attitude gap, firings in adjacent frames)
 FLAG_UNUSABLE = 1 << 6            # inside an out-of-margin stretch (seed 8.4)
 FLAG_ARTIFICIAL = 1 << 7          # an artificial firing at a de-storage (not a thruster)
 
@@ -33,7 +33,7 @@ FLAGS_NOT_FITTED = (FLAG_UNKNOWN_THRUSTER | FLAG_ON_TIME_RANGE | FLAG_NOT_FRAME_
 
 FLAG_REASONS = {FLAG_UNKNOWN_THRUSTER: "unknown_thruster", FLAG_ON_TIME_RANGE: "on_time_out_of_range",
                 FLAG_NOT_FRAME_START: "not_at_frame_start", FLAG_AXIS_TWICE: "two_firings_one_axis_one_frame",
-                FLAG_IN_DESTORAGE: "firing_in_destorage_spin", FLAG_NO_ATTITUDE: "firing_in_attitude_gap",
+                FLAG_IN_DESTORAGE: "firing_in_destorage_spin", FLAG_NO_ATTITUDE: "no_rates_around_firing",
                 FLAG_UNUSABLE: "in_unusable_stretch"}
 
 

@@ -86,8 +86,10 @@ def prepare_events(rate_obt_ticks, rates_rad_s, firing_obt_ticks, thruster, on_t
     changes = measure_velocity_changes(ticks, rates_rad_s, events, exc, params.measure)
     firing_flags = flags | changes.flags[events.firing_event] if len(flags) else flags
     firing_flags = firing_flags.astype(np.uint16)
-    rejections = {reason: int(np.count_nonzero(firing_flags & bit))
-                  for bit, reason in FLAG_REASONS.items() if np.any(firing_flags & bit)}
+    # one reason per record: an unusable stretch's firings have no rates around them either
+    counted = np.where(firing_flags & FLAG_UNUSABLE, FLAG_UNUSABLE, firing_flags)
+    rejections = {reason: int(np.count_nonzero(counted & bit))
+                  for bit, reason in FLAG_REASONS.items() if np.any(counted & bit)}
     return events, changes, firing_flags, unusable, rejections
 
 
