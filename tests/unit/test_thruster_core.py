@@ -363,3 +363,20 @@ def test_outlier_event_dropped_not_fitted():
     assert res.events.firing_event[i] in f.outliers and len(f.outliers) == 1
     assert np.all(np.abs(f.zero_point_units - ZERO_POINT) < 3 * f.sigma_zero_point_units)
     assert abs(f.noise_rad_s[0] / NOISE - 1) < 0.1
+
+
+def test_rolling_windows_from_events_measured_once():
+    from hipcal_ros.calibrations.thruster.window import fit_window, prepare_events
+    ticks, rates, f_ticks, thr, units, (lo, hi) = recovery_case()
+    events, changes, flags, unusable, _ = prepare_events(ticks, rates, f_ticks, thr, units)
+    half = ticks[0] + (ticks[-1] - ticks[0]) // 2
+    first = fit_window(events, changes, unusable, ticks[0], half)
+    second = fit_window(events, changes, unusable, half, ticks[-1] + 1)
+    whole = fit_window(events, changes, unusable, ticks[0], ticks[-1] + 1)
+    inside = (lo >= ticks[0]) & (lo < half)
+    assert bool(first.quality & QUALITY_UNUSABLE_EXCLUDED) == inside
+    assert bool(second.quality & QUALITY_UNUSABLE_EXCLUDED) != inside
+    assert np.all(first.n_firings + second.n_firings == whole.n_firings)
+    assert np.all(whole.sigma_zero_point_units < first.sigma_zero_point_units)
+    for f in (first, second):
+        assert np.all(np.abs(f.zero_point_units - ZERO_POINT) < 3.5 * f.sigma_zero_point_units)

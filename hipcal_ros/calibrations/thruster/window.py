@@ -101,6 +101,20 @@ def with_torques(fit: ThrusterFit, inertia_kg_m2) -> ThrusterFit:
     return dataclasses.replace(fit, torque_nm=torque, sigma_torque_nm=sigma)
 
 
+def fit_window(events: FiringEvents, changes: VelocityChanges, unusable, start_ticks: int,
+               end_ticks: int, params: WindowParams = WindowParams()) -> ThrusterFit:
+    """The calibration of the window [start_ticks, end_ticks) from events measured once
+    (``prepare_events`` over the data so far): what a rolling window stepped per orbit calls
+    (seed 8.4: on average two days of data), with torques and the unusable-stretch bit."""
+    select = (events.start_ticks >= start_ticks) & (events.start_ticks < end_ticks)
+    fit = with_torques(fit_calibration(events, changes, params.fit, select=select),
+                       params.inertia_kg_m2)
+    iv = np.asarray(unusable, dtype=np.int64).reshape(-1, 2)
+    if np.any((iv[:, 1] > start_ticks) & (iv[:, 0] < end_ticks)):
+        fit = dataclasses.replace(fit, quality=fit.quality | QUALITY_UNUSABLE_EXCLUDED)
+    return fit
+
+
 def solve_window(rate_obt_ticks, rates_rad_s, firing_obt_ticks, thruster, on_time_units,
                  destorage_spins=np.zeros((0, 2)), excluded=np.zeros((0, 2)),
                  params: WindowParams = WindowParams()) -> WindowResult:
@@ -123,9 +137,8 @@ def solve_window(rate_obt_ticks, rates_rad_s, firing_obt_ticks, thruster, on_tim
     events, changes, firing_flags, unusable, rejections = prepare_events(
         rate_obt_ticks, rates_rad_s, firing_obt_ticks, thruster, on_time_units,
         destorage_spins, excluded, params)
-    fit = with_torques(fit_calibration(events, changes, params.fit), params.inertia_kg_m2)
-    if len(unusable):
-        fit = dataclasses.replace(fit, quality=fit.quality | QUALITY_UNUSABLE_EXCLUDED)
+    fit = fit_window(events, changes, unusable, np.iinfo(np.int64).min, np.iinfo(np.int64).max,
+                     params)
     return WindowResult(fit, events, changes, firing_flags, unusable, rejections)
 
 
