@@ -195,3 +195,29 @@ def euler_accelerations_rad_s2(w_rad_s, torque_nm, inertia_kg_m2, rotor_momentum
     h = 0.0 if rotor_momentum_nms is None else rotor_momentum_nms
     rhs = torque_nm - np.cross(w_rad_s, w_rad_s @ i.T + h)
     return np.linalg.solve(i, rhs.T).T
+
+
+def gyroscopic_term_nm(w_rad_s, inertia_kg_m2, rotor_momentum_nms=None):
+    """The gyroscopic term w x (I w + h) of Euler's equation (seed eq. 8.3; its x component
+    developed in eq. 8.5), satellite axes, N m. ``w_rad_s``: (n, 3); ``h``: running rotors."""
+    i = np.asarray(inertia_kg_m2, dtype=float)
+    w = np.asarray(w_rad_s, dtype=float)
+    h = 0.0 if rotor_momentum_nms is None else rotor_momentum_nms
+    return np.cross(w, w @ i.T + h)
+
+
+def inertia_from_ratios(ratios, ixx_kg_m2, ixy_from="xx"):
+    """The tensor of the six ratios of :func:`inertia_ratios` scaled to a fixed Ixx (seed 8.5:
+    "only the ratios ... can be calibrated ... scaled to a fixed value for Ixx").
+
+    Iyy = Ixx (1 - r0) / (1 + r2) and Izz = Iyy + r0 Ixx from the two diagonal differences,
+    Iyz = r4 Izz, Ixz = r5 Izz; Ixy = r1 Ixx (``ixy_from='xx'``) or r3 Iyy (``'yy'``): the
+    ratios hold Ixy twice. Returns (3, 3), kg m^2.
+    """
+    r = np.asarray(ratios, dtype=float)
+    ixx = float(ixx_kg_m2)
+    iyy = ixx * (1 - r[0]) / (1 + r[2])
+    izz = iyy + r[0] * ixx
+    ixy = r[1] * ixx if ixy_from == "xx" else r[3] * iyy
+    ixz, iyz = r[5] * izz, r[4] * izz
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])

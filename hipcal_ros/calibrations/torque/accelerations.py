@@ -1,0 +1,282 @@
+"""Accelerations from the reconstructed rates (seed 8.5: "the attitude reconstruction results
+were available for all three axes in the form of rates, and when differentiated, in the form
+of accelerations") and the impulsive hits of section 8.6.
+
+The rates are differentiated by a local polynomial (Savitzky-Golay) over a window of frames
+that lies entirely inside one *stretch*: a run of consecutive frames with no gap, no firing,
+no de-storage spin and no impulsive hit. A firing at the start of frame k makes the rate jump
+between frames k-1 and k, and the reconstruction's firing model leaves an error step there
+(seed 8.4: 0.01-0.02 arcsec/s), so no window may straddle it; a window at a stretch's edge
+would be one-sided and is not used.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import correlate1d
+from scipy.signal import savgol_coeffs
+
+from ...estimators.base import robust_sigma
+
+
+@dataclass
+class Accelerations:
+    """Accelerations at the input frames (arrays over frames unless said).
+
+    ``acc_rad_s2`` (n, 3) is NaN where ``valid`` is False; ``sigma_rad_s2`` (n, 3) the
+    derivative's noise estimated from the rates (per axis: the rates' scatter about the local
+    polynomial, propagated through the derivative's weights, times the frame's relative noise
+    where a rate covariance is given); ``stretch`` (n,) the stretch label (-1 excluded);
+    ``hits`` the impulsive events found (:class:`RateJump`)."""
+    acc_rad_s2: np.ndarray
+    sigma_rad_s2: np.ndarray
+    valid: np.ndarray
+    stretch: np.ndarray
+    hits: list = field(default_factory=list)
+    n_excluded: dict = field(default_factory=dict)
+
+
+@dataclass
+class RateJump:
+    """An impulsive change of the rates between two frames that no firing explains (seed 8.6:
+    hits by external objects, ~2 arcsec/s for the two major ones, 10-15 smaller)."""
+    utc_s: float                # between the two frames
+    frame: int                  # index of the first frame after the jump
+    jump_rad_s: np.ndarray      # (3,) rate after - rate before
+    sigma_rad_s: np.ndarray     # (3,) formal error of the jump
+    significance: float         # |jump / sigma| (largest axis)
+
+
+def frame_of_instants(t_s, instants_s):
+    """Index of the first frame whose middle follows each instant: the frame a firing at a
+    frame start (half a frame before its middle) acts in. ``t_s`` sorted frame middles."""
+    return np.searchsorted(np.asarray(t_s, float), np.asarray(instants_s, float), side="right")
+
+
+def in_intervals(t_s, intervals):
+    """True for the instants inside any [start, end] of ``intervals`` ((m, 2) or list)."""
+    t = np.asarray(t_s, float)
+    out = np.zeros(t.shape, dtype=bool)
+    for lo, hi in np.asarray(intervals, float).reshape(-1, 2):
+        out |= (t >= lo) & (t <= hi)
+    return out
+
+
+def stretch_labels(t_s, frame_s, cut_before=(), excluded=None, gap_factor=1.5):
+    """Label each frame with its stretch (consecutive frames without a gap, not excluded, no
+    cut between them); excluded frames get -1.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Frame middles, s, increasing.
+    frame_s : float
+        The frame period, s (a spacing beyond ``gap_factor`` of it is a gap).
+    cut_before : array_like of int
+        Frame indices that start a new stretch (the first frame after a firing or a jump).
+    excluded : ndarray of bool, shape (n,), optional
+        Frames not to use at all (firing frames, de-storage spins, NaN rates).
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        Labels, increasing along the frames; -1 where excluded.
+    """
+    t = np.asarray(t_s, float)
+    n = t.size
+    excluded = np.zeros(n, bool) if excluded is None else np.asarray(excluded, bool)
+    new = np.zeros(n, dtype=bool)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    new[0] = True
+    new[1:] |= np.diff(t) > gap_factor * frame_s
+    cuts = np.asarray(cut_before, dtype=int)
+    new[cuts[(cuts >= 0) & (cuts < n)]] = True
+    new[1:] |= excluded[1:] != excluded[:-1]
+    labels = np.cumsum(new) - 1
+    labels[excluded] = -1
+    return labels
+
+
+def window_valid(labels, half_width):
+    """True where the whole window [i - h, i + h] lies in frame i's stretch (labels increase
+    along the frames, so both ends in it means every frame between is)."""
+    labels = np.asarray(labels)
+    n, h = labels.size, int(half_width)
+    out = np.zeros(n, dtype=bool)
+    if n <= 2 * h:
+        return out
+    mid = labels[h:n - h]
+    out[h:n - h] = (mid >= 0) & (labels[:n - 2 * h] == mid) & (labels[2 * h:] == mid)
+    return out
+
+
+def local_derivative(w, labels, frame_s, half_width=15, degree=3):
+    """First derivative of the rates by a local polynomial of ``degree`` over 2h+1 frames
+    (Savitzky-Golay), where the window lies in one stretch.
+
+    Returns (acc (n, 3) with NaN outside valid windows, valid (n,), coefficients (2h+1,)).
+    A degree-3 window of +-15 frames (+-32 s) passes the 12th harmonic of the 2.13-h spin
+    (640 s) with a gain error below 1e-3 (checked in the tests).
+    """
+    w = np.asarray(w, float)
+    coeffs = savgol_coeffs(2 * half_width + 1, degree, deriv=1, delta=frame_s, use="dot")
+    valid = window_valid(labels, half_width) & np.all(np.isfinite(w), axis=1)
+    filled = np.where(np.isfinite(w), w, 0.0)
+    acc = correlate1d(filled, coeffs, axis=0, mode="nearest")
+    acc[~valid] = np.nan
+    return acc, valid, coeffs
+
+
+def rate_scatter(w, labels, valid, half_width, degree):
+    """Per axis, the robust scatter of the rates about the local polynomial of the derivative
+    (the smoothed rate): the white part of the rate noise, rad/s, (3,)."""
+    smooth_c = savgol_coeffs(2 * half_width + 1, degree, deriv=0, use="dot")
+    filled = np.where(np.isfinite(w), w, 0.0)
+    resid = filled - correlate1d(filled, smooth_c, axis=0, mode="nearest")
+    if not valid.any():
+        return np.full(3, np.nan)
+    # the residual of a degree-p fit over W points has variance (1 - c0) sigma^2
+    c0 = smooth_c[half_width]
+    return np.array([robust_sigma(resid[valid, a]) for a in range(3)]) / np.sqrt(1 - c0)
+
+
+def find_rate_jumps(t_s, w, labels, half_width=10, n_sigma=8.0, min_jump_rad_s=0.0,
+                    frame_s=None):
+    """Impulsive rate changes inside stretches (seed 8.6): at each frame boundary a straight
+    line is fitted to the h frames on either side and extrapolated to the boundary; the
+    difference is the jump (a rotation-rate step; the lines' slope change, times h frames,
+    bounds what a kink of the rates makes of it: a hit must exceed three times that). Its noise is the robust scatter of that statistic over all
+    boundaries; a boundary is a hit where the jump exceeds ``n_sigma`` of it (and
+    ``min_jump_rad_s``) on some axis and is the largest within +-h boundaries.
+
+    Returns a list of :class:`RateJump`, in time order.
+    """
+    t = np.asarray(t_s, float)
+    w = np.asarray(w, float)
+    n, h = len(t), int(half_width)
+    if n < 2 * h + 1:
+        return []
+    frame_s = float(np.median(np.diff(t))) if frame_s is None else frame_s
+    # line through points at distances x_j = j - 1/2 (frames) from the boundary, value at 0
+    x = np.arange(1, h + 1) - 0.5
+    xm = x.mean()
+    weights = 1.0 / h - xm * (x - xm) / np.sum((x - xm) ** 2)
+    kernel = np.concatenate([-weights[::-1], weights])    # frames k-h .. k+h-1
+    # slope of the same lines: a jump that a change of slope (a kink: a torque switching,
+    # e.g. at eclipse) explains is no hit
+    slope_w = (x - xm) / np.sum((x - xm) ** 2) / frame_s
+    slope_kernel = np.concatenate([slope_w[::-1], slope_w])
+    windows = np.lib.stride_tricks.sliding_window_view(w, 2 * h, axis=0)  # (n-2h+1, 3, 2h)
+    jumps = windows @ kernel                                             # boundary k = i + h
+    kinks = (windows @ slope_kernel) * (h * frame_s)
+    k = np.arange(h, n - h + 1)
+    lab_lo, lab_hi = labels[k - h], labels[np.minimum(k + h - 1, n - 1)]
+    ok = (lab_lo >= 0) & (lab_lo == lab_hi) & np.all(np.isfinite(jumps), axis=1)
+    if ok.sum() < 10:
+        return []
+    sigma = np.array([robust_sigma(jumps[ok, a]) for a in range(3)])
+    sigma = np.where(sigma > 0, sigma, np.inf)
+    z = np.max(np.abs(jumps) / sigma, axis=1)
+    big = ok & (z > n_sigma) & (np.max(np.abs(jumps), axis=1) >= min_jump_rad_s)
+    big &= np.max(np.abs(jumps) - 3 * np.abs(kinks), axis=1) > 0
+    if not big.any():
+        return []
+    zz = np.where(ok, z, 0.0)
+    padded = np.concatenate([np.zeros(h), zz, np.zeros(h)])
+    local_max = zz >= np.lib.stride_tricks.sliding_window_view(padded, 2 * h + 1).max(axis=1)
+    out = []
+    for i in np.flatnonzero(big & local_max):
+        kk = int(k[i])
+        out.append(RateJump(utc_s=0.5 * (t[kk - 1] + t[kk]), frame=kk, jump_rad_s=jumps[i].copy(),
+                            sigma_rad_s=sigma.copy(), significance=float(z[i])))
+    return out
+
+
+def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=None,
+                  firing_sigma_dw_rad_s=None, join_sigma_rad_s=0.0, excluded_intervals=(),
+                  rate_variance=None, half_width=15, degree=3, find_hits=True,
+                  hit_half_width=10, hit_n_sigma=8.0, hit_min_jump_rad_s=1e-7,
+                  hit_margin_frames=3):
+    """Accelerations of the satellite from its reconstructed rates, with the frames that
+    cannot give one excluded.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Frame middles (the instants of the rates), s, increasing (UTC POSIX or OBT seconds).
+    w_rad_s : ndarray, shape (n, 3)
+        Reconstructed inertial rates, satellite axes, rad/s; NaN frames are excluded.
+    frame_s : float
+        The observational frame, s (32/15).
+    firing_utc_s : array_like
+        Firing instants (frame starts), on ``t_s``'s scale. Each starts a new stretch and its
+        frame is excluded, unless its velocity change is known to better than
+        ``join_sigma_rad_s`` on every axis (``firing_dw_rad_s``, ``firing_sigma_dw_rad_s``,
+        (m, 3)): then the change is taken out of the later rates and the stretch goes on.
+    excluded_intervals : (m, 2)
+        [start, end] on ``t_s``'s scale not to use (de-storage spin-up and spin-down).
+    rate_variance : ndarray, shape (n, 3), optional
+        Variance of each frame's rates (RateBlock covariance diagonal): its relative size
+        along the orbit weights the accelerations.
+    half_width, degree : int
+        The local polynomial's half window (frames) and degree.
+    find_hits : bool
+        Look for impulsive rate jumps (:func:`find_rate_jumps`) of at least
+        ``hit_min_jump_rad_s`` (0.02 arcsec/s: a kink of the rates as the eclipse switches
+        3 mas/s^2 of solar torque off gives a line-fit jump of ~0.01 arcsec/s); each found
+        is cut like a firing and ``hit_margin_frames`` either side are excluded.
+
+    Returns
+    -------
+    Accelerations
+    """
+    t = np.asarray(t_s, float)
+    w = np.array(w_rad_s, dtype=float, copy=True)
+    n = len(t)
+    nan_rates = ~np.all(np.isfinite(w), axis=1)
+    spins = in_intervals(t, excluded_intervals) if len(np.asarray(excluded_intervals)) else np.zeros(n, bool)
+    fire_t = np.asarray(firing_utc_s, float).ravel()
+    fire_k = frame_of_instants(t, fire_t)
+    join = np.zeros(fire_t.size, dtype=bool)
+    if firing_dw_rad_s is not None and firing_sigma_dw_rad_s is not None and join_sigma_rad_s > 0:
+        join = np.all(np.asarray(firing_sigma_dw_rad_s, float).reshape(-1, 3) < join_sigma_rad_s, axis=1)
+        dw = np.asarray(firing_dw_rad_s, float).reshape(-1, 3)
+        steps = np.zeros((n + 1, 3))
+        np.add.at(steps, np.minimum(fire_k[join], n), dw[join])
+        w -= np.cumsum(steps[:n], axis=0)
+    cut_k = fire_k[~join]
+    firing_frames = np.zeros(n, bool)
+    firing_frames[cut_k[cut_k < n]] = True
+    excluded = nan_rates | spins | firing_frames
+    labels = stretch_labels(t, frame_s, cut_k, excluded)
+    hits = []
+    if find_hits:
+        hits = find_rate_jumps(t, np.where(np.isfinite(w), w, 0.0), labels, hit_half_width,
+                               hit_n_sigma, hit_min_jump_rad_s)
+        if hits:
+            near = np.zeros(n, bool)
+            for hit in hits:
+                near[max(hit.frame - hit_margin_frames, 0):hit.frame + hit_margin_frames] = True
+            excluded |= near
+            labels = stretch_labels(t, frame_s, np.concatenate([cut_k, [h.frame for h in hits]]),
+                                    excluded)
+    acc, valid, coeffs = local_derivative(w, labels, frame_s, half_width, degree)
+    scatter = rate_scatter(w, labels, valid, half_width, degree)
+    white = scatter * np.sqrt(np.sum(coeffs**2))
+    if rate_variance is not None:
+        var = np.asarray(rate_variance, float)
+        ref = np.nanmedian(np.where(valid[:, None], var, np.nan), axis=0)
+        rel = np.sqrt(correlate1d(np.where(np.isfinite(var), var, 0.0), coeffs**2, axis=0,
+                                  mode="nearest") / (ref * np.sum(coeffs**2)))
+        sigma = white * rel
+    else:
+        sigma = np.broadcast_to(white, (n, 3)).copy()
+    sigma[~valid] = np.nan
+    counts = {"nan_rates": int(nan_rates.sum()), "spins": int(spins.sum()),
+              "firing_frames": int(firing_frames.sum()),
+              "edges": int((~valid & ~excluded).sum()),
+              "hits": int(len(hits))}
+    return Accelerations(acc_rad_s2=acc, sigma_rad_s2=sigma, valid=valid, stretch=labels,
+                         hits=hits, n_excluded=counts)

@@ -1,0 +1,549 @@
+"""Eq. 8.7 per orbit as one weighted linear least-squares problem, in the two passes of
+eq. 8.8 (seed 8.5), and its result in TorqueCalibration's terms.
+
+Signs. Eq. 8.7 as printed gives the gyroscopic terms the signs opposite to eq. 8.3 and 8.8
+(N = I dw/dt + w x I w); this module follows eq. 8.3. With the products of inertia as the
+tensor's off-diagonal elements (I = [[Ixx, Ixy, Ixz], ...]) the rows of eq. 8.8 are
+
+    N_a / I_aa = (I dw/dt)_a / I_aa + (w x I w)_a / I_aa - N_G,a / I_aa
+
+and, developing w x I w in full (eq. 8.5 and its y and z analogues),
+
+    (w x I w)_x / Ixx = r0 wy wz - r1 wx wz + (Izz/Ixx) [r5 wx wy + r4 (wy^2 - wz^2)]
+    (w x I w)_y / Iyy = r2 wx wz + r3 wy wz + (Izz/Iyy) [r5 (wz^2 - wx^2) - r4 wx wy]
+    (w x I w)_z / Izz = r4 wx wz - r5 wy wz - (r0 Ixx + r2 Iyy)/Izz wx wy + Ixy/Izz (wx^2 - wy^2)
+
+with r = (Izz-Iyy)/Ixx, Ixy/Ixx, (Ixx-Izz)/Iyy, Ixy/Iyy, Iyz/Izz, Ixz/Izz
+(mission.torques.inertia_ratios, TorqueCalibration's order). The seed keeps the first terms
+of each row (eq. 8.6) and lets the w_z^2 ones go into the constants; here every term of a
+ratio is a column of that ratio, the diagonal ratios (Izz/Ixx ...) and the left side's
+off-diagonal terms (I dw/dt)_a - I_aa dw_a/dt taken from the tensor of the previous pass
+(eq. 8.4's "first approximation", refined in the second pass), so that the constants are the
+torques' own and the ratios are the tensor's.
+
+Unknowns (N/I, rad/s^2, per row): the solar harmonics of Table 8.4 (x sin k, y cos k,
+k = 1 2 4 5 7 8 10 11; z sin 3k, k = 1..4) times sunlit fraction / d^2 (reduced in
+sun-pointing mode), so normalised to 1 AU; a constant per axis; the four z terms cos 1,
+sin 1, cos 2, sin 2; the six ratios; the magnetic moment (A m^2) in m x B / I_aa with B a
+tilted dipole rotated into satellite axes, and its extra z component in eclipse; the offsets
+of the x and y constants while an additional gyro runs (section 8.6).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+from ...estimators.base import option
+from ...mission.constants import MAS_RAD, MU_EARTH_M3_S2
+from ...mission.geometry import rotate_into_body, spin_phase_rad, sun_geocentric_m
+from ...mission.torques import (
+    dipole_field_t,
+    inertia_from_ratios,
+)
+from .accelerations import Accelerations, in_intervals
+
+SOLAR_TERMS = ([f"x:sin{k}" for k in (1, 2, 4, 5, 7, 8, 10, 11)]
+               + [f"y:cos{k}" for k in (1, 2, 4, 5, 7, 8, 10, 11)]
+               + [f"z:sin{3 * k}" for k in (1, 2, 3, 4)])
+EXTRA_Z_TERMS = ["z:cos1", "z:sin1", "z:cos2", "z:sin2"]
+CONSTANT_TERMS = ["x:const", "y:const", "z:const"]
+#: TorqueCalibration's ``term`` list, in this order.
+TERMS = SOLAR_TERMS + CONSTANT_TERMS + EXTRA_Z_TERMS
+RATIO_NAMES = ["(Izz-Iyy)/Ixx", "Ixy/Ixx", "(Ixx-Izz)/Iyy", "Ixy/Iyy", "Iyz/Izz", "Ixz/Izz"]
+
+# quality bits (TorqueCalibration.quality; 0 = nominal)
+Q_TOO_LITTLE_DATA = 1        # no numbers published
+Q_UNDETERMINED = 2           # some coefficients published as undetermined (NaN)
+Q_ECLIPSE_MOMENT_FIXED = 4   # eclipse moment not determined: fixed at its a-priori value
+Q_SUN_POINTING = 8           # sun-pointing mode in the orbit
+Q_ILL_CONDITIONED = 16       # condition number beyond max_condition
+Q_NAN_RATES = 32             # rates with NaN were dropped
+Q_COARSE_TIME = 64           # OBT -> UTC from the orbit events (set by the stage)
+Q_CUT_SHORT = 128            # window cut short (set by the stage)
+Q_HITS = 256                 # impulsive hits found and excluded
+
+
+@dataclass
+class TorqueConfig:
+    """Parameters of the torque calibration (names as the stage's ROS parameters)."""
+    ixx_kg_m2: float = option(534.0, "fixed Ixx the ratios are scaled to (seed Table 7.1)",
+                              min_value=1.0)
+    apriori_inertia_kg_m2: list = option(
+        [534.0, 590.0, 495.0, -5.0, 4.0, 6.0],
+        "a-priori tensor Ixx Iyy Izz Ixy Ixz Iyz, kg m^2 (seed: correct to a few per cent)")
+    derivative_half_width: int = option(15, "local polynomial half window, frames", min_value=2)
+    derivative_degree: int = option(3, "local polynomial degree", min_value=1, max_value=6)
+    sun_pointing_factor: float = option(0.02, "solar torques' scale in sun-pointing mode",
+                                        min_value=0.0, max_value=1.0)
+    dipole_pole_lat_deg: float = option(78.9, "geomagnetic north pole latitude (IGRF 1990)")
+    dipole_pole_lon_deg: float = option(-71.1, "geomagnetic north pole longitude (IGRF 1990)")
+    eclipse_moment_prior_am2: float = option(
+        -2.2, "eclipse z moment used when an orbit cannot determine it (seed 8.5)")
+    min_eclipse_s: float = option(300.0, "eclipse data needed to solve the eclipse moment, s",
+                                  min_value=0.0)
+    min_sunlit_revolutions: float = option(
+        2.0, "sunlit spin revolutions needed beside an eclipse (seed 8.5)", min_value=0.0)
+    spin_period_s: float = option(7680.0, "spin period, s (2.1333 h)", min_value=1.0)
+    min_frames: int = option(3000, "usable frames needed for a solution", min_value=100)
+    max_vif: float = option(300.0, "a coefficient whose variance inflation (normalised "
+                            "design) exceeds this is published as undetermined", min_value=1.0)
+    max_moment_sigma_am2: float = option(
+        0.05, "a magnetic moment with a larger formal error is published as undetermined",
+        min_value=0.0)
+    max_condition: float = option(1e4, "condition number flagged as ill-conditioned")
+    block_s: float = option(300.0, "block length of the errors' correlated-noise estimate, s",
+                            min_value=10.0)
+    min_radius_m: float = option(0.0, "frames nearer the Earth's centre are not used, m",
+                                 min_value=0.0)
+    passes: int = option(3, "passes of eq. 8.8, each with the previous pass's tensor (seed: 2)",
+                         min_value=2, max_value=8)
+    outlier_sigma: float = option(5.0, "residuals beyond this many sigma are rejected",
+                                  min_value=2.0)
+
+
+def apriori_tensor(config: TorqueConfig) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in config.apriori_inertia_kg_m2)
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+@dataclass
+class OrbitGeometry:
+    """What the fit needs besides the rates, at the frames: spin phase, Sun distance, sunlit
+    fraction, sun-pointing mask, position, field in satellite axes, attitude."""
+    spin_phase_rad: np.ndarray
+    sun_distance_au: np.ndarray
+    sunlit: np.ndarray
+    sun_pointing: np.ndarray
+    pos_m: np.ndarray
+    field_body_t: np.ndarray
+    q: np.ndarray
+
+
+def spin_phase(utc_s, q):
+    """Spin phase Omega at each frame (CONTRACT.md): the Sun's J2000 direction (ERFA's
+    geocentric Sun) rotated into satellite axes by q (scalar last, J2000 -> satellite), its
+    azimuth from +x towards +y. Returns (Omega rad (n,), Sun distance AU (n,), Sun m (n, 3))."""
+    sun_m, d_au = sun_geocentric_m(np.asarray(utc_s, float))
+    return spin_phase_rad(q, sun_m), d_au, sun_m
+
+
+def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None):
+    """The frames' geometry: spin phase, Sun distance, field (tilted dipole, satellite axes)."""
+    config = config or TorqueConfig()
+    omega, d_au, _ = spin_phase(utc_s, q)
+    b = dipole_field_t(pos_m, pole_lat_deg=config.dipole_pole_lat_deg,
+                       pole_lon_deg=config.dipole_pole_lon_deg, utc_s=np.asarray(utc_s, float))
+    n = len(omega)
+    sp = np.zeros(n, bool) if sun_pointing is None else np.asarray(sun_pointing, bool)
+    return OrbitGeometry(spin_phase_rad=omega, sun_distance_au=d_au,
+                         sunlit=np.clip(np.asarray(sunlit, float), 0.0, 1.0), sun_pointing=sp,
+                         pos_m=np.asarray(pos_m, float), field_body_t=rotate_into_body(q, b),
+                         q=np.asarray(q, float))
+
+
+def gyroscopic_columns(w, tensor):
+    """Columns of the six ratios in each row of (w x I w)_a / I_aa, and the remainder no ratio
+    holds directly (the z row's Ixy term), given the tensor of the previous pass for the
+    diagonal ratios (module docstring). Returns ({axis: {ratio index: (n,)}}, remainder (n, 3)).
+    Sum_k r_k col[a][k] + remainder[:, a] = (w x I w)_a / I_aa exactly for that tensor."""
+    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
+    t = np.asarray(tensor, float)
+    txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
+    cols = {
+        0: {0: wy * wz, 1: -wx * wz, 5: (tzz / txx) * wx * wy, 4: (tzz / txx) * (wy**2 - wz**2)},
+        1: {2: wx * wz, 3: wy * wz, 5: (tzz / tyy) * (wz**2 - wx**2), 4: -(tzz / tyy) * wx * wy},
+        2: {4: wx * wz, 5: -wy * wz, 0: -(txx / tzz) * wx * wy, 2: -(tyy / tzz) * wx * wy},
+    }
+    remainder = np.zeros_like(w)
+    remainder[:, 2] = t[0, 1] / tzz * (wx**2 - wy**2)
+    return cols, remainder
+
+
+def tensor_columns(w, dw, nadir, gg_scale, tensor):
+    """Every term of eq. 8.8's rows that holds an element of the tensor, as columns of the six
+    ratios (the diagonal ratios between rows, Izz/Ixx ..., from ``tensor``):
+
+        (I dw/dt)_a / I_aa - dw_a/dt + (w x I w)_a / I_aa - N_G,a / I_aa = sum_k r_k col[a][k]
+
+    with N_G = 3 mu / r^3 n x I n (eq. 7.6; ``gg_scale`` = 3 mu / r^3, ``nadir`` n in
+    satellite axes): gravity gradient has the gyroscopic term's form with w -> n, so it is
+    subtracted with the tensor being solved for (the fixed point of eq. 8.8's passes; with an
+    a-priori tensor a few per cent off it would leave ~1 mas/s^2 at perigee); the left side's
+    off-diagonal terms (eq. 8.4's "first approximation" drops them) are columns too.
+    Returns {axis: {ratio index: (n,)}}."""
+    t = np.asarray(tensor, float)
+    txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
+    gyro, _ = gyroscopic_columns(w, t)
+    grav, _ = gyroscopic_columns(nadir, t)
+    cols = {a: {k: gyro[a][k] - gg_scale * grav[a][k] for k in gyro[a]} for a in gyro}
+    # the z row's Ixy/Izz = r1 Ixx/Izz terms
+    ixy_z = (w[:, 0] ** 2 - w[:, 1] ** 2) - gg_scale * (nadir[:, 0] ** 2 - nadir[:, 1] ** 2)
+    cols[2][1] = cols[2].get(1, 0.0) + (txx / tzz) * ixy_z
+    # (I dw/dt)_a / I_aa - dw_a/dt: x: r1 dwy + r5 Izz/Ixx dwz; y: r3 dwx + r4 Izz/Iyy dwz;
+    # z: r5 dwx + r4 dwy
+    cols[0][1] = cols[0][1] + dw[:, 1]
+    cols[0][5] = cols[0][5] + (tzz / txx) * dw[:, 2]
+    cols[1][3] = cols[1][3] + dw[:, 0]
+    cols[1][4] = cols[1][4] + (tzz / tyy) * dw[:, 2]
+    cols[2][5] = cols[2][5] + dw[:, 0]
+    cols[2][4] = cols[2][4] + dw[:, 1]
+    return cols
+
+
+@dataclass
+class TorqueSolution:
+    """One orbit's torque calibration (CONTRACT.md TorqueCalibration, plus diagnostics).
+
+    ``term``/``value_rad_s2``/``sigma_rad_s2``: :data:`TERMS` (solar terms at 1 AU), NaN
+    where ``determined`` is False. ``inertia_ratio`` (6,): :data:`RATIO_NAMES` order.
+    ``magnetic_moment_am2`` (3,), ``eclipse_magnetic_moment_z_am2``: A m^2, NaN if not
+    determined. ``gyro_offsets``: per additional-gyro interval given, the x and y constant
+    offsets (rad/s^2) with errors (section 8.6). ``inertia_kg_m2``: the tensor of the ratios
+    scaled to Ixx. ``covariance``/``parameters``: of every unknown of the final pass (in the
+    fit's units: rad/s^2, dimensionless, A m^2)."""
+    orbit: int
+    term: list
+    value_rad_s2: np.ndarray
+    sigma_rad_s2: np.ndarray
+    determined: np.ndarray
+    inertia_ratio: np.ndarray
+    inertia_ratio_sigma: np.ndarray
+    magnetic_moment_am2: np.ndarray
+    magnetic_moment_sigma_am2: np.ndarray
+    eclipse_magnetic_moment_z_am2: float
+    eclipse_magnetic_moment_z_sigma_am2: float
+    rms_residual_rad_s2: float
+    n_used: int
+    n_rejected: int = 0
+    quality: int = 0
+    condition_number: float = float("nan")
+    inertia_kg_m2: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    gyro_offsets: list = field(default_factory=list)
+    hits: list = field(default_factory=list)
+    undetermined: list = field(default_factory=list)
+    reason: str = ""
+    parameters: list = field(default_factory=list)
+    estimate: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    residual_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    residual_rad_s2: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def value(self, term: str) -> float:
+        return float(self.value_rad_s2[self.term.index(term)])
+
+    def sigma(self, term: str) -> float:
+        return float(self.sigma_rad_s2[self.term.index(term)])
+
+
+def empty_solution(orbit: int, reason: str, quality: int = Q_TOO_LITTLE_DATA, n_used: int = 0):
+    """An orbit with no numbers (too little data ...): every value NaN, the reason said."""
+    nan3 = np.full(3, np.nan)
+    return TorqueSolution(orbit=orbit, term=list(TERMS), value_rad_s2=np.full(len(TERMS), np.nan),
+                          sigma_rad_s2=np.full(len(TERMS), np.nan),
+                          determined=np.zeros(len(TERMS), bool),
+                          inertia_ratio=np.full(6, np.nan), inertia_ratio_sigma=np.full(6, np.nan),
+                          magnetic_moment_am2=nan3, magnetic_moment_sigma_am2=nan3.copy(),
+                          eclipse_magnetic_moment_z_am2=float("nan"),
+                          eclipse_magnetic_moment_z_sigma_am2=float("nan"),
+                          rms_residual_rad_s2=float("nan"), n_used=n_used,
+                          quality=quality | Q_TOO_LITTLE_DATA, reason=reason)
+
+
+class _Design:
+    """The per-axis design of one pass: for each row axis the parameter indices it touches
+    and its (n, p_a) columns; the observation (n,) and its sigma."""
+
+    def __init__(self, names):
+        self.names = names
+        self.index = {n: i for i, n in enumerate(names)}
+        self.rows = {}
+
+    def set_axis(self, axis, columns: dict, y, sigma):
+        idx = np.array([self.index[k] for k in columns], dtype=int)
+        a = np.stack([columns[k] for k in columns], axis=1) if columns else np.zeros((len(y), 0))
+        self.rows[axis] = [idx, a, y, sigma]
+
+
+def _parameter_names(n_gyro_intervals):
+    names = list(SOLAR_TERMS) + list(CONSTANT_TERMS) + list(EXTRA_Z_TERMS)
+    names += [f"ratio{k}" for k in range(6)]
+    names += ["m:x", "m:y", "m:z", "m:z_eclipse"]
+    for i in range(n_gyro_intervals):
+        names += [f"gyro{i}:x", f"gyro{i}:y"]
+    return names
+
+
+def _build(acc, w, geom: OrbitGeometry, tensor, sel, gyro_masks, eclipse_free: bool,
+           eclipse_prior: float, sp_factor: float):
+    """One pass's design on the selected frames ``sel`` (index array)."""
+    names = _parameter_names(len(gyro_masks))
+    design = _Design(names)
+    t = np.asarray(tensor, float)
+    diag = np.diag(t)
+    ws = w[sel]
+    a_obs = acc.acc_rad_s2[sel]
+    omega = geom.spin_phase_rad[sel]
+    scale = geom.sunlit[sel] / geom.sun_distance_au[sel] ** 2
+    scale = scale * np.where(geom.sun_pointing[sel], sp_factor, 1.0)
+    eclipse = (geom.sunlit[sel] < 0.5).astype(float)
+    b = geom.field_body_t[sel]
+    pos = geom.pos_m[sel]
+    r = np.linalg.norm(pos, axis=1, keepdims=True)
+    nadir = rotate_into_body(geom.q[sel], pos / r)
+    gyro = tensor_columns(ws, a_obs, nadir, 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3, t)
+    y = a_obs
+    mag = {0: {"m:y": b[:, 2], "m:z": -b[:, 1], "m:z_eclipse": -b[:, 1] * eclipse},
+           1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
+           2: {"m:x": b[:, 1], "m:y": -b[:, 0]}}
+    for axis, letter in enumerate("xyz"):
+        cols = {}
+        for term in SOLAR_TERMS:
+            if term[0] == letter:
+                k = int(term[5:])
+                cols[term] = (np.sin if term[2:5] == "sin" else np.cos)(k * omega) * scale
+        cols[f"{letter}:const"] = np.ones(len(sel))
+        if letter == "z":
+            for term in EXTRA_Z_TERMS:
+                k = int(term[5:])
+                cols[term] = (np.sin if term[2:5] == "sin" else np.cos)(k * omega)
+        for k, col in gyro[axis].items():
+            cols[f"ratio{k}"] = -col     # moved to the right: dw/dt = N/I - (w x Iw)/I
+        yy = y[:, axis].copy()
+        for name, col in mag[axis].items():
+            if name == "m:z_eclipse" and not eclipse_free:
+                yy -= eclipse_prior * col / diag[axis]
+                continue
+            cols[name] = col / diag[axis]
+        if axis < 2:
+            for i, mask in enumerate(gyro_masks):
+                cols[f"gyro{i}:{letter}"] = mask[sel].astype(float)
+        design.set_axis(axis, cols, yy, acc.sigma_rad_s2[sel, axis])
+    return design
+
+
+def _normal(design: _Design, keep, weights):
+    p = len(design.names)
+    m = np.zeros((p, p))
+    v = np.zeros(p)
+    for axis, (idx, a, y, _sigma) in design.rows.items():
+        wt = weights[axis] * keep[axis]
+        aw = a * wt[:, None]
+        m[np.ix_(idx, idx)] += aw.T @ a
+        v[idx] += aw.T @ y
+    return m, v
+
+
+def _solve(m, v, free):
+    """Solution of the normal equations restricted to ``free`` parameters: (x, inverse of the
+    normalised free block, scales, condition number)."""
+    f = np.flatnonzero(free)
+    mf = m[np.ix_(f, f)]
+    d = 1.0 / np.sqrt(np.diag(mf))
+    ms = mf * d[:, None] * d[None, :]
+    evals, evecs = np.linalg.eigh(ms)
+    cond = float(np.sqrt(evals[-1] / max(evals[0], 1e-300)))
+    inv_s = (evecs / np.maximum(evals, evals[-1] * 1e-15)) @ evecs.T
+    x = np.zeros(len(v))
+    x[f] = d * (inv_s @ (d * v[f]))
+    return x, inv_s, d, cond
+
+
+def _residuals(design: _Design, x):
+    return {axis: y - a @ x[idx] for axis, (idx, a, y, _s) in design.rows.items()}
+
+
+def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
+    """Covariance of the free parameters robust to correlated noise: M^-1 S M^-1 with S the
+    sum over time blocks of the blocks' summed score vectors (batch means; the derivative's
+    noise is correlated over its window and the reconstruction's knot spacing)."""
+    pos = {k: i for i, k in enumerate(x_free_idx)}
+    p = len(x_free_idx)
+    block = np.floor((t_sel - t_sel[0]) / block_s).astype(int)
+    nb = int(block.max()) + 1
+    g = np.zeros((nb, p))
+    n_obs = 0
+    for axis, (idx, a, _y, _s) in design.rows.items():
+        wt = weights[axis] * keep[axis]
+        n_obs += int(keep[axis].sum())
+        cols = [j for j, k in enumerate(idx) if k in pos]
+        target = [pos[idx[j]] for j in cols]
+        score = a[:, cols] * (wt * res[axis])[:, None]
+        sums = np.zeros((nb, len(cols)))
+        starts = np.flatnonzero(np.r_[True, np.diff(block) != 0])   # rows are in time order
+        sums[block[starts]] = np.add.reduceat(score, starts, axis=0)
+        g[:, target] += sums
+    s = g.T @ g * n_obs / max(n_obs - p, 1)
+    return m_inv @ s @ m_inv
+
+
+def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeometry,
+                config: TorqueConfig | None = None, gyro_intervals=(), inertia_kg_m2=None):
+    """Eq. 8.7/8.8 for one orbit.
+
+    Parameters
+    ----------
+    orbit : int
+    utc_s : ndarray, shape (n,)
+        Frame middles, UTC POSIX s.
+    w_rad_s : ndarray, shape (n, 3)
+        Reconstructed rates (the gyroscopic columns).
+    acc : Accelerations
+        From :func:`.accelerations.accelerations` on the same frames.
+    geom : OrbitGeometry
+        From :func:`orbit_geometry`.
+    gyro_intervals : sequence of (start_utc_s, end_utc_s)
+        Where an additional gyro runs (between its spin-up end and spin-down start): the x and
+        y constants get an offset there (section 8.6, :func:`.effects.gyro_induced_torque_unm`).
+    inertia_kg_m2 : (3, 3), optional
+        The tensor for the second pass (seed: "applying the full, calibrated inertia tensor");
+        default the first pass's own ratios scaled to Ixx.
+
+    Returns
+    -------
+    TorqueSolution
+    """
+    config = config or TorqueConfig()
+    t_all = np.asarray(utc_s, float)
+    w = np.asarray(w_rad_s, float)
+    quality = 0
+    if acc.n_excluded.get("nan_rates", 0):
+        quality |= Q_NAN_RATES
+    if acc.hits:
+        quality |= Q_HITS
+    usable = acc.valid & np.all(np.isfinite(w), axis=1) & np.all(np.isfinite(geom.field_body_t), axis=1)
+    usable &= np.all(np.isfinite(acc.sigma_rad_s2), axis=1) & np.all(acc.sigma_rad_s2 > 0, axis=1)
+    # where the sunlit fraction or the mode changes inside a frame's derivative window, the
+    # derivative smooths a step of the solar (and eclipse magnetic) torque that the model
+    # takes pointwise: those frames (the penumbra and ~30 s either side) are left out
+    h = config.derivative_half_width
+    for flag in (geom.sunlit, geom.sun_pointing.astype(float)):
+        spread = maximum_filter1d(flag, 2 * h + 1) - minimum_filter1d(flag, 2 * h + 1)
+        usable &= spread < 1e-3
+    usable &= np.linalg.norm(geom.pos_m, axis=1) >= config.min_radius_m
+    sel = np.flatnonzero(usable)
+    if sel.size < config.min_frames:
+        return empty_solution(orbit, f"{sel.size} usable frames, {config.min_frames} needed",
+                              quality, int(sel.size))
+    if geom.sun_pointing[sel].any():
+        quality |= Q_SUN_POINTING
+    frame_s = float(np.median(np.diff(t_all)))
+    eclipse_s = float(np.sum(geom.sunlit[sel] < 0.5)) * frame_s
+    sunlit_s = float(np.sum(geom.sunlit[sel] >= 0.5)) * frame_s
+    eclipse_free = (eclipse_s >= config.min_eclipse_s
+                    and sunlit_s >= config.min_sunlit_revolutions * config.spin_period_s)
+    if not eclipse_free:
+        quality |= Q_ECLIPSE_MOMENT_FIXED
+    gyro_masks = [in_intervals(t_all, [iv]) for iv in gyro_intervals]
+    tensor = apriori_tensor(config)
+    keep = None
+    weights = None
+    for pass_no in range(config.passes):
+        design = _build(acc, w, geom, tensor, sel, gyro_masks, eclipse_free,
+                        config.eclipse_moment_prior_am2, config.sun_pointing_factor)
+        if keep is None:
+            keep = {a: np.ones(sel.size, bool) for a in design.rows}
+            weights = {a: 1.0 / design.rows[a][3] ** 2 for a in design.rows}
+        m, v = _normal(design, keep, weights)
+        support = np.diag(m) > 0
+        # a parameter needs frames: an interval with no usable frame, no eclipse
+        free = support.copy()
+        x, inv_s, d, cond = _solve(m, v, free)
+        vif = np.zeros(len(free))
+        vif[np.flatnonzero(free)] = np.diag(inv_s)
+        undetermined = free & (vif > config.max_vif)
+        res = _residuals(design, x)
+        # reweight per axis by the residuals' scatter, reject outliers
+        for axis in design.rows:
+            sig = design.rows[axis][3]
+            z = res[axis] / sig
+            scale = 1.4826 * np.median(np.abs(z[keep[axis]]))
+            keep[axis] = np.abs(z) < config.outlier_sigma * scale
+            weights[axis] = 1.0 / (sig * scale) ** 2
+        m, v = _normal(design, keep, weights)
+        x, inv_s, d, cond = _solve(m, v, free)
+        res = _residuals(design, x)
+        if pass_no < config.passes - 1:
+            ratios = x[[design.index[f"ratio{k}"] for k in range(6)]]
+            tensor = (np.asarray(inertia_kg_m2, float) if inertia_kg_m2 is not None
+                      else inertia_from_ratios(ratios, config.ixx_kg_m2))
+    f = np.flatnonzero(free)
+    m_inv = inv_s * d[:, None] * d[None, :]
+    cov_f = _sandwich(design, f, m_inv, res, keep, weights, t_all[sel], config.block_s)
+    cov = np.full((len(x), len(x)), np.nan)
+    cov[np.ix_(f, f)] = cov_f
+    sigma = np.sqrt(np.diag(cov))
+    determined = free & ~undetermined
+    for name in ("m:x", "m:y", "m:z", "m:z_eclipse"):
+        j = design.index[name]
+        if not sigma[j] <= config.max_moment_sigma_am2:
+            determined[j] = False
+    if cond > config.max_condition:
+        quality |= Q_ILL_CONDITIONED
+    idx = design.index
+    values = np.array([x[idx[t]] if determined[idx[t]] else np.nan for t in TERMS])
+    sigmas = np.array([sigma[idx[t]] if determined[idx[t]] else np.nan for t in TERMS])
+    det_terms = np.array([bool(determined[idx[t]]) for t in TERMS])
+    undet_names = [n for n, ok in zip(design.names, determined) if not ok
+                   and not (n == "m:z_eclipse" and not eclipse_free)]
+    if "m:z_eclipse" in undet_names:
+        quality |= Q_ECLIPSE_MOMENT_FIXED
+    if undet_names:
+        quality |= Q_UNDETERMINED
+    r_idx = [idx[f"ratio{k}"] for k in range(6)]
+    ratios = x[r_idx]
+    m_idx = [idx["m:x"], idx["m:y"], idx["m:z"]]
+    moments = np.where(determined[m_idx], x[m_idx], np.nan)
+    moment_sig = np.where(determined[m_idx], sigma[m_idx], np.nan)
+    e = idx["m:z_eclipse"]
+    ecl = float(x[e]) if determined[e] else float("nan")
+    ecl_sig = float(sigma[e]) if determined[e] else float("nan")
+    offsets = []
+    for i, iv in enumerate(gyro_intervals):
+        j = [idx[f"gyro{i}:x"], idx[f"gyro{i}:y"]]
+        ok = determined[j]
+        offsets.append({"start_utc_s": float(iv[0]), "end_utc_s": float(iv[1]),
+                        "offset_rad_s2": np.where(ok, x[j], np.nan),
+                        "sigma_rad_s2": np.where(ok, sigma[j], np.nan),
+                        "n_frames": int(gyro_masks[i][sel].sum())})
+    all_res = np.concatenate([res[a][keep[a]] for a in res])
+    n_rej = int(sum((~keep[a]).sum() for a in keep))
+    return TorqueSolution(
+        orbit=orbit, term=list(TERMS), value_rad_s2=values, sigma_rad_s2=sigmas,
+        determined=det_terms, inertia_ratio=ratios, inertia_ratio_sigma=sigma[r_idx],
+        magnetic_moment_am2=moments, magnetic_moment_sigma_am2=moment_sig,
+        eclipse_magnetic_moment_z_am2=ecl, eclipse_magnetic_moment_z_sigma_am2=ecl_sig,
+        rms_residual_rad_s2=float(np.sqrt(np.mean(all_res**2))), n_used=int(sel.size),
+        n_rejected=n_rej, quality=quality, condition_number=cond,
+        inertia_kg_m2=inertia_from_ratios(ratios, config.ixx_kg_m2), gyro_offsets=offsets,
+        hits=list(acc.hits), undetermined=undet_names, parameters=list(design.names),
+        estimate=x, covariance=cov, residual_frames=sel,
+        residual_rad_s2=np.stack([np.where(keep[a], res[a], np.nan) for a in range(3)], axis=1))
+
+
+def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, firing_utc_s=(),
+                    spin_intervals=(), gyro_intervals=(), sun_pointing=None, rate_variance=None,
+                    config: TorqueConfig | None = None, inertia_kg_m2=None, **acc_kwargs):
+    """The whole core for one orbit: accelerations (firings, de-storage spins and hits
+    excluded), geometry, eq. 8.7/8.8. ``spin_intervals``: de-storage spin-up/down [start,
+    end] UTC; the other arguments as :func:`solve_orbit` and
+    :func:`.accelerations.accelerations`. Bad input (too few frames) gives a solution with
+    no numbers and its reason, never an exception."""
+    from .accelerations import accelerations
+    config = config or TorqueConfig()
+    t = np.asarray(utc_s, float)
+    if t.size < 2 * config.derivative_half_width + 2:
+        return empty_solution(orbit, f"{t.size} frames")
+    acc = accelerations(t, w_rad_s, frame_s, firing_utc_s=firing_utc_s,
+                        excluded_intervals=spin_intervals, rate_variance=rate_variance,
+                        half_width=config.derivative_half_width, degree=config.derivative_degree,
+                        **acc_kwargs)
+    geom = orbit_geometry(t, q, pos_m, sunlit, sun_pointing, config)
+    return solve_orbit(orbit, t, w_rad_s, acc, geom, config, gyro_intervals, inertia_kg_m2)
+
+
+def mas(value_rad_s2):
+    """rad/s^2 -> mas/s^2 (for reports)."""
+    return np.asarray(value_rad_s2) / MAS_RAD
+
