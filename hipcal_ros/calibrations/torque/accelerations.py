@@ -35,6 +35,25 @@ class Accelerations:
     stretch: np.ndarray
     hits: list = field(default_factory=list)
     n_excluded: dict = field(default_factory=dict)
+    edge_distance_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def edge_distance(t_s, labels):
+    """Time from each frame to the nearer end of its stretch, s (inf for excluded frames):
+    the reconstruction's rate errors grow towards a firing (its velocity-change error is
+    spread over the spline's knots there)."""
+    t = np.asarray(t_s, float)
+    out = np.full(t.size, np.inf)
+    ok = labels >= 0
+    if not ok.any():
+        return out
+    lab = labels[ok]
+    tt = t[ok]
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    ends = np.r_[starts[1:] - 1, lab.size - 1]
+    run = np.repeat(np.arange(starts.size), np.diff(np.r_[starts, lab.size]))
+    out[ok] = np.minimum(tt - tt[starts][run], tt[ends][run] - tt)
+    return out
 
 
 @dataclass
@@ -279,4 +298,4 @@ def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=Non
               "edges": int((~valid & ~excluded).sum()),
               "hits": int(len(hits))}
     return Accelerations(acc_rad_s2=acc, sigma_rad_s2=sigma, valid=valid, stretch=labels,
-                         hits=hits, n_excluded=counts)
+                         hits=hits, n_excluded=counts, edge_distance_s=edge_distance(t, labels))

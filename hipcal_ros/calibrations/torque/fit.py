@@ -97,6 +97,9 @@ class TorqueConfig:
                             min_value=10.0)
     min_radius_m: float = option(0.0, "frames nearer the Earth's centre are not used, m",
                                  min_value=0.0)
+    noise_bins_s: list = option([40.0, 60.0, 90.0, 120.0, 200.0],
+                                "edges of the distance to the nearest firing (s) within which the "
+                                "accelerations' noise is estimated apart (the weights)")
     passes: int = option(3, "passes of eq. 8.8, each with the previous pass's tensor (seed: 2)",
                          min_value=2, max_value=8)
     outlier_sigma: float = option(5.0, "residuals beyond this many sigma are rejected",
@@ -199,8 +202,9 @@ class TorqueSolution:
     ``term``/``value_rad_s2``/``sigma_rad_s2``: :data:`TERMS` (solar terms at 1 AU), NaN
     where ``determined`` is False. ``inertia_ratio`` (6,): :data:`RATIO_NAMES` order.
     ``magnetic_moment_am2`` (3,), ``eclipse_magnetic_moment_z_am2``: A m^2, NaN if not
-    determined. ``gyro_offsets``: per additional-gyro interval given, the x and y constant
-    offsets (rad/s^2) with errors (section 8.6). ``inertia_kg_m2``: the tensor of the ratios
+    determined. ``gyro_offsets``: per additional-gyro interval given, the rotor's momentum
+    (hx, hy) N m s and the x and y constants' offsets it makes (rad/s^2), with errors
+    (section 8.6). ``inertia_kg_m2``: the tensor of the ratios
     scaled to Ixx. ``covariance``/``parameters``: of every unknown of the final pass (in the
     fit's units: rad/s^2, dimensionless, A m^2)."""
     orbit: int
@@ -271,7 +275,7 @@ def _parameter_names(n_gyro_intervals):
     names += [f"ratio{k}" for k in range(6)]
     names += ["m:x", "m:y", "m:z", "m:z_eclipse"]
     for i in range(n_gyro_intervals):
-        names += [f"gyro{i}:x", f"gyro{i}:y"]
+        names += [f"gyro{i}:hx", f"gyro{i}:hy"]
     return names
 
 
@@ -316,9 +320,17 @@ def _build(acc, w, geom: OrbitGeometry, tensor, sel, gyro_masks, eclipse_free: b
                 yy -= eclipse_prior * col / diag[axis]
                 continue
             cols[name] = col / diag[axis]
-        if axis < 2:
-            for i, mask in enumerate(gyro_masks):
-                cols[f"gyro{i}:{letter}"] = mask[sel].astype(float)
+        # an additional rotor's momentum h adds w x h to the gyroscopic term (eq. 8.3 with
+        # h): -(w x h)_a / I_aa, h = (hx, hy, 0) in satellite axes (seed 8.6: x and y offsets)
+        for i, mask in enumerate(gyro_masks):
+            on = mask[sel].astype(float) / diag[axis]
+            if axis == 0:
+                cols[f"gyro{i}:hy"] = on * ws[:, 2]
+            elif axis == 1:
+                cols[f"gyro{i}:hx"] = -on * ws[:, 2]
+            else:
+                cols[f"gyro{i}:hx"] = on * ws[:, 1]
+                cols[f"gyro{i}:hy"] = -on * ws[:, 0]
         design.set_axis(axis, cols, yy, acc.sigma_rad_s2[sel, axis])
     return design
 
@@ -437,6 +449,8 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
         quality |= Q_ECLIPSE_MOMENT_FIXED
     gyro_masks = [in_intervals(t_all, [iv]) for iv in gyro_intervals]
     tensor = apriori_tensor(config)
+    edge = acc.edge_distance_s[sel] if acc.edge_distance_s.size else np.full(sel.size, np.inf)
+    bins = np.searchsorted(np.asarray(config.noise_bins_s, float), edge)
     keep = None
     weights = None
     for pass_no in range(config.passes):
@@ -454,11 +468,17 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
         vif[np.flatnonzero(free)] = np.diag(inv_s)
         undetermined = free & (vif > config.max_vif)
         res = _residuals(design, x)
-        # reweight per axis by the residuals' scatter, reject outliers
+        # reweight per axis by the residuals' scatter, apart by the distance to the nearest
+        # firing (the reconstruction's errors grow there), and reject outliers
         for axis in design.rows:
             sig = design.rows[axis][3]
             z = res[axis] / sig
-            scale = 1.4826 * np.median(np.abs(z[keep[axis]]))
+            scale = np.ones(sel.size)
+            for b in range(bins.max() + 1):
+                inside = bins == b
+                kept = inside & keep[axis]
+                if kept.sum() >= 50:
+                    scale[inside] = 1.4826 * np.median(np.abs(z[kept]))
             keep[axis] = np.abs(z) < config.outlier_sigma * scale
             weights[axis] = 1.0 / (sig * scale) ** 2
         m, v = _normal(design, keep, weights)
@@ -500,13 +520,20 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     ecl = float(x[e]) if determined[e] else float("nan")
     ecl_sig = float(sigma[e]) if determined[e] else float("nan")
     offsets = []
+    diag = np.diag(tensor)
     for i, iv in enumerate(gyro_intervals):
-        j = [idx[f"gyro{i}:x"], idx[f"gyro{i}:y"]]
-        ok = determined[j]
+        j = [idx[f"gyro{i}:hx"], idx[f"gyro{i}:hy"]]
+        ok = determined[j] & (gyro_masks[i][sel].sum() > 0)
+        on = gyro_masks[i][sel]
+        wz = float(np.mean(w[sel][on, 2])) if on.any() else float("nan")
+        # the constants' offsets while it runs: -(w x h)/I ~ (wz hy / Ixx, -wz hx / Iyy)
+        factor = np.array([wz / diag[0], -wz / diag[1]])
         offsets.append({"start_utc_s": float(iv[0]), "end_utc_s": float(iv[1]),
-                        "offset_rad_s2": np.where(ok, x[j], np.nan),
-                        "sigma_rad_s2": np.where(ok, sigma[j], np.nan),
-                        "n_frames": int(gyro_masks[i][sel].sum())})
+                        "rotor_momentum_nms": np.where(ok, x[j], np.nan),
+                        "rotor_momentum_sigma_nms": np.where(ok, sigma[j], np.nan),
+                        "offset_rad_s2": np.where(ok[::-1], factor * x[j][::-1], np.nan),
+                        "sigma_rad_s2": np.where(ok[::-1], np.abs(factor) * sigma[j][::-1], np.nan),
+                        "n_frames": int(on.sum())})
     all_res = np.concatenate([res[a][keep[a]] for a in res])
     n_rej = int(sum((~keep[a]).sum() for a in keep))
     return TorqueSolution(
