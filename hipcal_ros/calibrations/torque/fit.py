@@ -266,7 +266,9 @@ class _Design:
 
     def set_axis(self, axis, columns: dict, y, sigma):
         idx = np.array([self.index[k] for k in columns], dtype=int)
-        a = np.stack([columns[k] for k in columns], axis=1) if columns else np.zeros((len(y), 0))
+        a = np.empty((len(y), len(columns)))
+        for j, col in enumerate(columns.values()):
+            a[:, j] = col
         self.rows[axis] = [idx, a, y, sigma]
 
 
@@ -279,51 +281,54 @@ def _parameter_names(n_gyro_intervals):
     return names
 
 
-def _build(acc, w, geom: OrbitGeometry, tensor, sel, gyro_masks, eclipse_free: bool,
-           eclipse_prior: float, sp_factor: float):
-    """One pass's design on the selected frames ``sel`` (index array)."""
-    names = _parameter_names(len(gyro_masks))
-    design = _Design(names)
-    t = np.asarray(tensor, float)
-    diag = np.diag(t)
-    ws = w[sel]
-    a_obs = acc.acc_rad_s2[sel]
+def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float):
+    """What the design needs that no pass changes: the harmonics (by powers of exp(i Omega),
+    cheaper than a sine per term), the field, the nadir, the masks, on the frames ``sel``."""
     omega = geom.spin_phase_rad[sel]
     scale = geom.sunlit[sel] / geom.sun_distance_au[sel] ** 2
     scale = scale * np.where(geom.sun_pointing[sel], sp_factor, 1.0)
-    eclipse = (geom.sunlit[sel] < 0.5).astype(float)
-    b = geom.field_body_t[sel]
+    powers = np.cumprod(np.broadcast_to(np.exp(1j * omega), (12, omega.size)), axis=0)
+    harmonics = {0: {}, 1: {}, 2: {}}
+    for term in SOLAR_TERMS + EXTRA_Z_TERMS:
+        k = int(term[5:])
+        col = powers[k - 1].imag if term[2:5] == "sin" else powers[k - 1].real
+        harmonics["xyz".index(term[0])][term] = col * scale if term in SOLAR_TERMS else col
     pos = geom.pos_m[sel]
     r = np.linalg.norm(pos, axis=1, keepdims=True)
-    nadir = rotate_into_body(geom.q[sel], pos / r)
-    gyro = tensor_columns(ws, a_obs, nadir, 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3, t)
-    y = a_obs
+    return {"harmonics": harmonics, "ws": w[sel], "a_obs": acc.acc_rad_s2[sel],
+            "sigma": acc.sigma_rad_s2[sel], "b": geom.field_body_t[sel],
+            "eclipse": (geom.sunlit[sel] < 0.5).astype(float),
+            "nadir": rotate_into_body(geom.q[sel], pos / r),
+            "gg_scale": 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3,
+            "masks": [m[sel].astype(float) for m in gyro_masks], "n": sel.size}
+
+
+def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
+    """One pass's design: per row axis its parameters' columns, the observed accelerations
+    (less the eclipse moment when it is fixed) and their sigma."""
+    design = _Design(_parameter_names(len(st["masks"])))
+    t = np.asarray(tensor, float)
+    diag = np.diag(t)
+    ws, b, eclipse = st["ws"], st["b"], st["eclipse"]
+    gyro = tensor_columns(ws, st["a_obs"], st["nadir"], st["gg_scale"], t)
     mag = {0: {"m:y": b[:, 2], "m:z": -b[:, 1], "m:z_eclipse": -b[:, 1] * eclipse},
            1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
            2: {"m:x": b[:, 1], "m:y": -b[:, 0]}}
     for axis, letter in enumerate("xyz"):
-        cols = {}
-        for term in SOLAR_TERMS:
-            if term[0] == letter:
-                k = int(term[5:])
-                cols[term] = (np.sin if term[2:5] == "sin" else np.cos)(k * omega) * scale
-        cols[f"{letter}:const"] = np.ones(len(sel))
-        if letter == "z":
-            for term in EXTRA_Z_TERMS:
-                k = int(term[5:])
-                cols[term] = (np.sin if term[2:5] == "sin" else np.cos)(k * omega)
+        cols = dict(st["harmonics"][axis])
+        cols[f"{letter}:const"] = np.ones(st["n"])
         for k, col in gyro[axis].items():
             cols[f"ratio{k}"] = -col     # moved to the right: dw/dt = N/I - (w x Iw)/I
-        yy = y[:, axis].copy()
+        yy = st["a_obs"][:, axis]
         for name, col in mag[axis].items():
             if name == "m:z_eclipse" and not eclipse_free:
-                yy -= eclipse_prior * col / diag[axis]
+                yy = yy - eclipse_prior * col / diag[axis]
                 continue
             cols[name] = col / diag[axis]
         # an additional rotor's momentum h adds w x h to the gyroscopic term (eq. 8.3 with
         # h): -(w x h)_a / I_aa, h = (hx, hy, 0) in satellite axes (seed 8.6: x and y offsets)
-        for i, mask in enumerate(gyro_masks):
-            on = mask[sel].astype(float) / diag[axis]
+        for i, mask in enumerate(st["masks"]):
+            on = mask / diag[axis]
             if axis == 0:
                 cols[f"gyro{i}:hy"] = on * ws[:, 2]
             elif axis == 1:
@@ -331,7 +336,7 @@ def _build(acc, w, geom: OrbitGeometry, tensor, sel, gyro_masks, eclipse_free: b
             else:
                 cols[f"gyro{i}:hx"] = on * ws[:, 1]
                 cols[f"gyro{i}:hy"] = -on * ws[:, 0]
-        design.set_axis(axis, cols, yy, acc.sigma_rad_s2[sel, axis])
+        design.set_axis(axis, cols, yy, st["sigma"][:, axis])
     return design
 
 
@@ -451,23 +456,18 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     tensor = apriori_tensor(config)
     edge = acc.edge_distance_s[sel] if acc.edge_distance_s.size else np.full(sel.size, np.inf)
     bins = np.searchsorted(np.asarray(config.noise_bins_s, float), edge)
-    keep = None
-    weights = None
+    static = _static(acc, w, geom, sel, gyro_masks, config.sun_pointing_factor)
+    keep = {a: np.ones(sel.size, bool) for a in range(3)}
+    weights = {a: 1.0 / static["sigma"][:, a] ** 2 for a in range(3)}
     for pass_no in range(config.passes):
-        design = _build(acc, w, geom, tensor, sel, gyro_masks, eclipse_free,
-                        config.eclipse_moment_prior_am2, config.sun_pointing_factor)
-        if keep is None:
-            keep = {a: np.ones(sel.size, bool) for a in design.rows}
-            weights = {a: 1.0 / design.rows[a][3] ** 2 for a in design.rows}
+        design = _build(static, tensor, eclipse_free, config.eclipse_moment_prior_am2)
         m, v = _normal(design, keep, weights)
-        support = np.diag(m) > 0
         # a parameter needs frames: an interval with no usable frame, no eclipse
-        free = support.copy()
+        free = np.diag(m) > 0
         x, inv_s, d, cond = _solve(m, v, free)
-        vif = np.zeros(len(free))
-        vif[np.flatnonzero(free)] = np.diag(inv_s)
-        undetermined = free & (vif > config.max_vif)
         res = _residuals(design, x)
+        if pass_no == config.passes - 1:
+            break
         # reweight per axis by the residuals' scatter, apart by the distance to the nearest
         # firing (the reconstruction's errors grow there), and reject outliers
         for axis in design.rows:
@@ -481,13 +481,15 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
                     scale[inside] = 1.4826 * np.median(np.abs(z[kept]))
             keep[axis] = np.abs(z) < config.outlier_sigma * scale
             weights[axis] = 1.0 / (sig * scale) ** 2
-        m, v = _normal(design, keep, weights)
-        x, inv_s, d, cond = _solve(m, v, free)
-        res = _residuals(design, x)
-        if pass_no < config.passes - 1:
-            ratios = x[[design.index[f"ratio{k}"] for k in range(6)]]
-            tensor = (np.asarray(inertia_kg_m2, float) if inertia_kg_m2 is not None
-                      else inertia_from_ratios(ratios, config.ixx_kg_m2))
+        if pass_no == 0:   # the first pass again with its own weights, before the tensor
+            m, v = _normal(design, keep, weights)
+            x, inv_s, d, cond = _solve(m, v, free)
+        ratios = x[[design.index[f"ratio{k}"] for k in range(6)]]
+        tensor = (np.asarray(inertia_kg_m2, float) if inertia_kg_m2 is not None
+                  else inertia_from_ratios(ratios, config.ixx_kg_m2))
+    vif = np.zeros(len(free))
+    vif[np.flatnonzero(free)] = np.diag(inv_s)
+    undetermined = free & (vif > config.max_vif)
     f = np.flatnonzero(free)
     m_inv = inv_s * d[:, None] * d[None, :]
     cov_f = _sandwich(design, f, m_inv, res, keep, weights, t_all[sel], config.block_s)
