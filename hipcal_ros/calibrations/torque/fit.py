@@ -100,6 +100,8 @@ class TorqueConfig:
     noise_bins_s: list = option([40.0, 60.0, 90.0, 120.0, 200.0],
                                 "edges of the distance to the nearest firing (s) within which the "
                                 "accelerations' noise is estimated apart (the weights)")
+    min_edge_distance_s: float = option(
+        0.0, "frames nearer a firing (a stretch's end) than this are not used, s", min_value=0.0)
     passes: int = option(3, "passes of eq. 8.8, each with the previous pass's tensor (seed: 2)",
                          min_value=2, max_value=8)
     outlier_sigma: float = option(5.0, "residuals beyond this many sigma are rejected",
@@ -275,7 +277,7 @@ class _Design:
 def _parameter_names(n_gyro_intervals):
     names = list(SOLAR_TERMS) + list(CONSTANT_TERMS) + list(EXTRA_Z_TERMS)
     names += [f"ratio{k}" for k in range(6)]
-    names += ["m:x", "m:y", "m:z", "m:z_eclipse"]
+    names += ["m:x", "m:y", "m:z", "m:z_eclipse", "rotor:hx", "rotor:hy"]
     for i in range(n_gyro_intervals):
         names += [f"gyro{i}:hx", f"gyro{i}:hy"]
     return names
@@ -300,7 +302,8 @@ def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float):
             "eclipse": (geom.sunlit[sel] < 0.5).astype(float),
             "nadir": rotate_into_body(geom.q[sel], pos / r),
             "gg_scale": 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3,
-            "masks": [m[sel].astype(float) for m in gyro_masks], "n": sel.size}
+            "masks": [m[sel].astype(float) for m in gyro_masks], "n": sel.size,
+            "dw_mean": w[sel] - w[sel].mean(axis=0)}
 
 
 def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
@@ -325,6 +328,18 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
                 yy = yy - eclipse_prior * col / diag[axis]
                 continue
             cols[name] = col / diag[axis]
+        # the running gyros' rotors (h, satellite axes) add w x h to the gyroscopic term: its
+        # orbit mean is in the constants (as TorqueCalibration's constants hold it, seed 8.6);
+        # what the rates' changes make of it (a z firing moves wz by ~1 %, ~0.02 mas/s^2 of
+        # the x and y constants, at the firings' ~7-per-revolution rhythm) is fitted here
+        dw = st["dw_mean"]
+        if axis == 0:
+            cols["rotor:hy"] = dw[:, 2] / diag[0]
+        elif axis == 1:
+            cols["rotor:hx"] = -dw[:, 2] / diag[1]
+        else:
+            cols["rotor:hx"] = dw[:, 1] / diag[2]
+            cols["rotor:hy"] = -dw[:, 0] / diag[2]
         # an additional rotor's momentum h adds w x h to the gyroscopic term (eq. 8.3 with
         # h): -(w x h)_a / I_aa, h = (hx, hy, 0) in satellite axes (seed 8.6: x and y offsets)
         for i, mask in enumerate(st["masks"]):
@@ -439,6 +454,8 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
         spread = maximum_filter1d(flag, 2 * h + 1) - minimum_filter1d(flag, 2 * h + 1)
         usable &= spread < 1e-3
     usable &= np.linalg.norm(geom.pos_m, axis=1) >= config.min_radius_m
+    if acc.edge_distance_s.size and config.min_edge_distance_s > 0:
+        usable &= acc.edge_distance_s >= config.min_edge_distance_s
     sel = np.flatnonzero(usable)
     if sel.size < config.min_frames:
         return empty_solution(orbit, f"{sel.size} usable frames, {config.min_frames} needed",
