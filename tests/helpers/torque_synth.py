@@ -7,10 +7,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hipcal_ros.mission.constants import ARCSEC_RAD, DAY_S, FRAME_TICKS, MAS_RAD, MISSION_DAY0_UTC_S, OBT_TICK_HZ
+from hipcal_ros.mission.constants import (
+    ARCSEC_RAD,
+    DAY_S,
+    FRAME_TICKS,
+    MAS_RAD,
+    MISSION_DAY0_UTC_S,
+    OBT_TICK_HZ,
+)
 from hipcal_ros.mission.eclipse import sunlit_fraction
 from hipcal_ros.mission.geometry import rotate_into_body, spin_phase_rad, sun_geocentric_m
-from hipcal_ros.mission.torques import dipole_field_t, gravity_gradient_torque_nm, magnetic_torque_nm
+from hipcal_ros.mission.torques import (
+    dipole_field_t,
+    gravity_gradient_torque_nm,
+    magnetic_torque_nm,
+)
 from hipcal_ros.sim.attitude import nominal_attitude, propagate_segment
 from hipcal_ros.sim.orbit import TruthOrbit
 from hipcal_ros.sim.scenario import load

@@ -37,7 +37,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from ...estimators.base import option
 from ...mission.constants import MAS_RAD, MU_EARTH_M3_S2
-from ...mission.geometry import rotate_into_body, spin_phase_rad, sun_geocentric_m
+from ...mission.geometry import quat_to_matrix, spin_phase_rad, sun_geocentric_m
 from ...mission.torques import (
     dipole_field_t,
     inertia_from_ratios,
@@ -116,7 +116,7 @@ def apriori_tensor(config: TorqueConfig) -> np.ndarray:
 @dataclass
 class OrbitGeometry:
     """What the fit needs besides the rates, at the frames: spin phase, Sun distance, sunlit
-    fraction, sun-pointing mask, position, field in satellite axes, attitude."""
+    fraction, sun-pointing mask, position, field and nadir in satellite axes, attitude."""
     spin_phase_rad: np.ndarray
     sun_distance_au: np.ndarray
     sunlit: np.ndarray
@@ -124,6 +124,7 @@ class OrbitGeometry:
     pos_m: np.ndarray
     field_body_t: np.ndarray
     q: np.ndarray
+    nadir_body: np.ndarray
 
 
 def spin_phase(utc_s, q):
@@ -135,17 +136,25 @@ def spin_phase(utc_s, q):
 
 
 def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None):
-    """The frames' geometry: spin phase, Sun distance, field (tilted dipole, satellite axes)."""
+    """The frames' geometry: spin phase (:func:`spin_phase`), Sun distance, field (tilted
+    dipole, satellite axes), the nadir in satellite axes; one rotation matrix per frame."""
     config = config or TorqueConfig()
-    omega, d_au, _ = spin_phase(utc_s, q)
+    utc_s = np.asarray(utc_s, float)
+    pos_m = np.asarray(pos_m, float)
+    rot = quat_to_matrix(q)
+    sun_m, d_au = sun_geocentric_m(utc_s)
+    sun_body = np.einsum("nij,nj->ni", rot, sun_m)
+    omega = np.arctan2(sun_body[:, 1], sun_body[:, 0])   # as mission.geometry.spin_phase_rad
     b = dipole_field_t(pos_m, pole_lat_deg=config.dipole_pole_lat_deg,
-                       pole_lon_deg=config.dipole_pole_lon_deg, utc_s=np.asarray(utc_s, float))
+                       pole_lon_deg=config.dipole_pole_lon_deg, utc_s=utc_s)
+    r = np.linalg.norm(pos_m, axis=1, keepdims=True)
     n = len(omega)
     sp = np.zeros(n, bool) if sun_pointing is None else np.asarray(sun_pointing, bool)
     return OrbitGeometry(spin_phase_rad=omega, sun_distance_au=d_au,
                          sunlit=np.clip(np.asarray(sunlit, float), 0.0, 1.0), sun_pointing=sp,
-                         pos_m=np.asarray(pos_m, float), field_body_t=rotate_into_body(q, b),
-                         q=np.asarray(q, float))
+                         pos_m=pos_m, field_body_t=np.einsum("nij,nj->ni", rot, b),
+                         q=np.asarray(q, float),
+                         nadir_body=np.einsum("nij,nj->ni", rot, pos_m / r))
 
 
 def gyroscopic_columns(w, tensor):
@@ -266,12 +275,21 @@ class _Design:
         self.index = {n: i for i, n in enumerate(names)}
         self.rows = {}
 
-    def set_axis(self, axis, columns: dict, y, sigma):
-        idx = np.array([self.index[k] for k in columns], dtype=int)
-        a = np.empty((len(y), len(columns)))
-        for j, col in enumerate(columns.values()):
+    def set_axis(self, axis, st: dict, columns: dict, y, sigma):
+        """The axis's columns: the pass-independent ones of ``st`` (assembled once per
+        orbit, first) and ``columns``, written in place into the orbit's matrix."""
+        static_names, static_cols = st["static"][axis]
+        names = static_names + list(columns)
+        a = st["matrix"].get(axis)
+        if a is None or a.shape[1] != len(names):
+            a = np.empty((len(y), len(names)))
+            for j, col in enumerate(static_cols):
+                a[:, j] = col
+            st["matrix"][axis] = a
+        for j, col in enumerate(columns.values(), start=len(static_names)):
             a[:, j] = col
-        self.rows[axis] = [idx, a, y, sigma]
+        idx = np.array([self.index[k] for k in names], dtype=int)
+        self.rows[axis] = [idx, a, y, sigma, len(static_names)]
 
 
 def _parameter_names(n_gyro_intervals):
@@ -290,17 +308,22 @@ def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float):
     scale = geom.sunlit[sel] / geom.sun_distance_au[sel] ** 2
     scale = scale * np.where(geom.sun_pointing[sel], sp_factor, 1.0)
     powers = np.cumprod(np.broadcast_to(np.exp(1j * omega), (12, omega.size)), axis=0)
-    harmonics = {0: {}, 1: {}, 2: {}}
+    harmonics: dict[int, dict[str, np.ndarray]] = {0: {}, 1: {}, 2: {}}
     for term in SOLAR_TERMS + EXTRA_Z_TERMS:
         k = int(term[5:])
         col = powers[k - 1].imag if term[2:5] == "sin" else powers[k - 1].real
         harmonics["xyz".index(term[0])][term] = col * scale if term in SOLAR_TERMS else col
     pos = geom.pos_m[sel]
     r = np.linalg.norm(pos, axis=1, keepdims=True)
-    return {"harmonics": harmonics, "ws": w[sel], "a_obs": acc.acc_rad_s2[sel],
+    static = {}
+    for axis, letter in enumerate("xyz"):
+        cols = dict(harmonics[axis])
+        cols[f"{letter}:const"] = np.ones(sel.size)
+        static[axis] = (list(cols), list(cols.values()))
+    return {"static": static, "matrix": {}, "gram": {}, "ws": w[sel], "a_obs": acc.acc_rad_s2[sel],
             "sigma": acc.sigma_rad_s2[sel], "b": geom.field_body_t[sel],
             "eclipse": (geom.sunlit[sel] < 0.5).astype(float),
-            "nadir": rotate_into_body(geom.q[sel], pos / r),
+            "nadir": geom.nadir_body[sel],
             "gg_scale": 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3,
             "masks": [m[sel].astype(float) for m in gyro_masks], "n": sel.size,
             "dw_mean": w[sel] - w[sel].mean(axis=0)}
@@ -318,8 +341,7 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
            1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
            2: {"m:x": b[:, 1], "m:y": -b[:, 0]}}
     for axis, letter in enumerate("xyz"):
-        cols = dict(st["harmonics"][axis])
-        cols[f"{letter}:const"] = np.ones(st["n"])
+        cols = {}
         for k, col in gyro[axis].items():
             cols[f"ratio{k}"] = -col     # moved to the right: dw/dt = N/I - (w x Iw)/I
         yy = st["a_obs"][:, axis]
@@ -351,19 +373,31 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
             else:
                 cols[f"gyro{i}:hx"] = on * ws[:, 1]
                 cols[f"gyro{i}:hy"] = -on * ws[:, 0]
-        design.set_axis(axis, cols, yy, st["sigma"][:, axis])
+        design.set_axis(axis, st, cols, yy, st["sigma"][:, axis])
     return design
 
 
-def _normal(design: _Design, keep, weights):
+def _normal(design: _Design, keep, weights, cache=None, version=0):
+    """Normal equations; the pass-independent columns' block is kept in ``cache`` for the
+    weights of ``version`` (the passes after the first change only the tensor's columns)."""
     p = len(design.names)
     m = np.zeros((p, p))
     v = np.zeros(p)
-    for axis, (idx, a, y, _sigma) in design.rows.items():
+    for axis, (idx, a, y, _sigma, ns) in design.rows.items():
         wt = weights[axis] * keep[axis]
-        aw = a * wt[:, None]
-        m[np.ix_(idx, idx)] += aw.T @ a
-        v[idx] += aw.T @ y
+        ad_w = a[:, ns:] * wt[:, None]
+        key = (axis, version)
+        if cache is not None and key in cache:
+            g_ss = cache[key]
+        else:
+            g_ss = (a[:, :ns] * wt[:, None]).T @ a[:, :ns]
+            if cache is not None:
+                cache[key] = g_ss
+        g_sd = a[:, :ns].T @ ad_w
+        g_dd = a[:, ns:].T @ ad_w
+        block = np.block([[g_ss, g_sd], [g_sd.T, g_dd]])
+        m[np.ix_(idx, idx)] += block
+        v[idx] += a.T @ (wt * y)
     return m, v
 
 
@@ -383,7 +417,7 @@ def _solve(m, v, free):
 
 
 def _residuals(design: _Design, x):
-    return {axis: y - a @ x[idx] for axis, (idx, a, y, _s) in design.rows.items()}
+    return {axis: y - a @ x[idx] for axis, (idx, a, y, _s, _ns) in design.rows.items()}
 
 
 def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
@@ -396,7 +430,7 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
     nb = int(block.max()) + 1
     g = np.zeros((nb, p))
     n_obs = 0
-    for axis, (idx, a, _y, _s) in design.rows.items():
+    for axis, (idx, a, _y, _s, _ns) in design.rows.items():
         wt = weights[axis] * keep[axis]
         n_obs += int(keep[axis].sum())
         cols = [j for j, k in enumerate(idx) if k in pos]
@@ -476,9 +510,10 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     static = _static(acc, w, geom, sel, gyro_masks, config.sun_pointing_factor)
     keep = {a: np.ones(sel.size, bool) for a in range(3)}
     weights = {a: 1.0 / static["sigma"][:, a] ** 2 for a in range(3)}
+    version = 0
     for pass_no in range(config.passes):
         design = _build(static, tensor, eclipse_free, config.eclipse_moment_prior_am2)
-        m, v = _normal(design, keep, weights)
+        m, v = _normal(design, keep, weights, static["gram"], version)
         # a parameter needs frames: an interval with no usable frame, no eclipse
         free = np.diag(m) > 0
         x, inv_s, d, cond = _solve(m, v, free)
@@ -486,7 +521,9 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
         if pass_no == config.passes - 1:
             break
         # reweight per axis by the residuals' scatter, apart by the distance to the nearest
-        # firing (the reconstruction's errors grow there), and reject outliers
+        # firing (the reconstruction's errors grow there), reject outliers (again after the
+        # second pass: the a-priori tensor's residuals at perigee are no outliers), and
+        # solve the first pass again with those weights before its tensor is taken
         for axis in design.rows:
             sig = design.rows[axis][3]
             z = res[axis] / sig
@@ -498,8 +535,9 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
                     scale[inside] = 1.4826 * np.median(np.abs(z[kept]))
             keep[axis] = np.abs(z) < config.outlier_sigma * scale
             weights[axis] = 1.0 / (sig * scale) ** 2
-        if pass_no == 0:   # the first pass again with its own weights, before the tensor
-            m, v = _normal(design, keep, weights)
+        version += 1
+        if pass_no == 0:
+            m, v = _normal(design, keep, weights, static["gram"], version)
             x, inv_s, d, cond = _solve(m, v, free)
         ratios = x[[design.index[f"ratio{k}"] for k in range(6)]]
         tensor = (np.asarray(inertia_kg_m2, float) if inertia_kg_m2 is not None
