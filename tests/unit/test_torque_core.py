@@ -16,6 +16,7 @@ from hipcal_ros.calibrations.torque.effects import (
 )
 from hipcal_ros.calibrations.torque.fit import (
     Q_ECLIPSE_MOMENT_FIXED,
+    Q_SUN_POINTING,
     Q_TOO_LITTLE_DATA,
     TERMS,
     TorqueConfig,
@@ -211,6 +212,19 @@ def test_nan_rates_are_dropped_and_flagged(orbit):
     sol = calibrate_orbit(7, s.utc_s, w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
                           firing_utc_s=s.firing_utc_s)
     assert sol.quality & 32 and np.all(np.isfinite(sol.value_rad_s2))
+
+
+def test_sun_pointing_is_flagged_and_bad_shapes_are_a_clear_error(orbit):
+    s = orbit
+    sp = np.zeros(s.utc_s.size, bool)
+    sp[2000:4000] = True
+    sol = calibrate_orbit(7, s.utc_s, s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
+                          firing_utc_s=s.firing_utc_s, sun_pointing=sp)
+    assert sol.quality & Q_SUN_POINTING and np.all(np.isfinite(sol.value_rad_s2))
+    with pytest.raises(ValueError, match="q has shape"):
+        calibrate_orbit(7, s.utc_s, s.w, s.q[:-1], s.pos_m, s.sunlit, frame_s=FRAME_S)
+    with pytest.raises(ValueError, match="increase"):
+        calibrate_orbit(7, s.utc_s[::-1], s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S)
 
 
 def test_trends_give_table_8_4_layout():

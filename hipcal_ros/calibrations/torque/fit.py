@@ -617,6 +617,17 @@ def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, fi
     from .accelerations import accelerations
     config = config or TorqueConfig()
     t = np.asarray(utc_s, float)
+    n = t.size
+    shapes = {"w_rad_s": (np.shape(w_rad_s), (n, 3)), "q": (np.shape(q), (n, 4)),
+              "pos_m": (np.shape(pos_m), (n, 3)), "sunlit": (np.shape(sunlit), (n,))}
+    if sun_pointing is not None:
+        shapes["sun_pointing"] = (np.shape(sun_pointing), (n,))
+    for name, (got, want) in shapes.items():
+        if tuple(got) != want:
+            raise ValueError(f"calibrate_orbit: {name} has shape {tuple(got)}, {want} expected "
+                             f"for {n} frames")
+    if n > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError("calibrate_orbit: utc_s must increase")
     if t.size < 2 * config.derivative_half_width + 2:
         return empty_solution(orbit, f"{t.size} frames")
     acc = accelerations(t, w_rad_s, frame_s, firing_utc_s=firing_utc_s,
