@@ -153,6 +153,9 @@ def test_orbit_recovers_the_tensor_and_the_moments(orbit, solution):
     assert np.all(np.abs(sol.magnetic_moment_am2 - s.moment_am2) < 3 * sol.magnetic_moment_sigma_am2 + 1e-9)
     assert abs(sol.eclipse_magnetic_moment_z_am2 - s.eclipse_moment_z_am2) < 0.1
     assert sol.inertia_kg_m2[0, 0] == TorqueConfig().ixx_kg_m2
+    fields = sol.contract_fields()
+    assert fields["term"] == TERMS and len(fields["inertia_ratio"]) == 6
+    assert fields["value_rad_s2"][TERMS.index("y:cos1")] == sol.value("y:cos1")
     assert np.isfinite(sol.condition_number) and sol.rms_residual_rad_s2 > 0
 
 

@@ -248,6 +248,18 @@ class TorqueSolution:
     def value(self, term: str) -> float:
         return float(self.value_rad_s2[self.term.index(term)])
 
+    def contract_fields(self) -> dict:
+        """CONTRACT.md TorqueCalibration's fields (plus ``quality``; ``revision`` is the
+        stage's): NaN where undetermined, ``inertia_ratio`` in :data:`RATIO_NAMES` order."""
+        return {"orbit": int(self.orbit), "term": list(self.term),
+                "value_rad_s2": [float(v) for v in self.value_rad_s2],
+                "sigma_rad_s2": [float(v) for v in self.sigma_rad_s2],
+                "inertia_ratio": [float(v) for v in self.inertia_ratio],
+                "magnetic_moment_am2": [float(v) for v in self.magnetic_moment_am2],
+                "eclipse_magnetic_moment_z_am2": float(self.eclipse_magnetic_moment_z_am2),
+                "rms_residual_rad_s2": float(self.rms_residual_rad_s2),
+                "n_used": int(self.n_used), "quality": int(self.quality)}
+
     def sigma(self, term: str) -> float:
         return float(self.sigma_rad_s2[self.term.index(term)])
 
