@@ -185,7 +185,8 @@ def _cmd_reprocess(args) -> int:
     from .reprocess import reprocess  # it checks the bag before any node starts
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
-                     progress=not args.quiet, linger_s=args.linger)
+                     progress=not args.quiet, linger_s=args.linger, rate=args.rate,
+                     clock_hz=args.clock)
 
 
 def _cmd_solve(args) -> int:
@@ -316,6 +317,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="after the recorder closed the bag, stop (and name) the nodes still "
                      "running after S seconds, exit 1 (default 75: beyond a producer's "
                      "consumer_timeout, 60 s)")
+    rep.add_argument("--rate", metavar="R",
+                     help="replay at R times real time (data time), or afap: as fast as the "
+                     "nodes take it (default: the params file's replay rate, else afap); "
+                     "the solutions are the same at any rate")
+    rep.add_argument("--clock", type=float, metavar="HZ",
+                     help="replay publishes /clock (data time) at HZ, wall clock (default: the "
+                     "params file's replay clock, else none)")
     rep.set_defaults(func=_cmd_reprocess)
 
     sol = commands.add_parser("solve", help="run the calibrations directly on a bag, in one "

@@ -26,6 +26,7 @@ from . import rosenv, stacks
 from .launch import NodeSpec, ProcessGroup
 from .nodes.registry import NODES
 from .playback.player import DAMAGED_INPUT_EXIT
+from .replay_params import format_factor, replay_params
 from .topics import RAW_TOPICS
 
 #: Nodes that are not calibrations (reprocess starts these itself).
@@ -54,9 +55,12 @@ def _label(node: str, k: int) -> str:
     return f"cal{k}_{node.split(':')[-1].lower()}" if ":" in node else node
 
 
-def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False):
+def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False,
+         rate=None, clock_hz=None, notes: list[str] | None = None):
     """NodeSpecs of a reprocess run: (recorder, calibrations, replay), wired by the flow
-    topics each node class declares. Raises :class:`PlanError` / ValueError."""
+    topics each node class declares. ``rate`` / ``clock_hz``: ``--rate`` / ``--clock``
+    (None: the params file's, else afap / none); one line per replay value the run sets over
+    the params file's is appended to ``notes``. Raises :class:`PlanError` / ValueError."""
     from .nodes.launcher import node_class
     nodes = calibration_nodes() if nodes is None else list(nodes)
     extra = [str(params)] if params else []
@@ -87,9 +91,11 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         "expect_producers": ["/replay"] + [f"/{label}" for label in labels
                                            if outputs[label] & recorded],
         "exit_when_inputs_end": True, "message_info": not single_process}])
-    replay = NodeSpec(node="replay", name="replay", parameters=extra + [{
-        "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],
-        "exit_when_done": True}])
+    needed = set(RAW_NAMES) & (set().union(*inputs.values()) | recorded)
+    played = replay_params(bag, consumers(set(RAW_NAMES)), params, rate, clock_hz, needed)
+    if notes is not None:
+        notes.extend(played.notes)
+    replay = NodeSpec(node="replay", name="replay", parameters=extra + [played.overrides])
     return recorder, calib, replay
 
 
@@ -126,8 +132,9 @@ class Progress:
     """Follows the replay status (for the final report), with a progress bar (data time,
     real-time factor) when ``show_bar``."""
 
-    def __init__(self, env: dict, show_bar: bool):
+    def __init__(self, env: dict, show_bar: bool, asked_rate: str = "afap"):
         self.show_bar = show_bar
+        self.asked = "afap" if asked_rate == "afap" else f"asked {asked_rate}x"
         self.status = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -159,8 +166,9 @@ class Progress:
             self.status = msg
             bar.n = int(msg.fraction_done * 1000)
             when = dt.datetime.fromtimestamp(msg.data_utc_s, dt.timezone.utc)
-            bar.set_postfix_str(f"data {when:%Y-%m-%d %H:%M} UTC, {msg.achieved_rate:,.0f}x real "
-                                f"time, {msg.messages_published} msgs", refresh=True)
+            bar.set_postfix_str(f"data {when:%Y-%m-%d %H:%M} UTC, "
+                                f"{format_factor(msg.achieved_rate)} real time ({self.asked}), "
+                                f"{msg.messages_published} msgs", refresh=True)
 
         node.create_subscription(ReplayStatus, "/replay/status", on_status, qos.REPLAY_STATUS)
         while not self._stop.is_set():
@@ -177,26 +185,36 @@ class Progress:
 
 def reprocess(bag, out, params=None, single_process=False, record_raw=False, nodes=None,
               progress=True, log: Callable[[str], None] | None = None,
-              linger_s: float = LINGER_AFTER_RECORDER_S) -> int:
+              linger_s: float = LINGER_AFTER_RECORDER_S, rate=None,
+              clock_hz: float | None = None) -> int:
     """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
-    cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted)."""
+    cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted).
+    ``rate``: replay's pace, a factor of real time or 'afap' (None: the params file's, else
+    afap); ``clock_hz``: publish /clock (data time) at this wall rate (None: the params
+    file's, else none)."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
     problem = check_run(bag, out, params)
+    notes: list[str] = []
     if problem is None:
         try:
-            recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process)
+            recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process,
+                                           rate, clock_hz, notes)
         except (PlanError, ValueError, ImportError, AttributeError) as exc:
             problem = str(exc)
     if problem is not None:
         log(problem)
         return 2
+    for note in notes:
+        log(note)
+    played = replay.parameters[-1]   # what reprocess sets over the params file
     env = rosenv.child_env(rosenv.run_domain_id())
     log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}; calibration nodes: "
         f"{', '.join(c.node for c in calib) or 'none'}; "
-        f"{'single process' if single_process else 'one process per node'}")
+        f"{'single process' if single_process else 'one process per node'}; "
+        f"replay rate {played['rate']}")
     group = ProcessGroup(env=env, log=log)
-    bar = Progress(env, progress)
+    bar = Progress(env, progress, asked_rate=played["rate"])
     signals: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _f: signals.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
@@ -224,7 +242,8 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         elapsed = time.monotonic() - start
         if bar.status is not None:
             log(f"{bar.status.messages_published} of {bar.status.messages_total} messages "
-                f"replayed in {elapsed:.1f} s")
+                f"replayed in {elapsed:.1f} s, {format_factor(bar.status.achieved_rate)} real "
+                f"time (rate {played['rate']})")
         recorder_code = codes.get(order[-1])
         if recorder_code not in (0, None) and not single_process:
             log(f"the recorder ended with status {recorder_code}: {out} may be torn; "
