@@ -1,8 +1,13 @@
 """For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node) and
 `hipcal reprocess --single-process` record the same solution messages: the same count per
-topic and every field equal (header stamps are data times), in the same order."""
+topic and every field equal (header stamps are data times), in the same order; and so does
+`hipcal reprocess --rate R` (replay paced at a real-time factor instead of as fast as the
+nodes take it)."""
+
+import re
 
 import numpy as np
+import pytest
 from rosbags.highlevel import AnyReader
 
 from helpers.rosproc import SAMPLE, hipcal
@@ -33,15 +38,41 @@ def solutions(out):
     return by_topic
 
 
-def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path):
-    run("solve", SAMPLE, "--out", tmp_path / "solve")
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The solutions of `hipcal solve` on the sample bag (the reference of every run here)."""
+    out = tmp_path_factory.mktemp("solve") / "solve"
+    run("solve", SAMPLE, "--out", out)
+    by_topic = solutions(out)
+    assert by_topic and all(by_topic.values())
+    return by_topic
+
+
+def assert_same(got, reference, mode):
+    assert sorted(got) == sorted(reference), mode
+    for topic, messages in reference.items():
+        assert len(got[topic]) == len(messages), (mode, topic)
+        assert got[topic] == messages, (mode, topic)
+
+
+def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path, reference):
     run("reprocess", SAMPLE, "--out", tmp_path / "processes")
     run("reprocess", SAMPLE, "--out", tmp_path / "composed", "--single-process")
-    reference = solutions(tmp_path / "solve")
-    assert reference and all(reference.values())
     for mode in ("processes", "composed"):
-        got = solutions(tmp_path / mode)
-        assert sorted(got) == sorted(reference), mode
-        for topic, messages in reference.items():
-            assert len(got[topic]) == len(messages), (mode, topic)
-            assert got[topic] == messages, (mode, topic)
+        assert_same(solutions(tmp_path / mode), reference, mode)
+
+
+#: The sample bag holds ~0.9 days; at rate 100 its playback would take ~13 min. At 5000 it
+#: takes ~16 s, and replay is still paced: each message waits for its data time (scaled)
+#: instead of for the nodes' credits only, so the nodes get the data in a trickle of small
+#: batches in wall time rather than in full windows; that must not change a solution.
+PACED_RATE = 5000
+
+
+def test_replay_at_a_real_time_factor_records_the_same_solutions(tmp_path, reference):
+    log = run("reprocess", SAMPLE, "--out", tmp_path / "paced", "--rate", PACED_RATE)
+    assert_same(solutions(tmp_path / "paced"), reference, f"rate {PACED_RATE}")
+    # the run was paced: the whole playback no faster than asked (afap: ~26 000x, 2.9 s)
+    achieved = re.search(r"replayed in [0-9.]+ s, ([0-9,.]+)x real time \(rate 5000\)", log)
+    assert achieved, log
+    assert float(achieved.group(1).replace(",", "")) <= PACED_RATE * 1.01, log
