@@ -207,7 +207,10 @@ class MonitorNode(Node):
         for name, sub in self.replay_subs.items():
             if self.count_publishers(name) and name not in self.replay_seen:
                 waiting.append(f"status on {name}")
-        diag_publishers = self.count_publishers("/diagnostics")
+        # statuses are kept per node name: a live monitor beside this --once one has the
+        # same name and one entry for the two
+        diag_publishers = len({(info.node_namespace, info.node_name) for info in
+                               self.get_publishers_info_by_topic("/diagnostics")})
         if len(self.state.diagnostics) < diag_publishers:
             waiting.append(f"/diagnostics of {diag_publishers} node(s) "
                            f"({len(self.state.diagnostics)} so far)")

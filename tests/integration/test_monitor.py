@@ -114,6 +114,29 @@ def test_once_on_a_replayed_solutions_bag_shows_what_the_bag_holds(solutions):
         spinner.close()
 
 
+def test_once_beside_a_live_monitor_completes(solutions):
+    """The recipe's snapshot: a live monitor in one shell, `--once` in another (both nodes
+    are /hipcal_monitor; their statuses share one name)."""
+    spinner = Spinner("monitor_pair_test")
+    try:
+        states = finished_replay(spinner)
+        live = popen([sys.executable, "-m", "hipcal_ros.cli", "monitor", "--width", WIDTH],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        assert wait_until(lambda: any(
+            i.node_name == "hipcal_monitor"
+            for i in spinner.node.get_publishers_info_by_topic("/diagnostics")), 30)
+        replay = start_node("replay", "-p", f"bag:={solutions}", "-p", "exit_when_done:=false")
+        assert wait_until(lambda: "finished" in states, 60), states
+        text, code = monitor_once()
+        assert code == 0, text
+        assert re.search(r"replay /replay: finished \| data .* \| 100\.0 %", text), text
+        for proc in (replay, live):
+            proc.send_signal(signal.SIGINT)
+            finish(proc, 30)
+    finally:
+        spinner.close()
+
+
 def test_once_with_nothing_running_times_out_with_the_reason():
     text, code = monitor_once("--timeout", "1.5", timeout=30)
     assert code == 1, text
