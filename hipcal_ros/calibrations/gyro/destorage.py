@@ -1,0 +1,230 @@
+"""Gyro de-storages found in the data (seed 8.3).
+
+"A gyro de-storage was not recorded in the telemetry and only the day at which it took place
+was recorded in the two-weekly operations reports. The examination of the gyro data allowed for
+an accurate reconstruction of the start of the spin-up, end of spin-up, start of spin-down and
+end of spin-down times."
+
+What the ground has: while the idle gyro's rotor spins up (about a minute), its reaction torque
+-dh/dt turns the satellite at a constant acceleration, so the inertial rate - which the running
+gyros read - ramps by I^-1 h, and back when it spins down. A thruster firing instead steps the
+rate within one frame. So the running gyros' readings are searched for sustained slopes (the
+median of nine successive frame-to-frame differences ignores a single step), and each ramp is
+then fitted to all running gyros at once: per gyro a level, a background slope, the ramp
+(continuous piecewise-linear rate between t_start and t_end, averaged exactly over each
+reading's interval), its gyroscopic companion (the running rotor's -w x h grows with the rotor
+speed: the integral of the ramp) and a step at each firing in the stretch. The two times are
+found by minimising the residual sum of squares over them (the rest is linear), their formal
+errors from its curvature.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import median_filter
+from scipy.optimize import minimize
+
+from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
+
+#: a sustained slope: the 9-frame median of the differences beyond this many of its sigmas
+SLOPE_SIGMAS = 6.0
+#: ... for at least this many frames
+MIN_RAMP_FRAMES = 8
+#: a frame-to-frame difference this many sigmas from the local slope is a step (firing)
+STEP_SIGMAS = 8.0
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """One spin-up or spin-down: start and end (OBT ticks, fractional) with formal errors (s),
+    the frames holding them (OBT ticks of the frame starts), the rate change each gyro saw
+    (rad/s, by gyro id) and the fit's reduced chi^2."""
+    start_obt_ticks: float
+    end_obt_ticks: float
+    start_err_s: float
+    end_err_s: float
+    start_frame_obt_ticks: int
+    end_frame_obt_ticks: int
+    rate_change_rad_s: dict
+    chi2_dof: float
+
+
+@dataclass(frozen=True)
+class DestorageTimes:
+    """The four times of one de-storage (seed 8.3): spin-up and spin-down ramps; the running
+    interval lies between ``spin_up.end`` and ``spin_down.start``."""
+    gyro_id: int
+    spin_up: Ramp
+    spin_down: Ramp
+
+    def intervals_obt_ticks(self):
+        """The two spin intervals to exclude from calibrations, [start, end] in OBT ticks,
+        widened to whole frames."""
+        out = []
+        for r in (self.spin_up, self.spin_down):
+            out.append((int(r.start_frame_obt_ticks), int(r.end_frame_obt_ticks) + FRAME_TICKS))
+        return out
+
+
+def _antiderivatives(t, t1, t2):
+    """Q(t) = integral of the unit ramp clip((t - t1)/(t2 - t1), 0, 1) and G(t) = integral of Q."""
+    dur = max(t2 - t1, 1e-6)
+    x = np.clip(t - t1, 0.0, dur)
+    after = np.maximum(t - t2, 0.0)
+    q = x * x / (2 * dur) + after
+    g = x ** 3 / (6 * dur) + (dur / 2) * after + 0.5 * after ** 2
+    return q, g
+
+
+def ramp_regressors(a_s, b_s, t1, t2):
+    """Means over each reading [a, b] of the unit ramp between t1 and t2 and of its integral
+    (exact: differences of the antiderivatives)."""
+    qa, ga = _antiderivatives(a_s, t1, t2)
+    qb, gb = _antiderivatives(b_s, t1, t2)
+    width = b_s - a_s
+    return (qb - qa) / width, (gb - ga) / width
+
+
+def _candidate_ramps(ticks, series, sigmas, step_ticks):
+    """Sustained slopes in the readings of the running gyros: (first, last) reading indices
+    and their sign, for each run of frames where the combined slope statistic is high."""
+    stat = np.zeros(len(ticks) - 1)
+    signs = np.zeros(len(ticks) - 1)
+    for y, s in zip(series, sigmas):
+        d = np.diff(y)
+        d = np.where(np.diff(ticks) == step_ticks, d, 0.0)
+        # quantised differences can have a zero MAD: never below the gyro's own noise
+        sigma = max(1.4826 * np.median(np.abs(d - np.median(d))), np.sqrt(2.0) * s)
+        m = median_filter(d, size=9, mode="nearest")
+        z = m / (1.2533 * sigma / 3.0)
+        stat += z * z
+        signs += np.sign(m) * z * z
+    hot = stat > SLOPE_SIGMAS ** 2 * max(len(series), 1)
+    edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out = []
+    for a, b in zip(starts, stops):
+        if b - a >= MIN_RAMP_FRAMES:
+            out.append((int(a), int(b), float(np.sign(signs[a:b].sum())), float(stat[a:b].sum())))
+    return out
+
+
+def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
+             step_ticks=FRAME_TICKS, tick_hz=OBT_TICK_HZ, gyro_ids=None) -> Ramp:
+    """Start and end of one rate ramp (a spin-up or spin-down, seed 8.3) fitted to the running
+    gyros' readings around readings ``first``..``last`` (see the module docstring)."""
+    lo, hi = max(first - margin, 0), min(last + margin + 1, len(ticks))
+    tk = ticks[lo:hi]
+    ref = int(tk[0])
+    a = (tk - ref) / tick_hz
+    b = a + integration_s
+    mid = a - a[0]
+    gids = list(range(len(series))) if gyro_ids is None else list(gyro_ids)
+    # steps: frame-to-frame differences far from the local slope, in any gyro
+    step_at: set[int] = set()
+    for y, s in zip(series, sigmas):
+        d = np.diff(y[lo:hi])
+        local = median_filter(d, size=9, mode="nearest")
+        jump = np.flatnonzero(np.abs(d - local) > STEP_SIGMAS * np.sqrt(2) * s) + 1
+        step_at.update(int(j) for j in jump)
+    steps = np.asarray(sorted(step_at), dtype=np.int64)
+    n = hi - lo
+    H = (np.arange(n)[:, None] >= steps[None, :]).astype(float) if len(steps) else np.zeros((n, 0))
+    ys = [np.asarray(y[lo:hi], float) for y in series]
+    ws = [1.0 / s for s in sigmas]
+
+    def chi2_and_fit(times):
+        t1, t2 = times
+        if t2 <= t1 + 1.0:
+            return 1e30, None
+        r, q = ramp_regressors(a, b, t1, t2)
+        X = np.column_stack([np.ones(n), mid, r, q, H])
+        total, fits = 0.0, []
+        for y, w in zip(ys, ws):
+            p, *_ = np.linalg.lstsq(X * w, y * w, rcond=None)
+            res = (y - X @ p) * w
+            total += float(res @ res)
+            fits.append(p)
+        return total, fits
+    t_start0 = (ticks[first] - ref) / tick_hz + 0.5 * integration_s
+    t_end0 = (ticks[last] - ref) / tick_hz + 1.5 * integration_s
+    # coarse grid around the run's ends, then a simplex
+    grid = np.arange(-3.0, 3.01, 0.5) * integration_s
+    best = (np.inf, t_start0, t_end0)
+    for d1 in grid:
+        for d2 in grid:
+            c, _ = chi2_and_fit((t_start0 + d1, t_end0 + d2))
+            if c < best[0]:
+                best = (c, t_start0 + d1, t_end0 + d2)
+    res = minimize(lambda x: chi2_and_fit(x)[0], np.array(best[1:]), method="Nelder-Mead",
+                   options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 400})
+    t1, t2 = res.x
+    c0, fits = chi2_and_fit((t1, t2))
+    dof = max(len(ys) * (n - 4 - H.shape[1]) - 2, 1)
+    chi2_dof = c0 / dof
+    # curvature of chi^2 by central differences: cov = 2 H^-1 (chi^2 scaled to dof)
+    h = 0.05
+    f = lambda x: chi2_and_fit(x)[0]  # noqa: E731
+    x0 = np.array([t1, t2])
+    hess = np.zeros((2, 2))
+    for i in range(2):
+        for j in range(2):
+            ei, ej = np.eye(2)[i] * h, np.eye(2)[j] * h
+            hess[i, j] = (f(x0 + ei + ej) - f(x0 + ei - ej) - f(x0 - ei + ej) + f(x0 - ei - ej)) / (4 * h * h)
+    try:
+        cov = 2 * np.linalg.inv(hess) * max(chi2_dof, 1.0)
+        e1, e2 = float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))
+    except np.linalg.LinAlgError:
+        e1 = e2 = np.nan
+    start_ticks = ref + t1 * tick_hz
+    end_ticks = ref + t2 * tick_hz
+
+    def frame_of(x):
+        k = np.searchsorted(tk, x, side="right") - 1
+        return int(tk[np.clip(k, 0, n - 1)])
+    change = {gid: float(p[2]) for gid, p in zip(gids, fits)}
+    return Ramp(float(start_ticks), float(end_ticks), e1, e2, frame_of(start_ticks),
+                frame_of(end_ticks), change, float(chi2_dof))
+
+
+def find_destorage(gyro_id: int, ticks, readings, sigmas, integration_s, *, gyro_ids=None,
+                   step_ticks: int = FRAME_TICKS, tick_hz: float = OBT_TICK_HZ):
+    """The four times of a de-storage of idle gyro ``gyro_id`` (seed 8.3) in the readings of
+    the running gyros over the day the operations report names.
+
+    Parameters
+    ----------
+    ticks : (n,) int
+        Common reading starts (OBT) of the running gyros over the searched span.
+    readings : sequence of (n,) arrays
+        Each running gyro's readings as rates, rad/s (NaN-free over ``ticks``).
+    sigmas : sequence of float
+        Their noise levels, rad/s.
+
+    Returns
+    -------
+    DestorageTimes or None
+        None when no pair of opposite ramps (spin-up then spin-down) is in the span.
+    """
+    ticks = np.asarray(ticks, np.int64)
+    series = [np.asarray(y, float) for y in readings]
+    cands = _candidate_ramps(ticks, series, sigmas, step_ticks)
+    if len(cands) < 2:
+        return None
+    # the strongest pair of opposite slopes, spin-up first
+    best = None
+    for i in range(len(cands)):
+        for j in range(i + 1, len(cands)):
+            if cands[i][2] * cands[j][2] < 0:
+                score = min(cands[i][3], cands[j][3])
+                if best is None or score > best[0]:
+                    best = (score, cands[i], cands[j])
+    if best is None:
+        return None
+    ramps = []
+    for a, b, _, _ in best[1:]:
+        # difference index a is between readings a and a + 1: the ramp's readings a+1..b
+        ramps.append(fit_ramp(ticks, series, sigmas, a + 1, b, integration_s, step_ticks=step_ticks,
+                              tick_hz=tick_hz, gyro_ids=gyro_ids))
+    return DestorageTimes(gyro_id, ramps[0], ramps[1])
