@@ -74,7 +74,7 @@ def test_banded_gls_equals_dense_with_gaps():
     dense = np.diag(ab[1]) + np.diag(ab[0, 1:], 1) + np.diag(ab[0, 1:], -1)
     X = rng.normal(size=(n, 4))
     yv = rng.normal(size=n)
-    p, cov, _ = gls_solve(X, yv, ab)
+    p, cov, _, _ = gls_solve(X, yv, ab)
     inv = np.linalg.inv(dense)
     cov_d = np.linalg.inv(X.T @ inv @ X)
     assert np.allclose(p, cov_d @ X.T @ inv @ yv) and np.allclose(cov, cov_d)

@@ -87,26 +87,36 @@ def ramp_regressors(a_s, b_s, t1, t2):
 
 
 def _candidate_ramps(ticks, series, sigmas, step_ticks):
-    """Sustained slopes in the readings of the running gyros: (first, last) reading indices
-    and their sign, for each run of frames where the combined slope statistic is high."""
+    """Sustained slopes in the readings of the running gyros: for each run of frames where
+    the combined slope statistic is high, (first difference index, stop, the median slope per
+    gyro, strength)."""
     stat = np.zeros(len(ticks) - 1)
-    signs = np.zeros(len(ticks) - 1)
+    slopes, diffs, scales = [], [], []
     for y, s in zip(series, sigmas):
         d = np.diff(y)
         d = np.where(np.diff(ticks) == step_ticks, d, 0.0)
-        # quantised differences can have a zero MAD: never below the gyro's own noise
-        sigma = max(1.4826 * np.median(np.abs(d - np.median(d))), np.sqrt(2.0) * s)
+        # quantised differences can have a zero MAD: then the gyro's noise as given
+        sigma = 1.4826 * np.median(np.abs(d - np.median(d)))
+        if not sigma > 0:
+            sigma = np.sqrt(2.0) * s
         m = median_filter(d, size=9, mode="nearest")
         z = m / (1.2533 * sigma / 3.0)
         stat += z * z
-        signs += np.sign(m) * z * z
-    hot = stat > SLOPE_SIGMAS ** 2 * max(len(series), 1)
+        slopes.append(m)
+        diffs.append(d)
+        scales.append(sigma)
+    hot = stat > SLOPE_SIGMAS ** 2
     edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     out = []
     for a, b in zip(starts, stops):
-        if b - a >= MIN_RAMP_FRAMES:
-            out.append((int(a), int(b), float(np.sign(signs[a:b].sum())), float(stat[a:b].sum())))
+        # a ramp is steady: the differences scatter as in normal data about the slope (a
+        # noise burst, whose 9-frame medians are large too, does not)
+        steady = all(1.4826 * np.median(np.abs(d[a:b] - np.median(d[a:b]))) < 3 * sg
+                     for d, sg in zip(diffs, scales))
+        if b - a >= MIN_RAMP_FRAMES and steady:
+            vec = np.array([np.median(m[a:b]) for m in slopes])
+            out.append((int(a), int(b), vec, float(stat[a:b].sum())))
     return out
 
 
@@ -188,43 +198,65 @@ def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
                 frame_of(end_ticks), change, float(chi2_dof))
 
 
-def find_destorage(gyro_id: int, ticks, readings, sigmas, integration_s, *, gyro_ids=None,
-                   step_ticks: int = FRAME_TICKS, tick_hz: float = OBT_TICK_HZ):
-    """The four times of a de-storage of idle gyro ``gyro_id`` (seed 8.3) in the readings of
-    the running gyros over the day the operations report names.
+def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running_ids=None,
+                    max_run_s: float = 4 * 3600.0, step_ticks: int = FRAME_TICKS,
+                    tick_hz: float = OBT_TICK_HZ):
+    """The four times of each de-storage (seed 8.3) of the idle gyros ``gyro_ids`` that the
+    operations reports name for the searched span, from the running gyros' readings.
+
+    Each spin-up is a ramp of the rates; its spin-down the opposite ramp (the same rotor, the
+    same momentum: the running gyros' rate changes are the negatives of the spin-up's). Ramps
+    are paired in time order with the next ramp whose rate changes point the other way
+    (cosine < -0.9) within ``max_run_s``; the pairs go to the reported gyros in increasing id,
+    the order in which the tests were made one after the other (assumption, as the
+    simulator's schedule).
 
     Parameters
     ----------
+    gyro_ids : sequence of int
+        The idle gyros tested in the span (operations reports).
     ticks : (n,) int
-        Common reading starts (OBT) of the running gyros over the searched span.
+        Common reading starts (OBT) of the running gyros over the span.
     readings : sequence of (n,) arrays
-        Each running gyro's readings as rates, rad/s (NaN-free over ``ticks``).
+        Each running gyro's readings as rates, rad/s.
     sigmas : sequence of float
         Their noise levels, rad/s.
 
     Returns
     -------
-    DestorageTimes or None
-        None when no pair of opposite ramps (spin-up then spin-down) is in the span.
+    list of DestorageTimes
+        One per pair found (fewer than reported when a test is not in the data).
     """
     ticks = np.asarray(ticks, np.int64)
     series = [np.asarray(y, float) for y in readings]
+    if len(ticks) < 4 * MIN_RAMP_FRAMES:
+        return []
     cands = _candidate_ramps(ticks, series, sigmas, step_ticks)
-    if len(cands) < 2:
-        return None
-    # the strongest pair of opposite slopes, spin-up first
-    best = None
-    for i in range(len(cands)):
+    pairs = []
+    used: set[int] = set()
+    for i, (a, b, v, _) in enumerate(cands):
+        if i in used:
+            continue
         for j in range(i + 1, len(cands)):
-            if cands[i][2] * cands[j][2] < 0:
-                score = min(cands[i][3], cands[j][3])
-                if best is None or score > best[0]:
-                    best = (score, cands[i], cands[j])
-    if best is None:
-        return None
-    ramps = []
-    for a, b, _, _ in best[1:]:
-        # difference index a is between readings a and a + 1: the ramp's readings a+1..b
-        ramps.append(fit_ramp(ticks, series, sigmas, a + 1, b, integration_s, step_ticks=step_ticks,
-                              tick_hz=tick_hz, gyro_ids=gyro_ids))
-    return DestorageTimes(gyro_id, ramps[0], ramps[1])
+            a2, b2, v2, _ = cands[j]
+            if j in used or (ticks[a2] - ticks[b]) / tick_hz > max_run_s:
+                continue
+            cos = float(v @ v2 / max(np.linalg.norm(v) * np.linalg.norm(v2), 1e-300))
+            if cos < -0.9:
+                pairs.append((i, j))
+                used.update((i, j))
+                break
+    out = []
+    for gyro_id, (i, j) in zip(sorted(gyro_ids), pairs):
+        ramps = [fit_ramp(ticks, series, sigmas, cands[k][0] + 1, cands[k][1], integration_s,
+                          step_ticks=step_ticks, tick_hz=tick_hz, gyro_ids=running_ids)
+                 for k in (i, j)]
+        out.append(DestorageTimes(int(gyro_id), ramps[0], ramps[1]))
+    return out
+
+
+def find_destorage(gyro_id: int, ticks, readings, sigmas, integration_s, **kw):
+    """The de-storage of one idle gyro in the span (see :func:`find_destorages`), or None."""
+    found = find_destorages([gyro_id], ticks, readings, sigmas, integration_s,
+                            running_ids=kw.pop("gyro_ids", None), **kw)
+    return found[0] if found else None

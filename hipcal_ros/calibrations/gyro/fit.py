@@ -15,6 +15,7 @@ from .noise import (
     gls_solve,
     ma1_noise,
     quantisation_noise,
+    sandwich_covariance,
 )
 from .robust import Stretch, Wave, find_bursts, find_periodic, stretch_mask
 
@@ -29,8 +30,10 @@ class GyroFit:
     constant is ``predicted_rate_rad_s``: the rate the gyro reads at w = (0, 0, mean scan
     rate), the well-determined combination. ``drift_z_correlation`` is corr(drift, response z)
     of the physical terms, ``drift_z_correlation_centred`` that of the fit's own terms.
-    ``drift_rad_s`` is the mean of the drift over the used readings (a curve in time when the
-    drift is given knots: ``drift_knot_obt_ticks``, ``drift_curve_rad_s``)."""
+    ``drift_rad_s`` is the mean of the drift over the window's readings (a curve in time when
+    the drift is given knots: ``drift_knot_obt_ticks``, ``drift_curve_rad_s``).
+    ``error_inflation``: per fitted term, the sandwich error over the GLS error (the errors
+    given are the larger of the two)."""
     response: np.ndarray
     drift_rad_s: float
     covariance: np.ndarray
@@ -47,6 +50,7 @@ class GyroFit:
     n_used: int
     n_downweighted: int
     chi2_dof: float
+    error_inflation: np.ndarray
     used: np.ndarray = field(repr=False)
     residual_rad_s: np.ndarray = field(repr=False)
     drift_knot_obt_ticks: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
@@ -140,8 +144,8 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
     def solve(var, rho):
         sel = np.flatnonzero(used)
         ab = banded_covariance(var, rho, consecutive(ticks[sel], step_ticks), scale[sel])
-        p, cov, whitened = gls_solve(X[sel], y[sel], ab)
-        return sel, p, cov, whitened, y - X @ p
+        p, cov, whitened, z = gls_solve(X[sel], y[sel], ab)
+        return sel, p, cov, whitened, y - X @ p, z
 
     def noise_of(resid):
         est = ma1_noise(resid, ticks, used, step_ticks=step_ticks, interval_s=integration_s)
@@ -150,7 +154,7 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
             est = MA1Noise(float(np.sqrt(q_var)), q_cov / q_var, np.nan, np.nan, est.n)
         return est
     # pass 1: a plain guess of the noise; bursts found and excluded
-    sel, p, cov, whitened, resid = solve(np.var(y[base]) + q_var, -0.2)
+    sel, p, cov, whitened, resid, _ = solve(np.var(y[base]) + q_var, -0.2)
     noise = noise_of(resid)
     if bursts:
         found = find_bursts(ticks, resid, noise, base, integration_s=integration_s,
@@ -160,7 +164,7 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
             noise = noise_of(resid)
     # further passes: the MA(1) model, a periodic term if one is significant, Huber weights
     for it in range(max(iterations - 1, 1)):
-        sel, p, cov, whitened, resid = solve(noise.var, noise.lag1)
+        sel, p, cov, whitened, resid, _ = solve(noise.var, noise.lag1)
         noise = noise_of(resid)
         if it == 0 and periodic:
             wave = find_periodic(ticks, resid, used, noise, step_ticks=step_ticks, tick_hz=tick_hz)
@@ -169,15 +173,24 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
                 X = np.column_stack([X, np.sin(arg), np.cos(arg)])
                 col = np.r_[col, 1.0, 1.0]
         scale = np.maximum(1.0, np.abs(resid) / (huber_k * noise.sigma_rad_s))
-    sel, p, cov, whitened, resid = solve(noise.var, noise.lag1)
+    sel, p, cov, whitened, resid, z = solve(noise.var, noise.lag1)
     noise = noise_of(resid)
+    # honest errors: where the residuals hold more than the MA(1) noise (the reconstructed
+    # rates' smooth errors, a drift wandering within the window), the sandwich covariance is
+    # larger; each error is the larger of the two, the correlations those of the GLS
+    sand = sandwich_covariance(cov, z, resid[sel])
+    s_gls = np.sqrt(np.diag(cov))
+    inflation = np.sqrt(np.maximum(np.diag(sand), 0.0)) / s_gls
+    s_fin = s_gls * np.maximum(inflation, 1.0)
+    cov = cov / np.outer(s_gls, s_gls) * np.outer(s_fin, s_fin)
     p = p / col
     cov = cov / np.outer(col, col)
     chi2 = float(resid[sel] @ whitened) / max(len(sel) - len(p), 1)
     nb = basis.shape[1]
-    # the drift's mean over the used readings: a = mean of the basis rows
+    # the drift's mean over the window's readings, used or not (the truth's orbit mean): the
+    # mean of the basis rows (a constant drift: just the constant)
     a = np.zeros(len(p))
-    a[3:3 + nb] = basis[sel].mean(axis=0)
+    a[3:3 + nb] = basis.mean(axis=0)
     centred = np.zeros((4, len(p)))
     centred[0, 0] = centred[1, 1] = centred[2, 2] = 1.0
     centred[3] = a
@@ -206,6 +219,7 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
         drift_z_correlation=corr(cov_phys), drift_z_correlation_centred=corr(cov_c),
         noise=noise, residual_rms_rad_s=float(np.sqrt(np.mean(resid[sel] ** 2))),
         bursts=found, wave=wave, n_readings=n, n_used=len(sel),
-        n_downweighted=int(np.sum(scale[sel] > 1)), chi2_dof=chi2, used=used,
+        n_downweighted=int(np.sum(scale[sel] > 1)), chi2_dof=chi2,
+        error_inflation=inflation[:3 + nb], used=used,
         residual_rad_s=resid, drift_knot_obt_ticks=knot_ticks,
         drift_curve_rad_s=curve)

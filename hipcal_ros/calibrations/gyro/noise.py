@@ -32,6 +32,8 @@ RHO_MIN = -0.49
 #: the noise spectrum is fitted above this frequency (the reconstructed rates' smooth errors
 #: and a changing drift lie below; the readings' Nyquist frequency is 0.234 Hz)
 F_MIN_HZ = 0.04
+#: readings per block of the sandwich covariance (546 s)
+SANDWICH_BLOCK = 256
 #: periodogram ordinates beyond this many times the fitted spectrum are a line, left out
 CLIP_POWER = 12.0
 
@@ -147,8 +149,8 @@ def banded_covariance(var, rho, link, scale=None):
 
 def gls_solve(design, y, ab):
     """Generalised least squares with a banded covariance (seed eq. 8.2's weighting):
-    returns (parameters, covariance (X' S^-1 X)^-1, S^-1 (y - X p)) in O(n) by one banded
-    Cholesky solve for all columns."""
+    returns (parameters, covariance (X' S^-1 X)^-1, S^-1 (y - X p), S^-1 X) in O(n) by one
+    banded Cholesky solve for all columns."""
     X = np.asarray(design, float)
     rhs = np.column_stack([X, y])
     z = solveh_banded(ab, rhs, check_finite=False)
@@ -157,4 +159,21 @@ def gls_solve(design, y, ab):
     cov = np.linalg.inv(normal)
     p = cov @ b
     whitened = z[:, -1] - z[:, :-1] @ p
-    return p, cov, whitened
+    return p, cov, whitened, z[:, :-1]
+
+
+def sandwich_covariance(cov, weighted_design, residual, block: int = SANDWICH_BLOCK):
+    """Covariance of a GLS solution whatever the residuals' true covariance W:
+    (X' S^-1 X)^-1 (X' S^-1 W S^-1 X) (X' S^-1 X)^-1, the middle from sums of the scores
+    (S^-1 X)_t r_t over blocks of ``block`` readings (longer than the residuals' correlation:
+    the reconstructed rates' errors over a knot interval, a drift that wanders). Equal to the
+    GLS covariance when the MA(1) model holds; larger where the residuals hold more at low
+    frequency than it says."""
+    u = np.asarray(weighted_design) * np.asarray(residual)[:, None]
+    nb = len(u) // block
+    if nb < 8:
+        return cov
+    sums = u[:nb * block].reshape(nb, block, -1).sum(axis=1)
+    rest = u[nb * block:].sum(axis=0)
+    middle = sums.T @ sums + np.outer(rest, rest)
+    return cov @ middle @ cov

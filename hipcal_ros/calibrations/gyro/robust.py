@@ -123,8 +123,8 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     return tuple(out)
 
 
-def find_periodic(ticks, residual, usable, noise, *, false_alarm: float = 1e-3,
-                  f_min_hz: float = 0.01, oversample: int = 2, step_ticks: int = FRAME_TICKS,
+def find_periodic(ticks, residual, usable, noise, *, false_alarm: float = 1e-4,
+                  f_min_hz: float = 0.03, oversample: int = 2, step_ticks: int = FRAME_TICKS,
                   tick_hz: float = OBT_TICK_HZ):
     """The strongest periodic residual (seed 8.3: gyro 3's wave, 0.025"/s at 0.1488 Hz), if
     significant.
@@ -133,7 +133,8 @@ def find_periodic(ticks, residual, usable, noise, *, false_alarm: float = 1e-3,
     ``oversample`` x; each ordinate's power over a running median of its neighbours (the local
     noise spectrum: MA(1) noise and the smooth errors of the reconstructed rates colour it) is
     exponential under no signal, so the false-alarm probability of the highest of M independent
-    frequencies above ``f_min_hz`` is 1 - (1 - exp(-z))^M. Frequency refined by a parabola
+    frequencies above ``f_min_hz`` is 1 - (1 - exp(-z))^M (below 0.03 Hz the reconstructed
+    rates' smooth errors make the background too steep for a local median). Frequency refined by a parabola
     through the peak; its error by the Cramer-Rao bound sqrt(6) / (pi T sqrt(N) A / sigma_f)
     with sigma_f the local noise. The amplitude is then fitted with the other terms.
 
