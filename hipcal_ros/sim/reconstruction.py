@@ -18,15 +18,39 @@ on, fits the rest with a cubic least-squares B-spline with knots every
 ``reconstruction_knot_spacing_s``, and adds the predicted ramps back. The reconstructed
 attitude is nominal * exp(fit); its rates are the true rates plus the fit's derivative error.
 Errors are correlated over a knot interval, step at firings by the calibration error, and are
-larger where stars are fewer. Each chunk (6 h) is fitted on its own.
+larger where stars are fewer. Each chunk (6 h) is fitted on its own, starting from where the
+previous chunk's fit ended (its error and rate: a constrained fit), so that the attitude and
+its rates run on across chunk edges.
+
+One reconstruction: the rates are the derivative of the reconstructed attitude itself,
+nominal(t) * exp(fit(t)), taken exactly (a symmetric difference of the attitude function over
++-0.01 s, no first-order approximation in the 10' error), so that they agree with the
+quaternions to far below the gyros' noise, around firings and at chunk edges too (issue 20).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from scipy.interpolate import make_lsq_spline
+from scipy.interpolate import BSpline, make_lsq_spline
+from scipy.linalg import solve
 
 from ..mission.constants import ARCSEC_RAD
-from ..mission.geometry import quat_from_rotvec, quat_mul
+from ..mission.geometry import quat_conj, quat_from_rotvec, quat_mul, quat_to_rotvec
+
+#: half-width of the symmetric difference that gives the rates of the attitude function, s
+RATE_STEP_S = 0.01
+
+
+@dataclass
+class ReconstructionState:
+    """Where the previous chunk's fit ended: UTC, the fitted error (spline plus firing ramps)
+    and its rate there, and the true error's slope over the last grid interval (for a firing
+    on the first frame of the next chunk)."""
+    utc_s: float = float("nan")
+    e_rad: np.ndarray | None = None
+    de_rad_s: np.ndarray | None = None
+    true_slope_rad_s: np.ndarray | None = None
 
 
 def transit_times(t0, t1, rate_per_s, spin_phase_at, modulation, rng):
@@ -45,15 +69,20 @@ def spline_knots(t0, t1, spacing_s, degree=3):
     return np.concatenate([[t0] * (degree + 1), interior, [t1] * (degree + 1)])
 
 
-def firing_kinks(grid_utc_s, grid_error_rad, firing_utc_s):
+def firing_kinks(grid_utc_s, grid_error_rad, firing_utc_s, slope_before_rad_s=None):
     """(times, rate jumps (m, 3)) of de/dt at the firing frames, from the quarter-frame grid
-    on which each firing falls on a point."""
+    on which each firing falls on a point. A firing on the grid's first point needs the slope
+    before it (``slope_before_rad_s``, from the previous chunk); without it, it is left out."""
     times = np.unique(np.asarray(firing_utc_s, dtype=float))
     k = np.searchsorted(grid_utc_s, times)
-    k = k[(k >= 1) & (k < len(grid_utc_s) - 1)]
+    first = slope_before_rad_s is not None and len(grid_utc_s) > 1
+    k = k[(k >= (0 if first else 1)) & (k < len(grid_utc_s) - 1)]
     t, e = grid_utc_s, grid_error_rad
     after = (e[k + 1] - e[k]) / (t[k + 1] - t[k])[:, None]
-    before = (e[k] - e[k - 1]) / (t[k] - t[k - 1])[:, None]
+    km = np.maximum(k - 1, 0)
+    before = (e[k] - e[km]) / np.where(k > 0, t[k] - t[km], 1.0)[:, None]
+    if first:
+        before[k == 0] = slope_before_rad_s
     return t[k], after - before
 
 
@@ -88,19 +117,67 @@ def usable_knots(t_meas, knots, degree=3, min_points=2):
     return np.concatenate([knots[:degree + 1], interior, knots[-(degree + 1):]])
 
 
-def fit_axis(t_meas, y_meas, knots, degree=3):
-    """Least-squares spline through measurements on usable knots."""
-    spline = make_lsq_spline(t_meas, y_meas, usable_knots(t_meas, knots, degree), k=degree)
+def lsq_spline_from(t_meas, y_meas, knots, value, slope, degree=3):
+    """Least-squares spline whose value and first derivative at the first knot are given (the
+    previous chunk's end): the first two coefficients of a clamped spline fix them,
+    S(t0) = c0 and S'(t0) = k (c1 - c0) / (t_(k+1) - t0); the others are fitted."""
+    B = BSpline.design_matrix(t_meas, knots, degree)
+    c = np.zeros(len(knots) - degree - 1)
+    c[0] = value
+    c[1] = value + slope * (knots[degree + 1] - knots[0]) / degree
+    rest = y_meas - B[:, :2] @ c[:2]
+    free = B[:, 2:]
+    normal = (free.T @ free).toarray()
+    c[2:] = solve(normal, free.T @ rest, assume_a="pos")
+    return BSpline(knots, c, degree)
+
+
+def fit_axis(t_meas, y_meas, knots, degree=3, start=None):
+    """Least-squares spline through measurements on usable knots; ``start`` = (value, slope)
+    at the first knot to join the previous chunk's fit."""
+    def fit(kn):
+        if start is None:
+            return make_lsq_spline(t_meas, y_meas, kn, k=degree)
+        return lsq_spline_from(t_meas, y_meas, kn, start[0], start[1], degree)
+    spline = fit(usable_knots(t_meas, knots, degree))
     if not np.all(np.isfinite(spline.c)):   # ill-conditioned all the same: regular knots only
         regular = np.unique(knots[degree + 1:-(degree + 1)])[::2]
-        spline = make_lsq_spline(t_meas, y_meas, usable_knots(
-            t_meas, np.concatenate([knots[:degree + 1], regular, knots[-(degree + 1):]]), degree),
-            k=degree)
+        spline = fit(usable_knots(
+            t_meas, np.concatenate([knots[:degree + 1], regular, knots[-(degree + 1):]]), degree))
     return spline
 
 
-def reconstruct(chunk, cfg: dict, rng):
-    """Reconstructed attitude and rates at the chunk's frame middles: (q (N, 4), w (N, 3))."""
+def body_rates(q, t_s):
+    """Body rates (n, 3) of a smooth attitude sampled at t (q (n, 4), body-frame
+    composition q(t + dt) = q(t) exp(w dt)): central rotation vectors over two intervals, and
+    at the ends the mean rates of the first (last) two intervals extrapolated linearly."""
+    rel = quat_mul(quat_conj(q[:-1]), q[1:])
+    rel = np.where(rel[:, 3:] < 0, -rel, rel)
+    dt = np.diff(t_s)
+    mean = quat_to_rotvec(rel) / dt[:, None]                 # at the interval middles
+    centre = 0.5 * (t_s[:-1] + t_s[1:])
+    out = np.empty((len(q), 3))
+    wide = quat_mul(quat_conj(q[:-2]), q[2:])
+    wide = np.where(wide[:, 3:] < 0, -wide, wide)
+    out[1:-1] = quat_to_rotvec(wide) / (t_s[2:] - t_s[:-2])[:, None]
+    for end, (a, b) in ((0, (0, 1)), (-1, (-1, -2))):
+        slope = (mean[b] - mean[a]) / (centre[b] - centre[a])
+        out[end] = mean[a] + (t_s[end] - centre[a]) * slope
+    return out
+
+
+def attitude_rates(q_nom, w_nom, e_minus, e_plus, h):
+    """Body rates of q(t) = q_nom(t) exp(e(t)) from e at t -+ h: the rotation vector of
+    q(t - h)^-1 q(t + h) = exp(-e(t-h)) exp(2 h w_nom) exp(e(t+h)), over 2h."""
+    rel = quat_mul(quat_mul(quat_conj(quat_from_rotvec(e_minus)), quat_from_rotvec(2 * h * w_nom)),
+                   quat_from_rotvec(e_plus))
+    rel = np.where(rel[:, 3:] < 0, -rel, rel)
+    return quat_to_rotvec(rel) / (2 * h)
+
+
+def reconstruct(chunk, cfg: dict, rng, state: ReconstructionState | None = None):
+    """Reconstructed attitude and rates at the chunk's frame middles: (q (N, 4), w (N, 3)).
+    With a ``state``, the fit starts from the previous chunk's end and the state is updated."""
     t = chunk.grid_utc_s
     t0, t1 = float(t[0]), float(t[-1])
     sigma = cfg["reconstruction_transit_noise_arcsec"] * ARCSEC_RAD
@@ -110,28 +187,43 @@ def reconstruct(chunk, cfg: dict, rng):
 
     def spin_phase_at(x):
         return phase0 + spin_rate * (x - t0)
+    prev = state if (state is not None and state.e_rad is not None and state.de_rad_s is not None
+                     and abs(state.utc_s - t0) < 1e-6 * max(1.0, abs(t0))) else None
     knots = spline_knots(t0, t1, cfg["reconstruction_knot_spacing_s"])
-    kink_t, kink_true = firing_kinks(t, chunk.grid_error_rad, [f.utc_s for f in chunk.firings])
+    kink_t, kink_true = firing_kinks(t, chunk.grid_error_rad, [f.utc_s for f in chunk.firings],
+                                     None if prev is None else prev.true_slope_rad_s)
     kink_pred = kink_true + rng.normal(0.0, cfg["reconstruction_firing_rate_error_arcsec_s"]
                                        * ARCSEC_RAD, kink_true.shape)
     mid = chunk.mid_utc_s
-    # the true error's derivative at frame middles (their quarter-frame neighbours lie inside
-    # the frame: no firing between them)
-    k = np.searchsorted(t, mid)
-    de_true = (chunk.grid_error_rad[k + 1] - chunk.grid_error_rad[k - 1]) / (t[k + 1] - t[k - 1])[:, None]
-    ramp_mid, slope_mid = ramps(mid, kink_t, kink_pred)
+    h = RATE_STEP_S
+    ramp_mid, _ = ramps(mid, kink_t, kink_pred)
+    ramp_lo, _ = ramps(mid - h, kink_t, kink_pred)
+    ramp_hi, _ = ramps(mid + h, kink_t, kink_pred)
+    ramp_end, slope_end = ramps(np.array([t1]), kink_t, kink_pred)
     e_fit = np.empty((len(mid), 3))
-    de_fit = np.empty((len(mid), 3))
+    e_lo = np.empty((len(mid), 3))
+    e_hi = np.empty((len(mid), 3))
+    e_end = np.empty(3)
+    de_end = np.empty(3)
     rates = cfg["reconstruction_transits_per_s"]
     for axis in range(3):
         tm = transit_times(t0, t1, rates[axis], spin_phase_at, mod, rng)
         y = np.interp(tm, t, chunk.grid_error_rad[:, axis]) + rng.normal(0.0, sigma, tm.size)
         y = y - ramps(tm, kink_t, kink_pred)[0][:, axis]
-        spline = fit_axis(tm, y, knots)
+        start = None if prev is None else (prev.e_rad[axis], prev.de_rad_s[axis])  # type: ignore[index]
+        spline = fit_axis(tm, y, knots, start=start)
         e_fit[:, axis] = spline(mid) + ramp_mid[:, axis]
-        de_fit[:, axis] = spline.derivative()(mid) + slope_mid[:, axis]
+        e_lo[:, axis] = spline(mid - h) + ramp_lo[:, axis]
+        e_hi[:, axis] = spline(mid + h) + ramp_hi[:, axis]
+        e_end[axis] = spline(t1) + ramp_end[0, axis]
+        de_end[axis] = spline.derivative()(t1) + slope_end[0, axis]
     q = quat_mul(chunk.q_nom_mid, quat_from_rotvec(e_fit))
     q = np.where(q[:, 3:] < 0, -q, q)
-    # first order in the fit error (1e-7 rad): the rate error is the error's derivative
-    w = chunk.w_mid + (de_fit - de_true)
+    w_nom = body_rates(chunk.q_nom_mid, mid)
+    w = attitude_rates(chunk.q_nom_mid, w_nom, e_lo, e_hi, h)
+    if state is not None:
+        state.utc_s = t1
+        state.e_rad, state.de_rad_s = e_end, de_end
+        state.true_slope_rad_s = ((chunk.grid_error_rad[-1] - chunk.grid_error_rad[-2])
+                                  / (t[-1] - t[-2]))
     return q, w

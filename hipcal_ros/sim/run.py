@@ -18,7 +18,7 @@ from .dynamics import AttitudeSim
 from .ground import GroundSegment
 from .gyros import GyroReadout, GyroSchedule
 from .orbit import TruthOrbit
-from .reconstruction import reconstruct
+from .reconstruction import ReconstructionState, reconstruct
 from .scenario import load
 from .truth import (
     TagSegments,
@@ -149,6 +149,7 @@ class MissionStream:
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
                     for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
         events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
+        recon_state = ReconstructionState()   # chunks' attitude fits join (issue 20)
 
         self.truth_dir.mkdir(parents=True, exist_ok=True)
         truth = TruthWriter(self.truth_dir)
@@ -205,7 +206,7 @@ class MissionStream:
                 return int(receipt_ms[int(obt_ticks) // FORMAT_TICKS - first_format]) * 1_000_000
             covered = (np.repeat(tagged, FRAMES_PER_FORMAT) if scenario["ground"]["drop_uncovered_telemetry"]
                        else np.ones(n_frames, dtype=bool))
-            q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon)
+            q_rec, w_rec = reconstruct(chunk, scenario["attitude"], rng_recon, recon_state)
             mid_ticks = chunk.frame_ticks + FRAME_TICKS // 2
             block_edges = chunk.frame_ticks[0] + np.arange(0, n_frames + block_frames, block_frames) * FRAME_TICKS
             block_edges = np.minimum(block_edges, end_ticks)

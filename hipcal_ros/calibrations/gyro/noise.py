@@ -13,7 +13,7 @@ spline's derivative, correlated over a knot interval, stepping at firings by the
 error of the firing) and is the derivative of an attitude error, so its mean over an orbit is
 tiny and it barely biases the solution; but it adds low-frequency power to the residuals (for
 x/y gyros ~0.02"/s, larger than the gyro noise). The noise level is therefore estimated from
-the residuals' spectrum above 0.04 Hz, where the MA(1) noise is strong (rho < 0 puts its power
+the residuals' spectrum above 0.06 Hz, where the MA(1) noise is strong (rho < 0 puts its power
 at high frequency) and a smooth error is not; a plain residual variance would take dw's
 whole variance as gyro noise (measured in tests/unit/test_gyro_sim.py).
 """
@@ -31,7 +31,7 @@ from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
 RHO_MIN = -0.49
 #: the noise spectrum is fitted above this frequency (the reconstructed rates' smooth errors
 #: and a changing drift lie below; the readings' Nyquist frequency is 0.234 Hz)
-F_MIN_HZ = 0.04
+F_MIN_HZ = 0.06
 #: readings per block of the sandwich covariance (546 s)
 SANDWICH_BLOCK = 256
 #: periodogram ordinates beyond this many times the fitted spectrum are a line, left out

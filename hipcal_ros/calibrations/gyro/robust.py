@@ -80,10 +80,13 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
                 step_ticks: int = FRAME_TICKS, window: int = BURST_WINDOW,
                 level: float = BURST_LEVEL):
     """Noise bursts (seed 8.3) in one gyro's residuals: where the median over blocks of
-    ``window`` readings of the squared standardised residuals exceeds ``level`` (normal data:
-    ~0.45); each burst's start and end refined to the reading by a change-point likelihood
-    (normal level vs the burst's own). A median is blind to isolated spikes, which the robust
-    weights handle. Returns a tuple of :class:`Stretch`.
+    ``window`` readings of the squared successive differences of the residuals, over their
+    normal level, exceeds ``level`` (normal data: ~0.45); each burst's start and end refined
+    to the reading by a change-point likelihood (normal level vs the burst's own). The
+    differences see the gyro's white noise rise but not the reconstructed attitude's smooth
+    errors (which, where the fit cannot follow the rates, exceed a quiet gyro's noise and
+    would pass for bursts in the residuals themselves). A median is blind to isolated spikes,
+    which the robust weights handle. Returns a tuple of :class:`Stretch`.
     """
     ticks = np.asarray(ticks, np.int64)
     e = np.asarray(residual, float)
@@ -91,9 +94,16 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     if ok.sum() < 2 * window or not np.isfinite(noise.sigma_rad_s):
         return ()
     idx = np.flatnonzero(ok)
-    z2 = (e[idx] / noise.sigma_rad_s) ** 2
+    # d[j] = e[idx[j]] - e[idx[j - 1]] where the two follow each other; a burst starting at
+    # reading j raises d from j on, and, its last reset error carried to the next reading, up
+    # to one beyond its end (the stretch reported holds that reading too)
+    d = np.full(len(idx), np.nan)
+    follows = np.diff(ticks[idx]) == step_ticks
+    d[1:][follows] = np.diff(e[idx])[follows]
+    z2 = d * d
     # the normal level by the median (a burst inflates a mean-based noise estimate)
-    z2 /= np.median(z2) / 0.455
+    z2 /= np.nanmedian(z2) / 0.455
+    z2[np.isnan(z2)] = 0.455
     # medians over blocks of ``window`` readings (a running median costs 10x more)
     nb = len(z2) // window
     med = np.median(z2[:nb * window].reshape(nb, window), axis=1)
@@ -106,7 +116,7 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     # merge runs closer than a window (a burst's quiet moments)
     runs: list[list[int]] = []
     for a, b in zip(starts, stops):
-        if runs and a - runs[-1][1] <= window:
+        if runs and a - runs[-1][1] <= 2 * window:
             runs[-1][1] = b
         else:
             runs.append([a, b])
@@ -114,8 +124,9 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     for a, b in runs:
         inner = z2[a + window // 2: max(b - window // 2, a + window // 2 + 1)]
         v_in = max(float(np.median(inner) / 0.455), level)
-        s = _refine_edge(z2, max(a - window, 0), min(a + window, len(z2)), v_in, True)
-        t = _refine_edge(z2, max(b - window, s + 1), min(b + window, len(z2)), v_in, False)
+        # a burst starting late in a block leaves that block's median low: look a block further
+        s = _refine_edge(z2, max(a - 2 * window, 0), min(a + window, len(z2)), v_in, True)
+        t = _refine_edge(z2, max(b - window, s + 1), min(b + 2 * window, len(z2)), v_in, False)
         first, last = idx[s], idx[max(t - 1, s)]
         factor = float(np.sqrt(np.mean(z2[s:t]))) if t > s else np.nan
         out.append(Stretch(int(ticks[first]), int(ticks[last]) + int(round(integration_s * OBT_TICK_HZ)),
