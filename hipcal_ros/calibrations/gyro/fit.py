@@ -12,7 +12,7 @@ from .noise import (
     MA1Noise,
     banded_covariance,
     consecutive,
-    gls_solve,
+    gls_solve_augmented,
     ma1_noise,
     quantisation_noise,
     sandwich_covariance,
@@ -83,7 +83,7 @@ def design_eq82(omega, mean_scan_rate, drift_basis):
 
 
 def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantum_rad,
-               exclude=None, drift_knot_s: float | None = None, iterations: int = 3,
+               exclude=None, drift_knot_s: float | None = None, iterations: int = 2,
                huber_k: float = 3.0, bursts: bool = True, periodic: bool = True,
                step_ticks: int = FRAME_TICKS, tick_hz: float = OBT_TICK_HZ) -> GyroFit:
     """Solve eq. 8.2 (seed 8.3) for one gyro over one window.
@@ -141,10 +141,19 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
     found: tuple[Stretch, ...] = ()
     X = X0 / col
 
+    cache: dict = {}
+
     def solve(var, rho):
-        sel = np.flatnonzero(used)
-        ab = banded_covariance(var, rho, consecutive(ticks[sel], step_ticks), scale[sel])
-        p, cov, whitened, z = gls_solve(X[sel], y[sel], ab)
+        key = (id(X), used.tobytes())
+        if cache.get("key") != key:   # [X y] of the used readings, in LAPACK's order, once
+            sel = np.flatnonzero(used)
+            aug = np.empty((len(sel), X.shape[1] + 1), order="F")
+            aug[:, :-1] = X[sel]
+            aug[:, -1] = y[sel]
+            cache.update(key=key, sel=sel, aug=aug, link=consecutive(ticks[sel], step_ticks))
+        sel = cache["sel"]
+        ab = banded_covariance(var, rho, cache["link"], scale[sel])
+        p, cov, whitened, z = gls_solve_augmented(cache["aug"], ab)
         return sel, p, cov, whitened, y - X @ p, z
 
     def noise_of(resid):

@@ -110,18 +110,25 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
     band = (freq >= f_min_hz) & (freq < freq[-1])
     c = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
     pw = power[band]
+
+    def line(keep):
+        """Least-squares straight line pw = V + C c over the kept ordinates (closed form)."""
+        ck, pk = c[keep], pw[keep]
+        cm, pm = ck.mean(), pk.mean()
+        sxx = float(np.sum((ck - cm) ** 2))
+        slope = float(np.sum((ck - cm) * (pk - pm))) / sxx
+        return np.array([pm - slope * cm, slope]), ck, pk, sxx, cm
     keep = np.ones(len(pw), bool)
     for _ in range(2):
-        A = np.column_stack([np.ones(keep.sum()), c[keep]])
-        sol, *_ = np.linalg.lstsq(A, pw[keep], rcond=None)
-        model = sol[0] + sol[1] * c
-        keep = pw < CLIP_POWER * np.maximum(model, 1e-300)
-    A = np.column_stack([np.ones(keep.sum()), c[keep]])
-    sol, *_ = np.linalg.lstsq(A, pw[keep], rcond=None)
-    resid = pw[keep] - A @ sol
+        sol, *_ = line(keep)
+        keep = pw < CLIP_POWER * np.maximum(sol[0] + sol[1] * c, 1e-300)
+    sol, ck, pk, sxx, cm = line(keep)
+    resid = pk - (sol[0] + sol[1] * ck)
+    m = len(ck)
     # ordinates of an oversampled transform are not independent: count per independent one
     factor = n_fft / len(x)
-    cov = np.linalg.inv(A.T @ A) * (resid @ resid) / max(keep.sum() - 2, 1) * factor
+    s2 = float(resid @ resid) / max(m - 2, 1) * factor
+    cov = s2 * np.array([[1.0 / m + cm * cm / sxx, -cm / sxx], [-cm / sxx, 1.0 / sxx]])
     var, cov1 = float(sol[0]), float(sol[1])
     if not var > 0:
         return MA1Noise(np.nan, np.nan, np.nan, np.nan, n_used)
@@ -152,14 +159,24 @@ def gls_solve(design, y, ab):
     returns (parameters, covariance (X' S^-1 X)^-1, S^-1 (y - X p), S^-1 X) in O(n) by one
     banded Cholesky solve for all columns."""
     X = np.asarray(design, float)
-    rhs = np.column_stack([X, y])
-    z = solveh_banded(ab, rhs, check_finite=False)
-    normal = X.T @ z[:, :-1]
-    b = X.T @ z[:, -1]
+    aug = np.empty((X.shape[0], X.shape[1] + 1), order="F")   # LAPACK's order: no copy
+    aug[:, :-1] = X
+    aug[:, -1] = y
+    return gls_solve_augmented(aug, ab)
+
+
+def gls_solve_augmented(aug, ab):
+    """:func:`gls_solve` on [X y] given as one Fortran-ordered array (kept by the caller
+    across iterations: only the covariance changes)."""
+    z = solveh_banded(ab, aug, check_finite=False)
+    X = aug[:, :-1]
+    zx = z[:, :-1]
+    normal = zx.T @ X
+    b = zx.T @ aug[:, -1]
     cov = np.linalg.inv(normal)
     p = cov @ b
-    whitened = z[:, -1] - z[:, :-1] @ p
-    return p, cov, whitened, z[:, :-1]
+    whitened = z[:, -1] - zx @ p
+    return p, cov, whitened, zx
 
 
 def sandwich_covariance(cov, weighted_design, residual, block: int = SANDWICH_BLOCK):
