@@ -156,3 +156,20 @@ def test_calibrated_rates_within_their_covariance():
     for a in range(3):
         zr = resid[:, a] / np.sqrt(cov[:, a, a])
         assert 0.9 < np.sqrt(np.mean(zr ** 2)) < 1.2
+
+
+def test_bad_readings_are_counted_and_left_out():
+    from hipcal_ros.calibrations.gyro.inputs import SATURATION_COUNTS, clean_readings
+    tk = ticks(10)
+    order = np.r_[0, 1, 2, 4, 3, 5, 5, 6, 7, 8, 9]            # one back step, one repeat
+    counts = np.arange(11, dtype=np.int64) + 100
+    counts[8] = SATURATION_COUNTS + 1
+    out = clean_readings(tk[order], counts, 1.5e-7, T)
+    assert out.rejected == {"obt_backwards": 1, "obt_repeated": 1, "counts_saturated": 1}
+    assert np.all(np.diff(out.obt_ticks) > 0) and len(out.obt_ticks) == 9
+    assert np.allclose(out.rate_rad_s[:3], (np.arange(3) + 100) * 1.5e-7 / T)
+    none = clean_readings(tk, np.zeros(10), 0.0, T)
+    assert none.rejected == {"quantum_invalid": 10} and len(none.obt_ticks) == 0
+    # no readings at all: nothing to reject, nothing to fit (the fit says so clearly)
+    empty = clean_readings(np.zeros(0, np.int64), np.zeros(0), 1.5e-7, T)
+    assert empty.rejected == {} and len(empty.rate_rad_s) == 0

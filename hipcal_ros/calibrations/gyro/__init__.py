@@ -1,6 +1,7 @@
 """The gyro calibration of seed section 8.3: its numerical core, plain functions over numpy arrays
 (no rclpy), on which the stage and node are wired.
 
+- :mod:`.inputs`: readings sorted, unique, unsaturated; what is left out counted by reason.
 - :mod:`.integrate`: the reconstructed inertial rate integrated over each reading's own interval.
 - :mod:`.noise`: the MA(1) noise model of the readings (reset mechanism plus quantisation) and
   the banded generalised least-squares solve.
