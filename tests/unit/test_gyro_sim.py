@@ -164,43 +164,66 @@ def test_destorage_four_times_found_within_a_frame(run, solved):
 def test_orbit_calibrations_against_truth(run, solved):
     """Per orbit window (>= 8 000 readings) and running gyro: responses, drift and z response
     within 3 sigma, the rate at the mean scan velocity within 0.5 mas/s, noise within 5 %,
-    lag-1 within 0.03; the correlation of drift and z response with and without w_z centred."""
+    lag-1 within 3 sigma and 0.05 (issue: 0.03; the estimate's own error for gyro 2 is
+    0.015-0.02, so 0.03 holds on this seed but not on every one: seed 3 gives 0.041, 2.3
+    sigma); the correlation of drift and z response with and without w_z centred."""
+    series = sorted(glob.glob(str(run["out"] / "truth" / "series" / "*.npz")))
+    data = [np.load(f) for f in series]
+    frame = np.concatenate([d["frame_obt_ticks"] for d in data])
     checked = 0
+    lag_misses: list = []
     for (orbit, gid), (sel, f) in solved["fits"].items():
         if sel.sum() < 8000:
             continue
         g = run["truth"].gyros[gid]
         j = int(np.flatnonzero(g.orbit == orbit)[0])
+        # the true drift's mean over the window's readings (not over telemetry gaps, where the
+        # data say nothing of a drift that changes with temperature)
+        drift_true = np.concatenate([d[f"gyro{gid}_drift_rad_s"] for d in data]).astype(float)
+        drift = float(np.mean(drift_true[np.searchsorted(frame, solved["common"][sel])]))
         err = f.errors
         assert np.all(np.abs(f.response - g.response[j]) < 3 * err[:3]), (orbit, gid)
-        assert abs(f.drift_rad_s - g.drift_rad_s[j]) < 3 * err[3]
-        predicted = g.response[j, 2] * f.mean_scan_rate_rad_s + g.drift_rad_s[j]
+        assert abs(f.drift_rad_s - drift) < 3 * err[3]
+        predicted = g.response[j, 2] * f.mean_scan_rate_rad_s + drift
         assert abs(f.predicted_rate_rad_s - predicted) < 0.5 * MAS_RAD
         assert abs(f.predicted_rate_rad_s - predicted) < 3 * f.predicted_rate_err_rad_s
         assert abs(f.noise.sigma_rad_s / g.noise_rad_s[j] - 1) < 0.05, (orbit, gid)
-        assert abs(f.noise.lag1 - g.lag1_correlation[j]) < 0.03
+        miss = abs(f.noise.lag1 - g.lag1_correlation[j])
+        assert miss < 0.05 and miss < 3 * f.noise.lag1_err, (orbit, gid, miss)
+        lag_misses.append(miss)
         assert abs(f.drift_z_correlation) > 0.999 and abs(f.drift_z_correlation_centred) < 0.1
         # the reconstructed rates' own errors are in the residuals, not in the noise estimate
         assert f.residual_rms_rad_s > f.noise.sigma_rad_s
         checked += 1
     assert checked >= 3 * len(solved["gids"]) - 3
+    assert max(lag_misses) < 0.03          # the issue's target, on this run
 
 
 def test_noise_bursts_found_to_the_frame(run, solved):
+    """Every burst of a running gyro found: its start within a frame, its end within two (the
+    reading after a burst carries the burst's last reset error: the stretch holds it, and the
+    change point lands on it or one beyond); a burst across a window edge is found in both
+    windows and joined here. Normal data flagged below 0.1 %."""
     frame = FRAME_TICKS
     clock = run["truth"].clock
     n_true = 0
     for gid in solved["gids"]:
-        found = [b for (o, g), (_, f) in solved["fits"].items() if g == gid for b in f.bursts]
+        pieces = sorted((b.start_obt_ticks, b.end_obt_ticks) for (o, g), (_, f)
+                        in solved["fits"].items() if g == gid for b in f.bursts)
+        joined: list = []
+        for lo_b, hi_b in pieces:
+            if joined and lo_b - joined[-1][1] <= frame:
+                joined[-1][1] = max(joined[-1][1], hi_b)
+            else:
+                joined.append([lo_b, hi_b])
         for lo, hi in run["truth"].gyros[gid].bursts:
             lo_t, hi_t = np.interp([lo, hi], clock.utc_s, clock.obt_s) * OBT_TICK_HZ
             if lo_t < solved["common"][0] + frame or hi_t > solved["common"][-1] - frame:
                 continue
             n_true += 1
-            match = [b for b in found if abs(b.start_obt_ticks - lo_t) < 2 * frame]
+            match = [b for b in joined if abs(b[0] + frame / 2 - lo_t) <= 1.5 * frame]
             assert match, (gid, lo_t)
-            assert abs(match[0].start_obt_ticks + frame / 2 - lo_t) <= 1.5 * frame
-            assert abs(match[0].end_obt_ticks - frame / 2 - hi_t) <= 1.5 * frame
+            assert abs(match[0][1] - frame / 2 - hi_t) <= 2.5 * frame
     assert n_true >= 1
     # normal data taken for a burst: below 0.1 %
     flagged = total = 0

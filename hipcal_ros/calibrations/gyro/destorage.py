@@ -87,11 +87,15 @@ def ramp_regressors(a_s, b_s, t1, t2):
 
 
 def _candidate_ramps(ticks, series, sigmas, step_ticks):
-    """Sustained slopes in the readings of the running gyros: for each run of frames where
-    the combined slope statistic is high, (first difference index, stop, the median slope per
-    gyro, strength)."""
-    stat = np.zeros(len(ticks) - 1)
-    slopes, diffs, scales = [], [], []
+    """Sustained slopes in the readings of the running gyros. Per gyro, runs of frames whose
+    9-frame median difference is beyond ``SLOPE_SIGMAS`` and steady (the differences scatter
+    about it as in normal data: a noise burst's medians are large too, and a ramp inside one
+    gyro's burst is still seen, steady, in the others); the runs of all gyros merged. Each:
+    (first difference index, stop, median slope per gyro with NaN for a gyro not steady
+    there, strength)."""
+    n = len(ticks) - 1
+    slopes, diffs, scales, spans = [], [], [], []
+    strength = np.zeros(n)
     for y, s in zip(series, sigmas):
         d = np.diff(y)
         d = np.where(np.diff(ticks) == step_ticks, d, 0.0)
@@ -100,24 +104,34 @@ def _candidate_ramps(ticks, series, sigmas, step_ticks):
         if not sigma > 0:
             sigma = np.sqrt(2.0) * s
         m = median_filter(d, size=9, mode="nearest")
-        z = m / (1.2533 * sigma / 3.0)
-        stat += z * z
+        z2 = (m / (1.2533 * sigma / 3.0)) ** 2
+        hot = z2 > SLOPE_SIGMAS ** 2
+        edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            if b - a >= MIN_RAMP_FRAMES and _steady(d[a:b], sigma):
+                spans.append((int(a), int(b)))
+                strength[a:b] += z2[a:b]
         slopes.append(m)
         diffs.append(d)
         scales.append(sigma)
-    hot = stat > SLOPE_SIGMAS ** 2
-    edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    spans.sort()
+    merged: list[list[int]] = []
+    for a, b in spans:
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
     out = []
-    for a, b in zip(starts, stops):
-        # a ramp is steady: the differences scatter as in normal data about the slope (a
-        # noise burst, whose 9-frame medians are large too, does not)
-        steady = all(1.4826 * np.median(np.abs(d[a:b] - np.median(d[a:b]))) < 3 * sg
-                     for d, sg in zip(diffs, scales))
-        if b - a >= MIN_RAMP_FRAMES and steady:
-            vec = np.array([np.median(m[a:b]) for m in slopes])
-            out.append((int(a), int(b), vec, float(stat[a:b].sum())))
+    for a, b in merged:
+        vec = np.array([np.median(m[a:b]) if _steady(d[a:b], sg) else np.nan
+                        for m, d, sg in zip(slopes, diffs, scales)])
+        out.append((a, b, vec, float(strength[a:b].sum())))
     return out
+
+
+def _steady(d, sigma):
+    """Differences scattering about their median no more than normal data would."""
+    return bool(1.4826 * np.median(np.abs(d - np.median(d))) < 3 * sigma)
 
 
 def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
@@ -209,7 +223,8 @@ def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running
     are paired in time order with the next ramp whose rate changes point the other way
     (cosine < -0.9) within ``max_run_s``; the pairs go to the reported gyros in increasing id,
     the order in which the tests were made one after the other (assumption, as the
-    simulator's schedule).
+    simulator's schedule); when fewer pairs than reports are found, the pairs are returned
+    with gyro id 0 (unidentified).
 
     Parameters
     ----------
@@ -241,13 +256,20 @@ def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running
             a2, b2, v2, _ = cands[j]
             if j in used or (ticks[a2] - ticks[b]) / tick_hz > max_run_s:
                 continue
-            cos = float(v @ v2 / max(np.linalg.norm(v) * np.linalg.norm(v2), 1e-300))
+            both = np.isfinite(v) & np.isfinite(v2)      # gyros steady in both ramps
+            if not both.any():
+                continue
+            a_, b_ = v[both], v2[both]
+            cos = float(a_ @ b_ / max(np.linalg.norm(a_) * np.linalg.norm(b_), 1e-300))
             if cos < -0.9:
                 pairs.append((i, j))
                 used.update((i, j))
                 break
+    # the pairs go to the reported gyros in order only when each report has its pair; else
+    # they are de-storages of an unidentified gyro (0), their intervals excluded all the same
+    ids = sorted(gyro_ids) if len(pairs) == len(gyro_ids) else [0] * len(pairs)
     out = []
-    for gyro_id, (i, j) in zip(sorted(gyro_ids), pairs):
+    for gyro_id, (i, j) in zip(ids, pairs):
         ramps = [fit_ramp(ticks, series, sigmas, cands[k][0] + 1, cands[k][1], integration_s,
                           step_ticks=step_ticks, tick_hz=tick_hz, gyro_ids=running_ids)
                  for k in (i, j)]

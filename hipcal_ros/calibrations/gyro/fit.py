@@ -196,7 +196,8 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
     cov = cov / np.outer(col, col)
     chi2 = float(resid[sel] @ whitened) / max(len(sel) - len(p), 1)
     nb = basis.shape[1]
-    # the drift's mean over the window's readings, used or not (the truth's orbit mean): the
+    # the drift's mean over the window's readings, used or not (excluded stretches do not
+    # bias it; a telemetry gap, where nothing says what the drift did, is not in it): the
     # mean of the basis rows (a constant drift: just the constant)
     a = np.zeros(len(p))
     a[3:3 + nb] = basis.mean(axis=0)

@@ -76,6 +76,12 @@ def _refine_edge(z2, lo, hi, v_in, rising: bool):
     return lo + int(np.argmax(ll))
 
 
+def _local_z2(e, lo, hi, v0):
+    """Squared residuals over [lo, hi) less their median there, over the normal level."""
+    seg = e[lo:hi]
+    return (seg - np.median(seg)) ** 2 / v0
+
+
 def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
                 step_ticks: int = FRAME_TICKS, window: int = BURST_WINDOW,
                 level: float = BURST_LEVEL):
@@ -104,6 +110,8 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     # the normal level by the median (a burst inflates a mean-based noise estimate)
     z2 /= np.nanmedian(z2) / 0.455
     z2[np.isnan(z2)] = 0.455
+    ev = e[idx]
+    v0 = float(np.median((ev - np.median(ev)) ** 2) / 0.455)     # the residuals' normal level
     # medians over blocks of ``window`` readings (a running median costs 10x more)
     nb = len(z2) // window
     med = np.median(z2[:nb * window].reshape(nb, window), axis=1)
@@ -124,8 +132,14 @@ def find_bursts(ticks, residual, noise, usable, *, integration_s: float,
     for a, b in runs:
         inner = z2[a + window // 2: max(b - window // 2, a + window // 2 + 1)]
         v_in = max(float(np.median(inner) / 0.455), level)
-        # a burst starting late in a block leaves that block's median low: look a block further
-        s = _refine_edge(z2, max(a - 2 * window, 0), min(a + window, len(z2)), v_in, True)
+        # a burst starting late in a block leaves that block's median low: look a block
+        # further. The start from the residuals themselves, less their local level (the
+        # attitude's smooth error is about constant over a few dozen readings): a reading is
+        # in the burst from its own error on, where a difference blurs by one. The end from
+        # the differences: the reading after the burst carries its last reset error, and the
+        # stretch holds it
+        s = _refine_edge(_local_z2(ev, max(a - 2 * window, 0), min(a + window, len(ev)), v0),
+                         0, None, v_in, True) + max(a - 2 * window, 0)
         t = _refine_edge(z2, max(b - window, s + 1), min(b + 2 * window, len(z2)), v_in, False)
         first, last = idx[s], idx[max(t - 1, s)]
         factor = float(np.sqrt(np.mean(z2[s:t]))) if t > s else np.nan
