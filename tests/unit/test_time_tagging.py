@@ -324,3 +324,15 @@ def test_the_hand_over_polynomial_bends_as_far_as_the_clock_does(long_eclipses):
     assert rms2 > 2.0                                  # the case: second order is biased
     assert rms < 0.7 * rms2 and rms < 1.8
     assert np.mean(np.abs(z) <= 3) >= 0.9
+
+
+def test_the_stress_run_gives_the_solutions_recorded_before_the_windows_component(stress):
+    # tests/data/reference_stress.npz: `hipcal solve` of this run (--params timetag_stress.yaml)
+    # before the clock and the time tagging's holding queue moved onto framework/windows.py;
+    # the orbit, time tagging and clock stages chained as solve chains them
+    from helpers import reference
+    out = reference.solve_chain(stress["run"] / "raw", goldstone_from_launch=True)
+    clock = [b for t, b in out if t == reference.CLOCK_TOPIC]
+    assert len(clock) == 4 and sum(s.break_obt_s.size for s in clock) >= 1   # the heater break
+    assert reference.differences(reference.DATA / "reference_stress.npz", out,
+                                 reference.TOPICS) == []
