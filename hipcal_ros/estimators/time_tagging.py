@@ -35,6 +35,7 @@ from ..blocks import (
     TimeTagBlock,
     stamp_ns,
 )
+from ..framework.windows import HoldQueue
 from ..mission.constants import C_LIGHT_M_S, OBT_TICK_HZ
 from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_itrs_m
 from ..mission.light_time import hermite_state
@@ -459,6 +460,25 @@ class _Record:
 
 
 @dataclasses.dataclass
+class _Lockins:
+    """What the lock-in step hands over (per format of a segment)."""
+
+    utc0: np.ndarray          # emission UTC with the stations' corrections, no lock-in, s
+    lockin: np.ndarray        # lock-in seconds found (float)
+    outlier: np.ndarray       # no whole number of seconds fits: left out
+    offset_raw: np.ndarray    # emission TT - OBT with reported delays only, lock-ins removed, s
+
+
+@dataclasses.dataclass
+class _Corrections:
+    """The delay corrections of a segment's formats (filled pass by pass)."""
+
+    correction: np.ndarray    # s
+    sigma: np.ndarray         # formal error, s
+    calibrated: np.ndarray    # tied to a reference station
+
+
+@dataclasses.dataclass
 class DelayChange:
     """A change of a station's delay correction found by the checks."""
 
@@ -467,6 +487,33 @@ class DelayChange:
     utc_s: float
     size_s: float
     kind: str            # in_pass | pass_start | pass_end
+
+
+@dataclasses.dataclass
+class PassState:
+    """The pass of one station being processed (formats in order)."""
+
+    station: str | None = None
+    last: tuple[int, float] | None = None   # (format, OBT s) of the pass' last format
+    first_format: int = 0
+    tail: np.ndarray = dataclasses.field(default_factory=lambda: np.empty(0))  # last offsets
+    steps: list[tuple[int, float]] = dataclasses.field(default_factory=list)  # (format, size)
+    calibrated_start: bool = False          # the station's delay calibrated at the pass start
+
+
+@dataclasses.dataclass
+class Handover:
+    """A switch from one station's pass to the next, waiting for the stretch after it."""
+
+    from_station: str
+    to_station: str
+    last_from: int                  # last format of the first station
+    first_to: int                   # first format of the second
+    obt_s: float                    # OBT s of the switch (mid-gap)
+    from_start: int                 # first format of the first station's pass
+    from_steps: list[tuple[int, float]]   # (format, size) of that pass' in-pass delay steps
+    from_calibrated_start: bool     # was the first station calibrated at its pass start
+    to_end: int | None = None       # last format of the second station's pass, once known
 
 
 @dataclasses.dataclass
@@ -497,7 +544,8 @@ class TimeTagStage(Stage):
         self.eph_r: np.ndarray = np.empty((0, 3))
         self.eph_v: np.ndarray = np.empty((0, 3))
         self.eph_ended = False
-        self.pending: list[TimeTagBlock] = []
+        # time-tag blocks held until the ephemeris covers them (ephemeris_lead_s beyond)
+        self.held: HoldQueue[TimeTagBlock] = HoldQueue()
         self.last_format: int | None = None
         self.last_obt: int | None = None
         self.model_obt: np.ndarray = np.empty(0)      # running model of emission TT - OBT
@@ -506,13 +554,8 @@ class TimeTagStage(Stage):
         self.correction: dict[str, float] = {c: 0.0 for c in self.table}
         self.correction_sigma: dict[str, float] = {c: 0.0 for c in self.table}
         self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
-        self.pass_station: str | None = None
-        self.pass_last: tuple[int, float] | None = None   # (format, OBT s) of the pass' last
-        self.pass_first_format = 0
-        self.pass_tail = np.empty(0)
-        self.pass_steps: list[tuple[int, float]] = []   # (first format, size) of this pass
-        self.pass_calibrated_start = False
-        self.handovers: list[dict] = []   # waiting for the stretch after the switch
+        self.pass_state = PassState()
+        self.handovers: list[Handover] = []   # waiting for the stretch after the switch
         self.lockins: list[LockinStretch] = []   # a few a month at most: kept for the record
         self.delay_changes: list[DelayChange] = []
         self.handovers_solved = 0
@@ -530,7 +573,7 @@ class TimeTagStage(Stage):
         else:
             tags = self._screen(block)
             if tags is not None:
-                self.pending.append(tags)
+                self.held.hold(tags, float(tags.gst_utc_s.max()) + self.config.ephemeris_lead_s)
         return self._process_ready()
 
     def on_end(self) -> list[Emitted]:
@@ -600,12 +643,8 @@ class TimeTagStage(Stage):
     # -- processing -------------------------------------------------------------------
     def _process_ready(self) -> list[Emitted]:
         out: list[Emitted] = []
-        while self.pending:
-            block = self.pending[0]
-            need = float(block.gst_utc_s.max()) + self.config.ephemeris_lead_s
-            if not self.eph_ended and (not self.eph_t.size or self.eph_t[-1] < need):
-                break
-            self.pending.pop(0)
+        watermark = float(self.eph_t[-1]) if self.eph_t.size else -np.inf
+        for block in self.held.release(watermark, self.eph_ended):
             out += self._process(block)
         return out
 
@@ -671,68 +710,94 @@ class TimeTagStage(Stage):
         return _Record(stamp_ns=0, revision=0, **fields)
 
     def _process_segment(self, b: TimeTagBlock) -> _Record:
-        cfg = self.config
+        """One stretch of formats without an OBT counter reset: lock-ins, then the delay
+        corrections pass by pass, then the final geometry (each a step below)."""
         fc = b.format_counter.astype(np.int64)
         obt_s = b.obt_ticks.astype(np.float64) / OBT_TICK_HZ
-        stations = b.station
-        corr0 = np.array([self.correction[s] for s in stations.tolist()])
-        zero = np.zeros(fc.size)
-        utc0, _, _ = self._geometry(b.gst_utc_s, b.reported_delay_s, corr0, zero, stations)
-        y0 = emission_tt_s(utc0) - obt_s + corr0      # reported delays only
-        # lock-ins against the running model (from the data before this block)
-        pred = self._predict(obt_s, y0 - corr0)
-        lockin, outlier = lockin_seconds_from_model(y0 - corr0, pred, cfg.lockin_tolerance_s)
-        offset_raw = y0 - lockin                       # reported delays only, lock-ins removed
-        # passes, in-pass delay steps and hand-overs, in format order (a few per block)
-        correction = np.empty(fc.size)
-        correction_sigma = np.empty(fc.size)
-        calibrated = np.empty(fc.size, bool)
-        change = np.flatnonzero(stations[1:] != stations[:-1]) + 1
-        for lo, hi in zip(np.concatenate([[0], change]), np.concatenate([change, [fc.size]])):
-            code = str(stations[lo])
-            if code != self.pass_station:
-                self._start_pass(code, int(fc[lo]), float(obt_s[lo]))
-            seg = slice(lo, hi)
-            use = ~outlier[seg]
-            series = offset_raw[seg]
-            steps = np.zeros(hi - lo)
-            if code not in self.references:
-                head = self.pass_tail
-                s = delay_steps(np.concatenate([head, series[use]]), cfg.delay_jump_threshold_s,
-                                cfg.clock_step_window)
-                steps[np.flatnonzero(use)] = s[len(head):]
-                for k in np.flatnonzero(steps):
-                    f = int(fc[lo + k])
-                    self.pass_steps.append((f, float(steps[k])))
-                    self.delay_changes.append(DelayChange(code, f, float(utc0[lo + k]),
-                                                          float(steps[k]), "in_pass"))
-            correction[seg] = self.correction[code] + np.cumsum(steps)
-            self.correction[code] = float(correction[hi - 1])
-            # each step found adds the error of its size to the correction's
-            step_sigma = (delay_step_sigma(np.concatenate([self.pass_tail, series[use]]),
-                                           cfg.clock_step_window) if steps.any() else 0.0)
-            correction_sigma[seg] = np.sqrt(self.correction_sigma[code] ** 2
-                                            + np.cumsum(steps != 0) * step_sigma ** 2)
-            self.correction_sigma[code] = float(correction_sigma[hi - 1])
-            calibrated[seg] = self.calibrated[code]
-            if use.any():
-                # the pass' last formats, on the current delay (for sizing the next jump)
-                tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
-                self.pass_tail = np.concatenate([self.pass_tail, tail])[-cfg.clock_step_window:]
-            self.pass_last = (int(fc[hi - 1]), float(obt_s[hi - 1]))
-            self.station_last_format[code] = int(fc[hi - 1])
+        found = self._find_lockins(b, obt_s)
+        corr = self._correct_passes(fc, obt_s, b.station, found)
         # the final geometry with the lock-ins and corrections found
-        utc, lt, low = self._geometry(b.gst_utc_s, b.reported_delay_s, correction, lockin,
-                                      stations)
-        self._update_model(obt_s[~outlier], (emission_tt_s(utc) - obt_s)[~outlier])
-        self._note_lockins(fc, stations, lockin)
+        utc, _, _ = self._geometry(b.gst_utc_s, b.reported_delay_s, corr.correction,
+                                   found.lockin, b.station)
+        ok = ~found.outlier
+        self._update_model(obt_s[ok], (emission_tt_s(utc) - obt_s)[ok])
+        self._note_lockins(fc, b.station, found.lockin)
         self.formats_done += fc.size
         return _Record(stamp_ns=0, revision=0, format_counter=b.format_counter,
                        obt_ticks=b.obt_ticks, gst_utc_s=b.gst_utc_s,
-                       reported_delay_s=b.reported_delay_s, station=stations,
-                       lockin=lockin.astype(np.int8), correction=correction,
-                       correction_sigma=correction_sigma, calibrated=calibrated,
-                       outlier=outlier, offset_raw_s=offset_raw)
+                       reported_delay_s=b.reported_delay_s, station=b.station,
+                       lockin=found.lockin.astype(np.int8), correction=corr.correction,
+                       correction_sigma=corr.sigma, calibrated=corr.calibrated,
+                       outlier=found.outlier, offset_raw_s=found.offset_raw)
+
+    def _find_lockins(self, b: TimeTagBlock, obt_s: np.ndarray) -> _Lockins:
+        """The lock-in seconds of each format against the running model (from the data
+        before this block), on the offsets with the stations' current corrections."""
+        corr0 = np.array([self.correction[s] for s in b.station.tolist()])
+        utc0, _, _ = self._geometry(b.gst_utc_s, b.reported_delay_s, corr0,
+                                    np.zeros(obt_s.size), b.station)
+        y0 = emission_tt_s(utc0) - obt_s + corr0      # reported delays only
+        pred = self._predict(obt_s, y0 - corr0)
+        lockin, outlier = lockin_seconds_from_model(y0 - corr0, pred,
+                                                    self.config.lockin_tolerance_s)
+        return _Lockins(utc0, lockin, outlier, y0 - lockin)
+
+    def _correct_passes(self, fc: np.ndarray, obt_s: np.ndarray, stations: np.ndarray,
+                        found: _Lockins) -> _Corrections:
+        """Passes, in-pass delay steps and hand-overs, in format order (a few per block):
+        each run of one station continues (or starts) its pass."""
+        out = _Corrections(np.empty(fc.size), np.empty(fc.size), np.empty(fc.size, bool))
+        change = np.flatnonzero(stations[1:] != stations[:-1]) + 1
+        for lo, hi in zip(np.concatenate([[0], change]), np.concatenate([change, [fc.size]])):
+            code = str(stations[lo])
+            if code != self.pass_state.station:
+                self._start_pass(code, int(fc[lo]), float(obt_s[lo]))
+            self._correct_run(code, slice(lo, hi), fc, found, out)
+            self.pass_state.last = (int(fc[hi - 1]), float(obt_s[hi - 1]))
+            self.station_last_format[code] = int(fc[hi - 1])
+        return out
+
+    def _correct_run(self, code: str, seg: slice, fc: np.ndarray, found: _Lockins,
+                     out: _Corrections) -> None:
+        """The corrections of one run of station ``code`` (formats ``seg``) into ``out``:
+        the station's running correction plus the in-pass delay steps found in the run."""
+        cfg = self.config
+        use = ~found.outlier[seg]
+        series = found.offset_raw[seg]
+        steps = self._in_pass_steps(code, series, use, fc[seg], found.utc0[seg])
+        out.correction[seg] = self.correction[code] + np.cumsum(steps)
+        self.correction[code] = float(out.correction[seg][-1])
+        # each step found adds the error of its size to the correction's
+        step_sigma = (delay_step_sigma(np.concatenate([self.pass_state.tail, series[use]]),
+                                       cfg.clock_step_window) if steps.any() else 0.0)
+        out.sigma[seg] = np.sqrt(self.correction_sigma[code] ** 2
+                                 + np.cumsum(steps != 0) * step_sigma ** 2)
+        self.correction_sigma[code] = float(out.sigma[seg][-1])
+        out.calibrated[seg] = self.calibrated[code]
+        if use.any():
+            # the pass' last formats, on the current delay (for sizing the next jump)
+            tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
+            self.pass_state.tail = np.concatenate([self.pass_state.tail,
+                                                   tail])[-cfg.clock_step_window:]
+
+    def _in_pass_steps(self, code: str, series: np.ndarray, use: np.ndarray, fc: np.ndarray,
+                       utc0: np.ndarray) -> np.ndarray:
+        """The delay steps (s, one per format, 0 but where a step starts) of a run of
+        non-reference station ``code`` continuing its pass' tail; each is noted in the pass
+        and as a DelayChange. A reference station has none."""
+        steps = np.zeros(series.size)
+        if code in self.references:
+            return steps
+        head = self.pass_state.tail
+        s = delay_steps(np.concatenate([head, series[use]]), self.config.delay_jump_threshold_s,
+                        self.config.clock_step_window)
+        steps[np.flatnonzero(use)] = s[len(head):]
+        for k in np.flatnonzero(steps):
+            f = int(fc[k])
+            self.pass_state.steps.append((f, float(steps[k])))
+            self.delay_changes.append(DelayChange(code, f, float(utc0[k]), float(steps[k]),
+                                                  "in_pass"))
+        return steps
 
     def _predict(self, obt_s: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The running model (a straight line through the corrected offsets of the last
@@ -778,33 +843,33 @@ class TimeTagStage(Stage):
 
     # -- passes and hand-overs ----------------------------------------------------------
     def _close_pass(self) -> None:
-        self.pass_station = None
-        self.pass_tail = np.empty(0)
-        self.pass_steps = []
+        self.pass_state.station = None
+        self.pass_state.tail = np.empty(0)
+        self.pass_state.steps = []
 
     def _start_pass(self, code: str, first_format: int, obt_s: float) -> None:
-        previous = self.pass_station
-        last = self.pass_last if previous else None
+        previous = self.pass_state.station
+        last = self.pass_state.last if previous else None
         handover = last is not None and obt_s - last[1] <= self.config.handover_max_gap_s
         if not handover and code not in self.references:
             # a pass after a gap: its delay is the last one known until a hand-over ties it
             # (Goldstone changes configuration at pass starts too)
             self.calibrated[code] = False
         if handover and last is not None:
-            self.handovers.append({"from": previous, "to": code, "last_from": last[0],
-                                   "first_to": first_format, "obt_s": 0.5 * (obt_s + last[1]),
-                                   "from_start": self.pass_first_format,
-                                   "from_steps": list(self.pass_steps),
-                                   "from_calibrated_start": self.pass_calibrated_start,
-                                   "to_end": None})
+            self.handovers.append(Handover(
+                from_station=previous, to_station=code, last_from=last[0],
+                first_to=first_format, obt_s=0.5 * (obt_s + last[1]),
+                from_start=self.pass_state.first_format,
+                from_steps=list(self.pass_state.steps),
+                from_calibrated_start=self.pass_state.calibrated_start))
         for h in self.handovers:   # the previous pass of a pending hand-over's second station ends
-            if h["to"] == previous and h["to_end"] is None:
-                h["to_end"] = last[0] if last else first_format - 1
-        self.pass_station = code
-        self.pass_first_format = first_format
-        self.pass_tail = np.empty(0)
-        self.pass_steps = []
-        self.pass_calibrated_start = self.calibrated[code]
+            if h.to_station == previous and h.to_end is None:
+                h.to_end = last[0] if last else first_format - 1
+        self.pass_state.station = code
+        self.pass_state.first_format = first_format
+        self.pass_state.tail = np.empty(0)
+        self.pass_state.steps = []
+        self.pass_state.calibrated_start = self.calibrated[code]
 
     def _handovers_ready(self) -> list[Emitted]:
         out: list[Emitted] = []
@@ -812,7 +877,7 @@ class TimeTagStage(Stage):
             return out
         last_obt = float(self.records[-1].obt_ticks[-1]) / OBT_TICK_HZ
         for h in list(self.handovers):
-            if h["to_end"] is not None or last_obt >= h["obt_s"] + self.config.handover_span_s:
+            if h.to_end is not None or last_obt >= h.obt_s + self.config.handover_span_s:
                 self.handovers.remove(h)
                 out += self._solve_handover(h)
         return out
@@ -833,20 +898,20 @@ class TimeTagStage(Stage):
             return np.empty(0, np.int64), np.empty(0), np.empty(0)
         return tuple(np.concatenate(p) for p in zip(*parts))
 
-    def _solve_handover(self, h: dict) -> list[Emitted]:
+    def _solve_handover(self, h: Handover) -> list[Emitted]:
         cfg = self.config
-        a, b = h["from"], h["to"]
+        a, b = h.from_station, h.to_station
         span_formats = int(cfg.handover_span_s * OBT_TICK_HZ / 2_457_600) + 1
         # side A: after its last in-pass step; side B: up to its first one
-        a_from = max([h["from_start"]] + [f for f, _ in h["from_steps"]]
-                     + [h["last_from"] - span_formats])
-        fa, ta, ya = self._gather(a, a_from, h["last_from"])
-        to_end = h["to_end"] if h["to_end"] is not None else h["first_to"] + span_formats
+        a_from = max([h.from_start] + [f for f, _ in h.from_steps]
+                     + [h.last_from - span_formats])
+        fa, ta, ya = self._gather(a, a_from, h.last_from)
+        to_end = h.to_end if h.to_end is not None else h.first_to + span_formats
         b_steps = [c.first_format for c in self.delay_changes
-                   if c.station == b and c.kind == "in_pass" and h["first_to"] < c.first_format <= to_end]
-        b_to = min([to_end, h["first_to"] + span_formats] + [f - 1 for f in b_steps])
-        fb, tb, yb = self._gather(b, h["first_to"], b_to)
-        ta_s, tb_s = h["obt_s"] - cfg.handover_span_s, h["obt_s"] + cfg.handover_span_s
+                   if c.station == b and c.kind == "in_pass" and h.first_to < c.first_format <= to_end]
+        b_to = min([to_end, h.first_to + span_formats] + [f - 1 for f in b_steps])
+        fb, tb, yb = self._gather(b, h.first_to, b_to)
+        ta_s, tb_s = h.obt_s - cfg.handover_span_s, h.obt_s + cfg.handover_span_s
         ka, kb = ta >= ta_s, tb <= tb_s
         fa, ta, ya, fb, tb, yb = fa[ka], ta[ka], ya[ka], fb[kb], tb[kb], yb[kb]
         # cut clock shifts (heater anomalies) out of each side
@@ -859,10 +924,10 @@ class TimeTagStage(Stage):
             return []
         rel, sigma, _ = handover_delay_selected(
             np.concatenate([ta, tb]), np.concatenate([ya, yb]),
-            np.concatenate([np.zeros(ta.size, bool), np.ones(tb.size, bool)]), h["obt_s"],
+            np.concatenate([np.zeros(ta.size, bool), np.ones(tb.size, bool)]), h.obt_s,
             cfg.handover_degree, cfg.handover_max_degree)
         # the station calibrated: the non-reference one (B, unless only A is)
-        utc_h = self._utc_of_format(h["first_to"])
+        utc_h = self._utc_of_format(h.first_to)
         end_utc = self._utc_of_format(int(fb[-1]))
         if b in self.references and a not in self.references:
             ref, station, value = b, a, -rel
@@ -905,42 +970,42 @@ class TimeTagStage(Stage):
         tol = max(3.0 * sigma, 1e-6)
         if b not in self.references:
             # start of B's pass: B's correction = A's (at the switch) + relative delay
-            corr_a, cal_a, sigma_a = self._applied(a, h["last_from"])
-            corr_b, was_calibrated, _ = self._applied(b, h["first_to"])
+            corr_a, cal_a, sigma_a = self._applied(a, h.last_from)
+            corr_b, was_calibrated, _ = self._applied(b, h.first_to)
             delta = corr_a + rel - corr_b
-            f1 = h["to_end"] if h["to_end"] is not None else None
+            f1 = h.to_end if h.to_end is not None else None
             if not cal_a:
                 return []   # A's own delay is not known: B keeps its own (published all the same)
             if abs(delta) > tol or not was_calibrated:
                 if abs(delta) > self.config.delay_jump_threshold_s and was_calibrated:
-                    self.delay_changes.append(DelayChange(b, h["first_to"],
-                                                          self._utc_of_format(h["first_to"]),
+                    self.delay_changes.append(DelayChange(b, h.first_to,
+                                                          self._utc_of_format(h.first_to),
                                                           float(delta), "pass_start"))
-                return self._revise(b, h["first_to"], f1, delta, True,
+                return self._revise(b, h.first_to, f1, delta, True,
                                     float(np.hypot(sigma, sigma_a)))
             return []
         if a not in self.references:
             # end of A's pass: A's correction = B's - relative delay
-            corr_b, cal_b, sigma_b = self._applied(b, h["first_to"])
-            corr_a = self._applied(a, h["last_from"])[0]
+            corr_b, cal_b, sigma_b = self._applied(b, h.first_to)
+            corr_a = self._applied(a, h.last_from)[0]
             delta = corr_b - rel - corr_a
-            if abs(delta) <= tol and h["from_calibrated_start"]:
+            if abs(delta) <= tol and h.from_calibrated_start:
                 return []
-            anchor = h["from_start"] if not h["from_calibrated_start"] else \
-                max([h["from_start"]] + [f for f, _ in h["from_steps"]])
+            anchor = h.from_start if not h.from_calibrated_start else \
+                max([h.from_start] + [f for f, _ in h.from_steps])
             if abs(delta) > self.config.delay_jump_threshold_s:
                 # an in-pass step the hand-over contradicts was a clock shift, not a delay
-                match = [(f, s) for f, s in h["from_steps"]
+                match = [(f, s) for f, s in h.from_steps
                          if abs(s + delta) < self.config.delay_jump_threshold_s]
-                if match and h["from_calibrated_start"]:
+                if match and h.from_calibrated_start:
                     anchor = match[-1][0]
                     self.delay_changes = [c for c in self.delay_changes
                                           if not (c.station == a and c.first_format == anchor
                                                   and c.kind == "in_pass")]
-                elif h["from_calibrated_start"]:
+                elif h.from_calibrated_start:
                     self.delay_changes.append(DelayChange(a, anchor, self._utc_of_format(anchor),
                                                           float(delta), "pass_end"))
-            return self._revise(a, anchor, h["last_from"], delta, cal_b,
+            return self._revise(a, anchor, h.last_from, delta, cal_b,
                                 float(np.hypot(sigma, sigma_b)))
         return []
 
@@ -1002,15 +1067,16 @@ class TimeTagStage(Stage):
         while len(self.records) > 1 and float(self.records[0].gst_utc_s[-1]) < horizon:
             self.records.pop(0)
         oldest = float(self.records[0].gst_utc_s[0]) - 2 * self.config.ephemeris_max_gap_s
-        if self.pending:
-            oldest = min(oldest, float(self.pending[0].gst_utc_s[0]) - 600.0)
+        waiting = self.held.first()
+        if waiting is not None:
+            oldest = min(oldest, float(waiting.gst_utc_s[0]) - 600.0)
         k = max(int(np.searchsorted(self.eph_t, oldest)) - 2, 0)
         if k > 0:
             self.eph_t, self.eph_r, self.eph_v = self.eph_t[k:], self.eph_r[k:], self.eph_v[k:]
 
     def status(self) -> dict[str, Any]:
         out: dict[str, Any] = {"formats": self.formats_done, "revisions": self.revisions,
-                               "held_blocks": len(self.pending),
+                               "held_blocks": len(self.held),
                                "handovers_solved": self.handovers_solved,
                                "handovers_unsolved": self.handovers_unsolved,
                                "delay_changes": len(self.delay_changes)}

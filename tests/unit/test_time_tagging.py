@@ -286,7 +286,7 @@ def test_memory_is_bounded_by_the_revision_horizon(stress):
     kept = sum(len(r.format_counter) for r in stage.records)
     assert kept <= horizon / (2_457_600 / 230_400) + 30 < stage.formats_done
     assert stage.eph_t.size <= (horizon + 3600.0) / 60.0
-    assert not stage.pending and not stage.handovers
+    assert not len(stage.held) and not stage.handovers
 
 
 
