@@ -47,6 +47,7 @@ from scipy.interpolate import BSpline
 
 from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
 from ..clock_model import jump_rows, mean_rate_row, rate_from_slope, slope
+from ..framework.windows import HoldQueue, OrbitWindows, Samples, Window
 from ..mission.constants import OBT_TICK_HZ
 from .base import Emitted, Limit, Stage, option, robust_sigma
 
@@ -362,17 +363,62 @@ def locate_step(obt_s: np.ndarray, residuals_s: np.ndarray, guess: int, window: 
 
 # -- the stage ------------------------------------------------------------------------------
 
-@dataclasses.dataclass
-class _Orbit:
-    orbit: int
-    start_utc_s: float | None
-    end_utc_s: float | None
-    solution: ClockSolution | None = None
-    eclipse_s: float = 0.0
+@dataclasses.dataclass(frozen=True)
+class _Selection:
+    """The rows one window fits (:meth:`ClockStage._select_rows`)."""
+
+    sel: np.ndarray              # indices into the rows held
+    own: np.ndarray              # of those, the orbit's own (not the overlap)
+    n_own_total: int             # the orbit's own rows before any was left out
+    counts: dict[str, int]       # rows left out, by reason
+    quality: int                 # ClockSolution quality bits found so far
+    reset_before: bool           # an OBT counter reset before the rows kept
+    reset_after: bool            # ... after them
+
+
+@dataclasses.dataclass(frozen=True)
+class _FitData:
+    """What the fit of one window works on (:meth:`ClockStage._fit_data`)."""
+
+    x: np.ndarray                # OBT s
+    y: np.ndarray                # TT_emit - OBT less y0, s
+    y0: float                    # the reference taken off (the median, to the ms), s
+    utc: np.ndarray              # emission UTC, s
+    stations: np.ndarray
+    zeros: tuple[np.ndarray, np.ndarray]   # zero point id per row, prior per id
+    span_lo: float               # OBT s at the orbit's start (the solution's span)
+    span_hi: float               # ... at its end
+    lo: float                    # the fit's domain, OBT s
+    hi: float
+    heaters: np.ndarray          # reported heater anomalies near the rows, UTC s
+    quality: int                 # quality bits found (a single station)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Breaks:
+    """The spline after breaks, delay steps and outliers were found
+    (:meth:`ClockStage._find_breaks`)."""
+
+    fit: Fit
+    breaks: list[float]          # OBT s
+    used: np.ndarray             # not an outlier
+    guard: np.ndarray            # too close to a break
+    delay_excluded: np.ndarray   # in a station delay step's stretch
+
+    @property
+    def fitted(self) -> np.ndarray:
+        return self.used & ~self.guard & ~self.delay_excluded
+
+
+#: the columns of the corrected formats the stage keeps (framework.windows.Samples)
+_ROWS = {"fc": np.int64, "obt": np.int64, "utc": np.float64, "tt": np.float64,
+         "flags": np.uint8, "delay_sigma": np.float64, "station": object}
 
 
 class ClockStage(Stage):
-    """OBT drift per orbit (see the module docstring)."""
+    """OBT drift per orbit (see the module docstring). The orbit windows, their overlap and
+    widening, late formats, revisions and trimming are :mod:`hipcal_ros.framework.windows`'s
+    (on the UTC axis of the corrected formats); the fit of one window is :meth:`_solve`."""
 
     name = "clock"
     inputs = (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, OPS_EVENTS_TOPIC)
@@ -383,31 +429,30 @@ class ClockStage(Stage):
 
     def __init__(self, config: ClockConfig, report=None):
         super().__init__(config, report)
-        self.pending: list[TimeCorrectionBlock] = []   # held until the events' watermark passes
+        # corrected blocks held until the orbit events' watermark passes them
+        self.held: HoldQueue[TimeCorrectionBlock] = HoldQueue()
         self.events_watermark = -np.inf
         self.events_ended = False
-        self.boundaries: list[tuple[int, float]] = []  # (orbit, apogee UTC), increasing
-        self.eclipse_by_end: dict[float, float] = {}   # apogee UTC -> T_ecl of the orbit ended
+        # FAST's cubic is an orbit's polynomial: its window is never widened
+        self.windows: OrbitWindows[ClockSolution] = OrbitWindows(
+            overlap=config.overlap_s, margin=config.margin_s,
+            horizon=config.revision_horizon_s, max_overlap=config.max_overlap_s,
+            widen=None if config.model == "cubic" else self._overlap)
+        self.rows = Samples(_ROWS, key="fc", time="utc")   # the formats kept, by counter
         self.heater_utc_s: list[float] = []
-        # the formats kept, sorted by format counter
-        self.fc = np.empty(0, np.int64)
-        self.obt = np.empty(0, np.int64)
-        self.utc = np.empty(0)
-        self.tt = np.empty(0)
-        self.flags = np.empty(0, np.uint8)
-        self.delay_sigma = np.empty(0)
-        self.station = np.empty(0, object)
-        self.rev = np.empty(0, np.int64)
-        self.watermark = -np.inf
-        self.orbits: dict[int, _Orbit] = {}
-        self.closed_through: int | None = None
         self.solutions_published = 0
-        self.revisions = 0
         self.breaks_found = 0
         self.delay_steps = 0
-        self.late_formats = 0
         self.rms_by_orbit: dict[int, tuple[float, float, float]] = {}   # spline, cubic, T_ecl
         self.last: dict[str, Any] = {}
+
+    @property
+    def revisions(self) -> int:
+        return self.windows.revisions
+
+    @property
+    def late_formats(self) -> int:
+        return self.windows.late
 
     # -- input ------------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -432,12 +477,11 @@ class ClockStage(Stage):
         self.events_watermark = max(self.events_watermark, float(event.utc_s))
         if event.kind != "apogee":
             return
-        if self.boundaries and event.orbit <= self.boundaries[-1][0]:
+        # the boundary's payload: T_ecl of the orbit the apogee ends
+        if not self.windows.add_boundary(int(event.orbit), float(event.utc_s),
+                                         float(event.eclipse_s)):
             self.reject("event_not_increasing", f"apogee of orbit {event.orbit} after orbit "
-                        f"{self.boundaries[-1][0]}")
-            return
-        self.boundaries.append((int(event.orbit), float(event.utc_s)))
-        self.eclipse_by_end[float(event.utc_s)] = float(event.eclipse_s)
+                        f"{self.windows.boundaries[-1][0]}")
 
     def _screen_and_hold(self, block: TimeCorrectionBlock) -> None:
         if len(block) == 0:
@@ -449,136 +493,59 @@ class ClockStage(Stage):
             if not ok.any():
                 return
             block = block.select(ok)
-        self.pending.append(block)
+        self.held.hold(block, until=float(block.utc_emit_s.max()))
 
     def _process_ready(self) -> list[Emitted]:
         out: list[Emitted] = []
-        while self.pending:
-            head = self.pending[0]
-            if not self.events_ended and self.events_watermark < float(head.utc_emit_s.max()):
-                break
-            self.pending.pop(0)
-            out += self._take(head)
+        for block in self.held.release(self.events_watermark, self.events_ended):
+            out += self._take(block)
         return out
 
     def _take(self, block: TimeCorrectionBlock) -> list[Emitted]:
-        fc = block.format_counter.astype(np.int64)
         utc = block.utc_emit_s.astype(float)
         # an orbit already solved whose fit these formats fall in: re-solve it (a revision)
         # (a revision may calibrate a stretch and so move a window's ends: within the widest)
-        dirty = [o for o in self.orbits.values() if o.solution is not None
-                 and (self._in_fit_range(o, utc).any() or block.revision > 0
-                      and self._in_fit_range(o, utc, "widest").any())]
-        if block.revision == 0 and dirty:
-            self.late_formats += int(sum(self._in_fit_range(o, utc).sum() for o in dirty))
-        keep_from = self._keep_from()
+        dirty = self.windows.affected(utc, revised=block.revision > 0)
+        keep_from = self.windows.keep_from()
         old = utc < keep_from
         if old.any():
             self.reject("revision_too_late", f"{int(old.sum())} format(s) revised after their "
                         "orbit left the revision horizon", int(old.sum()))
-        self._merge(block, fc)
-        self.watermark = max(self.watermark, float(utc.max()))
+        self.rows.merge({"fc": block.format_counter, "obt": block.obt_ticks, "utc": utc,
+                         "tt": block.tt_s, "flags": block.flags,
+                         "delay_sigma": block.delay_sigma_s, "station": block.station},
+                        block.revision)
+        self.windows.advance(float(utc.max()))
         out: list[Emitted] = []
-        for o in sorted(dirty, key=lambda o: o.orbit):
-            if o.start_utc_s is not None and o.start_utc_s < keep_from:
-                continue
-            out += self._publish(o, self._solve(o))
+        for o in dirty:
+            if self.windows.revisable(o, keep_from):
+                out += self._publish(o, self._solve(o))
         out += self._close(final=False)
         self._trim()
         return out
 
-    def _merge(self, block: TimeCorrectionBlock, fc: np.ndarray) -> None:
-        """Add the block's formats; a format already held is replaced by the latest revision
-        (ties: the later arrival, which carries the same revision's values)."""
-        n_old = self.fc.size
-        cat = {
-            "fc": np.concatenate([self.fc, fc]),
-            "obt": np.concatenate([self.obt, block.obt_ticks.astype(np.int64)]),
-            "utc": np.concatenate([self.utc, block.utc_emit_s]),
-            "tt": np.concatenate([self.tt, block.tt_s]),
-            "flags": np.concatenate([self.flags, block.flags.astype(np.uint8)]),
-            "delay_sigma": np.concatenate([self.delay_sigma, block.delay_sigma_s]),
-            "station": np.concatenate([self.station, block.station.astype(object)]),
-            "rev": np.concatenate([self.rev, np.full(fc.size, block.revision, np.int64)]),
-        }
-        arrival = np.arange(n_old + fc.size)
-        order = np.lexsort((arrival, cat["rev"], cat["fc"]))
-        sorted_fc = cat["fc"][order]
-        last = np.r_[sorted_fc[1:] != sorted_fc[:-1], True]
-        pick = order[last]
-        for name, values in cat.items():
-            setattr(self, name, values[pick])
-
-    def _keep_from(self) -> float:
-        """Formats before this UTC are no longer needed (bounded memory)."""
-        open_starts = [o.start_utc_s for o in self.orbits.values() if o.solution is None
-                       and o.start_utc_s is not None]
-        horizon = self.watermark - self.config.revision_horizon_s
-        first_open = self._next_open_start()
-        lo = min([horizon] + open_starts + ([first_open] if first_open is not None else []))
-        return lo - max(self.config.overlap_s, self.config.max_overlap_s) - self.config.margin_s
-
-    def _next_open_start(self) -> float | None:
-        for orbit, start in self.boundaries:
-            if self.closed_through is None or orbit > self.closed_through:
-                return start
-        return None
-
     def _trim(self) -> None:
-        if self.closed_through is None:
+        if self.windows.closed_through is None:
             return
-        # boundaries of closed orbits are no longer needed (the last closed one starts the
-        # next window); solved orbits keep their own window for revisions
-        self.boundaries = [b for b in self.boundaries if b[0] >= self.closed_through]
-        if self.boundaries:
-            first = self.boundaries[0][1]
-            self.eclipse_by_end = {t: e for t, e in self.eclipse_by_end.items() if t > first}
-        keep = self.utc >= self._keep_from()
-        if not keep.all():
-            for name in ("fc", "obt", "utc", "tt", "flags", "delay_sigma", "station", "rev"):
-                setattr(self, name, getattr(self, name)[keep])
-        horizon = self.watermark - self.config.revision_horizon_s
-        for k in [k for k, o in self.orbits.items() if o.solution is not None
-                  and o.end_utc_s is not None and o.end_utc_s < horizon]:
-            del self.orbits[k]
-
-    def _in_fit_range(self, o: _Orbit, utc: np.ndarray, reach: str = "data") -> np.ndarray:
-        lo, hi = self._fit_range(o, reach)
-        return (utc >= lo) & (utc < hi)
-
-    def _fit_range(self, o: _Orbit, reach: str = "data") -> tuple[float, float]:
-        """UTC range of the orbit's fit window (see the module docstring): ``data`` as the
-        formats held make it, ``widest`` the most it can be, ``standard`` with ``overlap_s``
-        (FAST's cubic is an orbit's polynomial: it is never widened)."""
-        cfg = self.config
-        if reach == "standard" or cfg.model == "cubic":
-            before = after = cfg.overlap_s
-        elif reach == "widest":
-            before = after = max(cfg.overlap_s, cfg.max_overlap_s)
-        else:
-            before = after = 0.0
-            if o.start_utc_s is not None:
-                before = self._overlap(o.start_utc_s, -1)
-            if o.end_utc_s is not None:
-                after = self._overlap(o.end_utc_s, +1)
-        lo = -np.inf if o.start_utc_s is None else o.start_utc_s - before
-        hi = np.inf if o.end_utc_s is None else o.end_utc_s + after
-        return lo, hi
+        self.windows.trim()
+        self.rows.trim_before(self.windows.keep_from())
 
     def _overlap(self, edge_utc_s: float, direction: int) -> float:
-        """How far beyond an orbit's edge (``direction`` +1: after its end, -1: before its
-        start) the fit window reaches: ``overlap_s``, or, when the formats there belong to a
-        stretch of uncalibrated delay, to ``overlap_s`` past the first calibrated format
-        beyond that stretch (``max_overlap_s`` at most; that much while none has come)."""
+        """The widening rule of the windows (``OrbitWindows.widen``): how far beyond an
+        orbit's edge (``direction`` +1: after its end, -1: before its start) the fit window
+        reaches: ``overlap_s``, or, when the formats there belong to a stretch of uncalibrated
+        delay, to ``overlap_s`` past the first calibrated format beyond that stretch
+        (``max_overlap_s`` at most; that much while none has come)."""
         cfg = self.config
         reach = max(cfg.overlap_s, cfg.max_overlap_s)
-        usable = (self.flags & FLAG_REJECTED_OUTLIER) == 0
-        calibrated = usable & ((self.flags & FLAG_DELAY_UNCALIBRATED) == 0)
+        flags, t = self.rows["flags"], self.rows["utc"]
+        usable = (flags & FLAG_REJECTED_OUTLIER) == 0
+        calibrated = usable & ((flags & FLAG_DELAY_UNCALIBRATED) == 0)
         # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond
         base = edge_utc_s + direction * cfg.overlap_s
         lo, hi = (edge_utc_s, base) if direction > 0 else (base, edge_utc_s)
-        near = (self.utc >= lo) & (self.utc < hi)
-        far = self.utc >= hi if direction > 0 else self.utc < lo
+        near = (t >= lo) & (t < hi)
+        far = t >= hi if direction > 0 else t < lo
         outward = slice(None) if direction > 0 else slice(None, None, -1)   # utc is sorted
         inside = np.flatnonzero(usable & near)[outward]
         if not inside.size or calibrated[inside[-1]]:
@@ -586,69 +553,102 @@ class ClockStage(Stage):
         beyond = np.flatnonzero(calibrated & far)[outward]
         if not beyond.size:
             return reach
-        return float(min(reach, abs(self.utc[beyond[0]] - edge_utc_s) + cfg.overlap_s))
+        return float(min(reach, abs(t[beyond[0]] - edge_utc_s) + cfg.overlap_s))
 
     # -- orbits -------------------------------------------------------------------------------
-    def _windows(self) -> list[_Orbit]:
-        """Every orbit the boundaries define (and the one before the first), in order."""
-        if not self.boundaries:
-            return []
-        out = [_Orbit(self.boundaries[0][0] - 1, None, self.boundaries[0][1])]
-        for k, (orbit, start) in enumerate(self.boundaries):
-            end = self.boundaries[k + 1][1] if k + 1 < len(self.boundaries) else None
-            out.append(_Orbit(orbit, start, end, eclipse_s=self.eclipse_by_end.get(end, 0.0)
-                              if end is not None else 0.0))
-        return out
+    def _has_data(self, w: Window) -> bool:
+        """Is there an orbit to report: formats before the first apogee (the window before
+        it), formats after the last (the last window, at the end)?"""
+        t = self.rows["utc"]
+        if w.start is None:
+            return bool((t < (w.end if w.end is not None else np.inf)).any())
+        if w.end is None:
+            return bool((t >= w.start).any())
+        return True
 
     def _close(self, final: bool) -> list[Emitted]:
+        if final and not self.windows.boundaries and self.rows.size:
+            # no apogee at all: the data are one orbit of unknown number
+            w = Window(0, None, None)
+            self.windows.closed_through = 0
+            return self._publish(w, self._solve(w))
         out: list[Emitted] = []
-        windows = self._windows()
-        if final and not windows and self.fc.size:
-            windows = [_Orbit(0, None, None)]
-        for w in windows:
-            if self.closed_through is not None and w.orbit <= self.closed_through:
-                continue
-            if not final and (w.end_utc_s is None or self.watermark <
-                              self._fit_range(w)[1] + self.config.margin_s):
-                break
-            self.closed_through = w.orbit
-            if w.start_utc_s is None and not (self.utc < (w.end_utc_s if w.end_utc_s is not None
-                                                          else np.inf)).any():
-                continue   # nothing before the first apogee: no orbit to report
-            if w.end_utc_s is None and w.start_utc_s is not None and not (
-                    self.utc >= w.start_utc_s).any():
-                continue   # the last apogee ends the data
-            self.orbits[w.orbit] = w
+        for w in self.windows.closing(final, self._has_data):
             out += self._publish(w, self._solve(w))
         return out
 
-    def _publish(self, o: _Orbit, solution: ClockSolution) -> list[Emitted]:
-        if o.solution is not None:
-            same = (_same(o.solution, solution))
-            if same:
-                return []
-            solution = dataclasses.replace(solution, revision=o.solution.revision + 1)
-            self.revisions += 1
-        o.solution = solution
+    def _publish(self, o: Window, solution: ClockSolution) -> list[Emitted]:
+        published = self.windows.record(o.orbit, o, solution, _same)
+        if published is None:
+            return []   # a re-solve that changed nothing
         self.solutions_published += 1
-        return [(SOLUTION_TOPIC, solution)]
+        return [(SOLUTION_TOPIC, published)]
 
     # -- one orbit's fit ------------------------------------------------------------------------
-    def _solve(self, o: _Orbit) -> ClockSolution:
-        cfg = self.config
-        first = o.solution is None
+    def _solve(self, o: Window) -> ClockSolution:
+        """One window's solution: the rows it takes (:meth:`_select_rows`), their offsets
+        and span (:meth:`_fit_data`), breaks and outliers with the spline
+        (:meth:`_find_breaks`), both models' rms and the published model's covariance
+        (:meth:`_covariance`), and the message (:meth:`_solution`). Counts and the
+        diagnostics are taken from an orbit's first solution only (a revision re-counts
+        nothing)."""
+        first = o.orbit not in self.windows.solved
+        pick = self._select_rows(o)
+        watermark = self.windows.watermark
+        stamp = stamp_ns(watermark if np.isfinite(watermark) else 0.0)
+        if pick.own.sum() < DEGREE + 1:
+            quality = pick.quality | ClockSolution.QUALITY_NO_DATA
+            if pick.own.any():
+                quality |= ClockSolution.QUALITY_FEW_TAGS
+            if first:
+                self._count(pick.counts)
+            return self._empty(o, stamp, pick.n_own_total, quality)
+        data = self._fit_data(o, pick)
+        found = self._find_breaks(data, first)
+        own = pick.own
+        counts = dict(pick.counts)
+        counts["break_transition"] = int((found.guard & own).sum())
+        counts["station_delay_step"] = int((found.delay_excluded & own).sum())
+        fitted = found.fitted
+        counts["outlier"] = int((~found.used & ~found.guard & ~found.delay_excluded
+                                 & own).sum())
+        fit, rms, covariance = self._covariance(o, data, found, own)
+        n_used = int((fitted & own).sum())
+        n_rejected = sum(counts.values())
+        quality = pick.quality | data.quality
+        if n_used < self.config.min_tags:
+            quality |= ClockSolution.QUALITY_FEW_TAGS
+        if n_rejected > self.config.outlier_fraction * max(pick.n_own_total, 1):
+            quality |= ClockSolution.QUALITY_OUTLIERS
+        if first:
+            self._count(counts)
+            self.breaks_found += sum(1 for b in found.breaks
+                                     if data.span_lo <= b < data.span_hi)
+        solution = self._solution(o, data, fit, found.breaks, covariance, stamp,
+                                  rms[self.config.model], n_used, n_rejected, quality)
+        self.rms_by_orbit[o.orbit] = (rms["spline"], rms["cubic"], o.payload or 0.0)
+        while len(self.rms_by_orbit) > 1000:
+            del self.rms_by_orbit[min(self.rms_by_orbit)]
+        self.last = {"orbit": o.orbit, "rms_spline_s": rms["spline"], "rms_cubic_s": rms["cubic"],
+                     "knot_spacing_s": fit.spacing_s or 0.0, "n_used": n_used,
+                     "n_rejected": n_rejected, "quality": quality,
+                     "breaks": int(solution.break_obt_s.size)}
+        return solution
+
+    def _select_rows(self, o: Window) -> _Selection:
+        """The rows window ``o`` fits: those in its reach, less the timetag's outliers and,
+        across an OBT counter reset, the side with fewer of the orbit's own formats (never
+        fitted across)."""
+        rows = self.rows
         counts: dict[str, int] = {}
         quality = 0
-        in_fit = self._in_fit_range(o, self.utc)
-        own_all = self._own(o, self.utc)
-        idx = np.flatnonzero(in_fit)
-        flags = self.flags[idx]
-        usable = np.ones(idx.size, bool)
-        hit = (flags & FLAG_REJECTED_OUTLIER) != 0
+        own_all = o.own(rows["utc"])
+        idx = np.flatnonzero(self.windows.in_reach(o, rows["utc"]))
+        hit = (rows["flags"][idx] & FLAG_REJECTED_OUTLIER) != 0
         counts["timetag_outlier"] = int((hit & own_all[idx]).sum())
-        usable &= ~hit
+        usable = ~hit
         # an OBT counter reset: OBT goes back while formats go on; never fit across it
-        obt = self.obt[idx]
+        obt = rows["obt"][idx]
         back = np.flatnonzero(obt[1:] < obt[:-1]) + 1
         reset_before = reset_after = False
         if back.size:
@@ -661,39 +661,47 @@ class ClockStage(Stage):
             counts["counter_reset"] = int((other & usable & own_all[idx]).sum())
             usable &= ~other
         sel = idx[usable]
-        own = own_all[sel]
-        n_own_total = int(own_all.sum())
-        stamp = stamp_ns(self.watermark if np.isfinite(self.watermark) else 0.0)
-        if own.sum() < DEGREE + 1:
-            if own.any():
-                quality |= ClockSolution.QUALITY_FEW_TAGS
-            if first:
-                self._count(counts)
-            return self._empty(o, stamp, n_own_total, quality | ClockSolution.QUALITY_NO_DATA)
-        x = self.obt[sel] / OBT_TICK_HZ
-        y_full = self.tt[sel] - x
+        return _Selection(sel, own_all[sel], int(own_all.sum()), counts, quality,
+                          reset_before, reset_after)
+
+    def _fit_data(self, o: Window, pick: _Selection) -> _FitData:
+        """The offsets TT_emit - OBT of the rows picked, their zero points, the span (OBT at
+        the orbit's boundaries) and the heater anomalies near them."""
+        cfg = self.config
+        rows, sel, own = self.rows, pick.sel, pick.own
+        x = rows["obt"][sel] / OBT_TICK_HZ
+        y_full = rows["tt"][sel] - x
         y0 = float(np.round(np.median(y_full), 3))
-        y = y_full - y0
-        utc = self.utc[sel]
-        stations = self.station[sel]
-        zero_id, zero_sigma = delay_zero_points(
-            self.fc[sel], stations, (self.flags[sel] & FLAG_DELAY_UNCALIBRATED) != 0,
-            self.delay_sigma[sel], cfg.uncalibrated_sigma_s)
+        utc = rows["utc"][sel]
+        stations = rows["station"][sel]
+        zeros = delay_zero_points(
+            rows["fc"][sel], stations, (rows["flags"][sel] & FLAG_DELAY_UNCALIBRATED) != 0,
+            rows["delay_sigma"][sel], cfg.uncalibrated_sigma_s)
+        quality = 0
         if len(set(stations[own].tolist())) < 2:
             quality |= ClockSolution.QUALITY_SINGLE_STATION
         # the span: OBT at the orbit's boundaries (from the formats' own UTC/OBT pairs)
-        span_lo = x[own][0] if o.start_utc_s is None else self._obt_at(o.start_utc_s, utc, x)
-        span_hi = x[own][-1] if o.end_utc_s is None else self._obt_at(o.end_utc_s, utc, x)
+        span_lo = x[own][0] if o.start is None else self._obt_at(o.start, utc, x)
+        span_hi = x[own][-1] if o.end is None else self._obt_at(o.end, utc, x)
         # the counter's values on the other side of a reset never existed on this side
-        if reset_before:
+        if pick.reset_before:
             span_lo = max(span_lo, x[0])
-        if reset_after:
+        if pick.reset_after:
             span_hi = min(span_hi, x[-1])
-        lo, hi = min(span_lo, x[0]), max(span_hi, x[-1])
         heaters = np.array([h for h in self.heater_utc_s if utc[0] - cfg.heater_window_s <= h
                             <= utc[-1] + cfg.heater_window_s])
+        return _FitData(x, y_full - y0, y0, utc, stations, zeros, span_lo, span_hi,
+                        min(span_lo, x[0]), max(span_hi, x[-1]), heaters, quality)
+
+    def _find_breaks(self, d: _FitData, first: bool) -> _Breaks:
+        """Seed 8.2's undisturbed intervals: breaks (reported heater anomalies in gaps, then
+        steps in the spline's residuals, most significant first), station delay steps (left
+        out) and outliers, the spline refitted after each, its knot spacing chosen again
+        after a new break and once converged."""
+        cfg = self.config
+        x = d.x
         used = np.ones(x.size, bool)
-        breaks = self._breaks_in_gaps(x, utc, heaters)
+        breaks = self._breaks_in_gaps(x, d.utc, d.heaters)
         delay_excluded = np.zeros(x.size, bool)
         guard = np.zeros(x.size, bool)
         for b in breaks:
@@ -702,13 +710,13 @@ class ClockStage(Stage):
         spacing: Any = "select"     # chosen again after a new break and once converged
         for _ in range(4 * cfg.max_breaks + 12):
             # breaks and outliers are found with the spline, whichever model is published
-            fit = self._select_fit(x, y, used & ~guard & ~delay_excluded, lo, hi, breaks,
-                                   "spline", (zero_id, zero_sigma), spacing)
+            fit = self._select_fit(x, d.y, used & ~guard & ~delay_excluded, d.lo, d.hi, breaks,
+                                   "spline", d.zeros, spacing)
             selected = spacing == "select"
             spacing = fit.spacing_s
             r = fit.residuals
-            candidate = self._find_step(x, utc, r, used & ~guard & ~delay_excluded, heaters,
-                                        stations)
+            candidate = self._find_step(x, d.utc, r, used & ~guard & ~delay_excluded,
+                                        d.heaters, d.stations)
             if candidate is not None and len(breaks) < cfg.max_breaks:
                 split, size, kind_is_delay, stretch = candidate
                 if kind_is_delay:
@@ -731,18 +739,26 @@ class ClockStage(Stage):
                 continue
             used = new_used
         assert fit is not None
-        counts["break_transition"] = int((guard & own).sum())
-        counts["station_delay_step"] = int((delay_excluded & own).sum())
-        fitted = used & ~guard & ~delay_excluded
-        counts["outlier"] = int((~used & ~guard & ~delay_excluded & own).sum())
-        # both models' rms, for the diagnostics (seed: FAST's cubic vs NDAC's splines); the
-        # cubic over the orbit and overlap_s only, as FAST fitted it
-        standard = self._in_fit_range(o, utc, "standard")
-        c_lo = min(span_lo, x[standard][0]) if standard.any() else lo
-        c_hi = max(span_hi, x[standard][-1]) if standard.any() else hi
+        return _Breaks(fit, breaks, used, guard, delay_excluded)
+
+    def _covariance(self, o: Window, d: _FitData, found: _Breaks, own: np.ndarray
+                    ) -> tuple[Fit, dict[str, float], np.ndarray]:
+        """(the published model's fit, both models' rms, its covariance). The rms of both
+        is kept for the diagnostics (seed: FAST's cubic vs NDAC's splines), the cubic over
+        the orbit and overlap_s only, as FAST fitted it. The covariance is the exact one (with
+        the zero points eliminated the information is dense, and a band of it would claim a
+        level the uncalibrated stretches do not give), plus the smoothing bias as one
+        systematic term (the cross-validation's spacing leaves a bias that the noise alone
+        does not hold) and the gaps' rate changes."""
+        cfg = self.config
+        x, y, fitted = d.x, d.y, found.fitted
+        standard = self.windows.in_reach(o, d.utc, "standard")
+        c_lo = min(d.span_lo, x[standard][0]) if standard.any() else d.lo
+        c_hi = max(d.span_hi, x[standard][-1]) if standard.any() else d.hi
         cubic = self._select_fit(x[standard], y[standard], fitted[standard], c_lo, c_hi,
-                                 [b for b in breaks if c_lo < b < c_hi], "cubic",
-                                 (zero_id[standard], zero_sigma))
+                                 [b for b in found.breaks if c_lo < b < c_hi], "cubic",
+                                 (d.zeros[0][standard], d.zeros[1]))
+        fit = found.fit
         rms = {"spline": _rms(fit.residuals[fitted & own]),
                "cubic": _rms(cubic.residuals[(fitted & own)[standard]])}
         gap_cov: Any = 0.0
@@ -750,27 +766,27 @@ class ClockStage(Stage):
             fit = cubic
             bias = np.zeros(fit.coefficients.size)
         else:
-            bias = self._smoothing_bias(fit, x, y, fitted, lo, hi, breaks, (zero_id, zero_sigma))
-            steps, step_sigma = gap_steps(x, fitted, fit, breaks, cfg.gap_min_s)
+            bias = self._smoothing_bias(fit, x, y, fitted, d.lo, d.hi, found.breaks, d.zeros)
+            steps, step_sigma = gap_steps(x, fitted, fit, found.breaks, cfg.gap_min_s)
             if step_sigma.size:
                 # the curve's error were the truth to step by one in a gap: what the fit makes
                 # of that step less the step, at the tags used, in the curve's basis
                 basis = BSpline.design_matrix(x[fitted], fit.knots, DEGREE).toarray()
                 proj, *_ = np.linalg.lstsq(basis, steps[:, fitted].T, rcond=None)
-                d = fit.respond(steps) - proj.T
-                gap_cov = (d * step_sigma[:, None] ** 2).T @ d
-        n_used = int((fitted & own).sum())
-        n_rejected = sum(counts.values())
-        if n_used < cfg.min_tags:
-            quality |= ClockSolution.QUALITY_FEW_TAGS
-        if n_rejected > cfg.outlier_fraction * max(n_own_total, 1):
-            quality |= ClockSolution.QUALITY_OUTLIERS
-        if first:
-            self._count(counts)
-            self.breaks_found += sum(1 for b in breaks if span_lo <= b < span_hi)
-        coefficients = fit.coefficients + y0
+                dd = fit.respond(steps) - proj.T
+                gap_cov = (dd * step_sigma[:, None] ** 2).T @ dd
+        covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias) + gap_cov
+        return fit, rms, covariance
+
+    def _solution(self, o: Window, d: _FitData, fit: Fit, breaks: list[float],
+                  covariance: np.ndarray, stamp: int, rms_s: float, n_used: int,
+                  n_rejected: int, quality: int) -> ClockSolution:
+        """The ClockSolution of a fit: the curve (its reference added back), each break in
+        the orbit's span with its size and error (value just after less just before), the
+        rates over the span (away from the breaks) and the mean rate's error."""
+        span_lo, span_hi = d.span_lo, d.span_hi
+        coefficients = fit.coefficients + d.y0
         brk = np.array([b for b in breaks if span_lo <= b < span_hi])
-        # each break's size and its error from one row (value just after less just before)
         jumps = jump_rows(fit.knots, DEGREE, brk)
         size = jumps @ coefficients
         grid = np.linspace(span_lo, span_hi, max(2, int((span_hi - span_lo) / 60.0)))
@@ -779,26 +795,15 @@ class ClockStage(Stage):
         rates = rate_from_slope(slope(fit.knots, coefficients, DEGREE,
                                        np.clip(grid, fit.knots[0], fit.knots[-1])))
         rates = rates[np.isfinite(rates)]
-        # the exact covariance: with the zero points eliminated the information is dense, and
-        # a band of it would claim a level the uncalibrated stretches do not give
-        # (and the smoothing bias as one systematic term: the cross-validation's spacing
-        # leaves a bias that the noise alone does not hold; and the gaps' rate changes)
-        covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias) + gap_cov
         covariance_diag = np.diag(covariance)
         size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
         g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)
         mean_rate_sigma = float(np.sqrt(max(g @ covariance @ g, 0.0)))
-        self.rms_by_orbit[o.orbit] = (rms["spline"], rms["cubic"], o.eclipse_s)
-        while len(self.rms_by_orbit) > 1000:
-            del self.rms_by_orbit[min(self.rms_by_orbit)]
-        self.last = {"orbit": o.orbit, "rms_spline_s": rms["spline"], "rms_cubic_s": rms["cubic"],
-                     "knot_spacing_s": fit.spacing_s or 0.0, "n_used": n_used,
-                     "n_rejected": n_rejected, "quality": quality, "breaks": int(brk.size)}
         return ClockSolution(
             stamp_utc_ns=stamp, orbit=int(o.orbit),
             obt_start_ticks=int(np.ceil(span_lo * OBT_TICK_HZ)),
-            obt_end_ticks=int(np.floor(span_hi * OBT_TICK_HZ)), model=cfg.model, degree=DEGREE,
-            knots_obt_s=fit.knots, coefficients=coefficients,
+            obt_end_ticks=int(np.floor(span_hi * OBT_TICK_HZ)), model=self.config.model,
+            degree=DEGREE, knots_obt_s=fit.knots, coefficients=coefficients,
             coefficient_sigma_s=np.sqrt(np.maximum(covariance_diag, 0.0)),
             information_band=np.zeros(0),
             covariance_s2=covariance[np.triu_indices(covariance.shape[0])],
@@ -806,14 +811,9 @@ class ClockStage(Stage):
             mean_rate_sigma=mean_rate_sigma,
             min_rate=float(np.min(rates)) if rates.size else 0.0,
             max_rate=float(np.max(rates)) if rates.size else 0.0,
-            rms_residual_s=rms[cfg.model], n_used=n_used, n_rejected=int(n_rejected), revision=0,
+            rms_residual_s=rms_s, n_used=n_used, n_rejected=int(n_rejected), revision=0,
             break_obt_s=brk, break_size_s=np.asarray(size, float),
             break_size_sigma_s=size_sigma, quality=int(quality))
-
-    def _own(self, o: _Orbit, utc: np.ndarray) -> np.ndarray:
-        lo = -np.inf if o.start_utc_s is None else o.start_utc_s
-        hi = np.inf if o.end_utc_s is None else o.end_utc_s
-        return (utc >= lo) & (utc < hi)
 
     @staticmethod
     def _obt_at(utc_s: float, utc: np.ndarray, obt_s: np.ndarray) -> float:
@@ -962,7 +962,7 @@ class ClockStage(Stage):
             if n:
                 self.reject(reason, f"{n} tag(s) left out of the clock fit ({reason})", n)
 
-    def _empty(self, o: _Orbit, stamp: int, n_rejected: int, quality: int) -> ClockSolution:
+    def _empty(self, o: Window, stamp: int, n_rejected: int, quality: int) -> ClockSolution:
         self.last = {"orbit": o.orbit, "quality": quality, "n_used": 0, "n_rejected": n_rejected}
         e = np.zeros(0)
         return ClockSolution(
@@ -977,8 +977,8 @@ class ClockStage(Stage):
                                "revisions": self.revisions, "breaks_found": self.breaks_found,
                                "station_delay_steps": self.delay_steps,
                                "late_formats": self.late_formats,
-                               "formats_held": int(self.fc.size),
-                               "blocks_waiting_for_events": len(self.pending)}
+                               "formats_held": self.rows.size,
+                               "blocks_waiting_for_events": len(self.held)}
         out.update({f"last_{k}": v for k, v in self.last.items()})
         return out
 

@@ -855,7 +855,7 @@ class TimeTagStage(Stage):
             # a pass after a gap: its delay is the last one known until a hand-over ties it
             # (Goldstone changes configuration at pass starts too)
             self.calibrated[code] = False
-        if handover and last is not None:
+        if handover and last is not None and previous is not None:
             self.handovers.append(Handover(
                 from_station=previous, to_station=code, last_from=last[0],
                 first_to=first_format, obt_s=0.5 * (obt_s + last[1]),

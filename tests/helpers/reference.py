@@ -41,15 +41,20 @@ def flatten(emitted, topics) -> dict[str, np.ndarray]:
     return out
 
 
-def _message_of(want: dict, key: str, a: np.ndarray, b: np.ndarray) -> str:
-    """Which message a difference of ``key`` falls in (index in the topic's order)."""
-    n = min(a.size, b.size)
-    diff = np.flatnonzero(a.ravel()[:n] != b.ravel()[:n]) if a.dtype == b.dtype else []
-    at = int(diff[0]) if len(diff) else n
+def _where(want: dict, key: str, a: np.ndarray, b: np.ndarray) -> str:
+    """Where a difference of ``key`` is: the message (index in the topic's order), the
+    element and both values."""
+    if a.shape != b.shape:
+        return f"shape {a.shape} recorded, {b.shape} now"
+    diff = np.flatnonzero(a.ravel() != b.ravel())
+    at = int(diff[0]) if diff.size else 0
     lengths = want.get(f"{key}|length")
     if lengths is None:
-        return f"message {at}"
-    return f"message {int(np.searchsorted(np.cumsum(lengths), at, side='right'))}"
+        where = f"message {at}"
+    else:
+        m = int(np.searchsorted(np.cumsum(lengths), at, side="right"))
+        where = f"message {m}, element {at - int(np.sum(lengths[:m]))}"
+    return f"{where}: recorded {a.ravel()[at]!r}, now {b.ravel()[at]!r}"
 
 
 def save(path, emitted, topics) -> None:
@@ -72,8 +77,7 @@ def differences(path, emitted, topics, limit: int = 10) -> list[str]:
         if a.shape == b.shape and a.dtype.kind not in "USb" and \
                 np.array_equal(a, b, equal_nan=True):
             continue
-        found.append(f"{key}, {_message_of(want, key, a, b)}: recorded {a!r:.120} now "
-                     f"{b!r:.120}")
+        found.append(f"{key}, {_where(want, key, a, b)}")
         if len(found) >= limit:
             break
     return found

@@ -306,11 +306,11 @@ def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
 def test_memory_is_bounded(default):
     stage = default["stage"]
     per_orbit = 38_400 / FORMAT_S
-    assert stage.fc.size < 2 * per_orbit + (stage.config.revision_horizon_s
-                                            + 2 * stage.config.overlap_s) / FORMAT_S
-    assert not stage.pending
-    assert len(stage.boundaries) <= 2 and len(stage.eclipse_by_end) <= 2
-    assert len(stage.orbits) <= 2 + stage.config.revision_horizon_s / 38_000
+    assert stage.rows.size < 2 * per_orbit + (stage.config.revision_horizon_s
+                                              + 2 * stage.config.overlap_s) / FORMAT_S
+    assert not len(stage.held)
+    assert len(stage.windows.boundaries) <= 2     # each carries its orbit's eclipse
+    assert len(stage.windows.solved) <= 2 + stage.config.revision_horizon_s / 38_000
 
 
 def test_knot_vector_splits_at_breaks_with_full_multiplicity():
