@@ -26,6 +26,25 @@ The pieces, each usable alone:
   its span on the axis and a revision; a revised item returns its span, whose overlapping
   solved windows the stage re-solves.
 
+How a per-orbit stage uses them (``estimators/clock.py`` does exactly this)::
+
+    windows = OrbitWindows(overlap, margin, horizon, max_overlap, widen=rule_or_None)
+    rows = Samples({...columns...}, key="format_counter", time="utc_s")
+    held = HoldQueue()                      # blocks wait for the orbit events' watermark
+    # orbit event:  windows.add_boundary(event.orbit, event.utc_s (or .obt_ticks), payload)
+    # data block:   held.hold(block, until=its latest data time); for each block released:
+    dirty = windows.affected(t, revised=block.revision > 0)    # counts late data
+    keep_from = windows.keep_from()
+    rows.merge({...}, block.revision); windows.advance(t.max())
+    for w in dirty:    # re-solve; record() gives revision + 1, or None when unchanged
+        if windows.revisable(w, keep_from): publish(windows.record(w.orbit, w, solve(w), same))
+    for w in windows.closing(final=False, has_data=...): publish(windows.record(...))
+    windows.trim(); rows.trim_before(windows.keep_from())
+
+A rolling-window stage does the same with :class:`RollingWindows` (cut points from their own
+input, whose watermark is one of ``watermarks``), and a stage joining other nodes' solutions
+keeps them in a :class:`Join`, re-solving ``affected(*span)`` for each revised item.
+
 Determinism: windows close by data time only; rows are kept sorted by key and a revision
 replaces a row by rule (higher revision, then later arrival of the same revision), so data
 arriving out of order within the margin give the same windows, rows and solutions.
@@ -390,6 +409,7 @@ class RollingWindows(_Revisable[S]):
         self.cuts: list[float] = []
         self.closed: set[tuple[int, float]] = set()
         self.closed_until = -np.inf      # every window ending at or before this is closed
+        self.late_cuts = 0
 
     def add_boundary(self, orbit: int, at: float) -> bool:
         if self.boundaries and orbit <= self.boundaries[-1][0]:
@@ -397,11 +417,19 @@ class RollingWindows(_Revisable[S]):
         self.boundaries.append((int(orbit), float(at)))
         return True
 
-    def add_cut(self, at: float) -> None:
-        """A cut point (in any order; a repeated one counts once)."""
-        if float(at) not in self.cuts:
-            self.cuts.append(float(at))
-            self.cuts.sort()
+    def add_cut(self, at: float) -> list[RollingWindow]:
+        """A cut point (in any order; a repeated one counts once). Returns the windows
+        already solved that span it (the cut came after they closed: the cut input's
+        watermark was not among ``watermarks``), counted in ``late_cuts``."""
+        at = float(at)
+        if at in self.cuts:
+            return []
+        self.cuts.append(at)
+        self.cuts.sort()
+        spanned = sorted((s.window for s in self.solved.values()
+                          if s.window.start < at < s.window.end), key=lambda w: w.end)
+        self.late_cuts += len(spanned)
+        return spanned
 
     def windows(self) -> list[RollingWindow]:
         """Every window the boundaries and cuts known define, in order of their end."""

@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from hipcal_ros.blocks import OrbitEvent
 from hipcal_ros.framework.windows import (
     HoldQueue,
     Join,
@@ -116,6 +117,29 @@ def test_an_orbit_closes_once_the_data_passed_its_reach_plus_the_margin(scale):
     stage.end()
     assert [x.orbit for x in stage.published] == [10, 11, 12][:len(stage.published)]
     assert [x.revision for x in stage.published] == [0] * len(stage.published)
+
+
+def test_telemetry_on_obt_ticks_is_cut_by_the_apogees_obt_as_ephemeris_by_their_utc():
+    # synthetic apogee events (OBT = an offset + 1200 ticks per s of UTC): a stage cuts
+    # OBT-tagged rows at event.obt_ticks, UTC-tagged ones at event.utc_s, with the same result
+    utc0, obt0, hz = 6.3e8, 5_000_000_000, 1200.0
+    events = [OrbitEvent(stamp_utc_ns=0, orbit=n, kind="apogee", utc_s=utc0 + n * P,
+                         obt_ticks=int(obt0 + n * P * hz), altitude_m=3.6e7) for n in range(4)]
+    by_utc = ToyStage(overlap=1000.0, margin=600.0, horizon=86400.0)
+    by_obt = ToyStage(overlap=1000.0, margin=600.0, horizon=86400.0, scale=hz)
+    for e in events:
+        by_utc.boundary(e.orbit, e.utc_s)
+        by_obt.boundary(e.orbit, float(e.obt_ticks))
+    key, t, v = samples(0.0, 3 * P + 2000.0)
+    for k in range(0, key.size, 50):
+        part = slice(k, k + 50)
+        by_utc.block(key[part], utc0 + t[part], v[part])
+        by_obt.block(key[part], obt0 + t[part] * hz, v[part])
+    by_utc.end()
+    by_obt.end()
+    assert [s.orbit for s in by_obt.published] == [0, 1, 2, 3]
+    assert [(s.orbit, s.n, s.total) for s in by_obt.published] == \
+        [(s.orbit, s.n, s.total) for s in by_utc.published]
 
 
 def test_the_widening_rule_stretches_the_reach_and_holds_the_window_longer():
@@ -285,6 +309,17 @@ def test_a_rolling_window_waits_for_the_cut_points_input():
     marks.advance("cuts", 4 * P)
     assert [(w.start, w.end) for w in r.closing()] == [(0.0, 1.8 * P), (1.8 * P, 2 * P),
                                                        (1.8 * P, 3 * P)]
+
+
+def test_a_cut_that_comes_after_its_windows_closed_is_counted_late():
+    r, marks = rolling(2, 4)
+    marks.end()
+    marks.advance("data", 4 * P)
+    for w in r.closing():
+        r.record(w.key, w, Sum(w.last_orbit, w.start, w.end, 0, 0.0), same)
+    spanned = r.add_cut(1.5 * P)
+    assert [(w.start, w.end) for w in spanned] == [(0.0, 2 * P), (P, 3 * P)]
+    assert r.late_cuts == 2
 
 
 def test_rolling_windows_stay_bounded():
