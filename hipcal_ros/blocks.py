@@ -152,6 +152,13 @@ class OrbitEvent(Block):
     exposure_factor: float = 0.0      # apogee: eq. 8.1
 
 
+#: TimeCorrectionBlock.flags bits (CONTRACT.md, msg_defs/msg/TimeCorrectionBlock.msg): the one
+#: place they are defined (the time tagging sets them; the clock, report and monitor read them).
+FLAG_BELOW_HORIZON = 1
+FLAG_REJECTED_OUTLIER = 2
+FLAG_DELAY_UNCALIBRATED = 4
+
+
 @dataclasses.dataclass(frozen=True)
 class TimeCorrectionBlock(Block):
     """Corrected time of the formats of one time-tag block (timetag node)."""
@@ -228,10 +235,83 @@ class ClockSolution(Block):
     break_size_sigma_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
+@dataclasses.dataclass(frozen=True)
+class GyroDestorage(Block):
+    """One de-storage of a gyro: spin-up, run, spin-down, on OBT (the gyro node)."""
+
+    gyro_id: int
+    spin_up_start_obt_ticks: int
+    spin_up_end_obt_ticks: int
+    spin_down_start_obt_ticks: int
+    spin_down_end_obt_ticks: int
+    sigma_s: float                   # formal error of each of the four times, s
+    revision: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class RateBlock(Block):
+    """Calibrated inertial rates of consecutive frames, satellite axes (the gyro node).
+    ``covariance`` is (n, 6): xx, xy, xz, yy, yz, zz per frame, rad^2/s^2 (flat in the
+    message)."""
+
+    ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "wx_rad_s", "wy_rad_s", "wz_rad_s",
+                                         "covariance")
+    #: values per sample of the arrays that hold several (flat in the message)
+    WIDTHS: ClassVar[dict[str, int]] = {"covariance": 6}
+    obt_ticks: np.ndarray            # uint64, frame start
+    wx_rad_s: np.ndarray
+    wy_rad_s: np.ndarray
+    wz_rad_s: np.ndarray
+    covariance: np.ndarray           # (n, 6), rad^2/s^2
+    calibration_orbit: int           # orbit of the gyro calibration applied
+    gyro_ids: np.ndarray             # uint8, gyros used (not per frame)
+
+    def __post_init__(self) -> None:
+        _per_sample(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class FiringBlock(Block):
+    """Thruster firings with the measured and predicted velocity change across each (the
+    thruster node). ``sigma_dw_rad_s`` is (n, 3): per axis (flat in the message)."""
+
+    FLAG_ARTIFICIAL: ClassVar[int] = 1
+    FLAG_UNUSABLE: ClassVar[int] = 2
+    ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "thruster", "on_time_units",
+                                         "dwx_rad_s", "dwy_rad_s", "dwz_rad_s",
+                                         "sigma_dw_rad_s", "predicted_dwx_rad_s",
+                                         "predicted_dwy_rad_s", "predicted_dwz_rad_s", "flags")
+    WIDTHS: ClassVar[dict[str, int]] = {"sigma_dw_rad_s": 3}
+    obt_ticks: np.ndarray            # uint64, frame start of the firing
+    thruster: np.ndarray             # uint8, 0 +x .. 5 -z
+    on_time_units: np.ndarray        # uint16, units of 1/75 s
+    dwx_rad_s: np.ndarray
+    dwy_rad_s: np.ndarray
+    dwz_rad_s: np.ndarray
+    sigma_dw_rad_s: np.ndarray       # (n, 3), rad/s
+    predicted_dwx_rad_s: np.ndarray
+    predicted_dwy_rad_s: np.ndarray
+    predicted_dwz_rad_s: np.ndarray
+    flags: np.ndarray                # uint8, FLAG_* bits
+
+    def __post_init__(self) -> None:
+        _per_sample(self)
+
+
+def _per_sample(block: Block) -> None:
+    """Arrays of several values per sample as (n, width), whether given flat (from a
+    message) or already shaped."""
+    widths: dict[str, int] = getattr(block, "WIDTHS", {})
+    for name, width in widths.items():
+        value = np.asarray(getattr(block, name))
+        if value.ndim == 1 and value.size % width == 0:
+            object.__setattr__(block, name, value.reshape(-1, width))
+
+
 #: message type name (``pkg/msg/Type``) -> block class
 BY_TYPE: dict[str, type[Block]] = {
     f"hipcal_msgs/msg/{cls.__name__}": cls
     for cls in (TimeTagBlock, EphemerisBlock, AttitudeBlock, GyroBlock, ThrusterBlock,
                 OperationsEvent, OrbitEvent, TimeCorrectionBlock,
-                StationDelayCalibration, ClockSolution)
+                StationDelayCalibration, ClockSolution, GyroDestorage, RateBlock, FiringBlock)
 }

@@ -42,6 +42,13 @@ PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
 #: Sequence fields of blocks that may be empty (not given: the block class fills them in).
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_sigma_s",)}
 
+#: Sequence fields of blocks that are not per sample (left out of the equal-length check).
+NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}
+
+#: Sequence fields of blocks holding several values per sample: length = width x samples.
+WIDTHS: dict[str, dict[str, int]] = {"RateBlock": {"covariance": 6},
+                                     "FiringBlock": {"sigma_dw_rad_s": 3}}
+
 
 class BlockError(ValueError):
     """A message or a set of arrays that is not a valid instance of its type."""
@@ -89,21 +96,33 @@ def _layout(cls) -> tuple[dict[str, str | None], dict[str, str], tuple[tuple[str
             others[name] = idl_type
     groups: tuple[tuple[str, ...], ...]
     if cls.__name__.endswith("Block"):
-        groups = (tuple(sequences),)
+        apart = NOT_PER_SAMPLE.get(cls.__name__, ())
+        groups = (tuple(s for s in sequences if s not in apart),)
     else:
         groups = PARALLEL_GROUPS.get(cls.__name__, ())
     return sequences, others, groups
 
 
 def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
-    optional = OPTIONAL_ARRAYS.get(type_name.rsplit("/", 1)[-1], ())
+    short = type_name.rsplit("/", 1)[-1]
+    optional = OPTIONAL_ARRAYS.get(short, ())
+    widths = WIDTHS.get(short, {})
+    samples = dict(lengths)
+    for name, width in widths.items():
+        if name in lengths:
+            if lengths[name] % width:
+                raise BlockError(type_name, name, f"length {lengths[name]} is not a multiple "
+                                 f"of its {width} values per sample")
+            samples[name] = lengths[name] // width
     for group in groups:
-        present = [f for f in group if f in lengths
-                   and not (f in optional and lengths[f] == 0)]
-        if len({lengths[f] for f in present}) > 1:
-            detail = ", ".join(f"{f}={lengths[f]}" for f in present)
-            first = next(f for f in present if lengths[f] != lengths[present[0]])
-            raise BlockError(type_name, first, f"parallel arrays differ in length ({detail})")
+        present = [f for f in group if f in samples
+                   and not (f in optional and samples[f] == 0)]
+        if len({samples[f] for f in present}) > 1:
+            detail = ", ".join(f"{f}={samples[f]}" for f in present)
+            first = next(f for f in present if samples[f] != samples[present[0]])
+            per = f"; samples, with per sample {widths}" if widths else ""
+            raise BlockError(type_name, first,
+                             f"parallel arrays differ in length ({detail}{per})")
 
 
 def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
@@ -136,6 +155,19 @@ def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.nda
     out = np.ascontiguousarray(arr.astype(target, copy=False))
     _check_finite(type_name, field, out)
     return out
+
+
+def _check_integer(type_name: str, field: str, value: Any, idl_type: str) -> None:
+    """An integer scalar field: an integer within its type's range (the generated setters
+    check nothing unless ROS_PYTHON_CHECK_FIELDS is set)."""
+    if idl_type not in NUMERIC or np.dtype(NUMERIC[idl_type][0]).kind not in "iu":
+        return
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise BlockError(type_name, field, f"expected an integer ({idl_type}), got {value!r}")
+    dtype: Any = NUMERIC[idl_type][0]
+    info = np.iinfo(dtype)
+    if not info.min <= int(value) <= info.max:
+        raise BlockError(type_name, field, f"value {value} outside the range of {idl_type}")
 
 
 def stamp_to_utc_s(stamp) -> float:
@@ -192,6 +224,7 @@ def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
         elif name in others:
             if isinstance(value, float) and not math.isfinite(value):
                 raise BlockError(type_name, name, f"non-finite value {value}")
+            _check_integer(type_name, name, value, others[name])
             if isinstance(value, np.ndarray):
                 _check_finite(type_name, name, value)
             scratch = cls() if scratch is None else scratch
@@ -305,6 +338,8 @@ def from_block(block) -> Any:
         raise BlockError(type(block).__name__, "-", "not a block class")
     fields = {f.name: getattr(block, f.name) for f in dataclasses.fields(block)
               if f.name != "stamp_utc_ns"}
+    for name in getattr(block, "WIDTHS", {}):   # (n, width) in the block, flat in the message
+        fields[name] = np.asarray(fields[name]).reshape(-1)
     msg = to_msg(type_name, **fields)
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(block.stamp_utc_ns),
                                                             1_000_000_000)

@@ -46,6 +46,25 @@ SOLUTION_QOS = QosSpec(reliability="reliable", durability="transient_local", dep
 DIAGNOSTICS_QOS = QosSpec(reliability="reliable", durability="volatile", depth=10)
 
 
+# -- topic names (CONTRACT.md "Topics"): the one place they are written --------------------
+TIME_TAGS = "/hipparcos/tm/time_tags"
+EPHEMERIS = "/hipparcos/orbit/ephemeris"
+ATTITUDE = "/hipparcos/att/reconstructed"
+GYRO_READINGS = "/hipparcos/tm/gyro"
+THRUSTER_FIRINGS_RAW = "/hipparcos/tm/thrusters"
+OPS_EVENTS = "/hipparcos/ops/events"
+ORBIT_EVENTS = "/hipcal/orbit/events"
+CORRECTED_TIME = "/hipcal/time/corrected"
+STATION_DELAYS = "/hipcal/time/station_delays"
+CLOCK_SOLUTION = "/hipcal/clock/solution"
+GYRO_CALIBRATION = "/hipcal/gyro/calibration"
+GYRO_DESTORAGE = "/hipcal/gyro/destorage"
+GYRO_RATES = "/hipcal/gyro/rates"
+THRUSTER_FIRINGS = "/hipcal/thruster/firings"
+THRUSTER_CALIBRATION = "/hipcal/thruster/calibration"
+TORQUE_CALIBRATION = "/hipcal/torque/calibration"
+
+
 @dataclass(frozen=True)
 class Topic:
     name: str
@@ -54,22 +73,25 @@ class Topic:
 
 
 RAW_TOPICS = (
-    Topic("/hipparcos/tm/time_tags", "hipcal_msgs/msg/TimeTagBlock", RAW_QOS),
-    Topic("/hipparcos/orbit/ephemeris", "hipcal_msgs/msg/EphemerisBlock", RAW_QOS),
-    Topic("/hipparcos/att/reconstructed", "hipcal_msgs/msg/AttitudeBlock", RAW_QOS),
-    Topic("/hipparcos/tm/gyro", "hipcal_msgs/msg/GyroBlock", RAW_QOS),
-    Topic("/hipparcos/tm/thrusters", "hipcal_msgs/msg/ThrusterBlock", RAW_QOS),
-    Topic("/hipparcos/ops/events", "hipcal_msgs/msg/OperationsEvent", RAW_QOS),
+    Topic(TIME_TAGS, "hipcal_msgs/msg/TimeTagBlock", RAW_QOS),
+    Topic(EPHEMERIS, "hipcal_msgs/msg/EphemerisBlock", RAW_QOS),
+    Topic(ATTITUDE, "hipcal_msgs/msg/AttitudeBlock", RAW_QOS),
+    Topic(GYRO_READINGS, "hipcal_msgs/msg/GyroBlock", RAW_QOS),
+    Topic(THRUSTER_FIRINGS_RAW, "hipcal_msgs/msg/ThrusterBlock", RAW_QOS),
+    Topic(OPS_EVENTS, "hipcal_msgs/msg/OperationsEvent", RAW_QOS),
 )
 
 SOLUTION_TOPICS = (
-    Topic("/hipcal/orbit/events", "hipcal_msgs/msg/OrbitEvent", SOLUTION_QOS),
-    Topic("/hipcal/time/corrected", "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
-    Topic("/hipcal/time/station_delays", "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
-    Topic("/hipcal/clock/solution", "hipcal_msgs/msg/ClockSolution", SOLUTION_QOS),
-    Topic("/hipcal/gyro/calibration", "hipcal_msgs/msg/GyroCalibration", SOLUTION_QOS),
-    Topic("/hipcal/thruster/calibration", "hipcal_msgs/msg/ThrusterCalibration", SOLUTION_QOS),
-    Topic("/hipcal/torque/calibration", "hipcal_msgs/msg/TorqueCalibration", SOLUTION_QOS),
+    Topic(ORBIT_EVENTS, "hipcal_msgs/msg/OrbitEvent", SOLUTION_QOS),
+    Topic(CORRECTED_TIME, "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
+    Topic(STATION_DELAYS, "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
+    Topic(CLOCK_SOLUTION, "hipcal_msgs/msg/ClockSolution", SOLUTION_QOS),
+    Topic(GYRO_CALIBRATION, "hipcal_msgs/msg/GyroCalibration", SOLUTION_QOS),
+    Topic(GYRO_DESTORAGE, "hipcal_msgs/msg/GyroDestorage", SOLUTION_QOS),
+    Topic(GYRO_RATES, "hipcal_msgs/msg/RateBlock", SOLUTION_QOS),
+    Topic(THRUSTER_FIRINGS, "hipcal_msgs/msg/FiringBlock", SOLUTION_QOS),
+    Topic(THRUSTER_CALIBRATION, "hipcal_msgs/msg/ThrusterCalibration", SOLUTION_QOS),
+    Topic(TORQUE_CALIBRATION, "hipcal_msgs/msg/TorqueCalibration", SOLUTION_QOS),
 )
 
 #: Credits of flow-controlled consumers, which replay paces itself on.

@@ -1,4 +1,8 @@
 # Calibration of one gyro over one orbit (eq. 8.2): gyro rate = response . omega + drift.
+uint8 QUALITY_CUT_SHORT = 1         # the orbit's window was cut short by a stop or the end of the data
+uint8 QUALITY_FEW_READINGS = 2      # fewer usable readings than the fit needs over part of the orbit
+uint8 QUALITY_EXCLUDED = 4          # more than the configured share of readings excluded (bursts, spin-up/down)
+uint8 QUALITY_NO_DATA = 8           # no usable reading in the orbit; the solution carries no calibration
 std_msgs/Header header
 uint32 orbit                # orbit number
 uint8 gyro_id               # gyro number, 1..5
@@ -11,3 +15,5 @@ uint32 n_used               # readings used
 uint32 n_rejected           # readings rejected
 float64[] excluded_start_obt_s  # start of each excluded stretch (burst, spin-up/down), OBT s
 float64[] excluded_end_obt_s    # end of each excluded stretch, OBT s
+uint32 revision             # 0 for the first publication, +1 each time later data changes it
+uint8 quality               # QUALITY_* bits above; 0 = nominal

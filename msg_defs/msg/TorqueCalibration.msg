@@ -1,5 +1,9 @@
 # Inertia-tensor ratios and torques over one orbit (eqs. 8.3-8.8, Table 8.4).
 # inertia_ratio order: (Izz-Iyy)/Ixx, Ixy/Ixx, (Ixx-Izz)/Iyy, Ixy/Iyy, Iyz/Izz, Ixz/Izz (eq. 8.7)
+uint8 QUALITY_CUT_SHORT = 1         # the orbit's window was cut short by a stop or the end of the data
+uint8 QUALITY_FEW_SAMPLES = 2       # fewer acceleration samples than the terms need
+uint8 QUALITY_MISSING_INPUT = 4     # a joined input (de-storage, thruster or clock solution) was not there: solved without it
+uint8 QUALITY_NO_DATA = 8           # no usable sample in the orbit
 std_msgs/Header header
 uint32 orbit                # orbit number
 string[] term               # term names, e.g. x:sin1, y:cos2, z:sin3, y:const, z:mag
@@ -11,3 +15,5 @@ float64[3] magnetic_moment_am2  # satellite magnetic moment, satellite axes, A m
 float64 eclipse_magnetic_moment_z_am2  # extra z moment during eclipses, A m^2
 float64 rms_residual_rad_s2 # rms residual of the accelerations, rad/s^2
 uint32 n_used               # acceleration samples used
+uint32 revision             # 0 for the first publication, +1 each time later data changes it
+uint8 quality               # QUALITY_* bits above; 0 = nominal

@@ -3,7 +3,7 @@ import pathlib
 
 import numpy as np
 
-from hipcal_ros.convert import NUMERIC, message_class
+from hipcal_ros.convert import NOT_PER_SAMPLE, NUMERIC, WIDTHS, message_class
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 MSG_TYPES = sorted(f"hipcal_msgs/msg/{p.stem}" for p in (REPO / "msg_defs" / "msg").glob("*.msg"))
@@ -47,7 +47,10 @@ def sample(type_name: str, seed: int = 0, n: int = 7):
             msg.header.stamp.nanosec = 123_456_789
             msg.header.frame_id = "sat"
             continue
-        value = _value(rng, idl_type, n)
+        short = type_name.rsplit("/", 1)[-1]
+        # several values per sample, or an array that is not per sample (RateBlock.gyro_ids)
+        size = 2 if name in NOT_PER_SAMPLE.get(short, ()) else n * WIDTHS.get(short, {}).get(name, 1)
+        value = _value(rng, idl_type, size)
         if isinstance(value, np.ndarray) and idl_type.startswith("sequence<"):
             value = value.tolist()
         setattr(msg, name, value)
