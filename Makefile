@@ -5,7 +5,7 @@ VPY    := $(VENV)/bin/python
 BUILD  := build
 STAMPS := $(VENV)/.stamps
 MSG_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv) msg_defs/CMakeLists.txt msg_defs/package.xml
-PKG_SOURCES := setup.py package.xml hipcal_ros/nodes/registry.py
+PKG_SOURCES := setup.py package.xml hipcal_ros/nodes/registry.py hipcal_ros/framework/registry.py $(wildcard hipcal_ros/calibrations/*/plugin.py)
 
 # Keep DDS on this machine unless the caller chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST

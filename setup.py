@@ -1,13 +1,29 @@
-"""hipcal_ros: Hipparcos-style timing and calibration reductions as ROS 2 nodes."""
+"""hipcal_ros: Hipparcos-style timing and calibrations of chapter 8 as ROS 2 nodes."""
+import importlib.util
+import pathlib
+import sys
+
 from setuptools import find_packages, setup
 
-import pathlib
+HERE = pathlib.Path(__file__).resolve().parent
 
-# The node table is plain data; read it without importing the package (and rclpy).
-_registry: dict = {}
-exec(pathlib.Path(__file__).with_name("hipcal_ros").joinpath("nodes", "registry.py").read_text(),
-     _registry)
-NODES = sorted(_registry["NODES"])
+
+def _node_names() -> list[str]:
+    """Every node, read from nodes/registry.py and the calibrations' plugin.py files as text
+    (hipcal_ros.framework.registry imports only the standard library: loaded by its path,
+    building never imports the package or rclpy)."""
+    path = HERE / "hipcal_ros" / "framework" / "registry.py"
+    spec = importlib.util.spec_from_file_location("_hipcal_plugin_registry", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module          # dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+        return sorted(module.static_nodes(HERE / "hipcal_ros"))
+    finally:
+        del sys.modules[spec.name]
+
+
+NODES = _node_names()
 
 setup(
     name="hipcal_ros",

@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
-from hipcal_ros.accuracy_clock import clock_accuracy  # noqa: E402
+from hipcal_ros.calibrations.clock.accuracy import clock_accuracy  # noqa: E402
 from hipcal_ros.clock_model import offset_s  # noqa: E402
 from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
 from hipcal_ros.mission.constants import OBT_TICK_HZ  # noqa: E402

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
-from hipcal_ros.accuracy_clock import latest_formats, orbit_z  # noqa: E402
+from hipcal_ros.calibrations.clock.accuracy import latest_formats, orbit_z  # noqa: E402
 from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402

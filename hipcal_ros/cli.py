@@ -233,6 +233,51 @@ def _cmd_monitor(args) -> int:
         return 2
 
 
+def _cmd_params(args) -> int:
+    """Print a node's params file, or write/check the shipped ones (exit 1: one differs)."""
+    import pathlib
+
+    from .framework.params import render
+    from .framework.registry import calibrations
+    from .nodes.registry import NODES
+    config = pathlib.Path(__file__).with_name("config")
+    names = args.node or sorted(NODES)
+    unknown = [n for n in names if n not in NODES]
+    if unknown:
+        print(f"hipcal params: unknown node '{unknown[0]}': one of {sorted(NODES)}",
+              file=sys.stderr)
+        return 2
+    from .nodes.launcher import node_class
+    from .nodes.params import declared_params
+    plugins = calibrations()
+    stale = []
+    for name in names:
+        params, title = declared_params(node_class(name))
+        text = render(name, params, title)
+        path = config / (plugins[name].params if name in plugins else f"{name}.yaml")
+        if args.write:
+            path.write_text(text)
+            print(f"wrote {path}")
+        elif args.check:
+            if not path.is_file() or path.read_text() != text:
+                stale.append(str(path))
+        else:
+            sys.stdout.write(text)
+    if not args.node:    # every node: the launch file written from the registry too
+        from .launch import REPROCESS_LAUNCH, reprocess_launch_text
+        text = reprocess_launch_text()
+        if args.write:
+            REPROCESS_LAUNCH.write_text(text)
+            print(f"wrote {REPROCESS_LAUNCH}")
+        elif args.check and (not REPROCESS_LAUNCH.is_file()
+                             or REPROCESS_LAUNCH.read_text() != text):
+            stale.append(str(REPROCESS_LAUNCH))
+    for path in stale:
+        print(f"hipcal params: {path} is not what `hipcal params` writes (run `hipcal params "
+              "--write`)", file=sys.stderr)
+    return 1 if stale else 0
+
+
 def _cmd_export_sclk(args) -> int:
     """Clock solutions of a bag -> NAIF SPICE SCLK kernel (type 1). Exit 0; 1 when the
     kernel was written but messages were refused or chunks damaged; 2 when nothing could be
@@ -372,6 +417,17 @@ def build_parser() -> argparse.ArgumentParser:
                      "(default 8765; 0: any free port)")
     mon.add_argument("--width", type=int, help="--once: text width (default 120)")
     mon.set_defaults(func=_cmd_monitor)
+
+    par = commands.add_parser("params", help="print a node's params file (every parameter "
+                              "at its default, with description, type and range)")
+    par.add_argument("node", nargs="*", help="node name (default: every node)")
+    how = par.add_mutually_exclusive_group()
+    how.add_argument("--write", action="store_true",
+                     help="write the shipped hipcal_ros/config/<node>.yaml files instead (and, "
+                     "for every node, config/launch/reprocess.yaml)")
+    how.add_argument("--check", action="store_true",
+                     help="exit 1 when a shipped file is not what would be written")
+    par.set_defaults(func=_cmd_params)
 
     sclk = commands.add_parser("export-sclk", help="write the clock solutions of a bag as a "
                                "NAIF SPICE SCLK kernel (type 1, OBT -> TDT)")

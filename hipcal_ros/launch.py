@@ -29,7 +29,7 @@ Substitutions: ``$(dirname)`` (the launch file's directory) and ``$(env NAME [de
         remappings: {/hipparcos/tm/gyro: /other/gyro}
 
 Children end with their parent: each node process asks the kernel for SIGTERM when the
-process that started it dies (``PR_SET_PDEATHSIG``, see :func:`die_with_parent`), so a
+process that started it dies (``PR_SET_PDEATHSIG``, :func:`hipcal_ros.lifeline.die_with_parent`), so a
 ``kill -9`` of ``hipcal launch`` or ``hipcal reprocess`` still finalises the recorder's bag.
 """
 from __future__ import annotations
@@ -49,15 +49,13 @@ import time
 import yaml
 
 from . import rosenv, stacks
+from .lifeline import PARENT_VAR
 from .nodes.registry import NODES
 
-#: Environment variable naming the pid of the process that started a node (ProcessGroup).
-PARENT_VAR = "HIPCAL_PARENT_PID"
 #: As ros2 launch: after the forwarded signal, SIGTERM after this long, then SIGKILL.
 SIGTERM_TIMEOUT_S = 5.0
 SIGKILL_TIMEOUT_S = 5.0
 PACKAGE = "hipcal_ros"
-PR_SET_PDEATHSIG = 1
 
 
 @dataclasses.dataclass
@@ -241,30 +239,6 @@ def command(spec: NodeSpec, workdir: pathlib.Path) -> list[str]:
     return args
 
 
-# -- children end with their parent --------------------------------------------------------
-def die_with_parent(signum: int = signal.SIGTERM, parent_pid: int | None = None) -> bool:
-    """In a child process: ask the kernel to send ``signum`` when the parent dies
-    (``prctl(PR_SET_PDEATHSIG)``), then check that the parent is still the one that started
-    us; if it already died (the child was re-parented before the prctl), end now with
-    ``signum``. ``parent_pid`` defaults to ``$HIPCAL_PARENT_PID``; without one, nothing is
-    done. Returns True when the death signal is armed (Linux only)."""
-    if parent_pid is None:
-        # taken out of the environment: this process's own children have another parent
-        value = os.environ.pop(PARENT_VAR, "")
-        if not value.isdigit():
-            return False
-        parent_pid = int(value)
-    if not sys.platform.startswith("linux"):
-        return False
-    import ctypes
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.prctl(PR_SET_PDEATHSIG, int(signum), 0, 0, 0) != 0:
-        return False
-    if os.getppid() != parent_pid:
-        os.kill(os.getpid(), signum)
-    return True
-
-
 # -- process groups ------------------------------------------------------------------------
 class ProcessGroup:
     """Node processes started together; signals to this process are forwarded to them.
@@ -441,3 +415,54 @@ def run_launch(path, sigterm_timeout: float = SIGTERM_TIMEOUT_S,
         if group.running():
             group.stop_all(timeout=sigterm_timeout + sigkill_timeout)
         group.close()
+
+
+# -- launch files written from a plan ------------------------------------------------------
+#: the launch file `hipcal params --write` writes from the registry (reprocess's plan)
+REPROCESS_LAUNCH = pathlib.Path(__file__).with_name("config") / "launch" / "reprocess.yaml"
+
+
+def launch_yaml(specs: list[NodeSpec], header: list[str]) -> str:
+    """NodeSpecs (single parameters only, no params files) as a ros2 launch YAML file."""
+    lines = [f"# {line}" if line else "#" for line in header]
+    lines += ["# ros2 launch YAML format (launch_ros): the same file runs under `ros2 launch`.",
+              "launch:"]
+    for spec in specs:
+        lines += ["  - node:", f"      pkg: {PACKAGE}",
+                  f"      exec: hipcal-{spec.node.replace('_', '-')}"]
+        if spec.name:
+            lines.append(f"      name: {spec.name}")
+        values: dict = {}
+        for params in spec.parameters:
+            if not isinstance(params, dict):
+                raise ValueError(f"node {spec.label}: a params file cannot go into the file")
+            values.update(params)
+        if values:
+            lines.append("      param:")
+            lines += ["        - " + yaml.safe_dump({"name": k, "value": v},
+                                                    default_flow_style=True,
+                                                    width=10 ** 6).strip()
+                      for k, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
+def reprocess_launch_text() -> str:
+    """What ``config/launch/reprocess.yaml`` holds: the run `hipcal reprocess` starts (every
+    calibration of the registry, wired by its flow topics), the input bag and the output
+    directory taken from the environment."""
+    from .reprocess import plan
+    recorder, calibrations, replay = plan("$(env HIPCAL_BAG bags/sample/raw)",
+                                          "$(env HIPCAL_OUT out/launch_reprocess)")
+    header = [
+        "Reprocess a bag as fast as the pipeline takes it (what `hipcal reprocess` starts), "
+        "by hand:",
+        "  HIPCAL_BAG=bags/sample/raw HIPCAL_OUT=out/run1 hipcal launch "
+        "hipcal_ros/config/launch/reprocess.yaml",
+        "(defaults: the sample bag into out/launch_reprocess, which must not hold a bag yet).",
+        "The recorder starts first; every producer waits for its consumers (expect_consumers),",
+        "the recorder exits once every flow topic has ended. Stop with Ctrl-C: the recorder",
+        "finalises its bag.",
+        "Written by `hipcal params --write` from the calibrations' registry (reprocess.plan);",
+        "do not edit: a test keeps it equal to what would be written.",
+    ]
+    return launch_yaml([recorder, *calibrations, replay], header)

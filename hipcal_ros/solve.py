@@ -24,14 +24,33 @@ from .estimators.base import Stage, config_from
 from .playback import BagSource, Selection
 from .topics import BY_NAME, SOLUTION_QOS
 
+#: nodes that run no stage (replay, recorder), skipped when named
+SERVICE_NODES = ("replay", "recorder", "monitor")
+
+
+def stage_class(node: str) -> type[Stage]:
+    """The stage of a calibration name (from its plugin: no rclpy) or of ``module:Class``
+    naming a stage (or, importing rclpy, a node class with a ``stage_class``)."""
+    from .framework.registry import calibrations, resolve
+    known = calibrations()
+    if node in known:
+        return known[node].stage_class()
+    if ":" not in node:
+        raise ValueError(f"unknown calibration '{node}': one of {sorted(known)} or "
+                         "module:Class")
+    found = resolve(node)
+    found = getattr(found, "stage_class", found)
+    if not (isinstance(found, type) and issubclass(found, Stage)):
+        raise ValueError(f"{node} is neither a stage nor a node with a stage_class")
+    return found
+
 
 def stage_classes(nodes: list[str] | None = None) -> list[type[Stage]]:
-    """The stages of the registry's calibration nodes (or of ``nodes``), upstream first."""
-    from .nodes.launcher import node_class
-    from .nodes.registry import NODES
-    names = nodes if nodes is not None else sorted(NODES)
-    found = [getattr(node_class(n), "stage_class", None) for n in names]
-    stages = [s for s in found if s is not None]
+    """The stages of every registered calibration (or of ``nodes``), upstream first."""
+    from .framework.registry import calibrations
+    names = [n for n in nodes if n not in SERVICE_NODES] if nodes is not None \
+        else list(calibrations())
+    stages = [stage_class(n) for n in names]
     ordered: list[type[Stage]] = []
     produced_by = {t: s for s in stages for t in s.outputs}
     def visit(s: type[Stage], path: tuple = ()) -> None:
@@ -126,7 +145,6 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
                        on_warning=lambda text: log(f"damaged input: {text}"))
     for note in source.notes:
         log(note)
-    from rclpy.serialization import deserialize_message
     began = time.monotonic()
     bar = None
     if progress:
@@ -136,7 +154,7 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
         if bar is not None:
             bar.update()
         try:
-            block = to_block(deserialize_message(item.data, message_class(item.type)))
+            block = to_block(cdr.decode(item.type, item.data, message_class(item.type)))
         except BlockError as exc:
             key = f"bad_block.{item.type.split('/')[-1]}"
             rejected[key] = rejected.get(key, 0) + 1

@@ -92,3 +92,23 @@ def _from_rclpy_default(value):
     if isinstance(value, np.ndarray):
         return value.copy()
     return value
+
+
+def decode(type_name: str, data: bytes, cls=None):
+    """CDR bytes -> the installed message class's instance, decoded by rosbags (no rclpy:
+    ``hipcal solve`` reads bags with it) and validated as :func:`hipcal_ros.convert.to_msg`
+    does (BlockError naming the field); the header stamp is kept to the nanosecond."""
+    from ..convert import message_class, to_msg
+    pkg, kind, name = schema.normalize_type(type_name)
+    type_name = f"{pkg}/{kind}/{name}"
+    cls = cls or message_class(type_name)
+    _rosbags_class(type_name)    # registers the installed definition once
+    decoded = _store().deserialize_cdr(data, type_name)
+    fields = {f: getattr(decoded, f) for f in cls.get_fields_and_field_types() if f != "header"}
+    msg = to_msg(cls, **fields)
+    header = getattr(decoded, "header", None)
+    if header is not None:
+        msg.header.stamp.sec, msg.header.stamp.nanosec = header.stamp.sec, header.stamp.nanosec
+        msg.header.frame_id = header.frame_id
+    return msg
+

@@ -1,13 +1,28 @@
 # Parameters of the orbit node (hipcal-orbit --ros-args --params-file FILE).
+# Written by `hipcal params orbit` from what the node declares; do not edit: change
+# the declaration (a stage's config dataclass) and run `hipcal params --write`.
+# Apogee/perigee events and orbit numbers from the ephemeris.
 orbit:
   ros__parameters:
-    first_orbit: 1              # orbit number of the first apogee seen (earlier events: minus one)
-    # /diagnostics thresholds (the level and reason each node publishes; see README "Diagnostics")
-    diag_min_period_s: 36000.0      # WARN when an orbit (apogee to apogee) is shorter, s
-    diag_max_period_s: 40000.0      # WARN when an orbit is longer, s (a missed apogee doubles it)
-    diag_max_rejected_fraction: 0.1 # ERROR above this share of input messages rejected (any rejection: WARN)
-    diag_stale_data_s: 86400.0      # WARN when the input's data time is this far past the last event published, s (0: off)
-    output_window: 64           # events a flow-controlled consumer may have outstanding
-    expect_consumers: [""]      # consumers to wait for before publishing (reprocess sets it)
-    consumer_timeout: 60.0      # publish anyway after this long without them, s
-    diagnostics_period_s: 1.0   # wall-clock period of /diagnostics, s
+    # Orbit number of the first apogee seen (events before it get this number minus one)
+    # [int; 1..4294967295]
+    first_orbit: 1
+    # /diagnostics WARN when an orbit (apogee to apogee) is shorter than this, s [float; 0..]
+    diag_min_period_s: 36000.0
+    # /diagnostics WARN when an orbit (apogee to apogee) is longer than this, s (a missed apogee
+    # doubles it) [float; 0..]
+    diag_max_period_s: 40000.0
+    # Messages a flow-controlled consumer may have outstanding per output topic [int; 1..100000]
+    output_window: 64
+    # Fully qualified names of flow-controlled consumers to wait for before publishing [str[]]
+    expect_consumers: ['']
+    # Stop waiting for expect_consumers after this long and publish anyway, s [float; 0..]
+    consumer_timeout: 60.0
+    # /diagnostics ERROR when more than this share of input messages is rejected (any rejection is a
+    # WARN) [float; 0..1]
+    diag_max_rejected_fraction: 0.1
+    # /diagnostics WARN when the inputs' data time is this far past the last solution published, s
+    # (0: no check) [float; 0..]
+    diag_stale_data_s: 86400.0
+    # Wall-clock period of this node's /diagnostics status, s [float; 0.05..60; read-only]
+    diagnostics_period_s: 1.0

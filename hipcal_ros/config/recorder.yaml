@@ -1,17 +1,33 @@
-# Parameters of the recorder node (hipcal-recorder --ros-args --params-file FILE); every one
-# the node declares, with its meaning (`hipcal-recorder --help` lists them too).
+# Parameters of the recorder node (hipcal-recorder --ros-args --params-file FILE).
+# Written by `hipcal params recorder` from what the node declares; do not edit: change
+# the declaration (a stage's config dataclass) and run `hipcal params --write`.
+# recorder: topics (by list, regex, or all discovered) into a rosbag2 MCAP bag.
 recorder:
   ros__parameters:
-    output: out/recording       # bag directory (or .mcap file) to write
-    topics: [/diagnostics]      # topics to record
-    regex: "^/hipcal/(?!flow/)" # and topics matching this
-    exclude_regex: ""           # but not those matching this
-    all: false                  # every topic discovered
-    flow_topics:                # recorded as a flow-controlled consumer (publishers wait for it)
+    # Take source/receive times from rclpy's message info (needs the single-threaded executor);
+    # false: receive time = callback time, for composing with nodes on the EventsExecutor
+    # [bool; read-only]
+    message_info: true
+    # Bag directory (or .mcap file) to write [str; read-only]
+    output: ''
+    # Topics to record [str[]]
+    topics: ['']
+    # Record topics matching this regular expression [str]
+    regex: ''
+    # Do not record topics matching this [str]
+    exclude_regex: ''
+    # Record every topic discovered [bool]
+    all: false
+    # Topics recorded as a flow-controlled consumer (their publishers wait for the recorder; the run
+    # can end on their FlowEnd) [str[]]
+    flow_topics:
       - /hipcal/clock/solution
       - /hipcal/gyro/calibration
+      - /hipcal/gyro/destorage
+      - /hipcal/gyro/rates
       - /hipcal/orbit/events
       - /hipcal/thruster/calibration
+      - /hipcal/thruster/firings
       - /hipcal/time/corrected
       - /hipcal/time/station_delays
       - /hipcal/torque/calibration
@@ -21,11 +37,19 @@ recorder:
       - /hipparcos/tm/gyro
       - /hipparcos/tm/thrusters
       - /hipparcos/tm/time_tags
-    exit_when_inputs_end: false # finish the bag once every listed flow topic has ended
-    expect_producers: [""]      # producers whose end of stream must have come first (reprocess names them)
-    message_info: true          # source/receive times from message info (single-threaded executor)
-    compression: zstd           # zstd | lz4 | none
-    max_bag_size: 0             # split at this size, bytes (0: no)
-    max_bag_duration: 0.0       # split at this data duration, s (0: no)
-    max_chunk_age: 2.0          # a SIGKILL loses at most this much, s
-    diagnostics_period_s: 1.0   # wall-clock period of /diagnostics, s
+    # Fully qualified names of flow-controlled producers whose end of stream must have come before
+    # the inputs count as ended [str[]]
+    expect_producers: ['']
+    # Finish the bag and exit once every listed flow-controlled topic has ended (FlowEnd received,
+    # every message recorded) [bool]
+    exit_when_inputs_end: false
+    # Chunk compression (one of: zstd, lz4, none) [str]
+    compression: zstd
+    # Split at this file size, bytes (0: no) [int; 0..]
+    max_bag_size: 0
+    # Split at this data duration, s (0: no) [float; 0..]
+    max_bag_duration: 0.0
+    # Hand a chunk to the OS at least this often, s (bounds what a SIGKILL loses) [float; 0..]
+    max_chunk_age: 2.0
+    # Wall-clock period of this node's /diagnostics status, s [float; 0.05..60; read-only]
+    diagnostics_period_s: 1.0

@@ -45,7 +45,14 @@ import scipy.sparse
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.interpolate import BSpline
 
-from ..blocks import ClockSolution, OrbitEvent, TimeCorrectionBlock, stamp_ns
+from ..blocks import (
+    FLAG_DELAY_UNCALIBRATED,
+    FLAG_REJECTED_OUTLIER,
+    ClockSolution,
+    OrbitEvent,
+    TimeCorrectionBlock,
+    stamp_ns,
+)
 from ..clock_model import jump_rows, mean_rate_row, rate_from_slope, slope
 from ..mission.constants import OBT_TICK_HZ
 from .base import Emitted, Limit, Stage, option, robust_sigma
@@ -55,9 +62,6 @@ ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
 OPS_EVENTS_TOPIC = "/hipparcos/ops/events"
 SOLUTION_TOPIC = "/hipcal/clock/solution"
 
-#: TimeCorrectionBlock.flags bits (see estimators.time_tagging)
-FLAG_REJECTED_OUTLIER = 2
-FLAG_DELAY_UNCALIBRATED = 4
 
 DEGREE = 3
 LEVEL_SIGMA_S = 1.0    # prior on each coefficient about the orbit's median offset, s

@@ -29,13 +29,16 @@ from typing import Any
 import numpy as np
 
 from ..blocks import (
+    FLAG_BELOW_HORIZON,
+    FLAG_DELAY_UNCALIBRATED,
+    FLAG_REJECTED_OUTLIER,
     EphemerisBlock,
     StationDelayCalibration,
     TimeCorrectionBlock,
     TimeTagBlock,
     stamp_ns,
 )
-from ..mission.constants import C_LIGHT_M_S, OBT_TICK_HZ
+from ..mission.constants import C_LIGHT_M_S, FORMAT_TICKS, OBT_TICK_HZ
 from ..mission.geometry import celestial_to_terrestrial, elevation_rad, station_itrs_m
 from ..mission.light_time import hermite_state
 from ..mission.stations import STATIONS
@@ -47,10 +50,6 @@ EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
 CORRECTED_TOPIC = "/hipcal/time/corrected"
 DELAYS_TOPIC = "/hipcal/time/station_delays"
 
-#: TimeCorrectionBlock.flags bits (msg_defs/msg/TimeCorrectionBlock.msg).
-FLAG_BELOW_HORIZON = 1
-FLAG_REJECTED_OUTLIER = 2
-FLAG_DELAY_UNCALIBRATED = 4
 
 
 # -- the station table -------------------------------------------------------------------
@@ -756,7 +755,7 @@ class TimeTagStage(Stage):
         """Stretches of consecutive formats of one station with one non-zero lock-in (a
         stretch may go on across blocks: it continues where the next format follows)."""
         # formats missing for less than a hand-over gap (refused, lost) do not end a stretch
-        max_skip = 1 + int(self.config.handover_max_gap_s * OBT_TICK_HZ / 2_457_600)
+        max_skip = 1 + int(self.config.handover_max_gap_s * OBT_TICK_HZ / FORMAT_TICKS)
         brk = np.flatnonzero((lockin[1:] != lockin[:-1]) | (stations[1:] != stations[:-1])
                              | (np.diff(fc) > max_skip)) + 1
         for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [fc.size]])):
@@ -836,7 +835,7 @@ class TimeTagStage(Stage):
     def _solve_handover(self, h: dict) -> list[Emitted]:
         cfg = self.config
         a, b = h["from"], h["to"]
-        span_formats = int(cfg.handover_span_s * OBT_TICK_HZ / 2_457_600) + 1
+        span_formats = int(cfg.handover_span_s * OBT_TICK_HZ / FORMAT_TICKS) + 1
         # side A: after its last in-pass step; side B: up to its first one
         a_from = max([h["from_start"]] + [f for f, _ in h["from_steps"]]
                      + [h["last_from"] - span_formats])

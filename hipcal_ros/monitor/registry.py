@@ -9,8 +9,8 @@ A calibration adds its panel without touching the monitor::
     def gyro_rows(msg):
         return [Row("drift x", msg.drift_x_rad_s * RAD_TO_MAS, "mas/s", sigma=...)]
 
-and imports its module in ``hipcal_ros/monitor/panels.py`` (or any module listed in
-``PANEL_MODULES``). Each :class:`Row` with a numeric value is also a series: the monitor
+in a module of its own (``calibrations/<name>/panels.py``) that its plugin.py lists as
+``panels``: :func:`panels` imports every such module. Each :class:`Row` with a numeric value is also a series: the monitor
 draws a sparkline of its last values.
 """
 from __future__ import annotations
@@ -61,8 +61,8 @@ class Panel:
 
 PANELS: dict[str, Panel] = {}
 
-#: modules that register panels; imported by :func:`panels`.
-PANEL_MODULES = ["hipcal_ros.monitor.panels"]
+#: modules that register panels besides the calibrations' own (their plugins list those)
+PANEL_MODULES: list[str] = []
 
 
 def panel(topic: str, *, title: str, node: str,
@@ -80,6 +80,9 @@ def panel(topic: str, *, title: str, node: str,
 def panels() -> dict[str, Panel]:
     """Every registered panel, by topic (importing the panel modules first)."""
     import importlib
+
+    from ..framework.registry import import_modules
+    import_modules("panels")
     for name in PANEL_MODULES:
         importlib.import_module(name)
     return dict(PANELS)

@@ -21,7 +21,7 @@ def node_class(node: str):
 def node_main(node: str, args: list[str] | None = None) -> int:
     """Run ``node`` alone (``--ros-args --params-file FILE -p k:=v`` are honoured). Started
     by a ProcessGroup, it ends (SIGTERM, clean shutdown) when that process dies."""
-    from ..launch import die_with_parent
+    from ..lifeline import die_with_parent
     die_with_parent()
     try:
         cls = node_class(node)

@@ -62,7 +62,10 @@ def _prepare_out(out: pathlib.Path) -> None:
 
 
 def _load_modules() -> None:
-    from . import clock, orbit, timetag  # noqa: F401  (they register their figures)
+    """Import every calibration's report modules (named in its plugin.py): they register
+    their figures and tables."""
+    from ..framework.registry import import_modules
+    import_modules("report")
 
 
 def wanted_topics() -> set[str]:
@@ -74,9 +77,9 @@ def wanted_topics() -> set[str]:
 
 def _accuracy(data: ReportInput, truth) -> list[str]:
     """The registered checks of :mod:`hipcal_ros.accuracy`, on the messages already read."""
-    from ..accuracy import CHECKS
+    from ..accuracy import checks
     lines: list[str] = []
-    for name, function in CHECKS:
+    for name, function in checks():
         try:
             text, _ = function(data.messages, truth)
         except Exception as exc:  # a check that cannot run on this bag is reported, not fatal

@@ -11,8 +11,9 @@ import pathlib
 from typing import Any, Iterable
 
 from ..blocks import BY_TYPE
+from ..topics import EPHEMERIS
 
-EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
+EPHEMERIS_TOPIC = EPHEMERIS
 
 
 class ReportInputError(ValueError):

@@ -1,7 +1,7 @@
-"""The one registration point of the report (``hipcal report``): each calibration area
-registers its figures with :func:`figure` and its tables with :func:`table` in a module of
-its own (report/orbit.py, report/timetag.py, report/clock.py, ...), never by editing the
-framework.
+"""The one registration point of the report (``hipcal report``): each calibration registers
+its figures with :func:`figure` and its tables with :func:`table` in a module of its own
+(``calibrations/<name>/report.py``, listed as ``report`` in its plugin.py), never by editing
+the framework.
 
 A figure function takes ``(fig, data, truth)``: a ``matplotlib.figure.Figure`` to draw on,
 the decoded blocks of its topics (topic -> list of blocks, in bag order) and the simulator's

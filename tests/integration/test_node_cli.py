@@ -35,13 +35,33 @@ def test_help_lists_every_parameter_with_type_default_description_and_starts_not
     assert "simulating" not in result.stdout + result.stderr
 
 
-@pytest.mark.parametrize("node", sorted(NODES))
-def test_params_file_lists_exactly_the_declared_parameters(node):
-    doc = yaml.safe_load((CONFIG / f"{node}.yaml").read_text())
+def test_shipped_params_and_launch_files_are_what_hipcal_params_writes():
+    # the files are generated from the declarations (a stage's config dataclass, the shell's
+    # own parameters); one that is edited by hand, or not regenerated, fails here
+    result = run(BIN / "hipcal", "params", "--check", timeout=300)
+    assert result.returncode == 0, result.stderr + result.stdout
+
+
+@pytest.mark.parametrize("node", ["clock", "replay"])
+def test_hipcal_params_prints_exactly_the_parameters_the_node_declares(node):
+    printed = run(BIN / "hipcal", "params", node)
+    assert printed.returncode == 0, printed.stderr
+    doc = yaml.safe_load(printed.stdout)
     assert set(doc) == {node}
     in_file = set(doc[node]["ros__parameters"])
     declared = declared_parameters(node) - {"start_type_description_service", "use_sim_time"}
     assert in_file == declared, (sorted(in_file - declared), sorted(declared - in_file))
+    assert printed.stdout == (CONFIG / f"{node}.yaml").read_text()
+
+
+def test_the_reprocess_launch_file_runs_every_calibration_of_the_registry(monkeypatch):
+    monkeypatch.delenv("HIPCAL_OUT", raising=False)
+    from hipcal_ros.framework.registry import calibrations
+    from hipcal_ros.launch import load_launch
+    specs = load_launch(CONFIG / "launch" / "reprocess.yaml")
+    assert [s.node for s in specs] == ["recorder", *calibrations(), "replay"]
+    recorder = next(s for s in specs if s.node == "recorder")
+    assert recorder.parameters[0]["output"] == "out/launch_reprocess"   # $(env HIPCAL_OUT ...)
 
 
 @pytest.mark.parametrize("args, says", [

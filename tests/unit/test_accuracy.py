@@ -3,7 +3,7 @@ import subprocess
 import sys
 
 from helpers.rosproc import SAMPLE
-from hipcal_ros.accuracy import CHECKS, evaluate
+from hipcal_ros.accuracy import checks, evaluate
 
 
 def test_accuracy_of_the_sample_solutions_against_the_truth(tmp_path):
@@ -12,7 +12,7 @@ def test_accuracy_of_the_sample_solutions_against_the_truth(tmp_path):
                              "--out", str(out), "--quiet"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     lines, figures = evaluate(out, SAMPLE.parent / "truth")
-    assert [name for name, _ in CHECKS][0] == "orbit events" and "orbit events:" in lines
+    assert "orbit events" in [name for name, _ in checks()] and "orbit events:" in lines
     orbit = figures["orbit events"]
     assert orbit["apogee_max_error_s"] < 0.1 and orbit["perigee_max_error_s"] < 0.1
     assert orbit["eclipse_entry_max_error_s"] < 1.0 and orbit["eclipse_exit_max_error_s"] < 1.0

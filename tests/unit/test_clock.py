@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from helpers.clock_data import latest, run_clock, upstream
-from hipcal_ros.accuracy_clock import clock_accuracy
 from hipcal_ros.blocks import ClockSolution
+from hipcal_ros.calibrations.clock.accuracy import clock_accuracy
 from hipcal_ros.clock_model import ClockModel, offset_s, rate, rate_sigma
 from hipcal_ros.estimators.clock import CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, knot_vector
 from hipcal_ros.mission.constants import OBT_TICK_HZ

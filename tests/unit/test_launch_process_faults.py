@@ -9,7 +9,8 @@ import time
 
 import pytest
 
-from hipcal_ros.launch import PARENT_VAR, Escalation, ProcessGroup
+from hipcal_ros.launch import Escalation, ProcessGroup
+from hipcal_ros.lifeline import PARENT_VAR
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux")
 
@@ -68,7 +69,7 @@ def finalise(signum, frame):
     done.write_text(f"finalised on {signum}")
     sys.exit(143)
 signal.signal(signal.SIGTERM, finalise)
-from hipcal_ros.launch import die_with_parent
+from hipcal_ros.lifeline import die_with_parent
 assert die_with_parent()
 print("ready", flush=True)
 time.sleep(60)
@@ -115,7 +116,7 @@ def test_a_child_ends_and_finalises_when_its_parent_is_killed(tmp_path):
 
 
 def test_a_child_whose_parent_already_died_ends_at_once():
-    code = ("from hipcal_ros.launch import die_with_parent\n"
+    code = ("from hipcal_ros.lifeline import die_with_parent\n"
             "die_with_parent(parent_pid=1)\n"  # not our parent: it is as if it had died
             "import time; time.sleep(30)\n")
     proc = subprocess.run([sys.executable, "-c", code], timeout=20)
@@ -124,7 +125,7 @@ def test_a_child_whose_parent_already_died_ends_at_once():
 
 def test_without_a_parent_pid_nothing_is_armed():
     env = {k: v for k, v in os.environ.items() if k != PARENT_VAR}
-    out = subprocess.run([sys.executable, "-c", "from hipcal_ros.launch import die_with_parent;"
+    out = subprocess.run([sys.executable, "-c", "from hipcal_ros.lifeline import die_with_parent;"
                           "print(die_with_parent())"], env=env, capture_output=True, text=True,
                          timeout=20)
     assert out.stdout.strip() == "False"

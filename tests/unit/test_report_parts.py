@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from hipcal_ros.blocks import OrbitEvent, TimeCorrectionBlock
-from hipcal_ros.report.clock import detrend, leaps_since_s
-from hipcal_ros.report.orbit import latest_events, local_solar_time_h
+from hipcal_ros.calibrations.clock.report import detrend, leaps_since_s
+from hipcal_ros.calibrations.orbit.report import latest_events, local_solar_time_h
+from hipcal_ros.calibrations.timetag.report import _runs, _steps, latest_formats
 from hipcal_ros.report.registry import figure
-from hipcal_ros.report.timetag import _runs, _steps, latest_formats
 
 
 def corrected(fc, delay_s, lockin, station, revision):

@@ -1,9 +1,11 @@
 # Reprocess a bag as fast as the pipeline takes it (what `hipcal reprocess` starts), by hand:
-#   hipcal launch hipcal_ros/config/launch/reprocess.yaml
-# The recorder starts first and announces itself; replay waits for it (expect_consumers) and
-# ends once every flow-controlled consumer has processed everything. Stop with Ctrl-C: the
-# recorder finalises its bag. Calibration nodes join this list as they land (each one's name
-# goes into expect_consumers).
+#   HIPCAL_BAG=bags/sample/raw HIPCAL_OUT=out/run1 hipcal launch hipcal_ros/config/launch/reprocess.yaml
+# (defaults: the sample bag into out/launch_reprocess, which must not hold a bag yet).
+# The recorder starts first; every producer waits for its consumers (expect_consumers),
+# the recorder exits once every flow topic has ended. Stop with Ctrl-C: the recorder
+# finalises its bag.
+# Written by `hipcal params --write` from the calibrations' registry (reprocess.plan);
+# do not edit: a test keeps it equal to what would be written.
 # ros2 launch YAML format (launch_ros): the same file runs under `ros2 launch`.
 launch:
   - node:
@@ -11,15 +13,37 @@ launch:
       exec: hipcal-recorder
       name: recorder
       param:
-        - {name: output, value: out/launch_reprocess}
-        - {name: regex, value: "^/hipcal/(?!flow/)"}
-        - {name: topics, value: [/diagnostics]}
+        - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
+        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: regex, value: '^/hipcal/(?!flow/)'}
+        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: expect_producers, value: [/replay, /clock, /orbit, /timetag]}
+        - {name: exit_when_inputs_end, value: true}
+        - {name: message_info, value: true}
+  - node:
+      pkg: hipcal_ros
+      exec: hipcal-clock
+      name: clock
+      param:
+        - {name: expect_consumers, value: [/recorder]}
+  - node:
+      pkg: hipcal_ros
+      exec: hipcal-orbit
+      name: orbit
+      param:
+        - {name: expect_consumers, value: [/clock, /recorder]}
+  - node:
+      pkg: hipcal_ros
+      exec: hipcal-timetag
+      name: timetag
+      param:
+        - {name: expect_consumers, value: [/clock, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-replay
       name: replay
       param:
-        - {name: bag, value: bags/sample/raw}
+        - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
         - {name: rate, value: afap}
-        - {name: expect_consumers, value: [/recorder]}
+        - {name: expect_consumers, value: [/clock, /orbit, /timetag]}
         - {name: exit_when_done, value: true}

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .accuracy import check
+from ...accuracy import check
+from ...blocks import FLAG_DELAY_UNCALIBRATED
+from ...topics import CLOCK_SOLUTION, CORRECTED_TIME
 
 BREAK_MARGIN_S = 120.0
-FLAG_UNCALIBRATED = 4
 
 
 def latest_solutions(solutions) -> dict:
@@ -67,12 +68,12 @@ def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]
     uncalibrated delay (if it has one), ``mean_rate`` the orbit's mean drift rate against the
     truth's mean over the same span (a break's shift itself is no drift). ``formats``:
     :func:`latest_formats`; those within ``BREAK_MARGIN_S`` of a true break are not taken."""
-    from .clock_model import offset_s
-    from .mission.constants import OBT_TICK_HZ
+    from ...clock_model import offset_s
+    from ...mission.constants import OBT_TICK_HZ
     clock = truth.clock
     f = formats
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
-    uncalibrated = (f["flags"] & FLAG_UNCALIBRATED) != 0
+    uncalibrated = (f["flags"] & FLAG_DELAY_UNCALIBRATED) != 0
     away = away_from_breaks(clock, obt_s)
     out: dict[int, dict[str, float]] = {}
     for sol in solutions.values():
@@ -104,8 +105,8 @@ def _padded(values, n: int) -> np.ndarray:
 
 def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
     """Figures of the clock solutions (blocks) against the truth (see the module docstring)."""
-    from .clock_model import ClockModel, offset_s
-    from .mission.constants import OBT_TICK_HZ
+    from ...clock_model import ClockModel, offset_s
+    from ...mission.constants import FORMAT_TICKS, OBT_TICK_HZ
     clock = truth.clock
     best = latest_solutions(solutions)
     model = ClockModel(best.values())
@@ -128,7 +129,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
             loc_err.append(abs(fb - b))
             gap = (format_obt_s.size > 0 and np.searchsorted(format_obt_s, fb)
                    == np.searchsorted(format_obt_s, b))
-            one = abs(fb - b) <= 2_457_600 / OBT_TICK_HZ
+            one = abs(fb - b) <= FORMAT_TICKS / OBT_TICK_HZ
             located += one or gap
             in_gap += gap and not one
             sized += abs(fs / s - 1) <= 0.1
@@ -158,7 +159,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
                 max(tt.format_counter.size - 1, 0))
     known = tt.format_counter.size > 0 and np.array_equal(tt.format_counter[k],
                                                           f["format_counter"])
-    calibrated = (f["flags"] & FLAG_UNCALIBRATED) == 0
+    calibrated = (f["flags"] & FLAG_DELAY_UNCALIBRATED) == 0
     if ok.any():
         fig["offset_rms_s"] = float(np.sqrt(np.mean(err[ok] ** 2)))
         fig["offset_within_3_sigma"] = float(np.mean(np.abs(err[ok]) <= 3 * sigma[ok]))
@@ -219,11 +220,11 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
 @check("clock")
 def clock(solutions, truth) -> tuple[list[str], dict[str, float]]:
     """The clock node's accuracy (module docstring)."""
-    from .convert import to_block
-    sols = [to_block(m) for m in solutions.get("/hipcal/clock/solution", [])]
+    from ...convert import to_block
+    sols = [to_block(m) for m in solutions.get(CLOCK_SOLUTION, [])]
     if not sols:
         return ["no clock solution in the solutions"], {}
-    corrected = [to_block(m) for m in solutions.get("/hipcal/time/corrected", [])]
+    corrected = [to_block(m) for m in solutions.get(CORRECTED_TIME, [])]
     fig = clock_accuracy(sols, corrected, truth)
     lines = [f"{int(fig['orbits'])} orbit(s); breaks {int(fig['breaks_true'])} true, "
              f"{int(fig['breaks_found'])} found, {int(fig['breaks_located'])} within one format "

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .registry import Skip, Table, figure, table
-from .style import day, day_axis, legend, min_span, new_axes, residual_axis, station_colour
+from ...report.registry import Skip, Table, figure, table
+from ...report.style import day, day_axis, legend, min_span, new_axes, residual_axis, station_colour
+from ...topics import CORRECTED_TIME, STATION_DELAYS
 
-CORRECTED = "/hipcal/time/corrected"
+CORRECTED = CORRECTED_TIME
 #: the hand-over figure's marker per reference station (its colour is the station's)
 REFERENCE_MARKERS = {"PER": "o", "ODW": "s", "GDS": "^", "KRU": "v"}
-DELAYS = "/hipcal/time/station_delays"
+DELAYS = STATION_DELAYS
 
 
 def latest_formats(blocks) -> dict[str, np.ndarray]:

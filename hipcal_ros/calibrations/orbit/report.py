@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blocks import OrbitEvent
-from .data import EPHEMERIS_TOPIC
-from .registry import Skip, Table, figure, table
-from .style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis
+from ...blocks import OrbitEvent
+from ...report.data import EPHEMERIS_TOPIC
+from ...report.registry import Skip, Table, figure, table
+from ...report.style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis
+from ...topics import ORBIT_EVENTS
 
-EVENTS = "/hipcal/orbit/events"
+EVENTS = ORBIT_EVENTS
 
 
 def latest_events(blocks) -> dict[tuple[int, str], OrbitEvent]:
@@ -111,8 +112,8 @@ def perigee_geometry(perigee_utc_s: np.ndarray, ephemeris) -> tuple[np.ndarray, 
                                                                        np.ndarray]:
     """(utc_s, geographic longitude deg, local solar time h) of the perigees that the
     ephemeris samples cover (cubic Hermite interpolation of the states)."""
-    from ..mission.geometry import celestial_to_terrestrial, sun_geocentric_m
-    from ..mission.light_time import hermite_state
+    from ...mission.geometry import celestial_to_terrestrial, sun_geocentric_m
+    from ...mission.light_time import hermite_state
     utc = np.concatenate([b.utc_s for b in ephemeris])
     order = np.unique(utc, return_index=True)[1]
     pos = np.concatenate([b.position_m for b in ephemeris])[order]

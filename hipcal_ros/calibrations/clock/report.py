@@ -5,15 +5,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blocks import ClockSolution
-from ..clock_model import ClockModel
-from ..mission.constants import OBT_TICK_HZ
-from ..mission.timescales import LEAP_SECOND_UTC_S, tai_minus_utc_s
-from .orbit import EVENTS, latest_events
-from .registry import Skip, Table, figure, table
-from .style import TRUTH, day, day_axis, legend, new_axes, plain_y, residual_axis, with_gaps
+from ...blocks import ClockSolution
+from ...clock_model import ClockModel
+from ...mission.constants import OBT_TICK_HZ
+from ...mission.timescales import LEAP_SECOND_UTC_S, tai_minus_utc_s
+from ...report.registry import Skip, Table, figure, table
+from ...report.style import (
+    TRUTH,
+    day,
+    day_axis,
+    legend,
+    new_axes,
+    plain_y,
+    residual_axis,
+    with_gaps,
+)
+from ...topics import CLOCK_SOLUTION
+from ..orbit.report import EVENTS, latest_events
 
-CLOCK = "/hipcal/clock/solution"
+CLOCK = CLOCK_SOLUTION
 #: spacing of the evaluation grid inside each solution, s
 GRID_S = 60.0
 #: a hole in the truth comparison longer than this (days) is not bridged by lines

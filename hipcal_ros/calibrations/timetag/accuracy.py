@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .accuracy import check
+from ...accuracy import check
+from ...blocks import FLAG_DELAY_UNCALIBRATED
+from ...topics import CORRECTED_TIME, STATION_DELAYS
 
 
 @check("time tagging")
@@ -12,10 +14,10 @@ def time_tagging(solutions, truth) -> tuple[list[str], dict[str, float]]:
     """The timetag node's accuracy: lock-in stretches found/false, relative delays at
     hand-overs against the truth (error/sigma), emission UTC rms on the formats with
     calibrated delays (latest revision of each format)."""
-    from .convert import to_block
+    from ...convert import to_block
     tt = truth.time_tagging
     latest: dict[int, tuple] = {}
-    for msg in solutions.get("/hipcal/time/corrected", []):
+    for msg in solutions.get(CORRECTED_TIME, []):
         block = to_block(msg)
         for i, f in enumerate(block.format_counter.tolist()):
             if f not in latest or latest[f][-1] <= block.revision:
@@ -33,7 +35,7 @@ def time_tagging(solutions, truth) -> tuple[list[str], dict[str, float]]:
                "lockins_false": float(len(found - expected))}
     lines = [f"{fc.size} formats; lock-in stretches {len(expected)} injected, "
              f"{len(found & expected)} found exactly, {len(found - expected)} false"]
-    cals = solutions.get("/hipcal/time/station_delays", [])
+    cals = solutions.get(STATION_DELAYS, [])
     if cals:
         z = np.array([(c.relative_delay_s - tt.relative_delay_s(c.station, c.reference_station,
                                                                 c.utc_s + 1.0)) / c.sigma_s
@@ -43,7 +45,7 @@ def time_tagging(solutions, truth) -> tuple[list[str], dict[str, float]]:
         figures["handover_sigma_median_s"] = float(np.median(sig))
         lines.append(f"{len(cals)} hand-over delay(s): sigma median {np.median(sig) * 1e6:.0f} us, "
                      f"{np.mean(np.abs(z) <= 3) * 100:.0f} % within 3 sigma of the truth")
-    calibrated = np.array([latest[f][2] & 4 == 0 for f in fc])
+    calibrated = np.array([latest[f][2] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
     if tt.format_counter.size == 0:   # a run that kept no truth series (the sample bag)
         return lines, figures
     k = np.clip(np.searchsorted(tt.format_counter, fc), 0, tt.format_counter.size - 1)

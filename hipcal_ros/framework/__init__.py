@@ -1,0 +1,1 @@
+"""The calibration framework: stages, windows, plugins and their registry (no rclpy in this package)."""
