@@ -236,6 +236,81 @@ class ClockSolution(Block):
 
 
 @dataclasses.dataclass(frozen=True)
+class GyroCalibration(Block):
+    """One gyro over one orbit (eq. 8.2): gyro rate = response . omega + drift (the gyro
+    node). Fixed-size arrays as numpy arrays: ``response`` (3), ``covariance`` (16,
+    row-major 4x4 of response0..2, drift)."""
+
+    QUALITY_CUT_SHORT: ClassVar[int] = 1
+    QUALITY_FEW_READINGS: ClassVar[int] = 2
+    QUALITY_EXCLUDED: ClassVar[int] = 4
+    QUALITY_NO_DATA: ClassVar[int] = 8
+
+    orbit: int
+    gyro_id: int
+    response: np.ndarray             # (3,), dimensionless
+    drift_rad_s: float
+    covariance: np.ndarray           # (16,), units 1 and rad/s
+    noise_rad_s: float
+    lag1_correlation: float
+    n_used: int
+    n_rejected: int
+    excluded_start_obt_s: np.ndarray
+    excluded_end_obt_s: np.ndarray
+    revision: int = 0
+    quality: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class ThrusterCalibration(Block):
+    """The six thrusters over a rolling window (Table 8.3; the thruster node). Index =
+    thruster 0 +x .. 5 -z; every array fixed-size (6, or 2 for the cross-couplings)."""
+
+    QUALITY_CUT_SHORT: ClassVar[int] = 1
+    QUALITY_FEW_FIRINGS: ClassVar[int] = 2
+    QUALITY_CUT_POINT: ClassVar[int] = 4
+    QUALITY_NO_DATA: ClassVar[int] = 8
+
+    first_orbit: int
+    last_orbit: int
+    n_firings: np.ndarray
+    gain_rad_s_per_unit: np.ndarray
+    sigma_gain_rad_s_per_unit: np.ndarray
+    zero_point_units: np.ndarray
+    sigma_zero_point_units: np.ndarray
+    residual_rad_s: np.ndarray
+    torque_nm: np.ndarray
+    cross_coupling_plus_z: np.ndarray
+    cross_coupling_minus_z: np.ndarray
+    revision: int = 0
+    quality: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class TorqueCalibration(Block):
+    """Inertia-tensor ratios and torques over one orbit (eqs. 8.3-8.8, Table 8.4; the torque
+    node): ``term``, ``value_rad_s2``, ``sigma_rad_s2`` parallel."""
+
+    QUALITY_CUT_SHORT: ClassVar[int] = 1
+    QUALITY_FEW_SAMPLES: ClassVar[int] = 2
+    QUALITY_MISSING_INPUT: ClassVar[int] = 4
+    QUALITY_NO_DATA: ClassVar[int] = 8
+
+    orbit: int
+    term: np.ndarray                 # str, e.g. x:sin1, z:mag
+    value_rad_s2: np.ndarray
+    sigma_rad_s2: np.ndarray
+    inertia_ratio: np.ndarray        # (6,), eq. 8.7's order
+    sigma_inertia_ratio: np.ndarray  # (6,)
+    magnetic_moment_am2: np.ndarray  # (3,), A m^2
+    eclipse_magnetic_moment_z_am2: float
+    rms_residual_rad_s2: float
+    n_used: int
+    revision: int = 0
+    quality: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
 class GyroDestorage(Block):
     """One de-storage of a gyro: spin-up, run, spin-down, on OBT (the gyro node)."""
 
@@ -313,5 +388,6 @@ BY_TYPE: dict[str, type[Block]] = {
     f"hipcal_msgs/msg/{cls.__name__}": cls
     for cls in (TimeTagBlock, EphemerisBlock, AttitudeBlock, GyroBlock, ThrusterBlock,
                 OperationsEvent, OrbitEvent, TimeCorrectionBlock,
-                StationDelayCalibration, ClockSolution, GyroDestorage, RateBlock, FiringBlock)
+                StationDelayCalibration, ClockSolution, GyroCalibration, ThrusterCalibration,
+                TorqueCalibration, GyroDestorage, RateBlock, FiringBlock)
 }
