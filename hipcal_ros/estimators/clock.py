@@ -62,7 +62,6 @@ ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
 OPS_EVENTS_TOPIC = "/hipparcos/ops/events"
 SOLUTION_TOPIC = "/hipcal/clock/solution"
 
-
 DEGREE = 3
 LEVEL_SIGMA_S = 1.0    # prior on each coefficient about the orbit's median offset, s
 

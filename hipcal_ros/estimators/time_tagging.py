@@ -51,7 +51,6 @@ CORRECTED_TOPIC = "/hipcal/time/corrected"
 DELAYS_TOPIC = "/hipcal/time/station_delays"
 
 
-
 # -- the station table -------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
