@@ -1,11 +1,13 @@
-"""For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node) and
-`hipcal reprocess --single-process` record the same solution messages: the same count per
-topic and every field equal (header stamps are data times), in the same order."""
+"""For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node),
+`hipcal reprocess --single-process` and `hipcal launch` of config/launch/reprocess.yaml (written
+from the registry; bag and output from the environment) record the same solution messages:
+the same count per topic and every field equal (header stamps are data times), in the same
+order."""
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, hipcal
+from helpers.rosproc import REPO, SAMPLE, hipcal
 
 
 def run(*args):
@@ -33,13 +35,19 @@ def solutions(out):
     return by_topic
 
 
-def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path):
+def test_solve_reprocess_single_process_and_the_launch_file_record_the_same_solutions(
+        tmp_path, monkeypatch):
     run("solve", SAMPLE, "--out", tmp_path / "solve")
     run("reprocess", SAMPLE, "--out", tmp_path / "processes")
     run("reprocess", SAMPLE, "--out", tmp_path / "composed", "--single-process")
+    monkeypatch.setenv("HIPCAL_BAG", str(SAMPLE))
+    monkeypatch.setenv("HIPCAL_OUT", str(tmp_path / "launched"))
+    log, code = hipcal("launch", REPO / "hipcal_ros" / "config" / "launch" / "reprocess.yaml",
+                       timeout=300)
+    assert code == 0, log
     reference = solutions(tmp_path / "solve")
     assert reference and all(reference.values())
-    for mode in ("processes", "composed"):
+    for mode in ("processes", "composed", "launched"):
         got = solutions(tmp_path / mode)
         assert sorted(got) == sorted(reference), mode
         for topic, messages in reference.items():
