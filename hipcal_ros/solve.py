@@ -21,11 +21,9 @@ import yaml
 from .bag import BagWriter, cdr
 from .convert import BlockError, message_class, to_block
 from .estimators.base import Stage, config_from
+from .nodes.registry import SERVICE_NODES  # plain data: no rclpy
 from .playback import BagSource, Selection
 from .topics import BY_NAME, SOLUTION_QOS
-
-#: nodes that run no stage (replay, recorder), skipped when named
-SERVICE_NODES = ("replay", "recorder", "monitor")
 
 
 def stage_class(node: str) -> type[Stage]:
