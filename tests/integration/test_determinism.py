@@ -1,8 +1,9 @@
-"""For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node) and
-`hipcal reprocess --single-process` record the same solution messages: the same count per
-topic and every field equal (header stamps are data times), in the same order; and so does
-`hipcal reprocess --rate R` (replay paced at a real-time factor instead of as fast as the
-nodes take it)."""
+"""For one input bag, `hipcal solve` (no DDS), `hipcal reprocess` (a process per node),
+`hipcal reprocess --single-process` and `hipcal launch` of config/launch/reprocess.yaml (written
+from the registry; bag and output from the environment) record the same solution messages:
+the same count per topic and every field equal (header stamps are data times), in the same
+order; and so does `hipcal reprocess --rate R` (replay paced at a real-time factor instead of
+as fast as the nodes take it)."""
 
 import re
 
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import SAMPLE, hipcal
+from helpers.rosproc import REPO, SAMPLE, hipcal
 
 
 def run(*args):
@@ -55,10 +56,16 @@ def assert_same(got, reference, mode):
         assert got[topic] == messages, (mode, topic)
 
 
-def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path, reference):
+def test_solve_reprocess_single_process_and_the_launch_file_record_the_same_solutions(
+        tmp_path, monkeypatch, reference):
     run("reprocess", SAMPLE, "--out", tmp_path / "processes")
     run("reprocess", SAMPLE, "--out", tmp_path / "composed", "--single-process")
-    for mode in ("processes", "composed"):
+    monkeypatch.setenv("HIPCAL_BAG", str(SAMPLE))
+    monkeypatch.setenv("HIPCAL_OUT", str(tmp_path / "launched"))
+    log, code = hipcal("launch", REPO / "hipcal_ros" / "config" / "launch" / "reprocess.yaml",
+                       timeout=300)
+    assert code == 0, log
+    for mode in ("processes", "composed", "launched"):
         assert_same(solutions(tmp_path / mode), reference, mode)
 
 
