@@ -150,6 +150,8 @@ class OrbitEvent(Block):
     eclipse_s: float = 0.0            # apogee: its time in eclipse (T_ecl)
     sun_distance_au: float = 0.0      # apogee: d at its middle
     exposure_factor: float = 0.0      # apogee: eq. 8.1
+    obt_sigma_s: float = 0.0          # formal error of obt_ticks, s
+    obt_quality: int = 0              # how obt_ticks was found (OBT_* bits of orbit_events)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,11 +17,14 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
-from ..blocks import EphemerisBlock, OrbitEvent, stamp_ns
+from ..blocks import EphemerisBlock, OrbitEvent, TimeCorrectionBlock, stamp_ns
+from ..mission.constants import OBT_TICK_HZ
 from ..mission.eclipse import shadow_margins_rad, sunlit_fraction
 from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
-from .base import Emitted, Limit, Stage, option
+from ..mission.timescales import tt_s_from_utc_s
+from .base import Emitted, Limit, Stage, option, robust_sigma
+from .time_tagging import CORRECTED_TOPIC, FLAG_DELAY_UNCALIBRATED, FLAG_REJECTED_OUTLIER
 
 #: Earth's equatorial radius (WGS-84), m: altitudes are given above it.
 EARTH_EQUATORIAL_RADIUS_M = 6_378_137.0
@@ -106,6 +109,293 @@ def eclipse_edges(t_s: np.ndarray, r_m: np.ndarray, v_m_s: np.ndarray
     return out
 
 
+# -- the OBT of an event, from the corrected times of the formats around it ---------------
+
+#: OrbitEvent.obt_quality bits (msg_defs/msg/OrbitEvent.msg).
+OBT_NO_TIME = 1        # no corrected time within reach of the event: obt_ticks is 0
+OBT_UNCALIBRATED = 2   # a format used had a station delay no hand-over had calibrated yet
+OBT_IN_GAP = 4         # the event fell in a gap of the tags: interpolated across it
+OBT_EXTRAPOLATED = 8   # from the tags on one side only (none on the other, a counter reset
+#                        between them, or the other side's delay not calibrated)
+
+#: Fewest formats a side needs for its line (fewer: that side counts as absent).
+MIN_SIDE_FORMATS = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class LocalLine:
+    """A least-squares line y = value + slope (t - at) through one side's formats."""
+
+    at_s: float          # where ``value`` holds (the side's format nearest the event), TT s
+    value_s: float
+    t_mean_s: float      # mean of the times fitted, TT s
+    sxx_s2: float        # sum of squared time deviations from it, s^2
+    sigma_s: float       # scatter of one format about the line, s
+    n: int
+    slope: float
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        """Value and formal error of the line at ``t_s`` (ordinary least squares)."""
+        d = t_s - self.t_mean_s
+        var = self.sigma_s**2 * (1.0 / self.n + d * d / self.sxx_s2)
+        return self.value_s + self.slope * (t_s - self.at_s), float(np.sqrt(var))
+
+
+def local_line(t_s: np.ndarray, y_s: np.ndarray, at_s: float, clip: float = 5.0
+               ) -> LocalLine | None:
+    """Least-squares line through (t, y), refitted once without the points beyond ``clip``
+    robust sigmas (a whole second the time tagging missed, a format it did not flag); its
+    scatter from the residuals with n - 2 degrees of freedom. None below
+    ``MIN_SIDE_FORMATS`` points.
+
+    Parameters
+    ----------
+    t_s, y_s : (n,) arrays
+        Times (TT s) and values (OBT - TT, s).
+    at_s : float
+        The time the line's value is referred to.
+    """
+    keep = np.ones(t_s.size, bool)
+    for _ in range(2):
+        if keep.sum() < MIN_SIDE_FORMATS:
+            return None
+        t, y = t_s[keep] - at_s, y_s[keep]
+        slope, value = np.polyfit(t, y, 1)
+        r = y_s - (value + slope * (t_s - at_s))
+        limit = clip * max(robust_sigma(r[keep]), 1e-9)
+        if np.all(np.abs(r[keep]) <= limit):
+            break
+        keep &= np.abs(r) <= limit
+    t = t_s[keep]
+    n = int(keep.sum())
+    if n < MIN_SIDE_FORMATS:
+        return None
+    resid = y_s[keep] - (value + slope * (t - at_s))
+    sxx = float(np.sum((t - t.mean()) ** 2))
+    if sxx <= 0.0:
+        return None
+    return LocalLine(at_s=float(at_s), value_s=float(value), t_mean_s=float(t.mean()),
+                     sxx_s2=sxx, sigma_s=float(np.sqrt(np.sum(resid**2) / (n - 2))), n=n,
+                     slope=float(slope))
+
+
+def offset_at(t_s: float, tt_s: np.ndarray, offset_s: np.ndarray, segment: np.ndarray,
+              delay_sigma_s: np.ndarray, window_s: float, max_gap_s: float,
+              curvature_per_s: float) -> tuple[float, float, int, np.ndarray]:
+    """OBT - TT at one instant from the offsets of the formats around it, with its formal
+    error and how it was found (``OBT_IN_GAP``, ``OBT_EXTRAPOLATED``, ``OBT_NO_TIME``).
+
+    The offset varies slowly (its rate is the clock's drift, ~1e-6, changing by up to 1e-6
+    within an hour), so a line over a few minutes of formats holds it to the tags' noise
+    over the square root of their number. The candidates, of which the one with the
+    smallest error is taken:
+
+    * formats on both sides with no gap wider than ``max_gap_s`` around ``t_s``: one line
+      through those within ``window_s`` of it, evaluated there;
+    * in a gap: a line through each side's ``window_s`` of formats nearest ``t_s``, each
+      evaluated at its side's nearest format, and a straight line between the two; the bend
+      of the offset across the gap adds ``curvature_per_s * d1 * d2 / 2`` (d1, d2: the
+      distances to the two sides) to the error (``OBT_IN_GAP``);
+    * one side's line extended to ``t_s``, ``curvature_per_s * d**2 / 2`` added
+      (``OBT_EXTRAPOLATED``): the only one where the other side has no formats or lies
+      beyond an OBT counter reset (``segment`` differs), and the better one where the other
+      side's station delay is uncertain (not calibrated yet) and this side's is not.
+
+    A line's station delay error (``delay_sigma_s`` of its formats, averaged: one error for a
+    station's stretch, not reduced by the number of formats) is added to each candidate.
+
+    Parameters
+    ----------
+    t_s : float
+        The instant, TT s.
+    tt_s, offset_s, segment, delay_sigma_s : (n,) arrays
+        Per format, sorted by time: emission TT (s), OBT - TT (s), the OBT count it belongs to
+        (an integer that changes at each counter reset), the error of its station delay (s).
+    window_s, max_gap_s, curvature_per_s : float
+        Span of each line, s; widest spacing of formats still taken as no gap, s; the stated
+        bend of OBT - TT, 1/s.
+
+    Returns
+    -------
+    (offset_s, sigma_s, bits, used)
+        ``used``: the mask of the formats the chosen lines went through. With no side of
+        ``MIN_SIDE_FORMATS`` formats: (0, inf, OBT_NO_TIME, none used).
+    """
+    i = int(np.searchsorted(tt_s, t_s, side="right"))   # tt_s[i - 1] <= t_s < tt_s[i]
+    n = tt_s.size
+    index = np.arange(n)
+    # (sigma, offset, bits, formats used)
+    candidates: list[tuple[float, float, int, np.ndarray]] = []
+    if 0 < i < n and segment[i - 1] == segment[i] and tt_s[i] - tt_s[i - 1] <= max_gap_s:
+        sel = (np.abs(tt_s - t_s) <= window_s) & (segment == segment[i])
+        line = local_line(tt_s[sel], offset_s[sel], t_s)
+        if line is not None:
+            value, sigma = line.at(t_s)
+            candidates.append((float(np.hypot(sigma, delay_sigma_s[sel].mean())), value, 0,
+                               sel))
+    # (distance to t_s, line, its delay error, formats): the side before, then the side after
+    sides: list[tuple[float, LocalLine, float, np.ndarray]] = []
+    for k, side in ((i - 1, index < i), (i, index >= i)):
+        if not 0 <= k < n:
+            continue
+        nearest = float(tt_s[k])
+        sel = side & (np.abs(tt_s - nearest) <= window_s) & (segment == segment[k])
+        line = local_line(tt_s[sel], offset_s[sel], nearest)
+        if line is not None:
+            sides.append((abs(t_s - nearest), line, float(delay_sigma_s[sel].mean()), sel))
+    for d, line, delay, sel in sides:
+        value, sigma = line.at(t_s)
+        bend = 0.5 * curvature_per_s * d * d
+        candidates.append((float(np.sqrt(sigma**2 + bend**2 + delay**2)), value,
+                           OBT_EXTRAPOLATED, sel))
+    if len(sides) == 2 and segment[i - 1] == segment[i] and not (candidates and
+                                                                 candidates[0][2] == 0):
+        (d1, before, delay1, sel1), (d2, after, delay2, sel2) = sides
+        y1, s1 = before.at(before.at_s)
+        y2, s2 = after.at(after.at_s)
+        w = d1 / (d1 + d2) if d1 + d2 > 0 else 0.5
+        bend = 0.5 * curvature_per_s * d1 * d2
+        sigma = float(np.sqrt(((1 - w) * s1)**2 + (w * s2)**2 + bend**2
+                              + ((1 - w) * delay1)**2 + (w * delay2)**2))
+        candidates.append((sigma, (1 - w) * y1 + w * y2, OBT_IN_GAP, sel1 | sel2))
+    if not candidates:
+        return 0.0, float("inf"), OBT_NO_TIME, np.zeros(n, bool)
+    sigma, value, bits, used = min(candidates, key=lambda c: c[0])
+    return value, sigma, bits, used
+
+
+@dataclasses.dataclass(frozen=True)
+class _Corrected:
+    """One corrected block as received: its place in the stream and the formats kept."""
+
+    seq: int
+    watermark_utc_s: float     # the stream's latest emission UTC once this block was in
+    first_utc_s: float
+    last_utc_s: float
+    format_counter: np.ndarray
+    utc_s: np.ndarray
+    tt_s: np.ndarray
+    obt_ticks: np.ndarray
+    uncalibrated: np.ndarray
+    delay_sigma_s: np.ndarray
+
+
+class EventTimer:
+    """The OBT of orbit events from the time tagging's corrected times (see
+    :func:`offset_at`), independent of how the two inputs interleave.
+
+    An event at UTC t is timed from the corrected stream as it stood at the first block
+    after which the stream had passed the formats it needs: ``window_s`` past the first
+    format at or after t (t + ``reach_s`` if there is none within reach). For each format
+    the latest revision received up to that block is used, so a later revision does not
+    move an event already timed, and an event found late (the ephemeris behind the
+    corrected stream) is timed exactly as one found early. Outlier formats (flag bit 1) are
+    left out; one with an uncalibrated delay (flag bit 2) counts with a delay error of
+    ``uncalibrated_delay_sigma_s`` (so a calibrated side is preferred where there is one)
+    and, if used, makes the event ``OBT_UNCALIBRATED``. Memory: the blocks within reach of an
+    event still to come.
+    """
+
+    def __init__(self, window_s: float, reach_s: float, max_gap_s: float,
+                 curvature_per_s: float, uncalibrated_delay_sigma_s: float):
+        self.window_s = float(window_s)
+        self.reach_s = float(reach_s)
+        self.max_gap_s = float(max_gap_s)
+        self.curvature_per_s = float(curvature_per_s)
+        self.uncalibrated_delay_sigma_s = float(uncalibrated_delay_sigma_s)
+        self.blocks: list[_Corrected] = []
+        self.watermark_utc_s = -np.inf
+        self.ended = False
+        self.pending: list[OrbitEvent] = []
+        self._seq = 0
+
+    def add(self, block: TimeCorrectionBlock) -> None:
+        """Take one corrected block (in the order the stream delivers them)."""
+        keep = ((block.flags & FLAG_REJECTED_OUTLIER) == 0) & np.isfinite(block.utc_emit_s) \
+            & np.isfinite(block.tt_s)
+        self._seq += 1
+        if not keep.any():
+            return
+        b = block.select(keep)
+        self.watermark_utc_s = max(self.watermark_utc_s, float(b.utc_emit_s.max()))
+        self.blocks.append(_Corrected(
+            seq=self._seq, watermark_utc_s=self.watermark_utc_s,
+            first_utc_s=float(b.utc_emit_s.min()), last_utc_s=float(b.utc_emit_s.max()),
+            format_counter=b.format_counter.astype(np.int64), utc_s=b.utc_emit_s,
+            tt_s=b.tt_s, obt_ticks=b.obt_ticks.astype(np.int64),
+            uncalibrated=(b.flags & FLAG_DELAY_UNCALIBRATED) != 0,
+            delay_sigma_s=b.delay_sigma_s))
+
+    def _timed_at(self, utc_s: float) -> int | None:
+        """The stream position (seq) at which an event at ``utc_s`` is timed, None while
+        the stream has not got there (and has not ended)."""
+        if self.watermark_utc_s < utc_s + self.window_s:   # not there yet, wherever it is
+            return self._seq if self.ended else None
+        first_after = np.inf
+        for b in self.blocks:
+            if b.last_utc_s >= utc_s:
+                after = b.utc_s[b.utc_s >= utc_s]
+                first_after = min(first_after, float(after.min()))
+            need = utc_s + self.reach_s
+            if first_after <= utc_s + self.reach_s:
+                need = first_after + self.window_s
+            if b.watermark_utc_s >= need:
+                return b.seq
+        return self._seq if self.ended else None
+
+    def time(self, event: OrbitEvent, seq: int) -> OrbitEvent:
+        """``event`` with its OBT from the stream up to position ``seq``."""
+        lo = event.utc_s - self.reach_s - self.window_s
+        hi = event.utc_s + self.reach_s + self.window_s
+        parts = [b for b in self.blocks if b.seq <= seq and b.last_utc_s >= lo
+                 and b.first_utc_s <= hi]
+        if not parts:
+            return dataclasses.replace(event, obt_ticks=0, obt_sigma_s=0.0,
+                                       obt_quality=OBT_NO_TIME)
+        cat = {name: np.concatenate([getattr(b, name) for b in parts])
+               for name in ("format_counter", "utc_s", "tt_s", "obt_ticks", "uncalibrated",
+                            "delay_sigma_s")}
+        order = np.concatenate([np.full(b.utc_s.size, b.seq) for b in parts])
+        # the latest revision of each format: last in (format, seq) order
+        k = np.lexsort((order, cat["format_counter"]))
+        fc = cat["format_counter"][k]
+        last = np.concatenate([fc[1:] != fc[:-1], [True]])
+        k = k[last]
+        sel = k[(cat["utc_s"][k] >= lo) & (cat["utc_s"][k] <= hi)]
+        sel = sel[np.argsort(cat["tt_s"][sel], kind="stable")]
+        tt, obt = cat["tt_s"][sel], cat["obt_ticks"][sel]
+        segment = np.concatenate([[0], np.cumsum(np.diff(obt) < 0)])   # OBT counter resets
+        t_event = float(tt_s_from_utc_s(event.utc_s))
+        uncalibrated = cat["uncalibrated"][sel]
+        delay_sigma = np.where(uncalibrated, self.uncalibrated_delay_sigma_s,
+                               cat["delay_sigma_s"][sel])
+        # OBT - TT: continuous across a leap second, which UTC - OBT is not
+        offset, sigma, bits, used = offset_at(t_event, tt, obt / OBT_TICK_HZ - tt, segment,
+                                              delay_sigma, self.window_s, self.max_gap_s,
+                                              self.curvature_per_s)
+        if bits & OBT_NO_TIME:
+            return dataclasses.replace(event, obt_ticks=0, obt_sigma_s=0.0, obt_quality=bits)
+        if uncalibrated[used].any():
+            bits |= OBT_UNCALIBRATED
+        ticks = int(round((t_event + offset) * OBT_TICK_HZ))
+        return dataclasses.replace(event, obt_ticks=max(ticks, 0), obt_sigma_s=sigma,
+                                   obt_quality=bits)
+
+    def ready(self, earliest_future_utc_s: float) -> list[OrbitEvent]:
+        """The held events that can be timed now, in time order, timed; then the blocks no
+        event to come (none before ``earliest_future_utc_s``) can need are dropped."""
+        out: list[OrbitEvent] = []
+        while self.pending:
+            seq = self._timed_at(self.pending[0].utc_s)
+            if seq is None:
+                break
+            out.append(self.time(self.pending.pop(0), seq))
+        lower = min([earliest_future_utc_s] + [e.utc_s for e in self.pending])
+        horizon = lower - self.reach_s - self.window_s
+        self.blocks = [b for b in self.blocks if b.last_utc_s >= horizon]
+        return out
+
+
 class OrbitAccumulator:
     """Streams ephemeris blocks into orbit events (apsides, eclipses, eq. 8.1 per orbit).
 
@@ -158,6 +448,14 @@ class OrbitAccumulator:
             else:
                 self._edge(what, leaving, te, radius - EARTH_EQUATORIAL_RADIUS_M)
         return self._release(), refused
+
+    def earliest_pending_utc_s(self) -> float:
+        """No event still to come from this accumulator is earlier than this, UTC s (-inf
+        before the first sample): those held for a later edge, and those in samples to come
+        (after the last one taken)."""
+        if self._last is None:
+            return -np.inf
+        return min([self._last[0]] + [e.utc_s for e in self._held])
 
     def flush(self) -> list[OrbitEvent]:
         """End of stream: every event held, with what is known of it."""
@@ -239,6 +537,22 @@ EVENTS_TOPIC = "/hipcal/orbit/events"
 class OrbitConfig:
     first_orbit: int = option(1, "Orbit number of the first apogee seen (events before it "
                               "get this number minus one)", min_value=1, max_value=2**32 - 1)
+    obt_window_s: float = option(300.0, "OBT of an event: span of the line through the "
+                                 "corrected times on each side of it, s", min_value=30.0,
+                                 max_value=7200.0)
+    obt_max_gap_s: float = option(60.0, "OBT of an event: the widest spacing of formats "
+                                  "around it still taken as no gap (a hand-over's), s",
+                                  min_value=11.0)
+    obt_reach_s: float = option(43200.0, "OBT of an event: how far from it formats are "
+                                "looked for (an event waits at most this long in data time "
+                                "for the corrected times after it), s", min_value=600.0)
+    obt_curvature_per_s: float = option(3e-10, "OBT of an event in a gap or beyond the "
+                                        "tags: the stated bend of OBT - TT (its rate changes "
+                                        "by up to ~1e-6 in an hour), 1/s", min_value=0.0)
+    uncalibrated_delay_sigma_s: float = option(0.03, "OBT of an event: the error assumed for "
+                                               "a station delay no hand-over has calibrated "
+                                               "yet (Goldstone's configurations differ by "
+                                               "tens of ms), s", min_value=0.0)
     diag_min_period_s: float = option(36000.0, "/diagnostics WARN when an orbit (apogee to "
                                       "apogee) is shorter than this, s", min_value=0.0)
     diag_max_period_s: float = option(40000.0, "/diagnostics WARN when an orbit (apogee to "
@@ -247,10 +561,11 @@ class OrbitConfig:
 
 
 class OrbitStage(Stage):
-    """Orbit events from the ephemeris (see the module docstring)."""
+    """Orbit events from the ephemeris (see the module docstring), each held until the
+    corrected times have passed it (:class:`EventTimer`) and published with its OBT."""
 
     name = "orbit"
-    inputs = (EPHEMERIS_TOPIC,)
+    inputs = (EPHEMERIS_TOPIC, CORRECTED_TOPIC)
     outputs = (EVENTS_TOPIC,)
     Config = OrbitConfig
     limits = (Limit("period_s", "orbital period", below="diag_min_period_s",
@@ -259,19 +574,27 @@ class OrbitStage(Stage):
     def __init__(self, config: OrbitConfig, report=None):
         super().__init__(config, report)
         self.events = OrbitAccumulator(first_orbit=config.first_orbit)
+        self.timer = EventTimer(config.obt_window_s, config.obt_reach_s, config.obt_max_gap_s,
+                                config.obt_curvature_per_s, config.uncalibrated_delay_sigma_s)
 
-    def on_block(self, topic: str, block: EphemerisBlock) -> list[Emitted]:
-        events, refused = self.events.add(block)
-        if refused:
-            self.reject("ephemeris_not_increasing", f"{refused} sample(s) not after the last "
-                        "one taken (out of order or repeated)", refused)
-        return [(EVENTS_TOPIC, e) for e in events]
+    def on_block(self, topic: str, block) -> list[Emitted]:
+        if topic == CORRECTED_TOPIC:
+            self.timer.add(block)
+        else:
+            events, refused = self.events.add(block)
+            if refused:
+                self.reject("ephemeris_not_increasing", f"{refused} sample(s) not after the "
+                            "last one taken (out of order or repeated)", refused)
+            self.timer.pending += events
+        return [(EVENTS_TOPIC, e) for e in self.timer.ready(self.events.earliest_pending_utc_s())]
 
     def on_end(self) -> list[Emitted]:
-        return [(EVENTS_TOPIC, e) for e in self.events.flush()]
+        self.timer.pending += self.events.flush()
+        self.timer.ended = True
+        return [(EVENTS_TOPIC, e) for e in self.timer.ready(np.inf)]
 
     def status(self) -> dict:
-        out: dict = {"orbit": self.events.orbit}
+        out: dict = {"orbit": self.events.orbit, "events_held": len(self.timer.pending)}
         if self.events.last_period_s is not None:
             out["period_s"] = self.events.last_period_s
         return out

@@ -39,14 +39,17 @@ def upstream(run, goldstone_from_launch=True):
     def route(topic, block):
         if topic == OPS_EVENTS_TOPIC:
             out.append((topic, block))
-        for stage in (orbit, timetag):
+        for stage in (timetag, orbit):   # the orbit stage times its events by the corrected
             if topic in stage.inputs:
                 for t, b in stage.on_block(topic, block):
                     out.append((t, b))
+                    route(t, b)
     for raw, msg in BagReader(run / "raw").decoded(list(RAW)):
         route(raw.topic, to_block(msg))
-    for stage in (orbit, timetag):
-        out += [(t, b) for t, b in stage.on_end()]
+    for stage in (timetag, orbit):       # upstream first, as `hipcal solve` flushes
+        for t, b in stage.on_end():
+            out.append((t, b))
+            route(t, b)
     return [(t, b) for t, b in out if t in (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC,
                                              OPS_EVENTS_TOPIC)]
 

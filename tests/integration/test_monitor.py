@@ -140,8 +140,10 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
             lambda m: monitor_diag.extend(s for s in m.status if s.name == "/hipcal_monitor"), 10)
         states = finished_replay(spinner)
         orbit = start_node("orbit")
+        # the orbit node times its events by the corrected times: the timetag node feeds it
+        timetag = start_node("timetag", "-p", "expect_consumers:=[/orbit]")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
-                            "expect_consumers:=[/orbit]", "-p", "start_paused:=true")
+                            "expect_consumers:=[/orbit,/timetag]", "-p", "start_paused:=true")
 
         # the orbit node and replay live only as long as the input: play once the monitor has
         # matched both publishers (a short-lived node discovered late is missed: on an idle
@@ -158,9 +160,10 @@ def test_live_view_started_before_a_run_follows_it_and_ends_cleanly_on_sigint(so
         assert wait_until(lambda: "finished" in states, 120), states
         log, code = finish(orbit, 60)
         assert code == 0, log
+        finish(timetag, 30)
         finish(replay, 30)
-        # the monitor is no flow consumer: replay counted only the orbit node
-        assert {kv.key: kv.value for kv in replay_diag[-1].values}["consumers"] == "1"
+        # the monitor is no flow consumer: replay counted only the orbit and timetag nodes
+        assert {kv.key: kv.value for kv in replay_diag[-1].values}["consumers"] == "2"
         expected = read_bag(solutions)["/hipcal/orbit/events"]
         # let one more redraw happen with everything in, then Ctrl-C
         assert wait_until(lambda: False, 1.5) is False
@@ -188,8 +191,9 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
         states = finished_replay(spinner)
         orbit = start_node("orbit", "-p", "diag_max_period_s:=30000.0",
                            "-p", "diagnostics_period_s:=0.1")
+        timetag = start_node("timetag", "-p", "expect_consumers:=[/orbit]")
         replay = start_node("replay", "-p", f"bag:={SAMPLE}", "-p",
-                            "expect_consumers:=[/orbit]", "-p", "start_paused:=true")
+                            "expect_consumers:=[/orbit,/timetag]", "-p", "start_paused:=true")
         # the orbit node lives only as long as its input: play once its /diagnostics reach us
         # (a status published before our subscription matched is lost, so is a short life)
         assert wait_until(lambda: bool(status), 60), outputs(orbit, replay)
@@ -202,13 +206,17 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
         values = {kv.key: kv.value for kv in warn.values}
         period_s = float(values["period_s"])
         assert period_s > 30000.0
-        # the data times of the status: the solution's event lies in the orbit being fed (it
-        # may be later than the last input block's stamp, the block's first sample)
-        assert abs(float(values["data.input_utc_s"]) - float(values["data.solution_utc_s"])) \
-            < period_s, values
+        # the data times of the status: the last event published lies behind the data being
+        # fed (it may be later than the last input block's stamp, the block's first sample):
+        # an event waits for the corrected times to pass it, and replay (as fast as the
+        # pipeline goes) runs the hourly ephemeris blocks up to its credit window ahead of the
+        # time tagging; within the staleness limit (diag_stale_data_s, one day)
+        lag = float(values["data.input_utc_s"]) - float(values["data.solution_utc_s"])
+        assert -period_s < lag < 86400.0, values
         assert wait_until(lambda: "finished" in states, 120)
         log, code = finish(orbit, 60)
         assert code == 0, log
+        finish(timetag, 30)
         finish(replay, 30)
     finally:
         spinner.close()

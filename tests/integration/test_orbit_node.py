@@ -5,7 +5,7 @@ import csv
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from hipcal_msgs.msg import EphemerisBlock
+from hipcal_msgs.msg import EphemerisBlock, OrbitEvent
 from rosbags.highlevel import AnyReader
 
 from helpers.rosbags_copy import write_rosbags_copy
@@ -13,6 +13,7 @@ from helpers.rosproc import SAMPLE, Spinner, finish, hipcal, start_node, wait_un
 from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.orbit_events import OrbitAccumulator
+from hipcal_ros.mission.constants import OBT_TICK_HZ
 from hipcal_ros.nodes import qos
 
 TRUTH = SAMPLE.parent / "truth"
@@ -20,7 +21,9 @@ TRUTH = SAMPLE.parent / "truth"
 
 def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_path):
     out = tmp_path / "solutions"
-    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--node", "orbit", "--quiet")
+    # the orbit node times its events by the time tagging's corrected times
+    log, code = hipcal("reprocess", SAMPLE, "--out", out, "--node", "timetag", "--node",
+                       "orbit", "--quiet")
     assert code == 0, log
     with AnyReader([out]) as reader:
         events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
@@ -44,6 +47,15 @@ def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_pa
         assert np.min(np.abs(true_apogees - e.utc_s)) < 0.1
     for e in perigees:
         assert np.min(np.abs(true_perigees - e.utc_s)) < 0.1
+    # OBT: within 3 sigma of the truth's (whose table gives UTC to the ms: 0.5 ms more)
+    with open(TRUTH / "orbit_events.csv") as f:
+        true_events = list(csv.DictReader(f))
+    for e in events:
+        row = min((r for r in true_events if r["kind"] == e.kind),
+                  key=lambda r: abs(float(r["utc_s"]) - e.utc_s))
+        true_ticks = int(row["obt_ticks"]) + (e.utc_s - float(row["utc_s"])) * OBT_TICK_HZ
+        assert e.obt_quality & OrbitEvent.OBT_NO_TIME == 0
+        assert abs(e.obt_ticks - true_ticks) / OBT_TICK_HZ <= 3 * e.obt_sigma_s + 5e-4, e
     heights = {round(float(t["perigee_utc_s"])): float(t["perigee_height_m"]) for t in truth}
     for e in perigees:
         nearest = min(heights, key=lambda t: abs(t - e.utc_s))

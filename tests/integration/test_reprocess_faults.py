@@ -97,21 +97,23 @@ def test_single_process_passes_parameters_with_any_character(tmp_path):
     params.write_text('/**:\n  ros__parameters:\n    note: "a|b\\"c\'d"\n')
     out = tmp_path / "out"
     log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet", "--single-process",
-                       "--node", "orbit", "--params", params)
+                       "--node", "timetag", "--node", "orbit", "--params", params)
     assert code == 0, log
     assert "/hipcal/orbit/events" in recorded(out)
 
 
 def test_replaying_a_solutions_bag_does_not_replay_its_diagnostics(tmp_path):
     first = tmp_path / "first"
-    log, code = hipcal("reprocess", SAMPLE, "--out", first, "--quiet", "--node", "orbit")
+    log, code = hipcal("reprocess", SAMPLE, "--out", first, "--quiet", "--node", "timetag",
+                       "--node", "orbit")
     assert code == 0, log
     old = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(first)["/diagnostics"]}
     assert old
     # the solutions bag as input: its orbit events replay, its diagnostics do not
     second = tmp_path / "second"
-    log, code = hipcal("reprocess", first, "--out", second, "--quiet", "--node", "orbit")
+    log, code = hipcal("reprocess", first, "--out", second, "--quiet", "--node", "timetag",
+                       "--node", "orbit")
     assert code == 0, log
     new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(second).get("/diagnostics", [])}

@@ -124,3 +124,38 @@ def test_sample_bag_events_match_the_simulators_truth():
         assert a.eclipse_s == pytest.approx(float(truth["eclipse_s"]), abs=20.0)   # 10 s grid
         assert a.sun_distance_au == pytest.approx(float(truth["sun_distance_au"]), abs=1e-5)
         assert a.exposure_factor == pytest.approx(float(truth["exposure_factor"]), rel=1e-3)
+
+
+def test_sample_bag_events_carry_their_obt_from_the_corrected_times():
+    """The orbit stage behind the time tagging, as `hipcal solve` chains them: every event's
+    OBT within 3 sigma of the truth's; the truth's table gives UTC to the ms only, so its OBT
+    at the event's own UTC is good to 0.5 ms."""
+    from hipcal_ros.estimators.base import config_from
+    from hipcal_ros.estimators.orbit_events import OBT_NO_TIME, OrbitStage
+    from hipcal_ros.estimators.time_tagging import TimeTagConfig, TimeTagStage
+    from hipcal_ros.mission.constants import OBT_TICK_HZ
+    timetag = TimeTagStage(config_from(TimeTagConfig, {}))
+    orbit = OrbitStage(config_from(OrbitStage.Config, {}))
+    events = []
+
+    def route(topic, block):
+        for stage in (timetag, orbit):
+            if topic in stage.inputs:
+                for t, b in stage.on_block(topic, block):
+                    events.append(b) if t == "/hipcal/orbit/events" else route(t, b)
+    for raw, msg in BagReader(SAMPLE).decoded(["/hipparcos/tm/time_tags",
+                                               "/hipparcos/orbit/ephemeris"]):
+        route(raw.topic, to_block(msg))
+    for stage in (timetag, orbit):
+        for t, b in stage.on_end():
+            events.append(b) if t == "/hipcal/orbit/events" else route(t, b)
+    with open(TRUTH / "orbit_events.csv") as f:
+        truth = list(csv.DictReader(f))
+    assert len(events) >= 6 and not any(e.obt_quality & OBT_NO_TIME for e in events)
+    for e in events:
+        row = min((r for r in truth if r["kind"] == e.kind),
+                  key=lambda r: abs(float(r["utc_s"]) - e.utc_s))
+        true_ticks = int(row["obt_ticks"]) + (e.utc_s - float(row["utc_s"])) * OBT_TICK_HZ
+        error_s = (e.obt_ticks - true_ticks) / OBT_TICK_HZ
+        assert abs(error_s) <= 3 * e.obt_sigma_s + 5e-4, (e, error_s)
+    assert [e.utc_s for e in events] == sorted(e.utc_s for e in events)

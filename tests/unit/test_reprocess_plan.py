@@ -26,8 +26,9 @@ def test_every_producer_waits_for_exactly_the_consumers_of_its_outputs(tmp_path)
 
 
 def test_record_raw_makes_the_recorder_a_consumer_of_replay(tmp_path):
-    recorder, _, replay = plan("bag", tmp_path / "out", record_raw=True, nodes=["orbit"])
-    assert params_of(replay)["expect_consumers"] == ["/orbit", "/recorder"]
+    recorder, _, replay = plan("bag", tmp_path / "out", record_raw=True,
+                               nodes=["timetag", "orbit"])
+    assert params_of(replay)["expect_consumers"] == ["/timetag", "/orbit", "/recorder"]
     assert "/hipparcos/tm/time_tags" in params_of(recorder)["flow_topics"]
 
 
