@@ -10,6 +10,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from hipcal_ros.nodes.calibration import CalibrationNode
 
 TAGS = "/hipparcos/tm/time_tags"
+#: What B logs once it has passed MID_RUN_BLOCKS blocks on (of the sample bag's 232): the
+#: chain is past its start-up and well before its end, the event the fault tests wait for.
+MID_RUN_BLOCKS = 20
+MID_RUN = f"{MID_RUN_BLOCKS} blocks passed on"
 
 
 class ChainA(CalibrationNode):
@@ -47,6 +51,8 @@ class ChainB(CalibrationNode):
     def on_block(self, block):
         time.sleep(self.delay_s)
         self.emit(self.out, block)
+        if self.counters["published/test/b"] == MID_RUN_BLOCKS:
+            self.get_logger().info(MID_RUN)
 
 
 class ChainLinger(ChainA):

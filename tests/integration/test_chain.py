@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from helpers.chain import MID_RUN
 from helpers.rosproc import SAMPLE, children, cmdline, finish, popen, recorded, wait_until
 from hipcal_ros.bag import BagReader
 
@@ -68,7 +69,9 @@ def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
     a_done = f"[cal0_chaina]: every input has ended: /hipparcos/tm/time_tags ({N_TAGS})"
     assert wait_until(lambda: any(a_done in line for line in lines), 120), "".join(lines)
     proc.send_signal(signal.SIGINT)
-    time.sleep(0.5)
+    # the second signal once reprocess has acted on the first (it then stops all at once)
+    assert wait_until(lambda: any("SIGINT: stopping replay" in line for line in lines), 30), \
+        "".join(lines)
     proc.send_signal(signal.SIGINT)
     proc.wait(60)
     reader.join(10)
@@ -81,14 +84,20 @@ def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
 
 def test_killing_a_node_mid_run_is_reported_and_ends_the_run(tmp_path):
     out, proc = reprocess(tmp_path, delay_s=0.05)  # B takes ~12 s for the bag
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     assert wait_until(lambda: any("ChainB" in cmdline(c) for c in children(proc.pid)), 60)
     assert wait_until(lambda: out.exists(), 60)
     kids = children(proc.pid)
     b_pid = next(c for c in kids if "ChainB" in cmdline(c))
-    time.sleep(2.0)  # let data flow
+    # mid-run: once data has gone through B (20 blocks), not after a guessed while
+    assert wait_until(lambda: any(MID_RUN in line for line in lines), 60), "".join(lines)
     os.kill(b_pid, signal.SIGKILL)
     killed = time.monotonic()
-    log, code = finish(proc, 60)
+    proc.wait(60)
+    reader.join(10)
+    log, code = "".join(lines), proc.returncode
     took = time.monotonic() - killed
     assert code == 1, log
     assert "node cal1_chainb died with status -9 (SIGKILL)" in log

@@ -3,10 +3,10 @@ import pathlib
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from hipcal_msgs.msg import TimeTagBlock
 from hipcal_msgs.srv import GetRate, IsPaused, PlayNext, Seek, SetRate
 from rosbags.highlevel import AnyReader
@@ -103,20 +103,31 @@ def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
         assert spinner.call(IsPaused, "/replay/is_paused").paused
         assert wait_until(lambda: status and status[-1].state == "paused", 30)
         got = lambda: list(counter.stamps())  # noqa: E731
-        time.sleep(0.5)
+
+        def next_status(**fields):
+            """The first status published from now on with these fields (replay's own count
+            of what it published: what may still be on its way is not guessed from a
+            timer)."""
+            k = len(status)
+            assert wait_until(lambda: any(all(getattr(s, f) == v for f, v in fields.items())
+                                          for s in status[k:]), 10), status[-1:]
+            return next(s for s in status[k:]
+                        if all(getattr(s, f) == v for f, v in fields.items()))
+
+        next_status(state="paused", messages_published=0)
         assert got() == []
         assert spinner.call(PlayNext, "/replay/play_next").success
         assert wait_until(lambda: len(got()) == 1, 5) and got()[0] == BASE_S
-        time.sleep(0.3)
+        next_status(state="paused", messages_published=1)
         assert len(got()) == 1  # still paused
         assert spinner.call(Trigger, "/replay/resume").success
         assert not spinner.call(IsPaused, "/replay/is_paused").paused
         assert wait_until(lambda: len(got()) >= 4, 5)
         assert spinner.call(Trigger, "/replay/toggle_paused").success
         assert spinner.call(IsPaused, "/replay/is_paused").paused
-        time.sleep(0.3)
-        n = len(got())
-        time.sleep(0.5)
+        n = next_status(state="paused").messages_published
+        assert wait_until(lambda: len(got()) == n, 10), (len(got()), n)
+        next_status(state="paused", messages_published=n)   # a later status: still n
         assert len(got()) == n  # nothing while paused
         assert spinner.call(SetRate, "/replay/set_rate", SetRate.Request(rate=50.0)).success
         assert spinner.call(GetRate, "/replay/get_rate").rate == 50.0
@@ -128,11 +139,14 @@ def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
         assert wait_until(lambda: got()[-1] >= target, 10)
         after = got()[n:]
         assert after[0] == target and np.all(np.diff(after) == 1.0)
-        # 50x: 50 messages a wall second
-        k, t0 = len(got()), time.monotonic()
-        time.sleep(1.0)
-        rate = (len(got()) - k) / (time.monotonic() - t0)
-        assert 35 < rate < 65
+        # 50x: 50 data seconds (messages) a wall second, the slope of the blocks' data times
+        # against their arrival times past the seek (no wall-clock window to race)
+        assert wait_until(lambda: got()[-1] >= target + 150, 30)
+        late = [(wall, stamp) for (wall, _), stamp in zip(counter.got, counter.stamps())
+                if stamp >= target + 10]
+        wall, data = np.array(late).T
+        rate = np.polyfit(wall - wall[0], data - data[0], 1)[0]
+        assert 35 < rate < 65, rate
         assert spinner.call(Trigger, "/replay/stop").success
     finally:
         log, code = finish(replay, 30)
@@ -147,6 +161,14 @@ def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
     status = []
     sub = spinner.node.create_subscription(ReplayStatus, "/replay/status", status.append,
                                            qos.REPLAY_STATUS)
+    seen: list[int] = []   # the consumer's count of blocks seen, per status it publishes
+
+    def on_diagnostics(msg):
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == "/passthrough" and "count.seen" in values:
+                seen.append(int(values["count.seen"]))
+    diag = spinner.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
     recorder = start_node("recorder", "-p", f"output:={out}", "-p", "topics:=[/hipcal/test/passthrough]")
     slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.002")
     args = ["-p", f"bag:={bag}", "-p", "expect_consumers:=[/passthrough]"]
@@ -155,7 +177,9 @@ def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
     replay = start_node("replay", *args)
     if window:
         assert wait_until(lambda: status and status[-1].messages_published == n, 60)
-        time.sleep(4.0)  # let the consumer work off what it kept (its queue holds 1000)
+        # the consumer has worked off what it kept (its queue holds 1000) once two of its own
+        # statuses in a row count the same blocks seen (1 s apart, while a block takes 2 ms)
+        assert wait_until(lambda: len(seen) >= 2 and seen[-1] == seen[-2] > 0, 60), seen[-3:]
         slow.send_signal(signal.SIGTERM)  # final credit: replay stops waiting for it
     log, code = finish(replay, 120)
     assert code == 0, log
@@ -165,6 +189,7 @@ def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
     recorder.send_signal(signal.SIGTERM)
     finish(recorder)
     spinner.node.destroy_subscription(sub)
+    spinner.node.destroy_subscription(diag)
     with AnyReader([out]) as reader:
         counts = [reader.deserialize(raw, c.msgtype).n_samples for c, _, raw in reader.messages()]
     assert len(counts) == 1

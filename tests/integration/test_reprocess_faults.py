@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 
+from helpers.chain import MID_RUN
 from helpers.rosproc import SAMPLE, children, cmdline, hipcal, popen, recorded, wait_until
 from hipcal_ros.bag import BagReader
 
@@ -30,12 +31,11 @@ def chain_run(tmp_path, delay_s, *extra, window=16):
 
 def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_path):
     out, proc, lines = chain_run(tmp_path, delay_s=0.03)   # ~7 s of work for B
-    # playing has begun (replay's gate waits for its consumers, as long as they take): then
-    # 1.5 s is mid-run, as B needs ~7 s; a sleep from start-up had once signalled before any
+    # mid-run: once B has passed 20 blocks on (B needs ~7 s for all 232; credits keep
+    # replay within a few windows of it); a sleep from start-up had once signalled before any
     # message went out
-    assert wait_until(lambda: any("[replay]: playing:" in line for line in lines), 60)
+    assert wait_until(lambda: any(MID_RUN in line for line in lines), 60), "".join(lines)
     assert wait_until(lambda: out.exists(), 30)
-    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     signalled = time.monotonic()
     proc.wait(60)
@@ -58,7 +58,8 @@ def test_a_killed_recorder_ends_the_run_within_seconds_and_points_to_recovery(tm
     assert wait_until(lambda: any("replay: 6 topic(s)" in line for line in lines), 60)
     kids = children(proc.pid)
     recorder = next(c for c in kids if " recorder " in cmdline(c) + " ")
-    time.sleep(1.0)
+    # mid-run: data has gone through the chain to the recorder's inputs
+    assert wait_until(lambda: any(MID_RUN in line for line in lines), 60), "".join(lines)
     os.kill(recorder, signal.SIGKILL)
     killed = time.monotonic()
     proc.wait(60)
@@ -104,16 +105,16 @@ def test_single_process_passes_parameters_with_any_character(tmp_path):
 
 def test_replaying_a_solutions_bag_does_not_replay_its_diagnostics(tmp_path):
     first = tmp_path / "first"
-    log, code = hipcal("reprocess", SAMPLE, "--out", first, "--quiet", "--node", "timetag",
-                       "--node", "orbit")
+    log, code = hipcal("reprocess", SAMPLE, "--out", first, "--quiet", "--node", "timetag")
     assert code == 0, log
     old = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(first)["/diagnostics"]}
     assert old
-    # the solutions bag as input: its orbit events replay, its diagnostics do not
+    # the solutions bag as input: its corrected times replay, its diagnostics do not (the
+    # timetag node: its inputs are raw only, so no node of the run ends on the bag's copy of
+    # a topic another node of the run publishes too)
     second = tmp_path / "second"
-    log, code = hipcal("reprocess", first, "--out", second, "--quiet", "--node", "timetag",
-                       "--node", "orbit")
+    log, code = hipcal("reprocess", first, "--out", second, "--quiet", "--node", "timetag")
     assert code == 0, log
     new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(second).get("/diagnostics", [])}
