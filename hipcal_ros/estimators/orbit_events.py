@@ -60,7 +60,7 @@ def apsis_passages(t_s: np.ndarray, r_m: np.ndarray, v_m_s: np.ndarray
         spline = CubicHermiteSpline(t_s[i:i + 2], r_m[i:i + 2], v_m_s[i:i + 2])
         d_spline = spline.derivative()
 
-        def rdot(t: float) -> float:
+        def rdot(t: float, spline=spline, d_spline=d_spline) -> float:
             return float(np.dot(spline(t), d_spline(t)))
 
         t_root = brentq(rdot, t_s[i], t_s[i + 1], xtol=1e-6)

@@ -77,7 +77,7 @@ def finish(proc, timeout=60):
             out, _ = proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:
             out = "(output unreadable: a process outside the session holds its pipe)"
-        raise AssertionError(f"process did not end in {timeout} s:\n{out}")
+        raise AssertionError(f"process did not end in {timeout} s:\n{out}") from None
     return out, proc.returncode
 
 

@@ -27,7 +27,7 @@ def topic_of(type_name):
 def write_every_type(path, copies=3, **writer_args):
     written = {}
     with BagWriter(path, **writer_args) as writer:
-        for i, type_name in enumerate(MSG_TYPES):
+        for type_name in MSG_TYPES:
             qos = SOLUTION_QOS if "Block" not in type_name else RAW_QOS
             writer.add_topic(topic_of(type_name), type_name, [qos])
         for k in range(copies):

@@ -32,7 +32,7 @@ def hipcal(*args, env=None):
         os.killpg(proc.pid, 9)
         stdout, stderr = proc.communicate()
         raise AssertionError(f"hipcal {' '.join(map(str, args))} did not end in 120 s:\n"
-                             f"{stderr[-4000:]}")
+                             f"{stderr[-4000:]}") from None
     return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
 

@@ -273,7 +273,7 @@ def test_invalid_messages_are_counted_not_dropped_silently(bags, tmp_path):
     with BagWriter(bad) as writer:
         for topic, info in reader.topics.items():
             writer.add_topic(topic, info.type, info.qos)
-        for raw, msg in reader.decoded():
+        for raw, _ in reader.decoded():
             writer.write(raw.topic, raw.data, raw.log_time_ns)
         broken = next(m for r, m in reader.decoded(["/hipcal/time/corrected"]))
         broken.flags = broken.flags[:-1]

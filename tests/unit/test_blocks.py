@@ -1,5 +1,7 @@
 """Typed blocks: every block type round-trips through its message, field for field, and bad
 messages are refused with a BlockError naming the field (no DDS)."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -50,6 +52,6 @@ def test_a_block_with_unequal_arrays_or_nan_is_refused_naming_the_field():
 
 def test_blocks_are_frozen():
     block = to_block(sample("hipcal_msgs/msg/GyroBlock"))
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         block.gyro_id = 2
     assert np.allclose(block.rate_rad_s, block.counts * block.quantum_rad / block.integration_s)

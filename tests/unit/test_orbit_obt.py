@@ -256,11 +256,11 @@ def test_an_event_waits_for_the_formats_after_it_and_old_blocks_are_dropped():
     t = timer(reach_s=1200.0)
     when = float(blocks[10].utc_emit_s[-1])
     t.pending.append(event(when))
-    for k, b in enumerate(blocks):
-        t.add(b)
+    k, got = -1, []
+    while not got:
+        k += 1
+        t.add(blocks[k])
         got = t.ready(when)
-        if got:
-            break
     # timed once the stream is a window past the first format after it: ~300 s, one block
     assert float(blocks[k].utc_emit_s.max()) >= when + WINDOW_S
     assert float(blocks[k - 1].utc_emit_s.max()) < when + WINDOW_S

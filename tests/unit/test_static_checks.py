@@ -1,6 +1,7 @@
-"""Static checks as tests (as ros2/demos runs test_mypy.py): ruff (pyflakes, import order)
-on the whole package and its tests, mypy on the ROS-free core, both configured in
-pyproject.toml."""
+"""Static checks as tests (as ros2/demos runs test_mypy.py): ruff (pyflakes, import order,
+bugbear, complexity) on the whole package and its tests, mypy on the whole package with the
+bodies of untyped functions checked, both configured in pyproject.toml (with the modules and
+rules still left out, each with its reason). `make lint` runs the same."""
 import pathlib
 import subprocess
 import sys
@@ -15,6 +16,6 @@ def test_ruff_finds_nothing():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_mypy_finds_nothing_in_the_ros_free_core():
+def test_mypy_finds_nothing_in_the_package():
     result = subprocess.run([str(BIN / "mypy")], cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
