@@ -7,6 +7,21 @@ orbit:
     # Orbit number of the first apogee seen (events before it get this number minus one)
     # [int; 1..4294967295]
     first_orbit: 1
+    # OBT of an event: span of the line through the corrected times on each side of it, s
+    # [float; 30..7200]
+    obt_window_s: 300.0
+    # OBT of an event: the widest spacing of formats around it still taken as no gap (a
+    # hand-over's), s [float; 11..]
+    obt_max_gap_s: 60.0
+    # OBT of an event: how far from it formats are looked for (an event waits at most this long in
+    # data time for the corrected times after it), s [float; 600..]
+    obt_reach_s: 43200.0
+    # OBT of an event in a gap or beyond the tags: the stated bend of OBT - TT (its rate changes by
+    # up to ~1e-6 in an hour), 1/s [float; 0..]
+    obt_curvature_per_s: 3.0e-10
+    # OBT of an event: the error assumed for a station delay no hand-over has calibrated yet
+    # (Goldstone's configurations differ by tens of ms), s [float; 0..]
+    uncalibrated_delay_sigma_s: 0.03
     # /diagnostics WARN when an orbit (apogee to apogee) is shorter than this, s [float; 0..]
     diag_min_period_s: 36000.0
     # /diagnostics WARN when an orbit (apogee to apogee) is longer than this, s (a missed apogee

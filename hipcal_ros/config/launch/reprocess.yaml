@@ -37,13 +37,14 @@ launch:
       exec: hipcal-timetag
       name: timetag
       param:
-        - {name: expect_consumers, value: [/clock, /recorder]}
+        - {name: expect_consumers, value: [/clock, /orbit, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-replay
       name: replay
       param:
         - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
-        - {name: rate, value: afap}
         - {name: expect_consumers, value: [/clock, /orbit, /timetag]}
         - {name: exit_when_done, value: true}
+        - {name: loop, value: false}
+        - {name: rate, value: afap}
