@@ -25,7 +25,8 @@ def _final_summary(command: str, warnings: list[str], damage: str | None) -> Non
 
 def _cmd_bag_info(args) -> int:
     """Topics, types, counts and QoS; every chunk is read once so that damage is found.
-    Exit 0, 1 when damaged chunks were skipped, 2 when the path is not a bag."""
+    Exit 0, 1 when data was lost (damaged chunks skipped, a truncated file), 2 when the
+    path is not a bag."""
     from .bag import BagReader, BagReadError
     try:
         reader = BagReader(args.path, on_warning=_print_warning)
@@ -50,22 +51,25 @@ def _cmd_bag_info(args) -> int:
         print(f"  {info.name:<{width}}  {info.type:<40} {info.message_count:>8}  {qos_text}")
     sys.stdout.flush()
     _final_summary("bag info", reader.warnings, reader.damage_summary())
-    return 1 if skipped else 0
+    # a truncated file has lost its last chunk as surely as a CRC failure loses one
+    return 1 if skipped or reader.torn_files else 0
 
 
 def _cmd_bag_recover(args) -> int:
-    """Exit 0 when every complete chunk was copied, 1 when damaged chunks were skipped."""
+    """Exit 0 when the input was whole, 1 when data was lost (damaged chunks skipped, a
+    truncated file's last chunk), 2 when nothing could be recovered; every readable message
+    is copied either way."""
     from .bag import BagReadError, recover
     try:
         out, count, warnings, reader = recover(args.path, args.out, on_warning=_print_warning,
                                                with_reader=True)
-    except (BagReadError, FileExistsError) as exc:
+    except (BagReadError, OSError) as exc:   # OSError: --out unusable, or a write failed
         print(f"hipcal bag recover: {exc}", file=sys.stderr)
         return 2
     print(f"recovered {count} message(s) into {out}")
     sys.stdout.flush()
     _final_summary("bag recover", warnings, reader.damage_summary())
-    return 1 if reader.skipped_chunks else 0
+    return 1 if reader.damaged else 0
 
 
 def _check_days(command: str, days: float) -> bool:

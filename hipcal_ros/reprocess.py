@@ -23,6 +23,7 @@ import time
 from typing import Callable
 
 from . import rosenv, stacks
+from .checks import check_run
 from .launch import NodeSpec, ProcessGroup
 from .nodes.registry import NODES
 from .playback.player import DAMAGED_INPUT_EXIT
@@ -91,35 +92,6 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],
         "exit_when_done": True}])
     return recorder, calib, replay
-
-
-def check_input(bag) -> str | None:
-    """Why ``bag`` cannot be reprocessed (None: it can), before anything is started."""
-    from .bag import BagReader, BagReadError
-    path = pathlib.Path(bag)
-    if not path.exists():
-        return f"{bag}: no such bag directory or .mcap file"
-    try:
-        reader = BagReader(path)
-    except BagReadError as exc:
-        return str(exc)
-    except OSError as exc:
-        return f"{bag}: {exc}"
-    if not reader.message_count:
-        return f"{bag}: the bag holds no messages"
-    return None
-
-
-def check_run(bag, out, params=None) -> str | None:
-    """Why a run of ``bag`` into ``out`` with ``params`` cannot start (None: it can); checked
-    before anything is created or started, by reprocess and solve alike."""
-    out = pathlib.Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        return f"{out} exists and is not empty; choose another --out"
-    problem = check_input(bag)
-    if problem is None and params and not pathlib.Path(params).is_file():
-        problem = f"params file {params}: no such file"
-    return problem
 
 
 class Progress:

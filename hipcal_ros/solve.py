@@ -18,7 +18,8 @@ from typing import Any, Callable
 
 import yaml
 
-from .bag import BagWriter, cdr
+from .bag import BagWriteError, BagWriter, cdr
+from .checks import check_run
 from .convert import BlockError, message_class, to_block
 from .estimators.base import Stage, config_from
 from .playback import BagSource, Selection
@@ -61,9 +62,20 @@ def params_for(name: str, params_file: str | None) -> dict[str, Any]:
 
 def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
           progress: bool = True, log: Callable[[str], None] | None = None) -> int:
-    """Run the stages on ``bag`` into the bag directory ``out``; the exit status."""
-    from .reprocess import check_run
+    """Run the stages on ``bag`` into the bag directory ``out``; the exit status (0; 1: the
+    input was damaged or a write failed mid-run; 2: the run could not start)."""
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
+    try:
+        return _solve(bag, out, params, nodes, progress, log)
+    except BagWriteError as exc:
+        # e.g. a disk full mid-run: the bag so far is a torn file, readable to its last
+        # complete chunk; one line, no traceback
+        log(f"{exc}; {out} holds what was written before it (`hipcal bag recover {out}` "
+            "makes it a finished bag)")
+        return 1
+
+
+def _solve(bag, out, params, nodes, progress, log) -> int:
     out = pathlib.Path(out)
     problem = check_run(bag, out, params)
     if problem is not None:
@@ -89,7 +101,12 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
     for stage in stages:
         for topic in stage.inputs:
             consumers.setdefault(topic, []).append(stage)
-    writer = BagWriter(out)
+    try:
+        # chunks of 64 kB (uncompressed): a disk full or a kill mid-run keeps all but the last
+        writer = BagWriter(out, chunk_size=64 << 10)
+    except OSError as exc:   # checked before start; the file system may have changed since
+        log(f"cannot write {out}: {exc.strerror or exc}")
+        return 2
     for stage in stages:
         for topic in stage.outputs:
             writer.add_topic(topic, BY_NAME[topic].type, [SOLUTION_QOS])

@@ -6,8 +6,8 @@ channels carrying ``offered_qos_profiles`` and ``topic_type_hash``.
 """
 from .reader import BagReader, BagReadError, NotMcapError, RawMessage, SkippedChunk, TopicInfo
 from .recover import recover
-from .writer import BagWriter, close_open_writers, install_signal_finalizer
+from .writer import BagWriteError, BagWriter, close_open_writers, install_signal_finalizer
 
-__all__ = ["BagReader", "BagReadError", "BagWriter", "NotMcapError", "RawMessage",
-           "SkippedChunk", "TopicInfo",
+__all__ = ["BagReader", "BagReadError", "BagWriteError", "BagWriter", "NotMcapError",
+           "RawMessage", "SkippedChunk", "TopicInfo",
            "close_open_writers", "install_signal_finalizer", "recover"]

@@ -19,6 +19,10 @@ def recover(source, out=None, on_warning=None, with_reader: bool = False):
         stem = source.stem if source.suffix == ".mcap" else source.name
         out = source.parent / f"{stem}-recovered"
     out = pathlib.Path(out)
+    from ..checks import check_out
+    problem = check_out(out)
+    if problem is not None:   # before writing anything: a file, a full disk, read-only
+        raise FileExistsError(problem)
     count = 0
     with BagWriter(out) as writer:
         for info in reader.topics.values():

@@ -58,6 +58,19 @@ def qos_text(profiles: Iterable[QosSpec | dict]) -> str:
     return yaml.safe_dump(dicts, sort_keys=False, default_flow_style=False) if dicts else ""
 
 
+class BagWriteError(OSError):
+    """A write to the bag failed (a full disk, a file-size limit, a read-only file system).
+    The writer is closed: its file keeps every chunk completed before, readable as a torn
+    file (``hipcal bag recover``); nothing more is written to it."""
+
+    def __init__(self, path: pathlib.Path, cause: OSError):
+        super().__init__(cause.errno, cause.strerror or str(cause), str(path))
+        self.path = path
+
+    def __str__(self) -> str:
+        return f"cannot write {self.path}: {self.strerror}"
+
+
 class _DirectFile:
     """A write-through file: every write goes to the OS at once (the mcap library would wrap a
     raw file in a BufferedWriter, whose buffer a SIGKILL loses)."""
@@ -134,8 +147,9 @@ class BagWriter:
         self._files: list[_FileState] = []
         self._stream: _DirectFile | None = None
         self._mcap: Writer | None = None
-        self._last_flush = time.monotonic()
+        self._chunk_since: float | None = None   # when the open chunk got its first message
         self.closed = False
+        self.error: BagWriteError | None = None
         self._open_file()
         _OPEN_WRITERS.add(self)
 
@@ -234,7 +248,12 @@ class BagWriter:
         """Append one serialized message; ``log_time`` = receive time, ``publish_time`` =
         source time (defaults to the log time)."""
         with _BUSY:
-            self._write(topic, data, log_time_ns, publish_time_ns, sequence)
+            try:
+                self._write(topic, data, log_time_ns, publish_time_ns, sequence)
+            except BagWriteError:
+                raise
+            except OSError as exc:
+                raise self._failed(exc) from exc
 
     def _write(self, topic, data, log_time_ns, publish_time_ns, sequence) -> None:
         if self.closed:
@@ -255,11 +274,27 @@ class BagWriter:
         current.end_ns = log_time_ns if current.end_ns is None else max(current.end_ns,
                                                                          log_time_ns)
         self._topics[topic].count += 1
-        if self._max_chunk_age is not None:
-            now = time.monotonic()
-            if now - self._last_flush >= self._max_chunk_age:
-                self.flush()
-                self._last_flush = now
+        if self._chunk_since is None:
+            self._chunk_since = time.monotonic()
+        self._flush_if_due()
+
+    def _flush_if_due(self) -> None:
+        if (self._max_chunk_age is not None and self._chunk_since is not None
+                and time.monotonic() - self._chunk_since >= self._max_chunk_age):
+            self._open()[0].flush()
+            self._chunk_since = None
+
+    def flush_if_due(self) -> None:
+        """Close the chunk being built if its first message is ``max_chunk_age_s`` old; a
+        recorder calls it on a timer, so that a SIGKILL loses at most that much wall time
+        of messages even when none follows to trigger the check in :meth:`write`."""
+        with _BUSY:
+            if self.closed:
+                return
+            try:
+                self._flush_if_due()
+            except OSError as exc:
+                raise self._failed(exc) from exc
 
     def write_message(self, topic: str, msg, log_time_ns: int,
                       publish_time_ns: int | None = None) -> None:
@@ -273,8 +308,13 @@ class BagWriter:
 
     def flush(self) -> None:
         """Close the chunk being built and hand it to the OS (a SIGKILL keeps it)."""
-        if self._mcap is not None:
-            self._mcap.flush()
+        with _BUSY:
+            if self._mcap is not None:
+                try:
+                    self._mcap.flush()
+                except OSError as exc:
+                    raise self._failed(exc) from exc
+                self._chunk_since = None
 
     # -- closing -----------------------------------------------------------------------
     def close(self) -> None:
@@ -284,15 +324,36 @@ class BagWriter:
                 return
             self.closed = True
             _OPEN_WRITERS.discard(self)
-            self._finish_file()
-            if not self.bare:
-                self._write_metadata()
+            try:
+                self._finish_file()
+                if not self.bare:
+                    self._write_metadata()
+            except OSError as exc:
+                raise self._failed(exc) from exc
+
+    def _failed(self, exc: OSError) -> BagWriteError:
+        """Stop writing after a failed write: the file ends at the last complete chunk (then
+        a torn record), readable as a killed writer's file; no metadata.yaml that would
+        count messages the file lacks."""
+        path = self._files[-1].path if self._files else self.path
+        self.closed = True
+        self.error = BagWriteError(path, exc)
+        _OPEN_WRITERS.discard(self)
+        if self._stream is not None:
+            self._stream.close()
+        self._mcap = None
+        self._stream = None
+        return self.error
 
     def _write_metadata(self) -> None:
         text = yaml.safe_dump({"rosbag2_bagfile_information": self._bag_info()}, sort_keys=False)
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, self.path / "metadata.yaml")
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, self.path / "metadata.yaml")
+        except OSError:
+            tmp.unlink(missing_ok=True)   # no half metadata beside a whole file
+            raise
 
     def _bag_info(self) -> dict:
         """rosbag2_bagfile_information (version 9) of what has been written so far."""

@@ -28,6 +28,10 @@ def node_main(node: str, args: list[str] | None = None) -> int:
     except (ValueError, ImportError, AttributeError) as exc:
         print(f"hipcal node {node}: error: {exc}", file=sys.stderr)
         return 2
+    problem = _check_params_files(list(sys.argv if args is None else args))
+    if problem is not None:   # rclpy would print a 15-line RCLError traceback
+        print(f"hipcal node {node}: error: {problem}", file=sys.stderr)
+        return 2
     from .base import run
     code = run(cls, args, restore_signals=False)
     # The node has ended cleanly; the interpreter's exit (which puts back the default
@@ -37,6 +41,18 @@ def node_main(node: str, args: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.SIG_IGN)
     return code
+
+
+def _check_params_files(args: list[str]) -> str | None:
+    """Why a ``--params-file`` of the ROS arguments is unusable (None: each is usable)."""
+    from ..checks import check_params_file
+    ros = args[args.index("--ros-args") + 1:] if "--ros-args" in args else []
+    for flag, value in zip(ros, ros[1:]):
+        if flag == "--params-file":
+            problem = check_params_file(value)
+            if problem is not None:
+                return problem
+    return None
 
 
 def __getattr__(attr: str):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 import time
 
-from ..bag import BagWriter
+from ..bag import BagWriteError, BagWriter
 from ..convert import message_class
 from ..topics import BY_NAME, RAW_TOPICS, SOLUTION_TOPICS, QosSpec
 from . import qos
@@ -57,6 +57,10 @@ class RecorderNode(HipcalNode):
         self.subscribed: dict[str, object] = {}
         self._discover()
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        if self._chunk_age > 0:
+            # a chunk is closed by age even when no message comes to trigger it: a SIGKILL
+            # loses at most max_chunk_age (+ this period) of wall time
+            self.create_timer(min(self._chunk_age / 4, 0.5), self._flush_if_due)
         self.get_logger().info(f"recording into {self.output}")
 
     def declare_params(self) -> None:
@@ -94,8 +98,10 @@ class RecorderNode(HipcalNode):
                                       min_value=0)
         self._split_duration = self.param("max_bag_duration", 0.0,
                                           "Split at this data duration, s (0: no)", min_value=0.0)
-        self._chunk_age = self.param("max_chunk_age", 2.0, "Hand a chunk to the OS at least "
-                                     "this often, s (bounds what a SIGKILL loses)",
+        self._chunk_age = self.param("max_chunk_age", 2.0, "Close the chunk being built and "
+                                     "hand it to the OS once its first message is this old, s "
+                                     "of wall time, checked on every message and on a timer "
+                                     "(a SIGKILL loses at most this much; 0: every message)",
                                      min_value=0.0)
 
     def inputs_complete(self) -> bool:
@@ -152,8 +158,14 @@ class RecorderNode(HipcalNode):
         profile = qos.profile(request)
 
         def on_message_info(data: bytes, info: dict, topic=topic) -> None:
-            self.writer.write(topic, data, info["received_timestamp"],
-                              info["source_timestamp"])
+            if self.writer.closed:
+                return
+            try:
+                self.writer.write(topic, data, info["received_timestamp"],
+                                  info["source_timestamp"])
+            except BagWriteError as exc:
+                self._write_failed(exc)
+                return
             self.counters[f"recorded{topic}"] += 1
 
         def on_message(data: bytes, topic=topic) -> None:
@@ -170,12 +182,32 @@ class RecorderNode(HipcalNode):
         self.subscribed[topic] = self.subscribed[given]
         self.get_logger().info(f"recording {topic} ({type_name})")
 
+    def _flush_if_due(self) -> None:
+        try:
+            self.writer.flush_if_due()
+        except BagWriteError as exc:
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: BagWriteError) -> None:
+        """A full disk (or a file-size limit): one line naming the file, the bag so far kept
+        (readable to its last complete chunk), exit 1."""
+        self.get_logger().error(f"{exc}; the bag keeps what was written before it "
+                                f"(`hipcal bag recover {self.output}`)")
+        self.exit_code = 1
+        self.done = True
+
     def diagnostic_values(self):
         return {"topics": sum(1 for s in self.subscribed.values() if s is not None),
                 "output": self.output}
 
     def finish(self) -> None:
-        self.writer.close()
+        try:
+            self.writer.close()
+        except BagWriteError as exc:
+            self._write_failed(exc)
+            return
+        if self.writer.error is not None:
+            return
         counts = self.writer.counts
         self.get_logger().info(f"recorded {sum(counts.values())} message(s) on "
                                f"{len(counts)} topic(s) into {self.output}")

@@ -203,3 +203,31 @@ def test_bag_info_no_check_reads_only_the_summary(tmp_path):
     assert_no_traceback(result)
     assert result.returncode == 0 and "damaged" not in result.stderr
     assert f"messages:  {BagReader(SAMPLE).message_count}" in result.stdout
+
+
+def test_a_truncated_file_ends_bag_info_and_bag_recover_non_zero_as_crc_damage_does(tmp_path):
+    bag = tmp_path / "raw"
+    shutil.copytree(SAMPLE, bag)
+    path = bag / "raw_0.mcap"
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])            # a copy cut short
+    info = hipcal("bag", "info", bag)
+    assert_no_traceback(info)
+    assert info.returncode == 1, info.stderr
+    assert "DAMAGED INPUT" in info.stderr and "truncated" in info.stderr
+    out = tmp_path / "recovered"
+    rec = hipcal("bag", "recover", bag, "--out", out)
+    assert_no_traceback(rec)
+    assert rec.returncode == 1, rec.stderr
+    assert "DAMAGED INPUT" in rec.stderr
+    with AnyReader([out]) as reader:                   # what was readable, finished
+        assert 0 < sum(c.msgcount for c in reader.connections) < BagReader(SAMPLE).message_count
+
+
+def test_bag_recover_into_an_empty_file_says_it_is_a_file(tmp_path):
+    out = tmp_path / "out"
+    out.write_text("")
+    result = hipcal("bag", "recover", SAMPLE, "--out", out)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"hipcal bag recover: --out {out} is a file, not a bag " \
+        "directory; choose a new or empty directory"

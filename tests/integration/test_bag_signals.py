@@ -89,7 +89,7 @@ def test_sigkill_then_recover_returns_every_complete_chunk(tmp_path):
     out = tmp_path / "recovered"
     result = subprocess.run(HIPCAL + ["bag", "recover", str(torn), "--out", str(out)],
                             capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
+    assert result.returncode == 1, result.stderr   # the torn last chunk is lost data
     assert f"recovered {expected} message(s)" in result.stdout
     assert "truncated" in result.stderr
     assert utc_sequence(out) == list(range(expected))

@@ -116,3 +116,104 @@ def test_replaying_a_solutions_bag_does_not_replay_its_diagnostics(tmp_path):
     new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
            for m in recorded(second).get("/diagnostics", [])}
     assert not (old & new)
+
+
+def plain(value):
+    """A decoded (rosbags) message as nested plain values, to compare field by field."""
+    if hasattr(value, "__dataclass_fields__"):
+        return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__
+                if k != "__msgtype__"}
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value
+
+
+def test_a_recorder_killed_mid_run_loses_only_its_last_seconds(tmp_path):
+    """kill -9 of the recorder once a chunk holding solutions is in its file: `bag recover`
+    gets every solution but those of the last max_chunk_age (2 s) of wall time, and what it
+    gets is a prefix, topic by topic, of `hipcal solve`'s solutions (issue 19, item 6)."""
+    log, code = hipcal("solve", SAMPLE, "--out", tmp_path / "ref", "--quiet")
+    assert code == 0, log
+    reference = {t: m for t, m in recorded(tmp_path / "ref").items() if t.startswith("/hipcal/")}
+    out = tmp_path / "out"
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
+                  str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                 text=True)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+    torn = out / "out_0.mcap"
+
+    def solutions_on_disk():
+        try:   # the file being written: read to its last complete chunk
+            return sum(m.topic.startswith("/hipcal/") for m in BagReader(torn).messages())
+        except Exception:   # noqa: BLE001 - not there yet, or no chunk yet
+            return 0
+    # the event: a chunk with solutions has reached the file (the recorder closes one at
+    # least every max_chunk_age of wall time, messages or not)
+    assert wait_until(lambda: solutions_on_disk() > 0 or proc.poll() is not None, 180)
+    assert proc.poll() is None, "".join(lines)
+    on_disk = solutions_on_disk()
+    recorder = next(c for c in children(proc.pid) if " recorder " in cmdline(c) + " ")
+    os.kill(recorder, signal.SIGKILL)
+    killed = time.monotonic()
+    proc.wait(60)
+    took = time.monotonic() - killed
+    assert proc.returncode == 1, "".join(lines)
+    recovered = tmp_path / "recovered"
+    log, code = hipcal("bag", "recover", torn, "--out", recovered)
+    assert code == 1 and "truncated" in log, log     # the torn end is lost data: exit 1
+    got = {t: m for t, m in recorded(recovered).items() if t.startswith("/hipcal/")}
+    total = sum(len(m) for m in got.values())
+    assert total >= on_disk > 0
+    assert total < sum(len(m) for m in reference.values())   # killed mid-run
+    for topic, messages in got.items():
+        first = reference[topic][:len(messages)]
+        assert len(first) == len(messages), topic
+        for ours, theirs in zip(messages, first):
+            assert plain(ours) == plain(theirs), topic
+    print(f"killed recorder: run exit {proc.returncode} {took:.1f} s after the kill; "
+          f"{total} of {sum(len(m) for m in reference.values())} solution messages "
+          f"recovered ({on_disk} on disk when killed), each a prefix of solve's: "
+          + ", ".join(f"{t} {len(m)}/{len(reference[t])}" for t, m in sorted(got.items())))
+
+
+def test_the_last_burst_before_a_silence_reaches_the_disk_within_max_chunk_age(tmp_path):
+    """A chunk used to be closed only by the next message after max_chunk_age: the solutions
+    of a burst followed by silence stayed in memory, and a SIGKILL lost every one. The
+    recorder now closes a chunk by age on a timer: the burst is on disk within about
+    max_chunk_age (2 s) though nothing follows, and `bag recover` returns all of it."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from helpers.rosproc import Spinner, start_node
+    out = tmp_path / "rec"
+    topic = "/test/burst"
+    spinner = Spinner("burst_publisher")
+    try:
+        pub = spinner.node.create_publisher(String, topic, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))   # a late reader gets them all
+        recorder = start_node("recorder", "-p", f"output:={out}", "-p", f"topics:=[{topic}]")
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 60), "no recorder"
+        for k in range(20):
+            pub.publish(String(data=f"m{k}"))
+        sent = time.monotonic()
+
+        def on_disk():
+            try:
+                return sum(1 for _ in BagReader(out / "rec_0.mcap").messages())
+            except Exception:   # noqa: BLE001 - no chunk yet
+                return 0
+        assert wait_until(lambda: on_disk() == 20, 30), on_disk()
+        took = time.monotonic() - sent
+        assert recorder.poll() is None
+        recorder.kill()
+        recorder.wait(30)
+    finally:
+        spinner.close()
+    log, code = hipcal("bag", "recover", out / "rec_0.mcap", "--out", tmp_path / "back")
+    assert code == 1 and "recovered 20 message(s)" in log, log
+    assert [m.data for m in recorded(tmp_path / "back")[topic]] == [f"m{k}" for k in range(20)]
+    print(f"a burst of 20 on disk {took:.1f} s after it was published, nothing following")
