@@ -85,6 +85,33 @@ def strict_payload(type_name: str, data: bytes) -> tuple[bytes, int]:
     return bytes(data[:end]), len(data) - end
 
 
+def canonical(type_name: str, data) -> bytes:
+    """``data`` (a CDR message of ``type_name``, e.g. as DDS delivered it) re-serialized as
+    canonical CDR: the same values always give the same bytes (alignment padding zeroed,
+    nothing past the message's end: also what :func:`strict_payload` cuts), byte for byte
+    what :func:`encode` writes for those values. A payload that does not parse, or a type
+    this store cannot build, is returned as it is (the recorder keeps what it got)."""
+    data = bytes(data)
+    if len(data) < 8 or data[:2] not in (b"\x00\x00", b"\x00\x01"):
+        return data
+    try:
+        msgdef = _msgdef(type_name)
+        store = _store()
+        little = bool(data[1])
+        parse = msgdef.deserialize_cdr_le if little else msgdef.deserialize_cdr_be
+        message, _pos = parse(memoryview(data)[4:], 0, msgdef.cls, store)
+        out = bytes(store.serialize_cdr(message, msgdef.name, little_endian=little))
+    except Exception:  # noqa: BLE001 - any failure: not ours to judge, keep the bytes
+        return data
+    return out
+
+
+@functools.cache
+def _msgdef(type_name: str):
+    _rosbags_class(type_name)
+    return _store().get_msgdef(type_name)
+
+
 def _from_rclpy_default(value):
     """rosbags classes take every field: the ones not given get rclpy's defaults."""
     if isinstance(value, array.array):

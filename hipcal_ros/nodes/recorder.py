@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 import time
 
-from ..bag import BagWriteError, BagWriter
+from ..bag import BagWriteError, BagWriter, cdr
 from ..convert import message_class
 from ..topics import BY_NAME, RAW_TOPICS, SOLUTION_TOPICS, QosSpec
 from . import qos
@@ -160,6 +160,8 @@ class RecorderNode(HipcalNode):
         def on_message_info(data: bytes, info: dict, topic=topic) -> None:
             if self.writer.closed:
                 return
+            # DDS leaves alignment padding uninitialised: equal runs must give equal files
+            data = cdr.canonical(type_name, data)
             try:
                 self.writer.write(topic, data, info["received_timestamp"],
                                   info["source_timestamp"])

@@ -33,6 +33,16 @@ def solutions(out):
     return by_topic
 
 
+def payloads(out):
+    """topic -> the serialized bytes of each solution message, in log order per topic."""
+    by_topic = {}
+    with AnyReader([out]) as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
+        for conn, _, raw in reader.messages(connections=wanted):
+            by_topic.setdefault(conn.topic, []).append(bytes(raw))
+    return by_topic
+
+
 def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path):
     run("solve", SAMPLE, "--out", tmp_path / "solve")
     run("reprocess", SAMPLE, "--out", tmp_path / "processes")
@@ -45,3 +55,6 @@ def test_solve_reprocess_and_single_process_record_the_same_solutions(tmp_path):
         for topic, messages in reference.items():
             assert len(got[topic]) == len(messages), (mode, topic)
             assert got[topic] == messages, (mode, topic)
+        # canonical CDR in the recorder too (DDS leaves padding bytes unset): equal values,
+        # equal bytes, so that two equal runs give equal files
+        assert payloads(tmp_path / mode) == payloads(tmp_path / "solve"), mode
