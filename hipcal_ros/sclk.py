@@ -603,6 +603,11 @@ def export_sclk(bag, out, max_error_s: float = 1e-6, clock_id: int = -999,
     file). Raises SclkError / BagReadError / OSError with a one-line message."""
     import os
     import pathlib
+    if str(out).endswith(os.sep) or pathlib.Path(out).is_dir():
+        # the kernel is one file: a directory is refused (naming a file in it is one word
+        # more), never written beside it as DIR.partial in the working directory
+        raise SclkError(f"--out {out} is a directory; name the kernel file to write, e.g. "
+                        f"{pathlib.Path(out) / 'hipparcos.tsc'}")
     out = pathlib.Path(out)
     if not out.parent.is_dir():
         raise SclkError(f"--out {out}: no directory {out.parent}")
@@ -635,6 +640,10 @@ def export_sclk(bag, out, max_error_s: float = 1e-6, clock_id: int = -999,
                        rejected=read.rejected + [f"damaged input: {w}" for w in read.warnings],
                        id_text=kernel_id(stamp))
     partial = out.with_name(out.name + ".partial")
-    partial.write_text(text)
-    os.replace(partial, out)
+    try:
+        partial.write_text(text)
+        os.replace(partial, out)
+    except OSError:
+        partial.unlink(missing_ok=True)   # a failed export leaves nothing behind
+        raise
     return table, read

@@ -98,4 +98,10 @@ def read_input(solutions_bag, raw_bag=None, keep_messages: bool = False,
     finally:
         if bar is not None:
             bar.close()
+    if not any(t.startswith("/hipcal/") for t in blocks) and not any(
+            t.startswith("/hipcal/") for t, _ in rejected):
+        # every solution message was in damaged chunks: nothing to report, as for a bag
+        # without solutions (a report of empty figures would look like a result)
+        raise ReportInputError(f"{solutions.path}: no solution message could be read "
+                               f"({solutions.damage_summary() or 'none found'})")
     return ReportInput(blocks, messages, rejected, warnings, [r.path for r, _ in plan])

@@ -348,3 +348,24 @@ def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(ba
                     if c.topic.startswith("/hipcal/") or c.topic == "/hipparcos/orbit/ephemeris"}
     assert counts == expected
     assert "/hipparcos/att/reconstructed" not in data.blocks
+
+
+def test_a_bag_whose_only_chunk_fails_its_crc_is_no_report_and_exit_2(bags, tmp_path):
+    solutions, _ = bags
+    reader = BagReader(solutions)
+    events = [raw for raw in reader.messages(["/hipcal/orbit/events"])]
+    bag = tmp_path / "one_chunk.mcap"
+    with BagWriter(bag, compression="none") as writer:     # one chunk, bytes as written
+        writer.add_topic("/hipcal/orbit/events", "hipcal_msgs/msg/OrbitEvent")
+        for raw in events:
+            writer.write(raw.topic, raw.data, raw.log_time_ns)
+    data = bytearray(bag.read_bytes())
+    at = data.find(events[0].data) + 16
+    data[at] ^= 0xFF                                        # a flipped bit: the CRC fails
+    bag.write_bytes(bytes(data))
+    assert len(BagReader(bag).verify()) == 1
+    result = run_report(bag, "--out", tmp_path / "r")
+    assert result.returncode == 2, result.stderr
+    assert "no solution message could be read" in result.stderr
+    assert "1 damaged chunk(s) skipped" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "r").exists()

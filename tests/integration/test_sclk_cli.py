@@ -49,3 +49,16 @@ def test_unusable_input_is_one_line_and_exit_2(tmp_path):
         assert result.stderr.startswith("hipcal export-sclk: ")
         assert "Traceback" not in result.stderr
     assert not (tmp_path / "k.tsc").exists()
+
+
+def test_a_directory_as_out_is_refused_and_nothing_is_left_in_the_working_directory(tmp_path):
+    bag = write_bag(tmp_path / "solutions", orbit_solutions(ClockTruth(), 1, seed=3))
+    (tmp_path / "kernels").mkdir()
+    for out in ("kernels/", "kernels"):
+        result = subprocess.run([*HIPCAL, "export-sclk", str(bag), "--out", out],
+                                capture_output=True, text=True, timeout=120, cwd=tmp_path)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and "is a directory; name the kernel file" in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kernels", "solutions"]
+    assert not any((tmp_path / "kernels").iterdir())
