@@ -46,14 +46,30 @@ def reference(tmp_path_factory):
     run("solve", SAMPLE, "--out", out)
     by_topic = solutions(out)
     assert by_topic and all(by_topic.values())
+    return by_topic, payloads(out)
+
+
+def payloads(out):
+    """topic -> the serialized bytes of each solution message, in log order per topic."""
+    by_topic = {}
+    with AnyReader([out]) as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
+        for conn, _, raw in reader.messages(connections=wanted):
+            by_topic.setdefault(conn.topic, []).append(bytes(raw))
     return by_topic
 
 
-def assert_same(got, reference, mode):
-    assert sorted(got) == sorted(reference), mode
-    for topic, messages in reference.items():
+def assert_same(out, reference, mode):
+    """The run in ``out`` recorded the reference's solutions: field for field, and byte for
+    byte (canonical CDR in the recorder too: DDS leaves padding bytes unset, so equal values
+    must still give equal bytes for two equal runs to give equal files)."""
+    messages_ref, payloads_ref = reference
+    got = solutions(out)
+    assert sorted(got) == sorted(messages_ref), mode
+    for topic, messages in messages_ref.items():
         assert len(got[topic]) == len(messages), (mode, topic)
         assert got[topic] == messages, (mode, topic)
+    assert payloads(out) == payloads_ref, mode
 
 
 def test_solve_reprocess_single_process_and_the_launch_file_record_the_same_solutions(
@@ -66,7 +82,7 @@ def test_solve_reprocess_single_process_and_the_launch_file_record_the_same_solu
                        timeout=300)
     assert code == 0, log
     for mode in ("processes", "composed", "launched"):
-        assert_same(solutions(tmp_path / mode), reference, mode)
+        assert_same(tmp_path / mode, reference, mode)
 
 
 #: The sample bag holds ~0.9 days; at rate 100 its playback would take ~13 min. At 5000 it
@@ -78,7 +94,7 @@ PACED_RATE = 5000
 
 def test_replay_at_a_real_time_factor_records_the_same_solutions(tmp_path, reference):
     log = run("reprocess", SAMPLE, "--out", tmp_path / "paced", "--rate", PACED_RATE)
-    assert_same(solutions(tmp_path / "paced"), reference, f"rate {PACED_RATE}")
+    assert_same(tmp_path / "paced", reference, f"rate {PACED_RATE}")
     # the run was paced: the whole playback no faster than asked (afap: ~26 000x, 2.9 s)
     achieved = re.search(r"replayed in [0-9.]+ s, ([0-9,.]+)x real time \(rate 5000\)", log)
     assert achieved, log
