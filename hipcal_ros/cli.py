@@ -255,7 +255,7 @@ def _cmd_params(args) -> int:
     from .nodes.launcher import node_class
     from .nodes.params import declared_params
     plugins = calibrations()
-    stale = []
+    stale: list[str] = []
     for name in names:
         params, title = declared_params(node_class(name))
         text = render(name, params, title)
@@ -277,8 +277,8 @@ def _cmd_params(args) -> int:
         elif args.check and (not REPROCESS_LAUNCH.is_file()
                              or REPROCESS_LAUNCH.read_text() != text):
             stale.append(str(REPROCESS_LAUNCH))
-    for path in stale:
-        print(f"hipcal params: {path} is not what `hipcal params` writes (run `hipcal params "
+    for stale_path in stale:
+        print(f"hipcal params: {stale_path} is not what `hipcal params` writes (run `hipcal params "
               "--write`)", file=sys.stderr)
     return 1 if stale else 0
 

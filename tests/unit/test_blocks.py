@@ -85,7 +85,7 @@ def test_bad_rate_firing_and_destorage_blocks_are_refused_naming_the_field(type_
     full = f"hipcal_msgs/msg/{type_name}"
     block = to_block(sample(full, seed=2))
     fields = {k: v for k, v in block.__dict__.items() if k != "stamp_utc_ns"}
-    for name, width in getattr(block, "WIDTHS", {}).items():
+    for name in getattr(block, "WIDTHS", {}):
         fields[name] = fields[name].ravel()
     fields[field] = value
     with pytest.raises(BlockError, match=rf"{type_name}\.{field}: .*{says}"):

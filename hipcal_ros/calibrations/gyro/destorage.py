@@ -249,7 +249,7 @@ def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running
     cands = _candidate_ramps(ticks, series, sigmas, step_ticks)
     pairs = []
     used: set[int] = set()
-    for i, (a, b, v, _) in enumerate(cands):
+    for i, (_a, b, v, _) in enumerate(cands):
         if i in used:
             continue
         for j in range(i + 1, len(cands)):

@@ -352,7 +352,7 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
     mag = {0: {"m:y": b[:, 2], "m:z": -b[:, 1], "m:z_eclipse": -b[:, 1] * eclipse},
            1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
            2: {"m:x": b[:, 1], "m:y": -b[:, 0]}}
-    for axis, letter in enumerate("xyz"):
+    for axis in range(3):
         cols = {}
         for k, col in gyro[axis].items():
             cols[f"ratio{k}"] = -col     # moved to the right: dw/dt = N/I - (w x Iw)/I
