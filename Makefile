@@ -10,7 +10,7 @@ PKG_SOURCES := setup.py package.xml hipcal_ros/nodes/registry.py
 # Keep DDS on this machine unless the caller chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: setup demo test bench bags lock clean distclean
+.PHONY: setup demo test test-fast lint bench bags lock clean distclean
 
 setup: $(STAMPS)/package
 
@@ -42,6 +42,15 @@ demo: setup
 
 test: setup
 	$(VPY) -m pytest -q -n 2 --dist loadfile tests
+
+# ruff and mypy as configured in pyproject.toml (tests/unit/test_static_checks.py runs them too)
+lint: setup
+	$(VENV)/bin/ruff check hipcal_ros tests bench tools
+	$(VENV)/bin/mypy
+
+# without the tests marked slow (pytest.ini): for a quick check while working; CI runs `make test`
+test-fast: setup
+	$(VPY) -m pytest -q -n 2 --dist loadfile -m "not slow" tests
 
 bench: setup
 	$(VPY) bench/run_all.py

@@ -1,6 +1,10 @@
-"""Test session set-up: DDS stays on this machine, in a domain of this run's own."""
+"""Test session set-up: DDS stays on this machine, in a domain of this run's own; the stress
+scenario simulated once per session (shared by the pytest-xdist workers)."""
+import fcntl
+import hashlib
 import os
 import pathlib
+import shutil
 import sys
 
 import pytest
@@ -19,8 +23,48 @@ os.environ.pop(rosenv.DOMAIN_VAR, None)  # a domain no other process here uses
 os.environ[rosenv.DOMAIN_VAR] = str(rosenv.run_domain_id())
 
 
+#: Modules whose every test is ``slow`` (pytest.ini): multi-day simulations or whole reprocess
+#: runs (a test elsewhere can carry ``@pytest.mark.slow`` itself).
+SLOW_MODULES = {"test_determinism.py", "test_clock_node.py", "test_timetag_node.py",
+                "test_clock.py", "test_time_tagging.py", "test_sim_stress.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(autouse=True)
 def _end_leftover_processes():
     yield
     from helpers.rosproc import end_started
     end_started()
+
+
+STRESS_SCENARIO = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
+STRESS_DAYS, STRESS_SEED = 3.0, 1
+
+
+@pytest.fixture(scope="session")
+def stress_run(request, tmp_path_factory) -> pathlib.Path:
+    """The stress scenario, 3 days, seed 1 (``raw/`` bag and ``truth/``), read-only: simulated
+    once per test session. Under pytest-xdist the workers share the session's temporary root,
+    and a file lock lets the first one simulate while the others wait for it (the directory is
+    keyed by the scenario's content, so an edited scenario is simulated afresh)."""
+    from hipcal_ros.sim.run import simulate
+    root = tmp_path_factory.getbasetemp()
+    if hasattr(request.config, "workerinput"):   # an xdist worker: the session's root
+        root = root.parent
+    key = hashlib.sha256(STRESS_SCENARIO.read_bytes()
+                         + f"{STRESS_DAYS}:{STRESS_SEED}".encode()).hexdigest()[:12]
+    run = root / f"stress-{key}"
+    with open(root / f"stress-{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)    # released when the file closes
+        if not (run / "raw" / "metadata.yaml").exists():
+            partial = root / f"stress-{key}.partial"
+            shutil.rmtree(partial, ignore_errors=True)
+            simulate(partial, STRESS_DAYS, STRESS_SEED, scenario_path=STRESS_SCENARIO,
+                     progress=False)
+            partial.rename(run)             # whole or not at all
+    return run

@@ -18,14 +18,12 @@ from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
 FORMAT_S = 2_457_600 / OBT_TICK_HZ
 
 
 @pytest.fixture(scope="module")
-def stress(tmp_path_factory):
-    run = tmp_path_factory.mktemp("clock") / "stress"
-    simulate(run, 3.0, 1, scenario_path=STRESS, progress=False)
+def stress(stress_run):
+    run = stress_run       # the stress scenario, 3 days, seed 1 (tests/conftest.py)
     blocks = upstream(run, goldstone_from_launch=True)
     stage, out, rejected = run_clock(blocks)
     return {"truth": load_truth(run), "blocks": blocks, "stage": stage, "out": out,

@@ -1,23 +1,17 @@
 """scenario_stress.yaml holds the hard cases it documents (issue 9, "The hard cases"), read
 back through load_truth as the estimators' tests will."""
-import pathlib
 from collections import defaultdict
 
 import numpy as np
 import pytest
 
 from hipcal_ros.mission.timescales import utc_s_from_iso
-from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth import load_truth
-
-STRESS = pathlib.Path(__file__).resolve().parents[2] / "hipcal_ros" / "config" / "scenario_stress.yaml"
 
 
 @pytest.fixture(scope="module")
-def truth(tmp_path_factory):
-    out = tmp_path_factory.mktemp("stress") / "run"
-    simulate(out, 3.0, 1, scenario_path=STRESS, progress=False)
-    return load_truth(out)
+def truth(stress_run):
+    return load_truth(stress_run)   # the stress scenario, 3 days, seed 1 (tests/conftest.py)
 
 
 def test_leap_second_steps_utc_minus_obt_only(truth):
