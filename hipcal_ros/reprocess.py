@@ -40,6 +40,9 @@ STOP_AFTER_DEATH_S = 2.0
 #: (beyond a producer's consumer_timeout, 60 s, after which it publishes to nobody and ends).
 LINGER_AFTER_RECORDER_S = 75.0
 COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
+STATUS_TOPIC = "/replay/status"
+#: Topics of a run that shares its domain with another go under this prefix + its pid.
+RUN_PREFIX = "/hipcal_run_"
 
 
 class PlanError(ValueError):
@@ -54,9 +57,21 @@ def _label(node: str, k: int) -> str:
     return f"cal{k}_{node.split(':')[-1].lower()}" if ":" in node else node
 
 
-def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False):
+def run_topics(classes) -> list[str]:
+    """Every topic a run's nodes talk on: what an isolated run moves under its prefix."""
+    from .topics import FLOW_END_TOPIC, FLOW_TOPIC, SOLUTION_TOPICS
+    names = set(RAW_NAMES) | {t.name for t in SOLUTION_TOPICS}
+    for cls in classes:
+        names |= set(cls.flow_inputs) | set(cls.flow_outputs)
+    return sorted(names | {FLOW_TOPIC.name, FLOW_END_TOPIC.name, "/diagnostics", STATUS_TOPIC})
+
+
+def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False,
+         prefix: str = ""):
     """NodeSpecs of a reprocess run: (recorder, calibrations, replay), wired by the flow
-    topics each node class declares. Raises :class:`PlanError` / ValueError."""
+    topics each node class declares. ``prefix``: a namespace every topic of the run is
+    remapped under (a run sharing its domain with another; the bag is written without it).
+    Raises :class:`PlanError` / ValueError."""
     from .nodes.launcher import node_class
     nodes = calibration_nodes() if nodes is None else list(nodes)
     extra = [str(params)] if params else []
@@ -78,16 +93,21 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         names = [f"/{label}" for label in labels if inputs[label] & topics]
         return names + (["/recorder"] if recorded & topics else [])
 
-    calib = [NodeSpec(node=n, name=label, parameters=extra + [
+    from .nodes.recorder import RecorderNode
+    from .nodes.replay import ReplayNode
+    remaps = ({t: prefix + t for t in run_topics([*classes.values(), RecorderNode, ReplayNode])}
+              if prefix else {})
+    calib = [NodeSpec(node=n, name=label, remappings=remaps, parameters=extra + [
         {"expect_consumers": consumers(outputs[label]) or [""]}])
         for label, n in zip(labels, nodes)]
-    recorder = NodeSpec(node="recorder", name="recorder", parameters=extra + [{
+    recorder = NodeSpec(node="recorder", name="recorder", remappings=remaps, parameters=extra + [{
+        "topic_prefix": prefix,
         "output": str(out), "topics": ["/diagnostics"] + sorted(recorded),
         "regex": SOLUTION_REGEX, "flow_topics": sorted(recorded),
         "expect_producers": ["/replay"] + [f"/{label}" for label in labels
                                            if outputs[label] & recorded],
         "exit_when_inputs_end": True, "message_info": not single_process}])
-    replay = NodeSpec(node="replay", name="replay", parameters=extra + [{
+    replay = NodeSpec(node="replay", name="replay", remappings=remaps, parameters=extra + [{
         "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],
         "exit_when_done": True}])
     return recorder, calib, replay
@@ -126,8 +146,9 @@ class Progress:
     """Follows the replay status (for the final report), with a progress bar (data time,
     real-time factor) when ``show_bar``."""
 
-    def __init__(self, env: dict, show_bar: bool):
+    def __init__(self, env: dict, show_bar: bool, topic: str = STATUS_TOPIC):
         self.show_bar = show_bar
+        self.topic = topic
         self.status = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -162,7 +183,7 @@ class Progress:
             bar.set_postfix_str(f"data {when:%Y-%m-%d %H:%M} UTC, {msg.achieved_rate:,.0f}x real "
                                 f"time, {msg.messages_published} msgs", refresh=True)
 
-        node.create_subscription(ReplayStatus, "/replay/status", on_status, qos.REPLAY_STATUS)
+        node.create_subscription(ReplayStatus, self.topic, on_status, qos.REPLAY_STATUS)
         while not self._stop.is_set():
             executor.spin_once(timeout_sec=0.1)
         bar.close()
@@ -183,20 +204,34 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
     problem = check_run(bag, out, params)
+    prefix = ""
     if problem is None:
         try:
-            recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process)
-        except (PlanError, ValueError, ImportError, AttributeError) as exc:
+            plan(bag, out, params, record_raw, nodes, single_process)
+            env = rosenv.child_env(rosenv.run_domain_id())
+        except (PlanError, ValueError, ImportError, AttributeError, RuntimeError) as exc:
             problem = str(exc)
+    if problem is None:
+        holder = rosenv.claim_run_domain(int(env[rosenv.DOMAIN_VAR]))
+        if holder is not None:
+            # another run's nodes talk on the contract's names in this domain: this one keeps
+            # to topics of its own, so that neither takes the other's data or waits for the
+            # other's ends (issue 19)
+            prefix = f"{RUN_PREFIX}{os.getpid()}"
+            log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]} is in use by another hipcal run "
+                f"(pid {holder}): this run's topics are under {prefix}/ (the bag has the "
+                "contract's names); a monitor of it needs that prefix, or run it in a domain of "
+                "its own (unset ROS_DOMAIN_ID to have a free one picked)")
+        recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process,
+                                       prefix)
     if problem is not None:
         log(problem)
         return 2
-    env = rosenv.child_env(rosenv.run_domain_id())
     log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}; calibration nodes: "
         f"{', '.join(c.node for c in calib) or 'none'}; "
         f"{'single process' if single_process else 'one process per node'}")
     group = ProcessGroup(env=env, log=log)
-    bar = Progress(env, progress)
+    bar = Progress(env, progress, prefix + STATUS_TOPIC)
     signals: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _f: signals.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
@@ -229,6 +264,9 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         if recorder_code not in (0, None) and not single_process:
             log(f"the recorder ended with status {recorder_code}: {out} may be torn; "
                 f"`hipcal bag recover {out}` copies every complete chunk into a finished bag")
+        elif out.exists() and (failed or signals):
+            log(f"solutions so far in {out}: the run did not complete "
+                f"({'interrupted' if signals else 'a node failed, see above'})")
         elif out.exists():
             log(f"solutions in {out}")
         if signals:
@@ -320,7 +358,8 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
 
 
 def dataclass_dict(spec: NodeSpec) -> dict:
-    return {"node": spec.node, "name": spec.name, "parameters": spec.parameters}
+    return {"node": spec.node, "name": spec.name, "parameters": spec.parameters,
+            "remappings": spec.remappings}
 
 
 def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by the launcher
@@ -333,6 +372,8 @@ def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by t
     nodes = []
     for spec in json.loads(pathlib.Path(os.environ[COMPOSE_VAR]).read_text()):
         cli_args = ["--ros-args", "-r", f"__node:={spec['name']}"]
+        for source, target in spec.get("remappings", {}).items():
+            cli_args += ["-r", f"{source}:={target}"]
         overrides = []
         for params in spec["parameters"]:
             if isinstance(params, dict):

@@ -16,6 +16,15 @@ import os
 
 DISCOVERY_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DOMAIN_VAR = "ROS_DOMAIN_ID"
+#: Fast DDS reads its default participant profile (our lease) from the file these name.
+PROFILES_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: How long a silent participant stays in the graph, s (HIPCAL_DDS_LEASE_S overrides).
+LEASE_VAR = "HIPCAL_DDS_LEASE_S"
+#: Fast DDS's own default is 20 s: a node paused longer (SIGSTOP, a debugger, a laptop lid)
+#: was dropped from the graph, its DDS readers unmatched and what was in flight to them lost
+#: (issue 19). A paused process is not a crashed one: it keeps its matches for this long. A
+#: crash is still seen at once where a supervisor (reprocess, launch) watches the process.
+DEFAULT_LEASE_S = 300.0
 #: Run domains are 1..RUN_DOMAIN_IDS (ros-domain-coordinator's range; 0 stays the user's).
 RUN_DOMAIN_IDS = 100
 #: Highest ROS_DOMAIN_ID Fast DDS maps to ports on one host.
@@ -26,8 +35,63 @@ _run_id: int | None = None
 
 
 def localhost_discovery() -> None:
-    """Default DDS discovery to LOCALHOST; an explicit user setting (e.g. SUBNET) wins."""
+    """Default DDS discovery to LOCALHOST; an explicit user setting (e.g. SUBNET) wins. Also
+    gives the participant the pause-tolerant lease (:func:`lease_profile`)."""
     os.environ.setdefault(DISCOVERY_VAR, "LOCALHOST")
+    use_lease_profile(os.environ)
+
+
+def use_lease_profile(env) -> None:
+    """Point ``env`` at the lease profile unless it names a Fast DDS profile already."""
+    if any(env.get(v) for v in PROFILES_VARS):
+        return
+    profile = lease_profile()
+    if profile:
+        for var in PROFILES_VARS:
+            env[var] = profile
+
+
+def lease_s() -> float:
+    """The participant lease of hipcal processes, s (HIPCAL_DDS_LEASE_S, default 300)."""
+    value = os.environ.get(LEASE_VAR, "").strip()
+    try:
+        lease = float(value) if value else DEFAULT_LEASE_S
+    except ValueError:
+        raise ValueError(f"{LEASE_VAR}={value!r} is not a number of seconds") from None
+    if not lease > 0:
+        raise ValueError(f"{LEASE_VAR}={value!r} must be > 0")
+    return lease
+
+
+def lease_profile() -> str | None:
+    """A Fast DDS XML profile file whose default participant has the lease :func:`lease_s`
+    (announced every lease/10, at most every 3 s); None when it cannot be written."""
+    import tempfile
+    lease = lease_s()
+    announce = min(3.0, lease / 10.0)
+
+    def duration(seconds: float) -> str:
+        sec, nsec = divmod(int(round(seconds * 1e9)), 10**9)
+        return f"<sec>{sec}</sec><nanosec>{nsec}</nanosec>"
+
+    text = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
+            '<dds xmlns="http://www.eprosima.com"><profiles>\n'
+            '  <participant profile_name="hipcal_participant" is_default_profile="true">\n'
+            '    <rtps><builtin><discovery_config>\n'
+            f'      <leaseDuration>{duration(lease)}</leaseDuration>\n'
+            f'      <leaseAnnouncement>{duration(announce)}</leaseAnnouncement>\n'
+            '    </discovery_config></builtin></rtps>\n'
+            '  </participant>\n</profiles></dds>\n')
+    path = os.path.join(tempfile.gettempdir(), f"hipcal-fastdds-lease-{lease:g}s-{os.getuid()}.xml")
+    try:
+        if not os.path.exists(path) or open(path).read() != text:
+            tmp = f"{path}.{os.getpid()}"
+            with open(tmp, "w") as f:
+                f.write(text)
+            os.replace(tmp, path)   # whole or not at all: others may read it now
+    except OSError:
+        return None
+    return path
 
 
 def user_domain_id() -> int | None:
@@ -109,9 +173,42 @@ def run_domain_id(seed: int | None = None) -> int:
     return _run_id
 
 
+_run_locks: dict[int, object] = {}
+
+
+def claim_run_domain(domain_id: int) -> str | None:
+    """Take the run lock of ``domain_id`` for the life of this process (an flock on a file in
+    the temporary directory, free again however the process ends). Returns None when taken,
+    else the pid of the run on this machine that holds it (two runs with plain topic names
+    in one domain would each take the other's data and wait for the other's ends)."""
+    import fcntl
+    import tempfile
+    if domain_id in _run_locks:
+        return None
+    path = os.path.join(tempfile.gettempdir(), f"hipcal-run-domain-{domain_id}.lock")
+    try:
+        f = open(path, "a+")
+    except OSError:
+        return "?"
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        holder = f.read().strip() or "?"
+        f.close()
+        return holder
+    f.seek(0)
+    f.truncate()
+    f.write(str(os.getpid()))
+    f.flush()
+    _run_locks[domain_id] = f
+    return None
+
+
 def child_env(domain_id: int) -> dict[str, str]:
     """Environment for a child process of a multi-process run."""
     env = dict(os.environ)
     env.setdefault(DISCOVERY_VAR, "LOCALHOST")
+    use_lease_profile(env)
     env[DOMAIN_VAR] = str(domain_id)
     return env

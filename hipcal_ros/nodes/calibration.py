@@ -138,6 +138,18 @@ class CalibrationNode(HipcalNode):
             raise StartupError(f"parameter {exc}") from None
 
 
+def mark_cut_short(solution):
+    """``solution`` as a message with its type's QUALITY_CUT_SHORT bit set in ``quality``
+    (a type without that bit: unchanged). What a node flushes after a stop (a signal, replay
+    stopped, an input ended short) was fitted from windows the stop cut short: never nominal,
+    and never what `hipcal solve` of the whole data gives."""
+    msg = from_block(solution) if isinstance(solution, Block) else solution
+    bit = getattr(type(msg), "QUALITY_CUT_SHORT", None)
+    if bit is not None and hasattr(msg, "quality"):
+        msg.quality = int(msg.quality) | int(bit)
+    return msg
+
+
 def topic_type(topic: str):
     """The message class of a contract topic."""
     return message_class(BY_NAME[topic].type)
@@ -177,7 +189,10 @@ class StageNode(CalibrationNode):
 
     def on_inputs_ended(self) -> None:
         try:
-            self._emit(self.stage.on_end())
+            emitted = self.stage.on_end()
+            if self._stop_requested or self.inputs_stopped:
+                emitted = [(topic, mark_cut_short(block)) for topic, block in emitted]
+            self._emit(emitted)
         except Exception as exc:  # a flush that fails must still end the streams
             self.reject("estimator_error.flush", f"{type(exc).__name__}: {exc}")
         super().on_inputs_ended()

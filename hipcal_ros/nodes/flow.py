@@ -77,6 +77,11 @@ class FlowMixin:
         self._stop_requested = False
         self._missing_checks: dict[str, int] = collections.defaultdict(int)
         self._seen_in_graph: set[str] = set()
+        #: an input stream ended other than "complete" (a stop upstream): what this node
+        #: flushes then comes from windows cut short
+        self.inputs_stopped = False
+        #: consumers that left the graph with outputs outstanding (lost for them)
+        self.lost_consumers: dict[str, list[str]] = {}
         #: producers whose FlowEnd (on any topic) must have come before the inputs have ended
         self.expect_producers: set[str] = set()
 
@@ -145,6 +150,8 @@ class FlowMixin:
     def _on_flow_end(self, msg: FlowEnd) -> None:
         self._ledger.producer_ended(msg.node)
         if msg.topic in self._inputs:
+            if msg.reason != "complete":
+                self.inputs_stopped = True
             self._ledger.end(msg.topic, msg.node, msg.published)
             self._ledger.saw_producers(msg.topic, self.count_publishers(msg.topic))
             self._check_flow()
@@ -279,10 +286,26 @@ class FlowMixin:
                 continue
             self._missing_checks[node] += 1
             if self._missing_checks[node] == VANISHED_CHECKS:
+                outstanding = {t: credits.published.get(t, 0) - c[node]
+                               for t, c in credits.processed.items()
+                               if node in c and (node, t) not in credits.final}
                 held = credits.drop(node)
                 if held:
                     self.reject("consumer_vanished", f"consumer {node} of {', '.join(held)} "
                                 "left without its last credit; no longer waiting for it")
+                    self.consumer_lost(node, {t: outstanding.get(t, 0) for t in held})
+
+    def consumer_lost(self, node: str, outstanding: dict[str, int]) -> None:
+        """``node`` left the graph (crashed, or silent for longer than the DDS lease) before
+        crediting everything: what it had not taken is lost for it, so this run cannot be
+        complete. Say so and exit non-zero (the others go on, so that the run ends)."""
+        self.lost_consumers[node] = sorted(outstanding)
+        what = ", ".join(f"{t} ({n} not credited)" for t, n in sorted(outstanding.items()))
+        self.get_logger().error(
+            f"consumer {node} is gone (left the DDS graph before its last credit: crashed, or "
+            f"silent longer than the participant lease) holding {what}; its outputs are "
+            "incomplete: this node exits with status 1")
+        self.exit_code = max(self.exit_code, 1)
 
     # -- end of stream ------------------------------------------------------------------
     def _check_flow(self) -> None:
@@ -304,7 +327,8 @@ class FlowMixin:
     def on_inputs_ended(self) -> None:
         """Every input has ended: flush (publish the last solutions), then end the outputs.
         Override to flush; call ``super().on_inputs_ended()`` last."""
-        self.end_outputs("stopped" if self._stop_requested else "complete")
+        self.end_outputs("stopped" if self._stop_requested or self.inputs_stopped
+                         else "complete")
 
     def log_held_outputs(self, credits: Credits | None) -> None:
         """On a stop request, say which consumers still hold outputs back (why a node that

@@ -94,6 +94,9 @@ class RecorderNode(HipcalNode):
                                       min_value=0)
         self._split_duration = self.param("max_bag_duration", 0.0,
                                           "Split at this data duration, s (0: no)", min_value=0.0)
+        self.topic_prefix = self.param(
+            "topic_prefix", "", "Namespace of an isolated run's topics (hipcal reprocess "
+            "sharing a domain): written into the bag without it", read_only=True).rstrip("/")
         self._chunk_age = self.param("max_chunk_age", 2.0, "Hand a chunk to the OS at least "
                                      "this often, s (bounds what a SIGKILL loses)",
                                      min_value=0.0)
@@ -144,19 +147,21 @@ class RecorderNode(HipcalNode):
             return
         topic = self.resolve_topic_name(given)  # record what is on the graph (remaps applied)
         specs, digest = self._offered(topic)
-        self.writer.add_topic(topic, type_name, specs, digest)
+        written = (topic[len(self.topic_prefix):] if self.topic_prefix
+                   and topic.startswith(self.topic_prefix + "/") else topic)
+        self.writer.add_topic(written, type_name, specs, digest)
         # request what all publishers serve, as rosbag2 does (qos.adapt_request_to_offers)
         request, notes = qos.adapt_request_to_offers(specs, topic)
         for note in notes:
             self.get_logger().warning(note)
         profile = qos.profile(request)
 
-        def on_message_info(data: bytes, info: dict, topic=topic) -> None:
+        def on_message_info(data: bytes, info: dict, topic=written) -> None:
             self.writer.write(topic, data, info["received_timestamp"],
                               info["source_timestamp"])
             self.counters[f"recorded{topic}"] += 1
 
-        def on_message(data: bytes, topic=topic) -> None:
+        def on_message(data: bytes, topic=written) -> None:
             now = time.time_ns()
             on_message_info(data, {"received_timestamp": now, "source_timestamp": now}, topic)
 

@@ -177,6 +177,12 @@ class ReplayNode(HipcalNode):
         if self.player.gate.warning:
             self.get_logger().warning(self.player.gate.warning)
             self.player.gate.warning = ""
+            if self.player.gate.missing_expected:
+                # playing to nobody would make a run that cannot be complete (a recorder that
+                # exited at start-up, say): stop, fail
+                self._expected_gone(self.player.gate.missing_expected,
+                                    f"never announced in {self.p['consumer_timeout']:g} s "
+                                    "(consumer_timeout)")
         if was_waiting and self.player.state == PLAYING:
             consumers = sorted(self.player.credits.consumers())
             self.get_logger().info(f"playing: {len(consumers)} flow-controlled consumer(s) "
@@ -198,7 +204,7 @@ class ReplayNode(HipcalNode):
                 self.get_logger().error(f"DAMAGED INPUT: {damage}")
                 self.exit_code = DAMAGED_INPUT_EXIT
         if (self.player.state == FINISHED and not self.done
-                and (self.p["exit_when_done"] or self.player.end_reason == "stopped")
+                and (self.p["exit_when_done"] or self.player.end_reason != "complete")
                 and time.monotonic() >= self._answer_until):
             self.done = True
 
@@ -210,7 +216,28 @@ class ReplayNode(HipcalNode):
                                           reason=self.player.end_reason))
         self._ends_sent = True
 
+    def _expected_gone(self, nodes, why: str) -> None:
+        """An expected consumer (the run's recorder, say) is gone: what replay would still
+        play could never all reach it, so stop, with a line saying so, and exit 1."""
+        if self.player.ended and self.player.end_reason == "consumer_gone":
+            return
+        self.get_logger().error(f"expected consumer(s) {', '.join(sorted(nodes))} {why}; "
+                                "stopping replay (the run is incomplete)")
+        self.exit_code = max(self.exit_code, 1)
+        if not self.player.ended:
+            self.player._end("consumer_gone")
+
+    def consumer_lost(self, node: str, outstanding: dict[str, int]) -> None:
+        super().consumer_lost(node, outstanding)
+        if node in self.player.gate.expect:
+            self._expected_gone([node], "left the DDS graph before its last credit")
+
     def _on_ack(self, msg: FlowAck) -> None:
+        if (msg.final and msg.node in self.player.gate.expect and not self.player.ended
+                and (self.player.peek() is not None
+                     or msg.processed < self.player.credits.published.get(
+                         self._bag_topic.get(msg.topic, msg.topic), 0))):
+            self._expected_gone([msg.node], "left (final credit) before the end of playback")
         # a consumer of a topic this bag lacks still announces itself (expect_consumers);
         # nothing is published there, so it holds nothing back
         self.player.ack(msg.node, self._bag_topic.get(msg.topic, msg.topic), msg.processed,

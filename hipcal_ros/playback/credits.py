@@ -118,6 +118,8 @@ class Gate:
         self.since: float | None = None
         self.open = False
         self.warning = ""
+        #: expected consumers still not announced when the gate opened on its timeout
+        self.missing_expected: list[str] = []
 
     def check(self, credits: Credits, matched: Callable[[str], int | None],
               topics: Iterable[str]) -> bool:
@@ -142,6 +144,7 @@ class Gate:
             self.open = True
         elif t - self.since >= self.timeout_s:
             self.open = True
+            self.missing_expected = sorted(self.expect - credits.consumers())
             self.warning = (f"after {self.timeout_s:.0f} s: consumers not announced (on "
                             f"every input) {sorted(missing)}, topics not matched {sorted(unmatched)}; "
                             "publishing anyway")

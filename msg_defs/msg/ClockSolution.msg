@@ -6,6 +6,8 @@ uint8 QUALITY_SINGLE_STATION = 2    # one station only: a delay jump cannot be t
 uint8 QUALITY_COUNTER_RESET = 4     # the OBT counter was reset; the fit stops at the reset
 uint8 QUALITY_OUTLIERS = 8          # more than the configured fraction of tags rejected
 uint8 QUALITY_NO_DATA = 16          # no usable tag in the orbit; the solution carries no model
+uint8 QUALITY_CUT_SHORT = 32        # the orbit's window was cut short by a stop of the run (signal, replay's
+                                    # ~/stop, a consumer gone): fitted from the part that had come, not nominal
 std_msgs/Header header
 uint32 orbit                # orbit number of the solution
 uint64 obt_start_ticks      # first OBT covered, ticks
