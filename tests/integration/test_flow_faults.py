@@ -1,0 +1,244 @@
+"""Faults of a reprocess run as a hostile user makes them (issue 19): a node paused past
+Fast DDS's default lease, a consumer gone for good, two runs in one domain, an interrupted
+run. Every bag is compared with `hipcal solve` of the same input, message by message."""
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, children, cmdline, hipcal, popen_session, wait_until
+from hipcal_ros.bag import BagReader, BagWriter
+
+#: Fast DDS's own participant lease, s: what a paused node used to be dropped after.
+FAST_DDS_DEFAULT_LEASE_S = 20.0
+CUT_SHORT = 32   # ClockSolution.QUALITY_CUT_SHORT
+
+
+def plain(value):
+    if hasattr(value, "__dataclass_fields__"):
+        return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__
+                if k != "__msgtype__"}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value
+
+
+def solutions(out):
+    """topic -> messages (plain nested values) of every /hipcal/ topic, in log order."""
+    by_topic = {}
+    with AnyReader([pathlib.Path(out)]) as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
+        for conn, _, raw in reader.messages(connections=wanted):
+            by_topic.setdefault(conn.topic, []).append(plain(reader.deserialize(raw,
+                                                                               conn.msgtype)))
+    return by_topic
+
+
+def counts(got, reference):
+    return {t: f"{len(got.get(t, []))}/{len(m)}" for t, m in sorted(reference.items())}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("solve") / "solve"
+    log, code = hipcal("solve", SAMPLE, "--out", out, "--quiet")
+    assert code == 0, log
+    ref = solutions(out)
+    assert ref and all(ref.values())
+    return ref
+
+
+@pytest.fixture
+def spinner():
+    from helpers.rosproc import Spinner
+    s = Spinner("flow_faults_probe")
+    yield s
+    s.close()
+
+
+def pipeline_env(**extra):
+    """The tests' environment without their 3 s lease profile: the run's own lease (what a
+    user gets) unless ``extra`` sets HIPCAL_DDS_LEASE_S."""
+    from helpers.rosproc import env
+    e = {k: v for k, v in env().items()
+         if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")}
+    e.update(extra)
+    return e
+
+
+class Run:
+    """A `hipcal reprocess` of ``bag`` whose output lines are collected as they come."""
+
+    def __init__(self, out, bag=SAMPLE, environ=None, args=()):
+        self.out = out
+        self.proc = popen_session([sys.executable, "-m", "hipcal_ros.cli", "reprocess",
+                                   str(bag), "--out", str(out), "--quiet", *map(str, args)],
+                                  environ=environ, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=lambda: self.lines.extend(self.proc.stdout),
+                                        daemon=True)
+        self._reader.start()
+
+    def saw(self, text):
+        return any(text in line for line in list(self.lines))
+
+    def node_pid(self, node):
+        assert wait_until(lambda: self._find(node) is not None, 60), self.log()
+        return self._find(node)
+
+    def _find(self, node):
+        return next((c for c in children(self.proc.pid)
+                     if f" {node} " in cmdline(c) + " " and "launcher" in cmdline(c)), None)
+
+    def wait(self, timeout=240):
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            raise AssertionError(f"reprocess did not end in {timeout} s:\n{self.log()}")
+        self._reader.join(10)
+        return self.proc.returncode
+
+    def log(self):
+        return "".join(self.lines)
+
+
+@pytest.mark.parametrize("node", ["recorder", "clock"])
+def test_a_node_paused_past_fast_dds_default_lease_loses_nothing(tmp_path, reference, node):
+    run = Run(tmp_path / "out", environ=pipeline_env())
+    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
+    pid = run.node_pid(node)
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        # the pause is the fault itself (not a wait for an event): longer than the lease that
+        # used to drop the paused node from the graph, with every message it had not taken
+        time.sleep(FAST_DDS_DEFAULT_LEASE_S + 5.0)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    code = run.wait()
+    took = time.monotonic() - resumed
+    log = run.log()
+    print(log)
+    got = solutions(run.out)
+    print(f"paused {node}: exit {code} {took:.1f} s after SIGCONT; {counts(got, reference)}")
+    assert code == 0, log
+    assert "consumer_vanished" not in log and "is gone" not in log, log
+    assert sorted(got) == sorted(reference)
+    for topic, messages in reference.items():
+        assert len(got[topic]) == len(messages), (topic, counts(got, reference))
+        assert got[topic] == messages, topic
+
+
+def test_a_consumer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
+    # a lease of 3 s: the recorder, paused, is gone for its producers (as a crashed one)
+    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"))
+    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
+    pid = run.node_pid("recorder")
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        assert wait_until(lambda: run.saw("consumer /recorder is gone"), 120), run.log()
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    code = run.wait()
+    took = time.monotonic() - resumed
+    log = run.log()
+    print(log)
+    print(f"recorder gone: exit {code} {took:.1f} s after SIGCONT")
+    assert code == 1, log
+    assert "its outputs are incomplete: this node exits with status 1" in log
+    assert "the run did not complete" in log and "solutions in" not in log.replace(
+        "solutions so far in", ""), log
+
+
+def first_orbit_bag(path):
+    """The sample bag up to the middle of its data: another input, with solutions of its
+    own."""
+    reader = BagReader(SAMPLE)
+    stamps = [m.log_time_ns for m in reader.messages()]
+    cut = (min(stamps) + max(stamps)) // 2
+    with BagWriter(path) as writer:
+        for name, info in reader.topics.items():
+            writer.add_topic(name, info.type, info.qos)
+        for m in reader.messages(end_ns=cut):
+            writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    return path
+
+
+def test_two_runs_in_one_domain_each_record_their_own_solutions(tmp_path, reference):
+    other = first_orbit_bag(tmp_path / "half")
+    log, code = hipcal("solve", other, "--out", tmp_path / "half_solve", "--quiet")
+    assert code == 0, log
+    other_reference = solutions(tmp_path / "half_solve")
+    assert counts(other_reference, reference) != counts(reference, reference)
+    environ = pipeline_env()   # ROS_DOMAIN_ID is exported (the tests' domain): both use it
+    first = Run(tmp_path / "a", environ=environ)
+    assert wait_until(lambda: first.saw("[replay]: playing:"), 120), first.log()
+    second = Run(tmp_path / "b", bag=other, environ=environ)
+    started = time.monotonic()
+    codes = [first.wait(), second.wait()]
+    took = time.monotonic() - started
+    print(first.log(), second.log())
+    print(f"two runs: exits {codes} in {took:.1f} s")
+    assert codes == [0, 0], first.log() + second.log()
+    assert "is in use by another hipcal run" in second.log() and "/hipcal_run_" in second.log()
+    for run, ref in ((first, reference), (second, other_reference)):
+        got = solutions(run.out)
+        print(f"{run.out.name}: {counts(got, ref)}")
+        assert sorted(got) == sorted(ref), run.out
+        for topic, messages in ref.items():
+            assert got[topic] == messages, (run.out, topic, counts(got, ref))
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
+def test_an_interrupted_run_records_a_clean_prefix_and_flags_what_the_stop_cut_short(
+        tmp_path, reference, fraction, spinner):
+    from hipcal_msgs.msg import ReplayStatus
+
+    from hipcal_ros.nodes import qos
+    statuses = []
+    spinner.node.create_subscription(ReplayStatus, "/replay/status", statuses.append,
+                                     qos.REPLAY_STATUS)
+    # small windows: the sample bag plays in many steps, so that a stop lands mid-play
+    params = tmp_path / "windows.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    window: 8\n    output_window: 8\n")
+    run = Run(tmp_path / "out", environ=pipeline_env(), args=("--params", params))
+    assert wait_until(lambda: statuses and statuses[-1].fraction_done >= fraction, 180), \
+        run.log()
+    run.proc.send_signal(signal.SIGINT)
+    at = statuses[-1].fraction_done
+    signalled = time.monotonic()
+    code = run.wait()
+    took = time.monotonic() - signalled
+    log = run.log()
+    print(log)
+    got = solutions(run.out)
+    print(f"SIGINT at {100 * at:.0f} %: exit {code} after {took:.1f} s; "
+          f"{counts(got, reference)}")
+    assert code == 130, log
+    from hipcal_ros.nodes.base import STOP_GRACE_S
+    from hipcal_ros.reprocess import DRAIN_AFTER_SIGNAL_S
+    assert took < DRAIN_AFTER_SIGNAL_S + STOP_GRACE_S + 5.0, (took, log)
+    assert "the run did not complete (interrupted)" in log
+    for topic, messages in got.items():
+        first_flagged = next((k for k, m in enumerate(messages)
+                              if m.get("quality", 0) & CUT_SHORT), len(messages))
+        # what is nominal is the reference's start; what the stop cut short comes after it,
+        # flagged, never as nominal
+        nominal = messages[:first_flagged]
+        assert nominal == reference[topic][:len(nominal)], (topic, counts(got, reference))
+        assert all(m["quality"] & CUT_SHORT for m in messages[first_flagged:]), topic
+    clock = got.get("/hipcal/clock/solution", [])
+    assert all(m == reference["/hipcal/clock/solution"][k] or m["quality"] & CUT_SHORT
+               for k, m in enumerate(clock))
