@@ -16,7 +16,7 @@ replay:
     delay: 0.0                  # s before playing
     window: 512                 # messages a flow-controlled consumer may have outstanding
     expect_consumers: [""]      # fully qualified node names to wait for
-    consumer_timeout: 60.0      # play anyway after waiting this long for them, s
+    consumer_timeout: 60.0      # stop (exit 1) if one has not announced itself by then, s
     sim_days: 1.0               # simulator source (bag empty): days to simulate
     sim_seed: 1                 # simulator source: seed
     sim_start: ""               # simulator source: start date (empty: the scenario's)

@@ -148,8 +148,8 @@ class ReplayNode(HipcalNode):
             "expect_consumers", [""], "Fully qualified names of flow-controlled consumers to "
             "wait for before playing", element_type=str) if n]
         p["consumer_timeout"] = self.param("consumer_timeout", 60.0,
-                                           "Give up waiting for expect_consumers after, s",
-                                           min_value=0.0)
+                                           "Stop (exit 1) if an expect_consumers node has not "
+                                           "announced itself after, s", min_value=0.0)
         p["sim_days"] = self.param("sim_days", 1.0, "Simulator source: days to simulate",
                                    min_value=0.0)
         p["sim_seed"] = self.param("sim_seed", 1, "Simulator source: seed")

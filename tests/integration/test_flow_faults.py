@@ -242,3 +242,41 @@ def test_an_interrupted_run_records_a_clean_prefix_and_flags_what_the_stop_cut_s
     clock = got.get("/hipcal/clock/solution", [])
     assert all(m == reference["/hipcal/clock/solution"][k] or m["quality"] & CUT_SHORT
                for k, m in enumerate(clock))
+
+
+def test_replay_stops_when_its_expected_recorder_never_comes(tmp_path):
+    # a launch whose recorder exited at start-up (its --out existed): replay used to play to
+    # nobody after consumer_timeout and end 0
+    from helpers.rosproc import finish, start_node, tag_bag
+    bag = tag_bag(tmp_path / "tags", 20)
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "expect_consumers:=[/recorder]",
+                        "-p", "consumer_timeout:=2.0")
+    started = time.monotonic()
+    log, code = finish(replay, 60)
+    print(f"never announced: exit {code} after {time.monotonic() - started:.1f} s")
+    assert code == 1, log
+    assert "expected consumer(s) /recorder never announced in 2 s" in log, log
+    assert "stopping replay" in log
+
+
+def test_replay_stops_when_its_expected_recorder_leaves_mid_play(tmp_path, spinner):
+    from helpers.rosproc import finish, replay_status, start_node, tag_bag
+    bag = tag_bag(tmp_path / "tags", 600, spacing_s=1.0)
+    status = replay_status(spinner)
+    recorder = start_node("recorder", "-p", f"output:={tmp_path / 'rec'}",
+                          "-p", "topics:=[/hipparcos/tm/time_tags]")
+    # 600 s of data at 20x: 30 s of playing, of which the recorder sees only the start
+    replay = start_node("replay", "-p", f"bag:={bag}", "-p", "expect_consumers:=[/recorder]",
+                        "-p", "rate:=20.0")
+    assert wait_until(lambda: status and status[-1].messages_published >= 20, 120), status[-1:]
+    recorder.send_signal(signal.SIGINT)   # closes its bag, sends its final credits
+    left = time.monotonic()
+    log, code = finish(replay, 60)
+    took = time.monotonic() - left
+    finish(recorder)
+    print(f"recorder left: replay exit {code} {took:.1f} s after")
+    assert code == 1, log
+    assert "expected consumer(s) /recorder left (final credit) before the end of playback" \
+        in log, log
+    assert status[-1].messages_published < 600
+    assert took < 20.0, log
