@@ -373,7 +373,10 @@ def test_a_consumer_that_dies_does_not_hold_replay_forever(tmp_path, spinner):
     assert wait_until(lambda: status and status[-1].messages_published >= 200, 60), status[-1:]
     slow.kill()  # dies without its final credit
     log, code = finish(replay, 60)
-    # replay ends, but loudly: what the dead consumer had not taken is lost (issue 19)
+    # replay ends, but loudly: what the dead consumer had not taken is lost, and it was the
+    # consumer replay was told to expect, so there is no point playing on (issue 19)
     assert code == 1, log
     assert "consumer /passthrough of /hipparcos/tm/time_tags left without its last credit" in log
-    assert "consumer /passthrough is gone" in log and "replay finished" in log
+    assert "consumer /passthrough is gone" in log
+    assert "expected consumer(s) /passthrough left the DDS graph before its last credit; " \
+        "stopping replay" in log and "replay stopped:" in log
