@@ -42,10 +42,16 @@ def localhost_discovery() -> None:
 
 
 def use_lease_profile(env) -> None:
-    """Point ``env`` at the lease profile unless it names a Fast DDS profile already."""
+    """Point ``env`` at the lease profile unless it names a Fast DDS profile already (a bad
+    HIPCAL_DDS_LEASE_S: one line saying so, and Fast DDS's own lease)."""
     if any(env.get(v) for v in PROFILES_VARS):
         return
-    profile = lease_profile()
+    try:
+        profile = lease_profile()
+    except ValueError as exc:
+        import sys
+        print(f"hipcal: {exc}; using Fast DDS's default lease", file=sys.stderr, flush=True)
+        return
     if profile:
         for var in PROFILES_VARS:
             env[var] = profile

@@ -1,0 +1,59 @@
+"""Issue 19: a paused node keeps its DDS matches (the participant lease of every hipcal
+process, a Fast DDS profile), and two reprocess runs in one domain know of each other (a
+lock per domain, held while a run lives). No DDS."""
+import os
+import subprocess
+import sys
+
+from hipcal_ros import rosenv
+
+HOLD = """
+import sys
+from hipcal_ros import rosenv
+print(rosenv.claim_run_domain(int(sys.argv[1])), flush=True)
+sys.stdin.readline()
+"""
+
+
+def _hold(domain):
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(domain)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    return proc, proc.stdout.readline().strip()
+
+
+def test_a_second_run_in_a_domain_learns_who_holds_it_and_the_lock_goes_with_its_holder():
+    domain = 200 + os.getpid() % 30
+    first, said = _hold(domain)
+    try:
+        assert said == "None"                      # taken
+        second, holder = _hold(domain)
+        second.communicate("\n", timeout=30)
+        assert holder == str(first.pid)            # held, by whom
+    finally:
+        first.communicate("\n", timeout=30)
+    third, said = _hold(domain)                    # free again once its holder ended
+    third.communicate("\n", timeout=30)
+    assert said == "None"
+
+
+def test_the_lease_profile_names_the_lease_and_a_profile_of_ones_own_wins(monkeypatch):
+    monkeypatch.setenv(rosenv.LEASE_VAR, "42.5")
+    path = rosenv.lease_profile()
+    text = open(path).read()
+    assert "<leaseDuration><sec>42</sec><nanosec>500000000</nanosec></leaseDuration>" in text
+    assert "<leaseAnnouncement><sec>3</sec><nanosec>0</nanosec></leaseAnnouncement>" in text
+    env = {}
+    rosenv.use_lease_profile(env)
+    assert env == {v: path for v in rosenv.PROFILES_VARS}
+    own = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"}
+    rosenv.use_lease_profile(own)
+    assert own == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"}
+
+
+def test_a_bad_lease_is_one_line_and_the_default_of_fast_dds(monkeypatch, capsys):
+    monkeypatch.setenv(rosenv.LEASE_VAR, "soon")
+    env = {}
+    rosenv.use_lease_profile(env)
+    assert env == {}
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "HIPCAL_DDS_LEASE_S='soon' is not a number" in err
