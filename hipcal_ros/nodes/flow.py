@@ -82,6 +82,10 @@ class FlowMixin:
         self.inputs_stopped = False
         #: consumers that left the graph with outputs outstanding (lost for them)
         self.lost_consumers: dict[str, list[str]] = {}
+        #: input topic -> flow producers seen publishing it; (topic, producer) -> misses
+        self._producers_seen: dict[str, set[str]] = collections.defaultdict(set)
+        self._producer_misses: dict[tuple[str, str], int] = collections.defaultdict(int)
+        self.lost_producers: set[str] = set()
         #: producers whose FlowEnd (on any topic) must have come before the inputs have ended
         self.expect_producers: set[str] = set()
 
@@ -132,6 +136,56 @@ class FlowMixin:
         for topic in self._inputs:
             self._ledger.saw_producers(topic, self.count_publishers(topic))
         self._send_acks(force=True)
+        self._check_producers()
+        self._check_flow()
+
+    def _check_producers(self) -> None:
+        """A flow producer (one that can end streams) seen on an input, then missing from the
+        graph at consecutive checks before its end of that stream came, is gone: crashed, or
+        silent for longer than the participant lease. What it had in flight is lost, and its
+        end will never come: waiting for it would hold the run forever."""
+        if self._inputs_ended or self._ending:
+            return
+        def names(topic):
+            # a writer discovered before its participant's name shows as _NODE_NAME_UNKNOWN_:
+            # not a producer that could leave
+            return {(i.node_namespace.rstrip("/") + "/" + i.node_name)
+                    for i in self.get_publishers_info_by_topic(topic)
+                    if "_UNKNOWN_" not in i.node_name + i.node_namespace}
+        flow_producers = names(self.resolve_topic_name(FLOW_END_TOPIC.name))
+        for topic in self._inputs:
+            if self._ledger.ended(topic):
+                continue
+            present = names(topic) & flow_producers
+            for producer in present:
+                self._producers_seen[topic].add(producer)
+                self._producer_misses[(topic, producer)] = 0
+            for producer in sorted(self._producers_seen[topic] - present):
+                if producer in self._ledger.ends.get(topic, {}):
+                    continue
+                self._producer_misses[(topic, producer)] += 1
+                if self._producer_misses[(topic, producer)] == VANISHED_CHECKS:
+                    self.producer_lost(producer, topic)
+
+    def producer_lost(self, producer: str, topic: str) -> None:
+        """``producer`` of ``topic`` is gone before its end of stream: say so, exit 1, and end
+        as after a stop (what was processed flushes flagged as cut short, the outputs end
+        "stopped"), so that the nodes downstream end too."""
+        if self._inputs_ended or self._ending:
+            return
+        self.lost_producers.add(producer)
+        self.get_logger().error(
+            f"producer {producer} of {topic} is gone (left the DDS graph before ending its "
+            "stream: crashed, or silent longer than the participant lease) after "
+            f"{self._ledger.received[topic]} message(s); ending this node's streams as "
+            "stopped: this node exits with status 1")
+        self.exit_code = max(self.exit_code, 1)
+        self.inputs_stopped = True
+        if not self._outputs:      # a sink (the recorder): nothing more will come; finish
+            self.done = True
+            return
+        self._stop_requested = True
+        self.on_inputs_ended()
         self._check_flow()
 
     def _send_acks(self, force: bool = False, final: bool = False) -> None:

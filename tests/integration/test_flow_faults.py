@@ -162,6 +162,31 @@ def test_a_consumer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
         "solutions so far in", ""), log
 
 
+def test_a_producer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
+    # replay paused mid-play for longer than a 3 s lease: its consumers never get its end of
+    # stream; they used to wait for it forever
+    params = tmp_path / "windows.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    window: 4\n    output_window: 4\n")
+    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"),
+              args=("--params", params))
+    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
+    pid = run.node_pid("replay")
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        assert wait_until(lambda: run.saw("producer /replay of"), 120), run.log()
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    code = run.wait()
+    took = time.monotonic() - resumed
+    log = run.log()
+    print(log)
+    print(f"replay gone: exit {code} {took:.1f} s after SIGCONT")
+    assert code == 1, log
+    assert "is gone (left the DDS graph before ending its stream" in log
+    assert "the run did not complete" in log
+
+
 def first_orbit_bag(path):
     """The sample bag up to the middle of its data: another input, with solutions of its
     own."""
@@ -212,7 +237,7 @@ def test_an_interrupted_run_records_a_clean_prefix_and_flags_what_the_stop_cut_s
                                      qos.REPLAY_STATUS)
     # small windows: the sample bag plays in many steps, so that a stop lands mid-play
     params = tmp_path / "windows.yaml"
-    params.write_text("/**:\n  ros__parameters:\n    window: 8\n    output_window: 8\n")
+    params.write_text("/**:\n  ros__parameters:\n    window: 4\n    output_window: 4\n")
     run = Run(tmp_path / "out", environ=pipeline_env(), args=("--params", params))
     assert wait_until(lambda: statuses and statuses[-1].fraction_done >= fraction, 180), \
         run.log()
