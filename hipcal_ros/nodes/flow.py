@@ -29,8 +29,12 @@ ANNOUNCE_PERIOD_S = 0.5
 #: Messages an output may have outstanding per consumer by default (≤ the depth of the
 #: solution QoS, so that a keep-last writer never overwrites what a reader has not taken).
 OUTPUT_WINDOW = 64
-#: Graph checks in a row a consumer must be missing from before it counts as gone.
+#: Graph checks in a row a consumer must be missing from before it counts as gone...
 VANISHED_CHECKS = 2
+#: ... and for at least this long, s: a process starved of CPU on a loaded machine can miss
+#: its lease and come back a moment later; until it counts as gone its credit state is kept,
+#: so that if nothing was lost the run ends as if nothing had happened.
+GONE_AFTER_S = 5.0
 
 
 def only_credited_subscribers(publisher, credits: Credits | None, topic: str) -> bool:
@@ -76,6 +80,7 @@ class FlowMixin:
         self._ending: str = ""                      # reason outputs are being ended
         self._stop_requested = False
         self._missing_checks: dict[str, int] = collections.defaultdict(int)
+        self._missing_since: dict[object, float] = {}
         self._seen_in_graph: set[str] = set()
         #: an input stream ended other than "complete" (a stop upstream): what this node
         #: flushes then comes from windows cut short
@@ -160,12 +165,23 @@ class FlowMixin:
             for producer in present:
                 self._producers_seen[topic].add(producer)
                 self._producer_misses[(topic, producer)] = 0
+                self._missing_since.pop((topic, producer), None)
             for producer in sorted(self._producers_seen[topic] - present):
                 if producer in self._ledger.ends.get(topic, {}):
                     continue
                 self._producer_misses[(topic, producer)] += 1
-                if self._producer_misses[(topic, producer)] == VANISHED_CHECKS:
+                if self._gone((topic, producer), self._producer_misses[(topic, producer)]):
                     self.producer_lost(producer, topic)
+
+    def _gone(self, key, misses: int) -> bool:
+        """Missing at ``misses`` checks in a row: gone once that is VANISHED_CHECKS and the
+        first miss is GONE_AFTER_S old (True once only)."""
+        now = time.monotonic()
+        since = self._missing_since.setdefault(key, now)
+        if misses >= VANISHED_CHECKS and since is not None and now - since >= GONE_AFTER_S:
+            self._missing_since[key] = None   # said once
+            return True
+        return False
 
     def producer_lost(self, producer: str, topic: str) -> None:
         """``producer`` of ``topic`` is gone before its end of stream: say so, exit 1, and end
@@ -335,11 +351,13 @@ class FlowMixin:
             if node in present:
                 self._seen_in_graph.add(node)
                 self._missing_checks[node] = 0
+                if self._missing_since.get(node, 0.0) is not None:
+                    self._missing_since.pop(node, None)
                 continue
             if node not in self._seen_in_graph:
                 continue
             self._missing_checks[node] += 1
-            if self._missing_checks[node] == VANISHED_CHECKS:
+            if self._gone(node, self._missing_checks[node]):
                 outstanding = {t: credits.published.get(t, 0) - c[node]
                                for t, c in credits.processed.items()
                                if node in c and (node, t) not in credits.final}

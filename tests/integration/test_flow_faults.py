@@ -208,22 +208,26 @@ def test_two_runs_in_one_domain_each_record_their_own_solutions(tmp_path, refere
     other_reference = solutions(tmp_path / "half_solve")
     assert counts(other_reference, reference) != counts(reference, reference)
     environ = pipeline_env()   # ROS_DOMAIN_ID is exported (the tests' domain): both use it
+    # started together, so that both play at once
     first = Run(tmp_path / "a", environ=environ)
-    assert wait_until(lambda: first.saw("[replay]: playing:"), 120), first.log()
     second = Run(tmp_path / "b", bag=other, environ=environ)
     started = time.monotonic()
     codes = [first.wait(), second.wait()]
     took = time.monotonic() - started
     print(first.log(), second.log())
     print(f"two runs: exits {codes} in {took:.1f} s")
-    assert codes == [0, 0], first.log() + second.log()
-    assert "is in use by another hipcal run" in second.log() and "/hipcal_run_" in second.log()
     for run, ref in ((first, reference), (second, other_reference)):
         got = solutions(run.out)
         print(f"{run.out.name}: {counts(got, ref)}")
-        assert sorted(got) == sorted(ref), run.out
+    assert codes == [0, 0], first.log() + second.log()
+    for run, ref in ((first, reference), (second, other_reference)):
+        got = solutions(run.out)
+        assert sorted(got) == sorted(ref), (run.out, counts(got, ref))
         for topic, messages in ref.items():
             assert got[topic] == messages, (run.out, topic, counts(got, ref))
+    # one took the domain's lock, the other moved its topics under a prefix of its own
+    moved = [run for run in (first, second) if run.saw("is in use by another hipcal run")]
+    assert len(moved) == 1 and moved[0].saw("/hipcal_run_"), first.log() + second.log()
 
 
 @pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
