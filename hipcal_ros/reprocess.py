@@ -37,9 +37,15 @@ DRAIN_AFTER_SIGNAL_S = 10.0
 #: After a node died, the others have this long to stop before a second signal, s.
 STOP_AFTER_DEATH_S = 2.0
 #: After the recorder has closed the bag, the other nodes have this long to end by themselves
-#: (beyond a producer's consumer_timeout, 60 s, after which it publishes to nobody and ends).
+#: (a node stuck before its streams end is named and stopped, not waited for).
 LINGER_AFTER_RECORDER_S = 75.0
 COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
+#: How long replay and each node wait for their expected consumers to announce themselves, s
+#: (unless a params file says otherwise). Every consumer of a run is a process the run
+#: watches, whose death ends the run at once, so a long wait costs nothing; a short one made
+#: replay give up on a node still starting on a loaded machine (it stops, exit 1, rather than
+#: play to a node that would miss the start).
+CONSUMER_TIMEOUT_S = 600.0
 STATUS_TOPIC = "/replay/status"
 #: Topics of a run that shares its domain with another go under this prefix + its pid.
 RUN_PREFIX = "/hipcal_run_"
@@ -97,7 +103,8 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
     from .nodes.replay import ReplayNode
     remaps = ({t: prefix + t for t in run_topics([*classes.values(), RecorderNode, ReplayNode])}
               if prefix else {})
-    calib = [NodeSpec(node=n, name=label, remappings=remaps, parameters=extra + [
+    wait = [{"consumer_timeout": CONSUMER_TIMEOUT_S}]   # before the params file: it wins
+    calib = [NodeSpec(node=n, name=label, remappings=remaps, parameters=wait + extra + [
         {"expect_consumers": consumers(outputs[label]) or [""]}])
         for label, n in zip(labels, nodes)]
     recorder = NodeSpec(node="recorder", name="recorder", remappings=remaps, parameters=extra + [{
@@ -107,7 +114,7 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         "expect_producers": ["/replay"] + [f"/{label}" for label in labels
                                            if outputs[label] & recorded],
         "exit_when_inputs_end": True, "message_info": not single_process}])
-    replay = NodeSpec(node="replay", name="replay", remappings=remaps, parameters=extra + [{
+    replay = NodeSpec(node="replay", name="replay", remappings=remaps, parameters=wait + extra + [{
         "bag": str(bag), "rate": "afap", "expect_consumers": consumers(set(RAW_NAMES)) or [""],
         "exit_when_done": True}])
     return recorder, calib, replay
