@@ -39,9 +39,18 @@ DRAIN_AFTER_SIGNAL_S = 10.0
 #: After a node died, the others have this long to stop before a second signal, s.
 STOP_AFTER_DEATH_S = 2.0
 #: After the recorder has closed the bag, the other nodes have this long to end by themselves
-#: (beyond a producer's consumer_timeout, 60 s, after which it publishes to nobody and ends).
+#: (a node stuck before its streams end is named and stopped, not waited for).
 LINGER_AFTER_RECORDER_S = 75.0
 COMPOSE_VAR = "HIPCAL_COMPOSE_FILE"
+#: How long replay and each node wait for their expected consumers to announce themselves, s
+#: (unless a params file says otherwise). Every consumer of a run is a process the run
+#: watches, whose death ends the run at once, so a long wait costs nothing; a short one made
+#: replay give up on a node still starting on a loaded machine (it stops, exit 1, rather than
+#: play to a node that would miss the start).
+CONSUMER_TIMEOUT_S = 600.0
+STATUS_TOPIC = "/replay/status"
+#: Topics of a run that shares its domain with another go under this prefix + its pid.
+RUN_PREFIX = "/hipcal_run_"
 
 
 class PlanError(ValueError):
@@ -56,12 +65,23 @@ def _label(node: str, k: int) -> str:
     return f"cal{k}_{node.split(':')[-1].lower()}" if ":" in node else node
 
 
+def run_topics(classes) -> list[str]:
+    """Every topic a run's nodes talk on: what an isolated run moves under its prefix."""
+    from .topics import FLOW_END_TOPIC, FLOW_TOPIC, SOLUTION_TOPICS
+    names = set(RAW_NAMES) | {t.name for t in SOLUTION_TOPICS}
+    for cls in classes:
+        names |= set(cls.flow_inputs) | set(cls.flow_outputs)
+    return sorted(names | {FLOW_TOPIC.name, FLOW_END_TOPIC.name, "/diagnostics", STATUS_TOPIC})
+
+
 def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False,
-         rate=None, clock_hz=None, notes: list[str] | None = None):
+         rate=None, clock_hz=None, notes: list[str] | None = None, prefix: str = ""):
     """NodeSpecs of a reprocess run: (recorder, calibrations, replay), wired by the flow
     topics each node class declares. ``rate`` / ``clock_hz``: ``--rate`` / ``--clock``
     (None: the params file's, else afap / none); one line per replay value the run sets over
-    the params file's is appended to ``notes``. Raises :class:`PlanError` / ValueError."""
+    the params file's is appended to ``notes``. ``prefix``: a namespace every topic of the run
+    is remapped under (a run sharing its domain with another; the bag is written without it).
+    Raises :class:`PlanError` / ValueError."""
     from .nodes.launcher import node_class
     nodes = calibration_nodes() if nodes is None else list(nodes)
     extra = [str(params)] if params else []
@@ -83,10 +103,16 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         names = [f"/{label}" for label in labels if inputs[label] & topics]
         return names + (["/recorder"] if recorded & topics else [])
 
-    calib = [NodeSpec(node=n, name=label, parameters=extra + [
+    from .nodes.recorder import RecorderNode
+    from .nodes.replay import ReplayNode
+    remaps = ({t: prefix + t for t in run_topics([*classes.values(), RecorderNode, ReplayNode])}
+              if prefix else {})
+    wait = [{"consumer_timeout": CONSUMER_TIMEOUT_S}]   # before the params file: it wins
+    calib = [NodeSpec(node=n, name=label, remappings=remaps, parameters=wait + extra + [
         {"expect_consumers": consumers(outputs[label]) or [""]}])
         for label, n in zip(labels, nodes)]
-    recorder = NodeSpec(node="recorder", name="recorder", parameters=extra + [{
+    recorder = NodeSpec(node="recorder", name="recorder", remappings=remaps, parameters=extra + [{
+        "topic_prefix": prefix,
         "output": str(out), "topics": ["/diagnostics"] + sorted(recorded),
         "regex": SOLUTION_REGEX, "flow_topics": sorted(recorded),
         "expect_producers": ["/replay"] + [f"/{label}" for label in labels
@@ -96,7 +122,8 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
     played = replay_params(bag, consumers(set(RAW_NAMES)), params, rate, clock_hz, needed)
     if notes is not None:
         notes.extend(played.notes)
-    replay = NodeSpec(node="replay", name="replay", parameters=extra + [played.overrides])
+    replay = NodeSpec(node="replay", name="replay", remappings=remaps,
+                      parameters=wait + extra + [played.overrides])
     return recorder, calib, replay
 
 
@@ -104,9 +131,11 @@ class Progress:
     """Follows the replay status (for the final report), with a progress bar (data time,
     real-time factor) when ``show_bar``."""
 
-    def __init__(self, env: dict, show_bar: bool, asked_rate: str = "afap"):
+    def __init__(self, env: dict, show_bar: bool, asked_rate: str = "afap",
+                 topic: str = STATUS_TOPIC):
         self.show_bar = show_bar
         self.asked = "afap" if asked_rate == "afap" else f"asked {asked_rate}x"
+        self.topic = topic
         self.status = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -142,7 +171,7 @@ class Progress:
                                 f"{format_factor(msg.achieved_rate)} real time ({self.asked}), "
                                 f"{msg.messages_published} msgs", refresh=True)
 
-        node.create_subscription(ReplayStatus, "/replay/status", on_status, qos.REPLAY_STATUS)
+        node.create_subscription(ReplayStatus, self.topic, on_status, qos.REPLAY_STATUS)
         while not self._stop.is_set():
             executor.spin_once(timeout_sec=0.1)
         bar.close()
@@ -168,25 +197,38 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
     out = pathlib.Path(out)
     problem = check_run(bag, out, params)
     notes: list[str] = []
+    prefix = ""
     if problem is None:
         try:
-            recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process,
-                                           rate, clock_hz, notes)
-        except (PlanError, ValueError, ImportError, AttributeError) as exc:
+            plan(bag, out, params, record_raw, nodes, single_process, rate, clock_hz, notes)
+            env = rosenv.child_env(rosenv.run_domain_id())
+        except (PlanError, ValueError, ImportError, AttributeError, RuntimeError) as exc:
             problem = str(exc)
+    if problem is None:
+        holder = rosenv.claim_run_domain(int(env[rosenv.DOMAIN_VAR]))
+        if holder is not None:
+            # another run's nodes talk on the contract's names in this domain: this one keeps
+            # to topics of its own, so that neither takes the other's data or waits for the
+            # other's ends (issue 19)
+            prefix = f"{RUN_PREFIX}{os.getpid()}"
+            log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]} is in use by another hipcal run "
+                f"(pid {holder}): this run's topics are under {prefix}/ (the bag has the "
+                "contract's names); a monitor of it needs that prefix, or run it in a domain of "
+                "its own (unset ROS_DOMAIN_ID to have a free one picked)")
+        recorder, calib, replay = plan(bag, out, params, record_raw, nodes, single_process,
+                                       rate, clock_hz, None, prefix)
     if problem is not None:
         log(problem)
         return 2
     for note in notes:
         log(note)
     played = replay.parameters[-1]   # what reprocess sets over the params file
-    env = rosenv.child_env(rosenv.run_domain_id())
     log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}; calibration nodes: "
         f"{', '.join(c.node for c in calib) or 'none'}; "
         f"{'single process' if single_process else 'one process per node'}; "
         f"replay rate {played['rate']}")
     group = ProcessGroup(env=env, log=log)
-    bar = Progress(env, progress, asked_rate=played["rate"])
+    bar = Progress(env, progress, asked_rate=played["rate"], topic=prefix + STATUS_TOPIC)
     signals: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _f: signals.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
@@ -220,6 +262,9 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         if recorder_code not in (0, None) and not single_process:
             log(f"the recorder ended with status {recorder_code}: {out} may be torn; "
                 f"`hipcal bag recover {out}` copies every complete chunk into a finished bag")
+        elif out.exists() and (failed or signals):
+            log(f"solutions so far in {out}: the run did not complete "
+                f"({'interrupted' if signals else 'a node failed, see above'})")
         elif out.exists():
             log(f"solutions in {out}")
         if signals:
@@ -311,7 +356,8 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
 
 
 def dataclass_dict(spec: NodeSpec) -> dict:
-    return {"node": spec.node, "name": spec.name, "parameters": spec.parameters}
+    return {"node": spec.node, "name": spec.name, "parameters": spec.parameters,
+            "remappings": spec.remappings}
 
 
 def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by the launcher
@@ -324,6 +370,8 @@ def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by t
     nodes = []
     for spec in json.loads(pathlib.Path(os.environ[COMPOSE_VAR]).read_text()):
         cli_args = ["--ros-args", "-r", f"__node:={spec['name']}"]
+        for source, target in spec.get("remappings", {}).items():
+            cli_args += ["-r", f"{source}:={target}"]
         overrides = []
         for params in spec["parameters"]:
             if isinstance(params, dict):

@@ -29,8 +29,12 @@ ANNOUNCE_PERIOD_S = 0.5
 #: Messages an output may have outstanding per consumer by default (≤ the depth of the
 #: solution QoS, so that a keep-last writer never overwrites what a reader has not taken).
 OUTPUT_WINDOW = 64
-#: Graph checks in a row a consumer must be missing from before it counts as gone.
+#: Graph checks in a row a consumer must be missing from before it counts as gone...
 VANISHED_CHECKS = 2
+#: ... and for at least this long, s: a process starved of CPU on a loaded machine can miss
+#: its lease and come back a moment later; until it counts as gone its credit state is kept,
+#: so that if nothing was lost the run ends as if nothing had happened.
+GONE_AFTER_S = 5.0
 
 
 def only_credited_subscribers(publisher, credits: Credits | None, topic: str) -> bool:
@@ -76,7 +80,17 @@ class FlowMixin:
         self._ending: str = ""                      # reason outputs are being ended
         self._stop_requested = False
         self._missing_checks: dict[str, int] = collections.defaultdict(int)
+        self._missing_since: dict[object, float] = {}
         self._seen_in_graph: set[str] = set()
+        #: an input stream ended other than "complete" (a stop upstream): what this node
+        #: flushes then comes from windows cut short
+        self.inputs_stopped = False
+        #: consumers that left the graph with outputs outstanding (lost for them)
+        self.lost_consumers: dict[str, list[str]] = {}
+        #: input topic -> flow producers seen publishing it; (topic, producer) -> misses
+        self._producers_seen: dict[str, set[str]] = collections.defaultdict(set)
+        self._producer_misses: dict[tuple[str, str], int] = collections.defaultdict(int)
+        self.lost_producers: set[str] = set()
         #: producers whose FlowEnd (on any topic) must have come before the inputs have ended
         self.expect_producers: set[str] = set()
 
@@ -127,6 +141,67 @@ class FlowMixin:
         for topic in self._inputs:
             self._ledger.saw_producers(topic, self.count_publishers(topic))
         self._send_acks(force=True)
+        self._check_producers()
+        self._check_flow()
+
+    def _check_producers(self) -> None:
+        """A flow producer (one that can end streams) seen on an input, then missing from the
+        graph at consecutive checks before its end of that stream came, is gone: crashed, or
+        silent for longer than the participant lease. What it had in flight is lost, and its
+        end will never come: waiting for it would hold the run forever."""
+        if self._inputs_ended or self._ending:
+            return
+        def names(topic):
+            # a writer discovered before its participant's name shows as _NODE_NAME_UNKNOWN_:
+            # not a producer that could leave
+            return {(i.node_namespace.rstrip("/") + "/" + i.node_name)
+                    for i in self.get_publishers_info_by_topic(topic)
+                    if "_UNKNOWN_" not in i.node_name + i.node_namespace}
+        flow_producers = names(self.resolve_topic_name(FLOW_END_TOPIC.name))
+        for topic in self._inputs:
+            if self._ledger.ended(topic):
+                continue
+            present = names(topic) & flow_producers
+            for producer in present:
+                self._producers_seen[topic].add(producer)
+                self._producer_misses[(topic, producer)] = 0
+                self._missing_since.pop((topic, producer), None)
+            for producer in sorted(self._producers_seen[topic] - present):
+                if producer in self._ledger.ends.get(topic, {}):
+                    continue
+                self._producer_misses[(topic, producer)] += 1
+                if self._gone((topic, producer), self._producer_misses[(topic, producer)]):
+                    self.producer_lost(producer, topic)
+
+    def _gone(self, key, misses: int) -> bool:
+        """Missing at ``misses`` checks in a row: gone once that is VANISHED_CHECKS and the
+        first miss is GONE_AFTER_S old (True once only)."""
+        now = time.monotonic()
+        since = self._missing_since.setdefault(key, now)
+        if misses >= VANISHED_CHECKS and since is not None and now - since >= GONE_AFTER_S:
+            self._missing_since[key] = None   # said once
+            return True
+        return False
+
+    def producer_lost(self, producer: str, topic: str) -> None:
+        """``producer`` of ``topic`` is gone before its end of stream: say so, exit 1, and end
+        as after a stop (what was processed flushes flagged as cut short, the outputs end
+        "stopped"), so that the nodes downstream end too."""
+        if self._inputs_ended or self._ending:
+            return
+        self.lost_producers.add(producer)
+        self.get_logger().error(
+            f"producer {producer} of {topic} is gone (left the DDS graph before ending its "
+            "stream: crashed, or silent longer than the participant lease) after "
+            f"{self._ledger.received[topic]} message(s); ending this node's streams as "
+            "stopped: this node exits with status 1")
+        self.exit_code = max(self.exit_code, 1)
+        self.inputs_stopped = True
+        if not self._outputs:      # a sink (the recorder): nothing more will come; finish
+            self.done = True
+            return
+        self._stop_requested = True
+        self.on_inputs_ended()
         self._check_flow()
 
     def _send_acks(self, force: bool = False, final: bool = False) -> None:
@@ -145,6 +220,8 @@ class FlowMixin:
     def _on_flow_end(self, msg: FlowEnd) -> None:
         self._ledger.producer_ended(msg.node)
         if msg.topic in self._inputs:
+            if msg.reason != "complete":
+                self.inputs_stopped = True
             self._ledger.end(msg.topic, msg.node, msg.published)
             self._ledger.saw_producers(msg.topic, self.count_publishers(msg.topic))
             self._check_flow()
@@ -274,15 +351,33 @@ class FlowMixin:
             if node in present:
                 self._seen_in_graph.add(node)
                 self._missing_checks[node] = 0
+                if self._missing_since.get(node, 0.0) is not None:
+                    self._missing_since.pop(node, None)
                 continue
             if node not in self._seen_in_graph:
                 continue
             self._missing_checks[node] += 1
-            if self._missing_checks[node] == VANISHED_CHECKS:
+            if self._gone(node, self._missing_checks[node]):
+                outstanding = {t: credits.published.get(t, 0) - c[node]
+                               for t, c in credits.processed.items()
+                               if node in c and (node, t) not in credits.final}
                 held = credits.drop(node)
                 if held:
                     self.reject("consumer_vanished", f"consumer {node} of {', '.join(held)} "
                                 "left without its last credit; no longer waiting for it")
+                    self.consumer_lost(node, {t: outstanding.get(t, 0) for t in held})
+
+    def consumer_lost(self, node: str, outstanding: dict[str, int]) -> None:
+        """``node`` left the graph (crashed, or silent for longer than the DDS lease) before
+        crediting everything: what it had not taken is lost for it, so this run cannot be
+        complete. Say so and exit non-zero (the others go on, so that the run ends)."""
+        self.lost_consumers[node] = sorted(outstanding)
+        what = ", ".join(f"{t} ({n} not credited)" for t, n in sorted(outstanding.items()))
+        self.get_logger().error(
+            f"consumer {node} is gone (left the DDS graph before its last credit: crashed, or "
+            f"silent longer than the participant lease) holding {what}; its outputs are "
+            "incomplete: this node exits with status 1")
+        self.exit_code = max(self.exit_code, 1)
 
     # -- end of stream ------------------------------------------------------------------
     def _check_flow(self) -> None:
@@ -304,7 +399,8 @@ class FlowMixin:
     def on_inputs_ended(self) -> None:
         """Every input has ended: flush (publish the last solutions), then end the outputs.
         Override to flush; call ``super().on_inputs_ended()`` last."""
-        self.end_outputs("stopped" if self._stop_requested else "complete")
+        self.end_outputs("stopped" if self._stop_requested or self.inputs_stopped
+                         else "complete")
 
     def log_held_outputs(self, credits: Credits | None) -> None:
         """On a stop request, say which consumers still hold outputs back (why a node that
