@@ -34,7 +34,7 @@ replay:
     window: 512
     # Fully qualified names of flow-controlled consumers to wait for before playing [str[]]
     expect_consumers: ['']
-    # Give up waiting for expect_consumers after, s [float; 0..]
+    # Stop (exit 1) if an expect_consumers node has not announced itself after, s [float; 0..]
     consumer_timeout: 60.0
     # Simulator source: days to simulate [float; 0..]
     sim_days: 1.0

@@ -171,7 +171,7 @@ def test_reprocess_on_a_disk_that_fills_mid_run_names_the_file_and_keeps_the_bag
     with mounted_tmpfs(tmp_path / "mnt", "1200k") as mnt:
         out = mnt / "solutions"
         log, code, took = timed("reprocess", SAMPLE, "--out", out, "--quiet", "--record-raw",
-                                "--node", "orbit", timeout=180)
+                                "--node", "timetag", "--node", "orbit", timeout=180)
         assert code == 1, log
         assert f"cannot write {out / 'solutions_0.mcap'}: No space left on device" in log, log
         assert "node recorder exited with status 1" in log, log

@@ -8,9 +8,9 @@ import yaml
 from hipcal_ros import cli
 from hipcal_ros.playback import Selection, parse_rate
 from hipcal_ros.replay_params import format_factor
-from hipcal_ros.reprocess import plan
+from hipcal_ros.reprocess import CONSUMER_TIMEOUT_S, plan
 
-EPHEMERIS = "/hipparcos/orbit/ephemeris"   # what the orbit node consumes
+EPHEMERIS = "/hipparcos/orbit/ephemeris"   # what the timetag node consumes (with the time tags)
 SAMPLE = pathlib.Path(__file__).resolve().parents[2] / "bags" / "sample" / "raw"
 
 
@@ -21,10 +21,13 @@ def replay_of(tmp_path, replay_section=None, **kwargs):
         params = tmp_path / "params.yaml"
         params.write_text(yaml.safe_dump({"replay": {"ros__parameters": replay_section}}))
     notes = []
-    _, _, replay = plan("the/bag", tmp_path / "out", params=params, nodes=["orbit"],
+    _, _, replay = plan("the/bag", tmp_path / "out", params=params, nodes=["timetag"],
                         notes=notes, **kwargs)
-    merged = dict(replay_section or {})
-    assert replay.parameters[:-1] == ([str(params)] if params else [])
+    # reprocess's long consumer wait first (a params file's wins), then the file, then what
+    # reprocess must set
+    merged = {"consumer_timeout": CONSUMER_TIMEOUT_S, **(replay_section or {})}
+    assert replay.parameters[:-1] == ([{"consumer_timeout": CONSUMER_TIMEOUT_S}]
+                                      + ([str(params)] if params else []))
     merged.update(replay.parameters[-1])
     return merged, notes
 
@@ -32,7 +35,7 @@ def replay_of(tmp_path, replay_section=None, **kwargs):
 def test_the_default_is_afap_and_says_nothing(tmp_path):
     got, notes = replay_of(tmp_path)
     assert got["rate"] == "afap" and "clock" not in got and notes == []
-    assert got["bag"] == "the/bag" and got["expect_consumers"] == ["/orbit"]
+    assert got["bag"] == "the/bag" and got["expect_consumers"] == ["/timetag"]
 
 
 def test_the_params_file_rate_and_clock_are_honoured_not_overridden_to_afap(tmp_path):
@@ -55,7 +58,7 @@ def test_what_reprocess_must_set_wins_and_says_why(tmp_path):
     got, notes = replay_of(tmp_path, {"bag": "elsewhere", "expect_consumers": ["/x"],
                                       "exit_when_done": False, "loop": True, "window": 64})
     assert (got["bag"], got["expect_consumers"], got["exit_when_done"], got["loop"]) == (
-        "the/bag", ["/orbit"], True, False)
+        "the/bag", ["/timetag"], True, False)
     assert got["window"] == 64   # no contradiction: honoured, no line
     assert len(notes) == 4
     for key, why in (("bag", "command line"), ("expect_consumers", "nodes this run starts"),
@@ -73,12 +76,12 @@ def test_a_topic_selection_that_starves_a_node_gets_its_topics_back(tmp_path):
                           got["exclude_regex"])
     # only what a node of the run consumes comes back; the rest of the file's choice stays
     assert selection(EPHEMERIS) and not selection("/diagnostics")
-    assert not selection("/hipparcos/tm/time_tags")
+    assert not selection("/hipparcos/tm/gyro")
     assert len(notes) == 1 and EPHEMERIS in notes[0]
     got, notes = replay_of(tmp_path, {"topics": ["/somewhere/else"]})
     assert EPHEMERIS in got["topics"] and "/somewhere/else" in got["topics"] and len(notes) == 1
     got, notes = replay_of(tmp_path, {"regex": "^/hipparcos/"})
-    assert "topics" not in got and notes == []   # it already plays what orbit needs
+    assert "topics" not in got and notes == []   # it already plays what timetag needs
 
 
 def test_a_bad_rate_stops_the_run_before_anything_starts(tmp_path, capsys):

@@ -13,6 +13,7 @@ launch:
       exec: hipcal-recorder
       name: recorder
       param:
+        - {name: topic_prefix, value: ''}
         - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
         - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
         - {name: regex, value: '^/hipcal/(?!flow/)'}
@@ -25,24 +26,28 @@ launch:
       exec: hipcal-clock
       name: clock
       param:
+        - {name: consumer_timeout, value: 600.0}
         - {name: expect_consumers, value: [/recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-orbit
       name: orbit
       param:
+        - {name: consumer_timeout, value: 600.0}
         - {name: expect_consumers, value: [/clock, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-timetag
       name: timetag
       param:
+        - {name: consumer_timeout, value: 600.0}
         - {name: expect_consumers, value: [/clock, /orbit, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-replay
       name: replay
       param:
+        - {name: consumer_timeout, value: 600.0}
         - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
         - {name: expect_consumers, value: [/clock, /orbit, /timetag]}
         - {name: exit_when_done, value: true}
