@@ -152,6 +152,7 @@ class OrbitEvent(Block):
     exposure_factor: float = 0.0      # apogee: eq. 8.1
     obt_sigma_s: float = 0.0          # formal error of obt_ticks, s
     obt_quality: int = 0              # how obt_ticks was found (OBT_* bits of orbit_events)
+    quality: int = 0                  # QUALITY_CUT_SHORT: published after a stop of the run
 
 
 #: TimeCorrectionBlock.flags bits (CONTRACT.md, msg_defs/msg/TimeCorrectionBlock.msg): the one

@@ -7,6 +7,8 @@ uint8 OBT_NO_TIME = 1        # no corrected time within reach of the event: obt_
 uint8 OBT_UNCALIBRATED = 2   # a format used had a station delay no hand-over had calibrated yet
 uint8 OBT_IN_GAP = 4         # the event fell in a gap of the tags: interpolated across it
 uint8 OBT_EXTRAPOLATED = 8   # tags on one side of the event only: extrapolated from it
+uint8 QUALITY_CUT_SHORT = 32 # published after a stop of the run (signal, replay's ~/stop, a producer gone):
+                             # its OBT was timed from a corrected stream the stop cut short, not nominal
 std_msgs/Header header
 uint32 orbit                # apogee-to-apogee orbit number (increases at each apogee)
 string kind                 # one of the constants above
@@ -24,3 +26,4 @@ float64 sun_distance_au     # apogee: Earth-Sun distance at that orbit's middle,
 float64 exposure_factor     # apogee: eq. 8.1 for that orbit, dimensionless (0 for the first apogee seen)
 float64 obt_sigma_s         # formal error of obt_ticks, s (tag noise, bend, station delay errors; 0 with OBT_NO_TIME)
 uint8 obt_quality           # how obt_ticks was found: OBT_* bits above (0: tags on both sides, delays calibrated)
+uint8 quality               # QUALITY_CUT_SHORT or 0 (nominal)

@@ -18,7 +18,11 @@ from hipcal_ros.bag import BagReader, BagWriter
 
 #: Fast DDS's own participant lease, s: what a paused node used to be dropped after.
 FAST_DDS_DEFAULT_LEASE_S = 20.0
-CUT_SHORT = 32   # ClockSolution.QUALITY_CUT_SHORT
+
+
+def cut_short(message: dict) -> bool:
+    """The message carries its type's QUALITY_CUT_SHORT bit (each type names its own)."""
+    return bool(message.get("quality", 0) & message.get("QUALITY_CUT_SHORT", 0))
 
 
 def plain(value):
@@ -105,7 +109,7 @@ class Run:
             self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
-            raise AssertionError(f"reprocess did not end in {timeout} s:\n{self.log()}")
+            raise AssertionError(f"reprocess did not end in {timeout} s:\n{self.log()}") from None
         self._reader.join(10)
         return self.proc.returncode
 
@@ -261,15 +265,15 @@ def test_an_interrupted_run_records_a_clean_prefix_and_flags_what_the_stop_cut_s
     assert took < DRAIN_AFTER_SIGNAL_S + STOP_GRACE_S + 5.0, (took, log)
     assert "the run did not complete (interrupted)" in log
     for topic, messages in got.items():
-        first_flagged = next((k for k, m in enumerate(messages)
-                              if m.get("quality", 0) & CUT_SHORT), len(messages))
+        first_flagged = next((k for k, m in enumerate(messages) if cut_short(m)),
+                             len(messages))
         # what is nominal is the reference's start; what the stop cut short comes after it,
         # flagged, never as nominal
         nominal = messages[:first_flagged]
         assert nominal == reference[topic][:len(nominal)], (topic, counts(got, reference))
-        assert all(m["quality"] & CUT_SHORT for m in messages[first_flagged:]), topic
+        assert all(cut_short(m) for m in messages[first_flagged:]), topic
     clock = got.get("/hipcal/clock/solution", [])
-    assert all(m == reference["/hipcal/clock/solution"][k] or m["quality"] & CUT_SHORT
+    assert all(m == reference["/hipcal/clock/solution"][k] or cut_short(m)
                for k, m in enumerate(clock))
 
 
