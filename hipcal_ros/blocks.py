@@ -247,6 +247,7 @@ class GyroCalibration(Block):
     QUALITY_FEW_READINGS: ClassVar[int] = 2
     QUALITY_EXCLUDED: ClassVar[int] = 4
     QUALITY_NO_DATA: ClassVar[int] = 8
+    QUALITY_FAILING: ClassVar[int] = 16
 
     orbit: int
     gyro_id: int

@@ -16,6 +16,7 @@ import sys
 import time
 from typing import Any, Callable
 
+import numpy as np
 import yaml
 
 from .bag import BagWriteError, BagWriter, cdr
@@ -132,6 +133,8 @@ def _solve(bag, out, params, nodes, progress, log) -> int:
         for topic, block in emitted:
             fields = {f.name: getattr(block, f.name) for f in dataclasses.fields(block)
                       if f.name != "stamp_utc_ns"}
+            for name in getattr(block, "WIDTHS", {}):   # (n, width) in the block, flat in CDR
+                fields[name] = np.asarray(fields[name]).reshape(-1)
             writer.write(topic, cdr.encode(BY_NAME[topic].type, stamp_ns=block.stamp_utc_ns,
                                            **fields), block.stamp_utc_ns)
             route(topic, block)

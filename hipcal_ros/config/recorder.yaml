@@ -49,7 +49,9 @@ recorder:
     max_bag_size: 0
     # Split at this data duration, s (0: no) [float; 0..]
     max_bag_duration: 0.0
-    # Hand a chunk to the OS at least this often, s (bounds what a SIGKILL loses) [float; 0..]
+    # Close the chunk being built and hand it to the OS once its first message is this old, s of
+    # wall time, checked on every message and on a timer (a SIGKILL loses at most this much; 0:
+    # every message) [float; 0..]
     max_chunk_age: 2.0
     # Wall-clock period of this node's /diagnostics status, s [float; 0.05..60; read-only]
     diagnostics_period_s: 1.0

@@ -3,6 +3,7 @@ uint8 QUALITY_CUT_SHORT = 1         # the orbit's window was cut short by a stop
 uint8 QUALITY_FEW_READINGS = 2      # fewer usable readings than the fit needs over part of the orbit
 uint8 QUALITY_EXCLUDED = 4          # more than the configured share of readings excluded (bursts, spin-up/down)
 uint8 QUALITY_NO_DATA = 8           # no usable reading in the orbit; the solution carries no calibration
+uint8 QUALITY_FAILING = 16          # the gyro's noise has risen orbit after orbit (a failing gyro, seed 8.3)
 std_msgs/Header header
 uint32 orbit                # orbit number
 uint8 gyro_id               # gyro number, 1..5

@@ -14,10 +14,10 @@ launch:
       name: recorder
       param:
         - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
-        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
         - {name: regex, value: '^/hipcal/(?!flow/)'}
-        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
-        - {name: expect_producers, value: [/replay, /clock, /orbit, /timetag]}
+        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: expect_producers, value: [/replay, /clock, /gyro, /orbit, /timetag]}
         - {name: exit_when_inputs_end, value: true}
         - {name: message_info, value: true}
   - node:
@@ -28,10 +28,16 @@ launch:
         - {name: expect_consumers, value: [/recorder]}
   - node:
       pkg: hipcal_ros
+      exec: hipcal-gyro
+      name: gyro
+      param:
+        - {name: expect_consumers, value: [/recorder]}
+  - node:
+      pkg: hipcal_ros
       exec: hipcal-orbit
       name: orbit
       param:
-        - {name: expect_consumers, value: [/clock, /recorder]}
+        - {name: expect_consumers, value: [/clock, /gyro, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-timetag
@@ -44,7 +50,7 @@ launch:
       name: replay
       param:
         - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
-        - {name: expect_consumers, value: [/clock, /orbit, /timetag]}
+        - {name: expect_consumers, value: [/clock, /gyro, /orbit, /timetag]}
         - {name: exit_when_done, value: true}
         - {name: loop, value: false}
         - {name: rate, value: afap}

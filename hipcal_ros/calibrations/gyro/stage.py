@@ -1,0 +1,741 @@
+"""The gyro calibration stage (seed 8.3), ROS-free: eq. 8.2 per orbit and gyro on the OBT axis,
+the de-storages found in the data, and the calibrated inertial rates a live consumer gets.
+
+Inputs: ``/hipparcos/tm/gyro`` (one ``GyroBlock`` per gyro and block), the reconstructed
+attitude ``/hipparcos/att/reconstructed``, the orbit events ``/hipcal/orbit/events`` (their
+``obt_ticks``: the apogees cut the OBT axis into orbits) and the operations reports
+``/hipparcos/ops/events`` (the day of each idle gyro's test).
+
+How it streams (:mod:`hipcal_ros.framework.windows`): gyro blocks are held until the orbit
+events' watermark (OBT) has passed them, so every reading is taken with its orbit known; an
+orbit's window reaches ``overlap_s`` beyond each edge (a de-storage of about an hour is then
+whole in the window of the orbit it starts in) and closes once both the gyro and the attitude
+watermarks have passed the reach's end plus ``margin_s``. At closing: de-storages searched in
+the running gyros' readings (:func:`.destorage.find_destorages`; the reports only name the
+gyro), their spin intervals (plus ``destorage_margin_s``) excluded, the reconstructed rate
+integrated over each reading (:func:`.integrate.integrated_rates`), eq. 8.2 fitted per gyro
+(:func:`.fit.fit_window`), the noise trend over the last orbits (:func:`.robust.noise_trend`)
+and W_n's gyro share (:func:`.information.gyro_information_share`) taken.
+
+Calibrated rates: frames of orbit N use, per gyro, the latest calibration of an orbit <= N - 2:
+orbit N - 1's window closes only after orbit N has begun (its reach overlaps N), so that is the
+latest one a live system has published when orbit N starts. Rates go out in blocks of
+``rate_block_frames`` frames on a fixed OBT grid (split at orbit boundaries) once every gyro
+in use has delivered the block's frames (or lags the others by more than ``rate_lag_s``), not
+at the orbit's end. Their rms against the reconstructed rates is taken when the orbit closes.
+
+Everything is decided by data time (watermarks, boundaries, the fixed grid), never by the
+order in which topics interleave. Memory: rows older than every open or revisable window
+(``revision_horizon_s``) are dropped.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from ...blocks import (
+    AttitudeBlock,
+    GyroBlock,
+    GyroCalibration,
+    GyroDestorage,
+    OperationsEvent,
+    OrbitEvent,
+    RateBlock,
+    stamp_ns,
+)
+from ...estimators.base import Emitted, Limit, Stage, option, robust_sigma
+from ...framework.windows import HoldQueue, OrbitWindows, Samples, Watermarks, Window
+from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
+from ...topics import (
+    ATTITUDE,
+    GYRO_CALIBRATION,
+    GYRO_DESTORAGE,
+    GYRO_RATES,
+    GYRO_READINGS,
+    OPS_EVENTS,
+    ORBIT_EVENTS,
+)
+from .calibrated import GyroCalibrationTerms, calibrated_rates
+from .destorage import DestorageTimes, find_destorages
+from .fit import GyroFit, fit_window
+from .information import gyro_information_share
+from .inputs import clean_readings
+from .integrate import integrated_rates
+from .robust import noise_trend
+
+#: gyro numbers of the satellite (CONTRACT.md: 1..5)
+GYRO_IDS = (1, 2, 3, 4, 5)
+#: RateBlock's covariance order (xx, xy, xz, yy, yz, zz) from calibrated_rates' (xx, yy, zz,
+#: xy, xz, yz)
+RATE_COV_ORDER = (0, 3, 4, 1, 5, 2)
+DAY_S = 86400.0
+
+
+@dataclasses.dataclass(frozen=True)
+class GyroConfig:
+    overlap_s: float = option(7200.0, "readings and attitude of each neighbouring orbit taken "
+                              "into an orbit's window (the de-storage search sees a whole test "
+                              "that starts in the orbit), s", min_value=0.0)
+    margin_s: float = option(600.0, "how far past the window's reach the gyro and attitude "
+                             "data must be before the orbit is solved, s", min_value=0.0)
+    revision_horizon_s: float = option(86400.0, "how long a solved orbit stays open to "
+                                       "revision by late data, s", min_value=0.0)
+    drift_knot_s: float = option(3600.0, "spacing of the drift's knots within an orbit "
+                                 "(temperature changes in eclipses), s; 0: one constant drift "
+                                 "per orbit as the seed", min_value=0.0)
+    destorage_margin_s: float = option(120.0, "readings this close to a spin interval are "
+                                       "excluded too (the reconstructed attitude cannot follow "
+                                       "the ramp), s", min_value=0.0)
+    min_readings: int = option(500, "fewer usable readings in an orbit: QUALITY_FEW_READINGS "
+                               "(fewer than 50: no fit, QUALITY_NO_DATA)", min_value=50)
+    max_excluded_fraction: float = option(0.2, "share of an orbit's readings excluded (bursts, "
+                                          "spin intervals) above which QUALITY_EXCLUDED is "
+                                          "set", min_value=0.0, max_value=1.0)
+    trend_orbits: int = option(12, "orbits of noise levels the failing-gyro trend is fitted "
+                               "over", min_value=4)
+    trend_min_rise_per_orbit: float = option(0.02, "relative rise of the noise per orbit above "
+                                             "which a significant trend flags the gyro "
+                                             "failing", min_value=0.0)
+    rate_block_frames: int = option(256, "frames per /hipcal/gyro/rates block (a fixed OBT "
+                                    "grid)", min_value=1)
+    rate_lag_s: float = option(1800.0, "a gyro whose readings lag the others' by more than "
+                               "this is left out of the calibrated rates, s", min_value=0.0)
+    calibration_max_age_orbits: int = option(3, "a gyro's latest calibration is used for the "
+                                             "rates of at most this many orbits after the "
+                                             "usual two", min_value=0)
+    diag_max_rate_rms_rad_s: float = option(2.0e-7, "/diagnostics WARN when the last orbit's "
+                                            "rms of calibrated minus reconstructed rates "
+                                            "(worst axis) is above this, rad/s", min_value=0.0)
+    diag_max_failing_gyros: int = option(0, "/diagnostics WARN when more gyros than this are "
+                                         "flagged failing", min_value=0)
+
+
+@dataclasses.dataclass(frozen=True)
+class OrbitResult:
+    """What one orbit window gave: per gyro its calibration (and fit, None when none)."""
+    orbit: int
+    calibrations: tuple
+    revision: int = 0
+
+
+def _same_calibration(a: GyroCalibration, b: GyroCalibration) -> bool:
+    return (a.quality == b.quality and a.n_used == b.n_used and a.n_rejected == b.n_rejected
+            and np.array_equal(a.response, b.response) and a.drift_rad_s == b.drift_rad_s
+            and np.array_equal(a.covariance, b.covariance) and a.noise_rad_s == b.noise_rad_s
+            and a.lag1_correlation == b.lag1_correlation
+            and np.array_equal(a.excluded_start_obt_s, b.excluded_start_obt_s)
+            and np.array_equal(a.excluded_end_obt_s, b.excluded_end_obt_s))
+
+
+def _same_result(a: OrbitResult, b: OrbitResult) -> bool:
+    return len(a.calibrations) == len(b.calibrations) and all(
+        x.gyro_id == y.gyro_id and _same_calibration(x, y)
+        for x, y in zip(a.calibrations, b.calibrations))
+
+
+def _destorage_times(d: GyroDestorage) -> tuple:
+    return (d.gyro_id, d.spin_up_start_obt_ticks, d.spin_up_end_obt_ticks,
+            d.spin_down_start_obt_ticks, d.spin_down_end_obt_ticks, d.sigma_s)
+
+
+class GyroStage(Stage):
+    """Gyro calibration per orbit and gyro, de-storages, calibrated rates (module docstring)."""
+
+    name = "gyro"
+    inputs = (GYRO_READINGS, ATTITUDE, ORBIT_EVENTS, OPS_EVENTS)
+    outputs = (GYRO_CALIBRATION, GYRO_DESTORAGE, GYRO_RATES)
+    Config = GyroConfig
+    limits = (Limit("last_rate_rms_rad_s", "rms of calibrated minus reconstructed rates",
+                    above="diag_max_rate_rms_rad_s", unit="mas/s", scale=1.0 / 4.84813681109536e-09),
+              Limit("failing_gyros", "gyros flagged failing", above="diag_max_failing_gyros"))
+
+    def __init__(self, config: GyroConfig, report=None):
+        super().__init__(config, report)
+        hz = OBT_TICK_HZ
+        self.watermarks = Watermarks(["gyro", "attitude"])
+        self.windows: OrbitWindows[OrbitResult] = OrbitWindows(
+            overlap=config.overlap_s * hz, margin=config.margin_s * hz,
+            horizon=config.revision_horizon_s * hz, watermarks=self.watermarks)
+        self.held: HoldQueue[GyroBlock] = HoldQueue()
+        self.events_watermark = -np.inf
+        self.events_ended = False
+        self.final = False
+        self.rows: dict[int, Samples] = {}
+        self.meta: dict[int, tuple[float, float]] = {}       # gyro -> (quantum, integration)
+        self.gyro_watermark: dict[int, int] = {}             # gyro -> end of its last reading
+        self.att = Samples({"obt": np.int64, "wx": float, "wy": float, "wz": float},
+                           key="obt", time="obt")
+        self.att_ended_at = -np.inf
+        self.events_obt: list[float] = []                    # OBT -> UTC map from the events
+        self.events_utc: list[float] = []
+        self.boundaries: list[tuple[int, int]] = []          # every apogee: (orbit, obt_ticks)
+        self.tests: list[tuple[float, int]] = []             # reported tests: (day utc, gyro)
+        self.latest: dict[int, dict[int, GyroCalibration]] = {}   # gyro -> orbit -> calibration
+        self.fits: dict[tuple[int, int], dict[str, Any]] = {}     # (orbit, gyro) -> figures
+        self.noise_history: dict[int, dict[int, tuple[float, float]]] = {}
+        self.failing: dict[int, bool] = {}
+        self.destorages: dict[tuple[int, int], GyroDestorage] = {}
+        self._pending_destorages: dict[tuple[int, int], GyroDestorage] = {}
+        self.rates_done = None                                # frames before this: emitted
+        self.rate_rms: dict[int, np.ndarray] = {}
+        self.counts = {"calibrations": 0, "destorages": 0, "rate_frames": 0,
+                       "rate_frames_no_calibration": 0, "rate_frames_few_gyros": 0}
+
+    # -- input -----------------------------------------------------------------------------
+    def on_block(self, topic: str, block) -> list[Emitted]:
+        if topic == ORBIT_EVENTS:
+            self._add_event(block)
+        elif topic == OPS_EVENTS:
+            return self._add_ops(block)
+        elif topic == ATTITUDE:
+            self._add_attitude(block)
+        else:
+            self._screen_and_hold(block)
+        return self._process()
+
+    def on_end(self) -> list[Emitted]:
+        self.events_ended = True
+        self.final = True
+        self.watermarks.end()
+        out = self._process()
+        out += self._close(final=True)
+        out += self._emit_rates()
+        return out
+
+    def _add_event(self, event: OrbitEvent) -> None:
+        ticks = int(event.obt_ticks)
+        if ticks <= 0:
+            self.reject("event_without_obt", f"{event.kind} of orbit {event.orbit}: no OBT")
+            return
+        self.events_watermark = max(self.events_watermark, float(ticks))
+        if np.isfinite(event.utc_s) and (not self.events_obt or ticks > self.events_obt[-1]):
+            self.events_obt.append(float(ticks))
+            self.events_utc.append(float(event.utc_s))
+            del self.events_obt[:-64], self.events_utc[:-64]
+        if event.kind != "apogee":
+            return
+        if not self.windows.add_boundary(int(event.orbit), float(ticks)):
+            self.reject("event_not_increasing", f"apogee of orbit {event.orbit} after orbit "
+                        f"{self.windows.boundaries[-1][0]}")
+            return
+        self.boundaries.append((int(event.orbit), ticks))
+
+    def _add_ops(self, event: OperationsEvent) -> list[Emitted]:
+        if event.kind != "gyro_destorage":
+            return self._process()
+        if int(event.gyro_id) not in GYRO_IDS or not np.isfinite(event.utc_s):
+            self.reject("unknown_gyro", f"de-storage report for gyro {event.gyro_id}")
+            return self._process()
+        day = float(np.floor(event.utc_s / DAY_S) * DAY_S)
+        self.tests.append((day, int(event.gyro_id)))
+        self.tests.sort()
+        # a report coming after the orbits of its day were solved: they are solved again
+        lo = self._obt_of(day)
+        out: list[Emitted] = []
+        if np.isfinite(lo):
+            keep_from = self.windows.keep_from()
+            for w in self.windows.overlapping(lo, self._obt_of(day + DAY_S)):
+                if self.windows.revisable(w, keep_from):
+                    out += self._publish(w, self._solve(w))
+        return out + self._process()
+
+    def _add_attitude(self, block: AttitudeBlock) -> None:
+        if len(block) == 0:
+            return
+        w = np.column_stack([block.wx_rad_s, block.wy_rad_s, block.wz_rad_s])
+        ok = np.all(np.isfinite(w), axis=1)
+        if (~ok).any():
+            self.reject("attitude_nan", f"{int((~ok).sum())} attitude sample(s) with NaN/inf",
+                        int((~ok).sum()))
+            if not ok.any():
+                return
+        ticks = block.obt_ticks.astype(np.int64)
+        self.att.merge({"obt": ticks[ok], "wx": w[ok, 0], "wy": w[ok, 1], "wz": w[ok, 2]}, 0)
+        self.watermarks.advance("attitude", float(ticks.max()))
+
+    def _screen_and_hold(self, block: GyroBlock) -> None:
+        gid = int(block.gyro_id)
+        n = len(block)
+        if gid not in GYRO_IDS:
+            self.reject("unknown_gyro", f"gyro id {gid}", max(n, 1))
+            return
+        if n == 0:
+            return
+        clean = clean_readings(block.obt_ticks, block.counts, float(block.quantum_rad),
+                               float(block.integration_s))
+        for reason, count in clean.rejected.items():
+            if reason != "obt_backwards":       # sorted and kept; counted below across blocks
+                self.reject(reason, f"gyro {gid}", count)
+        if not len(clean.obt_ticks):
+            return
+        block = dataclasses.replace(block, obt_ticks=clean.obt_ticks.astype(np.uint64),
+                                    counts=np.round(clean.rate_rad_s * block.integration_s
+                                                    / block.quantum_rad).astype(np.int64))
+        self.held.hold(block, until=float(clean.obt_ticks.max()))
+
+    def _process(self) -> list[Emitted]:
+        out: list[Emitted] = []
+        for block in self.held.release(self.events_watermark, self.events_ended):
+            out += self._take(block)
+        out += self._close(final=False)
+        out += self._emit_rates()
+        self._trim()
+        return out
+
+    def _take(self, block: GyroBlock) -> list[Emitted]:
+        gid = int(block.gyro_id)
+        ticks = block.obt_ticks.astype(np.int64)
+        rows = self.rows.get(gid)
+        if rows is None:
+            rows = self.rows[gid] = Samples({"obt": np.int64, "rate": float}, key="obt",
+                                            time="obt")
+        backwards = int(np.sum(np.diff(ticks) < 0)) + int(
+            gid in self.gyro_watermark and ticks.min() < self.gyro_watermark[gid] - FRAME_TICKS)
+        if backwards:
+            self.reject("obt_backwards", f"gyro {gid}: readings before earlier ones", backwards)
+        repeated = np.isin(ticks, rows["obt"])
+        if repeated.any():
+            self.reject("obt_repeated", f"gyro {gid}: OBT already read", int(repeated.sum()))
+            ticks = ticks[~repeated]
+            block = block.select(~repeated)
+            if not len(ticks):
+                return []
+        self.meta[gid] = (float(block.quantum_rad), float(block.integration_s))
+        dirty = self.windows.affected(ticks.astype(float), revised=False)
+        if dirty:
+            self.reject("late_readings", f"gyro {gid}: readings of a solved orbit",
+                        int(sum(w.own(ticks.astype(float)).sum() for w in dirty)))
+        keep_from = self.windows.keep_from()
+        rows.merge({"obt": ticks, "rate": block.rate_rad_s}, 0)
+        end = int(ticks.max()) + int(round(block.integration_s * OBT_TICK_HZ))
+        self.gyro_watermark[gid] = max(self.gyro_watermark.get(gid, end), end)
+        self.windows.advance(float(ticks.max()))
+        self.watermarks.advance("gyro", float(ticks.max()))
+        out: list[Emitted] = []
+        for w in dirty:
+            if self.windows.revisable(w, keep_from):
+                out += self._publish(w, self._solve(w))
+        return out
+
+    # -- orbits -----------------------------------------------------------------------------
+    def _has_data(self, w: Window) -> bool:
+        return any(bool(w.own(r["obt"].astype(float)).any()) for r in self.rows.values())
+
+    def _close(self, final: bool) -> list[Emitted]:
+        out: list[Emitted] = []
+        if final and not self.windows.boundaries and any(r.size for r in self.rows.values()):
+            w = Window(0, None, None)          # no apogee at all: one orbit of unknown number
+            self.windows.closed_through = 0
+            return self._publish(w, self._solve(w))
+        for w in self.windows.closing(final, self._has_data):
+            out += self._publish(w, self._solve(w))
+        return out
+
+    def _publish(self, w: Window, result: OrbitResult) -> list[Emitted]:
+        old = self.windows.solved.get(w.orbit)
+        before = {c.gyro_id: c for c in old.solution.calibrations} if old else {}
+        published = self.windows.record(w.orbit, w, result, _same_result)
+        out: list[Emitted] = []
+        if published is not None:
+            for c in published.calibrations:
+                if c.gyro_id in before and _same_calibration(before[c.gyro_id], c):
+                    continue
+                c = dataclasses.replace(c, revision=published.revision)
+                self.latest.setdefault(c.gyro_id, {})[w.orbit] = c
+                self.counts["calibrations"] += 1
+                out.append((GYRO_CALIBRATION, c))
+        return self._destorage_out(w) + out
+
+    def _destorage_out(self, w: Window) -> list[Emitted]:
+        out: list[Emitted] = []
+        for key in sorted(self._pending_destorages):
+            d = self._pending_destorages[key]
+            old = self.destorages.get(key)
+            if old is not None:
+                if _destorage_times(old) == _destorage_times(d):
+                    continue
+                d = dataclasses.replace(d, revision=old.revision + 1)
+            else:
+                self.counts["destorages"] += 1
+            self.destorages[key] = d
+            out.append((GYRO_DESTORAGE, d))
+        self._pending_destorages = {}
+        return out
+
+    # -- one orbit ----------------------------------------------------------------------------
+    def _solve(self, w: Window) -> OrbitResult:
+        """One orbit window: de-storages, the integrated rates, eq. 8.2 per gyro."""
+        cfg = self.config
+        first = w.orbit not in self.windows.solved
+        lo, hi = self.windows.reach(w)
+        gids = sorted(g for g, r in self.rows.items() if r.size)
+        reach = {}
+        for g in gids:
+            t = self.rows[g]["obt"]
+            k = (t >= lo) & (t < hi)
+            reach[g] = (t[k], self.rows[g]["rate"][k])
+        exclude_spans = self._find_destorages(w, gids, reach)
+        att_t = self.att["obt"]
+        a = (att_t >= lo - FRAME_TICKS * 4) & (att_t < hi + FRAME_TICKS * 4)
+        att_w = np.column_stack([self.att["wx"][a], self.att["wy"][a], self.att["wz"][a]])
+        stamp = stamp_ns(self._utc_of(w.end if w.end is not None else
+                                      max((float(r[0][-1]) for r in reach.values() if len(r[0])),
+                                          default=0.0)))
+        cals = []
+        omegas = {}
+        for g in gids:
+            t_all, y_all = reach[g]
+            own = w.own(t_all.astype(float))
+            t, y = t_all[own], y_all[own]
+            quantum, integration = self.meta[g]
+            cut = w.start is None or w.end is None
+            if not len(t):
+                if first:
+                    self.reject("no_readings", f"gyro {g}: no reading in orbit {w.orbit}")
+                cals.append(self._empty(w, g, stamp, 0, GyroCalibration.QUALITY_NO_DATA))
+                continue
+            omega, valid = integrated_rates(att_t[a], att_w, t, integration)
+            omegas[g] = (t, y, omega, valid)
+            if first and (~valid).any():
+                self.reject("attitude_missing", f"gyro {g} orbit {w.orbit}: readings without "
+                            "reconstructed attitude", int((~valid).sum()))
+            excl = np.zeros(len(t), bool)
+            margin = cfg.destorage_margin_s * OBT_TICK_HZ
+            for s, e in exclude_spans:
+                excl |= (t >= s - margin) & (t < e + margin)
+            try:
+                fit = fit_window(t, y, omega, integration_s=integration, quantum_rad=quantum,
+                                 exclude=excl | ~valid, drift_knot_s=cfg.drift_knot_s or None)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                if first:
+                    self.reject("too_few_readings", f"gyro {g} orbit {w.orbit}: {exc}")
+                q = GyroCalibration.QUALITY_NO_DATA | GyroCalibration.QUALITY_FEW_READINGS
+                cals.append(self._empty(w, g, stamp, len(t), q | (
+                    GyroCalibration.QUALITY_CUT_SHORT if cut else 0)))
+                continue
+            cals.append(self._calibration(w, g, stamp, fit, excl, exclude_spans, cut))
+        self._rate_residuals(w, omegas)
+        return OrbitResult(w.orbit, tuple(cals))
+
+    def _empty(self, w: Window, g: int, stamp: int, n: int, quality: int) -> GyroCalibration:
+        return GyroCalibration(stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), gyro_id=g,
+                               response=np.zeros(3), drift_rad_s=0.0, covariance=np.zeros(16),
+                               noise_rad_s=0.0, lag1_correlation=0.0, n_used=0, n_rejected=n,
+                               excluded_start_obt_s=np.zeros(0), excluded_end_obt_s=np.zeros(0),
+                               quality=quality)
+
+    def _calibration(self, w: Window, g: int, stamp: int, fit: GyroFit, excl, spans,
+                     cut: bool) -> GyroCalibration:
+        cfg = self.config
+        stretches = sorted([(b.start_obt_ticks, b.end_obt_ticks) for b in fit.bursts]
+                           + [(s, e) for s, e in spans])
+        quality = 0
+        if cut:
+            quality |= GyroCalibration.QUALITY_CUT_SHORT
+        if fit.n_used < cfg.min_readings:
+            quality |= GyroCalibration.QUALITY_FEW_READINGS
+        if 1.0 - fit.n_used / max(fit.n_readings, 1) > cfg.max_excluded_fraction:
+            quality |= GyroCalibration.QUALITY_EXCLUDED
+        hist = self.noise_history.setdefault(g, {})
+        hist[w.orbit] = (fit.noise.sigma_rad_s, fit.noise.sigma_err_rad_s)
+        for o in sorted(hist)[:-cfg.trend_orbits]:
+            del hist[o]
+        orbits = sorted(o for o in hist if o <= w.orbit)[-cfg.trend_orbits:]
+        trend = noise_trend(orbits, [hist[o][0] for o in orbits], [hist[o][1] for o in orbits],
+                            min_rise_per_orbit=cfg.trend_min_rise_per_orbit)
+        self.failing[g] = trend.failing
+        if trend.failing:
+            quality |= GyroCalibration.QUALITY_FAILING
+        share = gyro_information_share(fit.noise.sigma_rad_s)
+        self.fits[(w.orbit, g)] = {
+            "predicted_rate_rad_s": fit.predicted_rate_rad_s,
+            "predicted_rate_err_rad_s": fit.predicted_rate_err_rad_s,
+            "drift_z_correlation": fit.drift_z_correlation,
+            "drift_z_correlation_centred": fit.drift_z_correlation_centred,
+            "wave_hz": fit.wave.frequency_hz if fit.wave else None,
+            "wave_rad_s": fit.wave.amplitude_rad_s if fit.wave else None,
+            "chi2_dof": fit.chi2_dof, "bursts": len(fit.bursts),
+            "information_share": share, "noise_trend": trend}
+        for k in [k for k in self.fits if k[0] < w.orbit - cfg.trend_orbits]:
+            del self.fits[k]
+        return GyroCalibration(
+            stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), gyro_id=g,
+            response=np.asarray(fit.response, float), drift_rad_s=float(fit.drift_rad_s),
+            covariance=np.asarray(fit.covariance, float).reshape(16),
+            noise_rad_s=float(fit.noise.sigma_rad_s), lag1_correlation=float(fit.noise.lag1),
+            n_used=int(fit.n_used), n_rejected=int(fit.n_readings - fit.n_used),
+            excluded_start_obt_s=np.array([s for s, _ in stretches], float) / OBT_TICK_HZ,
+            excluded_end_obt_s=np.array([e for _, e in stretches], float) / OBT_TICK_HZ,
+            quality=quality)
+
+    def _find_destorages(self, w: Window, gids, reach) -> list[tuple[int, int]]:
+        """The de-storages in the window's reach (a whole test when it starts in the orbit):
+        their spin intervals; those starting in the orbit itself go out on the topic."""
+        self._pending_destorages = {}
+        if len(gids) < 3:
+            return []
+        common = reach[gids[0]][0]
+        for g in gids[1:]:
+            common = np.intersect1d(common, reach[g][0], assume_unique=True)
+        if len(common) < 64:
+            return []
+        series = [reach[g][1][np.searchsorted(reach[g][0], common)] for g in gids]
+        sigmas = [max(robust_sigma(np.diff(s)) / np.sqrt(2.0), 1e-12) for s in series]
+        utc_lo, utc_hi = self._utc_of(float(common[0])), self._utc_of(float(common[-1]))
+        tested = sorted({g for day, g in self.tests if day <= utc_hi and day + DAY_S > utc_lo})
+        integration = self.meta[gids[0]][1]
+        try:
+            found: list[DestorageTimes] = find_destorages(tested, common, series, sigmas,
+                                                          integration, running_ids=gids)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            self.reject("destorage_fit_failed", f"orbit {w.orbit}: {exc}")
+            return []
+        spans = []
+        for d in found:
+            spans += list(d.intervals_obt_ticks())
+            start = float(d.spin_up.start_obt_ticks)
+            if not w.own(np.array([start]))[0]:
+                continue
+            sigma = float(max(d.spin_up.start_err_s, d.spin_up.end_err_s,
+                              d.spin_down.start_err_s, d.spin_down.end_err_s))
+            day = int(np.floor(self._utc_of(start) / DAY_S))
+            self._pending_destorages[(int(d.gyro_id), day)] = GyroDestorage(
+                stamp_utc_ns=stamp_ns(self._utc_of(float(d.spin_down.end_obt_ticks))),
+                gyro_id=int(d.gyro_id),
+                spin_up_start_obt_ticks=int(round(d.spin_up.start_obt_ticks)),
+                spin_up_end_obt_ticks=int(round(d.spin_up.end_obt_ticks)),
+                spin_down_start_obt_ticks=int(round(d.spin_down.start_obt_ticks)),
+                spin_down_end_obt_ticks=int(round(d.spin_down.end_obt_ticks)),
+                sigma_s=sigma if np.isfinite(sigma) else 0.0)
+        return spans
+
+    # -- calibrated rates ---------------------------------------------------------------------
+    def _orbit_of(self, ticks: np.ndarray) -> np.ndarray:
+        """Orbit number of each OBT (-1: before every apogee known)."""
+        if not self.boundaries:
+            return np.full(len(ticks), -1)
+        starts = np.array([b[1] for b in self.boundaries], np.int64)
+        numbers = np.array([b[0] for b in self.boundaries], np.int64)
+        k = np.searchsorted(starts, ticks, side="right") - 1
+        return np.where(k >= 0, numbers[np.maximum(k, 0)], numbers[0] - 1)
+
+    def _terms_for(self, orbit: int) -> list[GyroCalibrationTerms] | None:
+        """Per gyro the latest usable calibration of an orbit <= orbit - 2 (module docstring);
+        None while orbit - 2 is still open (not decided yet)."""
+        if not self.final and (self.windows.closed_through is None
+                               or self.windows.closed_through < orbit - 2):
+            return None
+        oldest = orbit - 2 - self.config.calibration_max_age_orbits
+        terms = []
+        for g in sorted(self.latest):
+            cals = [o for o, c in self.latest[g].items() if oldest <= o <= orbit - 2
+                    and not c.quality & GyroCalibration.QUALITY_NO_DATA]
+            if cals:
+                c = self.latest[g][max(cals)]
+                terms.append((max(cals), GyroCalibrationTerms(
+                    g, c.response, c.drift_rad_s, c.covariance.reshape(4, 4), c.noise_rad_s)))
+        return terms  # type: ignore[return-value]
+
+    def _rates_ready_until(self) -> float:
+        if self.final:
+            return np.inf
+        if not self.gyro_watermark:
+            return -np.inf
+        marks = np.array(list(self.gyro_watermark.values()), float)
+        lag = self.config.rate_lag_s * OBT_TICK_HZ
+        return float(max(marks.min(), marks.max() - lag))
+
+    def _frames(self, lo: int, hi: int, gids) -> tuple[np.ndarray, np.ndarray]:
+        """Frame starts in [lo, hi) read by any of ``gids`` and the (n, k) readings."""
+        parts = []
+        for g in gids:
+            t = self.rows[g]["obt"] if g in self.rows else np.zeros(0, np.int64)
+            parts.append(t[(t >= lo) & (t < hi)])
+        ticks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+        y = np.full((len(ticks), len(gids)), np.nan)
+        for j, g in enumerate(gids):
+            if g not in self.rows:
+                continue
+            t, r = self.rows[g]["obt"], self.rows[g]["rate"]
+            k = np.clip(np.searchsorted(t, ticks), 0, max(len(t) - 1, 0))
+            hit = (t[k] == ticks) if len(t) else np.zeros(len(ticks), bool)
+            y[hit, j] = r[k[hit]]
+        return ticks, y
+
+    def _emit_rates(self) -> list[Emitted]:
+        """Rate blocks of the fixed grid whose frames every gyro has delivered and whose
+        calibration is decided (module docstring)."""
+        if not self.rows:
+            return []
+        ready = self._rates_ready_until()
+        step = FRAME_TICKS * self.config.rate_block_frames
+        first = min(int(r["obt"][0]) for r in self.rows.values() if r.size) if any(
+            r.size for r in self.rows.values()) else None
+        if first is None:
+            return []
+        start = self.rates_done if self.rates_done is not None else (first // step) * step
+        out: list[Emitted] = []
+        last_tick = max(int(r["obt"][-1]) for r in self.rows.values() if r.size)
+        while start <= last_tick and start + step <= ready:
+            lo, hi = start, start + step
+            # split the bin at orbit boundaries
+            cuts = [lo] + [b for _, b in self.boundaries if lo < b < hi] + [hi]
+            pending = False
+            blocks = []
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                orbit = int(self._orbit_of(np.array([a], np.int64))[0])
+                terms = self._terms_for(orbit)
+                if terms is None:
+                    pending = True
+                    break
+                blocks.append((a, b, orbit, terms))
+            if pending:
+                break
+            for a, b, _orbit, terms in blocks:
+                out += self._rate_block(a, b, terms)
+            start = hi
+            self.rates_done = start
+        return out
+
+    def _rates_for(self, lo: int, hi: int, terms) -> tuple:
+        gids = [t.gyro_id for _, t in terms]
+        ticks, y = self._frames(lo, hi, gids)
+        if not len(ticks):
+            return ticks, None
+        rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms])
+        return ticks, rates
+
+    def _rate_block(self, lo: int, hi: int, terms) -> list[Emitted]:
+        if not terms:
+            ticks, _ = self._frames(lo, hi, sorted(self.rows))
+            self.counts["rate_frames_no_calibration"] += len(ticks)
+            return []
+        ticks, rates = self._rates_for(lo, hi, terms)
+        if rates is None:
+            return []
+        good = np.all(np.isfinite(rates.omega_rad_s), axis=1)
+        self.counts["rate_frames_few_gyros"] += int((~good).sum())
+        if not good.any():
+            return []
+        cov = rates.cov_rad2_s2[good][:, list(RATE_COV_ORDER)]
+        self.counts["rate_frames"] += int(good.sum())
+        return [(GYRO_RATES, RateBlock(
+            stamp_utc_ns=stamp_ns(self._utc_of(float(ticks[good][0]))),
+            obt_ticks=ticks[good].astype(np.uint64),
+            wx_rad_s=rates.omega_rad_s[good, 0], wy_rad_s=rates.omega_rad_s[good, 1],
+            wz_rad_s=rates.omega_rad_s[good, 2], covariance=cov,
+            calibration_orbit=int(max(o for o, _ in terms)),
+            gyro_ids=np.array([t.gyro_id for _, t in terms], np.uint8)))]
+
+    def _rate_residuals(self, w: Window, omegas: dict) -> None:
+        """Per-orbit rms of the calibrated rates (the calibration the orbit's rates used)
+        minus the reconstructed rates integrated over the same readings, per axis."""
+        if w.start is None or not omegas:
+            return
+        saved = self.final
+        self.final = True                       # the calibration used, decided or not yet
+        terms = self._terms_for(w.orbit)
+        self.final = saved
+        if not terms:
+            return
+        lo = int(w.start)
+        hi = int(w.end) if w.end is not None else int(max(t[-1] for t, *_ in omegas.values())) + 1
+        ticks, rates = self._rates_for(lo, hi, terms)
+        if rates is None:
+            return
+        g0 = max(omegas, key=lambda g: len(omegas[g][0]))
+        t, _, omega, valid = omegas[g0]
+        k = np.searchsorted(t, ticks)
+        k = np.clip(k, 0, len(t) - 1)
+        hit = (t[k] == ticks) & valid[k] & np.all(np.isfinite(rates.omega_rad_s), axis=1)
+        if hit.sum() < 10:
+            return
+        diff = rates.omega_rad_s[hit] - omega[k[hit]]
+        self.rate_rms[w.orbit] = np.sqrt(np.mean(diff ** 2, axis=0))
+        for o in [o for o in self.rate_rms if o < w.orbit - self.config.trend_orbits]:
+            del self.rate_rms[o]
+
+    # -- time, memory ---------------------------------------------------------------------------
+    def _utc_of(self, ticks: float) -> float:
+        """UTC of an OBT from the orbit events (linear between them, 1 s per s beyond)."""
+        if not self.events_obt:
+            return float(ticks) / OBT_TICK_HZ
+        x, y = self.events_obt, self.events_utc
+        if len(x) == 1 or ticks <= x[0]:
+            return y[0] + (ticks - x[0]) / OBT_TICK_HZ
+        if ticks >= x[-1]:
+            return y[-1] + (ticks - x[-1]) / OBT_TICK_HZ
+        return float(np.interp(ticks, x, y))
+
+    def _obt_of(self, utc_s: float) -> float:
+        if not self.events_obt:
+            return np.nan
+        x, y = self.events_utc, self.events_obt
+        if len(x) == 1 or utc_s <= x[0]:
+            return y[0] + (utc_s - x[0]) * OBT_TICK_HZ
+        if utc_s >= x[-1]:
+            return y[-1] + (utc_s - x[-1]) * OBT_TICK_HZ
+        return float(np.interp(utc_s, x, y))
+
+    def _trim(self) -> None:
+        if self.windows.closed_through is None:
+            return
+        self.windows.trim()
+        keep = self.windows.keep_from()
+        if self.rates_done is not None:
+            keep = min(keep, float(self.rates_done))
+        for r in self.rows.values():
+            r.trim_before(keep)
+        self.att.trim_before(keep - 4 * FRAME_TICKS)
+        old = [b for b in self.boundaries if b[1] < keep]
+        if len(old) > 1:
+            del self.boundaries[:len(old) - 1]
+        for g in self.latest:
+            for o in sorted(self.latest[g])[:-8]:
+                del self.latest[g][o]
+        for k in [k for k, d in self.destorages.items()
+                  if d.spin_down_end_obt_ticks < keep - 2 * self.windows.max_overlap]:
+            del self.destorages[k]
+
+    # -- diagnostics ----------------------------------------------------------------------------
+    def status(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "orbits_solved": self.windows.closed_through if self.windows.closed_through
+            is not None else -1,
+            "calibrations_published": self.counts["calibrations"],
+            "destorages_found": self.counts["destorages"],
+            "rate_frames_published": self.counts["rate_frames"],
+            "rate_frames_no_calibration": self.counts["rate_frames_no_calibration"],
+            "rate_frames_few_gyros": self.counts["rate_frames_few_gyros"],
+            "revisions": self.windows.revisions, "late_readings": self.windows.late,
+            "failing_gyros": int(sum(self.failing.values())),
+        }
+        if self.rate_rms:
+            last = max(self.rate_rms)
+            rms = self.rate_rms[last]
+            out["last_rate_rms_orbit"] = last
+            out["last_rate_rms_rad_s"] = float(np.max(rms))
+            for axis, v in zip("xyz", rms):
+                out[f"last_rate_rms_{axis}_rad_s"] = float(v)
+        for g in sorted(self.latest):
+            if not self.latest[g]:
+                continue
+            o = max(self.latest[g])
+            c = self.latest[g][o]
+            out[f"gyro{g}.orbit"] = o
+            out[f"gyro{g}.noise_rad_s"] = c.noise_rad_s
+            out[f"gyro{g}.lag1"] = c.lag1_correlation
+            out[f"gyro{g}.failing"] = "failing" if self.failing.get(g) else "ok"
+            f = self.fits.get((o, g))
+            if f is not None:
+                for n, v in f["information_share"].items():
+                    out[f"gyro{g}.information_share_deg{n}"] = float(v)
+                if f["wave_hz"] is not None:
+                    out[f"gyro{g}.wave_hz"] = f["wave_hz"]
+                    out[f"gyro{g}.wave_rad_s"] = f["wave_rad_s"]
+                out[f"gyro{g}.drift_z_correlation"] = f["drift_z_correlation"]
+                out[f"gyro{g}.drift_z_correlation_centred"] = f["drift_z_correlation_centred"]
+                out[f"gyro{g}.noise_trend_per_orbit"] = f["noise_trend"].slope_per_orbit
+        return out
