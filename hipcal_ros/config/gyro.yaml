@@ -38,8 +38,9 @@ gyro:
     # two [int; 0..]
     calibration_max_age_orbits: 3
     # /diagnostics WARN when the last orbit's rms of calibrated minus reconstructed rates (worst
-    # axis) is above this, rad/s [float; 0..]
-    diag_max_rate_rms_rad_s: 2.0e-07
+    # axis) is above this, rad/s (~100 mas/s: the sample bag gives 42 mas/s on x, mostly the
+    # reconstruction's own smooth errors) [float; 0..]
+    diag_max_rate_rms_rad_s: 5.0e-07
     # /diagnostics WARN when more gyros than this are flagged failing [int; 0..]
     diag_max_failing_gyros: 0
     # Messages a flow-controlled consumer may have outstanding per output topic [int; 1..100000]

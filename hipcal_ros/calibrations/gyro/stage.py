@@ -105,9 +105,12 @@ class GyroConfig:
     calibration_max_age_orbits: int = option(3, "a gyro's latest calibration is used for the "
                                              "rates of at most this many orbits after the "
                                              "usual two", min_value=0)
-    diag_max_rate_rms_rad_s: float = option(2.0e-7, "/diagnostics WARN when the last orbit's "
+    diag_max_rate_rms_rad_s: float = option(5.0e-7, "/diagnostics WARN when the last orbit's "
                                             "rms of calibrated minus reconstructed rates "
-                                            "(worst axis) is above this, rad/s", min_value=0.0)
+                                            "(worst axis) is above this, rad/s (~100 mas/s: "
+                                            "the sample bag gives 42 mas/s on x, mostly the "
+                                            "reconstruction's own smooth errors)",
+                                            min_value=0.0)
     diag_max_failing_gyros: int = option(0, "/diagnostics WARN when more gyros than this are "
                                          "flagged failing", min_value=0)
 

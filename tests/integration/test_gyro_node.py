@@ -1,0 +1,56 @@
+"""The gyro node over real DDS: ``hipcal reprocess --node orbit --node timetag --node gyro`` on
+the sample bag records the gyro calibrations, de-storages and calibrated rates that ``hipcal
+solve`` gives (every field equal, same order), and its /diagnostics carry the per-orbit rms of
+calibrated minus reconstructed rates, the failing flag and the W_n information share."""
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import SAMPLE, hipcal
+from hipcal_ros.mission.constants import MAS_RAD
+
+TOPICS = ("/hipcal/gyro/calibration", "/hipcal/gyro/destorage", "/hipcal/gyro/rates")
+NODES = ("--node", "orbit", "--node", "timetag", "--node", "gyro")
+
+
+def run(*args):
+    log, code = hipcal(*args, "--quiet")
+    assert code == 0, log
+    return log
+
+
+def read(out, topics):
+    def plain(m):
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in ((k, getattr(m, k)) for k in m.__dataclass_fields__)
+                if k not in ("__msgtype__",) and not hasattr(v, "__dataclass_fields__")}
+    by_topic: dict = {}
+    with AnyReader([out]) as reader:
+        wanted = [c for c in reader.connections if c.topic in topics]
+        for c, _, raw in reader.messages(wanted):
+            m = reader.deserialize(raw, c.msgtype)
+            by_topic.setdefault(c.topic, []).append(m if c.topic == "/diagnostics" else plain(m))
+    return by_topic
+
+
+def test_dds_matches_solve_and_diagnostics_carry_the_gyro_figures(tmp_path):
+    run("solve", SAMPLE, "--out", tmp_path / "solve", *NODES)
+    run("reprocess", SAMPLE, "--out", tmp_path / "dds", *NODES)
+    solve = read(tmp_path / "solve", TOPICS)
+    dds = read(tmp_path / "dds", TOPICS + ("/diagnostics",))
+    for topic in TOPICS:
+        assert solve.get(topic), topic
+        assert dds.get(topic) == solve[topic], topic
+    assert len(solve["/hipcal/gyro/destorage"]) == 2        # the sample's two tests
+    values = {}
+    for d in dds["/diagnostics"]:
+        for s in d.status:
+            if s.name.endswith("gyro"):
+                values = {kv.key: kv.value for kv in s.values}
+    assert values, "no /diagnostics of the gyro node"
+    # sample: 42 / 27 / 19 mas/s (x / y / z) from orbit 0's short calibration and the
+    # reconstruction's own errors; no WARN at the default limit (100 mas/s)
+    assert 10 * MAS_RAD < float(values["last_rate_rms_rad_s"]) < 100 * MAS_RAD
+    for g in (1, 2, 5):
+        assert values[f"gyro{g}.failing"] == "ok"
+        assert 0 < float(values[f"gyro{g}.information_share_deg1"]) < 1
+    assert int(values["rate_frames_published"]) > 0
