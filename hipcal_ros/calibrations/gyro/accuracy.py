@@ -52,10 +52,10 @@ def compare_calibrations(calibrations, truth, events=()) -> list[dict]:
         g = truth.gyros.get(int(gid))
         if g is None or int(c.quality) & SKIP or orbit not in numbers:
             continue
-        j = np.flatnonzero(g.orbit == numbers[orbit])
-        if not j.size:
+        hit = np.flatnonzero(g.orbit == numbers[orbit])
+        if not hit.size:
             continue
-        j = int(j[0])
+        j = int(hit[0])
         if g.active_fraction[j] < 0.9 or g.nominal_noise_fraction[j] < 0.9:
             continue
         err = np.sqrt(np.diag(np.asarray(c.covariance, float).reshape(4, 4)))

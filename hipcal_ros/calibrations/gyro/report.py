@@ -153,7 +153,8 @@ def gyro_table(data, truth) -> Table:
     best = latest(data[GYRO_CALIBRATION], lambda m: (m.orbit, m.gyro_id))
     if not best:
         raise Skip("no gyro calibration")
-    rows, values = [], []
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
     for (orbit, gid), c in sorted(best.items()):
         cov = np.asarray(c.covariance, float).reshape(4, 4)
         e = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -179,7 +180,8 @@ def destorage_table(data, truth) -> Table:
     if not best:
         raise Skip("no de-storage found")
     true = true_destorages(truth) if truth is not None else {}
-    rows, values = [], []
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
     for _key, d in sorted(best.items(), key=lambda kv: kv[1].spin_up_start_obt_ticks):
         t = np.array([d.spin_up_start_obt_ticks, d.spin_up_end_obt_ticks,
                       d.spin_down_start_obt_ticks, d.spin_down_end_obt_ticks], float)
