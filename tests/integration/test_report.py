@@ -37,7 +37,7 @@ def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     solutions = root / "solutions"
     # without the clock node: the clock solutions are the helper's (one break where wanted)
-    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag"], progress=False,
+    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag", "gyro"], progress=False,
                  log=lambda m: None) == 0
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
@@ -322,9 +322,10 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
-    assert re.search(r"report: 5 figure\(s\), 3 table\(s\)", result.stdout), result.stdout
+    # the orbit, timetag and gyro figures (3 of them, 2 tables)
+    assert re.search(r"report: 8 figure\(s\), 5 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
-    assert len(list(out.glob("*.png"))) == 5
+    assert len(list(out.glob("*.png"))) == 8
 
 
 def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):
@@ -344,10 +345,12 @@ def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(ba
     data = read_input(both, wanted=wanted_topics())
     counts = {t: len(b) for t, b in data.blocks.items()}
     with AnyReader([both]) as reader:
+        # the ephemeris for the orbit figure, the attitude for the gyro rates' residuals
         expected = {c.topic: c.msgcount for c in reader.connections
-                    if c.topic.startswith("/hipcal/") or c.topic == "/hipparcos/orbit/ephemeris"}
+                    if c.topic.startswith("/hipcal/") or c.topic in (
+                        "/hipparcos/orbit/ephemeris", "/hipparcos/att/reconstructed")}
     assert counts == expected
-    assert "/hipparcos/att/reconstructed" not in data.blocks
+    assert "/hipparcos/tm/gyro" not in data.blocks
 
 
 def test_a_bag_whose_only_chunk_fails_its_crc_is_no_report_and_exit_2(bags, tmp_path):

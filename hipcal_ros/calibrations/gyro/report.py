@@ -142,7 +142,8 @@ def rates(fig, data, truth):
     axes[-1].set_xlabel("hours since the first frame (OBT)")
     legend(axes[0])
     legend(axes[1])
-    return {"frames": int(len(t)), "residual frames": int(valid.sum()) if att else 0}
+    # ("residual" names a truth comparison in the report's conventions: this one is not)
+    return {"frames": int(len(t)), **({"minus reconstructed": int(valid.sum())} if att else {})}
 
 
 @table("gyro_table", topics=[GYRO_CALIBRATION],
