@@ -15,7 +15,7 @@ import numpy as np
 from ...accuracy import check
 from ...blocks import GyroCalibration
 from ...mission.constants import MAS_RAD, OBT_TICK_HZ
-from ...topics import GYRO_CALIBRATION, GYRO_DESTORAGE, ORBIT_EVENTS
+from ...topics import GYRO_CALIBRATION, GYRO_DESTORAGE, GYRO_RATES, ORBIT_EVENTS
 
 SKIP = GyroCalibration.QUALITY_NO_DATA | GyroCalibration.QUALITY_CUT_SHORT
 
@@ -98,6 +98,38 @@ def true_destorages(truth) -> dict[int, np.ndarray]:
     return {g: np.array(v) for g, v in out.items()}
 
 
+def true_rates(truth):
+    """(frame OBT ticks, true mean rates (n, 3)) from the truth series, or None."""
+    root = pathlib.Path(truth.directory)
+    series = root / "series" if (root / "series").is_dir() else root / "truth" / "series"
+    files = sorted(series.glob("*.npz")) if series.is_dir() else []
+    frames, rates = [], []
+    for f in files:
+        with np.load(f) as d:
+            if "frame_obt_ticks" in d.files and "w_true_rad_s" in d.files:
+                frames.append(d["frame_obt_ticks"].astype(np.int64))
+                rates.append(d["w_true_rad_s"].astype(float))
+    if not frames:
+        return None
+    return np.concatenate(frames), np.concatenate(rates)
+
+
+def compare_rates(blocks, truth):
+    """Calibrated rates minus the true rates of the same frames: (residuals (n, 3), their
+    formal sigmas (n, 3)), or None without the truth series."""
+    tr = true_rates(truth)
+    if tr is None or not blocks:
+        return None
+    frames, w = tr
+    t = np.concatenate([np.asarray(b.obt_ticks, np.int64) for b in blocks])
+    est = np.column_stack([np.concatenate([np.asarray(getattr(b, f"w{a}_rad_s"), float)
+                                           for b in blocks]) for a in "xyz"])
+    cov = np.concatenate([np.asarray(b.covariance, float).reshape(-1, 6) for b in blocks])
+    k = np.clip(np.searchsorted(frames, t), 0, len(frames) - 1)
+    hit = frames[k] == t
+    return (est - w[k])[hit], np.sqrt(cov[hit][:, [0, 3, 5]])
+
+
 @check("gyro")
 def gyro_accuracy(solutions, truth):
     lines: list[str] = []
@@ -121,6 +153,17 @@ def gyro_accuracy(solutions, truth):
                      f"{figures['max_lag1_error']:.3f}")
     else:
         lines.append("no whole-orbit gyro calibration to compare")
+    rates = compare_rates(solutions.get(GYRO_RATES, []), truth)
+    if rates is not None and len(rates[0]):
+        d, sig = rates
+        z_rms = np.sqrt(np.mean((d / sig) ** 2, axis=0))
+        rms = np.sqrt(np.mean(d ** 2, axis=0)) / MAS_RAD
+        for a, zr, r in zip("xyz", z_rms, rms):
+            figures[f"rates_z_rms_{a}"] = float(zr)
+            figures[f"rates_rms_{a}_mas_s"] = float(r)
+        lines.append(f"calibrated rates of {len(d)} frames against the true rates: rms "
+                     f"{', '.join(f'{r:.2f}' for r in rms)} mas/s (x, y, z), error/sigma rms "
+                     f"{', '.join(f'{z:.2f}' for z in z_rms)}")
     found = latest(solutions.get(GYRO_DESTORAGE, []), lambda m: (m.gyro_id,
                                                                  m.spin_up_start_obt_ticks // 10**9))
     true = true_destorages(truth)
