@@ -106,7 +106,7 @@ def test_rates_use_the_calibration_of_two_orbits_before(solved):
     z = []
     for b in blocks:
         orbit = int(np.searchsorted(orbit_start, int(b.obt_ticks[0]), side="right"))
-        assert b.calibration_orbit <= orbit - 2
+        assert b.calibration_orbit == orbit - 2      # the latest published before orbit starts
         assert np.all(b.obt_ticks[-1] < np.r_[orbit_start, np.inf][orbit])   # never spans two
         k = ((b.obt_ticks.astype(np.int64) - TICK0) // FRAME_TICKS).astype(int)
         d = np.column_stack([b.wx_rad_s, b.wy_rad_s, b.wz_rad_s]) - solved["w"][k]

@@ -200,10 +200,12 @@ class GyroStage(Stage):
 
     def on_end(self) -> list[Emitted]:
         self.events_ended = True
-        self.final = True
         self.watermarks.end()
         out = self._process()
         out += self._close(final=True)
+        # only now, every window closed, may the rest of the rates go out (earlier, "final"
+        # would let a frame take an older calibration than the one of its orbit - 2)
+        self.final = True
         out += self._emit_rates()
         return out
 
