@@ -73,6 +73,25 @@ RATE_COV_ORDER = (0, 3, 4, 1, 5, 2)
 DAY_S = 86400.0
 
 
+class AppendSamples(Samples):
+    """:class:`Samples` with a fast path for what telemetry mostly is: rows whose keys all
+    follow the last one held, in order, are appended (the same rows the general merge keeps,
+    without its sort of everything held: a day's merges took 0.5 s of the stage's 1.7)."""
+
+    def merge(self, values: dict[str, np.ndarray], revision: int) -> None:
+        keys = np.asarray(values[self.key])
+        held = self.columns[self.key]
+        if keys.size and bool(np.all(np.diff(keys) > 0)) and (not held.size
+                                                              or keys[0] > held[-1]):
+            n = keys.size
+            self.columns = {name: np.concatenate(
+                [old, np.full(n, revision, np.int64) if name == "revision"
+                 else np.asarray(values[name]).astype(old.dtype, copy=False)])
+                for name, old in self.columns.items()}
+            return
+        super().merge(values, revision)
+
+
 @dataclasses.dataclass(frozen=True)
 class GyroConfig:
     overlap_s: float = option(7200.0, "readings and attitude of each neighbouring orbit taken "
@@ -165,10 +184,10 @@ class GyroStage(Stage):
         self.events_watermark = -np.inf
         self.events_ended = False
         self.final = False
-        self.rows: dict[int, Samples] = {}
+        self.rows: dict[int, AppendSamples] = {}
         self.meta: dict[int, tuple[float, float]] = {}       # gyro -> (quantum, integration)
         self.gyro_watermark: dict[int, int] = {}             # gyro -> end of its last reading
-        self.att = Samples({"obt": np.int64, "wx": float, "wy": float, "wz": float},
+        self.att = AppendSamples({"obt": np.int64, "wx": float, "wy": float, "wz": float},
                            key="obt", time="obt")
         self.att_ended_at = -np.inf
         self.events_obt: list[float] = []                    # OBT -> UTC map from the events
@@ -183,6 +202,7 @@ class GyroStage(Stage):
         self._pending_destorages: dict[tuple[int, int], GyroDestorage] = {}
         self.rates_done = None                                # frames before this: emitted
         self.rate_rms: dict[int, np.ndarray] = {}
+        self._trimmed_to = -np.inf
         self.counts = {"calibrations": 0, "destorages": 0, "rate_frames": 0,
                        "rate_frames_no_calibration": 0, "rate_frames_few_gyros": 0}
 
@@ -294,13 +314,15 @@ class GyroStage(Stage):
         ticks = block.obt_ticks.astype(np.int64)
         rows = self.rows.get(gid)
         if rows is None:
-            rows = self.rows[gid] = Samples({"obt": np.int64, "rate": float}, key="obt",
-                                            time="obt")
+            rows = self.rows[gid] = AppendSamples({"obt": np.int64, "rate": float},
+                                                  key="obt", time="obt")
         backwards = int(np.sum(np.diff(ticks) < 0)) + int(
             gid in self.gyro_watermark and ticks.min() < self.gyro_watermark[gid] - FRAME_TICKS)
         if backwards:
             self.reject("obt_backwards", f"gyro {gid}: readings before earlier ones", backwards)
-        repeated = np.isin(ticks, rows["obt"])
+        held = rows["obt"]           # sorted: a search, not a set operation over all rows
+        k = np.clip(np.searchsorted(held, ticks), 0, max(len(held) - 1, 0))
+        repeated = held[k] == ticks if len(held) else np.zeros(len(ticks), bool)
         if repeated.any():
             self.reject("obt_repeated", f"gyro {gid}: OBT already read", int(repeated.sum()))
             ticks = ticks[~repeated]
@@ -691,6 +713,9 @@ class GyroStage(Stage):
         keep = self.windows.keep_from()
         if self.rates_done is not None:
             keep = min(keep, float(self.rates_done))
+        if keep == self._trimmed_to:
+            return                    # nothing more to drop (trimming costs a pass per gyro)
+        self._trimmed_to = keep
         for r in self.rows.values():
             r.trim_before(keep)
         self.att.trim_before(keep - 4 * FRAME_TICKS)
