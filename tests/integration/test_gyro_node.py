@@ -1,10 +1,11 @@
 """The gyro node over real DDS: ``hipcal reprocess --node orbit --node timetag --node gyro`` on
-the sample bag records the gyro calibrations, de-storages and calibrated rates that ``hipcal
+the sample bag rewritten by rosbags (only the contract's fields) records the gyro calibrations, de-storages and calibrated rates that ``hipcal
 solve`` gives (every field equal, same order), and its /diagnostics carry the per-orbit rms of
 calibrated minus reconstructed rates, the failing flag and the W_n information share."""
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import SAMPLE, hipcal
 from hipcal_ros.mission.constants import MAS_RAD
 
@@ -33,8 +34,11 @@ def read(out, topics):
 
 
 def test_dds_matches_solve_and_diagnostics_carry_the_gyro_figures(tmp_path):
+    # over DDS on a bag another tool wrote from the contract's fields alone (rosbags)
+    copy = tmp_path / "rosbags_copy"
+    write_rosbags_copy(SAMPLE, copy, gyro=True)
     run("solve", SAMPLE, "--out", tmp_path / "solve", *NODES)
-    run("reprocess", SAMPLE, "--out", tmp_path / "dds", *NODES)
+    run("reprocess", copy, "--out", tmp_path / "dds", *NODES)
     solve = read(tmp_path / "solve", TOPICS)
     dds = read(tmp_path / "dds", TOPICS + ("/diagnostics",))
     for topic in TOPICS:
