@@ -31,15 +31,17 @@ UTC0 = 1.0e9
 CONFIG = GyroConfig(overlap_s=900.0, margin_s=120.0, drift_knot_s=0.0)
 
 
-def _stream(seed=3, n=N_FRAMES):
+def _stream(seed=3, n=N_FRAMES, rising=1.0):
     """(topic, block) in receipt order: per 500 frames the attitude, the three gyros; the
-    apogees before the data of their orbit."""
+    apogees before the data of their orbit. ``rising``: gyro 1's noise grows by this factor
+    from one orbit to the next."""
     rng = np.random.default_rng(seed)
     w = rates(n, rng)
     ticks = TICK0 + np.arange(n, dtype=np.int64) * FRAME_TICKS
     counts = {}
     for g in RESPONSE:
-        y, _ = readings(w, RESPONSE[g], DRIFT[g], SIGMA_A, rng)
+        scale = rising ** (np.arange(n) // ORBIT_FRAMES) if g == 1 else None
+        y, _ = readings(w, RESPONSE[g], DRIFT[g], SIGMA_A, rng, scale=scale)
         counts[g] = np.round(y * T / QUANTUM).astype(np.int32)
     out = []
     for k in range(0, n, BLOCK):
@@ -171,3 +173,16 @@ def test_bad_inputs_counted_never_a_crash():
     cals = {(b.orbit, b.gyro_id): b for t, b in out if t == GYRO_CALIBRATION}
     assert cals[(1, 1)].quality & GyroCalibration.QUALITY_NO_DATA
     assert not cals[(1, 2)].quality & GyroCalibration.QUALITY_NO_DATA
+
+
+def test_a_gyro_whose_noise_rises_orbit_after_orbit_is_flagged_failing():
+    stream, _, _ = _stream(seed=7, rising=1.3)
+    stage, out = _run(stream)
+    cals = {(b.orbit, b.gyro_id): b for t, b in out if t == GYRO_CALIBRATION}
+    failing = {k for k, c in cals.items() if c.quality & GyroCalibration.QUALITY_FAILING}
+    # the trend needs four orbits of noise levels: orbits 3 and 4 of gyro 1, no other
+    assert failing == {(3, 1), (4, 1)}, failing
+    st = stage.status()
+    assert st["gyro1.failing"] == "failing" and st["failing_gyros"] == 1
+    assert st["gyro2.failing"] == st["gyro3.failing"] == "ok"
+    assert any("gyros flagged failing" in reason for _, reason in stage.check())
