@@ -36,6 +36,8 @@ SOLUTION_REGEX = r"^/hipcal/(?!flow/)"
 RAW_NAMES = tuple(t.name for t in RAW_TOPICS)
 #: After a signal, the chain has this long to drain before every node is stopped, s.
 DRAIN_AFTER_SIGNAL_S = 10.0
+#: A node still up this long after its SIGTERM has its threads' stacks logged and is killed.
+KILL_AFTER_SIGTERM_S = 10.0
 #: After a node died, the others have this long to stop before a second signal, s.
 STOP_AFTER_DEATH_S = 2.0
 #: After the recorder has closed the bag, the other nodes have this long to end by themselves
@@ -346,7 +348,7 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
                 if failed:
                     group.signal(alive, signal.SIGTERM)
                 escalated = 1
-            elif escalated == 1 and now - stopping_since > limit + 10.0:
+            elif escalated == 1 and now - stopping_since > limit + KILL_AFTER_SIGTERM_S:
                 for label in alive:
                     log(f"node {label} did not stop; its threads' stacks follow, then it is "
                         "killed")

@@ -147,6 +147,11 @@ class MonitorNode(Node):
             self.state.on_diagnostics(status.name, level, status.message,
                                       {kv.key: kv.value for kv in status.values}, now)
 
+    @staticmethod
+    def _node_name(info) -> str:
+        """The fully qualified name of a publisher's node, as replay statuses are keyed."""
+        return info.node_namespace.rstrip("/") + "/" + info.node_name
+
     def _on_flow_end(self, msg: FlowEnd) -> None:
         self.state.on_flow_end(msg.topic, msg.node, msg.published)
 
@@ -196,8 +201,16 @@ class MonitorNode(Node):
             self.matched_since = None
         elif self.matched_since is None:
             self.matched_since = now
+        # a finished replay has ended every stream it played: a topic it publishes whose end
+        # has not reached us yet still owes its history (without this, a snapshot of a
+        # replayed solutions bag could show a panel before its transient_local messages came)
+        finished = {name for name, r in self.state.replays.items() if r.state == "finished"}
         for topic in self.solution_subs:
             ended = self.state.published(topic)
+            if ended is None and finished and any(
+                    self._node_name(info) in finished
+                    for info in self.get_publishers_info_by_topic(topic)):
+                waiting.append(f"end of stream on {topic}")
             if ended is not None and self.count_publishers(topic):
                 # transient_local: the last `depth` messages of an ended stream are owed
                 want = min(ended, SOLUTION_QOS.depth)

@@ -260,21 +260,19 @@ def test_an_interrupted_run_records_a_clean_prefix_and_flags_what_the_stop_cut_s
     print(f"SIGINT at {100 * at:.0f} %: exit {code} after {took:.1f} s; "
           f"{counts(got, reference)}")
     assert code == 130, log
-    from hipcal_ros.nodes.base import STOP_GRACE_S
-    from hipcal_ros.reprocess import DRAIN_AFTER_SIGNAL_S
-    assert took < DRAIN_AFTER_SIGNAL_S + STOP_GRACE_S + 5.0, (took, log)
+    from hipcal_ros.reprocess import DRAIN_AFTER_SIGNAL_S, KILL_AFTER_SIGTERM_S
+    # the drain, then SIGTERM (each node: STOP_GRACE_S to end); a node stuck in DDS teardown
+    # (an rclpy hang, README "Tests") is killed 10 s after the SIGTERM, its stacks logged
+    assert took < DRAIN_AFTER_SIGNAL_S + KILL_AFTER_SIGTERM_S + 5.0, (took, log)
     assert "the run did not complete (interrupted)" in log
     for topic, messages in got.items():
-        first_flagged = next((k for k, m in enumerate(messages) if cut_short(m)),
-                             len(messages))
-        # what is nominal is the reference's start; what the stop cut short comes after it,
-        # flagged, never as nominal
-        nominal = messages[:first_flagged]
-        assert nominal == reference[topic][:len(nominal)], (topic, counts(got, reference))
-        assert all(cut_short(m) for m in messages[first_flagged:]), topic
-    clock = got.get("/hipcal/clock/solution", [])
-    assert all(m == reference["/hipcal/clock/solution"][k] or cut_short(m)
-               for k, m in enumerate(clock))
+        # what is recorded is the reference's start (whatever its flags: a window cut short by
+        # the start or the end of the data is flagged in solve's output too), then only what
+        # the stop cut short, each flagged: never a solution solve does not give as nominal
+        ref = reference[topic]
+        differs = next((k for k, m in enumerate(messages) if k >= len(ref) or m != ref[k]),
+                       len(messages))
+        assert all(cut_short(m) for m in messages[differs:]), (topic, counts(got, reference))
 
 
 def test_replay_stops_when_its_expected_recorder_never_comes(tmp_path):
