@@ -11,13 +11,14 @@ from helpers.thruster_synthetic import GAIN, MINUS_Z, PLUS_Z, ZERO_POINT, scenar
 from hipcal_ros.blocks import (
     AttitudeBlock,
     FiringBlock,
+    GyroDestorage,
     OperationsEvent,
     OrbitEvent,
     ThrusterBlock,
     ThrusterCalibration,
 )
 from hipcal_ros.calibrations.thruster.stage import ThrusterConfig, ThrusterStage
-from hipcal_ros.mission.constants import OBT_TICK_HZ
+from hipcal_ros.mission.constants import FRAME_TICKS, OBT_TICK_HZ
 from hipcal_ros.topics import (
     ATTITUDE,
     GYRO_DESTORAGE,
@@ -163,3 +164,172 @@ def test_arrival_order_does_not_matter(two_days, solved):
             np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name))
     np.testing.assert_array_equal(np.concatenate([f.dwz_rad_s for f in fires]),
                                   np.concatenate([f.dwz_rad_s for f in fires2]))
+
+
+def _with_records(data, ticks, thruster, units):
+    d = dict(data)
+    t = np.concatenate([d["firing_ticks"], ticks])
+    order = np.argsort(t, kind="stable")
+    d["firing_ticks"] = t[order]
+    d["thruster"] = np.concatenate([d["thruster"], thruster])[order]
+    d["units"] = np.concatenate([d["units"], units])[order]
+    return d
+
+
+@pytest.fixture(scope="module")
+def one_day():
+    return scenario(days=1.0, seed=5)
+
+
+def _free_frames(data, n, rng):
+    """Frame starts of ``n`` frames at least 40 frames from any firing."""
+    start = data["ticks"] - FRAME_TICKS // 2
+    near = np.abs(start[:, None] - data["firing_ticks"][None, :]).min(axis=1)
+    free = np.flatnonzero((near > 40 * FRAME_TICKS) & (np.arange(len(start)) > 100)
+                          & (np.arange(len(start)) < len(start) - 100))
+    return start[np.sort(rng.choice(free, n, replace=False))]
+
+
+def test_bad_records_flagged_counted_and_published_unusable(one_day):
+    rng = np.random.default_rng(1)
+    free = _free_frames(one_day, 4, rng)
+    frame = one_day["firing_ticks"][len(one_day["firing_ticks"]) // 2]
+    axis_mate = {0: 1, 1: 0, 2: 3, 3: 2, 4: 5, 5: 4}[int(one_day["thruster"][
+        len(one_day["firing_ticks"]) // 2])]
+    data = _with_records(one_day, np.r_[free[0], free[1], frame],
+                         np.r_[7, 2, axis_mate], np.r_[10, 500, 6])
+    # a firing inside an attitude gap: the rates of 20 frames around free[2] missing
+    data = _with_records(data, np.r_[free[2]], np.r_[0], np.r_[12])
+    gap = np.abs(data["ticks"] - free[2]) < 10 * FRAME_TICKS
+    data["ticks"], data["rates"] = data["ticks"][~gap], data["rates"][~gap]
+    stage, cals, fires, rejected = run(feed(data), ThrusterConfig(window_orbits=2))
+    assert rejected.get("unknown_thruster") == 1
+    assert rejected.get("on_time_out_of_range") == 1
+    assert rejected.get("two_firings_one_axis_one_frame") == 2
+    assert rejected.get("no_rates_around_firing", 0) >= 1
+    ticks = np.concatenate([f.obt_ticks for f in fires]).astype(np.int64)
+    flags = np.concatenate([f.flags for f in fires])
+    for t in (free[0], free[1], frame, free[2]):
+        assert np.all(flags[ticks == t] & FiringBlock.FLAG_UNUSABLE)
+    assert (flags == 0).mean() > 0.9
+    assert all(np.all(np.isfinite(c.zero_point_units)) for c in cals
+               if c.last_orbit - c.first_orbit == 1)
+
+
+def test_a_thruster_with_too_few_firings_is_published_undetermined(one_day):
+    d = dict(one_day)
+    keep = (d["thruster"] != 3) | (np.cumsum(d["thruster"] == 3) <= 3)
+    for k in ("firing_ticks", "thruster", "units"):
+        d[k] = d[k][keep]
+    _, cals, fires, _ = run(feed(d), ThrusterConfig(window_orbits=2))
+    assert cals
+    for c in cals:
+        assert c.quality & ThrusterCalibration.QUALITY_FEW_FIRINGS
+        assert np.isnan(c.gain_rad_s_per_unit[3]) and np.isnan(c.zero_point_units[3])
+        assert np.isnan(c.torque_nm[3]) and c.n_firings[3] <= 3
+        assert np.all(np.isfinite(np.delete(c.zero_point_units, 3)))
+    thr = np.concatenate([f.thruster for f in fires])
+    pred = np.concatenate([f.predicted_dwy_rad_s for f in fires])
+    assert np.all(np.isnan(pred[thr == 3]))
+
+
+def _spin_step(data, lo, hi, step):
+    """Rates with a free change ``step`` ramping across [lo, hi) (a de-storage's spin)."""
+    d = dict(data)
+    t = d["ticks"].astype(float)
+    d["rates"] = d["rates"] + np.clip((t - lo) / (hi - lo), 0.0, 1.0)[:, None] * step
+    return d
+
+
+def _fire(data, frame_start, thruster, units):
+    """One more firing, its change in the rates (by the model, no noise)."""
+    from helpers.thruster_synthetic import true_change
+    dw = true_change(np.r_[thruster], np.r_[units], 0.0, np.random.default_rng(0))[0]
+    d = _with_records(data, np.r_[frame_start], np.r_[thruster], np.r_[units])
+    d["rates"] = d["rates"] + np.where((d["ticks"] > frame_start)[:, None], dw, 0.0)
+    return d, dw
+
+
+def _destorage(up, run_s=3000.0, spin_s=60.0, revision=0, gyro=3):
+    t = [up, up + spin_s * OBT_TICK_HZ, up + (spin_s + run_s) * OBT_TICK_HZ,
+         up + (2 * spin_s + run_s) * OBT_TICK_HZ]
+    return GyroDestorage(stamp_utc_ns=0, gyro_id=gyro, spin_up_start_obt_ticks=int(t[0]),
+                         spin_up_end_obt_ticks=int(t[1]), spin_down_start_obt_ticks=int(t[2]),
+                         spin_down_end_obt_ticks=int(t[3]), sigma_s=0.5, revision=revision)
+
+
+def test_destorage_steps_are_artificial_firings_and_a_revision_resolves(one_day):
+    rng = np.random.default_rng(2)
+    up = int(_free_frames(one_day, 1, rng)[0])
+    d = _destorage(up)
+    firing_in_spin = up + 4 * FRAME_TICKS
+    data = _spin_step(one_day, d.spin_up_start_obt_ticks, d.spin_up_end_obt_ticks,
+                      np.array([3e-6, -2e-6, 1e-6]))
+    data = _spin_step(data, d.spin_down_start_obt_ticks, d.spin_down_end_obt_ticks,
+                      np.array([-3e-6, 2e-6, -1e-6]))
+    data = _with_records(data, np.r_[firing_in_spin], np.r_[4], np.r_[10])
+    after_spin = d.spin_up_end_obt_ticks // FRAME_TICKS * FRAME_TICKS + 12 * FRAME_TICKS \
+        + (int(one_day["ticks"][0]) - FRAME_TICKS // 2) % FRAME_TICKS
+    data, true_dw = _fire(data, after_spin, 0, 20)
+    t0 = int(data["ticks"][0])
+    day = np.floor(utc_of(up, t0) / 86400) * 86400
+    announced = (float(up), OPS_EVENTS, OperationsEvent(
+        stamp_utc_ns=0, kind="gyro_destorage", utc_s=float(day), gyro_id=3, detail=""))
+    # the de-storage comes after everything else: the windows wait for it
+    end = float(data["ticks"][-1]) + 2 * ORBIT_S * OBT_TICK_HZ   # after every other input
+    late = (end, GYRO_DESTORAGE, d)
+    revised = (end + 1, GYRO_DESTORAGE,
+               dataclasses.replace(d, spin_up_end_obt_ticks=d.spin_up_end_obt_ticks
+                                   + 8 * FRAME_TICKS, revision=1))
+    cfg = ThrusterConfig(window_orbits=2)
+    stage, cals, fires, rejected = run(feed(data, extra=[announced, late]), cfg, absent=())
+    early = (float(up) - 1, GYRO_DESTORAGE, d)
+    _, cals_early, _, _ = run(feed(data, extra=[announced, early]), cfg, absent=())
+    assert [c.zero_point_units.tolist() for c in cals] == \
+        [c.zero_point_units.tolist() for c in cals_early]
+    assert rejected.get("firing_in_destorage_spin") == 1
+    art = np.concatenate([f.thruster for f in fires]) == 255
+    flags = np.concatenate([f.flags for f in fires])
+    assert art.sum() == 2 and np.all(flags[art] & FiringBlock.FLAG_ARTIFICIAL)
+    def change_after_spin(fires):
+        t = np.concatenate([f.obt_ticks for f in fires]).astype(np.int64)
+        k = np.flatnonzero(t == after_spin)[0]
+        dw = np.concatenate([np.column_stack([f.dwx_rad_s, f.dwy_rad_s, f.dwz_rad_s])
+                             for f in fires])[k]
+        return dw, np.concatenate([f.sigma_dw_rad_s for f in fires])[k]
+    dw, sigma = change_after_spin(fires)
+    assert np.all(np.abs(dw - true_dw) < 4 * sigma), (dw - true_dw) / sigma
+    # without the de-storage the spin's ramp is fitted into the next firing's change
+    _, _, fires_none, _ = run(feed(data), cfg)
+    dw_none, sigma_none = change_after_spin(fires_none)
+    assert np.max(np.abs(dw_none - true_dw) / sigma_none) > 5
+    assert np.max(np.abs(dw_none - true_dw)) > 5 * 4.85e-8     # ten times the seed noise
+    # a revision of the de-storage re-solves the windows it touches (revision + 1)
+    _, cals_rev, _, _ = run(feed(data, extra=[announced, late, revised]), cfg, absent=())
+    assert any(c.revision == 1 for c in cals_rev) and len(cals_rev) > len(cals)
+    assert {c.last_orbit for c in cals_rev if c.revision == 1} <= \
+        {c.last_orbit for c in cals if c.first_orbit <= c.last_orbit}
+
+
+def test_no_window_spans_a_gas_tank_change(two_days):
+    cut_s = 80_000.0
+    stage, cals, fires, _ = run(feed(two_days, tank_change_s=cut_s), ThrusterConfig(
+        window_orbits=3))
+    assert stage.status()["cut_points"] == 1
+    cut = stage.cut_ticks[0]
+    solved = [s.window for s in stage.windows.solved.values()]
+    assert solved and not any(w.start < cut < w.end for w in solved)
+    at_cut = [c for c in cals if c.quality & ThrusterCalibration.QUALITY_CUT_POINT]
+    assert len(at_cut) >= 2
+
+
+def test_memory_stays_bounded(two_days):
+    cfg = ThrusterConfig(window_orbits=1, revision_horizon_s=3600.0)
+    stage = ThrusterStage(cfg)
+    stage.input_absent(GYRO_DESTORAGE)
+    held = []
+    for topic, block in feed(two_days):
+        stage.on_block(topic, block)
+        held.append(stage.rates.size)
+    assert max(held) < 0.5 * len(two_days["ticks"])
+    assert len(stage.fire["obt"]) < 0.5 * len(two_days["firing_ticks"])

@@ -70,6 +70,10 @@ OBT_NO_TIME = 1   # OrbitEvent.OBT_NO_TIME: no OBT for the event
 class ThrusterConfig:
     window_orbits: int = option(5, "orbits per rolling window (5 x 10.7 h = 2.2 days; seed "
                                 "8.4: on average two days), stepped per orbit", min_value=1)
+    ops_lag_s: float = option(21600.0, "the operations reports (gas-tank changes, de-storage "
+                              "days) of a time are taken as in once the telemetry is this far "
+                              "past it, s (a report later than that is counted late_cut)",
+                              min_value=0.0)
     margin_s: float = option(600.0, "a window closes once every input has passed its end by "
                              "this much data time, s", min_value=0.0)
     revision_horizon_s: float = option(2 * DAY_S, "how long behind the data a solved window "
@@ -184,6 +188,7 @@ class ThrusterStage(Stage):
         if topic == GYRO_DESTORAGE:
             self.destorage_absent = True
             self.wm.end("destorage")
+            self.wm.at["destorage"] = np.inf
 
     def on_block(self, topic: str, block) -> list[Emitted]:
         if topic == ATTITUDE:
@@ -311,11 +316,14 @@ class ThrusterStage(Stage):
                 if spanned:
                     self.reject("late_cut", f"gas-tank change at UTC {utc:.0f} after "
                                 f"{len(spanned)} window(s) spanning it had closed", len(spanned))
-        if not self.ops_ended:
+        if self.ops_ended:
+            self.wm.at = {n: np.inf for n in self.wm.at} if final else self.wm.at
+        else:
             ops = _pairs_to_obt(self.pairs, self.ops_utc_s, final=True) \
                 if np.isfinite(self.ops_utc_s) else None
-            if ops is not None:
-                self.wm.at["ops"] = ops
+            # the reports lag the telemetry by at most ops_lag_s (sparse: months apart)
+            lagged = min(self.wm["att"], self.wm["thr"]) - self.config.ops_lag_s * OBT_TICK_HZ
+            self.wm.at["ops"] = max(self.wm["ops"], lagged, -np.inf if ops is None else ops)
         # a de-storage the operations reports announce holds its day's windows until timed
         for d in self._all_destorages():
             key = self._destorage_day(d)
