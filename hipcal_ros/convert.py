@@ -42,6 +42,16 @@ PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
 #: Sequence fields of blocks that may be empty (not given: the block class fills them in).
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_sigma_s",)}
 
+#: Float fields where NaN means "not determined" / "not measured" (CONTRACT.md ThrusterCalibration:
+#: a thruster with too few firings; FiringBlock: a change not measured or not predicted); inf
+#: is refused there as anywhere.
+NAN_ALLOWED: dict[str, tuple[str, ...]] = {
+    "ThrusterCalibration": ("gain_rad_s_per_unit", "sigma_gain_rad_s_per_unit",
+                            "zero_point_units", "sigma_zero_point_units", "residual_rad_s",
+                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z"),
+    "FiringBlock": ("dwx_rad_s", "dwy_rad_s", "dwz_rad_s", "sigma_dw_rad_s",
+                    "predicted_dwx_rad_s", "predicted_dwy_rad_s", "predicted_dwz_rad_s")}
+
 #: Sequence fields of blocks that are not per sample (left out of the equal-length check).
 NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}
 
@@ -127,7 +137,10 @@ def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
 
 def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
     if values.dtype.kind == "f" and values.size and not np.isfinite(values).all():
-        bad = np.flatnonzero(~np.isfinite(values))
+        nan_ok = field in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ())
+        bad = np.flatnonzero(np.isinf(values) if nan_ok else ~np.isfinite(values))
+        if not bad.size:
+            return
         raise BlockError(type_name, field,
                          f"{bad.size} NaN/inf value(s), first at index {int(bad[0])}")
 
@@ -219,6 +232,8 @@ def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
                 values[name] = items
                 lengths[name] = len(items)
             else:
+                if name in WIDTHS.get(cls.__name__, {}) and np.ndim(value) == 2:
+                    value = np.asarray(value).reshape(-1)   # (n, width) as the block holds it
                 values[name] = _as_numeric(type_name, name, value, element)
                 lengths[name] = values[name].size
         elif name in others:

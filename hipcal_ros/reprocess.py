@@ -70,6 +70,12 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
     inputs = {label: set(cls.flow_inputs) for label, cls in classes.items()}
     outputs = {label: set(cls.flow_outputs) for label, cls in classes.items()}
     produced = set(RAW_NAMES).union(*outputs.values())
+    # an optional input nobody publishes: the node is told and does not wait for it
+    absent = {label: sorted(set(getattr(cls.stage_class, "optional_inputs", ()))
+                            & (inputs[label] - produced))
+              for label, cls in classes.items() if hasattr(cls, "stage_class")}
+    for label, topics in absent.items():
+        inputs[label] -= set(topics)
     for label, wanted in inputs.items():
         missing = sorted(wanted - produced)
         if missing:
@@ -84,7 +90,8 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
         return names + (["/recorder"] if recorded & topics else [])
 
     calib = [NodeSpec(node=n, name=label, parameters=extra + [
-        {"expect_consumers": consumers(outputs[label]) or [""]}])
+        {"expect_consumers": consumers(outputs[label]) or [""]}
+        | ({"absent_inputs": absent[label]} if absent.get(label) else {})])
         for label, n in zip(labels, nodes)]
     recorder = NodeSpec(node="recorder", name="recorder", parameters=extra + [{
         "output": str(out), "topics": ["/diagnostics"] + sorted(recorded),

@@ -161,13 +161,29 @@ class StageNode(CalibrationNode):
         self.stage = self.stage_class(self.config, report=self.reject)
         self.outputs_by_topic = {t: self.add_output(topic_type(t), t)
                                  for t in self.stage_class.outputs}
+        for topic in self.absent_inputs:
+            self.stage.input_absent(topic)
         for topic in self.stage_class.inputs:
+            if topic in self.absent_inputs:
+                continue
             self.add_input(topic_type(topic), topic,
                            lambda block, topic=topic: self._emit(
                                self.stage.on_block(topic, block)))
 
     def declare_params(self) -> None:
         self.config = self.declare_config(self.stage_class.Config)
+        self.absent_inputs: tuple[str, ...] = ()
+        optional = tuple(self.stage_class.optional_inputs)
+        if optional:
+            absent = [t for t in self.param(
+                "absent_inputs", [""], "Inputs no node of the run publishes (set by hipcal "
+                f"reprocess; of: {', '.join(optional)}): not subscribed, taken as ended",
+                element_type=str) if t]
+            unknown = sorted(set(absent) - set(optional))
+            if unknown:
+                raise StartupError(f"parameter absent_inputs: {', '.join(unknown)} not among "
+                                   f"the optional inputs {', '.join(optional)}")
+            self.absent_inputs = tuple(absent)
         self.declare_flow_params()
         self.declare_diag_params()
 

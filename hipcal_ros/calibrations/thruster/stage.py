@@ -90,9 +90,13 @@ class ThrusterConfig:
                                      "of an out-of-margin recovery, units", min_value=1)
     recovery_min_run: int = option(8, "fewest consecutive frames of alternating firings of "
                                    "an out-of-margin recovery", min_value=2)
-    inertia_kg_m2: list = option([534.0, -5.3, 4.6, -5.3, 590.0, 5.9, 4.6, 5.9, 495.0],
-                                 "a-priori inertia tensor, row-major 3x3, kg m^2 (the "
-                                 "torques of Fig. 8.9)")
+    inertia_xx_kg_m2: float = option(534.0, "a-priori inertia tensor, xx, kg m^2 (the torques "
+                                     "of Fig. 8.9; the torque node calibrates ratios only)")
+    inertia_yy_kg_m2: float = option(590.0, "a-priori inertia tensor, yy, kg m^2")
+    inertia_zz_kg_m2: float = option(495.0, "a-priori inertia tensor, zz, kg m^2")
+    inertia_xy_kg_m2: float = option(-5.3, "a-priori inertia tensor, xy, kg m^2")
+    inertia_xz_kg_m2: float = option(4.6, "a-priori inertia tensor, xz, kg m^2")
+    inertia_yz_kg_m2: float = option(5.9, "a-priori inertia tensor, yz, kg m^2")
     mass_centre_offset_m: float = option(0.72, "mass centre's offset from the z thrusters' "
                                          "plane the report predicts the cross-coupling from "
                                          "(Fig. 8.10), m")
@@ -102,6 +106,14 @@ class ThrusterConfig:
     diag_max_prediction_z: float = option(
         3.0, "/diagnostics WARN when the last window's rms of (measured - predicted) / sigma "
         "(worst axis) is above this", min_value=0.0)
+
+
+def inertia_tensor(config: ThrusterConfig) -> np.ndarray:
+    """The config's a-priori inertia tensor (3, 3), kg m^2."""
+    c = config
+    return np.array([[c.inertia_xx_kg_m2, c.inertia_xy_kg_m2, c.inertia_xz_kg_m2],
+                     [c.inertia_xy_kg_m2, c.inertia_yy_kg_m2, c.inertia_yz_kg_m2],
+                     [c.inertia_xz_kg_m2, c.inertia_yz_kg_m2, c.inertia_zz_kg_m2]])
 
 
 @dataclasses.dataclass
@@ -147,13 +159,11 @@ class ThrusterStage(Stage):
     def __init__(self, config: ThrusterConfig, report=None):
         super().__init__(config, report)
         c = config
-        inertia = np.asarray(c.inertia_kg_m2, float)
-        if inertia.size != 9:
-            raise ValueError(f"inertia_kg_m2: 9 values (row-major 3x3), got {inertia.size}")
+        inertia = inertia_tensor(c)
         self.params = WindowParams(
             measure=MeasureParams(max_samples=c.fit_samples, min_samples=c.min_fit_samples),
             fit=FitParams(min_firings=c.min_firings),
-            inertia_kg_m2=tuple(map(tuple, inertia.reshape(3, 3))), max_units=c.max_units,
+            inertia_kg_m2=tuple(map(tuple, inertia)), max_units=c.max_units,
             recovery_max_units=c.recovery_max_units, recovery_min_run=c.recovery_min_run)
         # rates and firings around a window's edges: the fits of firings near them
         self.pad_ticks = 2 * (c.fit_samples + 2) * FRAME_TICKS

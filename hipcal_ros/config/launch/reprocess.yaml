@@ -14,10 +14,10 @@ launch:
       name: recorder
       param:
         - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
-        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays]}
         - {name: regex, value: '^/hipcal/(?!flow/)'}
-        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
-        - {name: expect_producers, value: [/replay, /clock, /orbit, /timetag]}
+        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: expect_producers, value: [/replay, /clock, /orbit, /thruster, /timetag]}
         - {name: exit_when_inputs_end, value: true}
         - {name: message_info, value: true}
   - node:
@@ -31,7 +31,14 @@ launch:
       exec: hipcal-orbit
       name: orbit
       param:
-        - {name: expect_consumers, value: [/clock, /recorder]}
+        - {name: expect_consumers, value: [/clock, /thruster, /recorder]}
+  - node:
+      pkg: hipcal_ros
+      exec: hipcal-thruster
+      name: thruster
+      param:
+        - {name: expect_consumers, value: [/recorder]}
+        - {name: absent_inputs, value: [/hipcal/gyro/destorage]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-timetag
@@ -44,7 +51,7 @@ launch:
       name: replay
       param:
         - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
-        - {name: expect_consumers, value: [/clock, /orbit, /timetag]}
+        - {name: expect_consumers, value: [/clock, /orbit, /thruster, /timetag]}
         - {name: exit_when_done, value: true}
         - {name: loop, value: false}
         - {name: rate, value: afap}

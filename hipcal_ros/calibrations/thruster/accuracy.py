@@ -1,0 +1,106 @@
+"""The thruster node's accuracy check of :mod:`hipcal_ros.accuracy` (``hipcal demo``, bench,
+reports): the latest revision of each nominal window (quality 0: full length, every thruster
+determined) against the simulator's daily thruster truth averaged over the window's days, and
+the firings' measured changes against the changes predicted for them. Never used by the
+pipeline itself."""
+from __future__ import annotations
+
+import numpy as np
+
+from ...accuracy import check
+from ...mission.timescales import mission_day
+from ...topics import THRUSTER_CALIBRATION, THRUSTER_FIRINGS
+from .report import latest, stamp_s
+from .stage import ThrusterConfig
+
+#: an orbit, days (for the window's start from its end and its number of orbits)
+ORBIT_DAYS = 0.444
+
+
+def truth_over(t, lo_day: float, hi_day: float) -> dict:
+    """The truth's daily rows over [lo_day, hi_day] averaged (the calibration drifts
+    slowly: 5 % of a unit in zero point over months)."""
+    sel = (t.mission_day >= np.floor(lo_day)) & (t.mission_day <= np.floor(hi_day))
+    if not sel.any():
+        sel = np.zeros(len(t.mission_day), bool)
+        sel[int(np.clip(np.searchsorted(t.mission_day, np.floor(hi_day)), 0,
+                        len(t.mission_day) - 1))] = True
+    return {"zero_point_units": t.zero_point_units[sel].mean(axis=0),
+            "gain_rad_s_per_unit": t.gain_rad_s_per_unit[sel].mean(axis=0),
+            "noise_rad_s": float(np.mean(t.noise_rad_s[sel]))}
+
+
+def window_errors(cals, t) -> dict[str, np.ndarray]:
+    """Per nominal window: zero point error (units) and in sigmas, gain relative error,
+    cross-coupling error (4 per window), (6,) each row."""
+    out: dict[str, list] = {"dzp": [], "zzp": [], "dgain": [], "zgain": [], "dcc": []}
+    for c in cals:
+        if int(c.quality) != 0:
+            continue
+        end = float(mission_day(stamp_s(c)))
+        lo = end - (int(c.last_orbit) - int(c.first_orbit) + 1) * ORBIT_DAYS
+        tr = truth_over(t, lo, end)
+        zp = np.asarray(c.zero_point_units, float)
+        g = np.asarray(c.gain_rad_s_per_unit, float)
+        out["dzp"].append(zp - tr["zero_point_units"])
+        out["zzp"].append((zp - tr["zero_point_units"]) / np.asarray(c.sigma_zero_point_units))
+        out["dgain"].append(g / tr["gain_rad_s_per_unit"] - 1)
+        out["zgain"].append((g - tr["gain_rad_s_per_unit"])
+                            / np.asarray(c.sigma_gain_rad_s_per_unit))
+        out["dcc"].append(np.r_[np.asarray(c.cross_coupling_plus_z) - t.cross_coupling_plus_z,
+                                np.asarray(c.cross_coupling_minus_z) - t.cross_coupling_minus_z])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def prediction_rms(firings) -> tuple[float, int]:
+    """Rms over usable firings of measured - predicted change on the thruster's own axis,
+    rad/s, and their number (FiringBlock carries no sigma of the prediction, so this is
+    compared with the truth's firing noise rather than normalised)."""
+    from .inputs import THRUSTER_AXIS
+    d = []
+    for b in firings:
+        thr = np.asarray(b.thruster, int)
+        ok = (np.asarray(b.flags) == 0) & (np.asarray(b.on_time_units) > 0) & (thr < 6)
+        if not ok.any():
+            continue
+        m = np.column_stack([b.dwx_rad_s, b.dwy_rad_s, b.dwz_rad_s])[ok]
+        p = np.column_stack([b.predicted_dwx_rad_s, b.predicted_dwy_rad_s,
+                             b.predicted_dwz_rad_s])[ok]
+        i, a = np.arange(ok.sum()), THRUSTER_AXIS[thr[ok]]
+        d.append(m[i, a] - p[i, a])
+    v = np.concatenate(d) if d else np.zeros(0)
+    v = v[np.isfinite(v)]
+    return (float(np.sqrt(np.mean(v**2))) if v.size else float("nan")), int(v.size)
+
+
+@check("thruster")
+def thruster(solutions, truth) -> tuple[list[str], dict[str, float]]:
+    cals = latest(solutions.get(THRUSTER_CALIBRATION, []))
+    t = getattr(truth, "thrusters", None)
+    if not cals:
+        return ["no thruster calibration in the solutions"], {}
+    if t is None:
+        return ["no thruster truth"], {"windows": float(len(cals))}
+    e = window_errors(cals, t)
+    fig: dict[str, float] = {"windows": float(len(cals)), "nominal_windows": float(len(e["dzp"]))}
+    lines = [f"{len(cals)} window(s), {len(e['dzp'])} nominal (full length, every thruster "
+             f"determined; window_orbits {ThrusterConfig().window_orbits} by default)"]
+    if len(e["dzp"]):
+        fig.update(zero_point_max_error_units=float(np.nanmax(np.abs(e["dzp"]))),
+                   zero_point_within_3_sigma=float(np.mean(np.abs(e["zzp"]) < 3)),
+                   gain_max_rel_error=float(np.nanmax(np.abs(e["dgain"]))),
+                   gain_within_3_sigma=float(np.mean(np.abs(e["zgain"]) < 3)),
+                   coupling_max_error=float(np.nanmax(np.abs(e["dcc"]))))
+        lines.append(f"zero points: max error {fig['zero_point_max_error_units']:.3f} units, "
+                     f"{100 * fig['zero_point_within_3_sigma']:.0f} % within 3 sigma")
+        lines.append(f"gains: max error {100 * fig['gain_max_rel_error']:.2f} %, "
+                     f"{100 * fig['gain_within_3_sigma']:.0f} % within 3 sigma")
+        lines.append(f"z cross-coupling: max error {fig['coupling_max_error']:.4f}")
+    rms, n = prediction_rms(solutions.get(THRUSTER_FIRINGS, []))
+    noise = float(np.mean(t.noise_rad_s))
+    fig.update(prediction_rms_rad_s=rms, prediction_n=float(n),
+               prediction_rms_over_noise=rms / noise if noise > 0 else float("nan"))
+    lines.append(f"firings: measured - predicted on the own axis over {n}, rms "
+                 f"{rms / 4.84813681e-6:.4f}\"/s = {fig['prediction_rms_over_noise']:.2f} x the "
+                 "true firing noise")
+    return lines, fig
