@@ -42,15 +42,12 @@ PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
 #: Sequence fields of blocks that may be empty (not given: the block class fills them in).
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_sigma_s",)}
 
-#: Float fields where NaN means "not determined" / "not measured" (CONTRACT.md ThrusterCalibration:
-#: a thruster with too few firings; FiringBlock: a change not measured or not predicted); inf
-#: is refused there as anywhere.
+#: Float fields where NaN means "not determined" (ThrusterCalibration: a thruster with too few
+#: firings in the window, QUALITY_FEW_FIRINGS); inf is refused there as anywhere.
 NAN_ALLOWED: dict[str, tuple[str, ...]] = {
     "ThrusterCalibration": ("gain_rad_s_per_unit", "sigma_gain_rad_s_per_unit",
                             "zero_point_units", "sigma_zero_point_units", "residual_rad_s",
-                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z"),
-    "FiringBlock": ("dwx_rad_s", "dwy_rad_s", "dwz_rad_s", "sigma_dw_rad_s",
-                    "predicted_dwx_rad_s", "predicted_dwy_rad_s", "predicted_dwz_rad_s")}
+                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z")}
 
 #: Sequence fields of blocks that are not per sample (left out of the equal-length check).
 NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}

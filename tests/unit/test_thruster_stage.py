@@ -144,8 +144,9 @@ def test_firings_published_once_with_measured_and_predicted_changes(solved, two_
     sig = np.concatenate([f.sigma_dw_rad_s for f in fires])
     k = np.searchsorted(two_days["firing_ticks"], ticks)
     true = two_days["dw"][k]
-    ok = np.all(np.isfinite(dw), axis=1)
-    assert ok.mean() > 0.95
+    flags = np.concatenate([f.flags for f in fires])
+    ok = flags == 0
+    assert ok.mean() > 0.95 and np.all(np.isfinite(dw))
     z = (dw[ok] - true[ok]) / sig[ok]
     assert 0.5 < np.sqrt(np.mean(z**2)) < 1.5
     # the prediction is the model without the firing's own noise: within the noise
@@ -229,8 +230,11 @@ def test_a_thruster_with_too_few_firings_is_published_undetermined(one_day):
         assert np.isnan(c.torque_nm[3]) and c.n_firings[3] <= 3
         assert np.all(np.isfinite(np.delete(c.zero_point_units, 3)))
     thr = np.concatenate([f.thruster for f in fires])
+    flags = np.concatenate([f.flags for f in fires])
     pred = np.concatenate([f.predicted_dwy_rad_s for f in fires])
-    assert np.all(np.isnan(pred[thr == 3]))
+    # no prediction for the undetermined thruster: 0 and flagged, never a made-up number
+    assert np.all(flags[thr == 3] & FiringBlock.FLAG_UNUSABLE) and np.all(pred[thr == 3] == 0)
+    assert (flags[thr != 3] == 0).mean() > 0.9
 
 
 def _spin_step(data, lo, hi, step):

@@ -64,7 +64,8 @@ def thruster_table(data, truth) -> Table:
     cals = latest(data[CAL])
     if not cals:
         raise Skip("no thruster calibration")
-    rows, values = [], []
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
     for c in cals:
         tr = _truth_on(truth, c)
         for k, name in enumerate(THRUSTER_NAMES):
@@ -80,9 +81,9 @@ def thruster_table(data, truth) -> Table:
                 true_zp = float(tr["zero_point_units"][k])
                 v += [true_zp, (zp - true_zp) / szp if szp > 0 else np.nan]
                 cells += [f"{true_zp:.3f}", f"{v[-1]:+.1f}"]
-            rows.append(tuple("–" if c == "nan ± nan" else c for c in cells))
+            rows.append(tuple("–" if str(c) == "nan ± nan" else str(c) for c in cells))
             values.append(tuple(v))
-    columns = ("orbits", "rev", "thruster", "n", "zero point (units)", 'gain ("/s per unit)',
+    columns: tuple[str, ...] = ("orbits", "rev", "thruster", "n", "zero point (units)", 'gain ("/s per unit)',
                'residual ("/s)', "torque (mN m)", "quality")
     if truth is not None and getattr(truth, "thrusters", None) is not None:
         columns += ("true zero point", "error (σ)")

@@ -57,6 +57,7 @@ from .model import (
     prediction_residuals,
 )
 from .window import (
+    ARTIFICIAL_THRUSTER,
     WindowParams,
     firing_table,
     fit_window,
@@ -173,10 +174,11 @@ class ThrusterStage(Stage):
             self.wm)
         self.rates = Samples({"obt": np.int64, "wx": np.float64, "wy": np.float64,
                               "wz": np.float64}, key="obt", time="obt")
-        self.fire = {"obt": np.zeros(0, np.int64), "thr": np.zeros(0, np.int64),
+        self.fire: dict[str, np.ndarray] = {"obt": np.zeros(0, np.int64), "thr": np.zeros(0, np.int64),
                      "units": np.zeros(0, np.int64)}
         self.destorages: Join[GyroDestorage] = Join(["destorage"])
-        self.pairs = np.zeros((0, 2))            # (utc_s, obt_ticks) of the orbit events
+        #: (utc_s, obt_ticks) of the orbit events
+        self.pairs: np.ndarray = np.zeros((0, 2))
         self.ops_utc_s = -np.inf
         self.ops_ended = False
         self.pending_cuts: list[float] = []      # gas-tank changes (UTC) not on OBT yet
@@ -486,6 +488,13 @@ class ThrusterStage(Stage):
         pred, spred = table.predicted_dw_rad_s[mine], table.sigma_predicted_dw_rad_s[mine]
         usable = (contract == 0) & (table.on_time_units[mine] > 0)
         rms, z, n = prediction_residuals(dw, sdw, pred, spred, mask=usable)
+        # the message has no NaN: a change not measured (or, for a real firing, not predicted:
+        # a thruster undetermined) is published as 0 and the firing flagged unusable
+        real = table.thruster[mine] != ARTIFICIAL_THRUSTER
+        missing = ~np.all(np.isfinite(dw) & np.isfinite(sdw), axis=1) \
+            | (real & ~np.all(np.isfinite(pred), axis=1))
+        contract = contract | np.where(missing, FiringBlock.FLAG_UNUSABLE, 0)
+        dw, sdw, pred = (np.nan_to_num(a, nan=0.0) for a in (dw, sdw, pred))
         if np.any(n > 0):
             self.figures = {"prediction_rms_rad_s": float(np.nanmax(rms)),
                             "prediction_z": float(np.nanmax(z)),
