@@ -162,7 +162,7 @@ class StageNode(CalibrationNode):
         self.outputs_by_topic = {t: self.add_output(topic_type(t), t)
                                  for t in self.stage_class.outputs}
         for topic in self.absent_inputs:
-            self.stage.input_absent(topic)
+            self.stage.input_absent(topic)   # type: ignore[attr-defined]
         for topic in self.stage_class.inputs:
             if topic in self.absent_inputs:
                 continue
@@ -173,7 +173,7 @@ class StageNode(CalibrationNode):
     def declare_params(self) -> None:
         self.config = self.declare_config(self.stage_class.Config)
         self.absent_inputs: tuple[str, ...] = ()
-        optional = tuple(self.stage_class.optional_inputs)
+        optional = tuple(getattr(self.stage_class, "optional_inputs", ()))
         if optional:
             absent = [t for t in self.param(
                 "absent_inputs", [""], "Inputs no node of the run publishes (set by hipcal "
