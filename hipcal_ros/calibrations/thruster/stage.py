@@ -186,6 +186,7 @@ class ThrusterStage(Stage):
         self.announced: dict[tuple[int, float], bool] = {}   # (gyro, day UTC) -> timed
         self.destorage_absent = False
         self.published_to = -np.inf              # firings published up to this OBT
+        self.end_ticks = np.inf                  # the data's end, once every input ended
         self.last: _Solved | None = None
         self.windows_published = 0
         self.firings_published = 0
@@ -219,6 +220,12 @@ class ThrusterStage(Stage):
     def on_end(self) -> list[Emitted]:
         self.ops_ended = True
         self.wm.end()
+        # the data after the last apogee: one more window, ending at the data's end
+        last = max(self.wm["att"], self.wm["thr"])
+        b = self.windows.boundaries
+        if b and np.isfinite(last) and last >= b[-1][1]:
+            self.end_ticks = last + 1
+            self.windows.add_boundary(b[-1][0] + 1, self.end_ticks)
         self._update_watermarks(final=True)
         return self._close(final=True)
 
@@ -403,7 +410,7 @@ class ThrusterStage(Stage):
         at_cut = any(abs(w.start - c) < 1 or abs(w.end - c) < 1 for c in self.cut_ticks)
         if at_cut:
             q |= ThrusterCalibration.QUALITY_CUT_POINT
-        elif w.n_orbits < self.config.window_orbits:
+        elif w.n_orbits < self.config.window_orbits or w.end == self.end_ticks:
             q |= ThrusterCalibration.QUALITY_CUT_SHORT
         if fit.quality & (QUALITY_UNDETERMINED | QUALITY_COUPLING_UNDETERMINED):
             q |= ThrusterCalibration.QUALITY_FEW_FIRINGS

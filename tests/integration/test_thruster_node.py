@@ -1,0 +1,145 @@
+"""The thruster node over real DDS (issue 21): replay plays the sample bag's attitude, firings
+and ops reports with the orbit node's events and the gyro node's de-storages (written here
+from the simulator's de-storage times, a revision among them: the gyro node is not in this
+run) to ``hipcal-thruster``; what it publishes is what ``hipcal solve`` gives on the same bag
+(latest revision of each window), read back by rosbags."""
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from hipcal_msgs.msg import FiringBlock as FiringBlockMsg
+from hipcal_msgs.msg import ThrusterCalibration as ThrusterCalibrationMsg
+from rosbags.highlevel import AnyReader
+
+from helpers.rosproc import REPO, Spinner, finish, popen, start_node, wait_until
+from hipcal_ros.bag import BagReader, BagWriter, cdr
+from hipcal_ros.nodes import qos
+from hipcal_ros.topics import (
+    ATTITUDE,
+    BY_NAME,
+    GYRO_DESTORAGE,
+    OPS_EVENTS,
+    ORBIT_EVENTS,
+    THRUSTER_CALIBRATION,
+    THRUSTER_FIRINGS,
+    THRUSTER_FIRINGS_RAW,
+)
+
+SAMPLE = REPO / "bags" / "sample"
+INPUTS = [ATTITUDE, THRUSTER_FIRINGS_RAW, OPS_EVENTS, ORBIT_EVENTS, GYRO_DESTORAGE]
+
+
+def run(*args, timeout=300):
+    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
+                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, code = finish(proc, timeout)
+    assert code == 0, log
+    return log
+
+
+def destorages(sample):
+    """GyroDestorage fields of the simulator's de-storages (its four times on OBT), and a
+    revision of the last one a second later."""
+    gy = yaml.safe_load((sample / "truth" / "scenario.yaml").read_text())["scenario"]["gyros"]
+    fired = list(csv.DictReader(open(sample / "truth" / "firings.csv")))
+    utc_f = np.array([float(r["utc_s"]) for r in fired])
+    obt_f = np.array([float(r["frame_obt_ticks"]) for r in fired])
+    spin, run_s = gy["destorage_spin_s"], gy["destorage_run_s"]
+    out = []
+    for row in csv.DictReader(open(sample / "truth" / "events.csv")):
+        if row["kind"] != "gyro_destorage":
+            continue
+        u = float(row["utc_s"])
+        t = [int(np.interp(u + dt, utc_f, obt_f))
+             for dt in (0.0, spin, spin + run_s, 2 * spin + run_s)]
+        out.append((u, dict(gyro_id=int(row["gyro_id"]), spin_up_start_obt_ticks=t[0],
+                            spin_up_end_obt_ticks=t[1], spin_down_start_obt_ticks=t[2],
+                            spin_down_end_obt_ticks=t[3], sigma_s=0.5, revision=0)))
+    u, last = out[-1]
+    out.append((u + 1.0, dict(last, spin_down_end_obt_ticks=last["spin_down_end_obt_ticks"]
+                              + 230400, revision=1)))
+    return out
+
+
+def messages(bag, topic):
+    with AnyReader([bag]) as reader:
+        wanted = [c for c in reader.connections if c.topic == topic]
+        return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(wanted)]
+
+
+def latest(cals):
+    best = {}
+    for c in cals:
+        key = (c.first_orbit, c.last_orbit, c.header.stamp.sec, c.header.stamp.nanosec)
+        if key not in best or c.revision >= best[key].revision:
+            best[key] = c
+    return [best[k] for k in sorted(best)]
+
+
+def fields(msg):
+    return {k: np.asarray(getattr(msg, k)).tolist() for k in (
+        "first_orbit", "last_orbit", "n_firings", "gain_rad_s_per_unit", "zero_point_units",
+        "sigma_zero_point_units", "torque_nm", "cross_coupling_plus_z", "quality")}
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("thruster_dds")
+    run("solve", SAMPLE / "raw", "--out", root / "orbit", "--node", "timetag", "--node", "orbit")
+    inputs = root / "inputs"
+    writer = BagWriter(inputs)
+    for topic in INPUTS:
+        writer.add_topic(topic, BY_NAME[topic].type, [BY_NAME[topic].qos])
+    records = [(m.log_time_ns, m.topic, m.data) for m in BagReader(SAMPLE / "raw").messages(
+        INPUTS[:3])]
+    records += [(m.log_time_ns, m.topic, m.data) for m in BagReader(root / "orbit").messages(
+        [ORBIT_EVENTS])]
+    for k, (utc, f) in enumerate(destorages(SAMPLE)):
+        # the gyro node publishes a de-storage once its gyro's readings are past it
+        ns = int((utc + 4000.0) * 1e9) + k
+        records.append((ns, GYRO_DESTORAGE, cdr.encode(BY_NAME[GYRO_DESTORAGE].type,
+                                                       stamp_ns=ns, **f)))
+    for ns, topic, data in sorted(records, key=lambda r: r[0]):
+        writer.write(topic, data, ns)
+    writer.close()
+    run("solve", inputs, "--out", root / "solve", "--node", "thruster")
+    return root
+
+
+def test_node_over_dds_publishes_what_solve_gives(bags):
+    spinner = Spinner()
+    cals, fires = [], []
+    spinner.node.create_subscription(ThrusterCalibrationMsg, THRUSTER_CALIBRATION, cals.append,
+                                     qos.SOLUTION)
+    spinner.node.create_subscription(FiringBlockMsg, THRUSTER_FIRINGS, fires.append,
+                                     qos.SOLUTION)
+    node = start_node("thruster")
+    replay = start_node("replay", "-p", f"bag:={bags / 'inputs'}",
+                        "-p", f"topics:=[{','.join(INPUTS)}]", "-p", "expect_consumers:=[/thruster]")
+    try:
+        log, code = finish(node, 90)
+        assert code == 0, log
+        assert "every input has ended" in log
+        solve_cals = messages(bags / "solve", THRUSTER_CALIBRATION)
+        solve_fires = messages(bags / "solve", THRUSTER_FIRINGS)
+        assert wait_until(lambda: len(latest(cals)) == len(latest(solve_cals)), 20)
+        assert solve_cals and [fields(c) for c in latest(cals)] == \
+            [fields(c) for c in latest(solve_cals)]
+        assert wait_until(lambda: len(fires) == len(solve_fires), 20)
+        got = np.concatenate([np.asarray(f.obt_ticks) for f in fires])
+        want = np.concatenate([np.asarray(f.obt_ticks) for f in solve_fires])
+        np.testing.assert_array_equal(got, want)
+        # the de-storages' spin-ups and spin-downs came in as artificial firings
+        thr = np.concatenate([np.asarray(f.thruster) for f in fires])
+        flags = np.concatenate([np.asarray(f.flags) for f in fires])
+        assert np.count_nonzero(thr == 255) == 4
+        assert np.all(flags[thr == 255] & FiringBlockMsg.FLAG_ARTIFICIAL)
+    finally:
+        for proc in (replay, node):
+            if proc.poll() is None:
+                proc.send_signal(2)
+        finish(replay, 30)
+        spinner.close()
