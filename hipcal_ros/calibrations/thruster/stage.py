@@ -28,7 +28,7 @@ import numpy as np
 
 from ...blocks import FiringBlock, GyroDestorage, OrbitEvent, ThrusterCalibration
 from ...estimators.base import Emitted, Limit, Stage, option
-from ...framework.windows import Join, RollingWindow, RollingWindows, Samples, Watermarks
+from ...framework.windows import Join, RollingWindow, RollingWindows, Watermarks
 from ...mission.constants import DAY_S, FRAME_TICKS, OBT_TICK_HZ
 from ...topics import (
     ATTITUDE,
@@ -127,6 +127,48 @@ class _Solved:
     revision: int = 0
 
 
+class _Rates:
+    """The attitude samples held: blocks appended as they come (the usual case: each after
+    the last), sorted and made unique by OBT only when read (a repeated sample: the later
+    arrival), so that taking a block costs nothing per sample held."""
+
+    def __init__(self) -> None:
+        self.obt = np.zeros(0, np.int64)
+        self.w = np.zeros((0, 3))
+        self.pending: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def add(self, obt: np.ndarray, w: np.ndarray) -> None:
+        self.pending.append((obt, w))
+
+    def _settle(self) -> None:
+        if not self.pending:
+            return
+        obt = np.concatenate([self.obt] + [o for o, _ in self.pending])
+        w = np.concatenate([self.w] + [x for _, x in self.pending])
+        self.pending = []
+        if np.all(np.diff(obt) > 0):
+            self.obt, self.w = obt, w
+            return
+        order = np.lexsort((np.arange(obt.size), obt))
+        obt, w = obt[order], w[order]
+        last = np.r_[obt[1:] != obt[:-1], True]
+        self.obt, self.w = obt[last], w[last]
+
+    def between(self, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+        self._settle()
+        a, b = np.searchsorted(self.obt, [lo, hi])
+        return self.obt[a:b], self.w[a:b]
+
+    def trim_before(self, t: float) -> None:
+        self._settle()
+        k = int(np.searchsorted(self.obt, t))
+        self.obt, self.w = self.obt[k:], self.w[k:]
+
+    @property
+    def size(self) -> int:
+        return int(self.obt.size + sum(o.size for o, _ in self.pending))
+
+
 def _pairs_to_obt(pairs: np.ndarray, utc_s: float, final: bool) -> float | None:
     """OBT ticks of ``utc_s`` interpolated between the orbit events around it (None when no
     event after it is known yet, unless ``final``: then extrapolated from the nearest at the
@@ -172,8 +214,7 @@ class ThrusterStage(Stage):
         self.windows: RollingWindows[_Solved] = RollingWindows(
             c.window_orbits, c.margin_s * OBT_TICK_HZ, c.revision_horizon_s * OBT_TICK_HZ,
             self.wm)
-        self.rates = Samples({"obt": np.int64, "wx": np.float64, "wy": np.float64,
-                              "wz": np.float64}, key="obt", time="obt")
+        self.rates = _Rates()
         self.fire: dict[str, np.ndarray] = {"obt": np.zeros(0, np.int64), "thr": np.zeros(0, np.int64),
                      "units": np.zeros(0, np.int64)}
         self.destorages: Join[GyroDestorage] = Join(["destorage"])
@@ -247,7 +288,7 @@ class ThrusterStage(Stage):
             if not len(obt):
                 return
         self._late(float(obt.min()), float(obt.max()) + 1, "attitude sample(s)", len(obt))
-        self.rates.merge({"obt": obt, "wx": w[:, 0], "wy": w[:, 1], "wz": w[:, 2]}, 0)
+        self.rates.add(obt, w)
         self.wm.advance("att", float(obt.max()))
 
     def _take_firings(self, block) -> None:
@@ -348,6 +389,15 @@ class ThrusterStage(Stage):
             key = self._destorage_day(d)
             if key in self.announced:
                 self.announced[key] = True
+        # one the gyro node never times holds them no longer than the revision horizon
+        # behind the telemetry (a late one then revises them while they are revisable)
+        horizon_end = self._utc_of(min(self.wm["att"], self.wm["thr"])) \
+            - self.config.revision_horizon_s
+        for key, timed in list(self.announced.items()):
+            if not timed and key[1] + DAY_S < horizon_end:
+                self.announced[key] = True
+                self.reject("destorage_not_timed", f"gyro {key[0]}: the de-storage the "
+                            f"operations report on UTC day {key[1]:.0f} did not come")
         waiting = [day for (_, day), timed in self.announced.items() if not timed]
         if "destorage" not in self.wm.ended:
             if waiting:
@@ -361,7 +411,8 @@ class ThrusterStage(Stage):
         out: list[Emitted] = []
         for w in self.windows.closing(final=final):
             out += self._publish(w, revision=False)
-        self._trim()
+        if out:    # what the windows need moves on only when one closes
+            self._trim()
         return out
 
     def _trim(self) -> None:
@@ -385,9 +436,7 @@ class ThrusterStage(Stage):
 
     def _solve(self, w: RollingWindow):
         lo, hi = w.start - self.pad_ticks, w.end + self.pad_ticks
-        r = self.rates
-        sel = (r["obt"] >= lo) & (r["obt"] < hi)
-        rates = np.column_stack([r["wx"][sel], r["wy"][sel], r["wz"][sel]])
+        r_obt, r_w = self.rates.between(lo, hi)
         f = self.fire
         fsel = (f["obt"] >= lo) & (f["obt"] < hi)
         ds = self.destorages.within("destorage", lo, hi)
@@ -398,7 +447,7 @@ class ThrusterStage(Stage):
         # but block the rate fits as any firing does
         f_obt, f_thr, f_units = f["obt"][fsel], f["thr"][fsel], f["units"][fsel]
         events, changes, flags, unusable, _ = prepare_events(
-            r["obt"][sel], rates, f_obt, f_thr, f_units, spins, params=self.params)
+            r_obt, r_w, f_obt, f_thr, f_units, spins, params=self.params)
         fit = fit_window(events, changes, unusable, int(np.ceil(w.start)), int(np.ceil(w.end)),
                          self.params)
         return fit, (f_obt, f_thr, f_units, flags, events, changes), unusable
@@ -456,6 +505,12 @@ class ThrusterStage(Stage):
             cross_coupling_plus_z=np.asarray(fit.cross_coupling_plus_z, float),
             cross_coupling_minus_z=np.asarray(fit.cross_coupling_minus_z, float),
             revision=int(revision), quality=int(quality))
+
+    def _utc_of(self, obt_ticks: float) -> float:
+        """UTC of an OBT through the orbit events (-inf before two are known)."""
+        if len(self.pairs) < 2 or not np.isfinite(obt_ticks):
+            return -np.inf
+        return float(np.interp(obt_ticks, self.pairs[:, 1], self.pairs[:, 0]))
 
     def _stamp_ns(self, obt_ticks: float) -> int:
         if len(self.pairs) < 2:
