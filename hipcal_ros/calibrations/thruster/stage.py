@@ -133,8 +133,8 @@ class _Rates:
     arrival), so that taking a block costs nothing per sample held."""
 
     def __init__(self) -> None:
-        self.obt = np.zeros(0, np.int64)
-        self.w = np.zeros((0, 3))
+        self.obt: np.ndarray = np.zeros(0, np.int64)
+        self.w: np.ndarray = np.zeros((0, 3))
         self.pending: list[tuple[np.ndarray, np.ndarray]] = []
 
     def add(self, obt: np.ndarray, w: np.ndarray) -> None:
