@@ -337,3 +337,33 @@ def test_memory_stays_bounded(two_days):
         held.append(stage.rates.size)
     assert max(held) < 0.5 * len(two_days["ticks"])
     assert len(stage.fire["obt"]) < 0.5 * len(two_days["firing_ticks"])
+
+
+def test_an_announced_destorage_that_never_comes_holds_the_windows_only_so_long(one_day):
+    t0 = int(one_day["ticks"][0])
+    announced = (float(t0), OPS_EVENTS, OperationsEvent(
+        stamp_utc_ns=0, kind="gyro_destorage", utc_s=float(np.floor(utc_of(t0, t0) / 86400)
+                                                           * 86400), gyro_id=3, detail=""))
+    cfg = ThrusterConfig(window_orbits=1, revision_horizon_s=3600.0)
+    stage = ThrusterStage(cfg)
+    closed_before_end = []
+    for topic, block in feed(one_day, extra=[announced]):
+        closed_before_end += stage.on_block(topic, block)
+    assert stage.rejected.get("destorage_not_timed") == 1
+    assert any(t == THRUSTER_CALIBRATION for t, _ in closed_before_end)
+    # with the de-storage input absent nothing is waited for, and the solutions are the same
+    _, cals_absent, _, rejected = run(feed(one_day, extra=[announced]), cfg)
+    cals = [b for t, b in closed_before_end + stage.on_end() if t == THRUSTER_CALIBRATION]
+    assert "destorage_not_timed" not in rejected
+    np.testing.assert_array_equal([c.zero_point_units for c in cals],
+                                  [c.zero_point_units for c in cals_absent])
+
+
+def test_reprocess_tells_the_node_its_destorage_input_is_absent():
+    from helpers.rosproc import REPO
+    from hipcal_ros.reprocess import plan
+    _, calib, _ = plan(REPO / "bags" / "sample" / "raw", "/tmp/unused-out",
+                       nodes=["timetag", "orbit", "thruster"])
+    thruster = next(c for c in calib if c.node == "thruster")
+    assert {"absent_inputs": [GYRO_DESTORAGE]}.items() <= thruster.parameters[-1].items()
+    assert all("absent_inputs" not in c.parameters[-1] for c in calib if c.node != "thruster")
