@@ -37,7 +37,7 @@ def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     solutions = root / "solutions"
     # without the clock node: the clock solutions are the helper's (one break where wanted)
-    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag"], progress=False,
+    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag", "thruster"], progress=False,
                  log=lambda m: None) == 0
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
@@ -322,9 +322,11 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
-    assert re.search(r"report: 5 figure\(s\), 3 table\(s\)", result.stdout), result.stdout
+    # the thruster's three figures and table with the others (the orbit, timetag, thruster
+    # solutions of the sample)
+    assert re.search(r"report: 8 figure\(s\), 4 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
-    assert len(list(out.glob("*.png"))) == 5
+    assert len(list(out.glob("*.png"))) == 8
 
 
 def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):
