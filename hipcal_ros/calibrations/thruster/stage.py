@@ -329,8 +329,6 @@ class ThrusterStage(Stage):
             if key not in self.announced:
                 self.announced[key] = any(self._destorage_day(d) == key
                                           for d in self._all_destorages())
-        elif event.kind == "gyro_destorage":
-            return
 
     def _all_destorages(self) -> list[GyroDestorage]:
         return self.destorages.within("destorage", -np.inf, np.inf)
