@@ -11,12 +11,10 @@ import numpy as np
 import pytest
 import yaml
 from hipcal_msgs.msg import FiringBlock as FiringBlockMsg
-from hipcal_msgs.msg import ThrusterCalibration as ThrusterCalibrationMsg
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import REPO, Spinner, finish, popen, start_node, wait_until
+from helpers.rosproc import REPO, finish, popen, start_node
 from hipcal_ros.bag import BagReader, BagWriter, cdr
-from hipcal_ros.nodes import qos
 from hipcal_ros.topics import (
     ATTITUDE,
     BY_NAME,
@@ -110,25 +108,26 @@ def bags(tmp_path_factory):
 
 
 def test_node_over_dds_publishes_what_solve_gives(bags):
-    spinner = Spinner()
-    cals, fires = [], []
-    spinner.node.create_subscription(ThrusterCalibrationMsg, THRUSTER_CALIBRATION, cals.append,
-                                     qos.SOLUTION)
-    spinner.node.create_subscription(FiringBlockMsg, THRUSTER_FIRINGS, fires.append,
-                                     qos.SOLUTION)
-    node = start_node("thruster")
+    out = bags / "dds"
+    recorder = start_node(
+        "recorder", "-p", f"output:={out}",
+        "-p", f"topics:=[{THRUSTER_CALIBRATION},{THRUSTER_FIRINGS}]",
+        "-p", f"flow_topics:=[{THRUSTER_CALIBRATION},{THRUSTER_FIRINGS}]",
+        "-p", "expect_producers:=[/thruster]", "-p", "exit_when_inputs_end:=true")
+    node = start_node("thruster", "-p", "expect_consumers:=[/recorder]")
     replay = start_node("replay", "-p", f"bag:={bags / 'inputs'}",
                         "-p", f"topics:=[{','.join(INPUTS)}]", "-p", "expect_consumers:=[/thruster]")
     try:
-        log, code = finish(node, 90)
+        log, code = finish(node, 120)
         assert code == 0, log
         assert "every input has ended" in log
+        rlog, rcode = finish(recorder, 60)
+        assert rcode == 0, rlog
+        cals, fires = messages(out, THRUSTER_CALIBRATION), messages(out, THRUSTER_FIRINGS)
         solve_cals = messages(bags / "solve", THRUSTER_CALIBRATION)
         solve_fires = messages(bags / "solve", THRUSTER_FIRINGS)
-        assert wait_until(lambda: len(latest(cals)) == len(latest(solve_cals)), 20)
         assert solve_cals and [fields(c) for c in latest(cals)] == \
             [fields(c) for c in latest(solve_cals)]
-        assert wait_until(lambda: len(fires) == len(solve_fires), 20)
         got = np.concatenate([np.asarray(f.obt_ticks) for f in fires])
         want = np.concatenate([np.asarray(f.obt_ticks) for f in solve_fires])
         np.testing.assert_array_equal(got, want)
@@ -138,8 +137,8 @@ def test_node_over_dds_publishes_what_solve_gives(bags):
         assert np.count_nonzero(thr == 255) == 4
         assert np.all(flags[thr == 255] & FiringBlockMsg.FLAG_ARTIFICIAL)
     finally:
-        for proc in (replay, node):
+        for proc in (replay, node, recorder):
             if proc.poll() is None:
                 proc.send_signal(2)
-        finish(replay, 30)
-        spinner.close()
+        for proc in (replay, node, recorder):
+            finish(proc, 30)
