@@ -1,7 +1,11 @@
-"""Field-by-field comparison of an rclpy message with a message decoded by another library."""
+"""Field-by-field comparison of an rclpy message with a message decoded by another library,
+and the solution messages of a bag as plain values (what the determinism and fault tests
+compare against `hipcal solve`)."""
 import array
+import pathlib
 
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 
 def plain(value):
@@ -25,3 +29,27 @@ def assert_same(ours, theirs, path="msg"):
             continue
         a, b = plain(mine), plain(other)
         assert a == b, f"{path}.{name} ({idl_type}): {a!r} != {b!r}"
+
+
+def decoded(value):
+    """A message decoded by rosbags as plain nested values (dicts, lists, scalars)."""
+    if hasattr(value, "__dataclass_fields__"):
+        return {k: decoded(getattr(value, k)) for k in value.__dataclass_fields__
+                if k != "__msgtype__"}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, list):
+        return [decoded(v) for v in value]
+    return value
+
+
+def solutions(out):
+    """topic -> the messages of every /hipcal/ topic of the bag ``out`` as plain nested
+    values, in log order per topic."""
+    by_topic = {}
+    with AnyReader([pathlib.Path(out)]) as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
+        for conn, _, raw in reader.messages(connections=wanted):
+            by_topic.setdefault(conn.topic, []).append(
+                decoded(reader.deserialize(raw, conn.msgtype)))
+    return by_topic

@@ -7,10 +7,10 @@ as fast as the nodes take it)."""
 
 import re
 
-import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from helpers.compare import solutions
 from helpers.rosproc import REPO, SAMPLE, hipcal
 
 
@@ -20,23 +20,6 @@ def run(*args):
     return log
 
 
-def solutions(out):
-    """topic -> list of messages as plain nested values, in log order per topic."""
-    def plain(value):
-        if hasattr(value, "__dataclass_fields__"):
-            return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__
-                    if k != "__msgtype__"}
-        if isinstance(value, np.ndarray):
-            return value.tolist()
-        if isinstance(value, list):
-            return [plain(v) for v in value]
-        return value
-    by_topic = {}
-    with AnyReader([out]) as reader:
-        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
-        for conn, _, raw in reader.messages(connections=wanted):
-            by_topic.setdefault(conn.topic, []).append(plain(reader.deserialize(raw, conn.msgtype)))
-    return by_topic
 
 
 @pytest.fixture(scope="module")

@@ -2,17 +2,15 @@
 Fast DDS's default lease, a consumer gone for good, two runs in one domain, an interrupted
 run. Every bag is compared with `hipcal solve` of the same input, message by message."""
 import os
-import pathlib
 import signal
 import subprocess
 import sys
 import threading
 import time
 
-import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 
+from helpers.compare import solutions
 from helpers.rosproc import SAMPLE, children, cmdline, hipcal, popen_session, wait_until
 from hipcal_ros.bag import BagReader, BagWriter
 
@@ -25,26 +23,6 @@ def cut_short(message: dict) -> bool:
     return bool(message.get("quality", 0) & message.get("QUALITY_CUT_SHORT", 0))
 
 
-def plain(value):
-    if hasattr(value, "__dataclass_fields__"):
-        return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__
-                if k != "__msgtype__"}
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, list):
-        return [plain(v) for v in value]
-    return value
-
-
-def solutions(out):
-    """topic -> messages (plain nested values) of every /hipcal/ topic, in log order."""
-    by_topic = {}
-    with AnyReader([pathlib.Path(out)]) as reader:
-        wanted = [c for c in reader.connections if c.topic.startswith("/hipcal/")]
-        for conn, _, raw in reader.messages(connections=wanted):
-            by_topic.setdefault(conn.topic, []).append(plain(reader.deserialize(raw,
-                                                                               conn.msgtype)))
-    return by_topic
 
 
 def counts(got, reference):
