@@ -299,6 +299,10 @@ class TorqueCalibration(Block):
     QUALITY_FEW_SAMPLES: ClassVar[int] = 2
     QUALITY_MISSING_INPUT: ClassVar[int] = 4
     QUALITY_NO_DATA: ClassVar[int] = 8
+    QUALITY_UNDETERMINED: ClassVar[int] = 16
+    QUALITY_SUN_POINTING: ClassVar[int] = 32
+    QUALITY_ILL_CONDITIONED: ClassVar[int] = 64
+    QUALITY_NAN_RATES: ClassVar[int] = 128
 
     orbit: int
     term: np.ndarray                 # str, e.g. x:sin1, z:mag

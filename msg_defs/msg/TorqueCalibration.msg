@@ -4,6 +4,10 @@ uint8 QUALITY_CUT_SHORT = 1         # the orbit's window was cut short by a stop
 uint8 QUALITY_FEW_SAMPLES = 2       # fewer acceleration samples than the terms need
 uint8 QUALITY_MISSING_INPUT = 4     # a joined input (de-storage, thruster or clock solution) was not there: solved without it
 uint8 QUALITY_NO_DATA = 8           # no usable sample in the orbit
+uint8 QUALITY_UNDETERMINED = 16     # some coefficients the orbit cannot determine are NaN (the eclipse moment: too little eclipse)
+uint8 QUALITY_SUN_POINTING = 32     # sun-pointing mode in the orbit (solar torques reduced)
+uint8 QUALITY_ILL_CONDITIONED = 64  # condition number of the fit beyond max_condition
+uint8 QUALITY_NAN_RATES = 128       # frames with NaN rates or attitude were dropped
 std_msgs/Header header
 uint32 orbit                # orbit number
 string[] term               # term names, e.g. x:sin1, y:cos2, z:sin3, y:const, z:mag

@@ -1,0 +1,222 @@
+"""The torque stage on one synthetic orbit (tests/helpers/torque_synth.py: rates integrated
+from known torques, firings, noise) delivered as the topics deliver it: attitude blocks on
+OBT, a 60 s ephemeris, apogees, a clock solution, raw firings. Per orbit every determined
+coefficient within 3 sigma of the truth; the same numbers whatever the topics' interleaving;
+bad input (too little data, NaN rates, no clock solution, sun-pointing) flagged and counted,
+never a crash."""
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from hipcal_ros.blocks import (
+    AttitudeBlock,
+    ClockSolution,
+    EphemerisBlock,
+    OperationsEvent,
+    OrbitEvent,
+    ThrusterBlock,
+    TorqueCalibration,
+)
+from hipcal_ros.calibrations.torque.fit import TERMS
+from hipcal_ros.calibrations.torque.stage import TorqueStage, TorqueStageConfig
+from hipcal_ros.mission.constants import DAY_S, FRAME_TICKS, MISSION_DAY0_UTC_S, OBT_TICK_HZ
+from hipcal_ros.mission.timescales import tt_s_from_utc_s
+from hipcal_ros.sim.orbit import TruthOrbit
+from hipcal_ros.sim.scenario import load
+from hipcal_ros.topics import (
+    ATTITUDE,
+    CLOCK_SOLUTION,
+    EPHEMERIS,
+    OPS_EVENTS,
+    ORBIT_EVENTS,
+    THRUSTER_FIRINGS_RAW,
+    TORQUE_CALIBRATION,
+)
+from tests.helpers.torque_synth import FRAME_S, synth_orbit
+
+DAY = 793.0
+T0 = MISSION_DAY0_UTC_S + DAY * DAY_S
+OBT0_S = 2.0e6                     # OBT of T0 (a clock without drift: the coarse map is exact)
+BLOCK = 1000
+Q = TorqueCalibration
+
+
+def ticks_of(utc_s):
+    return np.round((np.asarray(utc_s) - T0 + OBT0_S) * OBT_TICK_HZ).astype(np.int64)
+
+
+@pytest.fixture(scope="module")
+def orbit():
+    return synth_orbit(seed=1, day=DAY)
+
+
+def clock_solution(orbit_no, lo_utc, hi_utc):
+    """A degree-1 ClockSolution of this clock (TT - OBT at both ends)."""
+    obt = np.array([lo_utc, hi_utc]) - T0 + OBT0_S
+    offset = tt_s_from_utc_s(np.array([lo_utc, hi_utc])) - obt
+    knots = np.array([obt[0], obt[0], obt[1], obt[1]])
+    return ClockSolution(
+        stamp_utc_ns=int(hi_utc * 1e9), orbit=orbit_no, obt_start_ticks=int(ticks_of(lo_utc)),
+        obt_end_ticks=int(ticks_of(hi_utc)), model="bspline", degree=1, knots_obt_s=knots,
+        coefficients=offset, coefficient_sigma_s=np.full(2, 1e-6), information_band=np.zeros(0),
+        mean_rate=0.0, min_rate=0.0, max_rate=0.0, rms_residual_s=1e-6, n_used=100,
+        n_rejected=0, revision=0, break_obt_s=np.zeros(0), break_size_s=np.zeros(0),
+        covariance_s2=np.array([1e-12, 0.0, 1e-12]))
+
+
+def stream(s, *, frames=None, clock=True, nan_at=None, sun_pointing_h=None):
+    """(topic, block) as received: per 1000 frames the attitude, its firings and the
+    ephemeris ahead of it; apogees around the orbit; the clock solution at the orbit's end."""
+    utc = s.utc_s if frames is None else s.utc_s[:frames]
+    w = s.w[:len(utc)].copy()
+    if nan_at is not None:
+        w[nan_at] = np.nan
+    ticks = ticks_of(utc)
+    lo, hi = utc[0] - FRAME_S, utc[-1] + FRAME_S
+    sc = load()
+    eph_t = np.arange(np.floor(lo / 60) * 60 - 600, hi + 660, 60.0)
+    pos, vel = TruthOrbit(sc["orbit"], T0 - DAY_S, T0 + 2 * DAY_S,
+                          MISSION_DAY0_UTC_S + 219 * DAY_S).state(eph_t)
+    fire = ticks_of(s.firing_utc_s - FRAME_S / 2)   # frame start of the firing frame
+    out = [(ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=int(lo * 1e9), orbit=7, kind="apogee",
+                                     utc_s=lo, obt_ticks=int(ticks_of(lo)), altitude_m=7e7))]
+    if sun_pointing_h is not None:
+        for kind, h in zip(("sun_pointing_start", "sun_pointing_end"), sun_pointing_h):
+            out.append((OPS_EVENTS, OperationsEvent(stamp_utc_ns=int(T0 * 1e9), kind=kind,
+                                                    utc_s=T0 + h * 3600, gyro_id=0, detail="")))
+    e_done = 0
+    for k in range(0, len(utc), BLOCK):
+        sl = slice(k, min(k + BLOCK, len(utc)))
+        e_hi = np.searchsorted(eph_t, utc[sl][-1] + 600)
+        if e_hi > e_done:
+            e = slice(e_done, e_hi)
+            out.append((EPHEMERIS, EphemerisBlock(
+                stamp_utc_ns=int(eph_t[e][0] * 1e9), utc_s=eph_t[e], x_m=pos[e, 0],
+                y_m=pos[e, 1], z_m=pos[e, 2], vx_m_s=vel[e, 0], vy_m_s=vel[e, 1],
+                vz_m_s=vel[e, 2])))
+            e_done = e_hi
+        out.append((ATTITUDE, AttitudeBlock(
+            stamp_utc_ns=int(utc[sl][0] * 1e9), obt_ticks=ticks[sl].astype(np.uint64),
+            qx=s.q[sl, 0], qy=s.q[sl, 1], qz=s.q[sl, 2], qw=s.q[sl, 3],
+            wx_rad_s=w[sl, 0], wy_rad_s=w[sl, 1], wz_rad_s=w[sl, 2])))
+        f = fire[(fire >= ticks[sl][0] - FRAME_TICKS) & (fire < ticks[sl][-1])]
+        if f.size:
+            out.append((THRUSTER_FIRINGS_RAW, ThrusterBlock(
+                stamp_utc_ns=int(utc[sl][0] * 1e9), obt_ticks=f.astype(np.uint64),
+                thruster=np.zeros(f.size, np.uint8), on_time_units=np.full(f.size, 10, np.uint16))))
+    out.append((ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=int(hi * 1e9), orbit=8, kind="apogee",
+                                         utc_s=hi, obt_ticks=int(ticks_of(hi)), altitude_m=7e7)))
+    if clock:
+        out.append((CLOCK_SOLUTION, clock_solution(7, lo - 60, hi + 60)))
+    return out
+
+
+def run(items, config=None):
+    stage = TorqueStage(config or TorqueStageConfig())
+    out = []
+    for topic, block in items:
+        out += stage.on_block(topic, block)
+    out += stage.on_end()
+    return stage, [b for t, b in out if t == TORQUE_CALIBRATION]
+
+
+@pytest.fixture(scope="module")
+def nominal(orbit):
+    t0 = time.process_time()
+    stage, cals = run(stream(orbit))
+    return stage, cals, time.process_time() - t0
+
+
+def test_orbit_within_3_sigma_of_truth(orbit, nominal):
+    stage, cals, cpu_s = nominal
+    assert len(cals) == 1
+    c = cals[0]
+    assert c.orbit == 7 and c.revision == 0
+    assert not c.quality & (Q.QUALITY_NO_DATA | Q.QUALITY_MISSING_INPUT | Q.QUALITY_NAN_RATES)
+    assert c.n_used > 10000
+    terms = list(c.term)
+    assert terms == TERMS
+    z = np.array([(c.value_rad_s2[k] - orbit.truth[t]) / c.sigma_rad_s2[k]
+                  for k, t in enumerate(terms) if np.isfinite(c.value_rad_s2[k])])
+    assert z.size >= len(TERMS) - 2
+    assert np.all(np.abs(z) < 3), dict(zip(terms, np.round(z, 2)))
+    # the moments the orbit determines, and the tensor's ratios (1 % or 3 sigma)
+    assert np.abs(c.magnetic_moment_am2[1:] - orbit.moment_am2[1:]).max() < 0.1
+    from hipcal_ros.mission.torques import inertia_ratios
+    truth_r = inertia_ratios(orbit.tensor)
+    miss = np.abs(c.inertia_ratio - truth_r)
+    assert np.all((miss < 0.01 * np.abs(truth_r)) | (miss < 3 * c.sigma_inertia_ratio))
+    st = stage.status()
+    assert st["calibrations_published"] == 1 and st["orbits_coarse_time"] == 0
+    assert 0 < st["last_rms_residual_rad_s2"] < stage.config.diag_max_rms_residual_rad_s2
+    assert np.isfinite(st["last_condition_number"])
+    assert stage.check() == []
+    print(f"torque stage: {len(orbit.utc_s)} frames, {cpu_s:.2f} s CPU for the orbit "
+          f"(solve {st['solve_cpu_s_per_orbit']:.2f} s)")
+
+
+def test_interleaving_does_not_change_the_numbers(orbit, nominal):
+    """Clock solution first, ephemeris all ahead, firings after their attitude: same message."""
+    items = stream(orbit)
+    clock = [i for i in items if i[0] == CLOCK_SOLUTION]
+    eph = [i for i in items if i[0] == EPHEMERIS]
+    att = [i for i in items if i[0] == ATTITUDE]
+    fire = [i for i in items if i[0] == THRUSTER_FIRINGS_RAW]
+    ev = [i for i in items if i[0] == ORBIT_EVENTS]
+    _, cals = run(clock + eph + ev[:1] + att + fire + ev[1:])
+    a, b = nominal[1][0], cals[0]
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) and x.dtype.kind == "f":
+            assert np.array_equal(x, y, equal_nan=True), f.name
+        else:
+            assert np.all(x == y), f.name
+
+
+def test_missing_clock_solution_uses_the_orbit_events_and_flags_it(orbit, nominal):
+    stage, cals = run(stream(orbit, clock=False))
+    c = cals[0]
+    assert c.quality & Q.QUALITY_MISSING_INPUT
+    assert stage.rejected["no_clock_solution"] == 1
+    assert stage.status()["orbits_coarse_time"] == 1
+    # this clock has no drift: the coarse map is good to the tick, the numbers the same
+    ref = nominal[1][0]
+    ok = np.isfinite(ref.value_rad_s2)
+    assert np.allclose(c.value_rad_s2[ok], ref.value_rad_s2[ok], rtol=0,
+                       atol=0.1 * np.nanmin(ref.sigma_rad_s2))
+
+
+def test_rates_with_nan_are_dropped_and_flagged(orbit):
+    stage, cals = run(stream(orbit, nan_at=np.arange(5000, 5040)))
+    c = cals[0]
+    assert c.quality & Q.QUALITY_NAN_RATES and not c.quality & Q.QUALITY_NO_DATA
+    assert stage.rejected["nan_rates"] == 40
+    assert np.isfinite(c.value_rad_s2).sum() >= len(TERMS) - 2
+
+
+def test_orbit_with_too_little_data_publishes_no_numbers_and_says_why(orbit):
+    stage, cals = run(stream(orbit, frames=1500))
+    c = cals[0]
+    assert c.quality & Q.QUALITY_FEW_SAMPLES and c.quality & Q.QUALITY_NO_DATA
+    assert np.all(np.isnan(c.value_rad_s2)) and np.all(np.isnan(c.inertia_ratio))
+    assert c.n_used == 0
+    assert stage.rejected["too_little_data"] == 1
+    assert stage.status()["orbits_without_numbers"] == 1
+
+
+def test_sun_pointing_is_flagged(orbit):
+    stage, cals = run(stream(orbit, sun_pointing_h=(2.0, 3.0)))
+    assert cals[0].quality & Q.QUALITY_SUN_POINTING
+
+
+def test_firings_alone_without_attitude_or_garbage_never_crash():
+    stage = TorqueStage(TorqueStageConfig())
+    out = stage.on_block(ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=0, orbit=3, kind="apogee",
+                                                  utc_s=1e9, obt_ticks=0, altitude_m=7e7))
+    out += stage.on_block(THRUSTER_FIRINGS_RAW, ThrusterBlock(
+        stamp_utc_ns=0, obt_ticks=np.array([5, 5, 9], np.uint64),
+        thruster=np.zeros(3, np.uint8), on_time_units=np.ones(3, np.uint16)))
+    out += stage.on_end()
+    assert out == [] and stage.rejected["event_without_obt"] == 1
