@@ -125,7 +125,20 @@ def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
                              f"parallel arrays differ in length ({detail}{per})")
 
 
+#: Float fields where NaN is a published value: "not determined by the data" (the torque
+#: node's coefficients the orbit cannot determine, with a quality bit saying so).
+NAN_ALLOWED: dict[str, tuple[str, ...]] = {
+    "TorqueCalibration": ("value_rad_s2", "sigma_rad_s2", "inertia_ratio",
+                          "sigma_inertia_ratio", "magnetic_moment_am2",
+                          "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2"),
+}
+
+
 def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
+    if field in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ()):
+        if values.dtype.kind == "f" and np.isinf(values).any():
+            raise BlockError(type_name, field, "infinite value(s)")
+        return
     if values.dtype.kind == "f" and values.size and not np.isfinite(values).all():
         bad = np.flatnonzero(~np.isfinite(values))
         raise BlockError(type_name, field,
@@ -222,7 +235,9 @@ def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
                 values[name] = _as_numeric(type_name, name, value, element)
                 lengths[name] = values[name].size
         elif name in others:
-            if isinstance(value, float) and not math.isfinite(value):
+            if isinstance(value, float) and not math.isfinite(value) and not (
+                    math.isnan(value)
+                    and name in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ())):
                 raise BlockError(type_name, name, f"non-finite value {value}")
             _check_integer(type_name, name, value, others[name])
             if isinstance(value, np.ndarray):

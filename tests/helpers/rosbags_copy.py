@@ -57,6 +57,15 @@ string detail
 GYRO_TOPICS = {"/hipparcos/att/reconstructed": "hipcal_msgs/msg/AttitudeBlock",
                "/hipparcos/tm/gyro": "hipcal_msgs/msg/GyroBlock",
                "/hipparcos/ops/events": "hipcal_msgs/msg/OperationsEvent"}
+#: what the torque node reads besides (``write_rosbags_copy(..., gyro=True, thrusters=True)``)
+THRUSTER_CONTRACT = {
+    "hipcal_msgs/msg/ThrusterBlock": """std_msgs/Header header
+uint64[] obt_ticks
+uint8[] thruster
+uint16[] on_time_units
+""",
+}
+THRUSTER_TOPICS = {"/hipparcos/tm/thrusters": "hipcal_msgs/msg/ThrusterBlock"}
 
 
 def _field(block, name):
@@ -68,12 +77,14 @@ def _field(block, name):
     return value.item() if isinstance(value, np.generic) else value
 
 
-def write_rosbags_copy(raw, bag, gyro=False):
+def write_rosbags_copy(raw, bag, gyro=False, thrusters=False):
     """The time tags and ephemeris of ``raw`` (``gyro``: and the attitude, gyro readings and
-    operations events) rewritten by rosbags from the contract's text."""
+    operations events; ``thrusters``: and the raw firings) rewritten by rosbags from the
+    contract's text."""
     store = get_typestore(Stores.ROS2_JAZZY)
-    contract = {**CONTRACT, **(GYRO_CONTRACT if gyro else {})}
-    topics = {**TOPICS, **(GYRO_TOPICS if gyro else {})}
+    contract = {**CONTRACT, **(GYRO_CONTRACT if gyro else {}),
+                **(THRUSTER_CONTRACT if thrusters else {})}
+    topics = {**TOPICS, **(GYRO_TOPICS if gyro else {}), **(THRUSTER_TOPICS if thrusters else {})}
     for name, text in contract.items():
         store.register(get_types_from_msg(text, name))
     Header = store.types["std_msgs/msg/Header"]

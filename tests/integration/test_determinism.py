@@ -27,9 +27,11 @@ def solutions(out):
             return {k: plain(getattr(value, k)) for k in value.__dataclass_fields__
                     if k != "__msgtype__"}
         if isinstance(value, np.ndarray):
-            return value.tolist()
+            return [plain(v) for v in value.tolist()] if value.dtype.kind == "f" else value.tolist()
         if isinstance(value, list):
             return [plain(v) for v in value]
+        if isinstance(value, float) and value != value:
+            return "NaN"           # undetermined (TorqueCalibration): equal to itself here
         return value
     by_topic = {}
     with AnyReader([out]) as reader:

@@ -15,10 +15,10 @@ launch:
       param:
         - {name: topic_prefix, value: ''}
         - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
-        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
+        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/torque/calibration]}
         - {name: regex, value: '^/hipcal/(?!flow/)'}
-        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays]}
-        - {name: expect_producers, value: [/replay, /clock, /gyro, /orbit, /timetag]}
+        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/torque/calibration]}
+        - {name: expect_producers, value: [/replay, /clock, /gyro, /orbit, /timetag, /torque]}
         - {name: exit_when_inputs_end, value: true}
         - {name: message_info, value: true}
   - node:
@@ -27,21 +27,21 @@ launch:
       name: clock
       param:
         - {name: consumer_timeout, value: 600.0}
-        - {name: expect_consumers, value: [/recorder]}
+        - {name: expect_consumers, value: [/torque, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-gyro
       name: gyro
       param:
         - {name: consumer_timeout, value: 600.0}
-        - {name: expect_consumers, value: [/recorder]}
+        - {name: expect_consumers, value: [/torque, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-orbit
       name: orbit
       param:
         - {name: consumer_timeout, value: 600.0}
-        - {name: expect_consumers, value: [/clock, /gyro, /recorder]}
+        - {name: expect_consumers, value: [/clock, /gyro, /torque, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-timetag
@@ -51,12 +51,19 @@ launch:
         - {name: expect_consumers, value: [/clock, /orbit, /recorder]}
   - node:
       pkg: hipcal_ros
+      exec: hipcal-torque
+      name: torque
+      param:
+        - {name: consumer_timeout, value: 600.0}
+        - {name: expect_consumers, value: [/recorder]}
+  - node:
+      pkg: hipcal_ros
       exec: hipcal-replay
       name: replay
       param:
         - {name: consumer_timeout, value: 600.0}
         - {name: bag, value: $(env HIPCAL_BAG bags/sample/raw)}
-        - {name: expect_consumers, value: [/clock, /gyro, /orbit, /timetag]}
+        - {name: expect_consumers, value: [/clock, /gyro, /orbit, /timetag, /torque]}
         - {name: exit_when_done, value: true}
         - {name: loop, value: false}
         - {name: rate, value: afap}

@@ -1,0 +1,79 @@
+# Parameters of the torque node (hipcal-torque --ros-args --params-file FILE).
+# Written by `hipcal params torque` from what the node declares; do not edit: change
+# the declaration (a stage's config dataclass) and run `hipcal params --write`.
+# Attitude, ephemeris, orbit events, clock solutions, firings, de-storages -> torques.
+torque:
+  ros__parameters:
+    # fixed Ixx the ratios are scaled to (seed Table 7.1) [float; 1..]
+    ixx_kg_m2: 534.0
+    # a-priori tensor Ixx Iyy Izz Ixy Ixz Iyz, kg m^2 (seed: correct to a few per cent) [str[]]
+    apriori_inertia_kg_m2: ['534.0', '590.0', '495.0', '-5.0', '4.0', '6.0']
+    # local polynomial half window, frames [int; 2..]
+    derivative_half_width: 15
+    # local polynomial degree [int; 1..6]
+    derivative_degree: 3
+    # solar torques' scale in sun-pointing mode [float; 0..1]
+    sun_pointing_factor: 0.02
+    # geomagnetic north pole latitude (IGRF 1990) [float]
+    dipole_pole_lat_deg: 78.9
+    # geomagnetic north pole longitude (IGRF 1990) [float]
+    dipole_pole_lon_deg: -71.1
+    # eclipse z moment used when an orbit cannot determine it (seed 8.5) [float]
+    eclipse_moment_prior_am2: -2.2
+    # eclipse data needed to solve the eclipse moment, s [float; 0..]
+    min_eclipse_s: 300.0
+    # sunlit spin revolutions needed beside an eclipse (seed 8.5) [float; 0..]
+    min_sunlit_revolutions: 2.0
+    # spin period, s (2.1333 h) [float; 1..]
+    spin_period_s: 7680.0
+    # usable frames needed for a solution [int; 100..]
+    min_frames: 3000
+    # a coefficient whose variance inflation (normalised design) exceeds this is published as
+    # undetermined [float; 1..]
+    max_vif: 300.0
+    # a magnetic moment with a larger formal error is published as undetermined [float; 0..]
+    max_moment_sigma_am2: 0.05
+    # condition number flagged as ill-conditioned [float]
+    max_condition: 10000.0
+    # block length of the errors' correlated-noise estimate, s [float; 10..]
+    block_s: 300.0
+    # frames nearer the Earth's centre are not used, m [float; 0..]
+    min_radius_m: 0.0
+    # edges of the distance to the nearest firing (s) within which the accelerations' noise is
+    # estimated apart (the weights) [str[]]
+    noise_bins_s: ['40.0', '60.0', '90.0', '120.0', '200.0']
+    # frames nearer a firing (a stretch's end) than this are not used, s [float; 0..]
+    min_edge_distance_s: 0.0
+    # passes of eq. 8.8, each with the previous pass's tensor (seed: 2) [int; 2..8]
+    passes: 3
+    # residuals beyond this many sigma are rejected [float; 2..]
+    outlier_sigma: 5.0
+    # how far past an orbit's end every input must be before the orbit is solved, s [float; 0..]
+    margin_s: 600.0
+    # how long a solved orbit stays open to revision by a revised clock solution or de-storage, s
+    # [float; 0..]
+    revision_horizon_s: 86400.0
+    # no firing this long behind the attitude: the firings count as passed (the controller fires
+    # every few minutes), s [float; 0..]
+    thruster_silence_s: 3600.0
+    # frames this close to a de-storage spin-up or spin-down are excluded too, s [float; 0..]
+    spin_margin_s: 120.0
+    # /diagnostics WARN when the last orbit's rms residual of the accelerations is above this,
+    # rad/s^2 (~0.4 mas/s^2) [float; 0..]
+    diag_max_rms_residual_rad_s2: 2.0e-09
+    # /diagnostics WARN when the last orbit's condition number is above this [float; 1..]
+    diag_max_condition: 1000000.0
+    # Messages a flow-controlled consumer may have outstanding per output topic [int; 1..100000]
+    output_window: 64
+    # Fully qualified names of flow-controlled consumers to wait for before publishing [str[]]
+    expect_consumers: ['']
+    # Stop waiting for expect_consumers after this long and publish anyway, s [float; 0..]
+    consumer_timeout: 60.0
+    # /diagnostics ERROR when more than this share of input messages is rejected (any rejection is a
+    # WARN) [float; 0..1]
+    diag_max_rejected_fraction: 0.1
+    # /diagnostics WARN when the inputs' data time is this far past the last solution published, s
+    # (0: no check) [float; 0..]
+    diag_stale_data_s: 86400.0
+    # Wall-clock period of this node's /diagnostics status, s [float; 0.05..60; read-only]
+    diagnostics_period_s: 1.0

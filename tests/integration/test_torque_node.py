@@ -1,0 +1,89 @@
+"""The torque node over real DDS: ``hipcal reprocess`` of the orbit, timetag, clock, gyro and
+torque nodes on the sample bag rewritten by rosbags (only the contract's fields) records the
+torque calibrations ``hipcal solve`` gives (every field equal, NaN where undetermined, same
+order); orbit 1, the sample's one whole orbit, has every coefficient determined within 3 sigma
+of the simulator's truth, and the node's /diagnostics carry the rms residual and condition
+number."""
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from helpers.rosbags_copy import write_rosbags_copy
+from helpers.rosproc import SAMPLE, hipcal
+from hipcal_ros.sim.truth_reader import load_truth
+
+TOPIC = "/hipcal/torque/calibration"
+NODES = ("--node", "orbit", "--node", "timetag", "--node", "clock", "--node", "gyro",
+         "--node", "torque")
+
+
+def run(*args):
+    log, code = hipcal(*args, "--quiet")
+    assert code == 0, log
+    return log
+
+
+def read(out, topics):
+    def plain(m):
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in ((k, getattr(m, k)) for k in m.__dataclass_fields__)
+                if k not in ("__msgtype__",) and not hasattr(v, "__dataclass_fields__")}
+    by_topic: dict = {}
+    with AnyReader([out]) as reader:
+        wanted = [c for c in reader.connections if c.topic in topics]
+        for c, _, raw in reader.messages(wanted):
+            m = reader.deserialize(raw, c.msgtype)
+            by_topic.setdefault(c.topic, []).append(m if c.topic == "/diagnostics" else plain(m))
+    return by_topic
+
+
+def same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], list) and a[k] and isinstance(a[k][0], float):
+            assert np.array_equal(a[k], b[k], equal_nan=True), k
+        elif isinstance(a[k], float) and np.isnan(a[k]):
+            assert np.isnan(b[k]), k
+        else:
+            assert a[k] == b[k], k
+
+
+def test_dds_matches_solve_and_orbit_1_is_within_3_sigma(tmp_path):
+    copy = tmp_path / "rosbags_copy"
+    write_rosbags_copy(SAMPLE, copy, gyro=True, thrusters=True)
+    run("solve", SAMPLE, "--out", tmp_path / "solve", *NODES)
+    run("reprocess", copy, "--out", tmp_path / "dds", *NODES)
+    solve = read(tmp_path / "solve", (TOPIC, "/hipcal/orbit/events"))
+    dds = read(tmp_path / "dds", (TOPIC, "/diagnostics"))
+    assert len(solve[TOPIC]) == 3 and len(dds[TOPIC]) == 3
+    for a, b in zip(solve[TOPIC], dds[TOPIC]):
+        same(a, b)
+    by_orbit = {m["orbit"]: m for m in solve[TOPIC]}
+    # orbits 0 and 2 are cut short by the bag's ends: no numbers, flagged
+    for o in (0, 2):
+        assert by_orbit[o]["quality"] & 8 and np.all(np.isnan(by_orbit[o]["value_rad_s2"]))
+    m = by_orbit[1]
+    assert m["quality"] == 0 and m["n_used"] > 10000
+    truth = load_truth(SAMPLE.parent / "truth")
+    ev = truth.orbit_events
+    apo = np.asarray(ev.kind) == "apogee"
+    start = next(e["utc_s"] for e in solve["/hipcal/orbit/events"]
+                 if e["orbit"] == 1 and e["kind"] == "apogee")
+    mission_orbit = int(np.asarray(ev.orbit)[apo][np.argmin(np.abs(np.asarray(ev.utc_s)[apo]
+                                                                     - start))])
+    z = np.array([(v - truth.torques.value(mission_orbit, t)) / s
+                  for t, v, s in zip(m["term"], m["value_rad_s2"], m["sigma_rad_s2"])])
+    assert np.all(np.abs(z) < 3), dict(zip(m["term"], np.round(z, 2)))
+    miss = np.abs(np.array(m["inertia_ratio"]) - truth.torques.inertia_ratio)
+    assert np.all((miss < 0.01 * np.abs(truth.torques.inertia_ratio))
+                  | (miss < 3 * np.array(m["sigma_inertia_ratio"])))
+    err = np.array(m["magnetic_moment_am2"][1:]) - truth.torques.magnetic_moment_am2[1:]
+    assert np.abs(err).max() < 0.1
+    values = {}
+    for d in dds["/diagnostics"]:
+        for s in d.status:
+            if s.name.endswith("torque"):
+                values = {kv.key: kv.value for kv in s.values}
+    assert values, "no /diagnostics of the torque node"
+    assert 0 < float(values["last_rms_residual_rad_s2"]) < 2e-9
+    assert 1 <= float(values["last_condition_number"]) < 1e6
+    assert int(values["orbits_without_numbers"]) == 2
