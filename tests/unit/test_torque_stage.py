@@ -220,3 +220,34 @@ def test_firings_alone_without_attitude_or_garbage_never_crash():
         thruster=np.zeros(3, np.uint8), on_time_units=np.ones(3, np.uint16)))
     out += stage.on_end()
     assert out == [] and stage.rejected["event_without_obt"] == 1
+
+
+def test_a_destorage_run_gives_the_gyro_offsets_and_the_orbit_mean_constants():
+    """Section 8.6 through the stage: a GyroDestorage (instant spins here) whose gyro runs
+    1 h of the orbit: its x and y offsets (x:gyro4, y:gyro4) within 3 sigma of the rotor's
+    -w x h / I, the published constants the orbit's mean (nominal + share x offset)."""
+    from hipcal_ros.blocks import GyroDestorage
+    from hipcal_ros.topics import GYRO_DESTORAGE
+    s = synth_orbit(seed=2, day=DAY, gyro_interval_h=(2.0, 3.0))
+    on, off = ticks_of(T0 + 2.0 * 3600), ticks_of(T0 + 3.0 * 3600)
+    items = stream(s)
+    items.insert(1, (GYRO_DESTORAGE, GyroDestorage(
+        stamp_utc_ns=int(T0 * 1e9), gyro_id=4, spin_up_start_obt_ticks=int(on),
+        spin_up_end_obt_ticks=int(on), spin_down_start_obt_ticks=int(off),
+        spin_down_end_obt_ticks=int(off), sigma_s=0.1)))
+    _, cals = run(items)
+    c = cals[0]
+    terms = list(c.term)
+    assert terms[-2:] == ["x:gyro4", "y:gyro4"] and c.quality & Q.QUALITY_NO_DATA == 0
+    # -w x h / I with the true mean w_z while it runs (the helper's uses the nominal spin)
+    inside = (s.utc_s >= T0 + 2.0 * 3600) & (s.utc_s <= T0 + 3.0 * 3600)
+    wz = s.w_true[inside, 2].mean()
+    h = (-0.011540, 0.006966)                    # synth_orbit's default rotor momentum
+    expect = np.array([wz * h[1] / s.tensor[0, 0], -wz * h[0] / s.tensor[1, 1]])
+    span = s.utc_s[-1] - s.utc_s[0]
+    for k, axis in enumerate("xy"):
+        j = terms.index(f"{axis}:gyro4")
+        assert abs(c.value_rad_s2[j] - expect[k]) < 3 * c.sigma_rad_s2[j], axis
+        j = terms.index(f"{axis}:const")
+        mean = s.truth[f"{axis}:const"] + 3600.0 / span * expect[k]
+        assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis

@@ -92,6 +92,52 @@ def message_quality(core_quality: int, coarse_time: bool, cut_short: bool, n_use
     return q
 
 
+def published_terms(sol: TorqueSolution, runs, orbit_s: float):
+    """TorqueCalibration's ``term``/``value_rad_s2``/``sigma_rad_s2`` from a solution.
+
+    The x and y constants are the orbit's mean torques (as the simulator's truth and Table 8.4
+    take them): the core's constants (no additional rotor) plus each additional gyro's offset
+    times its share of the orbit, the error from the fit's covariance. The offsets
+    themselves (section 8.6: the constants' change while gyro N runs beside the others, rad/s^2)
+    follow as ``x:gyroN`` and ``y:gyroN``. ``runs``: (gyro id, seconds it ran in the orbit)
+    in the order of ``sol.gyro_offsets``; ``orbit_s``: the orbit's span of frames, s."""
+    terms = list(sol.term)
+    values = np.asarray(sol.value_rad_s2, float).copy()
+    sigmas = np.asarray(sol.sigma_rad_s2, float).copy()
+    if not sol.gyro_offsets or not orbit_s > 0 or len(runs) != len(sol.gyro_offsets):
+        return terms, values, sigmas
+    names = list(sol.parameters)
+    cov = np.asarray(sol.covariance, float)
+    full = cov.shape == (len(names), len(names))
+    extra_t, extra_v, extra_s = [], [], []
+    for k, axis in enumerate("xy"):
+        c = terms.index(f"{axis}:const")
+        grad = np.zeros(len(names))
+        if full:
+            grad[names.index(f"{axis}:const")] = 1.0
+        total = values[c]
+        var_plain = sigmas[c] ** 2
+        for i, ((gid, on_s), off) in enumerate(zip(runs, sol.gyro_offsets)):
+            share = on_s / orbit_s
+            value, sigma = off["offset_rad_s2"][k], off["sigma_rad_s2"][k]
+            total = total + share * value
+            var_plain += (share * sigma) ** 2
+            if full:
+                # offset x = (wz / Ixx) hy, offset y = -(wz / Iyy) hx (fit.solve_orbit)
+                h = f"gyro{i}:{'hy' if axis == 'x' else 'hx'}"
+                momentum = off["rotor_momentum_nms"][1 - k]
+                factor = value / momentum if momentum else 0.0
+                grad[names.index(h)] += share * factor
+            extra_t.append(f"{axis}:gyro{gid}")
+            extra_v.append(value)
+            extra_s.append(sigma)
+        values[c] = total
+        sigmas[c] = (float(np.sqrt(grad @ cov @ grad)) if full and np.isfinite(total)
+                     else float(np.sqrt(var_plain)))
+    return (terms + extra_t, np.concatenate([values, extra_v]),
+            np.concatenate([sigmas, extra_s]))
+
+
 @dataclasses.dataclass
 class TorqueStageConfig(TorqueConfig):
     """The core's parameters (:class:`.fit.TorqueConfig`) and the stage's."""
@@ -353,6 +399,7 @@ class TorqueStage(Stage):
             self.reject("no_clock_solution", f"orbit {w.orbit}: OBT -> UTC from the orbit "
                         "events", 1)
         reason = ""
+        self._runs: list[tuple[int, float]] = []
         sol: TorqueSolution
         pos = self._positions(utc)
         if pos is None:
@@ -378,13 +425,13 @@ class TorqueStage(Stage):
             self.counts["hits"] += len(sol.hits) if first else 0
         quality = message_quality(int(sol.quality) | (core.Q_NAN_RATES if nan_rates else 0),
                                   coarse, cut, n_used if n_frames else 0)
-        f = sol.contract_fields()
+        terms, values, sigmas = published_terms(sol, self._runs, float(utc[-1] - utc[0])
+                                                if utc.size > 1 else 0.0)
         stamp = stamp_ns(float(utc[-1]) if utc.size else self._utc_of(
             float(w.end) if w.end is not None else 0.0))
         cal = TorqueCalibration(
-            stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), term=np.array(f["term"]),
-            value_rad_s2=np.asarray(f["value_rad_s2"], float),
-            sigma_rad_s2=np.asarray(sol.sigma_rad_s2, float),
+            stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), term=np.array(terms),
+            value_rad_s2=values, sigma_rad_s2=sigmas,
             inertia_ratio=np.asarray(sol.inertia_ratio, float),
             sigma_inertia_ratio=np.asarray(sol.inertia_ratio_sigma, float),
             magnetic_moment_am2=np.asarray(sol.magnetic_moment_am2, float),
@@ -418,6 +465,7 @@ class TorqueStage(Stage):
         f = f[(f >= lo - FRAME_TICKS) & (f <= hi + FRAME_TICKS)]
         fire_utc, _ = self._utc(f, lo, hi) if f.size else (np.zeros(0), False)
         spins, runs = [], []
+        self._runs = []
         margin = cfg.spin_margin_s
         for d in self.join.within("destorage", lo, hi + 1):
             times, _ = self._utc(np.array([d.spin_up_start_obt_ticks, d.spin_up_end_obt_ticks,
@@ -427,6 +475,10 @@ class TorqueStage(Stage):
                                                                 times[3] + margin)]
             if times[2] > utc[0] and times[1] < utc[-1]:
                 runs.append((max(times[1], utc[0]), min(times[2], utc[-1])))
+                # the rotor's time share of the orbit: mid spin-up to mid spin-down
+                on = (min(0.5 * (times[2] + times[3]), utc[-1])
+                      - max(0.5 * (times[0] + times[1]), utc[0]))
+                self._runs.append((int(d.gyro_id), max(on, 0.0)))
         sp = np.zeros(utc.size, bool)
         for a, b in self.sun_pointing:
             sp |= (utc >= a) & (utc < b)
