@@ -132,8 +132,9 @@ def published_terms(sol: TorqueSolution, runs, orbit_s: float):
             extra_v.append(value)
             extra_s.append(sigma)
         values[c] = total
-        sigmas[c] = (float(np.sqrt(grad @ cov @ grad)) if full and np.isfinite(total)
-                     else float(np.sqrt(var_plain)))
+        used = np.flatnonzero(grad)     # undetermined parameters' rows may be NaN
+        sigmas[c] = (float(np.sqrt(grad[used] @ cov[np.ix_(used, used)] @ grad[used]))
+                     if full and np.isfinite(total) else float(np.sqrt(var_plain)))
     return (terms + extra_t, np.concatenate([values, extra_v]),
             np.concatenate([sigmas, extra_s]))
 
