@@ -251,3 +251,19 @@ def test_a_destorage_run_gives_the_gyro_offsets_and_the_orbit_mean_constants():
         j = terms.index(f"{axis}:const")
         mean = s.truth[f"{axis}:const"] + 3600.0 / span * expect[k]
         assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis
+
+
+def test_a_revised_clock_solution_re_solves_the_orbit(orbit, nominal):
+    """A clock solution revised by 20 ms moves the frames' UTC (the spin phase by ~0.1 mas):
+    the orbit is re-solved and published as revision 1 only if its numbers changed; the same
+    revision again changes nothing (counted stale)."""
+    items = stream(orbit)
+    stage, cals = run(items)
+    old = [b for t, b in items if t == CLOCK_SOLUTION][0]
+    revised = dataclasses.replace(old, revision=1, coefficients=old.coefficients + 0.02)
+    out = stage.on_block(CLOCK_SOLUTION, revised)
+    cal = [b for t, b in out if t == TORQUE_CALIBRATION]
+    assert len(cal) == 1 and cal[0].orbit == 7 and cal[0].revision == 1
+    assert not np.array_equal(cal[0].value_rad_s2, cals[0].value_rad_s2)
+    assert stage.on_block(CLOCK_SOLUTION, revised) == [] and stage.join.stale == 1
+    assert stage.status()["revisions"] == 1

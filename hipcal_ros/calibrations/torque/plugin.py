@@ -6,5 +6,7 @@ PLUGIN = Calibration(
     name="torque",
     stage="hipcal_ros.calibrations.torque.stage:TorqueStage",
     node="hipcal_ros.calibrations.torque.node:TorqueNode",
+    report=("hipcal_ros.calibrations.torque.report",),
+    panels=("hipcal_ros.calibrations.torque.panels",),
     params="torque.yaml",
 )
