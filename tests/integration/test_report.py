@@ -37,7 +37,7 @@ def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     solutions = root / "solutions"
     # without the clock node: the clock solutions are the helper's (one break where wanted)
-    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag", "gyro"], progress=False,
+    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag", "gyro", "torque"], progress=False,
                  log=lambda m: None) == 0
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
@@ -322,10 +322,10 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
-    # the orbit, timetag and gyro figures (3 of them, 2 tables)
-    assert re.search(r"report: 8 figure\(s\), 5 table\(s\)", result.stdout), result.stdout
+    # the orbit, timetag, gyro and torque figures (one torque figure and table)
+    assert re.search(r"report: 9 figure\(s\), 6 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
-    assert len(list(out.glob("*.png"))) == 8
+    assert len(list(out.glob("*.png"))) == 9
 
 
 def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):

@@ -8,5 +8,6 @@ PLUGIN = Calibration(
     node="hipcal_ros.calibrations.torque.node:TorqueNode",
     report=("hipcal_ros.calibrations.torque.report",),
     panels=("hipcal_ros.calibrations.torque.panels",),
+    accuracy=("hipcal_ros.calibrations.torque.accuracy",),
     params="torque.yaml",
 )
