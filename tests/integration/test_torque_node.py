@@ -88,8 +88,8 @@ def test_dds_matches_solve_and_orbit_1_is_within_3_sigma(tmp_path):
     assert 1 <= float(values["last_condition_number"]) < 1e6
     assert int(values["orbits_without_numbers"]) == 2
     # the accuracy check of `hipcal report --truth` / `hipcal demo` says the same
-    from hipcal_ros.calibrations.torque.accuracy import torque_accuracy
     from hipcal_ros.accuracy import read_solutions
+    from hipcal_ros.calibrations.torque.accuracy import torque_accuracy
     lines, fig = torque_accuracy(read_solutions(tmp_path / "solve"), truth)
     assert fig["orbits_compared"] == 1 and fig["orbits_without_numbers"] == 2, lines
     assert fig["terms_within_3_sigma"] == 1.0 and fig["max_moment_yz_error_am2"] < 0.1, lines

@@ -48,7 +48,8 @@ def torque_table(data, truth) -> Table:
     """One row per orbit with numbers: the main Table 8.4 coefficients and their errors, the
     y and z magnetic moments, the rms residual, frames used, quality; with the truth the
     largest |error/sigma| and its rms over the determined terms."""
-    rows, values = [], []
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
     for c in calibrations(data):
         terms = list(c.term)
         main = [(float(c.value_rad_s2[terms.index(t)]) / MAS_RAD,
@@ -62,7 +63,7 @@ def torque_table(data, truth) -> Table:
         values.append(v)
         rows.append((str(v[0]), *[f"{a:.3f} ± {b:.3f}" for a, b in main], f"{v[7]:.3f}",
                      f"{v[8]:.3f}", f"{v[9]:.3f}", str(v[10]), f"{zmax:.2f}", f"{zrms:.2f}",
-                     v[13]))
+                     str(v[13])))
     return Table(("orbit", *MAIN, "m_y A m²", "m_z A m²", "rms res", "used", "max |z|",
                   "rms z", "quality"), rows, values)
 

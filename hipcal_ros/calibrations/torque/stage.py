@@ -49,7 +49,6 @@ from ...blocks import (
 from ...clock_model import ClockModel, ClockModelError
 from ...estimators.base import Emitted, Limit, Stage, option
 from ...framework.windows import Join, OrbitWindows, Samples, Watermarks, Window
-from ..gyro.stage import AppendSamples
 from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
 from ...mission.eclipse import sunlit_fraction
 from ...mission.geometry import sun_geocentric_m
@@ -64,6 +63,7 @@ from ...topics import (
     THRUSTER_FIRINGS_RAW,
     TORQUE_CALIBRATION,
 )
+from ..gyro.stage import AppendSamples
 from . import fit as core
 from .fit import TorqueConfig, TorqueSolution, calibrate_orbit
 
@@ -378,7 +378,6 @@ class TorqueStage(Stage):
     def _solve(self, w: Window) -> OrbitResult:
         """One orbit: frames, times, positions, exclusions -> :func:`.fit.calibrate_orbit`."""
         t0 = time.process_time()
-        cfg = self.config
         first = w.orbit not in self.windows.solved
         cut = w.start is None or w.end is None
         t = self.att["obt"]
