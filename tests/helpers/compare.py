@@ -37,9 +37,11 @@ def decoded(value):
         return {k: decoded(getattr(value, k)) for k in value.__dataclass_fields__
                 if k != "__msgtype__"}
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return [decoded(v) for v in value.tolist()] if value.dtype.kind == "f" else value.tolist()
     if isinstance(value, list):
         return [decoded(v) for v in value]
+    if isinstance(value, float) and value != value:
+        return "NaN"   # undetermined (e.g. a TorqueCalibration term): equal to itself here
     return value
 
 

@@ -37,8 +37,8 @@ def bags(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     solutions = root / "solutions"
     # without the clock node: the clock solutions are the helper's (one break where wanted)
-    assert solve(SAMPLE / "raw", solutions, nodes=["orbit", "timetag", "gyro", "thruster"],
-                 progress=False,
+    assert solve(SAMPLE / "raw", solutions,
+                 nodes=["orbit", "timetag", "gyro", "thruster", "torque"], progress=False,
                  log=lambda m: None) == 0
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
@@ -323,10 +323,10 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
-    # the orbit, timetag, gyro and thruster figures and tables of the sample's solutions
-    assert re.search(r"report: 11 figure\(s\), 6 table\(s\)", result.stdout), result.stdout
+    # the orbit, timetag, gyro, thruster and torque figures and tables of the sample's solutions
+    assert re.search(r"report: 12 figure\(s\), 7 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
-    assert len(list(out.glob("*.png"))) == 11
+    assert len(list(out.glob("*.png"))) == 12
 
 
 def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):
