@@ -388,6 +388,71 @@ def handover_delay_selected(obt_s: np.ndarray, offset_s: np.ndarray, is_second: 
     return best[1]
 
 
+def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative_s: np.ndarray,
+                   sigma_s: np.ndarray, fixed: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Station delay corrections from a network of hand-overs ("Delay Time Checks": Goldstone
+    "re-calibrated ... relative to the much more reliable Odenwald and Perth timings" through
+    the station change-overs), where a station's only tie to a reference may run through other
+    stations: a weighted least-squares solution of all hand-overs of a coverage stretch, each
+    hand-over's relative delay an observation of delay(second) - delay(first) with its formal
+    error, the reference nodes fixed at 0. A chain gives the sum of its relative delays with
+    their errors in quadrature; a loop, the weighted mean of its paths.
+
+    Parameters
+    ----------
+    n_nodes : int
+        Nodes of the network (station passes).
+    first, second : (m,) int arrays
+        The two nodes of each hand-over.
+    relative_s : (m,) array
+        Delay of ``second`` minus delay of ``first`` at each hand-over, s.
+    sigma_s : (m,) array
+        Their formal errors, s (> 0).
+    fixed : (n_nodes,) bool array
+        The reference nodes (delay correction 0 by definition).
+
+    Returns
+    -------
+    delay_s : (n_nodes,) array
+        Each node's delay correction relative to the references, s (0 at a reference, NaN
+        where no path of hand-overs reaches one).
+    delay_sigma_s : (n_nodes,) array
+        Its formal error from the network's covariance, s (0 at a reference, NaN untied).
+    tied : (n_nodes,) bool array
+        A path of hand-overs joins the node to a reference (references included).
+    """
+    first, second = np.asarray(first, np.int64), np.asarray(second, np.int64)
+    fixed = np.asarray(fixed, bool)
+    tied = fixed.copy()
+    for _ in range(n_nodes):   # reach the references along the hand-overs, both ways
+        grown = tied.copy()
+        np.logical_or.at(grown, second, tied[first])   # .at: a node may recur in the edges
+        np.logical_or.at(grown, first, tied[second])
+        if (grown == tied).all():
+            break
+        tied = grown
+    delay = np.where(fixed, 0.0, np.nan)
+    delay_sigma = np.where(fixed, 0.0, np.nan)
+    free = np.flatnonzero(tied & ~fixed)
+    if free.size == 0:
+        return delay, delay_sigma, tied
+    column = np.full(n_nodes, -1)
+    column[free] = np.arange(free.size)
+    use = tied[first] & tied[second] & (first != second)
+    i, j = first[use], second[use]
+    w = 1.0 / np.asarray(sigma_s, float)[use] ** 2
+    design = np.zeros((i.size, free.size))
+    rows = np.arange(i.size)
+    design[rows[column[j] >= 0], column[j][column[j] >= 0]] = 1.0
+    design[rows[column[i] >= 0], column[i][column[i] >= 0]] -= 1.0
+    normal = design.T @ (design * w[:, None])
+    cov = np.linalg.inv(normal)
+    delay[free] = cov @ (design.T @ (w * np.asarray(relative_s, float)[use]))
+    delay_sigma[free] = np.sqrt(np.diag(cov))
+    return delay, delay_sigma, tied
+
+
 # -- the stage ----------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
