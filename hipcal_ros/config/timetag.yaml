@@ -11,6 +11,7 @@ timetag:
       - "KRU 5.251 -52.805 15.0 1989-08-08T00:00:00 1993-08-15T00:00:00"    # Kourou
       - "GDS 35.342 -116.874 944.0 1990-03-15T00:00:00 1993-08-15T00:00:00" # Goldstone (DSS-16)
     reference_stations: [ODW, PER]  # stations whose reported delays are taken as correct; the others are re-calibrated against them
+    reconfigured_stations: [GDS]    # stations whose delay may change between any two passes (Goldstone): each pass its own epoch in the hand-over network
     ephemeris_lead_s: 180.0         # a tag is held until the ephemeris reaches this far past it (or ends)
     ephemeris_max_gap_s: 180.0      # ephemeris samples further apart are a gap: tags in it are rejected
     lockin_model_span_s: 7200.0     # span of corrected emission TT - OBT in the running model lock-ins are found against

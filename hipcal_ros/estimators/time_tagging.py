@@ -464,6 +464,12 @@ class TimeTagConfig:
     reference_stations: list = option(["ODW", "PER"],
                                       "Stations whose reported delays are taken as correct; the "
                                       "others are re-calibrated against them at hand-overs")
+    reconfigured_stations: list = option(["GDS"],
+                                         "Stations whose delay may change between any two "
+                                         "passes (seed: Goldstone's configuration changes): "
+                                         "each pass is a delay epoch of its own in the "
+                                         "hand-over network; the others keep their delay "
+                                         "across gaps until a change of it is found")
     ephemeris_lead_s: float = option(180.0, "Hold a time tag until the ephemeris reaches this "
                                      "far past it (or ends), s", min_value=0.0)
     ephemeris_max_gap_s: float = option(180.0, "Ephemeris samples further apart than this are "
@@ -552,6 +558,7 @@ class DelayChange:
     utc_s: float
     size_s: float
     kind: str            # in_pass | pass_start | pass_end
+    sigma_s: float = 0.0  # formal error of the size (in_pass: from the pass' scatter), s
 
 
 @dataclasses.dataclass
@@ -582,6 +589,28 @@ class Handover:
 
 
 @dataclasses.dataclass
+class PassNode:
+    """A station's pass, as the hand-over network sees it."""
+
+    station: str
+    first_format: int
+    last_format: int | None = None   # once the pass has ended
+    direct: bool = False             # a hand-over ties it to a reference station directly
+
+
+@dataclasses.dataclass
+class HandoverTie:
+    """A solved hand-over: the observation delay(second station) - delay(first station)."""
+
+    first_station: str
+    last_from: int        # last format of the first station before the switch
+    second_station: str
+    first_to: int         # first format of the second station after it
+    relative_s: float
+    sigma_s: float
+
+
+@dataclasses.dataclass
 class LockinStretch:
     station: str
     first_format: int
@@ -593,6 +622,7 @@ class TimeTagStage(Stage):
     """Time tagging of section 8.2 (see the module docstring)."""
 
     name = "timetag"
+    MAX_OPEN_TIES = 64   # hand-overs beyond the revision horizon kept in the network
     inputs = (TIME_TAGS_TOPIC, EPHEMERIS_TOPIC)
     outputs = (CORRECTED_TOPIC, DELAYS_TOPIC)
     Config = TimeTagConfig
@@ -630,6 +660,13 @@ class TimeTagStage(Stage):
         self.last_stamp_ns = -1     # stamp of the last corrected block published
         self.handovers_unsolved = 0
         self.station_last_format: dict[str, int] = {}
+        # the hand-over network: passes by their first format, the solved hand-overs, and
+        # the (correction, sigma) the network last gave each stretch of a pass
+        self.reconfigured = set(config.reconfigured_stations)
+        self.passes: dict[int, PassNode] = {}
+        self.ties: list[HandoverTie] = []
+        self.network_applied: dict[tuple[int, int], tuple[float, float]] = {}
+        self.current_pass: int | None = None
 
     # -- input ------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -857,11 +894,14 @@ class TimeTagStage(Stage):
         s = delay_steps(np.concatenate([head, series[use]]), self.config.delay_jump_threshold_s,
                         self.config.clock_step_window)
         steps[np.flatnonzero(use)] = s[len(head):]
+        # the same error of each step's size as the corrections carry (see _correct_run)
+        step_sigma = (delay_step_sigma(np.concatenate([head, series[use]]),
+                                       self.config.clock_step_window) if steps.any() else 0.0)
         for k in np.flatnonzero(steps):
             f = int(fc[k])
             self.pass_state.steps.append((f, float(steps[k])))
             self.delay_changes.append(DelayChange(code, f, float(utc0[k]), float(steps[k]),
-                                                  "in_pass"))
+                                                  "in_pass", step_sigma))
         return steps
 
     def _predict(self, obt_s: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -908,6 +948,7 @@ class TimeTagStage(Stage):
 
     # -- passes and hand-overs ----------------------------------------------------------
     def _close_pass(self) -> None:
+        self._end_pass_node()
         self.pass_state.station = None
         self.pass_state.tail = np.empty(0)
         self.pass_state.steps = []
@@ -920,6 +961,7 @@ class TimeTagStage(Stage):
             # a pass after a gap: its delay is the last one known until a hand-over ties it
             # (Goldstone changes configuration at pass starts too)
             self.calibrated[code] = False
+        self._end_pass_node()
         if handover and last is not None and previous is not None:
             self.handovers.append(Handover(
                 from_station=previous, to_station=code, last_from=last[0],
@@ -932,9 +974,17 @@ class TimeTagStage(Stage):
                 h.to_end = last[0] if last else first_format - 1
         self.pass_state.station = code
         self.pass_state.first_format = first_format
+        self.passes[first_format] = PassNode(code, first_format)
+        self.current_pass = first_format
         self.pass_state.tail = np.empty(0)
         self.pass_state.steps = []
         self.pass_state.calibrated_start = self.calibrated[code]
+
+    def _end_pass_node(self) -> None:
+        node = self.passes.get(self.current_pass) if self.current_pass is not None else None
+        if node is not None and self.pass_state.last is not None:
+            node.last_format = self.pass_state.last[0]
+        self.current_pass = None
 
     def _handovers_ready(self) -> list[Emitted]:
         out: list[Emitted] = []
@@ -1005,6 +1055,76 @@ class TimeTagStage(Stage):
         self.last_handover_sigma_s = float(sigma)
         out: list[Emitted] = [(DELAYS_TOPIC, cal)]
         out += self._recalibrate(h, a, b, rel, sigma)
+        out += self._chain(h, rel, sigma)
+        return out
+
+    def _chain(self, h: Handover, rel: float, sigma: float) -> list[Emitted]:
+        """The hand-over joins the network; the passes no hand-over ties to a reference
+        directly take the network's solution (:func:`network_delays`), chained through the
+        other stations. A pass next to a reference keeps its own tie (each end of it from its
+        own hand-over, so that a delay change at a pass end shows, as above)."""
+        for key, partner in ((h.from_start, h.to_station), (h.first_to, h.from_station)):
+            node = self.passes.get(key)
+            if node is not None and partner in self.references:
+                node.direct = True
+        self.ties.append(HandoverTie(h.from_station, h.last_from, h.to_station, h.first_to,
+                                     float(rel), float(sigma)))
+        return self._solve_network()
+
+    def _epochs(self, code: str) -> np.ndarray:
+        """The first formats of station ``code``'s delay epochs (a node each): where a change
+        of its delay was found, and, for a station that may be re-configured between passes
+        (``reconfigured_stations``: Goldstone), every pass start. A reference has one."""
+        if code in self.references:
+            return np.empty(0, np.int64)
+        starts = {c.first_format for c in self.delay_changes if c.station == code}
+        if code in self.reconfigured:
+            starts |= {k for k, p in self.passes.items() if p.station == code}
+        return np.array(sorted(starts), np.int64)
+
+    def _solve_network(self) -> list[Emitted]:
+        """Solve the network of the hand-overs and in-pass delay steps kept (the revision
+        horizon's): one node per station delay epoch, references fixed at 0; then re-publish
+        the passes without a direct tie whose solution moved by more than a tenth of its
+        formal error (or that were not calibrated)."""
+        epochs = {code: self._epochs(code) for code in self.table}
+
+        def node(code: str, f: int) -> tuple[str, int]:
+            k = int(np.searchsorted(epochs[code], f, side="right")) - 1
+            return code, int(epochs[code][k]) if k >= 0 else -1
+
+        edges = [(node(t.first_station, t.last_from), node(t.second_station, t.first_to),
+                  t.relative_s, t.sigma_s) for t in self.ties]
+        oldest = int(self.records[0].format_counter[0]) if self.records else 0
+        edges += [(node(c.station, c.first_format - 1), node(c.station, c.first_format),
+                   c.size_s, c.sigma_s) for c in self.delay_changes
+                  if c.kind == "in_pass" and c.first_format >= oldest and c.sigma_s > 0]
+        names = sorted({e[0] for e in edges} | {e[1] for e in edges})
+        index = {n: i for i, n in enumerate(names)}
+        delay, delay_sigma, tied = network_delays(
+            len(names), np.array([index[e[0]] for e in edges], np.int64),
+            np.array([index[e[1]] for e in edges], np.int64), np.array([e[2] for e in edges]),
+            np.array([e[3] for e in edges]), np.array([n[0] in self.references for n in names]))
+        out: list[Emitted] = []
+        for p in sorted(self.passes.values(), key=lambda p: p.first_format):
+            if p.direct or p.station in self.references:
+                continue
+            ends = epochs[p.station]
+            last = p.last_format if p.last_format is not None else np.iinfo(np.int64).max
+            cuts = [p.first_format] + [int(e) for e in ends if p.first_format < e <= last]
+            for lo, hi in zip(cuts, cuts[1:] + [None]):
+                i = index.get(node(p.station, lo))
+                if i is None or not tied[i]:
+                    continue    # no path to a reference: left as it is (uncalibrated)
+                value, value_sigma = float(delay[i]), float(delay_sigma[i])
+                before = self.network_applied.get((p.first_format, lo))
+                if before is not None and abs(value - before[0]) <= 0.1 * value_sigma \
+                        and abs(value_sigma - before[1]) <= 0.1 * value_sigma:
+                    continue    # not moved enough to publish a revision for
+                self.network_applied[(p.first_format, lo)] = (value, value_sigma)
+                f1 = p.last_format if hi is None else hi - 1
+                out += self._revise(p.station, lo, f1, value - self._applied(p.station, lo)[0],
+                                    True, value_sigma)
         return out
 
     def _utc_of_format(self, f: int) -> float:
@@ -1131,6 +1251,7 @@ class TimeTagStage(Stage):
         horizon = newest - self.config.revision_horizon_s
         while len(self.records) > 1 and float(self.records[0].gst_utc_s[-1]) < horizon:
             self.records.pop(0)
+        self._trim_network(int(self.records[0].format_counter[0]))
         oldest = float(self.records[0].gst_utc_s[0]) - 2 * self.config.ephemeris_max_gap_s
         waiting = self.held.first()
         if waiting is not None:
@@ -1138,6 +1259,29 @@ class TimeTagStage(Stage):
         k = max(int(np.searchsorted(self.eph_t, oldest)) - 2, 0)
         if k > 0:
             self.eph_t, self.eph_r, self.eph_v = self.eph_t[k:], self.eph_r[k:], self.eph_v[k:]
+
+    def _trim_network(self, oldest_format: int) -> None:
+        """The passes beyond the revision horizon, and the hand-overs that can no longer
+        revise anything: beyond it, unless both stations are still in the delay epoch of the
+        hand-over (a station whose delay has not changed since stays tied through it; the
+        newest ``MAX_OPEN_TIES`` of those are kept)."""
+        for k in [k for k, p in self.passes.items()
+                  if p.last_format is not None and p.last_format < oldest_format]:
+            del self.passes[k]
+        self.network_applied = {k: v for k, v in self.network_applied.items()
+                                if k[0] in self.passes}
+        if not self.ties or self.ties[0].first_to >= oldest_format:
+            return
+        epochs = {code: self._epochs(code) for code in self.table}
+
+        def is_open(code: str, f: int) -> bool:
+            e = epochs[code]
+            return not (e.size and int(np.searchsorted(e, f, side="right")) < e.size)
+
+        old = [t for t in self.ties if t.first_to < oldest_format
+               and is_open(t.first_station, t.last_from) and is_open(t.second_station, t.first_to)]
+        self.ties = old[-self.MAX_OPEN_TIES:] + [t for t in self.ties
+                                                  if t.first_to >= oldest_format]
 
     def status(self) -> dict[str, Any]:
         out: dict[str, Any] = {"formats": self.formats_done, "revisions": self.revisions,
