@@ -5,7 +5,9 @@ formats per second through the stage (reading the bag excluded).
 The default scenario has the mission's lock-in rate (11 in ~1230 days: one or two in 120
 days), so the run raises each station's lock-in probability per (re)lock 20-fold to give
 the detector a few dozen stretches; everything else is the default scenario. Usage:
-bench_timetag.py [DAYS] [SEED]  (default 120 days, seed 1; the simulation takes ~4 s a day).
+bench_timetag.py [DAYS] [SEED] [START]  (default 120 days, seed 1, the scenario's start; the
+simulation takes ~4 s a day). Goldstone handing over only to Kourou (issue 23.1):
+``bench_timetag.py 10 21 1990-06-01``.
 """
 import pathlib
 import sys
@@ -33,11 +35,11 @@ LOCKINS_X20 = {"ground": {"lockin_probability_per_lock":
                           {"ODW": 0.0, "PER": 0.0056, "KRU": 0.038, "GDS": 0.064}}}
 
 
-def main(days: float, seed: int) -> None:
+def main(days: float, seed: int, start: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         run = pathlib.Path(tmp) / "run"
         t0 = time.perf_counter()
-        simulate(run, days, seed, overrides=LOCKINS_X20, progress=False)
+        simulate(run, days, seed, start=start, overrides=LOCKINS_X20, progress=False)
         print(f"  simulated {days:g} d in {time.perf_counter() - t0:.0f} s", flush=True)
         blocks = [(raw.topic, to_block(msg)) for raw, msg in BagReader(run / "raw").decoded(
             [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC])]
@@ -73,11 +75,12 @@ def main(days: float, seed: int) -> None:
               f"max {np.abs(err).max() * 1e6:.0f} us; sigma median {np.median(sig) * 1e6:.0f} us, "
               f"{(sig <= 50e-6).mean() * 100:.0f} % <= 50 us; within 3 sigma: "
               f"{(np.abs(z) <= 3).mean() * 100:.0f} %; rms of error/sigma {np.sqrt(np.mean(z ** 2)):.2f}")
-    latest = {}
+    latest, latest_station = {}, {}
     for t, b in out:
         if t == CORRECTED_TOPIC:
             for i, f in enumerate(b.format_counter.tolist()):
                 latest[f] = (b.utc_emit_s[i], int(b.flags[i]))
+                latest_station[f] = str(b.station[i])
     fc = np.array(sorted(latest))
     k = np.searchsorted(tt.format_counter, fc)
     error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
@@ -88,6 +91,17 @@ def main(days: float, seed: int) -> None:
           f"|error| 50/90/99/100 %: "
           + "/".join(f"{v * 1e3:.2f}" for v in np.percentile(np.abs(error[cal]), [50, 90, 99, 100]))
           + " ms")
+    # per station: the share of formats with calibrated delays (a station tied to the
+    # references only through another one, as Goldstone through Kourou, counts once the
+    # hand-over network chains it) and their emission UTC error
+    station = np.array([latest_station[f] for f in fc])
+    for code in sorted(set(station.tolist())):
+        m = station == code
+        rms = np.sqrt(np.mean(error[m & cal] ** 2)) * 1e3 if (m & cal).any() else float("nan")
+        print(f"    {code}: {(m & cal).sum()} of {m.sum()} formats calibrated "
+              f"({(m & cal).sum() / m.sum() * 100:.1f} %), emission UTC rms {rms:.3f} ms there"
+              + (f", {np.sqrt(np.mean(error[m & ~cal] ** 2)) * 1e3:.2f} ms uncalibrated"
+                 if (m & ~cal).any() else ""))
     # the delay correction applied to each true Goldstone configuration stretch (latest
     # revision, formats with calibrated delays) against the truth relative to the references
     corr = {}
@@ -122,4 +136,5 @@ def main(days: float, seed: int) -> None:
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    main(float(args[0]) if args else 120.0, int(args[1]) if len(args) > 1 else 1)
+    main(float(args[0]) if args else 120.0, int(args[1]) if len(args) > 1 else 1,
+         args[2] if len(args) > 2 else None)

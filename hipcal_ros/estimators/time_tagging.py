@@ -1123,8 +1123,9 @@ class TimeTagStage(Stage):
                     continue    # not moved enough to publish a revision for
                 self.network_applied[(p.first_format, lo)] = (value, value_sigma)
                 f1 = p.last_format if hi is None else hi - 1
-                out += self._revise(p.station, lo, f1, value - self._applied(p.station, lo)[0],
-                                    True, value_sigma)
+                # the epoch's correction is one value (its in-pass steps are epochs of their
+                # own); set, not added: the pass' first formats may be beyond the horizon
+                out += self._revise(p.station, lo, f1, value, True, value_sigma, absolute=True)
         return out
 
     def _utc_of_format(self, f: int) -> float:
@@ -1195,14 +1196,14 @@ class TimeTagStage(Stage):
         return []
 
     def _revise(self, code: str, f0: int, f1: int | None, delta: float,
-                calibrated: bool, sigma_s: float) -> list[Emitted]:
+                calibrated: bool, sigma_s: float, absolute: bool = False) -> list[Emitted]:
         """Add ``delta`` to the correction of station ``code`` in formats [f0, f1] (f1 None:
-        from f0 on, and the station's running correction), its formal error now ``sigma_s``,
-        re-publishing the blocks touched."""
+        from f0 on, and the station's running correction), or with ``absolute`` set it to
+        ``delta``, its formal error now ``sigma_s``, re-publishing the blocks touched."""
         out: list[Emitted] = []
         if f1 is None or f1 >= self.station_last_format.get(code, -1):
             # the station's latest formats are revised: its running correction goes with them
-            self.correction[code] += delta
+            self.correction[code] = delta if absolute else self.correction[code] + delta
             if calibrated or not self.calibrated[code]:
                 self.correction_sigma[code] = sigma_s
             self.calibrated[code] = calibrated or self.calibrated[code]
@@ -1211,7 +1212,8 @@ class TimeTagStage(Stage):
             sel = (rec.station == code) & (rec.format_counter >= f0) & (rec.format_counter <= hi)
             if not sel.any():
                 continue
-            rec.correction = np.where(sel, rec.correction + delta, rec.correction)
+            rec.correction = np.where(sel, delta if absolute else rec.correction + delta,
+                                      rec.correction)
             rec.correction_sigma = np.where(sel, sigma_s, rec.correction_sigma)
             rec.calibrated = np.where(sel, calibrated, rec.calibrated)
             rec.revision += 1
