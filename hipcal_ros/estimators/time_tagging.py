@@ -1085,8 +1085,9 @@ class TimeTagStage(Stage):
     def _solve_network(self) -> list[Emitted]:
         """Solve the network of the hand-overs and in-pass delay steps kept (the revision
         horizon's): one node per station delay epoch, references fixed at 0; then re-publish
-        the passes without a direct tie whose solution moved by more than a tenth of its
-        formal error (or that were not calibrated)."""
+        the passes without a direct tie that it ties for the first time or whose solution
+        moved by more than its formal error (each re-published block is a re-solve of its
+        orbit downstream)."""
         epochs = {code: self._epochs(code) for code in self.table}
 
         def node(code: str, f: int) -> tuple[str, int]:
@@ -1118,9 +1119,8 @@ class TimeTagStage(Stage):
                     continue    # no path to a reference: left as it is (uncalibrated)
                 value, value_sigma = float(delay[i]), float(delay_sigma[i])
                 before = self.network_applied.get((p.first_format, lo))
-                if before is not None and abs(value - before[0]) <= 0.1 * value_sigma \
-                        and abs(value_sigma - before[1]) <= 0.1 * value_sigma:
-                    continue    # not moved enough to publish a revision for
+                if before is not None and abs(value - before[0]) <= value_sigma:
+                    continue    # within its error of what was published: no revision for it
                 self.network_applied[(p.first_format, lo)] = (value, value_sigma)
                 f1 = p.last_format if hi is None else hi - 1
                 # the epoch's correction is one value (its in-pass steps are epochs of their

@@ -29,11 +29,11 @@ def station_table(goldstone_from_launch: bool):
     return default_station_table()
 
 
-def upstream(run, goldstone_from_launch=True):
+def upstream(run, goldstone_from_launch=True, timetag_params=None):
     """[(topic, block)] the clock stage consumes, in the order `hipcal solve` delivers them."""
     orbit = OrbitStage(config_from(OrbitStage.Config, {}))
     timetag = TimeTagStage(config_from(TimeTagConfig, {
-        "stations": station_table(goldstone_from_launch)}))
+        "stations": station_table(goldstone_from_launch), **(timetag_params or {})}))
     out = []
 
     def route(topic, block):

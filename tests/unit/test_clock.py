@@ -170,7 +170,12 @@ def low_noise(tmp_path_factory):
     run = tmp_path_factory.mktemp("clock") / "low_noise"
     simulate(run, 2.0, 1, start="1990-03-10", progress=False, overrides={
         "clock": {"heater_anomaly_rate_per_year": 0.0}, "ground": {"tag_noise_s": 20e-6}})
-    return {"truth": load_truth(run), "blocks": upstream(run, goldstone_from_launch=False)}
+    # each Kourou pass a delay epoch of its own, as Goldstone's: the passes no hand-over of
+    # their own ties stay uncalibrated (the hand-over network would tie them through
+    # Kourou's other passes), so that the bridges across the gaps set their level
+    return {"truth": load_truth(run), "blocks": upstream(
+        run, goldstone_from_launch=False,
+        timetag_params={"reconfigured_stations": ["GDS", "KRU"]})}
 
 
 def test_the_unknown_timing_of_a_rate_change_in_a_gap_is_in_the_errors(low_noise):
@@ -285,22 +290,28 @@ def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
     # a later revision of a block of orbit 2 (a station delay re-calibrated by 3 ms) arriving
     # after that orbit closed
     target = next(s for s in first.values() if s.orbit == 2)
+    # (a block of the reference stations only: the hand-over network re-publishes others of
+    # this orbit later itself, which would overtake the injected revision)
     k, block = next((i, b) for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
-                    and b.obt_ticks[0] > target.obt_start_ticks + 230400 * 7200)
+                    and b.obt_ticks[0] > target.obt_start_ticks + 230400 * 7200
+                    and np.isin(b.station, ["ODW", "PER"]).all())
     revised = dataclasses.replace(block, tt_s=block.tt_s + 0.003, revision=block.revision + 3)
     closes_at = next(i for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
                      and b.obt_ticks[0] > target.obt_end_ticks + 230400 * 9000)
     blocks.insert(closes_at + 1, (CORRECTED_TOPIC, revised))
     stage, out, _ = run_clock(blocks)
+    # the revisions of orbit 2 without it (the time tagging's own, e.g. a pass tied later
+    # through the hand-over network), and one more for it, on top of the last of those
+    before = [s for s in default["out"] if s.orbit == 2]
     revs = [s for s in out if s.orbit == 2]
-    assert [s.revision for s in revs] == [0, 1]
+    assert [s.revision for s in revs] == list(range(len(before) + 1))
     assert stage.status()["revisions"] >= 1
     x = block.obt_ticks / OBT_TICK_HZ
-    shift = offset_s(revs[1], x)[0] - offset_s(revs[0], x)[0]
+    shift = offset_s(revs[-1], x)[0] - offset_s(before[-1], x)[0]
     assert 0.0005 < np.median(shift) < 0.0035       # the level follows the revised tags
     # the latest revision is what ClockModel uses
     assert ClockModel(out).solutions[[s.orbit for s in ClockModel(out).solutions].index(2)] \
-        .revision == 1
+        .revision == len(before)
 
 
 def test_memory_is_bounded(default):
