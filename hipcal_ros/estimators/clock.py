@@ -25,6 +25,8 @@ Streaming rules (DESIGN.md):
 * rolling revisions: a corrected block that changes formats of an orbit already solved (a
   ``revision`` > 0 of the timetag node, e.g. a station delay revised at the next hand-over)
   re-solves that orbit and publishes it again with ``revision`` + 1 if the solution changed;
+  a batch of revised blocks behind the watermark re-solves each orbit it touches once, when
+  the batch ends (:meth:`ClockStage._take`), by the data alone;
 * bounded memory: formats are kept only for the orbits still open plus
   ``revision_horizon_s``.
 
@@ -439,6 +441,9 @@ class ClockStage(Stage):
             horizon=config.revision_horizon_s, max_overlap=config.max_overlap_s,
             widen=None if config.model == "cubic" else self._overlap)
         self.rows = Samples(_ROWS, key="fc", time="utc")   # the formats kept, by counter
+        # solved orbits a batch of revised blocks touched, re-solved when it ends (_take)
+        self.pending: dict[int, Window] = {}
+        self.resolves_deferred_batches = 0
         self.heater_utc_s: list[float] = []
         self.solutions_published = 0
         self.breaks_found = 0
@@ -460,8 +465,12 @@ class ClockStage(Stage):
             self._add_event(block)
         elif topic == OPS_EVENTS_TOPIC:
             if block.kind == "heater_anomaly" and np.isfinite(block.utc_s):
+                # the orbits awaiting a re-solve are solved with the reports known so far,
+                # as they were when each was re-solved per revised block
+                out = self._resolve_pending()
                 self.heater_utc_s.append(float(block.utc_s))
                 self.heater_utc_s.sort()
+                return out
             return []
         else:
             self._screen_and_hold(block)
@@ -470,6 +479,7 @@ class ClockStage(Stage):
     def on_end(self) -> list[Emitted]:
         self.events_ended = True
         out = self._process_ready()
+        out += self._resolve_pending()
         out += self._close(final=True)
         return out
 
@@ -503,6 +513,15 @@ class ClockStage(Stage):
 
     def _take(self, block: TimeCorrectionBlock) -> list[Emitted]:
         utc = block.utc_emit_s.astype(float)
+        # a revised block behind the watermark continues a batch of revisions (the timetag
+        # node publishes a hand-over's re-calibrated blocks one after the other): the orbits
+        # it touches are re-solved once, when the batch ends (the next block that is new data
+        # or moves the watermark, a heater report, or the end), not once per block. Nothing
+        # else changes their rows or reach in between, so the solution is the one the last
+        # per-block re-solve would have given; only intermediate revisions of an orbit that
+        # several blocks of one batch touch are not published.
+        batch = block.revision > 0 and float(utc.max()) <= self.windows.watermark
+        out: list[Emitted] = [] if batch else self._resolve_pending()
         # an orbit already solved whose fit these formats fall in: re-solve it (a revision)
         # (a revision may calibrate a stretch and so move a window's ends: within the widest)
         dirty = self.windows.affected(utc, revised=block.revision > 0)
@@ -516,12 +535,36 @@ class ClockStage(Stage):
                          "delay_sigma": block.delay_sigma_s, "station": block.station},
                         block.revision)
         self.windows.advance(float(utc.max()))
-        out: list[Emitted] = []
+        if batch:
+            for o in dirty:     # kept in the order of their last touch, as published before
+                self.pending.pop(o.orbit, None)
+                self.pending[o.orbit] = o
+            if self.windows.due():
+                # a revision that narrows an open window's reach closes it: the batch's
+                # re-solves come first, as they did block by block
+                out += self._resolve_pending()
+                out += self._close(final=False)
+            self._trim()
+            return out
         for o in dirty:
             if self.windows.revisable(o, keep_from):
                 out += self._publish(o, self._solve(o))
         out += self._close(final=False)
         self._trim()
+        return out
+
+    def _resolve_pending(self) -> list[Emitted]:
+        """Re-solve the orbits a batch of revised blocks touched, each once, in the order
+        of the last block that touched each."""
+        if not self.pending:
+            return []
+        keep_from = self.windows.keep_from()
+        out: list[Emitted] = []
+        for o in self.pending.values():
+            if self.windows.revisable(o, keep_from):
+                out += self._publish(o, self._solve(o))
+        self.pending.clear()
+        self.resolves_deferred_batches += 1
         return out
 
     def _trim(self) -> None:

@@ -318,6 +318,14 @@ class OrbitWindows(_Revisable[S]):
                 out.append(w)
         return out
 
+    def due(self) -> bool:
+        """Would :meth:`closing` (not final) close a window now? (It changes nothing.)"""
+        for w in self.windows():
+            if self.closed_through is not None and w.orbit <= self.closed_through:
+                continue
+            return w.end is not None and self._passed(self.reach(w)[1] + self.margin)
+        return False
+
     def _passed(self, t: float) -> bool:
         if self.watermarks is not None:
             return self.watermarks.passed(t)
