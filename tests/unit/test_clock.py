@@ -314,6 +314,15 @@ def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
         .revision == len(before)
 
 
+def test_a_batch_of_revised_blocks_re_solves_each_orbit_once(default):
+    # the hand-over network re-publishes a re-tied pass block by block; re-solved per block,
+    # orbit 2 was published 116 times (orbit 1 71), as each block moved the fit a little
+    assert sum(1 for b in corrected(default["blocks"]) if b.revision > 0) > 100
+    per_orbit = [sum(1 for s in default["out"] if s.orbit == o)
+                 for o in latest(default["out"])]
+    assert max(per_orbit) <= 3
+
+
 def test_memory_is_bounded(default):
     stage = default["stage"]
     per_orbit = 38_400 / FORMAT_S
