@@ -15,6 +15,10 @@ timetag:
     # Stations whose reported delays are taken as correct; the others are re-calibrated against them
     # at hand-overs [str[]]
     reference_stations: [ODW, PER]
+    # Stations whose delay may change between any two passes (seed: Goldstone's configuration
+    # changes): each pass is a delay epoch of its own in the hand-over network; the others keep
+    # their delay across gaps until a change of it is found [str[]]
+    reconfigured_stations: [GDS]
     # Hold a time tag until the ephemeris reaches this far past it (or ends), s [float; 0..]
     ephemeris_lead_s: 180.0
     # Ephemeris samples further apart than this are a gap: tags in it are rejected, s [float; 1..]
