@@ -348,6 +348,7 @@ class RateBlock(Block):
     covariance: np.ndarray           # (n, 6), rad^2/s^2
     calibration_orbit: int           # orbit of the gyro calibration applied
     gyro_ids: np.ndarray             # uint8, gyros used (not per frame)
+    quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
     def __post_init__(self) -> None:
         _per_sample(self)
@@ -376,6 +377,7 @@ class FiringBlock(Block):
     predicted_dwy_rad_s: np.ndarray
     predicted_dwz_rad_s: np.ndarray
     flags: np.ndarray                # uint8, FLAG_* bits
+    quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
     def __post_init__(self) -> None:
         _per_sample(self)
