@@ -42,12 +42,18 @@ PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
 #: Sequence fields of blocks that may be empty (not given: the block class fills them in).
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_sigma_s",)}
 
-#: Float fields where NaN means "not determined" (ThrusterCalibration: a thruster with too few
-#: firings in the window, QUALITY_FEW_FIRINGS); inf is refused there as anywhere.
+#: Float fields where NaN is a published value, "not determined by the data", with a quality
+#: bit saying so (ThrusterCalibration: a thruster with too few firings in the window,
+#: QUALITY_FEW_FIRINGS; TorqueCalibration: coefficients the orbit cannot determine,
+#: QUALITY_UNDETERMINED); inf is refused there as anywhere.
 NAN_ALLOWED: dict[str, tuple[str, ...]] = {
     "ThrusterCalibration": ("gain_rad_s_per_unit", "sigma_gain_rad_s_per_unit",
                             "zero_point_units", "sigma_zero_point_units", "residual_rad_s",
-                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z")}
+                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z"),
+    "TorqueCalibration": ("value_rad_s2", "sigma_rad_s2", "inertia_ratio",
+                          "sigma_inertia_ratio", "magnetic_moment_am2",
+                          "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2"),
+}
 
 #: Sequence fields of blocks that are not per sample (left out of the equal-length check).
 NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}
@@ -130,15 +136,6 @@ def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
             per = f"; samples, with per sample {widths}" if widths else ""
             raise BlockError(type_name, first,
                              f"parallel arrays differ in length ({detail}{per})")
-
-
-#: Float fields where NaN is a published value: "not determined by the data" (the torque
-#: node's coefficients the orbit cannot determine, with a quality bit saying so).
-NAN_ALLOWED: dict[str, tuple[str, ...]] = {
-    "TorqueCalibration": ("value_rad_s2", "sigma_rad_s2", "inertia_ratio",
-                          "sigma_inertia_ratio", "magnetic_moment_am2",
-                          "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2"),
-}
 
 
 def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
@@ -328,6 +325,14 @@ def from_msg(msg, fields: Iterable[str] | None = None) -> dict[str, Any]:
             out["stamp_utc_s"] = stamp_to_utc_s(value.stamp)
             out["frame_id"] = value.frame_id
         else:
+            # scalars and fixed-size arrays are checked as on the way out (to_msg): a received
+            # message is bad input when it holds what no node may publish
+            if isinstance(value, float) and not math.isfinite(value) and not (
+                    math.isnan(value)
+                    and name in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ())):
+                raise BlockError(type_name, name, f"non-finite value {value}")
+            if isinstance(value, np.ndarray):
+                _check_finite(type_name, name, value)
             out[name] = value
     return out
 

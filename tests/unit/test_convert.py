@@ -112,3 +112,23 @@ def test_an_optional_block_array_left_empty_is_filled_in_and_a_wrong_length_refu
     assert given.delay_sigma_s.tolist() == [1e-5] * n
     with pytest.raises(BlockError, match=r"TimeCorrectionBlock\.delay_sigma_s: parallel"):
         to_msg("hipcal_msgs/msg/TimeCorrectionBlock", delay_sigma_s=[1e-5], **arrays)
+
+
+@pytest.mark.parametrize("type_name, field", [("ThrusterCalibration", "zero_point_units"),
+                                              ("TorqueCalibration", "value_rad_s2")])
+def test_nan_is_a_published_value_where_it_means_undetermined_and_inf_never(type_name, field):
+    """A thruster with too few firings and a torque term the orbit cannot determine are
+    published as NaN (with a quality bit), never as numbers; inf stays bad input there too."""
+    from helpers.samples import sample
+
+    from hipcal_ros.convert import to_block
+    msg = sample(f"hipcal_msgs/msg/{type_name}", seed=3)
+    values = getattr(msg, field)
+    values[0] = np.nan
+    setattr(msg, field, values)
+    block = to_block(msg)
+    assert np.isnan(np.asarray(getattr(block, field)).ravel()[0])
+    values[0] = np.inf
+    setattr(msg, field, values)
+    with pytest.raises(BlockError, match=field):
+        to_block(msg)
