@@ -120,7 +120,6 @@ def test_nan_is_a_published_value_where_it_means_undetermined_and_inf_never(type
     """A thruster with too few firings and a torque term the orbit cannot determine are
     published as NaN (with a quality bit), never as numbers; inf stays bad input there too."""
     from helpers.samples import sample
-
     from hipcal_ros.convert import to_block
     msg = sample(f"hipcal_msgs/msg/{type_name}", seed=3)
     values = getattr(msg, field)
