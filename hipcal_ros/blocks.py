@@ -329,6 +329,7 @@ class GyroDestorage(Block):
     spin_down_end_obt_ticks: int
     sigma_s: float                   # formal error of each of the four times, s
     revision: int = 0
+    quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,8 +6,8 @@ torque:
   ros__parameters:
     # fixed Ixx the ratios are scaled to (seed Table 7.1) [float; 1..]
     ixx_kg_m2: 534.0
-    # a-priori tensor Ixx Iyy Izz Ixy Ixz Iyz, kg m^2 (seed: correct to a few per cent) [str[]]
-    apriori_inertia_kg_m2: ['534.0', '590.0', '495.0', '-5.0', '4.0', '6.0']
+    # a-priori tensor Ixx Iyy Izz Ixy Ixz Iyz, kg m^2 (seed: correct to a few per cent) [float[]]
+    apriori_inertia_kg_m2: [534.0, 590.0, 495.0, -5.0, 4.0, 6.0]
     # local polynomial half window, frames [int; 2..]
     derivative_half_width: 15
     # local polynomial degree [int; 1..6]
@@ -40,8 +40,8 @@ torque:
     # frames nearer the Earth's centre are not used, m [float; 0..]
     min_radius_m: 0.0
     # edges of the distance to the nearest firing (s) within which the accelerations' noise is
-    # estimated apart (the weights) [str[]]
-    noise_bins_s: ['40.0', '60.0', '90.0', '120.0', '200.0']
+    # estimated apart (the weights) [float[]]
+    noise_bins_s: [40.0, 60.0, 90.0, 120.0, 200.0]
     # frames nearer a firing (a stretch's end) than this are not used, s [float; 0..]
     min_edge_distance_s: 0.0
     # passes of eq. 8.8, each with the previous pass's tensor (seed: 2) [int; 2..8]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import datetime as dt
 import io
+import math
 
 from rich.console import Console, Group
 from rich.panel import Panel as RichPanel
@@ -20,7 +21,7 @@ LEVEL_STYLE = {"OK": "green", "WARN": "yellow", "ERROR": "bold red", "STALE": "m
 
 def sparkline(values) -> str:
     """One character per value, scaled between the series' min and max."""
-    values = list(values)
+    values = [v for v in values if math.isfinite(v)]   # NaN: undetermined, not drawn
     if not values:
         return ""
     lo, hi = min(values), max(values)

@@ -131,11 +131,21 @@ class CalibrationNode(HipcalNode):
                                         min_value=meta.get("min_value"),
                                         max_value=meta.get("max_value"),
                                         choices=meta.get("choices"),
-                                        element_type=str if isinstance(default, list) else None)
+                                        element_type=_element_type(default))
         try:
             return config_from(config_class, values)
         except (TypeError, ValueError) as exc:
             raise StartupError(f"parameter {exc}") from None
+
+
+def _element_type(default: Any) -> type | None:
+    """The parameter element type of a list option: float for a list of numbers (an
+    a-priori tensor), else str (station tables, names); None for a scalar."""
+    if not isinstance(default, list):
+        return None
+    numbers = default and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                              for v in default)
+    return float if numbers else str
 
 
 def mark_cut_short(solution):

@@ -221,9 +221,13 @@ def test_a_tight_threshold_makes_the_node_warn_with_the_reason():
         # (a status published before our subscription matched is lost, so is a short life)
         assert wait_until(lambda: bool(status), 60), outputs(orbit, replay)
         assert spinner.call(Trigger, "/replay/resume").success
-        assert wait_until(lambda: any(s.level == s.WARN for s in status), 120), (
+        # the period check warns from the apogee that ends an orbit; a status published while
+        # that event was still on its way out carries no solution time yet: wait for one that does
+        def warned(s):
+            return s.level == s.WARN and any(kv.key == "data.solution_utc_s" for kv in s.values)
+        assert wait_until(lambda: any(warned(s) for s in status), 120), (
             status[-1:], outputs(orbit, replay))
-        warn = next(s for s in status if s.level == s.WARN)
+        warn = next(s for s in status if warned(s))
         assert re.fullmatch(r"orbital period 3\.8\d\de\+04 s above 3e\+04 s "
                             r"\(diag_max_period_s\)", warn.message), warn.message
         values = {kv.key: kv.value for kv in warn.values}
