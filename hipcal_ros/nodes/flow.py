@@ -325,11 +325,13 @@ class FlowMixin:
             self._out_credits is None or self._out_credits.drained(self._outputs_by_topic))
 
     def quiet_publishers(self) -> list:
-        """Publishers that need no acknowledgement wait at shutdown: credits (moot once we
-        stop), and every flow output whose subscribers are all flow consumers that have
-        credited it in full (a plain subscriber, e.g. a recorder not told to give credits,
-        has confirmed nothing: its output is waited for)."""
-        quiet = [self._ack_pub] if self._ack_pub is not None else []
+        """Publishers that need no acknowledgement wait at shutdown: every flow output whose
+        subscribers are all flow consumers that have credited it in full (a plain
+        subscriber, e.g. a recorder not told to give credits, has confirmed nothing: its
+        output is waited for). Credits are waited for too: a producer that sees us leave
+        before our final credit fails its run, so the final credit must reach it before the
+        participant goes (a recorder that exited at once lost it now and then)."""
+        quiet: list = []
         if self._outputs and self.outputs_taken():
             quiet += [o.publisher for o in self._outputs
                       if only_credited_subscribers(o.publisher, self._out_credits, o.topic)]
