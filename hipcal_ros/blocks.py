@@ -182,6 +182,7 @@ class TimeCorrectionBlock(Block):
     #: formal error of delay_correction_s, s (0: a reference station, or not given)
     delay_sigma_s: np.ndarray = dataclasses.field(default_factory=lambda: np.empty(0))
     revision: int = 0                # 0 first publication; n > 0 the n-th revision of these formats
+    quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
     def __post_init__(self) -> None:
         # a block from a bag that lacks the field: every correction taken as exact
@@ -200,6 +201,7 @@ class StationDelayCalibration(Block):
     relative_delay_s: float          # delay correction to add to the station's reported delay, s
     sigma_s: float                   # formal error, s
     n_samples: int                   # time tags used (both stations)
+    quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,6 +2,8 @@
 uint8 FLAG_BELOW_HORIZON = 1
 uint8 FLAG_REJECTED_OUTLIER = 2
 uint8 FLAG_DELAY_UNCALIBRATED = 4   # no hand-over has tied this station's delay to a reference station yet
+uint8 QUALITY_CUT_SHORT = 1         # published after a stop of the run (signal, replay's ~/stop, a producer
+                                    # gone): corrected without the ephemeris or hand-overs beyond the stop, not nominal
 std_msgs/Header header
 uint64[] format_counter     # telemetry format number
 uint64[] obt_ticks          # OBT at the start of the format, ticks
@@ -15,3 +17,4 @@ int8[] lockin_seconds       # whole-second tagging error found and removed, s (0
 string[] station            # station code
 uint8[] flags               # bit 0 below horizon, bit 1 rejected outlier, bit 2 delay not calibrated
 uint32 revision             # 0 first publication; n > 0 re-publishes these formats with a revised station delay correction
+uint8 quality               # QUALITY_CUT_SHORT or 0 (nominal)

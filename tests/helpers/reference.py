@@ -63,11 +63,15 @@ def save(path, emitted, topics) -> None:
 
 def differences(path, emitted, topics, limit: int = 10) -> list[str]:
     """What differs between the recording at ``path`` and ``emitted`` (empty: the same
-    messages, field for field, bit for bit)."""
+    messages, field for field, bit for bit; an integer field added since the recording
+    counts as unchanged where it is 0 in every message, as a new flag is on nominal data)."""
     want = dict(np.load(path))
     got = flatten(emitted, topics)
     found: list[str] = []
     for key in sorted(set(want) | set(got)):
+        if key in got and key not in want and got[key].dtype.kind in "iub" and \
+                not got[key].any():
+            continue   # a flag field added since the recording, at its default 0 everywhere
         if key not in got or key not in want:
             found.append(f"{key}: {'missing now' if key not in got else 'new'}")
             continue

@@ -43,7 +43,12 @@ def test_a_signal_stops_replay_first_and_what_was_played_reaches_the_bag(tmp_pat
     log = "".join(lines)
     print(log)   # whole, for a failure's report (the assertion's text is cut)
     assert proc.returncode == 130, log
-    assert took < 3.0, (took, log)
+    # the chain drained and ended by itself: within the drain allowance, after which reprocess
+    # would have sent SIGTERM (the bag was closed 0.6 s after the signal in a loaded CI run
+    # whose processes then took 2.4 s more to exit: a wall-time bound tighter than the
+    # design's own raced the machine's load)
+    from hipcal_ros.reprocess import DRAIN_AFTER_SIGNAL_S
+    assert took < DRAIN_AFTER_SIGNAL_S, (took, log)
     got = recorded(out)
     played = len(got["/test/a"])
     assert 0 < played < N_TAGS, log               # stopped mid-run...

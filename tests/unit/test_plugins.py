@@ -82,3 +82,17 @@ def test_reading_the_registry_and_loading_every_stage_report_and_check_imports_n
 def test_calibration_names_must_be_identifiers():
     with pytest.raises(PluginError, match="identifier"):
         Calibration(name="gyro-cal", stage="a:B", node="a:C")
+
+
+def test_every_output_of_every_calibration_can_be_flagged_cut_short():
+    # after a stop, a node flushes what its stage still holds, each message marked with its
+    # type's QUALITY_CUT_SHORT (nodes/calibration.py mark_cut_short); a type without the bit
+    # went out as if nominal (the corrected times and hand-over delays flushed at a SIGINT
+    # differed from solve's, unflagged, in a CI run of the interrupt test)
+    from hipcal_ros.framework.registry import calibrations, resolve
+    from hipcal_ros.nodes.calibration import topic_type
+    for name, plugin in calibrations().items():
+        for topic in resolve(plugin.stage).outputs:
+            cls = topic_type(topic)
+            assert isinstance(getattr(cls, "QUALITY_CUT_SHORT", None), int), (name, topic)
+            assert "quality" in cls.get_fields_and_field_types(), (name, topic)
