@@ -55,3 +55,21 @@ def solutions(out):
             by_topic.setdefault(conn.topic, []).append(
                 decoded(reader.deserialize(raw, conn.msgtype)))
     return by_topic
+
+
+def fields_of(out, topics):
+    """topic -> the messages of ``topics`` in the bag ``out`` as decoded by rosbags, in log
+    order: each a dict of its top-level fields (arrays as lists, no header), /diagnostics
+    as the decoded messages themselves."""
+    def top_level(m):
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in ((k, getattr(m, k)) for k in m.__dataclass_fields__)
+                if k != "__msgtype__" and not hasattr(v, "__dataclass_fields__")}
+    by_topic: dict = {}
+    with AnyReader([pathlib.Path(out)]) as reader:
+        wanted = [c for c in reader.connections if c.topic in topics]
+        for c, _, raw in reader.messages(wanted):
+            m = reader.deserialize(raw, c.msgtype)
+            by_topic.setdefault(c.topic, []).append(m if c.topic == "/diagnostics" else
+                                                    top_level(m))
+    return by_topic

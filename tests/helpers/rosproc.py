@@ -217,6 +217,13 @@ def hipcal(*args, timeout=240):
     return finish(proc, timeout)
 
 
+def hipcal_ok(*args, timeout=300):
+    """``hipcal ARGS --quiet``, which must succeed; its combined output."""
+    log, code = hipcal(*args, "--quiet", timeout=timeout)
+    assert code == 0, log
+    return log
+
+
 def children(pid):
     """Process ids of the children of ``pid`` (empty once it has ended)."""
     try:

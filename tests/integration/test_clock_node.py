@@ -2,8 +2,6 @@
 on a stress-scenario bag written by another tool (rosbags, only the contract's fields) gives
 the solutions ``hipcal solve`` gives on the simulator's own bag, with the heater break found;
 and the node's ``~/obt_to_utc`` service answers from the solutions it published."""
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,7 +10,8 @@ from hipcal_msgs.srv import ObtToUtc
 from rosbags.highlevel import AnyReader
 
 from helpers.rosbags_copy import write_rosbags_copy
-from helpers.rosproc import REPO, Spinner, finish, popen, start_node, wait_until
+from helpers.rosproc import REPO, Spinner, finish, start_node, wait_until
+from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.clock_model import ClockModel
 from hipcal_ros.convert import to_block
 from hipcal_ros.nodes import qos
@@ -23,12 +22,6 @@ STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
 SOLUTION = "/hipcal/clock/solution"
 
 
-def run(*args, timeout=300):
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, timeout)
-    assert code == 0, log
-    return log
 
 
 def messages(out, topic):

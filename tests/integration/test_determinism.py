@@ -12,14 +12,7 @@ from rosbags.highlevel import AnyReader
 
 from helpers.compare import solutions
 from helpers.rosproc import REPO, SAMPLE, hipcal
-
-
-def run(*args):
-    log, code = hipcal(*args, "--quiet")
-    assert code == 0, log
-    return log
-
-
+from helpers.rosproc import hipcal_ok as run
 
 
 @pytest.fixture(scope="module")

@@ -82,6 +82,23 @@ class Run:
         return next((c for c in children(self.proc.pid)
                      if f" {node} " in cmdline(c) + " " and "launcher" in cmdline(c)), None)
 
+    def pause(self, node, until):
+        """SIGSTOP ``node`` once replay plays, SIGCONT it when ``until()`` holds (a wait for the
+        event the pause must cause, never a timer), then the run's (exit code, seconds from
+        SIGCONT to the end, log)."""
+        assert wait_until(lambda: self.saw("[replay]: playing:"), 120), self.log()
+        pid = self.node_pid(node)
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            assert until(), self.log()
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        resumed = time.monotonic()
+        code = self.wait()
+        log = self.log()
+        print(log)
+        return code, time.monotonic() - resumed, log
+
     def wait(self, timeout=240):
         try:
             self.proc.wait(timeout)
@@ -98,20 +115,9 @@ class Run:
 @pytest.mark.parametrize("node", ["recorder", "clock"])
 def test_a_node_paused_past_fast_dds_default_lease_loses_nothing(tmp_path, reference, node):
     run = Run(tmp_path / "out", environ=pipeline_env())
-    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
-    pid = run.node_pid(node)
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        # the pause is the fault itself (not a wait for an event): longer than the lease that
-        # used to drop the paused node from the graph, with every message it had not taken
-        time.sleep(FAST_DDS_DEFAULT_LEASE_S + 5.0)
-    finally:
-        os.kill(pid, signal.SIGCONT)
-    resumed = time.monotonic()
-    code = run.wait()
-    took = time.monotonic() - resumed
-    log = run.log()
-    print(log)
+    # the pause is the fault itself (not a wait for an event): longer than the lease that
+    # used to drop the paused node from the graph, with every message it had not taken
+    code, took, log = run.pause(node, lambda: time.sleep(FAST_DDS_DEFAULT_LEASE_S + 5.0) or True)
     got = solutions(run.out)
     print(f"paused {node}: exit {code} {took:.1f} s after SIGCONT; {counts(got, reference)}")
     assert code == 0, log
@@ -125,18 +131,8 @@ def test_a_node_paused_past_fast_dds_default_lease_loses_nothing(tmp_path, refer
 def test_a_consumer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
     # a lease of 3 s: the recorder, paused, is gone for its producers (as a crashed one)
     run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"))
-    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
-    pid = run.node_pid("recorder")
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        assert wait_until(lambda: run.saw("consumer /recorder is gone"), 120), run.log()
-    finally:
-        os.kill(pid, signal.SIGCONT)
-    resumed = time.monotonic()
-    code = run.wait()
-    took = time.monotonic() - resumed
-    log = run.log()
-    print(log)
+    code, took, log = run.pause(
+        "recorder", lambda: wait_until(lambda: run.saw("consumer /recorder is gone"), 120))
     print(f"recorder gone: exit {code} {took:.1f} s after SIGCONT")
     assert code == 1, log
     assert "its outputs are incomplete: this node exits with status 1" in log
@@ -151,18 +147,8 @@ def test_a_producer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
     params.write_text("/**:\n  ros__parameters:\n    window: 4\n    output_window: 4\n")
     run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"),
               args=("--params", params))
-    assert wait_until(lambda: run.saw("[replay]: playing:"), 120), run.log()
-    pid = run.node_pid("replay")
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        assert wait_until(lambda: run.saw("producer /replay of"), 120), run.log()
-    finally:
-        os.kill(pid, signal.SIGCONT)
-    resumed = time.monotonic()
-    code = run.wait()
-    took = time.monotonic() - resumed
-    log = run.log()
-    print(log)
+    code, took, log = run.pause(
+        "replay", lambda: wait_until(lambda: run.saw("producer /replay of"), 120))
     print(f"replay gone: exit {code} {took:.1f} s after SIGCONT")
     assert code == 1, log
     assert "is gone (left the DDS graph before ending its stream" in log

@@ -2,35 +2,18 @@
 the sample bag rewritten by rosbags (only the contract's fields) records the gyro calibrations, de-storages and calibrated rates that ``hipcal
 solve`` gives (every field equal, same order), and its /diagnostics carry the per-orbit rms of
 calibrated minus reconstructed rates, the failing flag and the W_n information share."""
-import numpy as np
-from rosbags.highlevel import AnyReader
 
+from helpers.compare import fields_of
 from helpers.rosbags_copy import write_rosbags_copy
-from helpers.rosproc import SAMPLE, hipcal
+from helpers.rosproc import SAMPLE
+from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.mission.constants import MAS_RAD
 
 TOPICS = ("/hipcal/gyro/calibration", "/hipcal/gyro/destorage", "/hipcal/gyro/rates")
 NODES = ("--node", "orbit", "--node", "timetag", "--node", "gyro")
 
 
-def run(*args):
-    log, code = hipcal(*args, "--quiet")
-    assert code == 0, log
-    return log
-
-
-def read(out, topics):
-    def plain(m):
-        return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                for k, v in ((k, getattr(m, k)) for k in m.__dataclass_fields__)
-                if k not in ("__msgtype__",) and not hasattr(v, "__dataclass_fields__")}
-    by_topic: dict = {}
-    with AnyReader([out]) as reader:
-        wanted = [c for c in reader.connections if c.topic in topics]
-        for c, _, raw in reader.messages(wanted):
-            m = reader.deserialize(raw, c.msgtype)
-            by_topic.setdefault(c.topic, []).append(m if c.topic == "/diagnostics" else plain(m))
-    return by_topic
+read = fields_of
 
 
 def test_dds_matches_solve_and_diagnostics_carry_the_gyro_figures(tmp_path):

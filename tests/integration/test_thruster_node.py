@@ -4,8 +4,6 @@ from the simulator's de-storage times, a revision among them: the gyro node is n
 run) to ``hipcal-thruster``; what it publishes is what ``hipcal solve`` gives on the same bag
 (latest revision of each window), read back by rosbags."""
 import csv
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +11,8 @@ import yaml
 from hipcal_msgs.msg import FiringBlock as FiringBlockMsg
 from rosbags.highlevel import AnyReader
 
-from helpers.rosproc import REPO, finish, popen, start_node
+from helpers.rosproc import REPO, finish, start_node
+from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.bag import BagReader, BagWriter, cdr
 from hipcal_ros.topics import (
     ATTITUDE,
@@ -30,12 +29,6 @@ SAMPLE = REPO / "bags" / "sample"
 INPUTS = [ATTITUDE, THRUSTER_FIRINGS_RAW, OPS_EVENTS, ORBIT_EVENTS, GYRO_DESTORAGE]
 
 
-def run(*args, timeout=300):
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, timeout)
-    assert code == 0, log
-    return log
 
 
 def destorages(sample):

@@ -1,27 +1,19 @@
 """The timetag node over real DDS (``hipcal reprocess --node orbit --node timetag``) on a
 stress-scenario bag written by another tool (rosbags, only the contract's fields), against the
 simulator's truth and against ``hipcal solve`` on the simulator's own bag."""
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
 from helpers.rosbags_copy import write_rosbags_copy
-from helpers.rosproc import REPO, finish, popen
+from helpers.rosproc import REPO
+from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
 
 STRESS = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"
 
-#: CONTRACT.md's definitions, nothing more (a user's own bag)
-def run(*args, timeout=240):
-    proc = popen([sys.executable, "-m", "hipcal_ros.cli", *map(str, args), "--quiet"],
-                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    log, code = finish(proc, timeout)
-    assert code == 0, log
-    return log
 
 
 def messages(out):

@@ -5,10 +5,11 @@ order); orbit 1, the sample's one whole orbit, has every coefficient determined 
 of the simulator's truth, and the node's /diagnostics carry the rms residual and condition
 number."""
 import numpy as np
-from rosbags.highlevel import AnyReader
 
+from helpers.compare import fields_of
 from helpers.rosbags_copy import write_rosbags_copy
-from helpers.rosproc import SAMPLE, hipcal
+from helpers.rosproc import SAMPLE
+from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.sim.truth_reader import load_truth
 
 TOPIC = "/hipcal/torque/calibration"
@@ -16,24 +17,7 @@ NODES = ("--node", "orbit", "--node", "timetag", "--node", "clock", "--node", "g
          "--node", "torque")
 
 
-def run(*args):
-    log, code = hipcal(*args, "--quiet")
-    assert code == 0, log
-    return log
-
-
-def read(out, topics):
-    def plain(m):
-        return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                for k, v in ((k, getattr(m, k)) for k in m.__dataclass_fields__)
-                if k not in ("__msgtype__",) and not hasattr(v, "__dataclass_fields__")}
-    by_topic: dict = {}
-    with AnyReader([out]) as reader:
-        wanted = [c for c in reader.connections if c.topic in topics]
-        for c, _, raw in reader.messages(wanted):
-            m = reader.deserialize(raw, c.msgtype)
-            by_topic.setdefault(c.topic, []).append(m if c.topic == "/diagnostics" else plain(m))
-    return by_topic
+read = fields_of
 
 
 def same(a, b):
