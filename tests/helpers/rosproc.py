@@ -162,7 +162,9 @@ class Spinner:
 class FlowCounter:
     """A flow-controlled consumer in the test process (the FlowAck protocol by hand): keeps
     (arrival wall time, message) pairs and credits each one, so that replay (told to expect
-    ``/tester``) waits for it and never outruns it."""
+    ``/tester``) waits for it and never outruns it. ``sent_ns`` holds each message's DDS
+    source timestamp (the publisher's wall clock when it wrote it: the pacing of the
+    publisher itself, which this process's own lag under load does not stretch)."""
 
     def __init__(self, spinner, msg_type, topic):
         from hipcal_msgs.msg import FlowAck
@@ -170,6 +172,7 @@ class FlowCounter:
         from hipcal_ros.nodes import qos
         from hipcal_ros.topics import FLOW_TOPIC
         self.got = []
+        self.sent_ns: list[int] = []
         self.topic = topic
         self.name = spinner.node.get_fully_qualified_name()
         self._ack = spinner.node.create_publisher(FlowAck, FLOW_TOPIC.name, qos.FLOW)
@@ -178,8 +181,9 @@ class FlowCounter:
                                      matched_publishers=sub.get_publisher_count(), inputs=1)
         spinner.node.create_timer(0.2, lambda: self._ack.publish(self._make()))
 
-    def _on(self, msg):
+    def _on(self, msg, info):
         self.got.append((time.monotonic(), msg))
+        self.sent_ns.append(int(info["source_timestamp"]))
         self._ack.publish(self._make())
 
     def stamps(self):

@@ -84,12 +84,14 @@ def test_rate_100x_within_2_percent_over_five_minutes_of_data(tmp_path, spinner)
     log, code = finish(replay, 60)
     assert code == 0, log
     assert len(counter.got) == 601  # replay ends only once its consumers have everything
-    wall = np.array([g[0] for g in counter.got])
+    sent = np.array(counter.sent_ns, float) * 1e-9
     data = np.asarray(counter.stamps())
     assert data[-1] - data[0] == pytest.approx(300.0)
-    # the rate is the slope of data time against receipt time over all 601 blocks: one block
-    # received late on a loaded machine moves it little, where first-to-last would carry it whole
-    slope = np.polyfit(wall - wall[0], data - data[0], 1)[0]
+    # the rate is the slope of data time against the time replay wrote each block (its DDS
+    # source timestamp) over all 601 blocks: one block written late moves it little, where
+    # first-to-last would carry it whole; receipt times in this process measured this
+    # process's own lag instead (97x at a load average of 14, CI run of dfa05b7)
+    slope = np.polyfit(sent - sent[0], data - data[0], 1)[0]
     assert slope == pytest.approx(100.0, rel=0.02)
 
 
@@ -140,9 +142,9 @@ def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
         after = got()[n:]
         assert after[0] == target and np.all(np.diff(after) == 1.0)
         # 50x: 50 data seconds (messages) a wall second, the slope of the blocks' data times
-        # against their arrival times past the seek (no wall-clock window to race)
+        # against the times replay wrote them past the seek (no wall-clock window to race)
         assert wait_until(lambda: got()[-1] >= target + 150, 30)
-        late = [(wall, stamp) for (wall, _), stamp in zip(counter.got, counter.stamps())
+        late = [(sent * 1e-9, stamp) for sent, stamp in zip(counter.sent_ns, counter.stamps())
                 if stamp >= target + 10]
         wall, data = np.array(late).T
         rate = np.polyfit(wall - wall[0], data - data[0], 1)[0]
