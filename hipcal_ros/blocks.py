@@ -192,16 +192,25 @@ class TimeCorrectionBlock(Block):
 
 @dataclasses.dataclass(frozen=True)
 class StationDelayCalibration(Block):
-    """Relative receiver delay of a station against a reference station, from one hand-over
-    (timetag node)."""
+    """Receiver delay correction of a station relative to the reference stations over a
+    stretch of its formats: from one hand-over (timetag node, ``METHOD_HANDOVER``) or bridged
+    by the clock fit's continuity (clock node, ``METHOD_CLOCK_BRIDGE``)."""
+
+    METHOD_HANDOVER: ClassVar[str] = "handover"
+    METHOD_CLOCK_BRIDGE: ClassVar[str] = "clock_bridge"
 
     reference_station: str
     station: str
-    utc_s: float                     # UTC POSIX s of the hand-over
+    utc_s: float                     # UTC POSIX s of the hand-over (a bridge: valid_from_utc_s)
     relative_delay_s: float          # delay correction to add to the station's reported delay, s
     sigma_s: float                   # formal error, s
-    n_samples: int                   # time tags used (both stations)
+    n_samples: int                   # time tags used
     quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
+    method: str = "handover"         # handover | clock_bridge
+    valid_from_utc_s: float = 0.0    # emission UTC of the stretch's first format it holds for
+    valid_to_utc_s: float = 0.0      # ... and of its last
+    orbit: int = 0                   # clock_bridge: the ClockSolution orbit it came from
+    revision: int = 0                # clock_bridge: that ClockSolution's revision
 
 
 @dataclasses.dataclass(frozen=True)

@@ -57,6 +57,7 @@ ORBIT_EVENTS = "/hipcal/orbit/events"
 CORRECTED_TIME = "/hipcal/time/corrected"
 STATION_DELAYS = "/hipcal/time/station_delays"
 CLOCK_SOLUTION = "/hipcal/clock/solution"
+CLOCK_STATION_DELAYS = "/hipcal/clock/station_delays"
 GYRO_CALIBRATION = "/hipcal/gyro/calibration"
 GYRO_DESTORAGE = "/hipcal/gyro/destorage"
 GYRO_RATES = "/hipcal/gyro/rates"
@@ -86,6 +87,7 @@ SOLUTION_TOPICS = (
     Topic(CORRECTED_TIME, "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
     Topic(STATION_DELAYS, "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
     Topic(CLOCK_SOLUTION, "hipcal_msgs/msg/ClockSolution", SOLUTION_QOS),
+    Topic(CLOCK_STATION_DELAYS, "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
     Topic(GYRO_CALIBRATION, "hipcal_msgs/msg/GyroCalibration", SOLUTION_QOS),
     Topic(GYRO_DESTORAGE, "hipcal_msgs/msg/GyroDestorage", SOLUTION_QOS),
     Topic(GYRO_RATES, "hipcal_msgs/msg/RateBlock", SOLUTION_QOS),

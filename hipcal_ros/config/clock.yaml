@@ -60,6 +60,9 @@ clock:
     revision_horizon_s: 86400.0
     # most discontinuities looked for in one orbit [int; 0..]
     max_breaks: 10
+    # a stretch of uncalibrated delay whose fitted zero point is known to better than this is
+    # published as a bridged station delay (/hipcal/clock/station_delays), s [float; 0..]
+    bridge_max_sigma_s: 0.002
     # Messages a flow-controlled consumer may have outstanding per output topic [int; 1..100000]
     output_window: 64
     # Fully qualified names of flow-controlled consumers to wait for before publishing [str[]]

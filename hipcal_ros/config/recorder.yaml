@@ -22,6 +22,7 @@ recorder:
     # can end on their FlowEnd) [str[]]
     flow_topics:
       - /hipcal/clock/solution
+      - /hipcal/clock/station_delays
       - /hipcal/gyro/calibration
       - /hipcal/gyro/destorage
       - /hipcal/gyro/rates

@@ -52,6 +52,7 @@ from ..blocks import (
     FLAG_REJECTED_OUTLIER,
     ClockSolution,
     OrbitEvent,
+    StationDelayCalibration,
     TimeCorrectionBlock,
     stamp_ns,
 )
@@ -64,6 +65,7 @@ CORRECTED_TOPIC = "/hipcal/time/corrected"
 ORBIT_EVENTS_TOPIC = "/hipcal/orbit/events"
 OPS_EVENTS_TOPIC = "/hipparcos/ops/events"
 SOLUTION_TOPIC = "/hipcal/clock/solution"
+BRIDGES_TOPIC = "/hipcal/clock/station_delays"
 
 DEGREE = 3
 LEVEL_SIGMA_S = 1.0    # prior on each coefficient about the orbit's median offset, s
@@ -124,6 +126,10 @@ class ClockConfig:
     revision_horizon_s: float = option(86400.0, "how long solved orbits stay open to revision by "
                                        "revised corrected times, s", min_value=0.0)
     max_breaks: int = option(10, "most discontinuities looked for in one orbit", min_value=0)
+    bridge_max_sigma_s: float = option(0.002, "a stretch of uncalibrated delay whose fitted zero "
+                                       "point is known to better than this is published as a "
+                                       "bridged station delay (/hipcal/clock/station_delays), s",
+                                       min_value=0.0)
 
 
 # -- seed 8.2: the spline fit over undisturbed intervals ----------------------------------
@@ -417,7 +423,8 @@ class _Breaks:
 
 #: the columns of the corrected formats the stage keeps (framework.windows.Samples)
 _ROWS = {"fc": np.int64, "obt": np.int64, "utc": np.float64, "tt": np.float64,
-         "flags": np.uint8, "delay_sigma": np.float64, "station": object}
+         "flags": np.uint8, "delay_sigma": np.float64, "station": object,
+         "correction": np.float64}
 
 
 class ClockStage(Stage):
@@ -427,7 +434,7 @@ class ClockStage(Stage):
 
     name = "clock"
     inputs = (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, OPS_EVENTS_TOPIC)
-    outputs = (SOLUTION_TOPIC,)
+    outputs = (SOLUTION_TOPIC, BRIDGES_TOPIC)
     Config = ClockConfig
     limits = (Limit("last_rms_spline_s", "residual rms of the last orbit's spline",
                     above="diag_max_rms_residual_s", unit="us", scale=1e6),)
@@ -453,6 +460,9 @@ class ClockStage(Stage):
         self.delay_steps = 0
         self.rms_by_orbit: dict[int, tuple[float, float, float]] = {}   # spline, cubic, T_ecl
         self.last: dict[str, Any] = {}
+        # the bridged station delays of the window _solve fitted last, published with it
+        self._bridges: list[StationDelayCalibration] = []
+        self.bridges_published = 0
 
     @property
     def revisions(self) -> int:
@@ -535,7 +545,8 @@ class ClockStage(Stage):
                         "orbit left the revision horizon", int(old.sum()))
         self.rows.merge({"fc": block.format_counter, "obt": block.obt_ticks, "utc": utc,
                          "tt": block.tt_s, "flags": block.flags,
-                         "delay_sigma": block.delay_sigma_s, "station": block.station},
+                         "delay_sigma": block.delay_sigma_s, "station": block.station,
+                         "correction": block.delay_correction_s},
                         block.revision)
         self.windows.advance(float(utc.max()))
         if batch:
@@ -624,11 +635,20 @@ class ClockStage(Stage):
         return out
 
     def _publish(self, o: Window, solution: ClockSolution) -> list[Emitted]:
+        bridges, self._bridges = self._bridges, []
         published = self.windows.record(o.orbit, o, solution, _same)
         if published is None:
             return []   # a re-solve that changed nothing
         self.solutions_published += 1
-        return [(SOLUTION_TOPIC, published)]
+        out: list[Emitted] = [(SOLUTION_TOPIC, published)]
+        # the orbit's bridges go out with each revision of its solution, carrying its orbit
+        # and revision: a later revision's set supersedes the earlier ones whole
+        for b in bridges:
+            out.append((BRIDGES_TOPIC, dataclasses.replace(
+                b, stamp_utc_ns=published.stamp_utc_ns, orbit=int(published.orbit),
+                revision=int(published.revision))))
+        self.bridges_published += len(bridges)
+        return out
 
     # -- one orbit's fit ------------------------------------------------------------------------
     def _solve(self, o: Window) -> ClockSolution:
@@ -639,6 +659,7 @@ class ClockStage(Stage):
         diagnostics are taken from an orbit's first solution only (a revision re-counts
         nothing)."""
         first = o.orbit not in self.windows.solved
+        self._bridges = []
         pick = self._select_rows(o)
         watermark = self.windows.watermark
         stamp = stamp_ns(watermark if np.isfinite(watermark) else 0.0)
@@ -659,6 +680,7 @@ class ClockStage(Stage):
         counts["outlier"] = int((~found.used & ~found.guard & ~found.delay_excluded
                                  & own).sum())
         fit, rms, covariance = self._covariance(o, data, found, own)
+        self._bridges = self._bridge_delays(o, pick, data, found, fit)
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
         quality = pick.quality | data.quality
@@ -1003,6 +1025,67 @@ class ClockStage(Stage):
             return True, stretch
         return False, stretch
 
+    def _bridge_delays(self, o: Window, pick: _Selection, d: _FitData, found: _Breaks,
+                       fit: Fit) -> list[StationDelayCalibration]:
+        """Issue 26: the station delay correction of each stretch of uncalibrated delay
+        (flag bit 2) the published fit gave a free zero point, over the orbit's own formats
+        of it: the correction applied upstream plus the zero point, its error from the fit's
+        covariance (:func:`bridge_zero_points`: curve marginalised, gap steps and smoothing
+        bias included). Only where calibrated formats tie the fit (a reference station or a
+        hand-over) and the error is below ``bridge_max_sigma_s``; the stretch's formats left
+        out as a station delay step get none (their delay is another)."""
+        cfg = self.config
+        zid, _ = d.zeros
+        flags = self.rows["flags"][pick.sel]
+        free = (flags & FLAG_DELAY_UNCALIBRATED) != 0
+        if not (free & pick.own).any():
+            return []
+        sub = (self.windows.in_reach(o, d.utc, "standard") if cfg.model == "cubic"
+               else np.ones(d.x.size, bool))
+        fitted = found.fitted & sub
+        tied = fitted & ~free
+        if not tied.any():
+            return []     # nothing calibrated in the fit: its zero points have no reference
+        delay_sigma = self.rows["delay_sigma"][pick.sel]
+        exact = tied & (delay_sigma == 0)
+        reference = "+".join(sorted(set(d.stations[exact if exact.any() else tied].tolist())))
+        fine = None
+        if cfg.model != "cubic":
+            fine = self._finer_fit(fit, d, found)
+        ids, value, cov = bridge_zero_points(
+            fit, d.x[sub], d.y[sub], fitted[sub], zid[sub], found.breaks, cfg.gap_min_s, fine)
+        sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        correction = self.rows["correction"][pick.sel]
+        out: list[StationDelayCalibration] = []
+        for k, z, s in zip(ids.tolist(), value.tolist(), sigma.tolist()):
+            mine = (zid == k) & free
+            n_fit = int((mine & fitted).sum())
+            keep = np.flatnonzero(mine & pick.own & ~found.delay_excluded)
+            if n_fit == 0 or keep.size == 0 or not s <= cfg.bridge_max_sigma_s:
+                continue
+            # one message per run of one applied correction (an in-pass step upstream)
+            c = correction[keep]
+            cuts = np.r_[0, np.flatnonzero(c[1:] != c[:-1]) + 1, keep.size]
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                first, last = keep[a], keep[b - 1]
+                out.append(StationDelayCalibration(
+                    stamp_utc_ns=0, reference_station=reference, station=str(d.stations[first]),
+                    utc_s=float(d.utc[first]), relative_delay_s=float(c[a] + z), sigma_s=float(s),
+                    n_samples=n_fit, method=StationDelayCalibration.METHOD_CLOCK_BRIDGE,
+                    valid_from_utc_s=float(d.utc[first]), valid_to_utc_s=float(d.utc[last])))
+        return out
+
+    def _finer_fit(self, fit: Fit, d: _FitData, found: _Breaks) -> Fit | None:
+        """The spline one factor sqrt(2) finer than ``fit`` (as :meth:`_smoothing_bias` takes
+        it), or None where no finer spacing is allowed."""
+        cfg = self.config
+        finer = cfg.max_knot_spacing_s if fit.spacing_s is None else fit.spacing_s / np.sqrt(2)
+        knots = knot_vector(d.lo, d.hi, np.asarray(found.breaks, float), finer)
+        if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, found.fitted):
+            return None
+        return fit_spline(d.x, d.y, found.fitted, knots, cfg.curvature_sigma_per_s, finer,
+                          d.zeros[0], d.zeros[1])
+
     def _count(self, counts: dict[str, int]) -> None:
         for reason, n in counts.items():
             if n:
@@ -1023,6 +1106,7 @@ class ClockStage(Stage):
                                "revisions": self.revisions, "breaks_found": self.breaks_found,
                                "station_delay_steps": self.delay_steps,
                                "late_formats": self.late_formats,
+                               "bridges_published": self.bridges_published,
                                "formats_held": self.rows.size,
                                "blocks_waiting_for_events": len(self.held)}
         out.update({f"last_{k}": v for k, v in self.last.items()})
@@ -1072,3 +1156,69 @@ def _same(a: ClockSolution, b: ClockSolution) -> bool:
         elif va != vb:
             return False
     return True
+
+
+# -- issue 26: the zero points of uncalibrated stretches as bridged station delays -----------
+
+def zero_point_values(fit: Fit, obt_s: np.ndarray, offset_s: np.ndarray,
+                      zero_id: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The zero points :func:`fit_spline` solved for (it keeps only the curve): at each tag of
+    stretch k, offset = curve + zero point + residual, so the zero point is the offset less
+    the curve and the residual there (the same at every tag of the stretch, to rounding; the
+    mean is taken). Returns (stretch ids, increasing; zero point per id, s)."""
+    zid = np.asarray(zero_id)
+    ids = np.unique(zid[zid >= 0])
+    if ids.size == 0:
+        return ids, np.zeros(0)
+    curve = BSpline.design_matrix(obt_s, fit.knots, DEGREE) @ fit.coefficients
+    has = zid >= 0
+    z_tag = (offset_s - curve - fit.residuals)[has]
+    k = np.searchsorted(ids, zid[has])
+    return ids, np.bincount(k, z_tag, ids.size) / np.bincount(k, minlength=ids.size)
+
+
+def zero_point_covariance(fit: Fit, steps: np.ndarray | None = None,
+                          step_sigma: np.ndarray | None = None) -> np.ndarray:
+    """(m, m) covariance of a fit's m zero points (stretch ids in increasing order): their
+    block of the inverse of the fit's normal matrix (the curve marginalised, the residual
+    variance scaled as the curve's), plus for each gap row of :func:`gap_steps` the zero
+    points' response to a step of its sigma in the data there (the clock's rate changing
+    somewhere in the gap moves a level bridged across it; the true delay does not move, so
+    the whole response is error)."""
+    p = fit.coefficients.size
+    m = fit.normal.shape[0] - p
+    if m <= 0:
+        return np.zeros((0, 0))
+    factor = scipy.linalg.cho_factor(fit.normal)
+    unit = np.zeros((p + m, m))
+    unit[p:] = np.eye(m)
+    cov = scipy.linalg.cho_solve(factor, unit)[p:]
+    if steps is not None and len(steps):
+        rhs = fit.full_design.T @ np.asarray(steps, float)[:, fit.used].T / fit.variance_s2
+        dz = scipy.linalg.cho_solve(factor, rhs)[p:]          # (m, k)
+        cov = cov + (dz * np.asarray(step_sigma) ** 2) @ dz.T
+    return 0.5 * (cov + cov.T)
+
+
+def bridge_zero_points(fit: Fit, obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray,
+                       zero_id: np.ndarray, breaks_s, min_gap_s: float, finer: Fit | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Issue 26, seed 8.2 ("Goldstone ... re-calibrated ... relative to Odenwald and Perth"):
+    the zero point a fit gave each stretch of uncertain delay is that station's delay error
+    over the stretch relative to what ties the curve (the reference stations, hand-overs),
+    bridged by the clock's continuity. Returns (stretch ids, zero points s, covariance s^2):
+    :func:`zero_point_values`, :func:`zero_point_covariance` with the gaps' steps
+    (:func:`gap_steps` of the tags ``used``) and, given the fit one spacing ``finer``, the
+    smoothing bias as one systematic term (its zero points less these), as the curve's
+    covariance takes it."""
+    ids, value = zero_point_values(fit, obt_s, offset_s, zero_id)
+    if ids.size == 0:
+        return ids, value, np.zeros((0, 0))
+    steps, step_sigma = gap_steps(obt_s, used, fit, breaks_s, min_gap_s)
+    cov = zero_point_covariance(fit, steps, step_sigma)
+    if finer is not None:
+        fine_ids, fine_value = zero_point_values(finer, obt_s, offset_s, zero_id)
+        if np.array_equal(fine_ids, ids):
+            bias = fine_value - value
+            cov = cov + np.outer(bias, bias)
+    return ids, value, cov

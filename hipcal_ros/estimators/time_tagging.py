@@ -1044,11 +1044,19 @@ class TimeTagStage(Stage):
         end_utc = self._utc_of_format(int(fb[-1]))
         if b in self.references and a not in self.references:
             ref, station, value = b, a, -rel
+            # A's pass up to the switch (from its last in-pass step, as _recalibrate anchors)
+            first_f = max([h.from_start] + [f for f, _ in h.from_steps])
+            valid = (self._utc_of_format(first_f), self._utc_of_format(h.last_from))
         else:
             ref, station, value = a, b, rel
+            # B's pass from the switch to its end (to its last format seen while it goes on)
+            valid = (utc_h, self._utc_of_format(h.to_end if h.to_end is not None
+                                                else int(fb[-1])))
         cal = StationDelayCalibration(stamp_utc_ns=stamp_ns(end_utc), reference_station=ref,
                                       station=station, utc_s=utc_h, relative_delay_s=value,
-                                      sigma_s=sigma, n_samples=int(ta.size + tb.size))
+                                      sigma_s=sigma, n_samples=int(ta.size + tb.size),
+                                      method=StationDelayCalibration.METHOD_HANDOVER,
+                                      valid_from_utc_s=valid[0], valid_to_utc_s=valid[1])
         self.handovers_solved += 1
         self.last_handover_sigma_s = float(sigma)
         out: list[Emitted] = [(DELAYS_TOPIC, cal)]

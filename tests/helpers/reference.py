@@ -61,6 +61,13 @@ def save(path, emitted, topics) -> None:
     np.savez_compressed(path, **flatten(emitted, topics))
 
 
+#: fields added to a recorded topic since the recordings were made (issue 26: the hand-over's
+#: method and validity span; the values of the fields recorded are still compared bit for bit)
+ADDED_SINCE = frozenset({
+    "/hipcal/time/station_delays|method", "/hipcal/time/station_delays|valid_from_utc_s",
+    "/hipcal/time/station_delays|valid_to_utc_s"})
+
+
 def differences(path, emitted, topics, limit: int = 10) -> list[str]:
     """What differs between the recording at ``path`` and ``emitted`` (empty: the same
     messages, field for field, bit for bit; an integer field added since the recording
@@ -72,6 +79,8 @@ def differences(path, emitted, topics, limit: int = 10) -> list[str]:
         if key in got and key not in want and got[key].dtype.kind in "iub" and \
                 not got[key].any():
             continue   # a flag field added since the recording, at its default 0 everywhere
+        if key in got and key not in want and key in ADDED_SINCE:
+            continue   # a field added since the recording that its messages did not have
         if key not in got or key not in want:
             found.append(f"{key}: {'missing now' if key not in got else 'new'}")
             continue
