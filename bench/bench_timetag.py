@@ -7,7 +7,10 @@ days), so the run raises each station's lock-in probability per (re)lock 20-fold
 the detector a few dozen stretches; everything else is the default scenario. Usage:
 bench_timetag.py [DAYS] [SEED] [START]  (default 120 days, seed 1, the scenario's start; the
 simulation takes ~4 s a day). Goldstone handing over only to Kourou (issue 23.1):
-``bench_timetag.py 10 21 1990-06-01``.
+``bench_timetag.py 10 21 1990-06-01``. Then the orbit and clock stages on its output: the
+share of each station's formats by delay source (reference, hand-over, the clock's bridge,
+none; issue 26) and the bridged corrections against the truth (``bench_timetag.py 10 5
+1990-07-15``: Goldstone with few hand-overs).
 """
 import pathlib
 import sys
@@ -17,8 +20,12 @@ import time
 import numpy as np
 
 from hipcal_ros.bag import BagReader
+from hipcal_ros.calibrations.timetag.accuracy import bridge_errors
 from hipcal_ros.convert import to_block
+from hipcal_ros.corrected_times import SOURCES, delay_sources, latest_bridges, latest_formats
 from hipcal_ros.estimators.base import config_from
+from hipcal_ros.estimators.clock import BRIDGES_TOPIC, OPS_EVENTS_TOPIC, ClockConfig, ClockStage
+from hipcal_ros.estimators.orbit_events import OrbitStage
 from hipcal_ros.estimators.time_tagging import (
     CORRECTED_TOPIC,
     DELAYS_TOPIC,
@@ -42,7 +49,7 @@ def main(days: float, seed: int, start: str | None = None) -> None:
         simulate(run, days, seed, start=start, overrides=LOCKINS_X20, progress=False)
         print(f"  simulated {days:g} d in {time.perf_counter() - t0:.0f} s", flush=True)
         blocks = [(raw.topic, to_block(msg)) for raw, msg in BagReader(run / "raw").decoded(
-            [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC])]
+            [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC, OPS_EVENTS_TOPIC])]
         truth = load_truth(run)
     rejected: dict = {}
     stage = TimeTagStage(config_from(TimeTagConfig, {}),
@@ -50,7 +57,8 @@ def main(days: float, seed: int, start: str | None = None) -> None:
     out = []
     t0 = time.perf_counter()
     for topic, block in blocks:
-        out += stage.on_block(topic, block)
+        if topic in stage.inputs:
+            out += stage.on_block(topic, block)
     out += stage.on_end()
     wall = time.perf_counter() - t0
     tt = truth.time_tagging
@@ -132,6 +140,47 @@ def main(days: float, seed: int, start: str | None = None) -> None:
           f"which {ok} located to the format and sized within 1 ms; "
           f"{len(set(found_in) - {f for f, _ in inside})} false in-pass changes; revisions "
           f"published {stage.revisions}")
+
+    sources(blocks, out, tt)
+
+
+def sources(blocks, out, tt) -> None:
+    """Issue 26: the orbit and clock stages on the corrected times (as `hipcal solve` chains
+    them), the share of each station's formats by delay source, and the bridges' errors."""
+    orbit = OrbitStage(config_from(OrbitStage.Config, {}))
+    clock = ClockStage(config_from(ClockConfig, {}))
+    t0 = time.perf_counter()
+    # the orbit stage takes the ephemeris and the corrected times (its results do not depend
+    # on how the two interleave)
+    feed = [(t, b) for t, b in blocks if t in orbit.inputs] + \
+        [(t, b) for t, b in out if t == CORRECTED_TOPIC]
+    events = [e for t, b in feed for e in orbit.on_block(t, b)] + orbit.on_end()
+    got = []
+    for t, b in events + [(t, b) for t, b in blocks if t == OPS_EVENTS_TOPIC] + \
+            [(t, b) for t, b in out if t == CORRECTED_TOPIC]:
+        if t in clock.inputs:
+            got += clock.on_block(t, b)
+    got += clock.on_end()
+    bridges = latest_bridges(b for t, b in got if t == BRIDGES_TOPIC)
+    times = delay_sources(latest_formats([b for t, b in out if t == CORRECTED_TOPIC]), bridges)
+    print(f"  clock stage: {sum(t != BRIDGES_TOPIC for t, _ in got)} solutions, "
+          f"{sum(t == BRIDGES_TOPIC for t, _ in got)} bridged delays published "
+          f"({len(bridges)} in force) in {time.perf_counter() - t0:.1f} s (orbit + clock)")
+    for code in sorted(set(times["station"].tolist())):
+        src = times["delay_source"][times["station"] == code]
+        print(f"    {code}: {src.size} formats, delay from "
+              + ", ".join(f"{s} {np.mean(src == s) * 100:.1f} %" for s in SOURCES)
+              + f"; hand-over or bridge {np.isin(src, ['handover', 'clock_bridge']).mean() * 100:.1f} %")
+    if bridges:
+        e = bridge_errors(bridges, tt)
+        az = np.abs(e["z"])
+        print(f"  bridged corrections against the truth: {az.size}; within 1/2/3 sigma "
+              + "/".join(f"{np.mean(az <= k) * 100:.0f}" for k in (1, 2, 3)) + " %; |error| "
+              f"median {np.median(np.abs(e['error_s'])) * 1e6:.0f} us, max "
+              f"{np.abs(e['error_s']).max() * 1e6:.0f} us; sigma median "
+              f"{np.median(e['sigma_s']) * 1e6:.0f} us; within 1 ms "
+              f"{np.mean(np.abs(e['error_s']) <= 1e-3) * 100:.0f} %; "
+              f"{int(e['mixed'].sum())} span a true delay change")
 
 
 if __name__ == "__main__":

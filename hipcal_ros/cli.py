@@ -333,6 +333,36 @@ def _cmd_export_sclk(args) -> int:
     return 1 if read.rejected or read.damaged else 0
 
 
+def _cmd_export_times(args) -> int:
+    """Solutions bag -> per-format emission UTC, its formal error and the delay source
+    (hipcal_ros.corrected_times), as CSV or Parquet. Exit 0; 2 when nothing could be
+    written (no bag, no corrected time in it, Parquet without pyarrow, an unwritable file)."""
+    import pathlib
+
+    import numpy as np
+
+    from .bag import BagReadError
+    from .corrected_times import SOURCES, read_times, source_shares, write_times
+    name = "hipcal export-times"
+    out = pathlib.Path(args.out)
+    if out.suffix not in (".csv", ".parquet"):
+        print(f"{name}: --out must end in .csv or .parquet, not {out.name!r}", file=sys.stderr)
+        return 2
+    try:
+        times = read_times(args.bag)
+        write_times(times, out)
+    except (ValueError, BagReadError, OSError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    n = times["format_counter"].size
+    covered = int(np.isfinite(times["utc_clock_s"]).sum())
+    print(f"wrote {out}: {n} format(s), {covered} with a clock-model UTC")
+    for code, share in source_shares(times).items():
+        parts = ", ".join(f"{s} {share[s] * 100:.1f} %" for s in SOURCES if share[s] > 0)
+        print(f"  {code}: {int(share['formats'])} formats, delay from {parts}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hipcal", description="Timing and calibrations of a scanning astrometry satellite "
@@ -455,6 +485,14 @@ def build_parser() -> argparse.ArgumentParser:
     sclk.add_argument("--orbits", metavar="FIRST:LAST", help="export these orbits only")
     sclk.add_argument("--quiet", action="store_true", help="no progress bar")
     sclk.set_defaults(func=_cmd_export_sclk)
+
+    tim = commands.add_parser("export-times", help="write every format's emission UTC, its "
+                              "formal error and its station delay's source (hand-over, clock "
+                              "bridge, none) from a solutions bag, as CSV or Parquet")
+    tim.add_argument("bag", help="solutions bag directory or bare .mcap file")
+    tim.add_argument("--out", required=True, help="file to write: .csv, or .parquet (needs "
+                     "pyarrow)")
+    tim.set_defaults(func=_cmd_export_times)
 
     bag = commands.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_commands = bag.add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")

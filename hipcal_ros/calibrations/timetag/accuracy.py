@@ -66,3 +66,81 @@ def _stretches(fc, stations, lockin) -> set:
         if lockin[lo]:
             out.add((str(stations[lo]), int(fc[lo]), int(fc[hi - 1]), int(lockin[lo])))
     return out
+
+
+def bridge_errors(bridges, tt) -> dict[str, np.ndarray]:
+    """Each bridged station delay (``corrected_times.latest_bridges``) against the truth: the
+    true correction of its station over its validity (the truth's stretches of that station
+    overlapping it, weighted by overlap) less the mean of its references' at its middle.
+    Returns arrays ``error_s``, ``sigma_s``, ``z``, ``mixed`` (the truth changes inside the
+    validity: the bridge cannot be right over all of it) and ``duration_s``."""
+    rows = []
+    for b in bridges:
+        lo, hi = b.valid_from_utc_s, b.valid_to_utc_s
+        segs = [s for s in tt.segments if s.station == b.station
+                and s.start_utc_emit_s <= hi and s.end_utc_emit_s >= lo]
+        if not segs:
+            continue
+        w = np.array([max(min(s.end_utc_emit_s, hi) - max(s.start_utc_emit_s, lo), 1e-3)
+                      for s in segs])
+        values = np.array([s.delay_correction_s for s in segs])
+        refs = [r for r in b.reference_station.split("+") if r]
+        ref = _reference_level(tt, refs, lo, hi)
+        true_rel = float(np.sum(w * values) / np.sum(w)) - ref
+        rows.append((b.relative_delay_s - true_rel, b.sigma_s,
+                     float(np.ptp(values)) > 1e-9, hi - lo))
+    a = np.array(rows, float).reshape(-1, 4)
+    return {"error_s": a[:, 0], "sigma_s": a[:, 1], "z": a[:, 0] / a[:, 1],
+            "mixed": a[:, 2] > 0, "duration_s": a[:, 3]}
+
+
+def _reference_level(tt, refs: list[str], lo: float, hi: float) -> float:
+    """The level a bridge over [lo, hi] is tied to, in the truth: the mean true correction
+    of the reference-station stretches just before and just after it (the clock's
+    continuity ties the bridged level to both sides; PER's true correction is not ODW's)."""
+    segs = [s for s in tt.segments if s.station in refs]
+    before = [s for s in segs if s.end_utc_emit_s <= lo + 1.0]
+    after = [s for s in segs if s.start_utc_emit_s >= hi - 1.0]
+    sides = ([max(before, key=lambda s: s.end_utc_emit_s)] if before else []) + \
+        ([min(after, key=lambda s: s.start_utc_emit_s)] if after else [])
+    return float(np.mean([s.delay_correction_s for s in sides])) if sides else 0.0
+
+
+@check("station delay sources")
+def station_delay_sources(solutions, truth) -> tuple[list[str], dict[str, float]]:
+    """Issue 26: the share of each station's formats by the source of its delay (reference,
+    hand-over, clock bridge, none), and the bridged corrections of /hipcal/clock/station_delays
+    against the truth (within 1/2/3 sigma; within 1 ms)."""
+    from ...convert import to_block
+    from ...corrected_times import SOURCES, delay_sources, latest_bridges, latest_formats
+    from ...topics import CLOCK_STATION_DELAYS
+    blocks = [to_block(m) for m in solutions.get(CORRECTED_TIME, [])]
+    if not blocks:
+        return ["no corrected time in the solutions"], {}
+    bridges = latest_bridges(to_block(m) for m in solutions.get(CLOCK_STATION_DELAYS, []))
+    times = delay_sources(latest_formats(blocks), bridges)
+    lines, figures = [], {}
+    for code in sorted(set(times["station"].tolist())):
+        src = times["delay_source"][times["station"] == code]
+        share = {s: float(np.mean(src == s)) for s in SOURCES}
+        for s, v in share.items():
+            figures[f"share.{code}.{s}"] = v
+        lines.append(f"{code}: {src.size} formats, delay from "
+                     + ", ".join(f"{s} {v * 100:.1f} %" for s, v in share.items() if v > 0))
+    if bridges:
+        e = bridge_errors(bridges, truth.time_tagging)
+        az = np.abs(e["z"])
+        if az.size:
+            for k in (1, 2, 3):
+                figures[f"bridge_within_{k}_sigma"] = float(np.mean(az <= k))
+            figures["bridges"] = float(az.size)
+            figures["bridge_within_1_ms"] = float(np.mean(np.abs(e["error_s"]) <= 1e-3))
+            figures["bridge_sigma_median_s"] = float(np.median(e["sigma_s"]))
+            lines.append(
+                f"{az.size} bridged delay(s): sigma median {np.median(e['sigma_s']) * 1e6:.0f} us, "
+                f"{np.mean(az <= 1) * 100:.0f}/{np.mean(az <= 2) * 100:.0f}/"
+                f"{np.mean(az <= 3) * 100:.0f} % within 1/2/3 sigma of the truth, "
+                f"{np.mean(np.abs(e['error_s']) <= 1e-3) * 100:.0f} % within 1 ms"
+                + (f" ({int(e['mixed'].sum())} span a true delay change)"
+                   if e["mixed"].any() else ""))
+    return lines, figures

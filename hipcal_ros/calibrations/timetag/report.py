@@ -6,12 +6,13 @@ import numpy as np
 
 from ...report.registry import Skip, Table, figure, table
 from ...report.style import day, day_axis, legend, min_span, new_axes, residual_axis, station_colour
-from ...topics import CORRECTED_TIME, STATION_DELAYS
+from ...topics import CLOCK_STATION_DELAYS, CORRECTED_TIME, STATION_DELAYS
 
 CORRECTED = CORRECTED_TIME
 #: the hand-over figure's marker per reference station (its colour is the station's)
 REFERENCE_MARKERS = {"PER": "o", "ODW": "s", "GDS": "^", "KRU": "v"}
 DELAYS = STATION_DELAYS
+BRIDGES = CLOCK_STATION_DELAYS
 
 
 def latest_formats(blocks) -> dict[str, np.ndarray]:
@@ -231,3 +232,92 @@ def lockin_table(data, truth) -> Table:
     return Table(("station", "first format", "last format", "lock-in (s)", "mission day"),
                  rows, values, note=f"{int((lock != 0).sum())} of {lock.size} formats carried "
                  "a lock-in error." if rows else f"No lock-in found in {lock.size} formats.")
+
+
+@figure("station_delays_8_4", topics=[DELAYS], optional=[BRIDGES, CORRECTED],
+        title="Station delay corrections from hand-overs and clock bridges (seed Figure 8.4)",
+        size_in=(10, 6.0))
+def station_delays_8_4(fig, data, truth):
+    """The seed's Figure 8.4 over the whole span: each station's delay correction relative to
+    the references, from hand-overs (filled circles, at the hand-over) and from the clock's
+    bridges across passes no hand-over ties (open diamonds, at the middle of the stretch they
+    hold for, the stretch as a horizontal bar; the latest revision of each orbit's), with
+    1 sigma error bars; colour: the station. Hand-overs against a station that is not a
+    reference (a chained tie, e.g. Kourou - Goldstone) and between references are left out
+    (they are in the hand-over figure). With the truth, the true corrections (crosses) and
+    each one's error in units of its formal error below."""
+    from ...corrected_times import delay_sources, latest_bridges
+    from ...corrected_times import latest_formats as latest
+    bridges = latest_bridges(data.get(BRIDGES, []))
+    if data.get(CORRECTED):
+        t = delay_sources(latest(data[CORRECTED]), [])
+        refs = set(t["station"][t["delay_source"] == "reference"].tolist())
+    else:
+        refs = {r for b in bridges for r in b.reference_station.split("+")}
+    cals = [c for c in data[DELAYS] if c.reference_station in refs and c.station not in refs]
+    if not cals and not bridges:
+        raise Skip("no hand-over and no bridged delay")
+    axes = new_axes(fig, 2 if truth is not None else 1,
+                    height_ratios=[3, 1.5] if truth is not None else None)
+    plotted: dict[str, int] = {}
+    for kind, items, marker, filled in (("hand-over", cals, "o", True),
+                                        ("bridge", bridges, "D", False)):
+        for st in sorted({c.station for c in items}):
+            sel = [c for c in items if c.station == st]
+            if kind == "bridge":
+                lo = np.array([c.valid_from_utc_s for c in sel])
+                hi = np.array([c.valid_to_utc_s for c in sel])
+                x = day(0.5 * (lo + hi))
+                xerr = 0.5 * (day(hi) - day(lo))
+            else:
+                x, xerr = day(np.array([c.utc_s for c in sel])), None
+            y = np.array([c.relative_delay_s for c in sel]) * 1e3
+            s = np.array([c.sigma_s for c in sel]) * 1e3
+            colour = station_colour(st)
+            axes[0].errorbar(x, y, yerr=s, xerr=xerr, fmt=marker, ms=5, capsize=3,
+                             color=colour, mfc=colour if filled else "none",
+                             label=f"{st} {kind}")
+            plotted[f"{st} {kind}"] = len(sel)
+            if truth is not None:
+                true = np.array([_true_relative(truth, c) for c in sel])
+                axes[0].plot(x, true * 1e3, "x", color="0.1", ms=7)
+                axes[1].plot(x, (y - true * 1e3) / s, marker, ms=5, color=colour,
+                             mfc=colour if filled else "none")
+                plotted[f"{st} {kind} residual"] = len(sel)
+    axes[0].set_ylabel("delay correction (ms)")
+    min_span(axes[0], day(np.array([c.utc_s for c in cals + bridges])))
+    if truth is not None:
+        axes[0].plot([], [], "x", color="0.1", label="truth")
+        residual_axis(axes[1])
+        for v in (-3, 3):
+            axes[1].axhline(v, color="0.6", lw=0.8, ls=":")
+        axes[1].set_ylabel("error / sigma")
+    legend(axes[0])
+    day_axis(axes[-1])
+    return plotted
+
+
+def _true_relative(truth, c) -> float:
+    """The true value of a hand-over's or a bridge's relative delay."""
+    if c.method == "clock_bridge":
+        from .accuracy import bridge_errors
+        e = bridge_errors([c], truth.time_tagging)["error_s"]
+        return float(c.relative_delay_s - e[0]) if e.size else np.nan
+    return truth.time_tagging.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
+
+
+@table("station_delay_sources", topics=[CORRECTED], optional=[BRIDGES],
+       title="Share of each station's formats by delay source")
+def station_delay_sources(data, truth) -> Table:
+    """Per station: formats, and the share whose delay is a reference's, a hand-over's, a
+    clock bridge's or none (hipcal_ros.corrected_times; latest revisions)."""
+    from ...corrected_times import SOURCES, delay_sources, latest_bridges
+    from ...corrected_times import latest_formats as latest
+    times = delay_sources(latest(data[CORRECTED]), latest_bridges(data.get(BRIDGES, [])))
+    rows, values = [], []
+    for code in sorted(set(times["station"].tolist())):
+        src = times["delay_source"][times["station"] == code]
+        share = [float(np.mean(src == s)) for s in SOURCES]
+        values.append((code, int(src.size), *share))
+        rows.append((code, str(src.size)) + tuple(f"{v * 100:.1f} %" for v in share))
+    return Table(("station", "formats") + SOURCES, rows, values)
