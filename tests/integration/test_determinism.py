@@ -29,6 +29,8 @@ def reference(tmp_path_factory):
     run("solve", SAMPLE, "--out", out)
     by_topic = solutions(out)
     assert by_topic and all(by_topic.values())
+    # the clock's bridged station delays (issue 26) are among them, and the same in every run
+    assert by_topic["/hipcal/clock/station_delays"]
     return by_topic, payloads(out)
 
 
