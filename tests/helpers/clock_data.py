@@ -12,6 +12,7 @@ from hipcal_ros.estimators.clock import (
     CORRECTED_TOPIC,
     OPS_EVENTS_TOPIC,
     ORBIT_EVENTS_TOPIC,
+    SOLUTION_TOPIC,
     ClockConfig,
     ClockStage,
 )
@@ -55,8 +56,10 @@ def upstream(run, goldstone_from_launch=True, timetag_params=None):
 
 
 def run_clock(blocks, **params):
+    """(stage, its ClockSolutions in publication order, rejections); the bridged station
+    delays it publishes too are in ``stage.bridges_published`` (counted) only."""
     stage, out, rejected = drive(ClockStage, config_from(ClockConfig, params), blocks)
-    return stage, [b for _, b in out], rejected
+    return stage, [b for t, b in out if t == SOLUTION_TOPIC], rejected
 
 
 def latest(solutions):
