@@ -1046,7 +1046,9 @@ class TimeTagStage(Stage):
             ref, station, value = b, a, -rel
             # A's pass up to the switch (from its last in-pass step, as _recalibrate anchors)
             first_f = max([h.from_start] + [f for f, _ in h.from_steps])
-            valid = (self._utc_of_format(first_f), self._utc_of_format(h.last_from))
+            last_utc = self._utc_of_format(h.last_from)
+            # (a first format beyond the records kept reads as the newest: not after the end)
+            valid = (min(self._utc_of_format(first_f), last_utc), last_utc)
         else:
             ref, station, value = a, b, rel
             # B's pass from the switch to its end (to its last format seen while it goes on)
