@@ -133,7 +133,7 @@ def satellite_position_m(utc_s: np.ndarray, eph_utc_s: np.ndarray, eph_pos_m: np
     -------
     (n, 3) array, m
     """
-    return hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s)[0]
+    return hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s, velocity=False)[0]
 
 
 def light_time_s(utc_recv_s: np.ndarray, station_itrs: np.ndarray, eph_utc_s: np.ndarray,
@@ -637,6 +637,8 @@ class TimeTagStage(Stage):
         self.eph_r: np.ndarray = np.empty((0, 3))
         self.eph_v: np.ndarray = np.empty((0, 3))
         self.eph_ended = False
+        self._eph_added = 0          # ephemeris blocks taken (see _geometry)
+        self._geometry_memo: tuple | None = None
         # time-tag blocks held until the ephemeris covers them (ephemeris_lead_s beyond)
         self.held: HoldQueue[TimeTagBlock] = HoldQueue()
         self.last_format: int | None = None
@@ -701,6 +703,8 @@ class TimeTagStage(Stage):
         self.eph_t = np.concatenate([self.eph_t, t[keep]])
         self.eph_r = np.vstack([self.eph_r, block.position_m[keep]])
         self.eph_v = np.vstack([self.eph_v, block.velocity_m_s[keep]])
+        if keep.any():
+            self._eph_added += 1      # a geometry kept may now fall in another cell
 
     def _screen(self, block: TimeTagBlock) -> TimeTagBlock | None:
         """Refuse the formats no correction can be made for, each case counted."""
@@ -765,11 +769,28 @@ class TimeTagStage(Stage):
         return ~(before | after | gap)
 
     def _geometry(self, gst, reported, correction, lockin, stations):
-        itrs = np.array([self.table[s].itrs_m for s in stations.tolist()])
+        """(emission UTC, light time, below the horizon) of formats received at ``gst``
+        less the delays, by :func:`light_time_s`. A block's geometry is asked for up to three
+        times with the same reception instants (the lock-in search, the final geometry,
+        the publication; each differs only where a lock-in or a delay step was found), so
+        the last one is kept and given again when it is the same computation: the same
+        reception instants and stations, no ephemeris added since, and every instant at
+        least a second (more than any light time) past the second ephemeris sample, so
+        that a trim of older samples since left each instant in the same Hermite cell
+        (:func:`~hipcal_ros.mission.light_time.hermite_state`): the same bits."""
         recv = gst - reported - correction - lockin
+        memo = self._geometry_memo
+        if (memo is not None and memo[0] == self._eph_added and memo[1].shape == recv.shape
+                and self.eph_t.size >= 2 and float(recv.min()) - 1.0 >= self.eph_t[1]
+                and np.array_equal(memo[1], recv)
+                and (memo[2] is stations or np.array_equal(memo[2], stations))):
+            return tuple(a.copy() for a in memo[3])
+        itrs = np.array([self.table[s].itrs_m for s in stations.tolist()])
         lt, sat, antenna = light_time_s(recv, itrs, self.eph_t, self.eph_r, self.eph_v)
         utc = emission_utc_s(gst, reported, correction, lockin, lt)
-        return utc, lt, below_horizon(sat, antenna)
+        out = (utc, lt, below_horizon(sat, antenna))
+        self._geometry_memo = (self._eph_added, recv, stations, out)
+        return tuple(a.copy() for a in out)
 
     def _process(self, block: TimeTagBlock) -> list[Emitted]:
         out: list[Emitted] = []

@@ -16,7 +16,7 @@ from .constants import C_LIGHT_M_S
 from .geometry import celestial_to_terrestrial
 
 
-def hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s):
+def hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s, velocity=True):
     """Satellite state at arbitrary instants by cubic Hermite interpolation of ephemeris samples.
 
     Parameters
@@ -30,11 +30,14 @@ def hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s):
         Geocentric positions, J2000 axes, m.
     eph_vel_m_s : ndarray, shape (m, 3)
         Geocentric velocities, J2000 axes, m/s.
+    velocity : bool
+        False: the position only (``vel_m_s`` None; the light time's iterations need no
+        velocity, and the position is the same to the bit).
 
     Returns
     -------
     pos_m : ndarray, shape (n, 3)
-    vel_m_s : ndarray, shape (n, 3)
+    vel_m_s : ndarray, shape (n, 3), or None
         Interpolated position and its derivative.
     """
     t = np.asarray(utc_s, dtype=float)
@@ -47,6 +50,8 @@ def hermite_state(utc_s, eph_utc_s, eph_pos_m, eph_vel_m_s):
     s2, s3 = s * s, s * s * s
     pos = ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0
            + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1)
+    if not velocity:
+        return pos, None
     vel = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0
            + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * m1) / h
     return pos, vel
