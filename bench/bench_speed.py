@@ -19,6 +19,7 @@ the CPU that says what a stage costs.
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import shutil
 import subprocess
@@ -26,6 +27,8 @@ import sys
 import tempfile
 import time
 
+# as `hipcal solve` runs (hipcal_ros/cli.py): one BLAS thread, set before numpy loads
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 

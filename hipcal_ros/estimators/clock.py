@@ -39,6 +39,7 @@ left out (counted), as the timetag node will re-calibrate them.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from typing import Any
 
 import numpy as np
@@ -192,26 +193,31 @@ def spline_normal_equations(obt_s: np.ndarray, offset_s: np.ndarray, knots: np.n
     design = BSpline.design_matrix(obt_s, knots, degree).tocsr()   # degree + 1 per row
     p = design.shape[1]
     # second differences of the coefficients ~ h^2 f''; none across a break (where a knot of
-    # multiplicity degree + 1 separates the pieces)
-    rows = []
-    for j in range(p - 2):
-        span = knots[j + degree + 2] - knots[j + 1]
-        if span <= 0 or _crosses_break(knots, j, j + 2, degree):
-            continue
-        h = span / (degree + 1)     # the knot spacing where knots are uniform
-        row = np.zeros(p)
-        row[j:j + 3] = np.array([1.0, -2.0, 1.0]) / (h * h * curvature_sigma_per_s)
-        rows.append(row)
-    d = np.array(rows) if rows else np.zeros((0, p))
+    # multiplicity degree + 1 separates the pieces); all rows at once
+    j = np.arange(max(p - 2, 0))
+    span = knots[j + degree + 2] - knots[j + 1]
+    keep = np.flatnonzero(~(span <= 0) & ~_crosses_break(knots, j, j + 2, degree))
+    h = span[keep] / (degree + 1)     # the knot spacing where knots are uniform
+    d = np.zeros((keep.size, p))
+    rows = np.arange(keep.size)
+    denominator = h * h * curvature_sigma_per_s
+    for i, w in enumerate((1.0, -2.0, 1.0)):
+        d[rows, keep[rows] + i] = w / denominator
     return design, (design.T @ design).toarray(), d.T @ d, design.T @ offset_s
 
 
-def _crosses_break(knots: np.ndarray, j0: int, j1: int, degree: int) -> bool:
+def _crosses_break(knots: np.ndarray, j0: np.ndarray, j1: np.ndarray, degree: int
+                   ) -> np.ndarray:
     """Do coefficients j0..j1 belong to different pieces (a knot of multiplicity degree + 1
-    between their supports)?"""
-    inner = knots[j0 + 1:j1 + degree + 1]
-    values, counts = np.unique(inner, return_counts=True)
-    return bool(np.any(counts >= degree + 1))
+    between their supports)? One answer per pair (j0, j1 arrays, j1 - j0 the same for all):
+    some knot of ``knots[j0 + 1:j1 + degree + 1]`` occurs there degree + 1 times or more."""
+    j0 = np.asarray(j0)
+    width = int(np.max(j1 - j0)) + degree if j0.size else 0
+    if width <= 0:
+        return np.zeros(j0.shape, bool)
+    inner = knots[j0[:, None] + 1 + np.arange(width)[None, :]]
+    counts = (inner[:, :, None] == inner[:, None, :]).sum(axis=2)
+    return np.any(counts >= degree + 1, axis=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -429,6 +435,7 @@ class ClockStage(Stage):
     inputs = (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, OPS_EVENTS_TOPIC)
     outputs = (SOLUTION_TOPIC,)
     Config = ClockConfig
+    FIT_MEMO = 32      # fits kept for a re-solve of the same rows (_fit)
     limits = (Limit("last_rms_spline_s", "residual rms of the last orbit's spline",
                     above="diag_max_rms_residual_s", unit="us", scale=1e6),)
 
@@ -453,6 +460,7 @@ class ClockStage(Stage):
         self.delay_steps = 0
         self.rms_by_orbit: dict[int, tuple[float, float, float]] = {}   # spline, cubic, T_ecl
         self.last: dict[str, Any] = {}
+        self._fits: dict[bytes, Fit] = {}    # the last FIT_MEMO fits by their inputs (_fit)
 
     @property
     def revisions(self) -> int:
@@ -876,8 +884,8 @@ class ClockStage(Stage):
         b = np.asarray(breaks, float)
         zero_id, zero_sigma = zeros
         if model == "cubic":
-            return fit_spline(x, y, used, knot_vector(lo, hi, b, None),
-                              cfg.curvature_sigma_per_s, None, zero_id, zero_sigma)
+            return self._fit(x, y, used, knot_vector(lo, hi, b, None), None, zero_id,
+                             zero_sigma)
         spacings: list[float | None] = [None]
         h = cfg.max_knot_spacing_s
         while h >= cfg.min_knot_spacing_s * 0.999:
@@ -890,12 +898,36 @@ class ClockStage(Stage):
             knots = knot_vector(lo, hi, b, h)
             if too_many_knots(knots, used):
                 continue
-            f = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, h, zero_id,
-                           zero_sigma)
+            f = self._fit(x, y, used, knots, h, zero_id, zero_sigma)
             if best is None or f.gcv < best.gcv:
                 best = f
         assert best is not None
         return best
+
+    def _fit(self, x, y, used, knots, spacing_s, zero_id, zero_sigma) -> Fit:
+        """:func:`fit_spline` of these inputs, or the fit made of the very same inputs
+        (bytes) among the last ``FIT_MEMO`` ones: an orbit re-solved for a revision that
+        left its rows as they were (a revised block of a neighbour's overlap, a heater
+        report far from it) repeats every fit of its search (30 % of the fits of a 2-day
+        run). The fit is a function of its inputs alone, so it is the same to the bit; each
+        caller gets its own arrays."""
+        key = hashlib.blake2b(digest_size=20)
+        for a in (x, y, used, knots, zero_id, zero_sigma, self.config.curvature_sigma_per_s,
+                  np.nan if spacing_s is None else spacing_s):
+            a = np.ascontiguousarray(a)
+            key.update(f"{a.dtype.str}{a.shape}".encode())
+            key.update(a.tobytes())
+        k = key.digest()
+        f = self._fits.get(k)
+        if f is None:
+            f = fit_spline(x, y, used, knots, self.config.curvature_sigma_per_s, spacing_s,
+                           zero_id, zero_sigma)
+            self._fits[k] = f
+            while len(self._fits) > self.FIT_MEMO:
+                self._fits.pop(next(iter(self._fits)))
+        return dataclasses.replace(f, knots=f.knots.copy(), coefficients=f.coefficients.copy(),
+                                   information=f.information.copy(),
+                                   residuals=f.residuals.copy())
 
     def _smoothing_bias(self, fit: Fit, x, y, used, lo, hi, breaks, zeros) -> np.ndarray:
         """The smoothing bias of ``fit`` as coefficients in its own basis: the spline one

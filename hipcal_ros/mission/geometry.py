@@ -125,6 +125,34 @@ def sun_geocentric_m(utc_s):
     return sun_au * AU_M, np.linalg.norm(sun_au, axis=-1)
 
 
+#: the hourly terms of :func:`celestial_to_terrestrial` computed so far, by hour (UTC POSIX s)
+_HOURLY: dict[float, tuple[np.ndarray, float]] = {}
+_HOURLY_MAX = 4096      # ~6 months of hours; emptied when full
+
+
+def _hourly_terms(hours: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Precession-nutation matrices (n, 3, 3) and equations of the equinoxes (n,) at the
+    given whole hours. Each hour's are kept: the time tagging asks for the same one or two
+    hours block after block (ERFA's pnm06a and gst06a took a fifth of its light time). ERFA
+    evaluates each element on its own, so an hour computed alone or among others is the same
+    to the bit."""
+    wanted = hours.tolist()
+    known = {h: _HOURLY[h] for h in wanted if h in _HOURLY}    # (a copy: threads may share)
+    missing = np.array([h for h in wanted if h not in known], float)
+    if missing.size:
+        tt1h, tt2h = tt_jd(missing)
+        u1h, u2h = utc_jd(missing)
+        npb = erfa.pnm06a(tt1h, tt2h)
+        eqeq = erfa.gst06a(u1h, u2h, tt1h, tt2h) - erfa.gmst06(u1h, u2h, tt1h, tt2h)
+        if len(_HOURLY) + missing.size > _HOURLY_MAX:
+            _HOURLY.clear()
+        for h, m, e in zip(missing.tolist(), npb, eqeq.tolist()):
+            known[h] = _HOURLY[h] = (m, e)
+    terms = [known[h] for h in wanted]
+    return (np.array([m for m, _ in terms]).reshape(len(terms), 3, 3),
+            np.array([e for _, e in terms], float))
+
+
 def celestial_to_terrestrial(utc_s):
     """Matrices (..., 3, 3) taking J2000 (GCRS) vectors to the Earth-fixed frame: R3(GAST) N P B.
 
@@ -135,10 +163,7 @@ def celestial_to_terrestrial(utc_s):
     utc_s = np.asarray(utc_s, dtype=float)
     hours = np.floor(utc_s / 3600.0) * 3600.0
     uniq, inverse = np.unique(hours, return_inverse=True)
-    tt1h, tt2h = tt_jd(uniq)
-    u1h, u2h = utc_jd(uniq)
-    npb = erfa.pnm06a(tt1h, tt2h)
-    eqeq = erfa.gst06a(u1h, u2h, tt1h, tt2h) - erfa.gmst06(u1h, u2h, tt1h, tt2h)
+    npb, eqeq = _hourly_terms(uniq)
     u1, u2 = utc_jd(utc_s)
     tt1, tt2 = tt_jd(utc_s)
     gast = erfa.gmst06(u1, u2, tt1, tt2) + eqeq[inverse]

@@ -33,7 +33,14 @@ def clean_readings(obt_ticks, counts, quantum_rad: float, integration_s: float) 
         if len(ticks):
             rejected["quantum_invalid"] = int(len(ticks))
         return CleanReadings(np.zeros(0, np.int64), np.zeros(0), rejected)
-    backwards = int(np.sum(np.diff(ticks) < 0))
+    step = np.diff(ticks)
+    if not step.size or step.min() > 0:
+        # in order and unique, as telemetry mostly is: no sort (the same rows; a day's
+        # blocks took 0.2 s through the general path)
+        sat = np.abs(c) >= SATURATION_COUNTS
+        if not sat.any():
+            return CleanReadings(ticks.copy(), c * (quantum_rad / integration_s), rejected)
+    backwards = int(np.sum(step < 0))
     if backwards:
         rejected["obt_backwards"] = backwards
     order = np.argsort(ticks, kind="stable")

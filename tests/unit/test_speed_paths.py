@@ -1,0 +1,131 @@
+"""The fast paths of issue 24 give what the plain code gives, to the bit, on synthetic arrays:
+AppendSamples (buffers with room, views) against Samples, the clock prior's vectorised break
+test against its per-coefficient definition, the clock search's fit memo against fit_spline,
+the hourly precession-nutation terms computed alone or among others, the gyro readings'
+in-order path against the general one. The solutions themselves are compared bit for bit by
+test_solve_reference.py and test_time_tagging.py; bench/bench_speed.py --check does it for
+every calibration."""
+import numpy as np
+
+from hipcal_ros.calibrations.gyro.inputs import clean_readings
+from hipcal_ros.calibrations.gyro.stage import AppendSamples
+from hipcal_ros.estimators.base import config_from
+from hipcal_ros.estimators.clock import (
+    ClockConfig,
+    ClockStage,
+    _crosses_break,
+    fit_spline,
+    knot_vector,
+)
+from hipcal_ros.framework.windows import Samples
+from hipcal_ros.mission import geometry
+
+COLUMNS = {"obt": np.int64, "rate": np.float64}
+
+
+def _merges(rng):
+    """Blocks as telemetry brings them: mostly in order, some repeated or out of order."""
+    t = 0
+    for i in range(60):
+        n = int(rng.integers(1, 40))
+        keys = t + np.arange(n) * 3
+        t = int(keys[-1]) + 3
+        if i % 11 == 5:                       # a block again, revised
+            keys = keys - 30
+        elif i % 13 == 7:                     # out of order
+            keys = rng.permutation(keys)
+        yield {"obt": keys, "rate": rng.normal(size=n)}, int(i % 11 == 5)
+
+
+def test_append_samples_keeps_what_samples_keeps_and_views_stay_put():
+    rng = np.random.default_rng(4)
+    plain, fast = Samples(COLUMNS, "obt", "obt"), AppendSamples(COLUMNS, "obt", "obt")
+    seen = []
+    for i, (values, revision) in enumerate(_merges(rng)):
+        plain.merge(values, revision)
+        fast.merge(values, revision)
+        if i % 7 == 3:
+            cut = float(fast["obt"][fast.size // 3])
+            plain.trim_before(cut)
+            fast.trim_before(cut)
+        assert fast.size == plain.size
+        for name in ("obt", "rate", "revision"):
+            np.testing.assert_array_equal(fast[name], plain[name])
+            np.testing.assert_array_equal(fast.columns[name], plain.columns[name])
+        seen.append((fast["rate"], fast["rate"].copy()))
+    for view, copy in seen:      # a column handed out never changes afterwards
+        np.testing.assert_array_equal(view, copy)
+
+
+def test_append_samples_appends_without_copying_what_is_held():
+    fast = AppendSamples(COLUMNS, "obt", "obt")
+    fast.merge({"obt": np.arange(1000), "rate": np.zeros(1000)}, 0)
+    fast.merge({"obt": np.arange(1000, 1010), "rate": np.ones(10)}, 0)    # room now
+    held = fast["rate"]
+    fast.merge({"obt": np.arange(1010, 1020), "rate": np.ones(10)}, 0)
+    fast.trim_before(500)
+    assert np.shares_memory(held, fast["rate"])      # neither the append nor the trim copied
+    assert fast.size == 520 and fast["obt"][0] == 500
+
+
+def _crosses_break_by_definition(knots, j0, j1, degree):
+    inner = knots[j0 + 1:j1 + degree + 1]
+    _, counts = np.unique(inner, return_counts=True)
+    return bool(np.any(counts >= degree + 1))
+
+
+def test_crosses_break_is_the_per_coefficient_definition():
+    knots = knot_vector(0.0, 40_000.0, np.array([9_000.5, 9_001.0, 25_000.0]), 1_800.0)
+    p = knots.size - 4
+    j = np.arange(p - 2)
+    want = [_crosses_break_by_definition(knots, k, k + 2, 3) for k in j]
+    assert any(want) and not all(want)
+    np.testing.assert_array_equal(_crosses_break(knots, j, j + 2, 3), want)
+
+
+def test_the_clock_search_memo_gives_fit_splines_fit_and_arrays_of_its_own():
+    rng = np.random.default_rng(2)
+    x = np.sort(rng.uniform(0, 40_000, 3000))
+    y = 1e-9 * (x - 20_000) ** 2 / 2e4 + rng.normal(0, 2e-4, x.size)
+    used = rng.uniform(size=x.size) > 0.02
+    zero_id = np.where((x > 10_000) & (x < 14_000), 0, -1)
+    knots = knot_vector(0.0, 40_000.0, np.zeros(0), 3600.0)
+    stage = ClockStage(config_from(ClockConfig, {}))
+    want = fit_spline(x, y, used, knots, stage.config.curvature_sigma_per_s, 3600.0, zero_id,
+                      np.array([0.1]))
+    first = stage._fit(x, y, used, knots, 3600.0, zero_id, np.array([0.1]))
+    again = stage._fit(x.copy(), y.copy(), used.copy(), knots.copy(), 3600.0, zero_id.copy(),
+                       np.array([0.1]))
+    assert len(stage._fits) == 1                     # the second was the first's inputs
+    for f in (first, again):
+        for name in ("knots", "coefficients", "information", "residuals"):
+            np.testing.assert_array_equal(getattr(f, name), getattr(want, name))
+        assert (f.rms_s, f.edf, f.gcv) == (want.rms_s, want.edf, want.gcv)
+    assert not np.shares_memory(first.residuals, again.residuals)
+    other = stage._fit(x, y, ~used, knots, 3600.0, zero_id, np.array([0.1]))
+    assert len(stage._fits) == 2 and other.gcv != first.gcv
+
+
+def test_hourly_terms_are_the_same_alone_or_among_others():
+    geometry._HOURLY.clear()
+    hours = 630_000_000.0 + 3600.0 * np.arange(5)
+    together = geometry._hourly_terms(hours)
+    geometry._HOURLY.clear()
+    alone = [geometry._hourly_terms(hours[i:i + 1]) for i in range(5)]
+    cached = geometry._hourly_terms(hours[::-1])
+    for i in range(5):
+        np.testing.assert_array_equal(alone[i][0][0], together[0][i])
+        assert alone[i][1][0] == together[1][i]
+        np.testing.assert_array_equal(cached[0][4 - i], together[0][i])
+
+
+def test_gyro_readings_in_order_take_the_short_path_to_the_same_readings():
+    ticks = np.arange(0, 64_000 * 200, 64_000, dtype=np.int64)
+    counts = np.random.default_rng(1).integers(-5000, 5000, ticks.size)
+    fast = clean_readings(ticks, counts, 1.5e-7, 1 / 15)
+    shuffled = np.random.default_rng(2).permutation(ticks.size)
+    general = clean_readings(ticks[shuffled], counts[shuffled], 1.5e-7, 1 / 15)
+    np.testing.assert_array_equal(fast.obt_ticks, general.obt_ticks)
+    np.testing.assert_array_equal(fast.rate_rad_s, general.rate_rad_s)
+    assert fast.rejected == {} and general.rejected["obt_backwards"] > 0
+    assert not np.shares_memory(fast.obt_ticks, ticks)
