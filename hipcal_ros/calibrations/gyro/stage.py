@@ -90,7 +90,7 @@ class AppendSamples(Samples):
         self._buf["revision"] = np.empty(0, np.int64)
         self._lo = self._hi = 0
 
-    @property                       # type: ignore[override]
+    @property
     def columns(self) -> dict[str, np.ndarray]:
         return {n: b[self._lo:self._hi] for n, b in self._buf.items()}
 
