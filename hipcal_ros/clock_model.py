@@ -19,7 +19,7 @@ from scipy.interpolate import BSpline
 
 from .blocks import ClockSolution
 from .mission.constants import OBT_TICK_HZ
-from .mission.timescales import utc_s_from_tt_s
+from .mission.timescales import utc_from_tt_s
 
 
 class ClockModelError(ValueError):
@@ -260,12 +260,24 @@ class ClockModel:
         return obt_s + outs[0], outs[1]
 
     def utc_s(self, obt_ticks, orbit=None) -> tuple[np.ndarray, np.ndarray]:
-        """(UTC POSIX s at emission, formal error s) of each tick; NaN where not covered."""
+        """(UTC POSIX s at emission, formal error s) of each tick; NaN where not covered.
+
+        UTC never runs backwards in OBT: a tick inside a leap second (23:59:60, which POSIX
+        cannot name) is held at 23:59:59.999999 of that day (:func:`~hipcal_ros.mission.
+        timescales.utc_from_tt_s`); :meth:`utc_leap_s` also says which ticks those are, and
+        :meth:`tt_s` keeps their exact time."""
+        utc, sigma, _ = self.utc_leap_s(obt_ticks, orbit)
+        return utc, sigma
+
+    def utc_leap_s(self, obt_ticks, orbit=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(UTC POSIX s, formal error s, inside a leap second) of each tick: :meth:`utc_s`
+        with the flag True where the tick's UTC is 23:59:60.x (held at 23:59:59.999999)."""
         tt, sigma = self.tt_s(obt_ticks, orbit)
         utc = np.full(tt.shape, np.nan)
+        leap = np.zeros(tt.shape, dtype=bool)
         ok = np.isfinite(tt)
-        utc[ok] = utc_s_from_tt_s(tt[ok])
-        return utc, sigma
+        utc[ok], leap[ok] = utc_from_tt_s(tt[ok])
+        return utc, sigma, leap
 
     def rate(self, obt_ticks, orbit=None) -> np.ndarray:
         """d(OBT - UTC)/dt of each tick (NaN where not covered)."""

@@ -47,12 +47,61 @@ def tt_s_from_utc_s(utc_s):
     return (utc_s - _J2000_TT_POSIX_LIKE) + tai_minus_utc_s(utc_s) + TT_MINUS_TAI_S
 
 
+#: where an instant inside a leap second is held: 1 us before the midnight that ends it, the
+#: last instant POSIX (and Python's datetime, to the microsecond) names on that day
+LEAP_HOLD_S = 1e-6
+
+
+def utc_from_tt_s(tt_s) -> tuple[np.ndarray, np.ndarray]:
+    """(UTC POSIX s, inside a leap second) of TT instants (TT s since J2000.0); valid from 1972.
+
+    Convention at a leap second: POSIX cannot name 23:59:60, so an instant inside it is held
+    at 23:59:59.999999 (``LEAP_HOLD_S`` before the midnight that ends it) with the flag True;
+    UTC so never runs backwards (it stands still for that second, then goes on at 00:00:00),
+    and the TT of the instant stays exact (``tt_s`` is unaffected). An instant in the 1 us
+    before a leap second is held there too. The flag is True exactly where ERFA's
+    ``d2dtf('UTC', ...)`` gives second 60 (tests/unit/test_timescales_leap.py); the leap
+    seconds are ERFA's (``erfa.dat``, :data:`LEAP_SECOND_UTC_S`).
+
+    Parameters
+    ----------
+    tt_s : array_like
+        TT seconds since 2000-01-01T12:00:00 TT.
+
+    Returns
+    -------
+    utc_s : ndarray of float
+        UTC POSIX seconds (leap seconds not counted), non-decreasing in ``tt_s``.
+    in_leap_second : ndarray of bool
+        True where the instant is 23:59:60.x of a leap second.
+    """
+    # TAI expressed as POSIX-like s (POSIX + TAI - UTC): one number decides both the value and
+    # the flag, so that the two agree to the last bit at the leap second's ends
+    tai_like = np.asarray(tt_s, dtype=float) + _J2000_TT_POSIX_LIKE - TT_MINUS_TAI_S
+    guess = tai_like - tai_minus_utc_s(tai_like)
+    utc = tai_like - tai_minus_utc_s(guess)   # TAI - UTC steps by 1 s: one pass settles it
+    # leap second k: TAI-like [L_k + d_k, L_k + d_k + 1), d_k = TAI - UTC before it
+    k = np.searchsorted(LEAP_SECOND_UTC_S, utc, side="right") - 1   # the leap at/before utc
+    k_next = k + 1
+    utc = np.array(utc, dtype=float, copy=True)
+    inside = np.zeros(utc.shape, dtype=bool)
+    if LEAP_SECOND_UTC_S.size:
+        kk = np.clip(k, 0, LEAP_SECOND_UTC_S.size - 1)
+        start = LEAP_SECOND_UTC_S[kk] + (_TAI_MINUS_UTC_1972_S + kk)   # TAI-like at 23:59:60
+        inside = (k >= 0) & (tai_like >= start) & (tai_like < start + 1.0)
+        # the last microsecond before a leap second holds at the same place (monotonic)
+        kn = np.clip(k_next, 0, LEAP_SECOND_UTC_S.size - 1)
+        hold_next = LEAP_SECOND_UTC_S[kn] - LEAP_HOLD_S
+        before = (k_next < LEAP_SECOND_UTC_S.size) & (utc > hold_next)
+        utc = np.where(before, hold_next, utc)
+        utc = np.where(inside, LEAP_SECOND_UTC_S[kk] - LEAP_HOLD_S, utc)
+    return utc[()], inside[()]
+
+
 def utc_s_from_tt_s(tt_s):
-    """UTC POSIX s of a TT instant (inverse of :func:`tt_s_from_utc_s`; an instant inside a
-    leap second maps to the second after it, which POSIX cannot name)."""
-    posix_like = np.asarray(tt_s, dtype=float) + _J2000_TT_POSIX_LIKE - TT_MINUS_TAI_S
-    utc_s = posix_like - tai_minus_utc_s(posix_like)
-    return posix_like - tai_minus_utc_s(utc_s)   # TAI - UTC steps by 1 s: one pass settles it
+    """UTC POSIX s of a TT instant (inverse of :func:`tt_s_from_utc_s`); an instant inside a
+    leap second is held at 23:59:59.999999 (see :func:`utc_from_tt_s`, which also flags it)."""
+    return utc_from_tt_s(tt_s)[0]
 
 
 def utc_s_from_iso(text: str) -> float:

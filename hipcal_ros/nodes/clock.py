@@ -49,12 +49,13 @@ class ClockNode(StageNode):
         model = self._model
         orbit = int(request.orbit) if request.use_orbit else None
         try:
-            utc, sigma = model.utc_s(ticks, orbit)
+            utc, sigma, leap = model.utc_leap_s(ticks, orbit)
             tt, _ = model.tt_s(ticks, orbit)
             which = model.which(ticks, orbit)
         except ClockModelError as exc:
             self.reject("service_error.obt_to_utc", str(exc))
             utc = tt = sigma = np.full(ticks.shape, np.nan)
+            leap = np.zeros(ticks.shape, dtype=bool)
             which = np.full(ticks.shape, -1)
         orbits = np.array([model.solutions[i].orbit if i >= 0 else 0 for i in which.tolist()],
                           np.uint32)
@@ -62,6 +63,7 @@ class ClockNode(StageNode):
         response.tt_s = array.array("d", tt.astype(float).tobytes())
         response.sigma_s = array.array("d", sigma.astype(float).tobytes())
         response.covered = [bool(i >= 0) for i in which.tolist()]
+        response.in_leap_second = [bool(x) for x in leap.tolist()]
         response.orbit = array.array("I", orbits.tobytes())
         response.n_solutions = len(model)
         self.counters["served.obt_to_utc"] += 1

@@ -94,6 +94,8 @@ def test_obt_to_utc_answers_from_the_published_solutions(runs, tmp_path):
         np.testing.assert_allclose(np.array(response.utc_s)[:-1], utc[:-1], rtol=0, atol=1e-7)
         np.testing.assert_allclose(np.array(response.sigma_s)[:-1], sigma[:-1], rtol=1e-9)
         assert np.isnan(response.utc_s[-1]) and response.orbit[-1] == 0
+        # no leap second in the sample: the flag is there, False for every tick
+        assert list(response.in_leap_second) == [False] * ticks.size
         assert set(np.array(response.orbit)[:-1].tolist()) <= {first.orbit, first.orbit + 1}
         assert response.n_solutions >= 2
         # against the truth: within a stations' delay error (formats of stations not yet tied

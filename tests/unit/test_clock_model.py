@@ -105,3 +105,32 @@ def test_explicit_orbit_after_a_counter_reset_and_bad_solutions_rejected():
     broken = dataclasses.replace(sol_1, coefficients=sol_1.coefficients[:-1])
     with pytest.raises(ClockModelError, match="orbit 1"):
         offset_s(broken, a[:3])
+
+
+def test_utc_of_obt_never_runs_backwards_over_a_leap_second_and_flags_23_59_60():
+    """Issue 23 item 5: the OBT second that is 23:59:60 was mapped onto 00:00:00-00:00:01, so
+    UTC(OBT) ran back by 1 s. It is held at 23:59:59.999999 with the flag; TT stays exact."""
+    from hipcal_ros.mission.timescales import LEAP_HOLD_S, utc_s_from_iso
+    leap = utc_s_from_iso("1991-01-01")
+    tt_leap = float(tt_s_from_utc_s(leap - 1.0)) + 1.0     # TT at 23:59:60.000
+    obt0 = 3.0e6                                           # OBT s at that instant
+    offset0 = tt_leap - obt0
+    # a clock 1e-6 fast: TT - OBT = offset0 - 1e-6 (OBT - obt0), formats over +-2 h
+    obt_s = obt0 + np.arange(-7200.0, 7200.0, 10.6667)
+    sol = fitted(7, obt_s, offset0 - 1e-6 * (obt_s - obt0), 1e-6,
+                 np.linspace(obt_s[0], obt_s[-1], 6)[1:-1])
+    model = ClockModel([sol])
+    ticks = np.round((obt0 + np.arange(-3.0, 4.0, 0.05)) * OBT_TICK_HZ).astype(np.uint64)
+    utc, sigma, leap_flag = model.utc_leap_s(ticks)
+    assert np.all(np.isfinite(utc)) and np.all(sigma > 0)
+    assert np.all(np.diff(utc) >= 0.0), "UTC(OBT) ran backwards at the leap second"
+    tt, _ = model.tt_s(ticks)
+    inside = (tt >= tt_leap + 1e-5) & (tt < tt_leap + 1.0 - 1e-5)
+    near_edge = (np.abs(tt - tt_leap) < 1e-5) | (np.abs(tt - tt_leap - 1.0) < 1e-5)
+    assert np.array_equal(leap_flag[~near_edge], inside[~near_edge])
+    assert abs(int(leap_flag.sum()) - 20) <= 1            # 1 s of ticks 0.05 s apart
+    assert np.all(utc[leap_flag] == leap - LEAP_HOLD_S)
+    # utc_s is the same values; outside the leap second UTC is the inverse of TT
+    assert np.array_equal(model.utc_s(ticks)[0], utc)
+    out = ~leap_flag & ~near_edge
+    assert np.abs(tt_s_from_utc_s(utc[out]) - tt[out]).max() < 1e-6
