@@ -10,7 +10,7 @@ import yaml
 
 from .. import __version__
 from ..mission.constants import ARCSEC_RAD, MAS_RAD, OBT_TICK_HZ
-from ..mission.eclipse import eclipse_intervals, in_eclipse
+from ..mission.eclipse import eclipse_intervals, sunlit_fraction
 from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor
 from ..mission.timescales import mission_day
@@ -28,7 +28,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   next_apogee_utc_s, period_s, perigee_height_m, eclipse_s, sun_distance_au, exposure_factor
   (eq. 8.1), mean_temperature, clock_rate_mean/min/max (d(OBT-UTC)/dt).
 - `eclipses.csv`: entry_utc_s, exit_utc_s, duration_s (half the Sun hidden; an eclipse spanning an
-  apogee is one row).
+  apogee is one row). Edges root-found on the shadow model (to ~1 us, printed to the ms), and
+  orbits.csv's eclipse_s is the time in shadow between the orbit's apogees from them.
 - `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s and delay_correction_s at
   acquisition, n_tags, n_relocks (lock-ins and Goldstone changes inside a pass: tag_segments.csv).
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
@@ -113,6 +114,69 @@ def accumulate_orbit_clock(stats, orbits, rate, temperature):
         entry[4] += float(temperature[sel].sum())
 
 
+def _half_sun_margin(orbit, t):
+    """Sunlit fraction of the solar disc less one half at UTC ``t`` (the truth's eclipse
+    edge, half the Sun hidden, is its root; continuous and monotonic across a penumbra)."""
+    pos, _ = orbit.state(np.atleast_1d(np.asarray(t, float)))
+    sun, _ = sun_geocentric_m(np.atleast_1d(np.asarray(t, float)))
+    return sunlit_fraction(pos, sun) - 0.5
+
+
+def exact_eclipse_edges(orbit, lo_s, hi_s, step_s=10.0, xtol_s=1e-6):
+    """Eclipse edges in [lo_s, hi_s) from the truth's own shadow model, exact to ``xtol_s``.
+
+    The shadow state is scanned on a ``step_s`` grid from ``lo_s`` (an eclipse shorter than a
+    step between two samples is not seen: at GTO apogee the shortest ones last minutes) and
+    each change of state is root-found (``scipy.optimize.brentq``) on the sunlit fraction
+    less one half (:func:`~hipcal_ros.mission.eclipse.in_eclipse` is where it is < 0), so
+    that an edge and an eclipse's length are no longer quantised by the grid (issue 23 item
+    5: a 10 s grid was coarser than the orbit node's estimate, 2-3e-4 in E_x).
+
+    Returns
+    -------
+    entry_utc_s, exit_utc_s : ndarray
+        Edges as :func:`~hipcal_ros.mission.eclipse.eclipse_intervals` gives them (NaN where
+        the eclipse began before ``lo_s`` or lasts past ``hi_s``), but exact.
+    eclipse_s : float
+        Time in shadow within [lo_s, hi_s), s.
+    shadowed_at_end : bool
+        In shadow at ``hi_s`` (an eclipse continuing into the next interval).
+    """
+    from scipy.optimize import brentq
+    t = np.arange(lo_s, hi_s, step_s)
+    margin = _half_sun_margin(orbit, t)
+    shadow = margin < 0
+    entries, exits = eclipse_intervals(t, shadow)
+    # each edge lies between the sample before it and the one at it
+    refined = []
+    for edges in (entries, exits):
+        out = np.array(edges, float)
+        for i, at in enumerate(edges):
+            if np.isnan(at):
+                continue
+            k = int(np.searchsorted(t, at))
+            out[i] = brentq(lambda x: float(_half_sun_margin(orbit, x)[0]), t[k - 1], t[k],
+                            xtol=xtol_s, rtol=4 * np.finfo(float).eps)
+        refined.append(out)
+    entries, exits = refined
+    # the last sample's state holds up to hi_s unless an edge lies after it: find that too
+    if not t.size:
+        return np.zeros(0), np.zeros(0), 0.0, False
+    end_margin = float(_half_sun_margin(orbit, float(hi_s))[0])
+    shadowed_at_end = end_margin < 0
+    if shadowed_at_end != shadow[-1]:
+        edge = brentq(lambda x: float(_half_sun_margin(orbit, x)[0]), t[-1], float(hi_s),
+                      xtol=xtol_s, rtol=4 * np.finfo(float).eps)
+        if shadow[-1]:
+            exits = np.r_[exits[:-1], edge]          # its NaN exit (still under way at t[-1])
+        else:
+            entries, exits = np.r_[entries, edge], np.r_[exits, np.nan]
+    starts = np.where(np.isnan(entries), lo_s, entries)
+    ends = np.where(np.isnan(exits), hi_s, exits)
+    eclipse_s = float(np.sum(np.clip(ends, lo_s, hi_s) - np.clip(starts, lo_s, hi_s)))
+    return entries, exits, eclipse_s, shadowed_at_end
+
+
 def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
                         readouts, attitude, t_start, t_end, tables=None):
     (truth.root / "scenario.yaml").write_text(yaml.safe_dump(
@@ -148,16 +212,15 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
     rows += [["attitude_update", f"{t:.3f}", 0, "ground update of the on-board attitude"]
              for t, _, _ in attitude.updates]
     truth.write_rows("events.csv", ["kind", "utc_s", "gyro_id", "detail"], rows)
-    # orbits and eclipses on a 10 s grid of the whole run, orbit by orbit (bounded memory)
+    # orbits and eclipses orbit by orbit (bounded memory): the edges exactly (root-found on the
+    # truth's own shadow model), not on the 10 s scanning grid
     apogees = orbit.apogees(t_start - orbit.period_s(t_start), t_end + orbit.period_s(t_end))
     orbit_rows, eclipse_rows = [], []
     open_entry = None   # an eclipse still under way at the end of the previous orbit
     for a, b in zip(apogees[:-1], apogees[1:]):
         t = np.arange(a, b, 10.0)
-        pos, _ = orbit.state(t)
-        sun, d_au = sun_geocentric_m(t)
-        shadow = in_eclipse(pos, sun)
-        entries, exits = eclipse_intervals(t, shadow)
+        _, d_au = sun_geocentric_m(t)
+        entries, exits, eclipse_s, last_shadowed = exact_eclipse_edges(orbit, a, b)
         # an eclipse spanning the apogee is one eclipse: join its two parts
         for entry, exit_ in zip(entries, exits):
             if np.isnan(entry):
@@ -167,19 +230,18 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
             if np.isnan(exit_):
                 open_entry = entry
                 continue
-            eclipse_rows.append([f"{entry:.1f}", f"{exit_:.1f}", f"{exit_ - entry:.1f}"])
-        if not shadow[-1]:
+            eclipse_rows.append([f"{entry:.3f}", f"{exit_:.3f}", f"{exit_ - entry:.3f}"])
+        if not last_shadowed:
             open_entry = None
         perigee = orbit.perigees(a, b)
-        eclipse_s = float(shadow.sum() * 10.0)
         number = int(orbit.orbit_number(np.array([a + 1.0]))[0])
         n, rate_sum, rate_min, rate_max, temp_sum = clock_stats.get(
             number, [0, np.nan, np.nan, np.nan, np.nan])
         d_mean = float(np.mean(d_au))
         orbit_rows.append([number, f"{a:.3f}",
                            f"{perigee[0]:.3f}" if perigee.size else "", f"{b:.3f}",
-                           f"{b - a:.3f}", f"{orbit.perigee_height_m(a):.1f}", f"{eclipse_s:.1f}",
-                           f"{d_mean:.6f}", f"{exposure_factor(b - a, eclipse_s, d_mean):.6f}",
+                           f"{b - a:.3f}", f"{orbit.perigee_height_m(a):.1f}", f"{eclipse_s:.3f}",
+                           f"{d_mean:.6f}", f"{exposure_factor(b - a, eclipse_s, d_mean):.9f}",
                            f"{temp_sum / max(n, 1):.5f}", f"{rate_sum / max(n, 1):.4e}",
                            f"{rate_min:.4e}", f"{rate_max:.4e}"])
     truth.write_rows("orbits.csv", ["orbit", "apogee_utc_s", "perigee_utc_s", "next_apogee_utc_s",
@@ -292,9 +354,9 @@ class TagSegments:
 def orbit_events_in(orbit, clock, t_lo, t_hi, step_s=10.0):
     """Apogees, perigees and eclipse entries/exits with UTC in [t_lo, t_hi), as rows (orbit,
     kind, utc_s, obt_ticks). Eclipse edges (half the Sun hidden) are found on a global 10 s
-    grid, each pair of samples belonging to the chunk of its later sample, and refined by
-    bisection to 1 ms."""
-    from ..mission.eclipse import in_eclipse as eclipsed
+    grid, each pair of samples belonging to the chunk of its later sample, and root-found
+    there as in :func:`exact_eclipse_edges` (to 1 us; the table prints them to the ms)."""
+    from scipy.optimize import brentq
     rows = []
     for kind, times in (("apogee", orbit.apogees(t_lo, t_hi)),
                         ("perigee", orbit.perigees(t_lo, t_hi))):
@@ -302,23 +364,11 @@ def orbit_events_in(orbit, clock, t_lo, t_hi, step_s=10.0):
     right = step_s * np.arange(np.ceil(t_lo / step_s), np.ceil(t_hi / step_s))
     if right.size:
         grid = np.concatenate([[right[0] - step_s], right])
-        pos, _ = orbit.state(grid)
-        sun, _ = sun_geocentric_m(grid)
-        state = eclipsed(pos, sun)
-        edges = np.flatnonzero(state[1:] != state[:-1])
-        if edges.size:
-            lo, hi = grid[edges], grid[edges + 1]
-            entering = ~state[edges]
-            for _ in range(14):   # 10 s / 2^14 < 1 ms
-                mid = 0.5 * (lo + hi)
-                p, _ = orbit.state(mid)
-                s, _ = sun_geocentric_m(mid)
-                now = eclipsed(p, s)
-                moved = now == entering     # the edge lies before mid
-                hi = np.where(moved, mid, hi)
-                lo = np.where(moved, lo, mid)
-            rows += [("eclipse_entry" if e else "eclipse_exit", float(t))
-                     for e, t in zip(entering, 0.5 * (lo + hi))]
+        state = _half_sun_margin(orbit, grid) < 0
+        for k in np.flatnonzero(state[1:] != state[:-1]):
+            edge = brentq(lambda x: float(_half_sun_margin(orbit, x)[0]), grid[k], grid[k + 1],
+                          xtol=1e-6, rtol=4 * np.finfo(float).eps)
+            rows.append(("eclipse_entry" if not state[k] else "eclipse_exit", float(edge)))
     out = []
     for kind, t in sorted(rows, key=lambda r: r[1]):
         # an apogee opens its orbit: number it by the instant just after

@@ -42,5 +42,5 @@ def orbit_events(solutions, truth):
         figures["exposure_factor_max_rel_error"] = float(np.max(np.abs(arr[:, 0] / arr[:, 1] - 1)))
         lines.append(f"eq. 8.1 over {len(ex)} complete orbit(s): E_x relative error max "
                      f"{figures['exposure_factor_max_rel_error']:.1e}, T_ecl error max "
-                     f"{np.max(np.abs(arr[:, 2] - arr[:, 3])):.1f} s (truth on a 10 s grid)")
+                     f"{np.max(np.abs(arr[:, 2] - arr[:, 3])):.1f} s (truth edges exact to 1 ms)")
     return lines, figures

@@ -163,8 +163,8 @@ def perigee_local_time(fig, data, truth):
 def eclipses_and_exposure(fig, data, truth):
     """Length of each eclipse (half the solar disc hidden) at its exit, and the exposure
     factor E_x = (T_orb − T_ecl) / (T_orb d²) of each complete orbit (eq. 8.1, from the
-    apogee events); with the truth, the simulator's values per orbit (its eclipses on a 10 s
-    grid) and the differences."""
+    apogee events); with the truth, the simulator's values per orbit (its eclipse edges
+    root-found, exact to the ms) and the differences."""
     events = latest_events(data[EVENTS])
     exits = [e for e in _of_kind(events, "eclipse_exit") if e.eclipse_duration_s > 0]
     apo = [e for e in _completed(events) if e.exposure_factor > 0]

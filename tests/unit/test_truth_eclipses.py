@@ -1,0 +1,137 @@
+"""The truth's eclipse edges and lengths are exact roots of its own shadow model (issue 23 item
+5: they were on a 10 s grid, coarser than the orbit node's estimate, 2-3e-4 in E_x), and the
+change moved only truth files: the raw bag is the same bytes as before it."""
+import csv
+import hashlib
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from hipcal_ros.bag import BagReader
+from hipcal_ros.convert import to_block
+from hipcal_ros.estimators.orbit_events import APOGEE, ECLIPSE_ENTRY, ECLIPSE_EXIT, OrbitAccumulator
+from hipcal_ros.mission.eclipse import sunlit_fraction
+from hipcal_ros.mission.geometry import sun_geocentric_m
+from hipcal_ros.mission.timescales import utc_s_from_iso
+from hipcal_ros.sim.orbit import TruthOrbit
+from hipcal_ros.sim.run import simulate
+
+# the equinox season of 1990: ~100-min eclipses at the run's two apogees (one whole orbit)
+START, DAYS, SEED = "1990-03-20", 0.95, 5
+OVERRIDES = {"truth_series": False}
+#: per raw topic, sha256 over (log time, CDR bytes) of every message of this run, as the
+#: simulator wrote them at dfa05b7 (before the exact eclipse edges): a truth change must
+#: leave them alone (TEAM.md). Only a change meant to alter the raw bag may update them.
+RAW_DIGESTS = {
+    "/hipparcos/att/reconstructed":
+        "97926aecc49a3573319b5e141b90b4dbfab775f6be9a05ddf035cfdd0ce4fd07",
+    "/hipparcos/ops/events": "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
+    "/hipparcos/orbit/ephemeris":
+        "e998e531e7a653addabe6db8ab3521951211c136bc9adf9df4f3583dd19ccbd3",
+    "/hipparcos/tm/gyro": "cc7ea6dd12b308b0714e1c79b71fc5b9d9e9e0b43539d5f864666e4b698dd845",
+    "/hipparcos/tm/thrusters":
+        "95e4989c42492636e3fe2579d0db75517b2628f28f45bbd75edfe2dc728be827",
+    "/hipparcos/tm/time_tags":
+        "0ebdb07fdd606b3c853ef3d83fc47197c0b6e695c6485aac9ffd63cdd7a35a12",
+}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eclipse_truth") / "run"
+    simulate(out, DAYS, SEED, start=START, overrides=OVERRIDES, progress=False)
+    return out
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def truth_orbit(out):
+    doc = yaml.safe_load((out / "truth" / "scenario.yaml").read_text())
+    sc = doc["scenario"]
+    t0 = utc_s_from_iso(doc["start"])
+    return TruthOrbit(sc["orbit"], t0, t0 + DAYS * 86400.0,
+                      utc_s_from_iso(str(sc["mission_start_utc"])))
+
+
+def margin(orbit, t):
+    t = np.atleast_1d(np.asarray(t, float))
+    pos, _ = orbit.state(t)
+    sun, _ = sun_geocentric_m(t)
+    return sunlit_fraction(pos, sun) - 0.5
+
+
+def test_the_raw_bag_is_the_same_bytes_as_before_the_truth_change(run):
+    digests: dict[str, hashlib._Hash] = {}
+    with open(run / "raw" / "raw_0.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            h = digests.setdefault(channel.topic, hashlib.sha256())
+            h.update(message.log_time.to_bytes(8, "little"))
+            h.update(message.data)
+    assert {k: h.hexdigest() for k, h in digests.items()} == RAW_DIGESTS
+
+
+def test_truth_eclipse_edges_are_the_shadow_models_roots(run):
+    orbit = truth_orbit(run)
+    eclipses = rows(run / "truth" / "eclipses.csv")
+    assert eclipses, "no eclipse in the equinox run"
+    for e in eclipses:
+        entry, exit_ = float(e["entry_utc_s"]), float(e["exit_utc_s"])
+        # half the disc is hidden within 1 ms of each edge (the table prints ms): sunlit just
+        # before the entry and after the exit, shadowed just inside
+        assert margin(orbit, entry - 1e-3)[0] > 0 > margin(orbit, entry + 1e-3)[0]
+        assert margin(orbit, exit_ - 1e-3)[0] < 0 < margin(orbit, exit_ + 1e-3)[0]
+        assert float(e["duration_s"]) == pytest.approx(exit_ - entry, abs=1.5e-3)
+    # the per-orbit T_ecl against an independent integration: the shadow model on a 1 s grid,
+    # each edge placed by linear interpolation of the margin between its two samples
+    for o in rows(run / "truth" / "orbits.csv"):
+        a, b = float(o["apogee_utc_s"]), float(o["next_apogee_utc_s"])
+        t = np.r_[np.arange(a, b, 1.0), b]
+        m = margin(orbit, t)
+        dt = np.diff(t)
+        m0, m1 = m[:-1], m[1:]
+        frac = np.where(m0 * m1 < 0, m0 / np.where(m0 == m1, 1.0, m0 - m1), 0.0)
+        shadow_s = np.where((m0 < 0) & (m1 < 0), dt, 0.0) + np.where(
+            (m0 < 0) & (m1 >= 0), frac * dt, 0.0) + np.where((m0 >= 0) & (m1 < 0),
+                                                             (1 - frac) * dt, 0.0)
+        assert float(o["eclipse_s"]) == pytest.approx(float(shadow_s.sum()), abs=5e-3)
+    # orbit_events.csv has the same edges
+    events = rows(run / "truth" / "orbit_events.csv")
+    entries = [float(r["utc_s"]) for r in events if r["kind"] == "eclipse_entry"]
+    exits = [float(r["utc_s"]) for r in events if r["kind"] == "eclipse_exit"]
+    for e in eclipses:
+        assert min(abs(np.array(entries) - float(e["entry_utc_s"]))) <= 1.5e-3
+        assert min(abs(np.array(exits) - float(e["exit_utc_s"]))) <= 1.5e-3
+
+
+def test_the_orbit_nodes_eclipse_and_exposure_factor_against_the_exact_truth(run):
+    """The estimate (its own edge finding on the 60 s ephemeris) against edges now exact:
+    within 5 ms per edge and 1e-6 in E_x (measured: 0.04-0.24 ms, 1.5e-8; the 10 s grid was
+    3.5 s and 1.1e-4 off)."""
+    acc = OrbitAccumulator(first_orbit=1)
+    events = []
+    for _, msg in BagReader(run / "raw").decoded(["/hipparcos/orbit/ephemeris"]):
+        events += acc.add(to_block(msg))[0]
+    events += acc.flush()
+    truth = rows(run / "truth" / "orbit_events.csv")   # the run's own span, every edge
+    true_entry = np.array([float(r["utc_s"]) for r in truth if r["kind"] == "eclipse_entry"])
+    true_exit = np.array([float(r["utc_s"]) for r in truth if r["kind"] == "eclipse_exit"])
+    entries = [e.utc_s for e in events if e.kind == ECLIPSE_ENTRY]
+    exits = [e.utc_s for e in events if e.kind == ECLIPSE_EXIT]
+    assert entries and exits and len(entries) == true_entry.size and len(exits) == true_exit.size
+    for t in entries:
+        assert np.min(np.abs(true_entry - t)) < 5e-3
+    for t in exits:
+        assert np.min(np.abs(true_exit - t)) < 5e-3
+    orbits = rows(run / "truth" / "orbits.csv")
+    starts = np.array([float(o["apogee_utc_s"]) for o in orbits])
+    complete = [e for e in events if e.kind == APOGEE and e.period_s > 0]
+    assert complete
+    for a in complete:
+        o = orbits[int(np.argmin(np.abs(starts - (a.utc_s - a.period_s))))]
+        assert a.eclipse_s == pytest.approx(float(o["eclipse_s"]), abs=0.01)
+        assert a.exposure_factor == pytest.approx(float(o["exposure_factor"]), rel=1e-6)
