@@ -4,9 +4,11 @@
 # Apogee/perigee events and orbit numbers from the ephemeris.
 orbit:
   ros__parameters:
-    # Orbit number of the first apogee seen (events before it get this number minus one)
-    # [int; 1..4294967295]
-    first_orbit: 1
+    # Orbit number of the first apogee seen (events before it get this number minus one); 0: the
+    # mission's number of that apogee, apogees since launch 1989-08-08 from its UTC
+    # (mission.orbit.mission_orbit_number), so that orbit N is the mission's orbit N
+    # [int; 0..4294967295]
+    first_orbit: 0
     # OBT of an event: span of the line through the corrected times on each side of it, s
     # [float; 30..7200]
     obt_window_s: 300.0

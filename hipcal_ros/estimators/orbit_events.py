@@ -18,10 +18,10 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
 from ..blocks import EphemerisBlock, OrbitEvent, TimeCorrectionBlock, stamp_ns
-from ..mission.constants import OBT_TICK_HZ
+from ..mission.constants import MU_EARTH_M3_S2, OBT_TICK_HZ
 from ..mission.eclipse import shadow_margins_rad, sunlit_fraction
 from ..mission.geometry import sun_geocentric_m
-from ..mission.orbit import exposure_factor
+from ..mission.orbit import exposure_factor, mission_orbit_number
 from ..mission.timescales import tt_s_from_utc_s
 from .base import Emitted, Limit, Stage, option, robust_sigma
 from .time_tagging import CORRECTED_TOPIC, FLAG_DELAY_UNCALIBRATED, FLAG_REJECTED_OUTLIER
@@ -396,18 +396,55 @@ class EventTimer:
         return out
 
 
+def next_apogee_utc_s(t_s: float, r_m: np.ndarray, v_m_s: np.ndarray) -> float:
+    """UTC of the first apogee after ``t_s`` on the osculating Kepler orbit of the state
+    (r, v) there (two-body, the Earth's GM): t + ((pi - M) mod 2 pi) / n. Good to a few
+    seconds on the ephemeris; used only to number orbits when a stream holds no apogee. NaN
+    for a state that is not on an ellipse (bad input)."""
+    r = np.asarray(r_m, float)
+    v = np.asarray(v_m_s, float)
+    rn = float(np.linalg.norm(r))
+    a = 1.0 / (2.0 / rn - float(v @ v) / MU_EARTH_M3_S2)
+    if not np.isfinite(a) or a <= 0:
+        return float("nan")
+    e_vec = np.cross(v, np.cross(r, v)) / MU_EARTH_M3_S2 - r / rn
+    e = float(np.linalg.norm(e_vec))
+    if not 0 < e < 1:
+        return float("nan")
+    cos_nu = float(np.clip(e_vec @ r / (e * rn), -1.0, 1.0))
+    nu = np.arccos(cos_nu) if float(r @ v) >= 0 else 2 * np.pi - np.arccos(cos_nu)
+    ecc = 2 * np.arctan(np.sqrt((1 - e) / (1 + e)) * np.tan(nu / 2))
+    mean = ecc - e * np.sin(ecc)
+    n = np.sqrt(MU_EARTH_M3_S2 / a**3)
+    return float(t_s + np.mod(np.pi - mean, 2 * np.pi) / n)
+
+
+def _mission_orbit_before(apogee_utc_s: float) -> int:
+    """The mission's number of the orbit that ends at this apogee (0 where that is not a
+    mission orbit: before launch, or an apogee time that is not finite)."""
+    if not np.isfinite(apogee_utc_s):
+        return 0
+    return max(int(mission_orbit_number(apogee_utc_s)) - 1, 0)
+
+
 class OrbitAccumulator:
     """Streams ephemeris blocks into orbit events (apsides, eclipses, eq. 8.1 per orbit).
 
-    The first apogee seen gets ``first_orbit``; events before it belong to
-    ``first_orbit - 1``. One sample of state is kept between blocks and events wait only
-    until their last field is known (an eclipse entry for its umbra entry, an exit for its
-    penumbra exit), so memory is constant. Samples not after the last one taken are refused
-    (returned count), so the result does not depend on arrival order.
+    The first apogee seen gets ``first_orbit``, or with ``first_orbit=None`` (the node's
+    default) the mission's number of that apogee (apogees since launch,
+    :func:`~hipcal_ros.mission.orbit.mission_orbit_number` of its UTC), so that a user's
+    orbit N is the mission's orbit N; events before it belong to the number minus one (with
+    None they wait for that apogee, or at the end of the stream for the number of the next
+    apogee as the last state's Kepler orbit predicts it). One sample of state is kept between
+    blocks and events wait only until their last field is known (an eclipse entry for its
+    umbra entry, an exit for its penumbra exit), so memory is constant. Samples not after the
+    last one taken are refused (returned count), so the result does not depend on arrival
+    order.
     """
 
-    def __init__(self, first_orbit: int = 1):
-        self.orbit = int(first_orbit) - 1
+    def __init__(self, first_orbit: int | None = None):
+        # None until the first apogee numbers it (first_orbit=None: the mission's numbering)
+        self.orbit: int | None = None if first_orbit is None else int(first_orbit) - 1
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None
         self._orbit_start: float | None = None   # UTC s of the current orbit's apogee
         self.last_period_s: float | None = None   # length of the last orbit closed, s
@@ -460,11 +497,23 @@ class OrbitAccumulator:
     def flush(self) -> list[OrbitEvent]:
         """End of stream: every event held, with what is known of it."""
         self._waiting.clear()
+        if self.orbit is None and self._last is not None:
+            # no apogee in the whole stream: the orbit in progress is the one before the
+            # next apogee, which the last state's Kepler orbit places
+            t, r, v = self._last
+            self._number_held(_mission_orbit_before(next_apogee_utc_s(t, r, v)))
         return self._release()
 
     def _event(self, kind: str, te: float, **fields) -> OrbitEvent:
-        return OrbitEvent(stamp_utc_ns=stamp_ns(te), orbit=self.orbit, kind=kind, utc_s=te,
-                          obt_ticks=0, altitude_m=fields.pop("altitude_m", 0.0), **fields)
+        # before the first apogee under the mission's numbering: 0 until _number_held
+        return OrbitEvent(stamp_utc_ns=stamp_ns(te), orbit=0 if self.orbit is None else
+                          self.orbit, kind=kind, utc_s=te, obt_ticks=0,
+                          altitude_m=fields.pop("altitude_m", 0.0), **fields)
+
+    def _number_held(self, orbit: int) -> None:
+        """Give the events held before the first apogee their orbit (mission numbering)."""
+        self._held = [dataclasses.replace(e, orbit=orbit) for e in self._held]
+        self.orbit = orbit
 
     def _apsis(self, kind: str, te: float, radius_m: float) -> None:
         altitude = radius_m - EARTH_EQUATORIAL_RADIUS_M
@@ -482,7 +531,11 @@ class OrbitAccumulator:
                           sun_distance_au=float(d_au[0]),
                           exposure_factor=float(exposure_factor(period, self._eclipse_in_orbit,
                                                                 float(d_au[0]))))
-        self.orbit += 1
+        orbit = self.orbit
+        if orbit is None:   # the first apogee under the mission's numbering: from its UTC
+            orbit = _mission_orbit_before(te)
+            self._number_held(orbit)
+        self.orbit = orbit + 1
         self._orbit_start = te
         self._eclipse_in_orbit = 0.0
         self._held.append(self._event(APOGEE, te, **fields))
@@ -522,7 +575,10 @@ class OrbitAccumulator:
                     del self._waiting[k]
 
     def _release(self) -> list[OrbitEvent]:
-        """Events before the first one still waiting, in time order."""
+        """Events before the first one still waiting, in time order (none while their orbit
+        number waits for the first apogee)."""
+        if self.orbit is None:
+            return []
         first_waiting = min(self._waiting) if self._waiting else len(self._held)
         out, self._held = self._held[:first_waiting], self._held[first_waiting:]
         self._waiting = {k - first_waiting: w for k, w in self._waiting.items()}
@@ -535,8 +591,11 @@ EVENTS_TOPIC = "/hipcal/orbit/events"
 
 @dataclasses.dataclass(frozen=True)
 class OrbitConfig:
-    first_orbit: int = option(1, "Orbit number of the first apogee seen (events before it "
-                              "get this number minus one)", min_value=1, max_value=2**32 - 1)
+    first_orbit: int = option(0, "Orbit number of the first apogee seen (events before it "
+                              "get this number minus one); 0: the mission's number of that "
+                              "apogee, apogees since launch 1989-08-08 from its UTC "
+                              "(mission.orbit.mission_orbit_number), so that orbit N is the "
+                              "mission's orbit N", min_value=0, max_value=2**32 - 1)
     obt_window_s: float = option(300.0, "OBT of an event: span of the line through the "
                                  "corrected times on each side of it, s", min_value=30.0,
                                  max_value=7200.0)
@@ -573,7 +632,7 @@ class OrbitStage(Stage):
 
     def __init__(self, config: OrbitConfig, report=None):
         super().__init__(config, report)
-        self.events = OrbitAccumulator(first_orbit=config.first_orbit)
+        self.events = OrbitAccumulator(first_orbit=config.first_orbit or None)
         self.timer = EventTimer(config.obt_window_s, config.obt_reach_s, config.obt_max_gap_s,
                                 config.obt_curvature_per_s, config.uncalibrated_delay_sigma_s)
 
@@ -594,7 +653,9 @@ class OrbitStage(Stage):
         return [(EVENTS_TOPIC, e) for e in self.timer.ready(np.inf)]
 
     def status(self) -> dict:
-        out: dict = {"orbit": self.events.orbit, "events_held": len(self.timer.pending)}
+        out: dict = {"events_held": len(self.timer.pending)}
+        if self.events.orbit is not None:
+            out["orbit"] = self.events.orbit
         if self.events.last_period_s is not None:
             out["period_s"] = self.events.last_period_s
         return out

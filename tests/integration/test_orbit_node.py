@@ -28,8 +28,9 @@ def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_pa
     with AnyReader([out]) as reader:
         events = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                   if c.topic == "/hipcal/orbit/events"]
-    # the same accumulator on the bag, no DDS
-    acc = OrbitAccumulator(first_orbit=1)
+    # the same accumulator on the bag, no DDS, numbering as the node does by default (the
+    # mission's orbit numbers)
+    acc = OrbitAccumulator()
     direct = []
     for _, msg in BagReader(SAMPLE).decoded(["/hipparcos/orbit/ephemeris"]):
         direct += acc.add(to_block(msg))[0]
@@ -40,7 +41,13 @@ def test_orbit_events_of_the_sample_bag_match_the_truth_and_the_bag_alone(tmp_pa
         truth = list(csv.DictReader(f))
     apogees = [e for e in events if e.kind == "apogee"]
     perigees = [e for e in events if e.kind == "perigee"]
-    assert len(apogees) >= 2 and [a.orbit for a in apogees] == list(range(1, len(apogees) + 1))
+    # the mission's numbers, apogees since launch: the truth's (orbits.csv), one per apogee
+    true_number = {round(float(t["apogee_utc_s"])): int(t["orbit"]) for t in truth}
+    assert len(apogees) >= 2
+    assert [a.orbit for a in apogees] == [true_number[min(true_number, key=lambda s: abs(
+        s - a.utc_s))] for a in apogees]
+    assert [a.orbit for a in apogees] == list(range(apogees[0].orbit,
+                                                    apogees[0].orbit + len(apogees)))
     true_apogees = np.array([float(t["apogee_utc_s"]) for t in truth])
     true_perigees = np.array([float(t["perigee_utc_s"]) for t in truth])
     for e in apogees:

@@ -1,7 +1,7 @@
 """The torque node over real DDS: ``hipcal reprocess`` of the orbit, timetag, clock, gyro and
 torque nodes on the sample bag rewritten by rosbags (only the contract's fields) records the
 torque calibrations ``hipcal solve`` gives (every field equal, NaN where undetermined, same
-order); orbit 1, the sample's one whole orbit, has every coefficient determined within 3 sigma
+order); orbit 1294, the sample's one whole orbit, has every coefficient determined within 3 sigma
 of the simulator's truth, and the node's /diagnostics carry the rms residual and condition
 number."""
 import numpy as np
@@ -47,7 +47,7 @@ def same(a, b):
             assert a[k] == b[k], k
 
 
-def test_dds_matches_solve_and_orbit_1_is_within_3_sigma(tmp_path):
+def test_dds_matches_solve_and_the_whole_orbit_is_within_3_sigma(tmp_path):
     copy = tmp_path / "rosbags_copy"
     write_rosbags_copy(SAMPLE, copy, gyro=True, thrusters=True)
     run("solve", SAMPLE, "--out", tmp_path / "solve", *NODES)
@@ -58,19 +58,21 @@ def test_dds_matches_solve_and_orbit_1_is_within_3_sigma(tmp_path):
     for a, b in zip(solve[TOPIC], dds[TOPIC]):
         same(a, b)
     by_orbit = {m["orbit"]: m for m in solve[TOPIC]}
-    # orbits 0 and 2 are cut short by the bag's ends: no numbers, flagged
-    for o in (0, 2):
+    # the mission's orbit numbers (1293 to 1295): 1293 and 1295 are cut short by the bag's
+    # ends (no numbers, flagged); 1294 is whole, and its number is the truth's own
+    assert sorted(by_orbit) == [1293, 1294, 1295]
+    for o in (1293, 1295):
         assert by_orbit[o]["quality"] & 8 and np.all(np.isnan(by_orbit[o]["value_rad_s2"]))
-    m = by_orbit[1]
+    m = by_orbit[1294]
     assert m["quality"] == 0 and m["n_used"] > 10000
     truth = load_truth(SAMPLE.parent / "truth")
     ev = truth.orbit_events
     apo = np.asarray(ev.kind) == "apogee"
     start = next(e["utc_s"] for e in solve["/hipcal/orbit/events"]
-                 if e["orbit"] == 1 and e["kind"] == "apogee")
-    mission_orbit = int(np.asarray(ev.orbit)[apo][np.argmin(np.abs(np.asarray(ev.utc_s)[apo]
-                                                                     - start))])
-    z = np.array([(v - truth.torques.value(mission_orbit, t)) / s
+                 if e["orbit"] == 1294 and e["kind"] == "apogee")
+    assert int(np.asarray(ev.orbit)[apo][np.argmin(np.abs(np.asarray(ev.utc_s)[apo]
+                                                          - start))]) == 1294
+    z = np.array([(v - truth.torques.value(1294, t)) / s
                   for t, v, s in zip(m["term"], m["value_rad_s2"], m["sigma_rad_s2"])])
     assert np.all(np.abs(z) < 3), dict(zip(m["term"], np.round(z, 2)))
     miss = np.abs(np.array(m["inertia_ratio"]) - truth.torques.inertia_ratio)

@@ -44,6 +44,15 @@ def corrected(blocks):
     return [b for t, b in blocks if t == CORRECTED_TOPIC]
 
 
+def run_orbit(case, k: int) -> int:
+    """The mission's number of the run's k-th orbit (0: the one in progress at the start,
+    k: the one that the k-th apogee of the run opens): the orbit stage numbers orbits as
+    the mission does (apogees since launch), so a run's orbits start where its date is."""
+    first = min(b.orbit for t, b in case["blocks"] if t == ORBIT_EVENTS_TOPIC
+                and b.kind == "apogee")
+    return first - 1 + k
+
+
 def figures(case):
     return clock_accuracy(case["out"], corrected(case["blocks"]), case["truth"])
 
@@ -285,9 +294,10 @@ def test_order_of_the_inputs_does_not_change_a_solution(default):
 def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
     blocks = list(default["blocks"])
     first = latest(default["out"])
-    # a later revision of a block of orbit 2 (a station delay re-calibrated by 3 ms) arriving
-    # after that orbit closed
-    target = next(s for s in first.values() if s.orbit == 2)
+    # a later revision of a block of the run's orbit 2 (a station delay re-calibrated by
+    # 3 ms) arriving after that orbit closed
+    orbit = run_orbit(default, 2)
+    target = next(s for s in first.values() if s.orbit == orbit)
     # (a block of the reference stations only: the hand-over network re-publishes others of
     # this orbit later itself, which would overtake the injected revision)
     k, block = next((i, b) for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
@@ -300,16 +310,16 @@ def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
     stage, out, _ = run_clock(blocks)
     # the revisions of orbit 2 without it (the time tagging's own, e.g. a pass tied later
     # through the hand-over network), and one more for it, on top of the last of those
-    before = [s for s in default["out"] if s.orbit == 2]
-    revs = [s for s in out if s.orbit == 2]
+    before = [s for s in default["out"] if s.orbit == orbit]
+    revs = [s for s in out if s.orbit == orbit]
     assert [s.revision for s in revs] == list(range(len(before) + 1))
     assert stage.status()["revisions"] >= 1
     x = block.obt_ticks / OBT_TICK_HZ
     shift = offset_s(revs[-1], x)[0] - offset_s(before[-1], x)[0]
     assert 0.0005 < np.median(shift) < 0.0035       # the level follows the revised tags
     # the latest revision is what ClockModel uses
-    assert ClockModel(out).solutions[[s.orbit for s in ClockModel(out).solutions].index(2)] \
-        .revision == len(before)
+    assert ClockModel(out).solutions[[s.orbit for s in ClockModel(out).solutions].index(
+        orbit)].revision == len(before)
 
 
 def test_a_batch_of_revised_blocks_re_solves_each_orbit_once(default):
@@ -348,7 +358,8 @@ def _orbit_span_utc(blocks, orbit):
 
 
 def test_an_orbit_without_tags_is_flagged_no_data(default):
-    lo, hi = _orbit_span_utc(default["blocks"], 3)
+    orbit = run_orbit(default, 3)
+    lo, hi = _orbit_span_utc(default["blocks"], orbit)
     blocks = []
     for t, b in default["blocks"]:
         if t == CORRECTED_TOPIC:
@@ -356,15 +367,16 @@ def test_an_orbit_without_tags_is_flagged_no_data(default):
         blocks.append((t, b))
     _stage, out, _ = run_clock(blocks)
     by_orbit = latest(out)
-    assert by_orbit[3].quality & ClockSolution.QUALITY_NO_DATA
-    assert by_orbit[3].coefficients.size == 0
+    assert by_orbit[orbit].quality & ClockSolution.QUALITY_NO_DATA
+    assert by_orbit[orbit].coefficients.size == 0
     assert all(s.quality & ClockSolution.QUALITY_NO_DATA == 0 for o, s in by_orbit.items()
-               if o != 3)
+               if o != orbit)
     assert len(ClockModel(out)) == len(by_orbit) - 1
 
 
 def test_a_single_station_for_a_day_is_flagged(default):
-    lo, hi = _orbit_span_utc(default["blocks"], 2)
+    orbit = run_orbit(default, 2)
+    lo, hi = _orbit_span_utc(default["blocks"], orbit)
     day = [b.select((b.utc_emit_s >= lo) & (b.utc_emit_s < hi))
            for b in corrected(default["blocks"])]   # the station that has most of orbit 2
     codes, counts = np.unique(np.concatenate([b.station for b in day]).astype(str),
@@ -378,8 +390,8 @@ def test_a_single_station_for_a_day_is_flagged(default):
         blocks.append((t, b))
     _stage, out, _ = run_clock(blocks)
     by_orbit = latest(out)
-    assert by_orbit[2].quality & ClockSolution.QUALITY_SINGLE_STATION
-    assert by_orbit[2].quality & ClockSolution.QUALITY_NO_DATA == 0
+    assert by_orbit[orbit].quality & ClockSolution.QUALITY_SINGLE_STATION
+    assert by_orbit[orbit].quality & ClockSolution.QUALITY_NO_DATA == 0
     assert all(np.isfinite(s.coefficients).all() for s in by_orbit.values())
 
 
@@ -410,7 +422,8 @@ def test_outliers_are_rejected_counted_and_do_not_move_the_fit(default):
 
 
 def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
-    lo, hi = _orbit_span_utc(default["blocks"], 3)
+    orbit = run_orbit(default, 3)
+    lo, hi = _orbit_span_utc(default["blocks"], orbit)
     mid = 0.5 * (lo + hi)
     reset = np.uint64(2_457_600 * 300_000)
     blocks = []
@@ -422,7 +435,7 @@ def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
         blocks.append((t, b))
     stage, out, rejected = run_clock(blocks)
     by_orbit = latest(out)
-    s = by_orbit[3]
+    s = by_orbit[orbit]
     assert s.quality & ClockSolution.QUALITY_COUNTER_RESET
     assert rejected["counter_reset"] > 100
     # one side of the reset only: the span holds none of the other side's formats
@@ -434,7 +447,7 @@ def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
     assert inside(before).any() != inside(after).any()
     assert np.all(np.isfinite(s.coefficients))
     # the orbits after the reset are fitted on the new counter, without a flag
-    later = [o for o in by_orbit if o > 4]
+    later = [o for o in by_orbit if o > orbit + 1]
     assert later and all(by_orbit[o].quality & ClockSolution.QUALITY_COUNTER_RESET == 0
                          for o in later)
 
