@@ -288,6 +288,13 @@ class ThrusterCalibration(Block):
     torque_nm: np.ndarray
     cross_coupling_plus_z: np.ndarray
     cross_coupling_minus_z: np.ndarray
+    # the prediction's error (the torque node predicts firings from a window's calibration):
+    # covariance of gain and zero point per thruster, and the couplings' formal errors
+    cov_gain_zero_point: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    sigma_cross_coupling_plus_z: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(2))
+    sigma_cross_coupling_minus_z: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(2))
     revision: int = 0
     quality: int = 0
 
@@ -316,6 +323,9 @@ class TorqueCalibration(Block):
     eclipse_magnetic_moment_z_am2: float
     rms_residual_rad_s2: float
     n_used: int
+    sigma_magnetic_moment_am2: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.full(3, np.nan))   # (3,), A m^2 (NaN: undetermined)
+    sigma_eclipse_magnetic_moment_z_am2: float = float("nan")
     revision: int = 0
     quality: int = 0
 
@@ -367,8 +377,9 @@ class FiringBlock(Block):
     ARRAYS: ClassVar[tuple[str, ...]] = ("obt_ticks", "thruster", "on_time_units",
                                          "dwx_rad_s", "dwy_rad_s", "dwz_rad_s",
                                          "sigma_dw_rad_s", "predicted_dwx_rad_s",
-                                         "predicted_dwy_rad_s", "predicted_dwz_rad_s", "flags")
-    WIDTHS: ClassVar[dict[str, int]] = {"sigma_dw_rad_s": 3}
+                                         "predicted_dwy_rad_s", "predicted_dwz_rad_s",
+                                         "sigma_predicted_dw_rad_s", "flags")
+    WIDTHS: ClassVar[dict[str, int]] = {"sigma_dw_rad_s": 3, "sigma_predicted_dw_rad_s": 3}
     obt_ticks: np.ndarray            # uint64, frame start of the firing
     thruster: np.ndarray             # uint8, 0 +x .. 5 -z
     on_time_units: np.ndarray        # uint16, units of 1/75 s
@@ -379,7 +390,9 @@ class FiringBlock(Block):
     predicted_dwx_rad_s: np.ndarray
     predicted_dwy_rad_s: np.ndarray
     predicted_dwz_rad_s: np.ndarray
+    sigma_predicted_dw_rad_s: np.ndarray   # (n, 3), rad/s: formal error of the prediction
     flags: np.ndarray                # uint8, FLAG_* bits
+    obt_end_ticks: int = 0           # every firing before this OBT not in an earlier block
     quality: int = 0                 # QUALITY_CUT_SHORT: published after a stop of the run
 
     def __post_init__(self) -> None:

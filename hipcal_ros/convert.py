@@ -49,10 +49,13 @@ OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {"TimeCorrectionBlock": ("delay_si
 NAN_ALLOWED: dict[str, tuple[str, ...]] = {
     "ThrusterCalibration": ("gain_rad_s_per_unit", "sigma_gain_rad_s_per_unit",
                             "zero_point_units", "sigma_zero_point_units", "residual_rad_s",
-                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z"),
+                            "torque_nm", "cross_coupling_plus_z", "cross_coupling_minus_z",
+                            "cov_gain_zero_point", "sigma_cross_coupling_plus_z",
+                            "sigma_cross_coupling_minus_z"),
     "TorqueCalibration": ("value_rad_s2", "sigma_rad_s2", "inertia_ratio",
                           "sigma_inertia_ratio", "magnetic_moment_am2",
-                          "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2"),
+                          "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2",
+                          "sigma_magnetic_moment_am2", "sigma_eclipse_magnetic_moment_z_am2"),
 }
 
 #: Sequence fields of blocks that are not per sample (left out of the equal-length check).
@@ -60,7 +63,8 @@ NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}
 
 #: Sequence fields of blocks holding several values per sample: length = width x samples.
 WIDTHS: dict[str, dict[str, int]] = {"RateBlock": {"covariance": 6},
-                                     "FiringBlock": {"sigma_dw_rad_s": 3}}
+                                     "FiringBlock": {"sigma_dw_rad_s": 3,
+                                                     "sigma_predicted_dw_rad_s": 3}}
 
 
 class BlockError(ValueError):

@@ -53,9 +53,10 @@ torque:
     # how long a solved orbit stays open to revision by a revised clock solution or de-storage, s
     # [float; 0..]
     revision_horizon_s: 86400.0
-    # no firing this long behind the attitude: the firings count as passed (the controller fires
-    # every few minutes), s [float; 0..]
-    thruster_silence_s: 3600.0
+    # a firing frame whose velocity change (measured and predicted, combined) is known to better
+    # than this on every axis is modelled (the derivative goes on across it, the step taken out);
+    # otherwise, and always at 0, it is excluded and cuts the stretch, rad/s [float; 0..]
+    join_sigma_rad_s: 0.0
     # frames this close to a de-storage spin-up or spin-down are excluded too, s [float; 0..]
     spin_margin_s: 120.0
     # /diagnostics WARN when the last orbit's rms residual of the accelerations is above this,

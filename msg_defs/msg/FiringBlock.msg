@@ -15,5 +15,9 @@ float64[] sigma_dw_rad_s            # formal error of dwx, dwy, dwz: 3 per firin
 float64[] predicted_dwx_rad_s       # x change predicted by the latest calibration, rad/s
 float64[] predicted_dwy_rad_s       # y change predicted by the latest calibration, rad/s
 float64[] predicted_dwz_rad_s       # z change predicted by the latest calibration, rad/s
+float64[] sigma_predicted_dw_rad_s  # formal error of the predicted x, y, z changes: 3 per firing, rad/s
+                                    # (the calibration's covariance propagated, plus its firing scatter)
 uint8[] flags                       # FLAG_* bits above; 0 = usable
+uint64 obt_end_ticks                # the block holds every firing before this OBT not in an earlier
+                                    # block (the end of the window that published it), OBT ticks
 uint8 quality                       # QUALITY_CUT_SHORT or 0 (nominal)

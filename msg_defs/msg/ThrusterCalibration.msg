@@ -15,5 +15,8 @@ float64[6] residual_rad_s           # rms residual of the velocity change, rad/s
 float64[6] torque_nm                # torque on the thruster's own axis, N m
 float64[2] cross_coupling_plus_z    # x, y velocity change per unit |z velocity change| for +z, signed
 float64[2] cross_coupling_minus_z   # x, y velocity change per unit |z velocity change| for -z, signed
+float64[6] cov_gain_zero_point     # covariance of gain and zero point, rad/s (per unit x unit)
+float64[2] sigma_cross_coupling_plus_z   # formal error of cross_coupling_plus_z
+float64[2] sigma_cross_coupling_minus_z  # formal error of cross_coupling_minus_z
 uint32 revision             # 0 for the first publication, +1 each time later data changes it
 uint8 quality               # QUALITY_* bits above; 0 = nominal

@@ -17,6 +17,8 @@ float64[6] inertia_ratio    # the six ratios of eq. 8.7 in the order above, dime
 float64[6] sigma_inertia_ratio  # formal errors of inertia_ratio, dimensionless
 float64[3] magnetic_moment_am2  # satellite magnetic moment, satellite axes, A m^2
 float64 eclipse_magnetic_moment_z_am2  # extra z moment during eclipses, A m^2
+float64[3] sigma_magnetic_moment_am2  # formal errors of magnetic_moment_am2, A m^2
+float64 sigma_eclipse_magnetic_moment_z_am2  # formal error of the eclipse moment, A m^2
 float64 rms_residual_rad_s2 # rms residual of the accelerations, rad/s^2
 uint32 n_used               # acceleration samples used
 uint32 revision             # 0 for the first publication, +1 each time later data changes it

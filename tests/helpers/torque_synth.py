@@ -55,6 +55,7 @@ class SynthOrbit:
     gyro_intervals: list = field(default_factory=list)
     gyro_offsets: list = field(default_factory=list)
     torque_nm: np.ndarray = None      # true torque at the frame middles (N m)
+    firing_dw_rad_s: np.ndarray = None  # (m, 3) the true velocity change of each firing
 
 
 def _basis(term, omega):
@@ -114,7 +115,7 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     w0 = np.array([0.0, 0.0, spin])
     qcur = q[0]
     j = 0
-    firings = []
+    firings, changes = [], []
     while j < n - 1:
         step = int(rng.integers(*firing_every_frames)) * SUB
         j_end = min(j + step, n - 1)
@@ -135,6 +136,7 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
             w0 = w0 + dw
             w_grid[j_end] = w0
             firings.append(grid[j_end])
+            changes.append(dw)
         j = j_end
     if hit_at_h is not None:   # an impulsive hit: a jump of the rates from there on
         k = int(hit_at_h * 3600 / FRAME_S) * SUB
@@ -153,4 +155,5 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
                       sunlit=sunlit[mid], firing_utc_s=np.array(firings), truth=truth,
                       tensor=np.asarray(tensor, float), moment_am2=np.asarray(moment, float),
                       eclipse_moment_z_am2=eclipse_moment, gyro_intervals=intervals,
-                      gyro_offsets=offsets, torque_nm=torque[mid])
+                      gyro_offsets=offsets, torque_nm=torque[mid],
+                      firing_dw_rad_s=np.array(changes).reshape(-1, 3))

@@ -1,5 +1,5 @@
-"""The torque node over real DDS: ``hipcal reprocess`` of the orbit, timetag, clock, gyro and
-torque nodes on the sample bag rewritten by rosbags (only the contract's fields) records the
+"""The torque node over real DDS: ``hipcal reprocess`` of the orbit, timetag, clock, gyro,
+thruster and torque nodes on the sample bag rewritten by rosbags (only the contract's fields) records the
 torque calibrations ``hipcal solve`` gives (every field equal, NaN where undetermined, same
 order); orbit 1, the sample's one whole orbit, has every coefficient determined within 3 sigma
 of the simulator's truth, and the node's /diagnostics carry the rms residual and condition
@@ -13,7 +13,7 @@ from hipcal_ros.sim.truth_reader import load_truth
 
 TOPIC = "/hipcal/torque/calibration"
 NODES = ("--node", "orbit", "--node", "timetag", "--node", "clock", "--node", "gyro",
-         "--node", "torque")
+         "--node", "thruster", "--node", "torque")
 
 
 def run(*args):

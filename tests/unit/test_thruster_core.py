@@ -380,3 +380,54 @@ def test_rolling_windows_from_events_measured_once():
     assert np.all(whole.sigma_zero_point_units < first.sigma_zero_point_units)
     for f in (first, second):
         assert np.all(np.abs(f.zero_point_units - ZERO_POINT) < 3.5 * f.sigma_zero_point_units)
+
+
+def _message(fit):
+    """The ThrusterCalibration the stage publishes for a fit (the fields a consumer predicts
+    from)."""
+    from hipcal_ros.blocks import ThrusterCalibration
+    from hipcal_ros.calibrations.thruster.stage import gain_zero_point_covariance
+    return ThrusterCalibration(
+        stamp_utc_ns=0, first_orbit=1, last_orbit=1, n_firings=fit.n_firings,
+        gain_rad_s_per_unit=fit.gain_rad_s_per_unit,
+        sigma_gain_rad_s_per_unit=fit.sigma_gain_rad_s_per_unit,
+        zero_point_units=fit.zero_point_units, sigma_zero_point_units=fit.sigma_zero_point_units,
+        residual_rad_s=fit.residual_rad_s, torque_nm=fit.torque_nm,
+        cross_coupling_plus_z=fit.cross_coupling_plus_z,
+        cross_coupling_minus_z=fit.cross_coupling_minus_z,
+        cov_gain_zero_point=gain_zero_point_covariance(fit),
+        sigma_cross_coupling_plus_z=fit.sigma_cross_coupling_plus_z,
+        sigma_cross_coupling_minus_z=fit.sigma_cross_coupling_minus_z)
+
+
+def test_the_published_calibration_predicts_as_the_fit_does(two_days):
+    """ThrusterCalibration carries what a consumer (the torque node) needs to predict a
+    firing's change and its error from a window's calibration: from the message alone, the
+    changes equal the core's, and the errors of the calibration's part agree within 5 %
+    (without cov(gain, zero point) they are ~1.8x too large: the zero point lies ~16 units
+    beyond the on-times); the scatter added, honest against the next window's firings."""
+    import dataclasses
+
+    from hipcal_ros.calibrations.torque.stage import predict_frame_changes
+    s, res = two_days
+    msg = _message(res.fit)
+    nxt = solve(scenario(days=2.0, seed=12))
+    pred, sigma = predict_changes(res.fit, nxt.events)
+    ok = np.all(np.isfinite(pred), axis=1) & np.any(nxt.events.units > 0, axis=1)
+    mine, my_sigma = predict_frame_changes(msg, nxt.events.units)
+    assert np.allclose(mine[ok], pred[ok], rtol=1e-9, atol=1e-15)
+    quiet = dataclasses.replace(msg, residual_rad_s=np.zeros(6))
+    _, cal_only = predict_frame_changes(quiet, nxt.events.units)
+    core_cal = np.sqrt(np.maximum(sigma**2 - res.fit.noise_rad_s**2, 0))
+    units = nxt.events.units
+    own = np.stack([(units[:, 2 * a:2 * a + 2] > 0).any(axis=1) for a in range(3)], 1) \
+        & ok[:, None]
+    ratio = cal_only[own] / core_cal[own]
+    assert np.all(np.abs(ratio - 1) < 0.05), (ratio.min(), ratio.max())
+    no_cov = dataclasses.replace(quiet, cov_gain_zero_point=np.zeros(6))
+    _, wrong = predict_frame_changes(no_cov, units)
+    assert np.median(wrong[own] / core_cal[own]) > 1.5
+    good = ok & (nxt.changes.sigma_rad_s[:, 0] > 0)
+    _, z, n = prediction_residuals(nxt.changes.dw_rad_s[good], nxt.changes.sigma_rad_s[good],
+                                   mine[good], my_sigma[good])
+    assert np.all(n > 400) and np.all((z > 0.8) & (z < 1.2)), z

@@ -367,3 +367,28 @@ def test_reprocess_tells_the_node_its_destorage_input_is_absent():
     thruster = next(c for c in calib if c.node == "thruster")
     assert {"absent_inputs": [GYRO_DESTORAGE]}.items() <= thruster.parameters[-1].items()
     assert all("absent_inputs" not in c.parameters[-1] for c in calib if c.node != "thruster")
+
+
+def test_firings_carry_the_predictions_sigma_and_how_far_they_reach(solved, two_days):
+    """FiringBlock's sigma_predicted_dw_rad_s is the prediction's formal error (the previous
+    window's covariance propagated, plus its firing scatter): measured - predicted over
+    sqrt(sigma_m^2 + sigma_p^2) has rms ~1 on every axis; obt_end_ticks increases block by
+    block, every firing of a block before it and after the previous block's end (the
+    consumers' watermark), the last at the end of the data."""
+    stage, cals, fires, _ = solved
+    ends = np.array([f.obt_end_ticks for f in fires], np.int64)
+    assert np.all(np.diff(ends) > 0)
+    for prev, f in zip(np.r_[0, ends[:-1]], fires):
+        t = np.asarray(f.obt_ticks, np.int64)
+        assert np.all((t >= prev) & (t < f.obt_end_ticks))
+    assert ends[-1] > two_days["firing_ticks"].max()
+    cat = lambda name: np.concatenate([getattr(f, name) for f in fires])  # noqa: E731
+    dw = np.column_stack([cat("dwx_rad_s"), cat("dwy_rad_s"), cat("dwz_rad_s")])
+    pred = np.column_stack([cat("predicted_dwx_rad_s"), cat("predicted_dwy_rad_s"),
+                            cat("predicted_dwz_rad_s")])
+    sm, sp = cat("sigma_dw_rad_s"), cat("sigma_predicted_dw_rad_s")
+    ok = (cat("flags") == 0) & (cat("on_time_units") > 0) & np.all(sp > 0, axis=1)
+    assert ok.sum() > 200
+    z = (dw[ok] - pred[ok]) / np.sqrt(sm[ok]**2 + sp[ok]**2)
+    rms = np.sqrt(np.mean(z**2, axis=0))
+    assert np.all((rms > 0.7) & (rms < 1.4)), rms

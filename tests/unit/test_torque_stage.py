@@ -1,6 +1,7 @@
 """The torque stage on one synthetic orbit (tests/helpers/torque_synth.py: rates integrated
 from known torques, firings, noise) delivered as the topics deliver it: attitude blocks on
-OBT, a 60 s ephemeris, apogees, a clock solution, raw firings. Per orbit every determined
+OBT, a 60 s ephemeris, apogees, a clock solution, the thruster node's firings and
+calibration. Per orbit every determined
 coefficient within 3 sigma of the truth; the same numbers whatever the topics' interleaving;
 bad input (too little data, NaN rates, no clock solution, sun-pointing) flagged and counted,
 never a crash."""
@@ -14,9 +15,10 @@ from hipcal_ros.blocks import (
     AttitudeBlock,
     ClockSolution,
     EphemerisBlock,
+    FiringBlock,
     OperationsEvent,
     OrbitEvent,
-    ThrusterBlock,
+    ThrusterCalibration,
     TorqueCalibration,
 )
 from hipcal_ros.calibrations.torque.fit import TERMS
@@ -31,7 +33,8 @@ from hipcal_ros.topics import (
     EPHEMERIS,
     OPS_EVENTS,
     ORBIT_EVENTS,
-    THRUSTER_FIRINGS_RAW,
+    THRUSTER_CALIBRATION,
+    THRUSTER_FIRINGS,
     TORQUE_CALIBRATION,
 )
 from tests.helpers.torque_synth import FRAME_S, synth_orbit
@@ -66,9 +69,44 @@ def clock_solution(orbit_no, lo_utc, hi_utc):
         covariance_s2=np.array([1e-12, 0.0, 1e-12]))
 
 
-def stream(s, *, frames=None, clock=True, nan_at=None, sun_pointing_h=None):
+def thruster_calibration(orbit_no, gain=np.nan, zero_point=0.7, revision=0):
+    """A ThrusterCalibration of one orbit's window (every thruster alike; by default
+    undetermined: the synthetic firings follow no thruster model, so the firings' changes
+    are the measured ones alone)."""
+    six = np.ones(6)
+    return ThrusterCalibration(
+        stamp_utc_ns=0, first_orbit=orbit_no, last_orbit=orbit_no,
+        n_firings=np.full(6, 50, np.uint32), gain_rad_s_per_unit=gain * six,
+        sigma_gain_rad_s_per_unit=1e-9 * six, zero_point_units=zero_point * six,
+        sigma_zero_point_units=0.05 * six, residual_rad_s=(5e-8 + 0 * gain) * six,
+        torque_nm=0.02 * six,
+        cross_coupling_plus_z=np.array([-0.028, 0.086]),
+        cross_coupling_minus_z=np.array([-0.089, -0.019]), cov_gain_zero_point=np.zeros(6),
+        sigma_cross_coupling_plus_z=np.full(2, 1e-3),
+        sigma_cross_coupling_minus_z=np.full(2, 1e-3), revision=revision)
+
+
+def firing_block(s, f_ticks, end_ticks, sigma=2e-9, flags=None):
+    """The thruster node's FiringBlock of the firings ``f_ticks``: the change measured as
+    the true rates' step across each firing frame, with ``sigma``."""
+    # the true change of each firing (the synthetic orbit's), as if measured with ``sigma``
+    k = np.searchsorted(ticks_of(s.firing_utc_s), f_ticks)
+    dw = s.firing_dw_rad_s[np.clip(k, 0, len(s.firing_dw_rad_s) - 1)].reshape(-1, 3)
+    n = f_ticks.size
+    return FiringBlock(
+        stamp_utc_ns=0, obt_ticks=f_ticks.astype(np.uint64), thruster=np.zeros(n, np.uint8),
+        on_time_units=np.full(n, 10, np.uint16), dwx_rad_s=dw[:, 0], dwy_rad_s=dw[:, 1],
+        dwz_rad_s=dw[:, 2], sigma_dw_rad_s=np.full((n, 3), sigma),
+        predicted_dwx_rad_s=np.zeros(n), predicted_dwy_rad_s=np.zeros(n),
+        predicted_dwz_rad_s=np.zeros(n), sigma_predicted_dw_rad_s=np.zeros((n, 3)),
+        flags=np.zeros(n, np.uint8) if flags is None else flags.astype(np.uint8),
+        obt_end_ticks=int(end_ticks))
+
+
+def stream(s, *, frames=None, clock=True, nan_at=None, sun_pointing_h=None, sigma=2e-9):
     """(topic, block) as received: per 1000 frames the attitude, its firings and the
-    ephemeris ahead of it; apogees around the orbit; the clock solution at the orbit's end."""
+    ephemeris ahead of it; apogees around the orbit; the clock solution and the thruster
+    calibration at the orbit's end."""
     utc = s.utc_s if frames is None else s.utc_s[:frames]
     w = s.w[:len(utc)].copy()
     if nan_at is not None:
@@ -79,7 +117,9 @@ def stream(s, *, frames=None, clock=True, nan_at=None, sun_pointing_h=None):
     eph_t = np.arange(np.floor(lo / 60) * 60 - 600, hi + 660, 60.0)
     pos, vel = TruthOrbit(sc["orbit"], T0 - DAY_S, T0 + 2 * DAY_S,
                           MISSION_DAY0_UTC_S + 219 * DAY_S).state(eph_t)
-    fire = ticks_of(s.firing_utc_s - FRAME_S / 2)   # frame start of the firing frame
+    # frame start of the firing frame: the synthetic firing acts between two frame middles,
+    # at the start of the frame after it
+    fire = ticks_of(s.firing_utc_s)
     out = [(ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=int(lo * 1e9), orbit=7, kind="apogee",
                                      utc_s=lo, obt_ticks=int(ticks_of(lo)), altitude_m=7e7))]
     if sun_pointing_h is not None:
@@ -102,14 +142,14 @@ def stream(s, *, frames=None, clock=True, nan_at=None, sun_pointing_h=None):
             qx=s.q[sl, 0], qy=s.q[sl, 1], qz=s.q[sl, 2], qw=s.q[sl, 3],
             wx_rad_s=w[sl, 0], wy_rad_s=w[sl, 1], wz_rad_s=w[sl, 2])))
         f = fire[(fire >= ticks[sl][0] - FRAME_TICKS) & (fire < ticks[sl][-1])]
-        if f.size:
-            out.append((THRUSTER_FIRINGS_RAW, ThrusterBlock(
-                stamp_utc_ns=int(utc[sl][0] * 1e9), obt_ticks=f.astype(np.uint64),
-                thruster=np.zeros(f.size, np.uint8), on_time_units=np.full(f.size, 10, np.uint16))))
+        # the thruster node's blocks end at its windows' ends: the last at the apogee
+        end = ticks[sl][-1] if sl.stop < len(utc) else ticks_of(hi)
+        out.append((THRUSTER_FIRINGS, firing_block(s, f, end, sigma)))
     out.append((ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=int(hi * 1e9), orbit=8, kind="apogee",
                                          utc_s=hi, obt_ticks=int(ticks_of(hi)), altitude_m=7e7)))
     if clock:
         out.append((CLOCK_SOLUTION, clock_solution(7, lo - 60, hi + 60)))
+    out.append((THRUSTER_CALIBRATION, thruster_calibration(7)))
     return out
 
 
@@ -163,7 +203,7 @@ def test_interleaving_does_not_change_the_numbers(orbit, nominal):
     clock = [i for i in items if i[0] == CLOCK_SOLUTION]
     eph = [i for i in items if i[0] == EPHEMERIS]
     att = [i for i in items if i[0] == ATTITUDE]
-    fire = [i for i in items if i[0] == THRUSTER_FIRINGS_RAW]
+    fire = [i for i in items if i[0] in (THRUSTER_FIRINGS, THRUSTER_CALIBRATION)]
     ev = [i for i in items if i[0] == ORBIT_EVENTS]
     _, cals = run(clock + eph + ev[:1] + att + fire + ev[1:])
     a, b = nominal[1][0], cals[0]
@@ -215,9 +255,15 @@ def test_firings_alone_without_attitude_or_garbage_never_crash():
     stage = TorqueStage(TorqueStageConfig())
     out = stage.on_block(ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=0, orbit=3, kind="apogee",
                                                   utc_s=1e9, obt_ticks=0, altitude_m=7e7))
-    out += stage.on_block(THRUSTER_FIRINGS_RAW, ThrusterBlock(
+    out += stage.on_block(THRUSTER_FIRINGS, FiringBlock(
         stamp_utc_ns=0, obt_ticks=np.array([5, 5, 9], np.uint64),
-        thruster=np.zeros(3, np.uint8), on_time_units=np.ones(3, np.uint16)))
+        thruster=np.array([0, 0, 255], np.uint8), on_time_units=np.ones(3, np.uint16),
+        dwx_rad_s=np.zeros(3), dwy_rad_s=np.zeros(3), dwz_rad_s=np.zeros(3),
+        sigma_dw_rad_s=np.zeros((3, 3)), predicted_dwx_rad_s=np.zeros(3),
+        predicted_dwy_rad_s=np.zeros(3), predicted_dwz_rad_s=np.zeros(3),
+        sigma_predicted_dw_rad_s=np.zeros((3, 3)), flags=np.zeros(3, np.uint8),
+        obt_end_ticks=10))
+    out += stage.on_block(THRUSTER_CALIBRATION, thruster_calibration(3))
     out += stage.on_end()
     assert out == [] and stage.rejected["event_without_obt"] == 1
 
@@ -267,3 +313,102 @@ def test_a_revised_clock_solution_re_solves_the_orbit(orbit, nominal):
     assert not np.array_equal(cal[0].value_rad_s2, cals[0].value_rad_s2)
     assert stage.on_block(CLOCK_SOLUTION, revised) == [] and stage.join.stale == 1
     assert stage.status()["revisions"] == 1
+
+
+def test_firing_steps_weigh_measured_and_predicted():
+    from hipcal_ros.calibrations.torque.stage import firing_steps
+    m = np.array([[1.0, 2.0, 3.0], [1.0, 0.0, 0.0]])
+    sm = np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])          # second: not measured
+    p = np.array([[3.0, 2.0, np.nan], [5.0, 6.0, 7.0]])
+    sp = np.array([[1.0, 2.0, 1.0], [2.0, 2.0, 2.0]])
+    step, sigma = firing_steps(m, sm, p, sp)
+    assert np.allclose(step[0], [2.0, 2.0, 3.0]) and np.allclose(step[1], [5.0, 6.0, 7.0])
+    assert np.allclose(sigma[0], [np.sqrt(0.5), np.sqrt(0.8), 1.0]) and np.allclose(sigma[1], 2)
+    step, sigma = firing_steps(m[1:], sm[1:], np.full((1, 3), np.nan), sp[1:])
+    assert np.all(np.isnan(step)) and np.all(np.isnan(sigma))
+
+
+@pytest.fixture(scope="module")
+def joined(orbit):
+    """The orbit with every firing modelled by its change (join_sigma_rad_s above the
+    measured changes' 2e-9 rad/s)."""
+    config = TorqueStageConfig(join_sigma_rad_s=1e-8)
+    return run(stream(orbit), config)
+
+
+def test_firings_modelled_by_their_changes_keep_the_frames_beside_them(orbit, nominal, joined):
+    """With the thruster node's per-firing changes the derivative runs on across a firing
+    (seed 8.4: "attitude modelling across thruster firings"): ~30 more frames per firing
+    are used, every determined term still within 3 sigma, the errors no larger."""
+    ref, c = nominal[1][0], joined[1][0]
+    n_firings = orbit.firing_utc_s.size
+    assert c.n_used > ref.n_used + 15 * n_firings, (c.n_used, ref.n_used, n_firings)
+    z = np.array([(c.value_rad_s2[k] - orbit.truth[t]) / c.sigma_rad_s2[k]
+                  for k, t in enumerate(c.term) if np.isfinite(c.value_rad_s2[k])])
+    assert z.size >= len(TERMS) - 2 and np.all(np.abs(z) < 3), z
+    both = np.isfinite(c.sigma_rad_s2) & np.isfinite(ref.sigma_rad_s2)
+    assert np.median(c.sigma_rad_s2[both] / ref.sigma_rad_s2[both]) < 1.0
+
+
+def test_frames_flagged_unusable_are_cut_even_when_their_change_is_known(orbit, joined):
+    items = stream(orbit)
+    flagged = []
+    for topic, block in items:
+        if topic == THRUSTER_FIRINGS:
+            block = dataclasses.replace(block, flags=np.full(len(block), FiringBlock.FLAG_UNUSABLE,
+                                                               np.uint8))
+        flagged.append((topic, block))
+    _, cals = run(flagged, TorqueStageConfig(join_sigma_rad_s=1e-8))
+    ref = run(stream(orbit))[1][0]
+    assert cals[0].n_used == ref.n_used < joined[1][0].n_used
+
+
+def test_a_revised_thruster_calibration_re_solves_the_orbits_that_used_it(orbit):
+    """Firings measured badly (sigma 1e-7) are modelled mostly by the orbit's thruster
+    calibration: its revision (another zero point) re-solves the orbit (revision 1); a
+    revision of a calibration no orbit took is not; the same revision again is stale."""
+    items = stream(orbit, sigma=1e-7)
+    items = [(t, thruster_calibration(7, gain=1e-6)) if t == THRUSTER_CALIBRATION else (t, b)
+             for t, b in items]
+    stage, cals = run(items, TorqueStageConfig(join_sigma_rad_s=1e-6))
+    assert len(cals) == 1
+    other = stage.on_block(THRUSTER_CALIBRATION, thruster_calibration(9))
+    other += stage.on_block(THRUSTER_CALIBRATION, thruster_calibration(9, revision=1))
+    assert [b for t, b in other if t == TORQUE_CALIBRATION] == []
+    revised = thruster_calibration(7, gain=1e-6, zero_point=0.9, revision=1)
+    out = [b for t, b in stage.on_block(THRUSTER_CALIBRATION, revised) if t == TORQUE_CALIBRATION]
+    assert len(out) == 1 and out[0].orbit == 7 and out[0].revision == 1
+    assert not np.array_equal(out[0].value_rad_s2, cals[0].value_rad_s2, equal_nan=True)
+    assert stage.on_block(THRUSTER_CALIBRATION, revised) == []
+
+
+def test_an_orbit_waits_for_the_thruster_node():
+    """The thruster node's inputs hold an orbit until they have passed it: the firings by
+    their blocks' ``obt_end_ticks`` (the attitude far ahead is no reason: the thruster node
+    publishes an orbit's firings only once its window closes), the calibrations once the
+    window ending with the next orbit has come (a gas-tank change may end two windows in
+    one orbit)."""
+    s = synth_orbit(seed=1, day=DAY, hours=6.0)
+    items = stream(s)
+    thr = [i for i in items if i[0] in (THRUSTER_FIRINGS, THRUSTER_CALIBRATION)]
+    rest = [i for i in items if i[0] not in (THRUSTER_FIRINGS, THRUSTER_CALIBRATION)]
+    stage = TorqueStage(TorqueStageConfig())
+    out = []
+    for topic, block in rest:
+        out += stage.on_block(topic, block)
+    far = ticks_of(s.utc_s[-1]) + int(40000 * OBT_TICK_HZ)
+    out += stage.on_block(ATTITUDE, AttitudeBlock(
+        stamp_utc_ns=0, obt_ticks=np.array([far], np.uint64), qx=np.zeros(1), qy=np.zeros(1),
+        qz=np.zeros(1), qw=np.ones(1), wx_rad_s=np.zeros(1), wy_rad_s=np.zeros(1),
+        wz_rad_s=np.zeros(1)))
+    wm = stage.watermarks
+    assert wm["thrusters"] == -np.inf and wm["thruster_cal"] == -np.inf
+    end = stage.apogees[8] + stage.config.margin_s * OBT_TICK_HZ
+    for topic, block in thr:
+        out += stage.on_block(topic, block)
+    assert wm["thrusters"] >= end and wm["thruster_cal"] < end
+    out += stage.on_block(THRUSTER_CALIBRATION, thruster_calibration(8))
+    assert wm["thruster_cal"] >= end
+    assert [b for t, b in out if t == TORQUE_CALIBRATION] == []     # the clock, gyro hold it
+    # (orbit 8: the one frame far on, no numbers)
+    assert [b.orbit for t, b in stage.on_end() if t == TORQUE_CALIBRATION][:1] == [7]

@@ -52,12 +52,13 @@ def window_errors(cals, t) -> dict[str, np.ndarray]:
     return {k: np.array(v) for k, v in out.items()}
 
 
-def prediction_rms(firings) -> tuple[float, int]:
-    """Rms over usable firings of measured - predicted change on the thruster's own axis,
-    rad/s, and their number (FiringBlock carries no sigma of the prediction, so this is
-    compared with the truth's firing noise rather than normalised)."""
+def prediction_rms(firings) -> tuple[float, int, float]:
+    """Over usable firings, measured - predicted change on the thruster's own axis: its rms,
+    rad/s, the number of firings and the rms of it normalised by
+    sqrt(sigma_measured^2 + sigma_predicted^2) (1 for honest errors; NaN where no firing
+    carries a prediction sigma)."""
     from .inputs import THRUSTER_AXIS
-    d = []
+    d, z = [], []
     for b in firings:
         thr = np.asarray(b.thruster, int)
         ok = (np.asarray(b.flags) == 0) & (np.asarray(b.on_time_units) > 0) & (thr < 6)
@@ -67,10 +68,17 @@ def prediction_rms(firings) -> tuple[float, int]:
         p = np.column_stack([b.predicted_dwx_rad_s, b.predicted_dwy_rad_s,
                              b.predicted_dwz_rad_s])[ok]
         i, a = np.arange(ok.sum()), THRUSTER_AXIS[thr[ok]]
+        sm = np.asarray(b.sigma_dw_rad_s, float).reshape(-1, 3)[ok][i, a]
+        sp = np.asarray(b.sigma_predicted_dw_rad_s, float).reshape(-1, 3)[ok][i, a]
         d.append(m[i, a] - p[i, a])
+        z.append(np.where(sp > 0, d[-1] / np.sqrt(sm**2 + sp**2), np.nan))
     v = np.concatenate(d) if d else np.zeros(0)
-    v = v[np.isfinite(v)]
-    return (float(np.sqrt(np.mean(v**2))) if v.size else float("nan")), int(v.size)
+    zz = np.concatenate(z) if z else np.zeros(0)
+    fin = np.isfinite(v)
+    v, zz = v[fin], zz[fin]
+    zz = zz[np.isfinite(zz)]
+    return ((float(np.sqrt(np.mean(v**2))) if v.size else float("nan")), int(v.size),
+            float(np.sqrt(np.mean(zz**2))) if zz.size else float("nan"))
 
 
 @check("thruster")
@@ -96,11 +104,11 @@ def thruster(solutions, truth) -> tuple[list[str], dict[str, float]]:
         lines.append(f"gains: max error {100 * fig['gain_max_rel_error']:.2f} %, "
                      f"{100 * fig['gain_within_3_sigma']:.0f} % within 3 sigma")
         lines.append(f"z cross-coupling: max error {fig['coupling_max_error']:.4f}")
-    rms, n = prediction_rms(solutions.get(THRUSTER_FIRINGS, []))
+    rms, n, z = prediction_rms(solutions.get(THRUSTER_FIRINGS, []))
     noise = float(np.mean(t.noise_rad_s))
-    fig.update(prediction_rms_rad_s=rms, prediction_n=float(n),
+    fig.update(prediction_rms_rad_s=rms, prediction_n=float(n), prediction_z_rms=z,
                prediction_rms_over_noise=rms / noise if noise > 0 else float("nan"))
     lines.append(f"firings: measured - predicted on the own axis over {n}, rms "
                  f"{rms / 4.84813681e-6:.4f}\"/s = {fig['prediction_rms_over_noise']:.2f} x the "
-                 "true firing noise")
+                 f"true firing noise, {z:.2f} x its formal error (1: honest)")
     return lines, fig

@@ -502,6 +502,9 @@ class ThrusterStage(Stage):
             torque_nm=np.asarray(fit.torque_nm, float),
             cross_coupling_plus_z=np.asarray(fit.cross_coupling_plus_z, float),
             cross_coupling_minus_z=np.asarray(fit.cross_coupling_minus_z, float),
+            cov_gain_zero_point=gain_zero_point_covariance(fit),
+            sigma_cross_coupling_plus_z=np.asarray(fit.sigma_cross_coupling_plus_z, float),
+            sigma_cross_coupling_minus_z=np.asarray(fit.sigma_cross_coupling_minus_z, float),
             revision=int(revision), quality=int(quality))
 
     def _utc_of(self, obt_ticks: float) -> float:
@@ -554,7 +557,7 @@ class ThrusterStage(Stage):
         missing = ~np.all(np.isfinite(dw) & np.isfinite(sdw), axis=1) \
             | (real & ~np.all(np.isfinite(pred), axis=1))
         contract = contract | np.where(missing, FiringBlock.FLAG_UNUSABLE, 0)
-        dw, sdw, pred = (np.nan_to_num(a, nan=0.0) for a in (dw, sdw, pred))
+        dw, sdw, pred, spred = (np.nan_to_num(a, nan=0.0) for a in (dw, sdw, pred, spred))
         if np.any(n > 0):
             self.figures = {"prediction_rms_rad_s": float(np.nanmax(rms)),
                             "prediction_z": float(np.nanmax(z)),
@@ -562,8 +565,8 @@ class ThrusterStage(Stage):
                             "prediction_rms_y_rad_s": float(rms[1]),
                             "prediction_rms_z_rad_s": float(rms[2]),
                             "prediction_n": int(n.max())}
-        if not mine.any():
-            return []
+        # a window without new firings still says how far the firings are out (the
+        # consumers' watermark: the torque node closes an orbit on it)
         self.firings_published += int(mine.sum())
         block = FiringBlock(
             stamp_utc_ns=self._stamp_ns(w.end),
@@ -572,7 +575,8 @@ class ThrusterStage(Stage):
             on_time_units=np.clip(table.on_time_units[mine], 0, 65535).astype(np.uint16),
             dwx_rad_s=dw[:, 0], dwy_rad_s=dw[:, 1], dwz_rad_s=dw[:, 2], sigma_dw_rad_s=sdw,
             predicted_dwx_rad_s=pred[:, 0], predicted_dwy_rad_s=pred[:, 1],
-            predicted_dwz_rad_s=pred[:, 2], flags=contract.astype(np.uint8))
+            predicted_dwz_rad_s=pred[:, 2], sigma_predicted_dw_rad_s=spred,
+            flags=contract.astype(np.uint8), obt_end_ticks=int(np.ceil(w.end)))
         return [(THRUSTER_FIRINGS, block)]
 
     # -- diagnostics ----------------------------------------------------------------------
@@ -593,6 +597,18 @@ class ThrusterStage(Stage):
             s["last_not_converged"] = int(bool(fit.quality & QUALITY_NOT_CONVERGED))
         s.update(self.figures)
         return s
+
+
+def gain_zero_point_covariance(fit: ThrusterFit) -> np.ndarray:
+    """cov(gain, zero point) per thruster (6,), rad/s: zero point = beta / alpha to first
+    order from the (alpha, beta) covariance, as ``model.fit_calibration`` propagates its sigma
+    (a prediction gain (u - zero point) needs it: the zero point lies ~16 units beyond the
+    on-times, so gain and zero point are strongly correlated)."""
+    cov = np.asarray(fit.covariance, float)
+    alpha = np.asarray(fit.gain_rad_s_per_unit, float)
+    zp = np.asarray(fit.zero_point_units, float)
+    k = np.arange(6)
+    return (cov[k, 6 + k] - zp * cov[k, k]) / alpha
 
 
 def _same_fit(a: ThrusterFit, b: ThrusterFit) -> bool:

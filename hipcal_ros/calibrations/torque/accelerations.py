@@ -213,8 +213,22 @@ def find_rate_jumps(t_s, w, labels, half_width=10, n_sigma=8.0, min_jump_rad_s=0
     return out
 
 
+def gyroscopic_jump(w_before_rad_s, dw_rad_s, inertia_kg_m2):
+    """The change of the acceleration at a firing (m, 3), rad/s^2: the torques stay, the
+    gyroscopic term of eq. 8.3 (I dw/dt = N - w x I w) does not, so
+    da = -I^-1 [(w + dw) x I (w + dw) - w x I w]. A z firing's x/y change of ~6e-6 rad/s at
+    the spin of 8e-4 rad/s moves the x/y accelerations by ~1e-9 rad/s^2, 20x their noise:
+    a derivative across the firing that took only the rate step out would smooth that jump."""
+    inertia = np.asarray(inertia_kg_m2, float)
+    w0 = np.asarray(w_before_rad_s, float).reshape(-1, 3)
+    w1 = w0 + np.asarray(dw_rad_s, float).reshape(-1, 3)
+    gyro = np.cross(w1, w1 @ inertia.T) - np.cross(w0, w0 @ inertia.T)
+    return -np.linalg.solve(inertia, gyro.T).T
+
+
 def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=None,
-                  firing_sigma_dw_rad_s=None, join_sigma_rad_s=0.0, excluded_intervals=(),
+                  firing_sigma_dw_rad_s=None, join_sigma_rad_s=0.0, jump_inertia_kg_m2=None,
+                  excluded_intervals=(),
                   rate_variance=None, half_width=15, degree=3, find_hits=True,
                   hit_half_width=10, hit_n_sigma=8.0, hit_min_jump_rad_s=1e-7,
                   hit_margin_frames=3):
@@ -233,7 +247,10 @@ def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=Non
         Firing instants (frame starts), on ``t_s``'s scale. Each starts a new stretch and its
         frame is excluded, unless its velocity change is known to better than
         ``join_sigma_rad_s`` on every axis (``firing_dw_rad_s``, ``firing_sigma_dw_rad_s``,
-        (m, 3)): then the change is taken out of the later rates and the stretch goes on.
+        (m, 3)): then the change is taken out of the later rates and the stretch goes on;
+        with ``jump_inertia_kg_m2`` (the a-priori tensor) the acceleration's jump there
+        (:func:`gyroscopic_jump`) is taken out of the later rates as a ramp before the
+        derivative and put back after it, so that the derivative smooths no jump.
     excluded_intervals : (m, 2)
         [start, end] on ``t_s``'s scale not to use (de-storage spin-up and spin-down).
     rate_variance : ndarray, shape (n, 3), optional
@@ -259,12 +276,24 @@ def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=Non
     fire_t = np.asarray(firing_utc_s, float).ravel()
     fire_k = frame_of_instants(t, fire_t)
     join = np.zeros(fire_t.size, dtype=bool)
+    jump_back = None
     if firing_dw_rad_s is not None and firing_sigma_dw_rad_s is not None and join_sigma_rad_s > 0:
         join = np.all(np.asarray(firing_sigma_dw_rad_s, float).reshape(-1, 3) < join_sigma_rad_s, axis=1)
+        join &= (fire_k >= 1) & (fire_k < n)
         dw = np.asarray(firing_dw_rad_s, float).reshape(-1, 3)
         steps = np.zeros((n + 1, 3))
-        np.add.at(steps, np.minimum(fire_k[join], n), dw[join])
+        np.add.at(steps, fire_k[join], dw[join])
         w -= np.cumsum(steps[:n], axis=0)
+        if jump_inertia_kg_m2 is not None and join.any():
+            # the acceleration's jump at each joined firing: a ramp from the firing on
+            before = np.nan_to_num(np.asarray(w_rad_s, float)[fire_k[join] - 1])
+            da = gyroscopic_jump(before, dw[join], jump_inertia_kg_m2)
+            ramps = np.zeros((n + 1, 3))
+            offsets = np.zeros((n + 1, 3))
+            np.add.at(ramps, fire_k[join], da)
+            np.add.at(offsets, fire_k[join], da * fire_t[join, None])
+            jump_back = np.cumsum(ramps[:n], axis=0)
+            w -= jump_back * t[:, None] - np.cumsum(offsets[:n], axis=0)
     cut_k = fire_k[~join]
     firing_frames = np.zeros(n, bool)
     firing_frames[cut_k[cut_k < n]] = True
@@ -282,6 +311,8 @@ def accelerations(t_s, w_rad_s, frame_s, *, firing_utc_s=(), firing_dw_rad_s=Non
             labels = stretch_labels(t, frame_s, np.concatenate([cut_k, [h.frame for h in hits]]),
                                     excluded)
     acc, valid, coeffs = local_derivative(w, labels, frame_s, half_width, degree)
+    if jump_back is not None:
+        acc = acc + jump_back
     scatter = rate_scatter(w, labels, valid, half_width, degree)
     white = scatter * np.sqrt(np.sum(coeffs**2))
     if rate_variance is not None:

@@ -8,20 +8,28 @@ a cubic spline), the orbit events ``/hipcal/orbit/events`` (the apogees' ``obt_t
 OBT axis into orbits; their ``utc_s``/``obt_ticks`` pairs are the coarse OBT -> UTC), the clock
 solutions ``/hipcal/clock/solution`` (OBT -> UTC of the frames through
 :class:`~hipcal_ros.clock_model.ClockModel`; where none covers a frame the coarse map is used
-and the orbit flagged QUALITY_MISSING_INPUT), the raw firings ``/hipparcos/tm/thrusters``
-(each firing frame starts a new stretch of the derivative; the thruster node's per-firing
-velocity changes, ``/hipcal/thruster/firings``, can later replace this and join the
-stretches), the gyro node's de-storages ``/hipcal/gyro/destorage`` (spin-up and spin-down
+and the orbit flagged QUALITY_MISSING_INPUT), the thruster node's firings
+``/hipcal/thruster/firings`` (per firing frame its measured velocity change and sigma) and
+calibrations ``/hipcal/thruster/calibration`` (the window ending with the orbit predicts each
+frame's change from its on-times, :func:`predict_frame_changes`): the change of a frame is the
+weighted mean of the measured and the predicted one (:func:`firing_steps`); where it is known
+to better than ``join_sigma_rad_s`` on every axis the derivative's stretch goes on across the
+firing with that step taken out of the later rates (seed 8.4: "attitude modelling across
+thruster firings"), elsewhere the firing frame is excluded and starts a new stretch; frames
+the thruster node flags unusable (out-of-margin recoveries, spins, gaps) are always cut.
+The gyro node's de-storages ``/hipcal/gyro/destorage`` (spin-up and spin-down
 excluded, the run between them an additional-gyro interval of section 8.6) and the operations
 reports ``/hipparcos/ops/events`` (sun-pointing intervals).
 
 How it streams (:mod:`hipcal_ros.framework.windows`): an orbit's window closes once every
-input's watermark (OBT) has passed its end plus ``margin_s``: attitude, firings (or the
-attitude by ``thruster_silence_s`` where no firing comes), ephemeris (its UTC mapped to OBT
+input's watermark (OBT) has passed its end plus ``margin_s``: attitude, firings (each
+FiringBlock's ``obt_end_ticks``), thruster calibrations (the end of the latest window's last
+orbit), ephemeris (its UTC mapped to OBT
 by the orbit events), clock solutions (the end of the latest one) and the gyro node's
 progress (a GyroCalibration of orbit N: every de-storage starting before orbit N + 1 is out).
-Clock solutions and de-storages are kept in a :class:`~hipcal_ros.framework.windows.Join`: a
-revision (or one arriving after the orbit closed) re-solves the orbits it overlaps,
+Clock solutions, de-storages and thruster calibrations (on the orbit-number axis: the orbits of
+their window) are kept in a :class:`~hipcal_ros.framework.windows.Join`: a revision (or one
+arriving after the orbit closed) re-solves the orbits it overlaps,
 published as revision + 1 only when the numbers changed. Everything is decided by data time,
 never by arrival order. Memory: rows older than every open or revisable window are dropped.
 """
@@ -38,11 +46,12 @@ from ...blocks import (
     AttitudeBlock,
     ClockSolution,
     EphemerisBlock,
+    FiringBlock,
     GyroCalibration,
     GyroDestorage,
     OperationsEvent,
     OrbitEvent,
-    ThrusterBlock,
+    ThrusterCalibration,
     TorqueCalibration,
     stamp_ns,
 )
@@ -60,7 +69,8 @@ from ...topics import (
     GYRO_DESTORAGE,
     OPS_EVENTS,
     ORBIT_EVENTS,
-    THRUSTER_FIRINGS_RAW,
+    THRUSTER_CALIBRATION,
+    THRUSTER_FIRINGS,
     TORQUE_CALIBRATION,
 )
 from ..gyro.stage import AppendSamples
@@ -69,6 +79,77 @@ from .fit import TorqueConfig, TorqueSolution, calibrate_orbit
 
 FRAME_S = FRAME_TICKS / OBT_TICK_HZ
 Q = TorqueCalibration
+ARTIFICIAL_THRUSTER = 255           # FiringBlock: a de-storage time (the spins are cut apart)
+THRUSTER_AXIS = np.array([0, 0, 1, 1, 2, 2])
+THRUSTER_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def predict_frame_changes(cal: ThrusterCalibration, units):
+    """Velocity change of each firing frame predicted by a thruster calibration (seed 8.4:
+    per thruster the change on its axis is gain (on-time - zero point), the z thrusters' x
+    and y changes their cross-couplings times it; a zero-length firing opens no valve), and
+    its formal error: the calibration's covariance propagated (gain and zero point with their
+    covariance ``cov_gain_zero_point``, the couplings' sigma) plus the firing scatter of the
+    thrusters of that axis (``residual_rad_s``) on every axis of a frame with a firing.
+
+    Parameters
+    ----------
+    cal : ThrusterCalibration
+    units : (m, 6)
+        On-time of each thruster in each frame, units of 1/75 s (0: not fired).
+
+    Returns
+    -------
+    (predicted (m, 3), sigma (m, 3)), rad/s; NaN where a thruster fired is undetermined.
+    """
+    u = np.asarray(units, float).reshape(-1, 6)
+    g = np.asarray(cal.gain_rad_s_per_unit, float)
+    zp = np.asarray(cal.zero_point_units, float)
+    sg, szp = np.asarray(cal.sigma_gain_rad_s_per_unit, float), np.asarray(
+        cal.sigma_zero_point_units, float)
+    cgz = np.asarray(cal.cov_gain_zero_point, float)
+    on = u > 0
+    d = np.where(on, u - zp, 0.0)
+    mag = np.where(on, g * d, 0.0)                                   # (m, 6)
+    var_mag = np.where(on, d**2 * sg**2 + g**2 * szp**2 - 2 * d * g * cgz, 0.0)
+    pred = np.zeros((u.shape[0], 3))
+    var = np.zeros((u.shape[0], 3))
+    for k in range(6):
+        pred[:, THRUSTER_AXIS[k]] += THRUSTER_SIGN[k] * mag[:, k]
+        var[:, THRUSTER_AXIS[k]] += var_mag[:, k]
+    for k, (c, sc) in zip((4, 5), ((cal.cross_coupling_plus_z, cal.sigma_cross_coupling_plus_z),
+                                   (cal.cross_coupling_minus_z,
+                                    cal.sigma_cross_coupling_minus_z))):
+        c, sc = np.asarray(c, float), np.asarray(sc, float)
+        for a in (0, 1):
+            pred[:, a] += c[a] * mag[:, k]
+            var[:, a] += np.where(on[:, k], mag[:, k]**2 * sc[a]**2 + c[a]**2 * var_mag[:, k],
+                                  0.0)
+    res = np.asarray(cal.residual_rad_s, float)
+    noise = np.array([np.nanmax(res[2 * a:2 * a + 2]) if np.isfinite(res[2 * a:2 * a + 2]).any()
+                      else np.nan for a in range(3)])
+    fired = np.any(on, axis=1)
+    total = var + np.where(fired[:, None], noise**2, 0.0)
+    return pred, np.sqrt(total)
+
+
+def firing_steps(measured, sigma_measured, predicted, sigma_predicted):
+    """The best velocity change of each firing frame: the inverse-variance mean of the
+    thruster node's measured change (from the rates on either side) and the one a calibration
+    predicts, with its sigma; either alone where the other is missing (NaN or sigma 0: not
+    measured / not predicted). (m, 3) each; NaN where neither is known."""
+    m, sm = np.asarray(measured, float), np.asarray(sigma_measured, float)
+    p, sp = np.asarray(predicted, float), np.asarray(sigma_predicted, float)
+    ok_m = np.isfinite(m) & np.isfinite(sm) & (sm > 0)
+    ok_p = np.isfinite(p) & np.isfinite(sp) & (sp > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        wm = np.where(ok_m, 1.0 / np.where(ok_m, sm, 1.0)**2, 0.0)
+        wp = np.where(ok_p, 1.0 / np.where(ok_p, sp, 1.0)**2, 0.0)
+        total = wm + wp
+        step = (wm * np.where(ok_m, m, 0.0) + wp * np.where(ok_p, p, 0.0)) / total
+        sigma = 1.0 / np.sqrt(total)
+    none = total == 0
+    return np.where(none, np.nan, step), np.where(none, np.nan, sigma)
 
 
 def message_quality(core_quality: int, coarse_time: bool, cut_short: bool, n_used: int) -> int:
@@ -147,9 +228,11 @@ class TorqueStageConfig(TorqueConfig):
     revision_horizon_s: float = option(86400.0, "how long a solved orbit stays open to "
                                        "revision by a revised clock solution or de-storage, s",
                                        min_value=0.0)
-    thruster_silence_s: float = option(3600.0, "no firing this long behind the attitude: the "
-                                       "firings count as passed (the controller fires every "
-                                       "few minutes), s", min_value=0.0)
+    join_sigma_rad_s: float = option(
+        0.0, "a firing frame whose velocity change (measured and predicted, combined) is known "
+        "to better than this on every axis is modelled (the derivative goes on across it, the "
+        "step taken out); otherwise, and always at 0, it is excluded and cuts the stretch, rad/s",
+        min_value=0.0)
     spin_margin_s: float = option(120.0, "frames this close to a de-storage spin-up or "
                                   "spin-down are excluded too, s", min_value=0.0)
     diag_max_rms_residual_rad_s2: float = option(
@@ -173,15 +256,17 @@ def _same(a: OrbitResult, b: OrbitResult) -> bool:
                                    np.asarray(getattr(y, f), float), equal_nan=True)
                     for f in ("value_rad_s2", "sigma_rad_s2", "inertia_ratio",
                               "sigma_inertia_ratio", "magnetic_moment_am2",
-                              "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2")))
+                              "eclipse_magnetic_moment_z_am2", "rms_residual_rad_s2",
+                              "sigma_magnetic_moment_am2",
+                              "sigma_eclipse_magnetic_moment_z_am2")))
 
 
 class TorqueStage(Stage):
     """Torque calibration per orbit (module docstring)."""
 
     name = "torque"
-    inputs = (ATTITUDE, EPHEMERIS, ORBIT_EVENTS, CLOCK_SOLUTION, THRUSTER_FIRINGS_RAW,
-              GYRO_DESTORAGE, GYRO_CALIBRATION, OPS_EVENTS)
+    inputs = (ATTITUDE, EPHEMERIS, ORBIT_EVENTS, CLOCK_SOLUTION, THRUSTER_FIRINGS,
+              THRUSTER_CALIBRATION, GYRO_DESTORAGE, GYRO_CALIBRATION, OPS_EVENTS)
     outputs = (TORQUE_CALIBRATION,)
     Config = TorqueStageConfig
     limits = (Limit("last_rms_residual_rad_s2", "rms residual of the accelerations",
@@ -193,7 +278,8 @@ class TorqueStage(Stage):
     def __init__(self, config: TorqueStageConfig, report=None):
         super().__init__(config, report)
         hz = OBT_TICK_HZ
-        self.watermarks = Watermarks(["attitude", "thrusters", "ephemeris", "clock", "gyro"])
+        self.watermarks = Watermarks(["attitude", "thrusters", "thruster_cal", "ephemeris",
+                                      "clock", "gyro"])
         self.windows: OrbitWindows[OrbitResult] = OrbitWindows(
             overlap=0.0, margin=config.margin_s * hz, horizon=config.revision_horizon_s * hz,
             watermarks=self.watermarks)
@@ -202,14 +288,21 @@ class TorqueStage(Stage):
                            key="obt", time="obt")
         self.eph = Samples({"utc_ns": np.int64, "x": float, "y": float, "z": float},
                            key="utc_ns", time="utc_ns")
-        self.firings = Samples({"obt": np.int64}, key="obt", time="obt")
-        self.join: Join = Join(["clock", "destorage"])
+        # one row per firing record (key: frame and thruster), the frame's change on it
+        self.firings = Samples({"key": np.int64, "obt": np.int64, "thruster": np.int64,
+                                "units": np.int64, "flags": np.int64,
+                                "dw0": float, "dw1": float, "dw2": float,
+                                "s0": float, "s1": float, "s2": float,
+                                "p0": float, "p1": float, "p2": float,
+                                "sp0": float, "sp1": float, "sp2": float},
+                               key="key", time="obt")
+        self.join: Join = Join(["clock", "destorage", "thruster"])
+        self.cal_last_orbit: int | None = None       # the latest thruster window's last orbit
         self.events_obt: list[float] = []
         self.events_utc: list[float] = []
         self.apogees: dict[int, int] = {}                  # orbit -> apogee obt_ticks
         self.sun_pointing: list[list[float]] = []          # [start, end] UTC
         self.eph_utc_watermark = -np.inf
-        self.firing_watermark = -np.inf
         self.last: dict[str, Any] = {}
         self.seconds: list[float] = []
         self.counts = {"calibrations": 0, "no_numbers": 0, "coarse_time": 0, "hits": 0}
@@ -223,8 +316,10 @@ class TorqueStage(Stage):
             self._add_attitude(block)
         elif topic == EPHEMERIS:
             self._add_ephemeris(block)
-        elif topic == THRUSTER_FIRINGS_RAW:
+        elif topic == THRUSTER_FIRINGS:
             self._add_firings(block)
+        elif topic == THRUSTER_CALIBRATION:
+            out += self._add_thruster_calibration(block)
         elif topic == CLOCK_SOLUTION:
             out += self._add_clock(block)
         elif topic == GYRO_DESTORAGE:
@@ -271,9 +366,6 @@ class TorqueStage(Stage):
         top = float(ticks.max())
         self.windows.advance(top)
         self.watermarks.advance("attitude", top)
-        # the firings count as passed where none came for thruster_silence_s
-        silent = top - self.config.thruster_silence_s * OBT_TICK_HZ
-        self.watermarks.advance("thrusters", max(self.firing_watermark, silent))
 
     def _add_ephemeris(self, block: EphemerisBlock) -> None:
         utc = np.asarray(block.utc_s, float)
@@ -287,15 +379,63 @@ class TorqueStage(Stage):
                         "z": np.asarray(block.z_m)[ok]}, int(getattr(block, "revision", 0)))
         self.eph_utc_watermark = max(self.eph_utc_watermark, float(utc[ok].max()))
 
-    def _add_firings(self, block: ThrusterBlock) -> None:
-        ticks = np.unique(np.asarray(block.obt_ticks, np.int64))
-        if not ticks.size:
-            return
-        if self.windows.affected(ticks.astype(float), revised=False):
-            self.reject("late_firings", "firings of a solved orbit", len(ticks))
-        self.firings.merge({"obt": ticks}, 0)
-        self.firing_watermark = max(self.firing_watermark, float(ticks.max()))
-        self.watermarks.advance("thrusters", self.firing_watermark)
+    def _add_firings(self, block: FiringBlock) -> None:
+        ticks = np.asarray(block.obt_ticks, np.int64)
+        if ticks.size:
+            if self.windows.affected(ticks.astype(float), revised=False):
+                self.reject("late_firings", "firings of a solved orbit", len(ticks))
+            thr = np.asarray(block.thruster, np.int64)
+            dw = np.column_stack([block.dwx_rad_s, block.dwy_rad_s, block.dwz_rad_s])
+            pred = np.column_stack([block.predicted_dwx_rad_s, block.predicted_dwy_rad_s,
+                                    block.predicted_dwz_rad_s])
+            sdw = np.asarray(block.sigma_dw_rad_s, float).reshape(-1, 3)
+            spred = np.asarray(block.sigma_predicted_dw_rad_s, float).reshape(-1, 3)
+            rows = {"key": ticks * 256 + thr, "obt": ticks, "thruster": thr,
+                    "units": np.asarray(block.on_time_units, np.int64),
+                    "flags": np.asarray(block.flags, np.int64)}
+            for a in range(3):
+                rows[f"dw{a}"], rows[f"s{a}"] = dw[:, a], sdw[:, a]
+                rows[f"p{a}"], rows[f"sp{a}"] = pred[:, a], spred[:, a]
+            self.firings.merge(rows, 0)
+            end = max(float(block.obt_end_ticks), float(ticks.max()) + 1)
+        else:
+            end = float(block.obt_end_ticks)
+        # every firing before the block's end has been published (the thruster node
+        # publishes its windows' firings in order, once): complete there, so no margin is
+        # waited for on this input
+        self.watermarks.advance("thrusters", end + self.config.margin_s * OBT_TICK_HZ)
+
+    def _add_thruster_calibration(self, c: ThrusterCalibration) -> list[Emitted]:
+        first, last = int(c.first_orbit), int(c.last_orbit)
+        if last < first:
+            self.reject("thruster_calibration_orbits", f"orbits {first}-{last}")
+            return []
+        span = self.join.add("thruster", (first, last), float(first), float(last + 1), c,
+                             int(c.revision))
+        self.cal_last_orbit = last if self.cal_last_orbit is None else max(
+            self.cal_last_orbit, last)
+        if span is None:
+            return []
+        # a revision re-solves the solved orbits that took their firings' prediction from it
+        keep = self.windows.keep_from()
+        out: list[Emitted] = []
+        for o in sorted(self.windows.solved):
+            w = self.windows.solved[o].window
+            if span[0] <= o < span[1] and self._calibration_for(o) is c \
+                    and self.windows.revisable(w, keep):
+                out += self._publish(w, self._solve(w))
+        return out
+
+    def _calibration_for(self, orbit: int) -> ThrusterCalibration | None:
+        """The thruster calibration that predicts an orbit's firings: the window that ends
+        with it (the firings came with it), the later-published one where a gas-tank change
+        cut the orbit; else the newest window covering it."""
+        cover = self.join.within("thruster", float(orbit), float(orbit + 1))
+        if not cover:
+            return None
+        own = [c for c in cover if int(c.last_orbit) == orbit]
+        pool = own or cover
+        return max(pool, key=lambda c: (int(c.last_orbit), int(c.stamp_utc_ns)))
 
     def _add_clock(self, s: ClockSolution) -> list[Emitted]:
         lo, hi = float(s.obt_start_ticks), float(s.obt_end_ticks)
@@ -344,6 +484,13 @@ class TorqueStage(Stage):
     def _process(self) -> list[Emitted]:
         if np.isfinite(self.eph_utc_watermark) and self.events_obt:
             self.watermarks.advance("ephemeris", self._obt_of(self.eph_utc_watermark))
+        if self.cal_last_orbit is not None and self.cal_last_orbit in self.apogees:
+            # a window ending with orbit L is out: every window of the orbits before L is
+            # (the thruster node publishes them in order; a gas-tank change may end two
+            # windows in one orbit, so L itself is not known complete), i.e. the calibrations
+            # have passed the end of orbit L - 1 by any margin short of an orbit
+            self.watermarks.advance("thruster_cal", float(self.apogees[self.cal_last_orbit])
+                                    + self.config.margin_s * OBT_TICK_HZ)
         out: list[Emitted] = []
         for w in self.windows.closing(False, self._has_data):
             out += self._publish(w, self._solve(w))
@@ -402,7 +549,13 @@ class TorqueStage(Stage):
         self._runs: list[tuple[int, float]] = []
         sol: TorqueSolution
         pos = self._positions(utc)
-        if pos is None:
+        if w.start is None:
+            # before the first apogee the thruster node has no window: the firings there
+            # are not known, and a derivative across one would be wrong
+            reason = "before the first apogee: no thruster firings known"
+            sol = core.empty_solution(w.orbit, reason, n_used=0)
+            n_frames = 0
+        elif pos is None:
             reason = "no ephemeris over the orbit"
             sol = core.empty_solution(w.orbit, reason, n_used=0)
             n_frames = 0
@@ -436,6 +589,8 @@ class TorqueStage(Stage):
             sigma_inertia_ratio=np.asarray(sol.inertia_ratio_sigma, float),
             magnetic_moment_am2=np.asarray(sol.magnetic_moment_am2, float),
             eclipse_magnetic_moment_z_am2=float(sol.eclipse_magnetic_moment_z_am2),
+            sigma_magnetic_moment_am2=np.asarray(sol.magnetic_moment_sigma_am2, float),
+            sigma_eclipse_magnetic_moment_z_am2=float(sol.eclipse_magnetic_moment_z_sigma_am2),
             rms_residual_rad_s2=float(sol.rms_residual_rad_s2), n_used=n_used, quality=quality)
         if n_used:
             self.last = {"orbit": int(w.orbit), "rms": float(sol.rms_residual_rad_s2),
@@ -461,9 +616,8 @@ class TorqueStage(Stage):
         cfg = self.config
         sun, _ = sun_geocentric_m(utc)
         sunlit = sunlit_fraction(pos, sun)
-        f = self.firings["obt"]
-        f = f[(f >= lo - FRAME_TICKS) & (f <= hi + FRAME_TICKS)]
-        fire_utc, _ = self._utc(f, lo, hi) if f.size else (np.zeros(0), False)
+        f_ticks, f_step, f_sigma = self._firing_frames(w.orbit, lo, hi)
+        fire_utc, _ = self._utc(f_ticks, lo, hi) if f_ticks.size else (np.zeros(0), False)
         spins, runs = [], []
         self._runs = []
         margin = cfg.spin_margin_s
@@ -484,11 +638,43 @@ class TorqueStage(Stage):
             sp |= (utc >= a) & (utc < b)
         try:
             return calibrate_orbit(w.orbit, utc, om, q, pos, sunlit, frame_s=FRAME_S,
-                                   firing_utc_s=fire_utc, spin_intervals=spins,
+                                   firing_utc_s=fire_utc, firing_dw_rad_s=f_step,
+                                   firing_sigma_dw_rad_s=f_sigma,
+                                   join_sigma_rad_s=cfg.join_sigma_rad_s,
+                                   jump_inertia_kg_m2=core.apriori_tensor(cfg),
+                                   spin_intervals=spins,
                                    gyro_intervals=runs, sun_pointing=sp if sp.any() else None,
                                    config=cfg)
         except (ValueError, np.linalg.LinAlgError) as exc:
             return core.empty_solution(w.orbit, str(exc))
+
+    def _firing_frames(self, orbit: int, lo: float, hi: float):
+        """The firing frames around [lo, hi] (OBT ticks), each with its velocity change and
+        sigma (:func:`firing_steps`); a frame with a record flagged unusable gets sigma inf
+        (always cut). De-storage times (artificial records) are left to the spins."""
+        f = self.firings
+        sel = (f["obt"] >= lo - FRAME_TICKS) & (f["obt"] <= hi + FRAME_TICKS) \
+            & (f["thruster"] != ARTIFICIAL_THRUSTER)
+        obt = f["obt"][sel]
+        if not obt.size:
+            return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3))
+        frames, first, inverse = np.unique(obt, return_index=True, return_inverse=True)
+        col = lambda name: np.column_stack([f[f"{name}{a}"][sel] for a in range(3)])  # noqa: E731
+        measured, s_measured = col("dw")[first], col("s")[first]
+        thr, units = f["thruster"][sel], f["units"][sel]
+        u = np.zeros((frames.size, 6))
+        known = thr < 6
+        np.add.at(u, (inverse[known], thr[known]), units[known])
+        unusable = np.zeros(frames.size, bool)
+        np.logical_or.at(unusable, inverse, (f["flags"][sel] & FiringBlock.FLAG_UNUSABLE) != 0)
+        cal = self._calibration_for(orbit)
+        if cal is not None:
+            pred, s_pred = predict_frame_changes(cal, u)
+        else:   # no window of the orbit: the thruster node's own (previous window's) prediction
+            pred, s_pred = col("p")[first], col("sp")[first]
+        step, sigma = firing_steps(measured, s_measured, pred, s_pred)
+        sigma = np.where(unusable[:, None] | ~np.isfinite(sigma), np.inf, sigma)
+        return frames, np.nan_to_num(step), sigma
 
     # -- time, memory ---------------------------------------------------------------------------
     def _utc_of(self, ticks):
@@ -520,7 +706,14 @@ class TorqueStage(Stage):
             return
         self.att.trim_before(keep)
         self.firings.trim_before(keep - FRAME_TICKS)
-        self.join.trim_before(keep)
+        for name in ("clock", "destorage"):
+            self.join.items[name] = {k: v for k, v in self.join.items[name].items()
+                                     if not v.hi < keep}
+        held = [o for o, t in self.apogees.items() if t >= keep]
+        if held:     # the thruster windows of orbits no longer held
+            oldest = min(held)
+            self.join.items["thruster"] = {k: v for k, v in self.join.items["thruster"].items()
+                                           if not v.hi < oldest - 1}
         self.eph.trim_before((float(self._utc_of(keep)) - 3600.0) * 1e9)
         for o in [o for o, t in self.apogees.items() if t < keep][:-2]:
             del self.apogees[o]

@@ -48,7 +48,7 @@ launch:
       name: thruster
       param:
         - {name: consumer_timeout, value: 600.0}
-        - {name: expect_consumers, value: [/recorder]}
+        - {name: expect_consumers, value: [/torque, /recorder]}
   - node:
       pkg: hipcal_ros
       exec: hipcal-timetag
