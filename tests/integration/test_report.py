@@ -324,9 +324,9 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert "report: reading" in result.stderr and "Traceback" not in result.stderr
     assert str(out / "index.html") in result.stdout
     # the orbit, timetag, gyro, thruster and torque figures and tables of the sample's solutions
-    assert re.search(r"report: 12 figure\(s\), 7 table\(s\)", result.stdout), result.stdout
+    assert re.search(r"report: 18 figure\(s\), 8 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
-    assert len(list(out.glob("*.png"))) == 12
+    assert len(list(out.glob("*.png"))) == 18
 
 
 def test_raw_topics_recorded_alongside_are_read_only_when_a_figure_needs_them(bags, tmp_path):
