@@ -392,3 +392,16 @@ def test_firings_carry_the_predictions_sigma_and_how_far_they_reach(solved, two_
     z = (dw[ok] - pred[ok]) / np.sqrt(sm[ok]**2 + sp[ok]**2)
     rms = np.sqrt(np.mean(z**2, axis=0))
     assert np.all((rms > 0.7) & (rms < 1.4)), rms
+
+
+def test_a_window_without_firings_still_says_how_far_they_reach(one_day):
+    """No firing record at all: every window publishes an empty FiringBlock whose
+    obt_end_ticks moves on (a consumer's watermark), never a crash."""
+    data = dict(one_day)
+    data["firing_ticks"] = one_day["firing_ticks"][:0]
+    data["thruster"], data["units"] = one_day["thruster"][:0], one_day["units"][:0]
+    _, cals, fires, _ = run(feed(data), ThrusterConfig(window_orbits=1))
+    assert len(fires) == len(cals) >= 2
+    assert all(len(f) == 0 for f in fires)
+    ends = [f.obt_end_ticks for f in fires]
+    assert ends == sorted(ends) and len(set(ends)) == len(ends)
