@@ -42,9 +42,18 @@ clock:
     # formats this close to a break (the shift takes up to a minute) are left out of the fit, s
     # [float; 0..]
     break_guard_s: 40.0
+    # longest half-width of a heater shift's transition estimated from the tags beside a break (the
+    # shift takes about a minute): tags inside it are left out of the fit and the model's error
+    # there covers the shift, s [float; 0..]
+    transition_max_s: 90.0
     # gaps of the data longer than this put the unknown timing of the rate change inside them into
     # the errors (seed 8.2: perigee heating), s [float; 1..]
     gap_min_s: 120.0
+    # a-priori level of the clock's wander in gaps of the data, counted as one gap in its estimate
+    # from the window's gaps (integrated random walk: rate change d over T of variance q T; seed
+    # 8.2: drift changes 'as much as 1e-6 over less than an hour', taken as 3 sigma over 3600 s),
+    # 1/s [float; 0..]
+    gap_wander_prior_per_s: 3.1e-17
     # prior on the offset's second derivative (rate change per s; seed: 1e-6 in under an hour),
     # bridges gaps with honest errors, 1/s [float; 1e-15..]
     curvature_sigma_per_s: 3.0e-10

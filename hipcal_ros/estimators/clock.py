@@ -107,9 +107,21 @@ class ClockConfig:
     min_break_s: float = option(0.0005, "smallest step taken as a discontinuity, s", min_value=0.0)
     break_guard_s: float = option(40.0, "formats this close to a break (the shift takes up to a "
                                   "minute) are left out of the fit, s", min_value=0.0)
+    transition_max_s: float = option(90.0, "longest half-width of a heater shift's transition "
+                                     "estimated from the tags beside a break (the shift takes "
+                                     "about a minute): tags inside it are left out of the fit "
+                                     "and the model's error there covers the shift, s",
+                                     min_value=0.0)
     gap_min_s: float = option(120.0, "gaps of the data longer than this put the unknown "
                               "timing of the rate change inside them into the errors (seed "
                               "8.2: perigee heating), s", min_value=1.0)
+    gap_wander_prior_per_s: float = option(3.1e-17, "a-priori level of the clock's wander "
+                                           "in gaps of the data, counted as one gap in its "
+                                           "estimate from the window's gaps (integrated "
+                                           "random walk: rate change d over T of variance "
+                                           "q T; seed 8.2: drift changes 'as much as 1e-6 "
+                                           "over less than an hour', taken as 3 sigma over "
+                                           "3600 s), 1/s", min_value=0.0)
     curvature_sigma_per_s: float = option(3e-10, "prior on the offset's second derivative (rate "
                                           "change per s; seed: 1e-6 in under an hour), bridges "
                                           "gaps with honest errors, 1/s", min_value=1e-15)
@@ -229,6 +241,8 @@ class Fit:
     full_design: Any = dataclasses.field(default=None, repr=False, compare=False)
     variance_s2: float = dataclasses.field(default=0.0, repr=False, compare=False)
     used: Any = dataclasses.field(default=None, repr=False, compare=False)
+    # the covariance a break's size takes (without the cover of the shift's transition)
+    break_covariance: Any = dataclasses.field(default=None, repr=False, compare=False)
 
     def respond(self, rows: np.ndarray) -> np.ndarray:
         """(k, p): the curve's coefficients this fit makes of each data row (k, n: a value per
@@ -330,6 +344,278 @@ def gap_steps(obt_s: np.ndarray, used: np.ndarray, fit: Fit, breaks_s, min_gap_s
     return np.array(rows).reshape(len(rows), obt_s.size), np.array(sigmas)
 
 
+#: a zero point whose prior is tighter than this ties the curve's level (a stretch calibrated at
+#: a hand-over); looser (uncalibrated, 0.1 s) gives only the curve's shape
+ANCHOR_SIGMA_S = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class GapRegion:
+    """One stretch of OBT (s) without data where the true clock wanders from the fitted
+    curve (:func:`gap_regions`): ``kind`` "bridge" (data tie the curve on both sides: the
+    wander vanishes at both ends), "right" (no level beyond ``b``: the wander grows from
+    ``a`` and stays beyond ``b`` up to ``edge``) or "left" (mirrored: grows from ``b`` down to
+    ``a`` and stays before ``a`` down to ``edge``)."""
+
+    kind: str
+    a: float
+    b: float
+    edge: float
+
+    def unit_variance(self, obt_s: np.ndarray) -> np.ndarray:
+        """The wander's variance at ``obt_s`` for a level q = 1 (s^2 per s^3): an integrated
+        random walk of the rate, given value and slope at the ends it is tied at,
+        u^3 v^3 / (3 T^3) across a bridge (u, v the distances to its ends), u^3 / 3 from a
+        single end."""
+        x = np.asarray(obt_s, float)
+        a, b = self.a, self.b
+        t = b - a
+        if self.kind == "bridge":
+            u, v = np.clip(x - a, 0.0, t), np.clip(b - x, 0.0, t)
+            return u ** 3 * v ** 3 / (3.0 * t ** 3)
+        if self.kind == "right":
+            inside = (x > a) & (x <= self.edge)
+            return np.where(inside, np.clip(x - a, 0.0, t) ** 3 / 3.0, 0.0)
+        inside = (x < b) & (x >= self.edge)
+        return np.where(inside, np.clip(b - x, 0.0, t) ** 3 / 3.0, 0.0)
+
+    @property
+    def support(self) -> tuple[float, float]:
+        if self.kind == "right":
+            return self.a, self.edge
+        if self.kind == "left":
+            return self.edge, self.b
+        return self.a, self.b
+
+
+def gap_regions(obt_s: np.ndarray, used: np.ndarray, anchored: np.ndarray, lo_s: float,
+                hi_s: float, breaks_s, min_gap_s: float) -> list[GapRegion]:
+    """The stretches of the fit's domain [lo_s, hi_s] without data (issue 23: the formal
+    errors at untagged OBT, between passes and beyond the data, were 57 / 90 / 95 % within
+    1 / 2 / 3 sigma): each gap longer than ``min_gap_s`` between tags ``used``, and the ends
+    of each undisturbed piece (between ``breaks_s``) beyond its first and last tag. A gap
+    with tags of tied level (``anchored``: calibrated delay) on both sides, or on neither, is
+    a bridge; one with them on one side only grows from that side (a stretch of free zero
+    point gives the curve's shape, not its level), as do a piece's ends."""
+    x = np.asarray(obt_s, float)
+    brk = np.sort(np.asarray(breaks_s, float))
+    edges = np.concatenate([[lo_s], brk[(brk > lo_s) & (brk < hi_s)], [hi_s]])
+    out: list[GapRegion] = []
+    for p0, p1 in zip(edges[:-1], edges[1:]):
+        last = p1 == hi_s
+        inside = used & (x >= p0) & ((x <= p1) if last else (x < p1))
+        xs, an = x[inside], np.asarray(anchored, bool)[inside]
+        order = np.argsort(xs, kind="stable")
+        xs, an = xs[order], an[order]
+        if xs.size == 0:
+            continue
+        tied = xs[an]
+        for i in np.flatnonzero(np.diff(xs) > min_gap_s):
+            a, b = float(xs[i]), float(xs[i + 1])
+            left, right = bool(np.any(tied <= a)), bool(np.any(tied >= b))
+            if left == right:
+                out.append(GapRegion("bridge", a, b, b))
+            elif left:
+                out.append(GapRegion("right", a, b, float(p1)))
+            else:
+                out.append(GapRegion("left", a, b, float(p0)))
+        if xs[0] - p0 > min_gap_s:
+            out.append(GapRegion("left", float(p0), float(xs[0]), float(p0)))
+        if p1 - xs[-1] > min_gap_s:
+            out.append(GapRegion("right", float(xs[-1]), float(p1), float(p1)))
+    return out
+
+
+def gap_wander_level(fit: "Fit", covariance: np.ndarray, regions: list[GapRegion],
+                     prior_per_s: float, degree: int = DEGREE) -> float:
+    """The level q (1/s: s^2 of offset per s^3) of the clock's wander in the gaps, from the
+    data: the rate's change across each gap between tags, d (the fit's slope after less
+    before), has variance q T for an integrated random walk over T, so each gap gives
+    (d^2 + var d) / T (a perigee passage heats the spacecraft there, seed 8.2; var d, the
+    fit's own error of d, keeps a gap whose far side hardly tells its slope from counting as
+    calm), averaged with ``prior_per_s`` counted as one more gap (a window has 1-3 gaps: a
+    single calm one had put the wander of the next, at the end of the data, at 1/2000 of
+    what it was)."""
+    values = [prior_per_s]
+    t = fit.knots
+    for g in regions:
+        if (g.kind == "right" and g.edge == g.b) or (g.kind == "left" and g.edge == g.a):
+            continue    # a piece's end: no slope beyond it
+        d = np.diff(slope(t, fit.coefficients, degree, [g.a, g.b]))[0]
+        # the slope's change as a row on the coefficients (central differences over 1 s)
+        at = np.clip(np.array([g.a - 0.5, g.a + 0.5, g.b - 0.5, g.b + 0.5]), t[degree],
+                     np.nextafter(t[-degree - 1], -np.inf))
+        rows = BSpline.design_matrix(at, t, degree).toarray()
+        row = (rows[3] - rows[2]) / (at[3] - at[2]) - (rows[1] - rows[0]) / (at[1] - at[0])
+        var_d = float(row @ covariance @ row)
+        if np.isfinite(d):
+            values.append((float(d) ** 2 + max(var_d, 0.0)) / (g.b - g.a))
+    return float(np.mean(values))
+
+
+def refine_knots(knots: np.ndarray, coefficients: np.ndarray, covariance: np.ndarray,
+                 new_knots, degree: int = DEGREE
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Knot insertion: the same curve on ``knots`` plus ``new_knots`` (simple knots strictly
+    inside the domain, none at an existing knot), with its coefficients and covariance in the
+    finer basis (the coarse basis is a subspace of the fine one: exact to rounding)."""
+    t = np.asarray(knots, float)
+    add = np.asarray(new_knots, float)
+    if add.size == 0:
+        return t, np.asarray(coefficients, float), np.asarray(covariance, float)
+    fine = np.sort(np.concatenate([t, add]))
+    # degree + 2 points in every non-empty interval of the fine knots fix the map
+    values = np.unique(fine)
+    frac = (np.arange(degree + 2) + 0.5) / (degree + 2)
+    pts = (values[:-1, None] + np.diff(values)[:, None] * frac[None, :]).ravel()
+    b_fine = BSpline.design_matrix(pts, fine, degree).toarray()
+    b_coarse = BSpline.design_matrix(pts, t, degree).toarray()
+    a, *_ = np.linalg.lstsq(b_fine, b_coarse, rcond=None)
+    return fine, a @ coefficients, a @ covariance @ a.T
+
+
+def local_variance(knots: np.ndarray, region_support: tuple[float, float], variance_fn,
+                   degree: int = DEGREE, samples: int = 200) -> np.ndarray:
+    """Coefficients w (one per basis function of ``knots``, 0 outside the support) with
+    sum_j w_j B_j(x) ~ sqrt(variance_fn(x)) over ``region_support``: w w^T added to the
+    covariance gives the curve that variance there and nothing outside it (only basis
+    functions supported inside it are used)."""
+    s0, s1 = region_support
+    p = knots.size - degree - 1
+    j = np.arange(p)
+    local = (knots[j] >= s0 - 1e-9) & (knots[j + degree + 1] <= s1 + 1e-9)
+    w = np.zeros(p)
+    if not local.any():
+        return w
+    x = np.linspace(s0, s1, samples)
+    x = np.clip(x, knots[degree], np.nextafter(knots[-degree - 1], -np.inf))
+    basis = BSpline.design_matrix(x, knots, degree).toarray()[:, local]
+    target = np.sqrt(np.maximum(variance_fn(x), 0.0))
+    w[local], *_ = np.linalg.lstsq(basis, target, rcond=None)
+    return w
+
+
+def gap_knots(knots: np.ndarray, regions: list[GapRegion], breaks_s, per_gap: int = 7
+              ) -> np.ndarray:
+    """The knots to insert so that each region's wander has basis functions of its own: its
+    ends (where inside the domain and not a break or existing knot) and ``per_gap`` more
+    across each gap, spaced evenly."""
+    lo, hi = knots[0], knots[-1]
+    taken = list(np.unique(knots)) + list(np.asarray(breaks_s, float))
+    add: list[float] = []
+    for g in regions:
+        cand = list(np.linspace(g.a, g.b, per_gap + 2))
+        if g.kind == "right" and g.edge > g.b:
+            cand.append(0.5 * (g.b + g.edge))
+        if g.kind == "left" and g.edge < g.a:
+            cand.append(0.5 * (g.a + g.edge))
+        span = max(g.b - g.a, 1.0)
+        for c in cand:
+            if lo < c < hi and min(abs(np.asarray(taken + add) - c)) > 1e-3 * span:
+                add.append(float(c))
+    return np.array(sorted(add))
+
+
+def gap_wander(fit: "Fit", covariance: np.ndarray, obt_s: np.ndarray, used: np.ndarray,
+               anchored: np.ndarray, breaks_s, min_gap_s: float, prior_per_s: float,
+               degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The curve with knots inserted in its gaps (:func:`gap_knots`, the same curve) and its
+    covariance with the clock's wander in each gap added (:func:`gap_regions`, level
+    :func:`gap_wander_level` from the data): the formal error at an OBT no tag holds grows
+    with its distance from the data. Returns (knots, coefficients, covariance)."""
+    lo, hi = float(fit.knots[0]), float(fit.knots[-1])
+    regions = gap_regions(obt_s, used, anchored, lo, hi, breaks_s, min_gap_s)
+    q = gap_wander_level(fit, covariance, regions, prior_per_s, degree)
+    if not regions or q <= 0:
+        return fit.knots, fit.coefficients, covariance
+    knots, coefficients, cov = refine_knots(fit.knots, fit.coefficients, covariance,
+                                            gap_knots(fit.knots, regions, breaks_s), degree)
+    for g in regions:
+        w = local_variance(knots, g.support, g.unit_variance, degree)
+        cov = cov + q * np.outer(w, w)
+    return knots, coefficients, cov
+
+
+def transition_window(obt_s: np.ndarray, residuals_s: np.ndarray, break_s: float, size_s: float,
+                      max_s: float) -> tuple[float, float]:
+    """A heater shift's transition (issue 23 item 3: the shift takes about a minute, and the
+    formats inside it were up to 3.2 ms off a step): the linear ramp from ``t0`` to ``t1``
+    (each between two tags, ``t0`` <= break <= ``t1``, at most ``max_s`` from the break) that
+    best fits what the tags near the break show against the curve continued without the step
+    (residual + size after the break), in least squares. A step as sharp as one tag comes out
+    as a ramp between the two tags beside it.
+
+    Parameters
+    ----------
+    obt_s, residuals_s : (n,) arrays
+        OBT s (increasing) and the fit's residual, s, of every tag (those left out too).
+    break_s, size_s : float
+        The break's OBT s and its fitted size, s.
+
+    Returns
+    -------
+    (t0, t1) : OBT s
+    """
+    x = np.asarray(obt_s, float)
+    near = np.abs(x - break_s) <= 2.0 * max_s
+    x, r = x[near], np.asarray(residuals_s, float)[near]
+    seen = r + size_s * (x >= break_s)
+    cuts = 0.5 * (x[1:] + x[:-1])
+    starts = np.concatenate([cuts[(cuts <= break_s) & (cuts >= break_s - max_s)]])
+    ends = np.concatenate([cuts[(cuts >= break_s) & (cuts <= break_s + max_s)]])
+    if not starts.size or not ends.size:
+        return float(break_s), float(break_s)
+    t0 = starts[:, None, None]
+    t1 = ends[None, :, None]
+    ramp = size_s * np.clip((x[None, None, :] - t0) / np.maximum(t1 - t0, 1e-9), 0.0, 1.0)
+    cost = np.sum((seen[None, None, :] - ramp) ** 2, axis=2)
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    return float(starts[i]), float(ends[j])
+
+
+def transition_cover(knots: np.ndarray, coefficients: np.ndarray, covariance: np.ndarray,
+                     windows, degree: int = DEGREE
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The model is a step at each break; over its transition (``windows``: (break, t0, t1,
+    size) each, :func:`transition_window`) the true offset ramps. A formal error that covers
+    the shift there: the linear ramp's distance from the step, |size| (x - t0) / (t1 - t0)
+    before the break and |size| (t1 - x) / (t1 - t0) after it (started a quarter of the
+    window early, as a basis function rises from zero flat), added to the covariance on
+    basis functions that live inside the window so widened (knots inserted, the same curve).
+    Returns (knots, coefficients, covariance in the finer basis, the cover added to it)."""
+    sides = []
+    for b, t0, t1, size in windows:
+        if t1 - t0 <= 0:
+            continue
+        span = t1 - t0
+        # a basis function starts flat: its support begins a quarter of the window early
+        # so that it is up to the ramp's distance at the window's first instants
+        e = 0.25 * span
+        mag = abs(size)
+        if b - t0 > 1e-3:
+            sides.append((t0 - e, b, lambda x, a=t0 - e, span=span, s=mag:
+                          (s * np.clip((x - a) / span, 0.0, 1.0)) ** 2))
+        if t1 - b > 1e-3:
+            sides.append((b, t1 + e, lambda x, z=t1 + e, span=span, s=mag:
+                          (s * np.clip((z - x) / span, 0.0, 1.0)) ** 2))
+    if not sides:
+        return knots, coefficients, covariance, np.zeros_like(covariance)
+    lo, hi = knots[0], knots[-1]
+    existing = np.unique(knots)
+    add: list[float] = []
+    for a, b, _ in sides:
+        for c in np.linspace(a, b, 6):
+            if lo < c < hi and np.min(np.abs(np.concatenate([existing, add]) - c)) > 1e-3:
+                add.append(float(c))
+    knots, coefficients, covariance = refine_knots(knots, coefficients, covariance,
+                                                   np.sort(add), degree)
+    cover = np.zeros_like(covariance)
+    for a, b, fn in sides:
+        w = local_variance(knots, (a, b), fn, degree)
+        cover += np.outer(w, w)
+    return knots, coefficients, covariance, cover
+
+
 def step_statistic(residuals_s: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     """Step detection on the fit residuals: at each split i (between tag i-1 and i) the
     median of the ``window`` residuals after less the median of those before, and its
@@ -409,6 +695,7 @@ class _Breaks:
     used: np.ndarray             # not an outlier
     guard: np.ndarray            # too close to a break
     delay_excluded: np.ndarray   # in a station delay step's stretch
+    transitions: tuple = ()      # (break, t0, t1, size) of each break's estimated transition
 
     @property
     def fitted(self) -> np.ndarray:
@@ -753,6 +1040,8 @@ class ClockStage(Stage):
         for b in breaks:
             guard |= np.abs(x - b) < cfg.break_guard_s
         fit = None
+        transitions: list = []
+        transitions_for: list = []
         spacing: Any = "select"     # chosen again after a new break and once converged
         for _ in range(4 * cfg.max_breaks + 12):
             # breaks and outliers are found with the spline, whichever model is published
@@ -780,12 +1069,33 @@ class ClockStage(Stage):
             new_used = np.abs(r) <= cfg.outlier_sigma * max(sigma, 1e-9)
             if np.array_equal(new_used, used):
                 if selected:
-                    break
+                    if not breaks or transitions_for == breaks:
+                        break
+                    # each break's transition from the tags beside it: those inside it
+                    # are left out (a guard of fixed width had kept some of a slow shift)
+                    transitions_for = list(breaks)
+                    transitions = self._transitions(x, fit, breaks)
+                    grown = guard.copy()
+                    for _, t0, t1, _ in transitions:
+                        grown |= (x > t0) & (x < t1)
+                    if np.array_equal(grown, guard):
+                        break
+                    guard = grown
                 spacing = "select"     # converged: is the spacing still the best one?
                 continue
             used = new_used
         assert fit is not None
-        return _Breaks(fit, breaks, used, guard, delay_excluded)
+        if breaks and transitions_for != breaks:
+            transitions = self._transitions(x, fit, breaks)
+        return _Breaks(fit, breaks, used, guard, delay_excluded,
+                       tuple(t for t in transitions if t[0] in breaks))
+
+    def _transitions(self, x, fit: Fit, breaks) -> list[tuple[float, float, float, float]]:
+        """(break, t0, t1, size) of each break's transition (:func:`transition_window`)."""
+        sizes = jump_rows(fit.knots, DEGREE, np.asarray(breaks, float)) @ fit.coefficients
+        return [(float(b),) + transition_window(x, fit.residuals, b, float(v),
+                                                self.config.transition_max_s) + (float(v),)
+                for b, v in zip(breaks, sizes)]
 
     def _covariance(self, o: Window, d: _FitData, found: _Breaks, own: np.ndarray
                     ) -> tuple[Fit, dict[str, float], np.ndarray]:
@@ -822,6 +1132,25 @@ class ClockStage(Stage):
                 dd = fit.respond(steps) - proj.T
                 gap_cov = (dd * step_sigma[:, None] ** 2).T @ dd
         covariance = scipy.linalg.inv(fit.information) + np.outer(bias, bias) + gap_cov
+        if cfg.model != "cubic":
+            # the clock's wander where no tag is (between passes, beyond the data): knots
+            # inserted there (the same curve) carry it, so that the formal error at an
+            # untagged OBT grows with its distance from the data
+            zero_id, zero_sigma = d.zeros
+            anchored = zero_id < 0
+            if zero_sigma.size:
+                anchored |= (zero_id >= 0) & (zero_sigma[np.maximum(zero_id, 0)]
+                                               < ANCHOR_SIGMA_S)
+            knots, coefficients, covariance = gap_wander(
+                fit, covariance, x, fitted, anchored, found.breaks, cfg.gap_min_s,
+                cfg.gap_wander_prior_per_s)
+            # a heater shift's transition: the step's error there covers the shift; the
+            # break's size keeps the error of the step itself
+            knots, coefficients, covariance, cover = transition_cover(
+                knots, coefficients, covariance, found.transitions)
+            fit = dataclasses.replace(fit, knots=knots, coefficients=coefficients,
+                                      break_covariance=covariance)
+            covariance = covariance + cover
         return fit, rms, covariance
 
     def _solution(self, o: Window, d: _FitData, fit: Fit, breaks: list[float],
@@ -842,7 +1171,8 @@ class ClockStage(Stage):
                                        np.clip(grid, fit.knots[0], fit.knots[-1])))
         rates = rates[np.isfinite(rates)]
         covariance_diag = np.diag(covariance)
-        size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, covariance, jumps), 0))
+        c_size = covariance if fit.break_covariance is None else fit.break_covariance
+        size_sigma = np.sqrt(np.maximum(np.einsum("bn,nk,bk->b", jumps, c_size, jumps), 0))
         g = mean_rate_row(fit.knots, DEGREE, span_lo, span_hi, brk)
         mean_rate_sigma = float(np.sqrt(max(g @ covariance @ g, 0.0)))
         return ClockSolution(

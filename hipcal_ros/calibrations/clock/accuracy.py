@@ -5,9 +5,13 @@ Two yardsticks, because the clock node fits the corrected times it is given: the
 against the true TT - OBT (``offset_*``: what a user gets), and against the true TT - OBT
 shifted by the station delay error left in each corrected format (``fit_*``: the truth knows
 each format's true delay correction; the residual of the timetag's calibration, e.g. a
-reference station's own delay error, is invisible to the clock node). Both at the formats'
-OBT over undisturbed stretches (more than ``BREAK_MARGIN_S`` from a true break), with the
-latest revision of each orbit and of each format.
+reference station's own delay error, is invisible to the clock node). Both at every format's
+OBT, those inside a heater shift's transition included (issue 23: a check that left out
++-120 s around the true breaks never saw the formats a step model put 3 ms wrong there), with
+the latest revision of each orbit and of each format; and the model against the truth at
+every OBT of the solutions' spans no time tag holds (``untagged_*``: each format counter in a
+gap between passes or at a hand-over, OBT = counter x FORMAT_TICKS; the truth has the clock
+at every OBT), with the fractions within 1/2/3 sigma (a Gaussian's: 68.3 / 95.4 / 99.7 %).
 """
 from __future__ import annotations
 
@@ -15,9 +19,11 @@ import numpy as np
 
 from ...accuracy import check
 from ...blocks import FLAG_DELAY_UNCALIBRATED
+from ...mission.constants import OBT_TICK_HZ
 from ...topics import CLOCK_SOLUTION, CORRECTED_TIME
 
-BREAK_MARGIN_S = 120.0
+#: how close (OBT s) a break found must be to a true one to be matched with it
+BREAK_MATCH_S = 120.0
 
 
 def latest_solutions(solutions) -> dict:
@@ -43,14 +49,6 @@ def latest_formats(corrected) -> dict[str, np.ndarray]:
             "flags": np.array([rows[f][2] for f in fc], dtype=int)}
 
 
-def away_from_breaks(clock, obt_s: np.ndarray) -> np.ndarray:
-    """The OBTs more than ``BREAK_MARGIN_S`` from every true break (undisturbed)."""
-    t_b = np.asarray(clock.break_obt_s, float)
-    if not t_b.size:
-        return np.ones(obt_s.size, bool)
-    return np.min(np.abs(obt_s[:, None] - t_b[None, :]), axis=1) > BREAK_MARGIN_S
-
-
 def true_mean_rate(clock, lo_s: float, hi_s: float) -> float | None:
     """The truth's mean drift rate over OBT [lo_s, hi_s], a break's shift left out (it is no
     drift); None with 10 samples or fewer."""
@@ -67,21 +65,20 @@ def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]
     orbit's middle format of calibrated delay, ``offset_uncalibrated`` at its middle format of
     uncalibrated delay (if it has one), ``mean_rate`` the orbit's mean drift rate against the
     truth's mean over the same span (a break's shift itself is no drift). ``formats``:
-    :func:`latest_formats`; those within ``BREAK_MARGIN_S`` of a true break are not taken."""
+    :func:`latest_formats`."""
     from ...clock_model import offset_s
     from ...mission.constants import OBT_TICK_HZ
     clock = truth.clock
     f = formats
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
     uncalibrated = (f["flags"] & FLAG_DELAY_UNCALIBRATED) != 0
-    away = away_from_breaks(clock, obt_s)
     out: dict[int, dict[str, float]] = {}
     for sol in solutions.values():
         if not len(sol.coefficients) or sol.quality:
             continue
         z: dict[str, float] = {}
         lo, hi = sol.obt_start_ticks / OBT_TICK_HZ, sol.obt_end_ticks / OBT_TICK_HZ
-        inside = (obt_s >= lo) & (obt_s < hi) & ((f["flags"] & 3) == 0) & away
+        inside = (obt_s >= lo) & (obt_s < hi) & ((f["flags"] & 3) == 0)
         for key, sel in (("offset", inside & ~uncalibrated),
                          ("offset_uncalibrated", inside & uncalibrated)):
             k = np.flatnonzero(sel)
@@ -94,6 +91,49 @@ def orbit_z(solutions: dict, formats: dict, truth) -> dict[int, dict[str, float]
         if true_rate is not None and sol.mean_rate_sigma > 0:
             z["mean_rate"] = (sol.mean_rate - true_rate) / sol.mean_rate_sigma
         out[int(sol.orbit)] = z
+    return out
+
+
+def z_fractions(z: np.ndarray, prefix: str) -> dict[str, float]:
+    """``prefix``_within_{1,2,3}_sigma, _rms_z, _max_abs_z and _n of normalised errors z."""
+    z = np.abs(np.asarray(z, float))
+    if not z.size:
+        return {}
+    out = {f"{prefix}_within_{k}_sigma": float(np.mean(z <= k)) for k in (1, 2, 3)}
+    out.update({f"{prefix}_rms_z": float(np.sqrt(np.mean(z * z))),
+                f"{prefix}_max_abs_z": float(z.max()), f"{prefix}_n": float(z.size)})
+    return out
+
+
+def untagged_counters(model, tagged_counters: np.ndarray) -> np.ndarray:
+    """Every format counter whose OBT (counter x FORMAT_TICKS) lies in a solution's span and
+    that no corrected format holds: the gaps between passes and at hand-overs."""
+    from ...mission.constants import FORMAT_TICKS
+    spans = [np.arange(-(-int(s.obt_start_ticks) // FORMAT_TICKS),
+                       int(s.obt_end_ticks) // FORMAT_TICKS + 1, dtype=np.int64)
+             for s in model.solutions]
+    every = np.unique(np.concatenate(spans)) if spans else np.zeros(0, np.int64)
+    return np.setdiff1d(every, np.asarray(tagged_counters, np.int64))
+
+
+def untagged(model, tagged_counters: np.ndarray, clock) -> dict[str, float]:
+    """The model against the true clock at every untagged OBT of the spans
+    (:func:`untagged_counters`): ``untagged_rms_s``, ``untagged_sigma_median_s`` and the z
+    fractions (:func:`z_fractions`)."""
+    from ...mission.constants import FORMAT_TICKS
+    fc = untagged_counters(model, tagged_counters)
+    if not fc.size or clock.obt_s.size == 0:
+        return {}
+    ticks = fc.astype(np.uint64) * np.uint64(FORMAT_TICKS)
+    tt, sigma = model.tt_s(ticks)
+    obt_s = ticks / OBT_TICK_HZ
+    err = tt - obt_s - clock.offset_at(obt_s)
+    ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
+    if not ok.any():
+        return {}
+    out = {"untagged_rms_s": float(np.sqrt(np.mean(err[ok] ** 2))),
+           "untagged_sigma_median_s": float(np.median(sigma[ok]))}
+    out.update(z_fractions(err[ok] / sigma[ok], "untagged"))
     return out
 
 
@@ -122,7 +162,7 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
     matched = located = in_gap = sized = size_covered = 0
     loc_err = []
     for b, s in zip(t_b, t_s):
-        near = [(fb, fs, fe) for fb, fs, fe in found if abs(fb - b) < 120.0]
+        near = [(fb, fs, fe) for fb, fs, fe in found if abs(fb - b) < BREAK_MATCH_S]
         if near:
             matched += 1
             fb, fs, fe = min(near, key=lambda p: abs(p[0] - b))
@@ -138,20 +178,19 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
                breaks_located=float(located), breaks_located_in_gap=float(in_gap),
                breaks_sized=float(sized), breaks_size_within_3_sigma=float(size_covered),
                breaks_false=float(sum(1 for fb, _, _ in found
-                                      if not np.any(np.abs(t_b - fb) < 120.0))))
+                                      if not np.any(np.abs(t_b - fb) < BREAK_MATCH_S))))
     if loc_err:
         fig["break_location_error_max_s"] = float(max(loc_err))
     if f is None or clock.obt_s.size == 0:
         return fig
     tt = truth.time_tagging
     obt_s = f["obt_ticks"] / OBT_TICK_HZ
-    away = away_from_breaks(clock, obt_s)
     value, sigma = np.full(obt_s.size, np.nan), np.full(obt_s.size, np.nan)
     which = model.which(f["obt_ticks"])
     for i in np.unique(which[which >= 0]):
         m = which == i
         value[m], sigma[m] = offset_s(model.solutions[i], obt_s[m])
-    ok = away & np.isfinite(value) & np.isfinite(sigma) & (sigma > 0)
+    ok = np.isfinite(value) & np.isfinite(sigma) & (sigma > 0)
     true = clock.offset_at(obt_s)
     err = value - true
     # the delay error each corrected format still carries (true correction - applied one)
@@ -164,6 +203,8 @@ def clock_accuracy(solutions, corrected, truth) -> dict[str, float]:
         fig["offset_rms_s"] = float(np.sqrt(np.mean(err[ok] ** 2)))
         fig["offset_within_3_sigma"] = float(np.mean(np.abs(err[ok]) <= 3 * sigma[ok]))
         fig["sigma_median_s"] = float(np.median(sigma[ok]))
+        fig.update(z_fractions(err[ok] / sigma[ok], "offset"))
+    fig.update(untagged(model, f["format_counter"], clock))
     sel = ok & calibrated
     if sel.any():   # the bare truth where the delay is calibrated (to within its error)
         fig["offset_calibrated_rms_s"] = float(np.sqrt(np.mean(err[sel] ** 2)))
