@@ -1,5 +1,7 @@
 """The clock stage over a long simulated run (seed 8.2 accuracy): offset and per-orbit mean
 rate against the truth with the fraction within 3 sigma, per orbit and over all formats,
+the fractions within 1/2/3 sigma over every format (those inside a heater shift's
+transition too) and over every untagged OBT of the spans (each format counter in a gap),
 heater breaks found / located within one format / sized within 10 % / false, spline against
 cubic residual rms on the orbits with long eclipses, and formats per second through the stage.
 
@@ -79,6 +81,17 @@ def main(days: float, seed: int, tag_noise_us: float | None = None) -> None:
           f"3 sigma {fig['offset_within_3_sigma'] * 100:.1f} % (sigma median "
           f"{fig['sigma_median_s'] * 1e6:.1f} us); the delay error left in the corrected times "
           f"{fig['delay_residual_rms_s'] * 1e6:.0f} us rms")
+    for key, what in (("offset", "every format"),
+                      ("untagged", "every untagged OBT (format counters in the gaps)")):
+        if f"{key}_n" in fig:
+            print(f"  {what}: {fig[f'{key}_n']:.0f}, within 1/2/3 sigma "
+                  f"{fig[f'{key}_within_1_sigma'] * 100:.1f} / "
+                  f"{fig[f'{key}_within_2_sigma'] * 100:.1f} / "
+                  f"{fig[f'{key}_within_3_sigma'] * 100:.1f} %, rms z {fig[f'{key}_rms_z']:.2f}, "
+                  f"max |z| {fig[f'{key}_max_abs_z']:.1f}")
+    if "untagged_rms_s" in fig:
+        print(f"  untagged OBT vs truth: rms {fig['untagged_rms_s'] * 1e6:.1f} us (sigma median "
+              f"{fig['untagged_sigma_median_s'] * 1e6:.1f} us)")
     print(f"  fit vs truth + that delay error: rms {fig['fit_rms_s'] * 1e6:.1f} us, within "
           f"3 sigma {fig['fit_within_3_sigma'] * 100:.1f} %")
     if "offset_calibrated_rms_s" in fig:

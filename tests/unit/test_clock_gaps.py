@@ -211,3 +211,29 @@ def test_a_step_models_error_over_the_transition_is_covered_and_nowhere_else():
     [j] = jump_rows(k2, DEGREE, [b])
     [jc] = jump_rows(knots, DEGREE, [b])
     assert j @ cov2 @ j == pytest.approx(jc @ cov @ jc, rel=1e-9)
+
+
+def test_the_accuracy_check_counts_every_untagged_obt_of_the_spans():
+    import types
+
+    from helpers.clock_solutions import OBT0_TICKS, fit
+    from hipcal_ros.calibrations.clock.accuracy import untagged, untagged_counters
+    from hipcal_ros.clock_model import ClockModel
+    from hipcal_ros.mission.constants import FORMAT_TICKS, OBT_TICK_HZ
+    counters = OBT0_TICKS // FORMAT_TICKS + np.arange(3000, dtype=np.int64)
+    tagged = counters[(np.arange(3000) < 1000) | (np.arange(3000) >= 1200)]   # a 200-format gap
+    ticks = tagged * FORMAT_TICKS
+    x = ticks / OBT_TICK_HZ
+    rng = np.random.default_rng(1)
+    offset = 1e-6 * (x - x[0]) + rng.normal(0.0, 1e-5, x.size)
+    model = ClockModel([fit(1, ticks, offset, 1e-5)])
+    gap = untagged_counters(model, tagged)
+    assert np.array_equal(gap, counters[1000:1200])      # every format counter of the gap
+    grid = np.linspace(x[0] - 100.0, x[-1] + 100.0, 20000)
+    clock = types.SimpleNamespace(obt_s=grid,
+                                  offset_at=lambda o: np.interp(o, grid, 1e-6 * (grid - x[0])))
+    fig = untagged(model, tagged, clock)
+    assert fig["untagged_n"] == 200
+    assert fig["untagged_within_1_sigma"] <= fig["untagged_within_2_sigma"] <= \
+        fig["untagged_within_3_sigma"] <= 1.0
+    assert fig["untagged_rms_s"] > 0 and fig["untagged_max_abs_z"] >= fig["untagged_rms_z"]

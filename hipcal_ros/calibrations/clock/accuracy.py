@@ -275,6 +275,13 @@ def clock(solutions, truth) -> tuple[list[str], dict[str, float]]:
         lines.append(f"offset vs truth rms {fig['offset_rms_s'] * 1e6:.1f} us, within 3 sigma "
                      f"{fig['offset_within_3_sigma'] * 100:.0f} % (sigma median "
                      f"{fig['sigma_median_s'] * 1e6:.1f} us)")
+    for key, what in (("offset", "every format"), ("untagged", "every untagged OBT")):
+        if f"{key}_n" in fig:
+            lines.append(f"{what} ({int(fig[f'{key}_n'])}): within 1/2/3 sigma "
+                         f"{fig[f'{key}_within_1_sigma'] * 100:.0f} / "
+                         f"{fig[f'{key}_within_2_sigma'] * 100:.0f} / "
+                         f"{fig[f'{key}_within_3_sigma'] * 100:.0f} %, rms z "
+                         f"{fig[f'{key}_rms_z']:.2f}")
     if "fit_rms_s" in fig:
         lines.append(f"fit vs truth + the station delay error left in the corrected times "
                      f"({fig['delay_residual_rms_s'] * 1e6:.0f} us rms): rms "
