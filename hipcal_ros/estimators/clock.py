@@ -246,8 +246,10 @@ class Fit:
 
     def respond(self, rows: np.ndarray) -> np.ndarray:
         """(k, p): the curve's coefficients this fit makes of each data row (k, n: a value per
-        tag given), with the same weights and priors, the estimator being linear in the data."""
-        p = self.coefficients.size
+        tag given), with the same weights and priors, the estimator being linear in the data.
+        In the fit's own basis (``information``'s), also after the published curve's knots
+        were refined (:func:`gap_wander`)."""
+        p = self.information.shape[0]
         rhs = self.full_design.T @ np.asarray(rows, float)[:, self.used].T
         return scipy.linalg.cho_solve(scipy.linalg.cho_factor(self.normal),
                                       rhs / self.variance_s2)[:p].T
