@@ -977,7 +977,10 @@ class ClockStage(Stage):
         counts["outlier"] = int((~found.used & ~found.guard & ~found.delay_excluded
                                  & own).sum())
         fit, rms, covariance = self._covariance(o, data, found, own)
-        self._bridges = self._bridge_delays(o, pick, data, found, fit)
+        # the bridges' zero points are read in the fitted basis: the published spline's has
+        # knots inserted in the gaps (gap_wander), the same curve in more coefficients
+        self._bridges = self._bridge_delays(o, pick, data, found,
+                                            fit if self.config.model == "cubic" else found.fit)
         n_used = int((fitted & own).sum())
         n_rejected = sum(counts.values())
         quality = pick.quality | data.quality
