@@ -1419,8 +1419,21 @@ class ClockStage(Stage):
         fine = None
         if cfg.model != "cubic":
             fine = self._finer_fit(fit, d, found)
+        # the clock's wander between the stretch and the tags of tied level, at the level the
+        # published curve's covariance takes in its gaps (gap_wander_level)
+        zero_sigma = d.zeros[1]
+        anchored = zid < 0
+        if zero_sigma.size:
+            anchored |= (zid >= 0) & (zero_sigma[np.maximum(zid, 0)] < ANCHOR_SIGMA_S)
+        q = 0.0
+        if cfg.model != "cubic":
+            regions = gap_regions(d.x, fitted, anchored, float(fit.knots[0]),
+                                  float(fit.knots[-1]), found.breaks, cfg.gap_min_s)
+            q = gap_wander_level(fit, scipy.linalg.inv(fit.information), regions,
+                                 cfg.gap_wander_prior_per_s)
         ids, value, cov = bridge_zero_points(
-            fit, d.x[sub], d.y[sub], fitted[sub], zid[sub], found.breaks, cfg.gap_min_s, fine)
+            fit, d.x[sub], d.y[sub], fitted[sub], zid[sub], found.breaks, cfg.gap_min_s, fine,
+            tied=anchored[sub], wander_per_s=q)
         sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
         correction = self.rows["correction"][pick.sel]
         out: list[StationDelayCalibration] = []
@@ -1567,8 +1580,50 @@ def zero_point_covariance(fit: Fit, steps: np.ndarray | None = None,
     return 0.5 * (cov + cov.T)
 
 
+def bridge_wander_variance(stretch_obt_s: np.ndarray, tied_obt_s: np.ndarray,
+                           used_obt_s: np.ndarray, breaks_s, wander_per_s: float,
+                           min_gap_s: float, spacing_s: float = 0.0) -> float:
+    """The clock's wander between a bridged stretch and the tags of tied level that carry it
+    (issue 23 item 2's integrated random walk of the rate, level ``wander_per_s`` from
+    :func:`gap_wander_level`), as the variance it adds to the stretch's zero point. The
+    stretch's own tags give its shape and rate, not its level: the level is carried from the
+    tied tags across each gap (longer than ``min_gap_s``) between them and the stretch, and
+    across a gap of length g whose rates are known at both ends the walk's integral has
+    variance q g^3 / 12. The curve's rate at a gap's end is an average over about a knot
+    interval (``spacing_s``), so the level is carried over g + spacing_s / 2 (on synthetic
+    walks of 1e-18 and 1e-17 /s across 1800-3600 s gaps, tests/unit/test_clock_bridges.py,
+    g alone gave a quarter of the variance seen). The sum over the gaps on one side; the two
+    sides (where both hold tied tags inside the stretch's piece between ``breaks_s``)
+    combined as independent."""
+    x = np.asarray(stretch_obt_s, float)
+    tied = np.asarray(tied_obt_s, float)
+    if x.size == 0 or tied.size == 0 or not wander_per_s > 0:
+        return 0.0
+    lo, hi = float(x.min()), float(x.max())
+    brk = np.asarray(breaks_s, float)
+    piece_lo = float(brk[brk <= lo].max()) if (brk <= lo).any() else -np.inf
+    piece_hi = float(brk[brk > hi].min()) if (brk > hi).any() else np.inf
+    used = np.sort(np.asarray(used_obt_s, float))
+
+    def side(a: float, b: float) -> float:
+        tags = used[(used >= a) & (used <= b)]
+        gaps = np.diff(tags)
+        gaps = gaps[gaps > min_gap_s] + 0.5 * spacing_s
+        return float(wander_per_s * np.sum(gaps ** 3) / 12.0)
+    before = tied[(tied < lo) & (tied >= piece_lo)]
+    after = tied[(tied > hi) & (tied < piece_hi)]
+    sides = ([side(float(before.max()), lo)] if before.size else []) + \
+        ([side(hi, float(after.min()))] if after.size else [])
+    if not sides:
+        return 0.0
+    if min(sides) <= 0:
+        return 0.0      # tied tags adjoin the stretch on one side: no gap carries its level
+    return 1.0 / sum(1.0 / v for v in sides)
+
+
 def bridge_zero_points(fit: Fit, obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray,
-                       zero_id: np.ndarray, breaks_s, min_gap_s: float, finer: Fit | None = None
+                       zero_id: np.ndarray, breaks_s, min_gap_s: float, finer: Fit | None = None,
+                       tied: np.ndarray | None = None, wander_per_s: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Issue 26, seed 8.2 ("Goldstone ... re-calibrated ... relative to Odenwald and Perth"):
     the zero point a fit gave each stretch of uncertain delay is that station's delay error
@@ -1577,7 +1632,8 @@ def bridge_zero_points(fit: Fit, obt_s: np.ndarray, offset_s: np.ndarray, used: 
     :func:`zero_point_values`, :func:`zero_point_covariance` with the gaps' steps
     (:func:`gap_steps` of the tags ``used``) and, given the fit one spacing ``finer``, the
     smoothing bias as one systematic term (its zero points less these), as the curve's
-    covariance takes it."""
+    covariance takes it; given the tags of tied level ``tied`` and the wander's level, each
+    zero point's :func:`bridge_wander_variance` (independent per stretch)."""
     ids, value = zero_point_values(fit, obt_s, offset_s, zero_id)
     if ids.size == 0:
         return ids, value, np.zeros((0, 0))
@@ -1588,4 +1644,12 @@ def bridge_zero_points(fit: Fit, obt_s: np.ndarray, offset_s: np.ndarray, used: 
         if np.array_equal(fine_ids, ids):
             bias = fine_value - value
             cov = cov + np.outer(bias, bias)
+    if tied is not None and wander_per_s > 0:
+        x = np.asarray(obt_s, float)
+        anchors = x[np.asarray(tied, bool) & np.asarray(used, bool)]
+        tags = x[np.asarray(used, bool)]
+        cov = cov + np.diag([bridge_wander_variance(x[(zero_id == k) & used], anchors, tags,
+                                                    breaks_s, wander_per_s, min_gap_s,
+                                                    float(fit.spacing_s or 0.0))
+                             for k in ids.tolist()])
     return ids, value, cov

@@ -203,3 +203,28 @@ def test_a_revision_of_the_orbit_republishes_its_bridges_with_the_solutions_revi
     assert bridges[-1].orbit == 1
     # the same delay: applied 1 ms more, zero point 1 ms less
     assert bridges[-1].relative_delay_s == pytest.approx(first[0].relative_delay_s, abs=1e-7)
+
+
+@pytest.mark.parametrize("gap_s, wander_per_s", [(1800.0, 1e-17), (3600.0, 1e-17)])
+def test_bridged_errors_hold_the_clocks_wander_across_the_gaps(gap_s, wander_per_s):
+    """The true clock wanders (an integrated random walk of its rate, issue 23 item 2's
+    model) across the gaps between the reference passes and the bridged one: with the wander
+    term the bridged delay's errors are honest; without it they were optimistic (seen on a
+    10-day run: 53/73/93 % within 1/2/3 sigma)."""
+    rng = np.random.default_rng(7)
+    x, station, unc = passes(gap_s)
+    full = np.arange(0.0, 24000.0, FORMAT_S)
+    z = {True: [], False: []}
+    for _ in range(60):
+        rate = np.cumsum(rng.normal(0, np.sqrt(wander_per_s * FORMAT_S), full.size))
+        wander = np.interp(x, full, np.cumsum(rate) * FORMAT_S)
+        y = smooth(x) + wander + np.where(unc, DELAY_S, 0.0) + rng.normal(0, NOISE_S, x.size)
+        fit, zid, used = fit_with_zero_points(x, y, unc, station)
+        for with_term in (True, False):
+            _, value, cov = bridge_zero_points(fit, x, y, used, zid, [], 120.0, tied=~unc,
+                                               wander_per_s=wander_per_s if with_term else 0.0)
+            z[with_term].append((value[0] - DELAY_S) / np.sqrt(cov[0, 0]))
+    honest, bare = np.abs(z[True]), np.abs(z[False])
+    assert np.mean(honest <= 1) > 0.55 and np.mean(honest <= 3) > 0.97
+    assert 0.7 < np.sqrt(np.mean(honest ** 2)) < 1.3
+    assert np.sqrt(np.mean(bare ** 2)) > 1.3 * np.sqrt(np.mean(honest ** 2))
