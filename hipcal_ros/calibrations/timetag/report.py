@@ -125,11 +125,7 @@ def handover_delays(fig, data, truth):
     axes[0].set_ylabel("relative delay (ms)")
     min_span(axes[0], day(np.array([c.utc_s for c in cals])))
     if truth is not None:
-        axes[0].plot([], [], "x", color="0.1", label="truth")
-        residual_axis(axes[1])
-        for v in (-3, 3):
-            axes[1].axhline(v, color="0.6", lw=0.8, ls=":")
-        axes[1].set_ylabel("error / sigma")
+        _truth_and_sigma(axes[0], axes[1])
     legend(axes[0])
     day_axis(axes[-1])
     return plotted
@@ -287,14 +283,20 @@ def station_delays_8_4(fig, data, truth):
     axes[0].set_ylabel("delay correction (ms)")
     min_span(axes[0], day(np.array([c.utc_s for c in cals + bridges])))
     if truth is not None:
-        axes[0].plot([], [], "x", color="0.1", label="truth")
-        residual_axis(axes[1])
-        for v in (-3, 3):
-            axes[1].axhline(v, color="0.6", lw=0.8, ls=":")
-        axes[1].set_ylabel("error / sigma")
+        _truth_and_sigma(axes[0], axes[1])
     legend(axes[0])
     day_axis(axes[-1])
     return plotted
+
+
+def _truth_and_sigma(values_ax, sigma_ax) -> None:
+    """The truth's legend entry on the values' axes, and the error / sigma axes with their
+    +-3 sigma lines (the delay figures' lower panel)."""
+    values_ax.plot([], [], "x", color="0.1", label="truth")
+    residual_axis(sigma_ax)
+    for v in (-3, 3):
+        sigma_ax.axhline(v, color="0.6", lw=0.8, ls=":")
+    sigma_ax.set_ylabel("error / sigma")
 
 
 def _true_relative(truth, c) -> float:
