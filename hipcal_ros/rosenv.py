@@ -57,23 +57,58 @@ def use_lease_profile(env) -> None:
             env[var] = profile
 
 
-def lease_s() -> float:
-    """The participant lease of hipcal processes, s (HIPCAL_DDS_LEASE_S, default 300)."""
+def _lease_spec() -> tuple[float, dict[str, float]]:
+    """HIPCAL_DDS_LEASE_S as (the lease of every process, the leases of named nodes): a
+    number of seconds, or ``node=seconds`` entries (and at most one bare number), commas
+    between, e.g. ``recorder=3``: only that node's participant is dropped 3 s after it falls
+    silent (a test pausing one node keeps the others' pause tolerance on a loaded machine)."""
     value = os.environ.get(LEASE_VAR, "").strip()
-    try:
-        lease = float(value) if value else DEFAULT_LEASE_S
-    except ValueError:
-        raise ValueError(f"{LEASE_VAR}={value!r} is not a number of seconds") from None
-    if not lease > 0:
-        raise ValueError(f"{LEASE_VAR}={value!r} must be > 0")
-    return lease
+    default, named = DEFAULT_LEASE_S, {}
+    for part in (p.strip() for p in value.split(",")):
+        if not part:
+            continue
+        name, _, seconds = part.rpartition("=")
+        try:
+            lease = float(seconds)
+        except ValueError:
+            raise ValueError(f"{LEASE_VAR}={value!r} is not a number of seconds (or "
+                             "node=seconds entries)") from None
+        if not lease > 0:
+            raise ValueError(f"{LEASE_VAR}={value!r} must be > 0")
+        if name:
+            named[name.strip()] = lease
+        else:
+            default = lease
+    return default, named
 
 
-def lease_profile() -> str | None:
+def lease_s(node: str | None = None) -> float:
+    """The participant lease of hipcal processes (of ``node``'s, when HIPCAL_DDS_LEASE_S
+    names it), s; default 300."""
+    default, named = _lease_spec()
+    return named.get(node, default) if node else default
+
+
+def node_lease(node: str) -> None:
+    """Give the process of ``node`` its own lease where HIPCAL_DDS_LEASE_S names it: the
+    run's profile (set for every child by :func:`child_env`) is replaced by this node's; a
+    profile of the user's own stays. Before rclpy.init."""
+    if node not in _lease_spec()[1]:
+        return
+    current = next((os.environ[v] for v in PROFILES_VARS if os.environ.get(v)), "")
+    if current and not os.path.basename(current).startswith("hipcal-fastdds-lease-"):
+        return
+    profile = lease_profile(node)
+    if profile:
+        for var in PROFILES_VARS:
+            os.environ[var] = profile
+
+
+def lease_profile(node: str | None = None) -> str | None:
     """A Fast DDS XML profile file whose default participant has the lease :func:`lease_s`
     (announced every lease/10, at most every 3 s); None when it cannot be written."""
     import tempfile
-    lease = lease_s()
+    lease = lease_s(node)
     announce = min(3.0, lease / 10.0)
 
     def duration(seconds: float) -> str:

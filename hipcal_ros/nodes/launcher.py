@@ -32,6 +32,11 @@ def node_main(node: str, args: list[str] | None = None) -> int:
     if problem is not None:   # rclpy would print a 15-line RCLError traceback
         print(f"hipcal node {node}: error: {problem}", file=sys.stderr)
         return 2
+    from .. import rosenv
+    try:
+        rosenv.node_lease(node)   # HIPCAL_DDS_LEASE_S=node=seconds: this node's own
+    except ValueError as exc:
+        print(f"hipcal node {node}: {exc}; the run's lease stays", file=sys.stderr)
     from .base import run
     code = run(cls, args, restore_signals=False)
     # The node has ended cleanly; the interpreter's exit (which puts back the default

@@ -129,8 +129,10 @@ def test_a_node_paused_past_fast_dds_default_lease_loses_nothing(tmp_path, refer
 
 
 def test_a_consumer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
-    # a lease of 3 s: the recorder, paused, is gone for its producers (as a crashed one)
-    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"))
+    # a lease of 3 s for the recorder alone: paused, it is gone for its producers (as a
+    # crashed one); the others keep the run's lease (with 3 s for all, a node starved of CPU
+    # at load 23 was once declared gone too)
+    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="recorder=3"))
     code, took, log = run.pause(
         "recorder", lambda: wait_until(lambda: run.saw("consumer /recorder is gone"), 120))
     print(f"recorder gone: exit {code} {took:.1f} s after SIGCONT")
@@ -145,7 +147,7 @@ def test_a_producer_gone_past_the_lease_fails_the_run_loudly(tmp_path):
     # stream; they used to wait for it forever
     params = tmp_path / "windows.yaml"
     params.write_text("/**:\n  ros__parameters:\n    window: 4\n    output_window: 4\n")
-    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="3"),
+    run = Run(tmp_path / "out", environ=pipeline_env(HIPCAL_DDS_LEASE_S="replay=3"),
               args=("--params", params))
     code, took, log = run.pause(
         "replay", lambda: wait_until(lambda: run.saw("producer /replay of"), 120))

@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from hipcal_ros import rosenv
 
 HOLD = """
@@ -57,3 +59,22 @@ def test_a_bad_lease_is_one_line_and_the_default_of_fast_dds(monkeypatch, capsys
     assert env == {}
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "HIPCAL_DDS_LEASE_S='soon' is not a number" in err
+
+
+def test_a_lease_can_be_given_to_one_node(monkeypatch):
+    # HIPCAL_DDS_LEASE_S=recorder=3: the recorder's participant alone is dropped 3 s after it
+    # falls silent; every other process keeps the run's lease (the fault tests pause one node)
+    monkeypatch.setenv(rosenv.LEASE_VAR, "recorder=3")
+    assert rosenv.lease_s("recorder") == 3.0
+    assert rosenv.lease_s("clock") == rosenv.lease_s() == rosenv.DEFAULT_LEASE_S
+    monkeypatch.setenv(rosenv.LEASE_VAR, "20, replay=2.5")
+    assert (rosenv.lease_s(), rosenv.lease_s("replay"), rosenv.lease_s("gyro")) == (20, 2.5, 20)
+    for var in rosenv.PROFILES_VARS:
+        monkeypatch.setenv(var, rosenv.lease_profile())    # what the run set for every child
+    rosenv.node_lease("replay")
+    assert "2.5s" in os.environ[rosenv.PROFILES_VARS[0]]
+    assert "<sec>2</sec><nanosec>500000000</nanosec>" in open(
+        os.environ[rosenv.PROFILES_VARS[0]]).read()
+    monkeypatch.setenv(rosenv.LEASE_VAR, "recorder=x")
+    with pytest.raises(ValueError, match="not a number"):
+        rosenv.lease_s("recorder")
