@@ -236,9 +236,6 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         f"{', '.join(c.node for c in calib) or 'none'}; "
         f"{'single process' if single_process else 'one process per node'}; "
         f"replay rate {played['rate']}")
-    # one BLAS thread per node unless the user set it, as `hipcal solve` has: the stages'
-    # matrices have tens of columns, where a second thread only spins against the first
-    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     group = ProcessGroup(env=env, log=log)
     bar = Progress(env, progress, asked_rate=played["rate"], topic=prefix + STATUS_TOPIC)
     signals: list[int] = []

@@ -247,8 +247,12 @@ def claim_run_domain(domain_id: int) -> str | None:
 
 
 def child_env(domain_id: int) -> dict[str, str]:
-    """Environment for a child process of a multi-process run."""
+    """Environment for a child process of a multi-process run (reprocess, launch): one BLAS
+    thread per node unless the user set it, as `hipcal solve` has (the stages' matrices have
+    tens of columns, where a second thread only spins against the first, and the run's
+    nodes share the cores already)."""
     env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env.setdefault(DISCOVERY_VAR, "LOCALHOST")
     use_lease_profile(env)
     env[DOMAIN_VAR] = str(domain_id)

@@ -78,3 +78,10 @@ def test_a_lease_can_be_given_to_one_node(monkeypatch):
     monkeypatch.setenv(rosenv.LEASE_VAR, "recorder=x")
     with pytest.raises(ValueError, match="not a number"):
         rosenv.lease_s("recorder")
+
+
+def test_a_runs_nodes_get_one_blas_thread_unless_the_user_set_it(monkeypatch):
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    assert rosenv.child_env(7)["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    assert rosenv.child_env(7)["OPENBLAS_NUM_THREADS"] == "2"
