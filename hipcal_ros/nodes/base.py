@@ -160,12 +160,14 @@ class HipcalNode(FlowMixin, Node):
 
     # -- bad input ----------------------------------------------------------------------
     def reject(self, reason: str, detail: str, count: int = 1) -> None:
-        """Count rejected input under ``reason`` and say why (at most once a second per reason)."""
+        """Count rejected input under ``reason`` and say why (at most once a second per reason),
+        at WARN: the node has handled it and goes on (a nominal demo's firings without rates
+        around them logged as ERROR); what stops a node is an ERROR."""
         self.rejections[reason] += count
         now = time.monotonic()
         if now - self._last_reject_log.get(reason, -1e9) >= 1.0:
             self._last_reject_log[reason] = now
-            self.get_logger().error(f"rejected {count} ({reason}): {detail} "
+            self.get_logger().warning(f"rejected {count} ({reason}): {detail} "
                                     f"[total {self.rejections[reason]}]")
 
     # -- diagnostics --------------------------------------------------------------------
