@@ -210,19 +210,27 @@ def _sun_distance_au(cals) -> np.ndarray:
     return np.asarray(d, float)
 
 
-def _solar(fig, data, truth, observed: bool):
+def _term_panels(fig, data, truth, groups, scale_by_distance: bool = False) -> dict:
+    """One panel per group of terms against day, each term per orbit ±1σ (mas/s²) with the
+    truth's crosses; ``scale_by_distance``: the published 1-AU values times 1/d²."""
     cals = calibrations(data)
     x = day(np.array([c.stamp_utc_s for c in cals]))
-    scale = 1.0 / _sun_distance_au(cals) ** 2 if observed else None
-    axes = new_axes(fig, 3)
+    scale = 1.0 / _sun_distance_au(cals) ** 2 if scale_by_distance else None
+    axes = new_axes(fig, len(groups))
     out = {}
-    for ax, term in zip(axes, ("x:sin1", "y:cos1", "z:sin3")):
-        out[term] = _errorbars(ax, x, cals, term, scale,
-                               truth_values=_truth_series(data, truth, cals, term))
+    for ax, group in zip(axes, groups):
+        for term in group:
+            out[term] = _errorbars(ax, x, cals, term, scale,
+                                   truth_values=_truth_series(data, truth, cals, term))
         ax.set_ylabel("mas/s²")
         legend(ax)
     day_axis(axes[-1])
     return out
+
+
+def _solar(fig, data, truth, observed: bool):
+    return _term_panels(fig, data, truth, (("x:sin1",), ("y:cos1",), ("z:sin3",)),
+                        scale_by_distance=observed)
 
 
 @figure("torque_solar_observed", topics=[TORQUE_CALIBRATION], optional=[ORBIT_EVENTS],
@@ -283,18 +291,8 @@ def magnetic_moments(fig, data, truth):
 def remaining_z(fig, data, truth):
     """z cos Ω, z sin Ω with the x constant (the seed's three: a magnetic-field
     distortion?), and z cos 2Ω, z sin 2Ω (the 28-day ones), mas/s², ±1σ; truth crosses."""
-    cals = calibrations(data)
-    x = day(np.array([c.stamp_utc_s for c in cals]))
-    axes = new_axes(fig, 3)
-    out = {}
-    for ax, group in zip(axes, (("z:cos1", "z:sin1"), ("x:const",), ("z:cos2", "z:sin2"))):
-        for term in group:
-            out[term] = _errorbars(ax, x, cals, term,
-                                   truth_values=_truth_series(data, truth, cals, term))
-        ax.set_ylabel("mas/s²")
-        legend(ax)
-    day_axis(axes[-1])
-    return out
+    return _term_panels(fig, data, truth,
+                        (("z:cos1", "z:sin1"), ("x:const",), ("z:cos2", "z:sin2")))
 
 
 @figure("torque_y_constant", topics=[TORQUE_CALIBRATION], optional=[ORBIT_EVENTS],
@@ -302,15 +300,7 @@ def remaining_z(fig, data, truth):
 def y_constant(fig, data, truth):
     """The y-axis constant per orbit (mas/s², ±1σ): the seed's exponential decrease and
     57-day modulation show over months; truth crosses."""
-    cals = calibrations(data)
-    x = day(np.array([c.stamp_utc_s for c in cals]))
-    ax = new_axes(fig, 1)[0]
-    n = _errorbars(ax, x, cals, "y:const", truth_values=_truth_series(data, truth, cals,
-                                                                       "y:const"))
-    ax.set_ylabel("mas/s²")
-    legend(ax)
-    day_axis(ax)
-    return {"y:const": n}
+    return _term_panels(fig, data, truth, (("y:const",),))
 
 
 @figure("torque_y_constant_alternate", topics=[TORQUE_CALIBRATION], optional=[ORBIT_EVENTS],
