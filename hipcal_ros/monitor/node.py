@@ -205,13 +205,15 @@ class MonitorNode(Node):
         # has not reached us yet still owes its history (without this, a snapshot of a
         # replayed solutions bag could show a panel before its transient_local messages came)
         finished = {name for name, r in self.state.replays.items() if r.state == "finished"}
-        for topic in self.solution_subs:
+        for topic in [*self.solution_subs, *self.raw_subs]:
+            # raw topics too: a replayed solutions bag's raw topics are ended with nothing
+            # on them, and a snapshot before those ends came showed them not ended (CI)
             ended = self.state.published(topic)
             if ended is None and finished and any(
                     self._node_name(info) in finished
                     for info in self.get_publishers_info_by_topic(topic)):
                 waiting.append(f"end of stream on {topic}")
-            if ended is not None and self.count_publishers(topic):
+            if ended is not None and topic in self.solution_subs and self.count_publishers(topic):
                 # transient_local: the last `depth` messages of an ended stream are owed
                 want = min(ended, SOLUTION_QOS.depth)
                 if self.state.topics[topic].received < want:
