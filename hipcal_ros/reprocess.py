@@ -76,6 +76,15 @@ def run_topics(classes) -> list[str]:
     return sorted(names | {FLOW_TOPIC.name, FLOW_END_TOPIC.name, "/diagnostics", STATUS_TOPIC})
 
 
+def bag_topics(bag) -> set[str]:
+    """The topics ``bag`` holds (none when it cannot be read: check_input says why)."""
+    from .bag import BagReader, BagReadError
+    try:
+        return set(BagReader(pathlib.Path(bag)).topics)
+    except (BagReadError, OSError):
+        return set()
+
+
 def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=False,
          rate=None, clock_hz=None, notes: list[str] | None = None, prefix: str = ""):
     """NodeSpecs of a reprocess run: (recorder, calibrations, replay), wired by the flow
@@ -128,7 +137,10 @@ def plan(bag, out, params=None, record_raw=False, nodes=None, single_process=Fal
                                            if outputs[label] & recorded],
         "exit_when_inputs_end": True, "message_info": not single_process}])
     needed = set(RAW_NAMES) & (set().union(*inputs.values()) | recorded)
-    played = replay_params(bag, consumers(set(RAW_NAMES)), params, rate, clock_hz, needed)
+    # replay plays a solutions bag's solution topics too: the recorder must be there before
+    # the first of them goes out (seen: a bag played in 0.01 s, before it subscribed)
+    played_topics = set(RAW_NAMES) | (bag_topics(bag) & recorded)
+    played = replay_params(bag, consumers(played_topics), params, rate, clock_hz, needed)
     if notes is not None:
         notes.extend(played.notes)
     replay = NodeSpec(node="replay", name="replay", remappings=remaps,

@@ -1,7 +1,9 @@
 """How reprocess wires a run from what each node class declares (no DDS)."""
 import pytest
 
+from hipcal_ros.bag import BagWriter, cdr
 from hipcal_ros.reprocess import PlanError, plan
+from hipcal_ros.topics import BY_NAME
 
 
 def params_of(spec):
@@ -37,3 +39,19 @@ def test_a_node_whose_input_nobody_publishes_is_refused(tmp_path):
         plan("bag", tmp_path / "out", nodes=["helpers.chain:ChainB"])
     with pytest.raises(ValueError, match="unknown node 'bogus'"):
         plan("bag", tmp_path / "out", nodes=["bogus"])
+
+
+def test_replay_of_a_solutions_bag_waits_for_the_recorder(tmp_path):
+    """A solutions bag replays its solution topics, which the recorder records: replay must
+    wait for the recorder as for any consumer (seen: a 239-message bag played in 0.01 s before
+    the recorder had subscribed, and the run waited for them forever)."""
+    solutions = tmp_path / "solutions.mcap"
+    topic = "/hipcal/time/station_delays"
+    with BagWriter(solutions) as writer:
+        writer.add_topic(topic, BY_NAME[topic].type, [BY_NAME[topic].qos])
+        writer.write(topic, cdr.encode(BY_NAME[topic].type), int(1e18))
+    _, _, replay = plan(solutions, tmp_path / "out", nodes=["timetag"])
+    assert params_of(replay)["expect_consumers"] == ["/timetag", "/recorder"]
+    # a raw bag: the recorder records no topic of it, and replay does not wait for it
+    _, _, replay = plan(tmp_path / "missing", tmp_path / "out", nodes=["timetag"])
+    assert params_of(replay)["expect_consumers"] == ["/timetag"]
