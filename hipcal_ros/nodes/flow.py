@@ -258,6 +258,9 @@ class FlowMixin:
             self._end_pub = self.create_publisher(FlowEnd, FLOW_END_TOPIC.name, qos.FLOW_END)
             self.create_timer(ANNOUNCE_PERIOD_S, self._check_consumers)
         output = FlowOutput(self.create_publisher(msg_type, topic, qos_profile or qos.SOLUTION))
+        depth = qos.keep_last_depth(output.publisher.qos_profile)
+        if depth is not None and self._out_credits is not None:
+            self._out_credits.limit(output.topic, depth)
         self._outputs.append(output)
         self._outputs_by_topic[output.topic] = output
         return output

@@ -35,6 +35,12 @@ def profile(spec: QosSpec) -> QoSProfile:
     )
 
 
+def keep_last_depth(profile: QoSProfile) -> int | None:
+    """The depth of a keep_last profile (None for keep_all): what a flow-controlled output
+    may have outstanding at most (:meth:`Credits.limit`)."""
+    return int(profile.depth) if profile.history == HistoryPolicy.KEEP_LAST else None
+
+
 # rmw's policy names (rmw_qos_*_policy_to_str), "unknown" where rmw has none, as rosbag2's
 # qos.cpp writes them in Jazzy's text form.
 _HISTORY = {HistoryPolicy.SYSTEM_DEFAULT: "system_default", HistoryPolicy.KEEP_LAST: "keep_last",

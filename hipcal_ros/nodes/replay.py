@@ -82,6 +82,10 @@ class ReplayNode(HipcalNode):
             duration_s=p["playback_duration"], until_utc_s=p["playback_until"],
             loop=p["loop"], start_paused=p["start_paused"], delay_s=p["delay"],
             expect=p["expect_consumers"], consumer_timeout_s=p["consumer_timeout"]))
+        for pub in self.publishers_by_topic.values():
+            depth = qos.keep_last_depth(pub.qos_profile)
+            if depth is not None:
+                self.player.credits.limit(pub.topic_name, depth)
         self._ends_sent = False
         self._finish_logged = False
         self._answer_until = 0.0   # a stop request's answer must leave before we do

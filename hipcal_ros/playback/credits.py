@@ -21,6 +21,8 @@ class Credits:
 
     def __init__(self, window: int):
         self.window = window
+        #: topic -> the most outstanding its publisher's history can hold (see limit)
+        self.limits: dict[str, int] = {}
         self.published: dict[str, int] = {}
         self.processed: dict[str, dict[str, int]] = {}
         self.final: set[tuple[str, str]] = set()
@@ -84,8 +86,19 @@ class Credits:
                     parts.append(f"{topic}: {node} ({left} outstanding)")
         return ", ".join(parts)
 
+    def limit(self, topic: str, depth: int) -> None:
+        """``topic`` is published keep_last ``depth``: never more outstanding than that. A
+        reliable keep_last writer (and a reader of the contract's equal depth) drops its oldest
+        sample once ``depth`` are unacknowledged (or untaken), so a larger window loses
+        messages to a consumer slow to take them (seen: a solutions bag replayed afap with the
+        window of 512 to a clock node whose corrected-times reader holds 100)."""
+        self.limits[topic] = max(1, int(depth))
+
+    def window_of(self, topic: str) -> int:
+        return min(self.window, self.limits.get(topic, self.window))
+
     def may_publish(self, topic: str) -> bool:
-        return self.outstanding(topic) < self.window
+        return self.outstanding(topic) < self.window_of(topic)
 
     def sent(self, topic: str, count: int = 1) -> None:
         self.published[topic] = self.published.get(topic, 0) + count

@@ -6,8 +6,9 @@ import time
 from hipcal_msgs.msg import StationDelayCalibration
 
 from hipcal_ros.convert import message_class
+from hipcal_ros.nodes import qos
 from hipcal_ros.nodes.base import HipcalNode
-from hipcal_ros.topics import RAW_TOPICS
+from hipcal_ros.topics import BY_NAME, RAW_TOPICS
 
 OUT_TOPIC = "/hipcal/test/passthrough"
 
@@ -22,8 +23,13 @@ class PassThrough(HipcalNode):
         self.delay_s = self.param("delay_s", 0.0, "Sleep this long per message (a slow consumer)")
         self.out = self.flow_output(StationDelayCalibration, OUT_TOPIC)
         self.seen = 0
-        for topic in RAW_TOPICS:
-            self.subscribe_flow(message_class(topic.type), topic.name, self.on_block)
+        names = [t for t in self.param("topics", [""], "Contract topics to consume, each with "
+                                       "its contract QoS (default: every raw topic)",
+                                       element_type=str) if t] or [t.name for t in RAW_TOPICS]
+        for name in names:
+            topic = BY_NAME[name]
+            self.subscribe_flow(message_class(topic.type), name, self.on_block,
+                                qos.profile(topic.qos))
 
     def on_block(self, msg):
         if self.delay_s:

@@ -69,7 +69,7 @@ def test_obt_to_utc_answers_from_the_published_solutions(runs, tmp_path):
     got = []
     spinner.node.create_subscription(ClockSolutionMsg, SOLUTION, got.append, qos.SOLUTION)
     clock = start_node("clock")
-    replay = start_node("replay", "-p", f"bag:={runs['root'] / 'solve'}", "-p", "rate:=3000.0",
+    replay = start_node("replay", "-p", f"bag:={runs['root'] / 'solve'}", "-p", "rate:=afap",
                         "-p", "topics:=[/hipcal/time/corrected,/hipcal/orbit/events]",
                         "-p", "expect_consumers:=[/clock]")
     try:

@@ -29,9 +29,9 @@ from helpers.rosproc import (
     wait_until,
 )
 from hipcal_ros import stacks
-from hipcal_ros.bag import BagReader
+from hipcal_ros.bag import BagReader, BagWriter, cdr
 from hipcal_ros.nodes import qos
-from hipcal_ros.topics import RAW_TOPICS
+from hipcal_ros.topics import BY_NAME, RAW_TOPICS
 
 RAW = [t.name for t in RAW_TOPICS]
 
@@ -155,7 +155,7 @@ def test_pause_resume_seek_set_rate_play_next_stop(tmp_path, spinner):
     assert code == 0, log
 
 
-def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
+def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None, topics=()):
     """A deliberately slow flow-controlled consumer (2 ms a block) behind an afap replay;
     returns how many blocks it processed (read back from its last 'solution')."""
     from hipcal_msgs.msg import ReplayStatus
@@ -172,7 +172,8 @@ def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None):
                 seen.append(int(values["count.seen"]))
     diag = spinner.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
     recorder = start_node("recorder", "-p", f"output:={out}", "-p", "topics:=[/hipcal/test/passthrough]")
-    slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.002")
+    slow = start_node("helpers.passthrough:PassThrough", "-p", "delay_s:=0.002",
+                      *(("-p", f"topics:=[{','.join(topics)}]") if topics else ()))
     args = ["-p", f"bag:={bag}", "-p", "expect_consumers:=[/passthrough]"]
     if window:  # the control: credits that never hold anything back
         args += ["-p", f"window:={window}"]
@@ -202,8 +203,25 @@ def test_afap_is_loss_free_with_a_slow_consumer(tmp_path, spinner):
     n = 2500  # more than the consumer's queue (1000) holds
     bag = tag_bag(tmp_path / "many", n, spacing_s=0.1)
     assert run_passthrough_with_replay(tmp_path, spinner, bag, n) == n
-    # control: with credits out of the way the same consumer loses blocks
-    assert run_passthrough_with_replay(tmp_path, spinner, bag, n, window=100000) < n
+    # a window past the topic's depth (1000) is held to it: beyond, the keep_last writer and
+    # reader dropped blocks (before the cap: 1 000-odd of 2 500 processed)
+    assert run_passthrough_with_replay(tmp_path, spinner, bag, n, window=100000) == n
+
+
+def test_afap_is_loss_free_on_a_topic_shallower_than_the_window(tmp_path, spinner):
+    """A solutions bag replayed afap to a slow consumer: the topic's contract depth (100) is
+    below replay's window (512), and a keep_last writer and reader drop their oldest samples
+    beyond it; the window is the depth there (seen: a clock node fed a solutions bag afap
+    lost the corrected times of its first orbit)."""
+    n = 400
+    bag = tmp_path / "delays"
+    topic = BY_NAME["/hipcal/time/station_delays"]
+    with BagWriter(bag) as writer:
+        writer.add_topic(topic.name, topic.type, [topic.qos])
+        for k in range(n):
+            writer.write(topic.name, cdr.encode(topic.type, station="ODW", n_samples=k),
+                         int((BASE_S + k) * 1e9))
+    assert run_passthrough_with_replay(tmp_path, spinner, bag, n, topics=[topic.name]) == n
 
 
 def test_replay_alone_with_params_file_and_overrides(tmp_path, spinner):

@@ -202,3 +202,19 @@ def test_pacing_clock_and_rate_parsing():
     for bad in ("fast", -1, float("nan"), float("inf"), None):
         with pytest.raises(ValueError):
             parse_rate(bad)
+
+
+def test_a_topic_never_has_more_outstanding_than_its_publishers_depth():
+    credits = Credits(512)
+    credits.limit("/shallow", 100)
+    credits.ack("/c", "/shallow", 0)
+    credits.ack("/c", "/deep", 0)
+    credits.sent("/shallow", 99)
+    credits.sent("/deep", 99)
+    assert credits.may_publish("/shallow") and credits.may_publish("/deep")
+    credits.sent("/shallow")
+    credits.sent("/deep")
+    assert not credits.may_publish("/shallow") and credits.may_publish("/deep")
+    assert credits.window_of("/shallow") == 100 and credits.window_of("/deep") == 512
+    credits.ack("/c", "/shallow", 1)
+    assert credits.may_publish("/shallow")
