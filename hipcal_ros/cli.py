@@ -185,12 +185,23 @@ def _cmd_demo(args) -> int:
     return code
 
 
+def _seconds(text: str) -> float:
+    """A duration option: a number of seconds >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 0 s")
+    return value
+
+
 def _cmd_reprocess(args) -> int:
     from .reprocess import reprocess  # it checks the bag before any node starts
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
                      progress=not args.quiet, linger_s=args.linger, rate=args.rate,
-                     clock_hz=args.clock)
+                     clock_hz=args.clock, kill_after_s=args.kill_after)
 
 
 def _cmd_solve(args) -> int:
@@ -401,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="after the recorder closed the bag, stop (and name) the nodes still "
                      "running after S seconds, exit 1 (default 75: beyond a producer's "
                      "consumer_timeout, 60 s)")
+    rep.add_argument("--kill-after", type=_seconds, default=10.0, metavar="S",
+                     help="a node still running S seconds after its SIGTERM has its threads' "
+                     "stacks logged and is killed (default 10; launch's sigkill_timeout)")
     rep.add_argument("--rate", metavar="R",
                      help="replay at R times real time (data time), or afap: as fast as the "
                      "nodes take it (default: the params file's replay rate, else afap); "

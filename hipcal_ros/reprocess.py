@@ -208,7 +208,8 @@ class Progress:
 def reprocess(bag, out, params=None, single_process=False, record_raw=False, nodes=None,
               progress=True, log: Callable[[str], None] | None = None,
               linger_s: float = LINGER_AFTER_RECORDER_S, rate=None,
-              clock_hz: float | None = None) -> int:
+              clock_hz: float | None = None,
+              kill_after_s: float = KILL_AFTER_SIGTERM_S) -> int:
     """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
     cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted).
     ``rate``: replay's pace, a factor of real time or 'afap' (None: the params file's, else
@@ -272,7 +273,7 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
                 group.start(spec)
             group.start(replay)
             order = [replay.label, *(c.label for c in calib), recorder.label]
-        codes, failed = _supervise(group, order, signals, log, linger_s)
+        codes, failed = _supervise(group, order, signals, log, linger_s, kill_after_s)
         bar.stop()
         elapsed = time.monotonic() - start
         if bar.status is not None:
@@ -303,7 +304,8 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
 
 
 def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
-               linger_s: float = LINGER_AFTER_RECORDER_S):
+               linger_s: float = LINGER_AFTER_RECORDER_S,
+               kill_after_s: float = KILL_AFTER_SIGTERM_S):
     """Wait until every process has ended; returns (exit codes, whether any failed).
 
     ``order`` runs upstream to downstream (replay first, the recorder last). The run ends
@@ -367,7 +369,7 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
                 if failed:
                     group.signal(alive, signal.SIGTERM)
                 escalated = 1
-            elif escalated == 1 and now - stopping_since > limit + KILL_AFTER_SIGTERM_S:
+            elif escalated == 1 and now - stopping_since > limit + kill_after_s:
                 for label in alive:
                     log(f"node {label} did not stop; its threads' stacks follow, then it is "
                         "killed")

@@ -63,17 +63,18 @@ def test_solve_reprocess_single_process_and_the_launch_file_record_the_same_solu
         assert_same(tmp_path / mode, reference, mode)
 
 
-#: The sample bag holds ~0.9 days; at rate 100 its playback would take ~13 min. At 5000 it
-#: takes ~16 s, and replay is still paced: each message waits for its data time (scaled)
+#: The sample bag holds ~0.9 days; at rate 100 its playback would take ~13 min. At 10 000 it
+#: takes ~8 s (afap: ~26 000x idle), and replay is still paced: each message waits for its data time (scaled)
 #: instead of for the nodes' credits only, so the nodes get the data in a trickle of small
 #: batches in wall time rather than in full windows; that must not change a solution.
-PACED_RATE = 5000
+PACED_RATE = 10000
 
 
 def test_replay_at_a_real_time_factor_records_the_same_solutions(tmp_path, reference):
     log = run("reprocess", SAMPLE, "--out", tmp_path / "paced", "--rate", PACED_RATE)
     assert_same(tmp_path / "paced", reference, f"rate {PACED_RATE}")
     # the run was paced: the whole playback no faster than asked (afap: ~26 000x, 2.9 s)
-    achieved = re.search(r"replayed in [0-9.]+ s, ([0-9,.]+)x real time \(rate 5000\)", log)
+    achieved = re.search(rf"replayed in [0-9.]+ s, ([0-9,.]+)x real time \(rate {PACED_RATE}\)",
+                         log)
     assert achieved, log
     assert float(achieved.group(1).replace(",", "")) <= PACED_RATE * 1.01, log

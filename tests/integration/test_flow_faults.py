@@ -82,17 +82,19 @@ class Run:
         return next((c for c in children(self.proc.pid)
                      if f" {node} " in cmdline(c) + " " and "launcher" in cmdline(c)), None)
 
-    def pause(self, node, until):
-        """SIGSTOP ``node`` once replay plays, SIGCONT it when ``until()`` holds (a wait for the
-        event the pause must cause, never a timer), then the run's (exit code, seconds from
-        SIGCONT to the end, log)."""
+    def pause(self, nodes, until):
+        """SIGSTOP ``nodes`` (a name or several) once replay plays, SIGCONT them when
+        ``until()`` holds (a wait for the event the pause must cause, never a timer), then the
+        run's (exit code, seconds from SIGCONT to the end, log)."""
         assert wait_until(lambda: self.saw("[replay]: playing:"), 120), self.log()
-        pid = self.node_pid(node)
-        os.kill(pid, signal.SIGSTOP)
+        pids = [self.node_pid(n) for n in ([nodes] if isinstance(nodes, str) else nodes)]
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
         try:
             assert until(), self.log()
         finally:
-            os.kill(pid, signal.SIGCONT)
+            for pid in pids:
+                os.kill(pid, signal.SIGCONT)
         resumed = time.monotonic()
         code = self.wait()
         log = self.log()
@@ -112,14 +114,17 @@ class Run:
         return "".join(self.lines)
 
 
-@pytest.mark.parametrize("node", ["recorder", "clock"])
-def test_a_node_paused_past_fast_dds_default_lease_loses_nothing(tmp_path, reference, node):
+def test_nodes_paused_past_fast_dds_default_lease_lose_nothing(tmp_path, reference):
+    """The recorder and the clock node paused together (the issue's two cases in one run: the
+    recorder was dropped by its producers, the clock's run never ended)."""
     run = Run(tmp_path / "out", environ=pipeline_env())
     # the pause is the fault itself (not a wait for an event): longer than the lease that
-    # used to drop the paused node from the graph, with every message it had not taken
-    code, took, log = run.pause(node, lambda: time.sleep(FAST_DDS_DEFAULT_LEASE_S + 5.0) or True)
+    # used to drop a paused node from the graph, with every message it had not taken
+    code, took, log = run.pause(("recorder", "clock"),
+                                lambda: time.sleep(FAST_DDS_DEFAULT_LEASE_S + 5.0) or True)
     got = solutions(run.out)
-    print(f"paused {node}: exit {code} {took:.1f} s after SIGCONT; {counts(got, reference)}")
+    print(f"paused recorder and clock: exit {code} {took:.1f} s after SIGCONT; "
+          f"{counts(got, reference)}")
     assert code == 0, log
     assert "consumer_vanished" not in log and "is gone" not in log, log
     assert sorted(got) == sorted(reference)

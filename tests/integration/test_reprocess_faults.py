@@ -91,7 +91,8 @@ def test_a_node_still_up_after_the_bag_is_closed_is_stopped_and_named(tmp_path):
 def test_a_node_deaf_to_signals_is_killed_after_writing_where_it_is_stuck(tmp_path):
     out = tmp_path / "out"
     log, code = hipcal("reprocess", SAMPLE, "--out", out, "--quiet", "--linger", "2",
-                       "--node", "helpers.chain:ChainDeaf", timeout=120)
+                       "--kill-after", "3", "--node", "helpers.chain:ChainDeaf", timeout=120)
+    # (--kill-after 3: the kill 3 s after the second SIGTERM instead of the default 10)
     assert code == 1, log
     assert "node cal0_chaindeaf did not stop; its threads' stacks follow" in log, log
     assert "(most recent call first)" in log and "in finish" in log, log
