@@ -96,6 +96,8 @@ class MonitorNode(Node):
         self.create_subscription(FlowEnd, FLOW_END_TOPIC.name, self._on_flow_end, qos.FLOW_END)
         self.replay_subs: dict[str, object] = {}
         self.replay_seen: set[str] = set()
+        #: producer -> when its latest FlowEnd reached us (monotonic s)
+        self.end_heard_s: dict[str, float] = {}
         self.graph_signature: tuple = ()
         self.graph_changed_s = self.started_s
         self.matched_since: float | None = None
@@ -153,6 +155,7 @@ class MonitorNode(Node):
         return info.node_namespace.rstrip("/") + "/" + info.node_name
 
     def _on_flow_end(self, msg: FlowEnd) -> None:
+        self.end_heard_s[msg.node] = time.monotonic()
         self.state.on_flow_end(msg.topic, msg.node, msg.published)
 
     def _on_replay_status(self, topic: str, msg: ReplayStatus) -> None:
@@ -219,6 +222,14 @@ class MonitorNode(Node):
                 if self.state.topics[topic].received < want:
                     waiting.append(f"{topic}: {self.state.topics[topic].received}/{want} "
                                    "messages of its history")
+        for name in sorted(finished):
+            # its ends go out in one burst, on topics it may not publish (every raw topic
+            # it plays, even one its bag lacks): wait for the burst, then for it to be over
+            # (a snapshot between a solutions bag's solution and raw ends showed the raw
+            # topics not ended: CI)
+            heard = self.end_heard_s.get(name)
+            if heard is None or now - heard < SETTLE_S:
+                waiting.append(f"the ends of stream of {name}")
         for name, sub in self.replay_subs.items():
             if self.count_publishers(name) and name not in self.replay_seen:
                 waiting.append(f"status on {name}")

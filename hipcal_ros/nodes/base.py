@@ -216,13 +216,17 @@ def _finish(nodes: list[HipcalNode], wait_s: float = ACK_TIMEOUT_S) -> None:
     # What a subscriber has not confirmed by credits must reach it before the participant
     # goes; a dead subscriber must not hold us long, so the wait is bounded in all.
     deadline = time.monotonic() + wait_s
-    for node in nodes:
-        for publisher in node.publishers_to_flush():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            if publisher.get_subscription_count():
-                publisher.wait_for_all_acked(Duration(seconds=left))
+    # the ends of stream first (of every node): a consumer without its end waits, then takes
+    # the producer for gone and fails the run
+    ends = {id(node.end_publisher()) for node in nodes}
+    flush = sorted((p for node in nodes for p in node.publishers_to_flush()),
+                   key=lambda p: id(p) not in ends)
+    for publisher in flush:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        if publisher.get_subscription_count():
+            publisher.wait_for_all_acked(Duration(seconds=left))
     # the last status (final counters, what broke a threshold) must not die with the
     # participant: a live subscriber acks it within milliseconds, a dead one costs a bound
     deadline = time.monotonic() + DIAGNOSTICS_ACK_TIMEOUT_S

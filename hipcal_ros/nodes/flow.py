@@ -327,6 +327,10 @@ class FlowMixin:
         return all(o.end_sent for o in self._outputs) and (
             self._out_credits is None or self._out_credits.drained(self._outputs_by_topic))
 
+    def end_publisher(self):
+        """The FlowEnd publisher (None before any input or output is flow-controlled)."""
+        return self._end_pub
+
     def quiet_publishers(self) -> list:
         """Publishers that need no acknowledgement wait at shutdown: every flow output whose
         subscribers are all flow consumers that have credited it in full (a plain
@@ -336,9 +340,11 @@ class FlowMixin:
         participant goes (a recorder that exited at once lost it now and then)."""
         quiet: list = []
         if self._outputs and self.outputs_taken():
+            # (the end publisher is never quiet: credits confirm the data, not the end; a
+            # consumer busy when the end went out, e.g. just resumed from a pause, had it
+            # lost with our exit and failed the run, taking us for gone)
             quiet += [o.publisher for o in self._outputs
                       if only_credited_subscribers(o.publisher, self._out_credits, o.topic)]
-            quiet.append(self._end_pub)
         return quiet
 
     def _check_consumers(self) -> None:

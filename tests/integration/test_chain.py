@@ -105,3 +105,24 @@ def test_killing_a_node_mid_run_is_reported_and_ends_the_run(tmp_path):
     assert not [c for c in kids if os.path.exists(f"/proc/{c}") and cmdline(c)], log
     # what was recorded is a finished, readable bag
     assert recorded(out)
+
+
+def test_a_producer_waits_for_its_ends_of_stream_to_be_acknowledged_before_it_exits():
+    """Credits confirm the data, not the end: a producer whose consumers had credited
+    everything exited without waiting for its FlowEnd to be acknowledged, and a consumer
+    busy when the end went out (just resumed from a 25-s pause, at load) never got it, took
+    the producer for gone and failed the run. The ends are flushed first at shutdown."""
+    from helpers.chain import ChainA
+    from helpers.rosproc import Spinner
+    spinner = Spinner("ends_probe")
+    try:
+        with spinner.lock:
+            node = ChainA(context=spinner.context)
+        try:
+            node.end_outputs()        # nothing published, no consumer: every output taken
+            assert node.outputs_taken()
+            assert node.end_publisher() in node.publishers_to_flush()
+        finally:
+            node.destroy_node()
+    finally:
+        spinner.close()
