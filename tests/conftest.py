@@ -29,10 +29,23 @@ SLOW_MODULES = {"test_determinism.py", "test_clock_node.py", "test_timetag_node.
                 "test_clock.py", "test_time_tagging.py", "test_sim_stress.py"}
 
 
+#: The files that take longest (seconds of a worker, clean clone, 2026-12-18), run first:
+#: pytest-xdist's loadfile hands files to workers in collection order, so a long file
+#: collected last kept one worker busy while the others idled (longest first: they end
+#: together).
+LONGEST_FIRST = ("test_flow_faults.py", "test_reprocess_faults.py", "test_replay.py",
+                 "test_determinism.py", "test_clock_node.py", "test_monitor.py", "test_clock.py",
+                 "test_report.py", "test_timetag_node.py", "test_static_checks.py",
+                 "test_chain.py", "test_gyro_node.py", "test_torque_node.py")
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    # stable: a file's tests stay together and in their order
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @pytest.fixture(autouse=True)

@@ -202,9 +202,9 @@ def run_passthrough_with_replay(tmp_path, spinner, bag, n, window=None, topics=(
 def test_afap_is_loss_free_with_a_slow_consumer(tmp_path, spinner):
     n = 2500  # more than the consumer's queue (1000) holds
     bag = tag_bag(tmp_path / "many", n, spacing_s=0.1)
-    assert run_passthrough_with_replay(tmp_path, spinner, bag, n) == n
     # a window past the topic's depth (1000) is held to it: beyond, the keep_last writer and
-    # reader dropped blocks (before the cap: 1 000-odd of 2 500 processed)
+    # reader dropped blocks (before the cap, this window of 100 000 was the control that lost
+    # 1 000-odd of 2 500; the window at the depth is tested on a shallower topic below)
     assert run_passthrough_with_replay(tmp_path, spinner, bag, n, window=100000) == n
 
 
