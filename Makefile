@@ -41,7 +41,7 @@ demo: setup
 	$(VENV)/bin/hipcal demo --out out/demo
 
 test: setup
-	$(VPY) -m pytest -q -n 3 --dist loadfile tests
+	$(VPY) -m pytest -q -n 4 --dist loadfile tests
 
 # ruff and mypy as configured in pyproject.toml (tests/unit/test_static_checks.py runs them too)
 lint: setup
@@ -50,7 +50,7 @@ lint: setup
 
 # without the tests marked slow (pytest.ini): for a quick check while working; CI runs `make test`
 test-fast: setup
-	$(VPY) -m pytest -q -n 3 --dist loadfile -m "not slow" tests
+	$(VPY) -m pytest -q -n 4 --dist loadfile -m "not slow" tests
 
 bench: setup
 	$(VPY) bench/run_all.py
