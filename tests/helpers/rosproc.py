@@ -123,6 +123,7 @@ class Spinner:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
+        self._clients: dict = {}
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -131,14 +132,31 @@ class Spinner:
         while not self._stop.is_set():
             self.executor.spin_once(timeout_sec=0.01)
 
-    def call(self, srv_type, name, request=None, timeout=20.0):
-        client = self.node.create_client(srv_type, name)
+    #: Services whose request must not go twice (each call changes the state again).
+    NOT_IDEMPOTENT = ("/replay/play_next", "/replay/toggle_paused")
+    #: An unanswered idempotent request goes again after this long, s.
+    RESEND_AFTER_S = 10.0
+
+    def call(self, srv_type, name, request=None, timeout=40.0):
+        """Call service ``name``. The client is kept for the next call (as an rclpy user
+        keeps it: only a new client's match can lag). An idempotent request unanswered after
+        RESEND_AFTER_S goes again: a server that has not yet matched a new client's reply
+        reader drops the reply after its writer's max_blocking_time (seen at load 12:
+        /replay/resume unanswered for 20 s)."""
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
         assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-        future = client.call_async(request or srv_type.Request())
+        request = request or srv_type.Request()
         deadline = time.monotonic() + timeout
+        future = client.call_async(request)
+        resend_at = time.monotonic() + self.RESEND_AFTER_S
         while not future.done() and time.monotonic() < deadline:
+            if name not in self.NOT_IDEMPOTENT and time.monotonic() > resend_at:
+                future = client.call_async(request)
+                resend_at = time.monotonic() + self.RESEND_AFTER_S
             time.sleep(0.005)
-        assert future.done(), f"{name} did not answer"
+        assert future.done(), f"{name} did not answer in {timeout:g} s"
         return future.result()
 
     def close(self):
