@@ -530,6 +530,17 @@ def gap_knots(knots: np.ndarray, regions: list[GapRegion], breaks_s, per_gap: in
     return np.array(sorted(add))
 
 
+def anchored_rows(zeros: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The rows whose level is tied, from (zero point id per row, prior per id): no free
+    zero point, or one whose prior is below ANCHOR_SIGMA_S. The clock's wander is counted
+    between them (:func:`gap_wander`, :func:`bridge_wander_variance`)."""
+    zero_id, zero_sigma = zeros
+    anchored = zero_id < 0
+    if zero_sigma.size:
+        anchored |= (zero_id >= 0) & (zero_sigma[np.maximum(zero_id, 0)] < ANCHOR_SIGMA_S)
+    return anchored
+
+
 def gap_wander(fit: "Fit", covariance: np.ndarray, obt_s: np.ndarray, used: np.ndarray,
                anchored: np.ndarray, breaks_s, min_gap_s: float, prior_per_s: float,
                degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1171,13 +1182,8 @@ class ClockStage(Stage):
             # the clock's wander where no tag is (between passes, beyond the data): knots
             # inserted there (the same curve) carry it, so that the formal error at an
             # untagged OBT grows with its distance from the data
-            zero_id, zero_sigma = d.zeros
-            anchored = zero_id < 0
-            if zero_sigma.size:
-                anchored |= (zero_id >= 0) & (zero_sigma[np.maximum(zero_id, 0)]
-                                               < ANCHOR_SIGMA_S)
             knots, coefficients, covariance = gap_wander(
-                fit, covariance, x, fitted, anchored, found.breaks, cfg.gap_min_s,
+                fit, covariance, x, fitted, anchored_rows(d.zeros), found.breaks, cfg.gap_min_s,
                 cfg.gap_wander_prior_per_s)
             # a heater shift's transition: the step's error there covers the shift; the
             # break's size keeps the error of the step itself
@@ -1421,10 +1427,7 @@ class ClockStage(Stage):
             fine = self._finer_fit(fit, d, found)
         # the clock's wander between the stretch and the tags of tied level, at the level the
         # published curve's covariance takes in its gaps (gap_wander_level)
-        zero_sigma = d.zeros[1]
-        anchored = zid < 0
-        if zero_sigma.size:
-            anchored |= (zid >= 0) & (zero_sigma[np.maximum(zid, 0)] < ANCHOR_SIGMA_S)
+        anchored = anchored_rows(d.zeros)
         q = 0.0
         if cfg.model != "cubic":
             regions = gap_regions(d.x, fitted, anchored, float(fit.knots[0]),
