@@ -122,7 +122,6 @@ class Spinner:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.lock = threading.Lock()
         self._clients: dict = {}
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)

@@ -116,8 +116,7 @@ def test_a_producer_waits_for_its_ends_of_stream_to_be_acknowledged_before_it_ex
     from helpers.rosproc import Spinner
     spinner = Spinner("ends_probe")
     try:
-        with spinner.lock:
-            node = ChainA(context=spinner.context)
+        node = ChainA(context=spinner.context)
         try:
             node.end_outputs()        # nothing published, no consumer: every output taken
             assert node.outputs_taken()
