@@ -27,7 +27,7 @@ def apogee(orbit, utc_s, period_s):
 def test_the_built_in_panels_are_registered_for_their_topics():
     topics = set(panels())
     assert {"/hipcal/orbit/events", "/hipcal/time/corrected", "/hipcal/time/station_delays",
-            "/hipcal/clock/solution"} <= topics
+            "/hipcal/clock/solution", "/hipcal/clock/station_delays"} <= topics
     assert topics <= set(BY_NAME)
 
 
@@ -118,7 +118,7 @@ def test_foxglove_layout_plots_existing_topics_and_fields():
                for p in c.get("paths", []) if p["value"].startswith("/hipcal/"))
     plotted = {p.split("{")[0].split(".")[0] for p in paths}
     assert {"/hipcal/clock/solution", "/hipcal/time/station_delays", "/hipcal/time/corrected",
-            "/hipcal/orbit/events", "/replay/status"} <= plotted
+            "/hipcal/clock/station_delays", "/hipcal/orbit/events", "/replay/status"} <= plotted
 
 
 def test_clock_panel_evaluates_the_solution_at_mid_orbit_with_its_formal_error():
@@ -145,3 +145,22 @@ def test_clock_panel_evaluates_the_solution_at_mid_orbit_with_its_formal_error()
     assert rows["rms residual"].value == pytest.approx(20.0)
     assert rows["quality"].value == "single station"
     assert rows["tags used / rejected"].value == f"{obt_s.size} / 0"
+
+
+def test_bridged_delay_panel_shows_the_stretch_and_its_solution():
+    """The clock's bridged delays (issue 26): correction in ms with its σ, the stretch in h,
+    the orbit and revision of the clock solution that gave it."""
+    msg = StationDelayCalibration(reference_station="ODW+PER", station="GDS", utc_s=T0,
+                                  relative_delay_s=-0.0312, sigma_s=190e-6, n_samples=812,
+                                  method="clock_bridge", valid_from_utc_s=T0,
+                                  valid_to_utc_s=T0 + 5400.0, orbit=1294, revision=2)
+    msg.header.stamp.sec = int(T0)
+    p = panels()["/hipcal/clock/station_delays"]
+    rows = {r.key: r for r in p.rows(msg)}
+    assert p.node == "clock" and p.orbit(msg) == 1294
+    assert rows["relative delay"].value == pytest.approx(-31.2)
+    assert rows["relative delay"].sigma == pytest.approx(0.19)
+    assert rows["relative delay"].value_text() == "-31.2000 ± 0.19 ms"
+    assert rows["stretch"].value == pytest.approx(1.5) and rows["stretch"].unit == "h"
+    assert rows["station"].value == "GDS vs ODW+PER"
+    assert rows["method"].value == "clock_bridge" and rows["revision"].value == 2

@@ -1,4 +1,5 @@
-"""Monitor panel of the clock solution (rates in µs/s, times in µs and h)."""
+"""Monitor panels of the clock node: its solution (rates in µs/s, times in µs and h) and the
+station delays it bridged (ms, µs, h)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +7,7 @@ import numpy as np
 from ...blocks import ClockSolution
 from ...mission.constants import OBT_TICK_HZ
 from ...monitor.registry import Row, panel
-from ...topics import CLOCK_SOLUTION
+from ...topics import CLOCK_SOLUTION, CLOCK_STATION_DELAYS
 
 OBT_TICK_S = 1.0 / OBT_TICK_HZ
 
@@ -50,3 +51,18 @@ def clock_rows(msg) -> list[Row]:
         except (ValueError, TypeError):
             pass   # a model the evaluator refuses: the other rows still show
     return rows
+
+
+@panel(CLOCK_STATION_DELAYS, title="bridged station delays", node="clock")
+def bridged_delay_rows(msg) -> list[Row]:
+    """A stretch the clock fitted with a free zero point: the station's delay correction
+    relative to the references the fit is tied to, over the stretch it holds for."""
+    return [Row("station", f"{msg.station} vs {msg.reference_station}", series=False),
+            Row("relative delay", msg.relative_delay_s * 1e3, "ms", sigma=msg.sigma_s * 1e3,
+                fmt=".4f"),
+            Row("formal error", msg.sigma_s * 1e6, "µs", fmt=".1f"),
+            Row("stretch", (msg.valid_to_utc_s - msg.valid_from_utc_s) / 3600.0, "h", fmt=".2f",
+                series=False),
+            Row("time tags", int(msg.n_samples), series=False),
+            Row("method", msg.method or "?", series=False),
+            Row("revision", int(msg.revision), series=False)]
