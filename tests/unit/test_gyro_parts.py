@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from hipcal_ros.calibrations.gyro.calibrated import GyroCalibrationTerms, calibrated_rates
-from hipcal_ros.calibrations.gyro.destorage import find_destorage, ramp_regressors
+from hipcal_ros.calibrations.gyro.destorage import (
+    RampChi2,
+    find_destorage,
+    fit_ramp,
+    ramp_regressors,
+)
 from hipcal_ros.calibrations.gyro.information import gyro_information_share, information_volume
 from hipcal_ros.calibrations.gyro.integrate import integrated_rates, smooth_pieces
 from hipcal_ros.mission.constants import ARCSEC_RAD, FRAME_TICKS, OBT_TICK_HZ
@@ -173,3 +178,56 @@ def test_bad_readings_are_counted_and_left_out():
     # no readings at all: nothing to reject, nothing to fit (the fit says so clearly)
     empty = clean_readings(np.zeros(0, np.int64), np.zeros(0), 1.5e-7, T)
     assert empty.rejected == {} and len(empty.rate_rad_s) == 0
+
+
+def test_ramp_chi2_by_projection_equals_lstsq_of_every_gyro():
+    """The de-storage ramp's residual sum of squares over the running gyros by variable
+    projection (the time-free columns projected out once) is, at every pair of times and
+    for many pairs at once, that of a least-squares solve of each gyro (to rounding): inside
+    the span, at its edge, and for a ramp wholly before it (the ramp columns collinear with
+    level and slope, which lstsq's rank cut drops); a ramp shorter than 1 s is refused."""
+    rng = np.random.default_rng(3)
+    n = 80
+    a = np.arange(n) * T
+    b = a + T
+    mid = a - a[0]
+    H = (np.arange(n)[:, None] >= np.array([30, 55])[None, :]).astype(float)
+    r_true, q_true = ramp_regressors(a, b, 40.0, 95.0)
+    ys = [1e-6 * (0.3 + 0.01 * mid + 2 * r_true + 0.05 * q_true + H @ [0.4, -0.2])
+          + s * rng.standard_normal(n) for s in (2e-9, 1e-9, 3e-9)]
+    ws = [1 / 2e-9, 1 / 1e-9, 1 / 3e-9]
+    chi2 = RampChi2(a, b, np.column_stack([np.ones(n), mid, H]), ys, ws)
+
+    def by_lstsq(t1, t2):
+        r, q = ramp_regressors(a, b, t1, t2)
+        X = np.column_stack([np.ones(n), mid, r, q, H])
+        total = 0.0
+        for y, w in zip(ys, ws):
+            p, *_ = np.linalg.lstsq(X * w, y * w, rcond=None)
+            total += float(np.sum(((y - X @ p) * w) ** 2))
+        return total
+    pairs = np.array([[40.0, 95.0], [41.3, 93.2], [10.0, 160.0], [-50.0, -20.0], [0.0, 3.0]])
+    got = chi2(pairs[:, 0], pairs[:, 1])
+    want = np.array([by_lstsq(t1, t2) for t1, t2 in pairs])
+    assert np.allclose(got, want, rtol=1e-9, atol=0)
+    assert 0.5 * n * 3 < got[0] < 1.5 * n * 3 < got[1]  # the true times fit, others less
+    assert chi2(50.0, 50.5) == 1e30
+
+
+def test_fit_ramp_memo_returns_the_ramp_fitted_on_the_same_numbers():
+    """A ramp seen again by an overlapping window (the same readings, noise levels, indices)
+    is taken from the memo, not fitted again; other numbers fit anew."""
+    rng = np.random.default_rng(4)
+    n = 400
+    t = np.arange(n) * T
+    r1, _ = ramp_regressors(t, t + T, 300.3, 360.3)
+    ys = [g * 5 * ARCSEC_RAD * r1 + 0.01 * ARCSEC_RAD * rng.standard_normal(n)
+          for g in (1.0, -0.6, 0.4)]
+    sig = [0.01 * ARCSEC_RAD] * 3
+    tk = ticks(n)
+    memo: dict = {}
+    first = fit_ramp(tk, ys, sig, 141, 168, T, memo=memo)
+    assert len(memo) == 1 and fit_ramp(tk, ys, sig, 141, 168, T, memo=memo) is first
+    assert fit_ramp(tk, ys, [0.02 * ARCSEC_RAD] * 3, 141, 168, T, memo=memo) is not first
+    assert len(memo) == 2
+    assert abs((first.start_obt_ticks - TICK0) / OBT_TICK_HZ - 300.3) < T

@@ -33,6 +33,8 @@ SLOPE_SIGMAS = 6.0
 MIN_RAMP_FRAMES = 8
 #: a frame-to-frame difference this many sigmas from the local slope is a step (firing)
 STEP_SIGMAS = 8.0
+#: ramps kept in a fit_ramp memo (a window sees at most a few de-storages)
+RAMP_MEMO = 16
 
 
 @dataclass(frozen=True)
@@ -68,8 +70,9 @@ class DestorageTimes:
 
 
 def _antiderivatives(t, t1, t2):
-    """Q(t) = integral of the unit ramp clip((t - t1)/(t2 - t1), 0, 1) and G(t) = integral of Q."""
-    dur = max(t2 - t1, 1e-6)
+    """Q(t) = integral of the unit ramp clip((t - t1)/(t2 - t1), 0, 1) and G(t) = integral of Q
+    (t1, t2 scalars, or columns (m, 1) for m ramps at once)."""
+    dur = np.maximum(t2 - t1, 1e-6)
     x = np.clip(t - t1, 0.0, dur)
     after = np.maximum(t - t2, 0.0)
     q = x * x / (2 * dur) + after
@@ -79,11 +82,63 @@ def _antiderivatives(t, t1, t2):
 
 def ramp_regressors(a_s, b_s, t1, t2):
     """Means over each reading [a, b] of the unit ramp between t1 and t2 and of its integral
-    (exact: differences of the antiderivatives)."""
+    (exact: differences of the antiderivatives); t1, t2 columns (m, 1): (m, n) each."""
     qa, ga = _antiderivatives(a_s, t1, t2)
     qb, gb = _antiderivatives(b_s, t1, t2)
     width = b_s - a_s
     return (qb - qa) / width, (gb - ga) / width
+
+
+class RampChi2:
+    """The weighted residual sum of squares of the ramp model over the running gyros (module
+    docstring) as a function of the ramp's two times, by variable projection: the columns that
+    do not depend on the times (level, slope, steps) are the same for every gyro (a gyro's
+    weight scales its rows, not the column space), so they are projected out of the readings
+    once; per pair of times only the two ramp columns are projected out and orthogonalised,
+    and the readings' remainder taken. The same minimum as a least-squares solve of every
+    gyro at every pair of times (equal to rounding) at a fraction of the cost, and for many
+    pairs at once (the starting grid, the curvature's stencil)."""
+
+    def __init__(self, a_s, b_s, fixed, ys, weights):
+        self.n = len(a_s)
+        self.ends = np.r_[a_s, b_s]                             # both ends of every reading
+        self.width = b_s - a_s
+        u, s, _ = np.linalg.svd(fixed, full_matrices=False)
+        # the rank lstsq would see (its rcond=None cut)
+        rank = int(np.sum(s > np.finfo(float).eps * max(fixed.shape) * s[0]))
+        self.u = u[:, :rank]                                    # (n, k) orthonormal
+        y = np.stack(ys)                                        # (g, n)
+        self.y = y - (y @ self.u) @ self.u.T                    # readings less fixed columns
+        self.w2 = np.asarray(weights, float) ** 2
+
+    def __call__(self, t1, t2):
+        """chi^2 at each pair of times (arrays of one shape; 1e30 where t2 <= t1 + 1 s)."""
+        t1, t2 = np.broadcast_arrays(np.asarray(t1, float), np.asarray(t2, float))
+        shape = t1.shape
+        t1, t2 = t1.reshape(-1, 1), t2.reshape(-1, 1)
+        q, g = _antiderivatives(self.ends, t1, t2)              # (m, 2n): ramp_regressors
+        n = self.n
+        rq = np.stack([(q[:, n:] - q[:, :n]) / self.width, (g[:, n:] - g[:, :n]) / self.width])
+        size = np.sqrt(np.sum(rq * rq, axis=(0, 2)))
+        rq -= (rq @ self.u) @ self.u.T                          # the fixed columns out
+        # Gram-Schmidt of the two ramp columns; one that vanishes (a ramp outside the span is
+        # collinear with level and slope) is left out, as lstsq's rank cut leaves it
+        e1 = _unit_rows(rq[0], size)
+        e2 = _unit_rows(rq[1] - np.sum(e1 * rq[1], axis=1)[:, None] * e1, size)
+        # the remainder's sum of squares itself (|y|^2 - c1^2 - c2^2 would cancel)
+        e = (self.y[None] - (e1 @ self.y.T)[:, :, None] * e1[:, None]
+             - (e2 @ self.y.T)[:, :, None] * e2[:, None])     # (m, g, n)
+        out = np.sum(e * e, axis=2) @ self.w2
+        out[~(t2[:, 0] > t1[:, 0] + 1.0)] = 1e30
+        return out.reshape(shape)
+
+
+def _unit_rows(x, size, cut: float = 1e-10):
+    """Rows of x scaled to unit length; rows shorter than ``cut`` x ``size`` (nothing left but
+    rounding) set to zero."""
+    norm = np.sqrt(np.sum(x * x, axis=1))
+    keep = norm > cut * size
+    return x * np.where(keep, 1.0 / np.where(keep, norm, 1.0), 0.0)[:, None]
 
 
 def _candidate_ramps(ticks, series, sigmas, step_ticks):
@@ -135,10 +190,36 @@ def _steady(d, sigma):
 
 
 def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
-             step_ticks=FRAME_TICKS, tick_hz=OBT_TICK_HZ, gyro_ids=None) -> Ramp:
+             step_ticks=FRAME_TICKS, tick_hz=OBT_TICK_HZ, gyro_ids=None,
+             memo: dict | None = None) -> Ramp:
     """Start and end of one rate ramp (a spin-up or spin-down, seed 8.3) fitted to the running
-    gyros' readings around readings ``first``..``last`` (see the module docstring)."""
+    gyros' readings around readings ``first``..``last`` (see the module docstring).
+
+    ``memo``: ramps already fitted, by their inputs (the readings around the ramp, the noise
+    levels, ...); the overlapping windows of a stream see the same de-storage two or three
+    times, and a ramp fitted on the same numbers is the same ramp."""
     lo, hi = max(first - margin, 0), min(last + margin + 1, len(ticks))
+    key = None
+    if memo is not None:
+        key = b"".join([np.asarray(ticks[lo:hi], np.int64).tobytes(),
+                        *(np.asarray(y[lo:hi], float).tobytes() for y in series),
+                        np.array([*sigmas, integration_s, tick_hz], float).tobytes(),
+                        np.array([first - lo, last - lo, margin, step_ticks], np.int64).tobytes(),
+                        repr(gyro_ids).encode()])
+        if key in memo:
+            return memo[key]
+    ramp = _fit_ramp(ticks, series, sigmas, first, last, integration_s, lo, hi,
+                     tick_hz=tick_hz, gyro_ids=gyro_ids)
+    if memo is not None:
+        memo[key] = ramp
+        while len(memo) > RAMP_MEMO:
+            memo.pop(next(iter(memo)))
+    return ramp
+
+
+def _fit_ramp(ticks, series, sigmas, first, last, integration_s, lo, hi, *, tick_hz,
+              gyro_ids) -> Ramp:
+    """:func:`fit_ramp` on the readings [lo, hi)."""
     tk = ticks[lo:hi]
     ref = int(tk[0])
     a = (tk - ref) / tick_hz
@@ -158,10 +239,8 @@ def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
     ys = [np.asarray(y[lo:hi], float) for y in series]
     ws = [1.0 / s for s in sigmas]
 
-    def chi2_and_fit(times):
-        t1, t2 = times
-        if t2 <= t1 + 1.0:
-            return 1e30, None
+    def fits_at(t1, t2):
+        """Each gyro's least-squares fit at the ramp's times (once, at the minimum)."""
         r, q = ramp_regressors(a, b, t1, t2)
         X = np.column_stack([np.ones(n), mid, r, q, H])
         total, fits = 0.0, []
@@ -171,31 +250,34 @@ def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
             total += float(res @ res)
             fits.append(p)
         return total, fits
+    chi2 = RampChi2(a, b, np.column_stack([np.ones(n), mid, H]), ys, ws)
     t_start0 = (ticks[first] - ref) / tick_hz + 0.5 * integration_s
     t_end0 = (ticks[last] - ref) / tick_hz + 1.5 * integration_s
-    # coarse grid around the run's ends, then a simplex
+    # coarse grid around the run's ends (its first minimum, every point at once), then a
+    # simplex
     grid = np.arange(-3.0, 3.01, 0.5) * integration_s
-    best = (np.inf, t_start0, t_end0)
-    for d1 in grid:
-        for d2 in grid:
-            c, _ = chi2_and_fit((t_start0 + d1, t_end0 + d2))
-            if c < best[0]:
-                best = (c, t_start0 + d1, t_end0 + d2)
-    res = minimize(lambda x: chi2_and_fit(x)[0], np.array(best[1:]), method="Nelder-Mead",
+    c = chi2((t_start0 + grid)[:, None], (t_end0 + grid)[None, :]).ravel()
+    c = np.where(np.isnan(c), np.inf, c)
+    k = int(np.argmin(c))
+    best = (t_start0 + grid[k // len(grid)], t_end0 + grid[k % len(grid)]) if c[k] < np.inf \
+        else (t_start0, t_end0)
+    res = minimize(lambda x: float(chi2(x[0], x[1])), np.array(best), method="Nelder-Mead",
                    options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 400})
     t1, t2 = res.x
-    c0, fits = chi2_and_fit((t1, t2))
+    if not t2 > t1 + 1.0:
+        raise ValueError(f"no ramp of a second or more near readings {first}..{last}")
+    c0, fits = fits_at(t1, t2)
     dof = max(len(ys) * (n - 4 - H.shape[1]) - 2, 1)
     chi2_dof = c0 / dof
-    # curvature of chi^2 by central differences: cov = 2 H^-1 (chi^2 scaled to dof)
+    # curvature of chi^2 by central differences (the 16 points at once): cov = 2 H^-1
+    # (chi^2 scaled to dof)
     h = 0.05
-    f = lambda x: chi2_and_fit(x)[0]  # noqa: E731
     x0 = np.array([t1, t2])
-    hess = np.zeros((2, 2))
-    for i in range(2):
-        for j in range(2):
-            ei, ej = np.eye(2)[i] * h, np.eye(2)[j] * h
-            hess[i, j] = (f(x0 + ei + ej) - f(x0 + ei - ej) - f(x0 - ei + ej) + f(x0 - ei - ej)) / (4 * h * h)
+    eye = np.eye(2) * h
+    points = np.array([[x0 + eye[i] + eye[j], x0 + eye[i] - eye[j], x0 - eye[i] + eye[j],
+                        x0 - eye[i] - eye[j]] for i in range(2) for j in range(2)])  # (4, 4, 2)
+    f = chi2(points[..., 0], points[..., 1])
+    hess = ((f[:, 0] - f[:, 1] - f[:, 2] + f[:, 3]) / (4 * h * h)).reshape(2, 2)
     try:
         cov = 2 * np.linalg.inv(hess) * max(chi2_dof, 1.0)
         e1, e2 = float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))
@@ -214,7 +296,7 @@ def fit_ramp(ticks, series, sigmas, first, last, integration_s, *, margin=24,
 
 def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running_ids=None,
                     max_run_s: float = 4 * 3600.0, step_ticks: int = FRAME_TICKS,
-                    tick_hz: float = OBT_TICK_HZ):
+                    tick_hz: float = OBT_TICK_HZ, memo: dict | None = None):
     """The four times of each de-storage (seed 8.3) of the idle gyros ``gyro_ids`` that the
     operations reports name for the searched span, from the running gyros' readings.
 
@@ -236,6 +318,8 @@ def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running
         Each running gyro's readings as rates, rad/s.
     sigmas : sequence of float
         Their noise levels, rad/s.
+    memo : dict, optional
+        Ramps fitted before, by their inputs (:func:`fit_ramp`), kept by the caller.
 
     Returns
     -------
@@ -271,7 +355,8 @@ def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running
     out = []
     for gyro_id, (i, j) in zip(ids, pairs):
         ramps = [fit_ramp(ticks, series, sigmas, cands[k][0] + 1, cands[k][1], integration_s,
-                          step_ticks=step_ticks, tick_hz=tick_hz, gyro_ids=running_ids)
+                          step_ticks=step_ticks, tick_hz=tick_hz, gyro_ids=running_ids,
+                          memo=memo)
                  for k in (i, j)]
         out.append(DestorageTimes(int(gyro_id), ramps[0], ramps[1]))
     return out

@@ -241,6 +241,7 @@ class GyroStage(Stage):
         self.failing: dict[int, bool] = {}
         self.destorages: dict[tuple[int, int], GyroDestorage] = {}
         self._pending_destorages: dict[tuple[int, int], GyroDestorage] = {}
+        self._ramp_memo: dict = {}          # ramps fitted, by their inputs (windows overlap)
         self.rates_done = None                                # frames before this: emitted
         self.rate_rms: dict[int, np.ndarray] = {}
         self._trimmed_to = -np.inf
@@ -556,7 +557,8 @@ class GyroStage(Stage):
         integration = self.meta[gids[0]][1]
         try:
             found: list[DestorageTimes] = find_destorages(tested, common, series, sigmas,
-                                                          integration, running_ids=gids)
+                                                          integration, running_ids=gids,
+                                                          memo=self._ramp_memo)
         except (ValueError, np.linalg.LinAlgError) as exc:
             self.reject("destorage_fit_failed", f"orbit {w.orbit}: {exc}")
             return []
