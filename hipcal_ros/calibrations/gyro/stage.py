@@ -454,10 +454,18 @@ class GyroStage(Stage):
                                           default=0.0)))
         cals = []
         omegas = {}
+        owns = {g: w.own(reach[g][0].astype(float)) for g in gids}
+        # the rates integrated once over the readings of every gyro of one integration time
+        # (the gyros read the same frames; the result per reading is the same arithmetic)
+        integrated: dict[float, tuple] = {}
+        for integration in {self.meta[g][1] for g in gids}:
+            frames = np.unique(np.concatenate(
+                [reach[g][0][owns[g]] for g in gids if self.meta[g][1] == integration]))
+            integrated[integration] = (frames, *integrated_rates(att_t[a], att_w, frames,
+                                                                 integration))
         for g in gids:
             t_all, y_all = reach[g]
-            own = w.own(t_all.astype(float))
-            t, y = t_all[own], y_all[own]
+            t, y = t_all[owns[g]], y_all[owns[g]]
             quantum, integration = self.meta[g]
             cut = w.start is None or w.end is None
             if not len(t):
@@ -465,7 +473,9 @@ class GyroStage(Stage):
                     self.reject("no_readings", f"gyro {g}: no reading in orbit {w.orbit}")
                 cals.append(self._empty(w, g, stamp, 0, GyroCalibration.QUALITY_NO_DATA))
                 continue
-            omega, valid = integrated_rates(att_t[a], att_w, t, integration)
+            frames, omega_all, valid_all = integrated[integration]
+            k = np.searchsorted(frames, t)
+            omega, valid = omega_all[k], valid_all[k]
             omegas[g] = (t, y, omega, valid)
             if first and (~valid).any():
                 self.reject("attitude_missing", f"gyro {g} orbit {w.orbit}: readings without "
@@ -619,16 +629,20 @@ class GyroStage(Stage):
 
     def _frames(self, lo: int, hi: int, gids) -> tuple[np.ndarray, np.ndarray]:
         """Frame starts in [lo, hi) read by any of ``gids`` and the (n, k) readings."""
-        parts = []
+        # the rows are sorted: [lo, hi) by a search, not a pass over everything held
+        held = {}
         for g in gids:
-            t = self.rows[g]["obt"] if g in self.rows else np.zeros(0, np.int64)
-            parts.append(t[(t >= lo) & (t < hi)])
+            if g in self.rows:
+                t = self.rows[g]["obt"]
+                i, j = np.searchsorted(t, [lo, hi])
+                held[g] = (t[i:j], self.rows[g]["rate"][i:j])
+        parts = [held[g][0] for g in gids if g in held]
         ticks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
         y = np.full((len(ticks), len(gids)), np.nan)
         for j, g in enumerate(gids):
-            if g not in self.rows:
+            if g not in held:
                 continue
-            t, r = self.rows[g]["obt"], self.rows[g]["rate"]
+            t, r = held[g]
             k = np.clip(np.searchsorted(t, ticks), 0, max(len(t) - 1, 0))
             hit = (t[k] == ticks) if len(t) else np.zeros(len(ticks), bool)
             y[hit, j] = r[k[hit]]
