@@ -211,7 +211,10 @@ def test_ramp_chi2_by_projection_equals_lstsq_of_every_gyro():
     want = np.array([by_lstsq(t1, t2) for t1, t2 in pairs])
     assert np.allclose(got, want, rtol=1e-9, atol=0)
     assert 0.5 * n * 3 < got[0] < 1.5 * n * 3 < got[1]  # the true times fit, others less
-    assert chi2(50.0, 50.5) == 1e30
+    assert chi2(50.0, 50.5) == 1e30 and chi2.one(50.0, 50.5) == 1e30
+    # the simplex's one-pair path: the same sums
+    assert all(np.isclose(chi2.one(t1, t2), g, rtol=1e-12, atol=0)
+               for (t1, t2), g in zip(pairs, got))
 
 
 def test_fit_ramp_memo_returns_the_ramp_fitted_on_the_same_numbers():

@@ -111,6 +111,23 @@ class RampChi2:
         self.y = y - (y @ self.u) @ self.u.T                    # readings less fixed columns
         self.w2 = np.asarray(weights, float) ** 2
 
+    def one(self, t1: float, t2: float) -> float:
+        """chi^2 at one pair of times (the simplex's calls: :meth:`__call__`'s arithmetic on
+        vectors, without its batch overhead)."""
+        if not t2 > t1 + 1.0:
+            return 1e30
+        q, g = _antiderivatives(self.ends, t1, t2)
+        n = self.n
+        r = (q[n:] - q[:n]) / self.width
+        s = (g[n:] - g[:n]) / self.width
+        size = np.sqrt(r @ r + s @ s)
+        r = r - (r @ self.u) @ self.u.T
+        s = s - (s @ self.u) @ self.u.T
+        e1 = _unit_rows(r[None], size)[0]
+        e2 = _unit_rows((s - (e1 @ s) * e1)[None], size)[0]
+        e = self.y - np.outer(self.y @ e1, e1) - np.outer(self.y @ e2, e2)
+        return float(np.einsum("gn,gn->g", e, e) @ self.w2)
+
     def __call__(self, t1, t2):
         """chi^2 at each pair of times (arrays of one shape; 1e30 where t2 <= t1 + 1 s)."""
         t1, t2 = np.broadcast_arrays(np.asarray(t1, float), np.asarray(t2, float))
@@ -261,7 +278,7 @@ def _fit_ramp(ticks, series, sigmas, first, last, integration_s, lo, hi, *, tick
     k = int(np.argmin(c))
     best = (t_start0 + grid[k // len(grid)], t_end0 + grid[k % len(grid)]) if c[k] < np.inf \
         else (t_start0, t_end0)
-    res = minimize(lambda x: float(chi2(x[0], x[1])), np.array(best), method="Nelder-Mead",
+    res = minimize(lambda x: chi2.one(float(x[0]), float(x[1])), np.array(best), method="Nelder-Mead",
                    options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 400})
     t1, t2 = res.x
     if not t2 > t1 + 1.0:

@@ -443,8 +443,8 @@ class GyroStage(Stage):
         reach = {}
         for g in gids:
             t = self.rows[g]["obt"]
-            k = (t >= lo) & (t < hi)
-            reach[g] = (t[k], self.rows[g]["rate"][k])
+            i, j = np.searchsorted(t, [lo, hi])       # sorted rows: [lo, hi) by a search
+            reach[g] = (t[i:j], self.rows[g]["rate"][i:j])
         exclude_spans = self._find_destorages(w, gids, reach)
         att_t = self.att["obt"]
         a = (att_t >= lo - FRAME_TICKS * 4) & (att_t < hi + FRAME_TICKS * 4)
@@ -661,6 +661,7 @@ class GyroStage(Stage):
             return []
         start = self.rates_done if self.rates_done is not None else (first // step) * step
         out: list[Emitted] = []
+        ready_blocks: list[tuple] = []
         last_tick = max(int(r["obt"][-1]) for r in self.rows.values() if r.size)
         while start <= last_tick and start + step <= ready:
             lo, hi = start, start + step
@@ -677,10 +678,38 @@ class GyroStage(Stage):
                 blocks.append((a, b, orbit, terms))
             if pending:
                 break
-            for a, b, _orbit, terms in blocks:
-                out += self._rate_block(a, b, terms)
+            ready_blocks += blocks
             start = hi
             self.rates_done = start
+        # the rates of consecutive blocks of one orbit (one calibration) computed at once: the
+        # gyro blocks come in bunches (held until the orbit events pass them), and the
+        # per-frame arithmetic is the same in one call as in many
+        while ready_blocks:
+            orbit = ready_blocks[0][2]
+            n = next((i for i, blk in enumerate(ready_blocks) if blk[2] != orbit),
+                     len(ready_blocks))
+            group, ready_blocks = ready_blocks[:n], ready_blocks[n:]
+            out += self._rate_group([(a, b) for a, b, _, _ in group], group[0][3])
+        return out
+
+    def _rate_group(self, bins, terms) -> list[Emitted]:
+        """:meth:`_rate_block` of consecutive bins [a, b) sharing ``terms``, the rates of all
+        computed in one call."""
+        lo, hi = bins[0][0], bins[-1][1]
+        if not terms:
+            ticks, _ = self._frames(lo, hi, sorted(self.rows))
+            self.counts["rate_frames_no_calibration"] += len(ticks)
+            return []
+        ticks, rates = self._rates_for(lo, hi, terms)
+        if rates is None:
+            return []
+        out: list[Emitted] = []
+        for a, b in bins:
+            i, j = (int(x) for x in np.searchsorted(ticks, [a, b]))
+            if j > i:
+                part = type(rates)(**{f.name: getattr(rates, f.name)[i:j]
+                                      for f in dataclasses.fields(rates)})
+                out += self._rate_block(a, b, terms, (ticks[i:j], part))
         return out
 
     def _rates_for(self, lo: int, hi: int, terms) -> tuple:
@@ -691,12 +720,13 @@ class GyroStage(Stage):
         rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms])
         return ticks, rates
 
-    def _rate_block(self, lo: int, hi: int, terms) -> list[Emitted]:
+    def _rate_block(self, lo: int, hi: int, terms, computed=None) -> list[Emitted]:
+        """The RateBlock of the frames [lo, hi) (``computed``: their (ticks, rates) already)."""
         if not terms:
             ticks, _ = self._frames(lo, hi, sorted(self.rows))
             self.counts["rate_frames_no_calibration"] += len(ticks)
             return []
-        ticks, rates = self._rates_for(lo, hi, terms)
+        ticks, rates = self._rates_for(lo, hi, terms) if computed is None else computed
         if rates is None:
             return []
         good = np.all(np.isfinite(rates.omega_rad_s), axis=1)
