@@ -337,10 +337,11 @@ class GyroStage(Stage):
                 self.reject(reason, f"gyro {gid}", count)
         if not len(clean.obt_ticks):
             return
-        block = dataclasses.replace(block, obt_ticks=clean.obt_ticks.astype(np.uint64),
-                                    counts=np.round(clean.rate_rad_s * block.integration_s
-                                                    / block.quantum_rad).astype(np.int64))
-        self.held.hold(block, until=float(clean.obt_ticks.max()))
+        if clean.rejected:          # else the readings are the block's own, in order
+            block = dataclasses.replace(block, obt_ticks=clean.obt_ticks.astype(np.uint64),
+                                        counts=np.round(clean.rate_rad_s * block.integration_s
+                                                        / block.quantum_rad).astype(np.int64))
+        self.held.hold(block, until=float(clean.obt_ticks[-1]))
 
     def _process(self) -> list[Emitted]:
         out: list[Emitted] = []
