@@ -241,6 +241,7 @@ class GyroStage(Stage):
         self.failing: dict[int, bool] = {}
         self.destorages: dict[tuple[int, int], GyroDestorage] = {}
         self._pending_destorages: dict[tuple[int, int], GyroDestorage] = {}
+        self._ramp_memo: dict = {}          # ramps fitted, by their inputs (windows overlap)
         self.rates_done = None                                # frames before this: emitted
         self.rate_rms: dict[int, np.ndarray] = {}
         self._trimmed_to = -np.inf
@@ -336,10 +337,11 @@ class GyroStage(Stage):
                 self.reject(reason, f"gyro {gid}", count)
         if not len(clean.obt_ticks):
             return
-        block = dataclasses.replace(block, obt_ticks=clean.obt_ticks.astype(np.uint64),
-                                    counts=np.round(clean.rate_rad_s * block.integration_s
-                                                    / block.quantum_rad).astype(np.int64))
-        self.held.hold(block, until=float(clean.obt_ticks.max()))
+        if clean.rejected:          # else the readings are the block's own, in order
+            block = dataclasses.replace(block, obt_ticks=clean.obt_ticks.astype(np.uint64),
+                                        counts=np.round(clean.rate_rad_s * block.integration_s
+                                                        / block.quantum_rad).astype(np.int64))
+        self.held.hold(block, until=float(clean.obt_ticks[-1]))
 
     def _process(self) -> list[Emitted]:
         out: list[Emitted] = []
@@ -442,8 +444,8 @@ class GyroStage(Stage):
         reach = {}
         for g in gids:
             t = self.rows[g]["obt"]
-            k = (t >= lo) & (t < hi)
-            reach[g] = (t[k], self.rows[g]["rate"][k])
+            i, j = np.searchsorted(t, [lo, hi])       # sorted rows: [lo, hi) by a search
+            reach[g] = (t[i:j], self.rows[g]["rate"][i:j])
         exclude_spans = self._find_destorages(w, gids, reach)
         att_t = self.att["obt"]
         a = (att_t >= lo - FRAME_TICKS * 4) & (att_t < hi + FRAME_TICKS * 4)
@@ -453,10 +455,18 @@ class GyroStage(Stage):
                                           default=0.0)))
         cals = []
         omegas = {}
+        owns = {g: w.own(reach[g][0].astype(float)) for g in gids}
+        # the rates integrated once over the readings of every gyro of one integration time
+        # (the gyros read the same frames; the result per reading is the same arithmetic)
+        integrated: dict[float, tuple] = {}
+        for integration in {self.meta[g][1] for g in gids}:
+            frames = np.unique(np.concatenate(
+                [reach[g][0][owns[g]] for g in gids if self.meta[g][1] == integration]))
+            integrated[integration] = (frames, *integrated_rates(att_t[a], att_w, frames,
+                                                                 integration))
         for g in gids:
             t_all, y_all = reach[g]
-            own = w.own(t_all.astype(float))
-            t, y = t_all[own], y_all[own]
+            t, y = t_all[owns[g]], y_all[owns[g]]
             quantum, integration = self.meta[g]
             cut = w.start is None or w.end is None
             if not len(t):
@@ -464,7 +474,9 @@ class GyroStage(Stage):
                     self.reject("no_readings", f"gyro {g}: no reading in orbit {w.orbit}")
                 cals.append(self._empty(w, g, stamp, 0, GyroCalibration.QUALITY_NO_DATA))
                 continue
-            omega, valid = integrated_rates(att_t[a], att_w, t, integration)
+            frames, omega_all, valid_all = integrated[integration]
+            k = np.searchsorted(frames, t)
+            omega, valid = omega_all[k], valid_all[k]
             omegas[g] = (t, y, omega, valid)
             if first and (~valid).any():
                 self.reject("attitude_missing", f"gyro {g} orbit {w.orbit}: readings without "
@@ -556,7 +568,8 @@ class GyroStage(Stage):
         integration = self.meta[gids[0]][1]
         try:
             found: list[DestorageTimes] = find_destorages(tested, common, series, sigmas,
-                                                          integration, running_ids=gids)
+                                                          integration, running_ids=gids,
+                                                          memo=self._ramp_memo)
         except (ValueError, np.linalg.LinAlgError) as exc:
             self.reject("destorage_fit_failed", f"orbit {w.orbit}: {exc}")
             return []
@@ -617,16 +630,20 @@ class GyroStage(Stage):
 
     def _frames(self, lo: int, hi: int, gids) -> tuple[np.ndarray, np.ndarray]:
         """Frame starts in [lo, hi) read by any of ``gids`` and the (n, k) readings."""
-        parts = []
+        # the rows are sorted: [lo, hi) by a search, not a pass over everything held
+        held = {}
         for g in gids:
-            t = self.rows[g]["obt"] if g in self.rows else np.zeros(0, np.int64)
-            parts.append(t[(t >= lo) & (t < hi)])
+            if g in self.rows:
+                t = self.rows[g]["obt"]
+                i, j = np.searchsorted(t, [lo, hi])
+                held[g] = (t[i:j], self.rows[g]["rate"][i:j])
+        parts = [held[g][0] for g in gids if g in held]
         ticks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
         y = np.full((len(ticks), len(gids)), np.nan)
         for j, g in enumerate(gids):
-            if g not in self.rows:
+            if g not in held:
                 continue
-            t, r = self.rows[g]["obt"], self.rows[g]["rate"]
+            t, r = held[g]
             k = np.clip(np.searchsorted(t, ticks), 0, max(len(t) - 1, 0))
             hit = (t[k] == ticks) if len(t) else np.zeros(len(ticks), bool)
             y[hit, j] = r[k[hit]]
@@ -645,6 +662,7 @@ class GyroStage(Stage):
             return []
         start = self.rates_done if self.rates_done is not None else (first // step) * step
         out: list[Emitted] = []
+        ready_blocks: list[tuple] = []
         last_tick = max(int(r["obt"][-1]) for r in self.rows.values() if r.size)
         while start <= last_tick and start + step <= ready:
             lo, hi = start, start + step
@@ -661,10 +679,38 @@ class GyroStage(Stage):
                 blocks.append((a, b, orbit, terms))
             if pending:
                 break
-            for a, b, _orbit, terms in blocks:
-                out += self._rate_block(a, b, terms)
+            ready_blocks += blocks
             start = hi
             self.rates_done = start
+        # the rates of consecutive blocks of one orbit (one calibration) computed at once: the
+        # gyro blocks come in bunches (held until the orbit events pass them), and the
+        # per-frame arithmetic is the same in one call as in many
+        while ready_blocks:
+            orbit = ready_blocks[0][2]
+            n = next((i for i, blk in enumerate(ready_blocks) if blk[2] != orbit),
+                     len(ready_blocks))
+            group, ready_blocks = ready_blocks[:n], ready_blocks[n:]
+            out += self._rate_group([(a, b) for a, b, _, _ in group], group[0][3])
+        return out
+
+    def _rate_group(self, bins, terms) -> list[Emitted]:
+        """:meth:`_rate_block` of consecutive bins [a, b) sharing ``terms``, the rates of all
+        computed in one call."""
+        lo, hi = bins[0][0], bins[-1][1]
+        if not terms:
+            ticks, _ = self._frames(lo, hi, sorted(self.rows))
+            self.counts["rate_frames_no_calibration"] += len(ticks)
+            return []
+        ticks, rates = self._rates_for(lo, hi, terms)
+        if rates is None:
+            return []
+        out: list[Emitted] = []
+        for a, b in bins:
+            i, j = (int(x) for x in np.searchsorted(ticks, [a, b]))
+            if j > i:
+                part = type(rates)(**{f.name: getattr(rates, f.name)[i:j]
+                                      for f in dataclasses.fields(rates)})
+                out += self._rate_block(a, b, terms, (ticks[i:j], part))
         return out
 
     def _rates_for(self, lo: int, hi: int, terms) -> tuple:
@@ -675,12 +721,13 @@ class GyroStage(Stage):
         rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms])
         return ticks, rates
 
-    def _rate_block(self, lo: int, hi: int, terms) -> list[Emitted]:
+    def _rate_block(self, lo: int, hi: int, terms, computed=None) -> list[Emitted]:
+        """The RateBlock of the frames [lo, hi) (``computed``: their (ticks, rates) already)."""
         if not terms:
             ticks, _ = self._frames(lo, hi, sorted(self.rows))
             self.counts["rate_frames_no_calibration"] += len(ticks)
             return []
-        ticks, rates = self._rates_for(lo, hi, terms)
+        ticks, rates = self._rates_for(lo, hi, terms) if computed is None else computed
         if rates is None:
             return []
         good = np.all(np.isfinite(rates.omega_rad_s), axis=1)
