@@ -12,10 +12,21 @@ rate, w_true + dw, so the residual holds -A dw besides the gyro noise. dw is smo
 spline's derivative, correlated over a knot interval, stepping at firings by the calibration
 error of the firing) and is the derivative of an attitude error, so its mean over an orbit is
 tiny and it barely biases the solution; but it adds low-frequency power to the residuals (for
-x/y gyros ~0.02"/s, larger than the gyro noise). The noise level is therefore estimated from
-the residuals' spectrum above 0.06 Hz, where the MA(1) noise is strong (rho < 0 puts its power
-at high frequency) and a smooth error is not; a plain residual variance would take dw's
-whole variance as gyro noise (measured in tests/unit/test_gyro_sim.py).
+x/y gyros ~0.02"/s, larger than the gyro noise), and a plain residual variance would take it
+all as gyro noise (tests/unit/test_gyro_sim.py). The noise is therefore fitted to the
+residuals' periodogram in a band, where the MA(1) noise is strong (rho < 0 puts its power at
+high frequency). What dw does there, measured on the simulator's orbits (bench_gyro_mc_stage,
+50 seeds, residual power over the true MA(1) spectrum): x156 at 0.005-0.01 Hz and x3.8 at
+0.02-0.03 Hz for gyro 2 (the smallest noise, 0.008"/s, in the xy plane), falling about as f^-3
+to +4 % at 0.06 Hz and +1 % by 0.1 Hz (gyros 1 and 5: a third of that). Fitted as MA(1) alone
+above 0.06 Hz, that tail took gyro 2's lag-1 +0.016 towards zero on average; where de-storage
+holes cut an orbit the bare cuts' sidelobes carried the power below 0.02 Hz into the band as
+well (+14 % at 0.06 Hz, lag-1 +0.03 and more); one transient of dw (a 1.2"/s step ringing for
+4 minutes) took one orbit's noise +11 % and its lag-1 +0.12. Hence (:func:`ma1_noise`): ramps
+at the edges of every run of readings (:func:`gap_taper`), the tail fitted as a third term
+A f^-3 beside the MA(1) spectrum above 0.02 Hz (which also gives the lag-1 the lever of the
+lower band: its scatter over an orbit fell from 0.017 to 0.010), Whittle's weighting, and
+blocks far above the noise left out (:func:`screen_blocks`).
 """
 from __future__ import annotations
 
@@ -29,9 +40,21 @@ from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
 
 #: a correlation below this would make the tridiagonal covariance singular
 RHO_MIN = -0.49
-#: the noise spectrum is fitted above this frequency (the reconstructed rates' smooth errors
-#: and a changing drift lie below; the readings' Nyquist frequency is 0.234 Hz)
-F_MIN_HZ = 0.06
+#: the noise spectrum is fitted above this frequency (the reconstructed rates' smooth errors,
+#: knots every 60 s: 0.017 Hz, and a changing drift lie below, their tail is modelled;
+#: Nyquist is 0.234 Hz)
+F_MIN_HZ = 0.02
+#: the reconstructed rates' errors in the band, A (f / EXCESS_REF_HZ)^-EXCESS_INDEX: between the
+#: firing steps' f^-2 and the cubic spline's f^-4 (module docstring)
+EXCESS_INDEX = 3.0
+EXCESS_REF_HZ = 0.05
+#: readings of the cosine ramps at the edges of each run of readings (68 s)
+TAPER_READINGS = 32
+#: Whittle reweighting passes after the unweighted start (rho then moves by < 2e-5 a pass)
+WHITTLE_ITERATIONS = 3
+#: readings per block screened for transients, and the factor over the noise that leaves one out
+SCREEN_BLOCK = 128
+SCREEN_FACTOR = 2.0
 #: readings per block of the sandwich covariance (546 s)
 SANDWICH_BLOCK = 256
 #: periodogram ordinates beyond this many times the fitted spectrum are a line, left out
@@ -41,7 +64,7 @@ CLIP_POWER = 12.0
 @dataclass(frozen=True)
 class MA1Noise:
     """Noise of one gyro's readings over a window: standard deviation (rad/s) and lag-1
-    correlation of successive readings, with formal errors; ``n`` second differences used."""
+    correlation of successive readings, with formal errors; ``n`` readings used."""
     sigma_rad_s: float
     lag1: float
     sigma_err_rad_s: float
@@ -77,15 +100,82 @@ def consecutive(ticks, step_ticks):
     return np.diff(np.asarray(ticks, np.int64)) == int(step_ticks)
 
 
+def gap_taper(used, length: int = TAPER_READINGS):
+    """Data window of a gapped series on its regular grid: zero where there is no reading, a
+    split-cosine ramp over ``length`` readings (at most half the run) at both ends of every
+    run of readings, one inside. The periodogram of a zero-filled series is the true spectrum
+    convolved with the window's; a bare cut's sidelobes fall only as f^-2 and carry the
+    reconstructed rates' large power below 0.02 Hz into the band (orbits with four de-storage
+    holes: +14 % at 0.06 Hz for gyro 2, against +4 % without holes); the ramps take that
+    leakage away. What the window does to the MA(1) part is exact (:func:`ma1_noise`)."""
+    m = np.asarray(used, bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, m.astype(np.int8), 0]))
+    starts, ends = edges[::2], edges[1::2]
+    h = m.astype(float)
+    if not len(starts) or length < 1:
+        return h
+    ramp = np.minimum(length, (ends - starts) // 2)          # per run
+    run = np.repeat(np.arange(len(starts)), ends - starts)
+    idx = np.flatnonzero(m)
+    lr = ramp[run]
+    k = np.minimum(idx - starts[run], ends[run] - 1 - idx)    # readings from the nearer end
+    inside = k < lr
+    h[idx[inside]] = 0.5 * (1 - np.cos(np.pi * (k[inside] + 0.5) / lr[inside]))
+    return h
+
+
+def whittle_band(power, cos2, link, extra, factor):
+    """Fit of S = V + C link 2cos(2 pi f T) + A extra to periodogram ordinates (Whittle's
+    likelihood, as iteratively reweighted least squares: each ordinate scatters as much as
+    its mean, weight 1/S^2), ordinates beyond ``CLIP_POWER`` S (a line) left out. Returns
+    (V, C, A) and their covariance from the fit's own scatter (``factor``: ordinates per
+    independent one of an oversampled transform)."""
+    X = np.array([np.ones_like(cos2), link * cos2, extra])
+    pairs = X[:, None, :] * X[None, :, :]                 # (3, 3, m): the normal matrix's terms
+    w = np.ones_like(power)                               # start: unweighted
+    floor = 1e-3 * float(np.mean(power))                  # guards the weights only
+    # sums as plain reductions: no BLAS threads for a 3 x m product
+    for _ in range(WHITTLE_ITERATIONS + 1):
+        normal = np.sum(pairs * w, axis=2)
+        sol = np.linalg.solve(normal, np.sum(X * (w * power), axis=1))
+        s = np.maximum(sol @ X, floor)
+        w = np.where(power < CLIP_POWER * s, 1.0 / s ** 2, 0.0)
+    r = power - sol @ X
+    kept = int(np.count_nonzero(w))
+    s2 = float(np.sum(w * r * r)) / max(kept - len(X), 1) * factor
+    return sol, s2 * np.linalg.inv(np.sum(pairs * w, axis=2))
+
+
+def screen_blocks(x, m, var, cov1, block: int = SCREEN_BLOCK, factor: float = SCREEN_FACTOR):
+    """Readings of blocks whose successive differences hold more than ``factor`` times what
+    the MA(1) noise gives (2 (V - C) per linked pair) left out: a transient of the
+    reconstructed rates (one seen: a 1.2"/s step ringing for 4 minutes) is not gyro noise,
+    and its f^-2 spectrum would bias V and C over the whole band. The differences are blind
+    to the smooth errors; for noise alone a block's mean of 128 pairs scatters by 0.17 of its
+    expectation (rho = -0.25), so factor 2 is 6 sd. Returns (mask, blocks left out)."""
+    linked = m[1:] & m[:-1]
+    d2 = np.where(linked, np.diff(x) ** 2, 0.0)
+    b = np.arange(len(d2)) // block
+    nb = int(b[-1]) + 1 if len(b) else 0
+    total = np.bincount(b, d2, nb)
+    pairs = np.bincount(b, linked, nb)
+    bad = np.flatnonzero((pairs >= block // 4) & (total > factor * 2 * (var - cov1) * pairs))
+    out = m.copy()
+    for k in bad:
+        out[k * block:(k + 1) * block + 1] = False
+    return out, len(bad)
+
+
 def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
               interval_s: float = FRAME_TICKS / OBT_TICK_HZ, f_min_hz: float = F_MIN_HZ) -> MA1Noise:
     """MA(1) noise level and lag-1 correlation of gyro readings (seed 8.3) from fit residuals,
-    by their periodogram above ``f_min_hz``: the MA(1) spectrum is V + 2C cos(2 pi f T), a
-    straight line in cos(2 pi f T), fitted by least squares to the ordinates of the band
-    (about independent, each scattered as much as its mean: the errors follow from the
-    fit's own scatter). Below the band lie the smooth errors of the reconstructed rates and of
-    a drift that changes within the orbit; a line (a periodic residual) is left out by
-    clipping ordinates far above the fit. Readings not used are zeros on the regular grid.
+    by their periodogram above ``f_min_hz``. With data window h (:func:`gap_taper`: zeros in
+    the gaps, ramps at their edges) the MA(1) part's expected periodogram is exactly
+    (V sum h^2 + 2C cos(2 pi f T) sum h_n h_n+1) / sum h^2, so a gap or a ramp only scales the
+    cos term by the known link = sum h_n h_n+1 / sum h^2; the reconstructed rates' errors
+    leaking into the band are taken by A (f / 0.05 Hz)^-3 (module docstring). V, C and A are
+    fitted by :func:`whittle_band`, the formal errors from the fit's own scatter; blocks far
+    above the noise are left out (:func:`screen_blocks`) and the fit made again.
 
     Parameters
     ----------
@@ -102,38 +192,35 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
         return MA1Noise(np.nan, np.nan, np.nan, np.nan, n_used)
     k = (tk - tk[0]) // step_ticks
     x = np.zeros(int(k[-1]) + 1)
+    m = np.zeros(len(x), bool)
     x[k[ok]] = e[ok]
+    m[k[ok]] = True
     n_fft = next_fast_len(len(x), real=True)
-    spec = rfft(x, n_fft)
-    power = (spec.real ** 2 + spec.imag ** 2) / n_used
     freq = rfftfreq(n_fft, interval_s)
     band = (freq >= f_min_hz) & (freq < freq[-1])
-    c = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
-    pw = power[band]
-
-    def line(keep):
-        """Least-squares straight line pw = V + C c over the kept ordinates (closed form)."""
-        ck, pk = c[keep], pw[keep]
-        cm, pm = ck.mean(), pk.mean()
-        sxx = float(np.sum((ck - cm) ** 2))
-        slope = float(np.sum((ck - cm) * (pk - pm))) / sxx
-        return np.array([pm - slope * cm, slope]), ck, pk, sxx, cm
-    keep = np.ones(len(pw), bool)
-    for _ in range(2):
-        sol, *_ = line(keep)
-        keep = pw < CLIP_POWER * np.maximum(sol[0] + sol[1] * c, 1e-300)
-    sol, ck, pk, sxx, cm = line(keep)
-    resid = pk - (sol[0] + sol[1] * ck)
-    m = len(ck)
+    cos2 = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
+    extra = (freq[band] / EXCESS_REF_HZ) ** -EXCESS_INDEX
     # ordinates of an oversampled transform are not independent: count per independent one
     factor = n_fft / len(x)
-    s2 = float(resid @ resid) / max(m - 2, 1) * factor
-    cov = s2 * np.array([[1.0 / m + cm * cm / sxx, -cm / sxx], [-cm / sxx, 1.0 / sxx]])
+
+    def estimate(mask):
+        h = gap_taper(mask)
+        hh = float(np.sum(h * h))
+        spec = rfft(x * h, n_fft)[band]
+        power = (spec.real ** 2 + spec.imag ** 2) / hh
+        return whittle_band(power, cos2, float(np.sum(h[1:] * h[:-1])) / hh, extra, factor)
+    sol, cov = estimate(m)
+    if sol[0] > 0:
+        m, n_out = screen_blocks(x, m, float(sol[0]), float(sol[1]))
+        if n_out and m.sum() >= 64:
+            sol, cov = estimate(m)
+            n_used = int(m.sum())
     var, cov1 = float(sol[0]), float(sol[1])
     if not var > 0:
         return MA1Noise(np.nan, np.nan, np.nan, np.nan, n_used)
     sigma = np.sqrt(var)
     rho = cov1 / var
+    cov = cov[:2, :2]
     # delta method: sigma = sqrt(V), rho = C / V
     j_s = np.array([0.5 / sigma, 0.0])
     j_r = np.array([-cov1 / var ** 2, 1.0 / var])
