@@ -191,3 +191,45 @@ def test_too_few_readings_is_a_clear_error():
     tk, y, w, *_ = window(1, 40, 1)
     with pytest.raises(ValueError, match="too few"):
         fit_window(tk, y, w, integration_s=T, quantum_rad=QUANTUM)
+
+
+def _gyro2_errors(seed, sigma_arcsec_s=0.004, n=17000):
+    """The readings' errors of a quantisation-dominated gyro (the scenario's gyro 2)."""
+    rng = np.random.default_rng(seed)
+    w = rates(n, rng)
+    y, true = readings(w, GYROS[2][0], 0.0, sigma_arcsec_s * ARCSEC_RAD, rng)
+    return rng, y - true, effective_noise(sigma_arcsec_s * ARCSEC_RAD)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_noise_estimate_blind_to_holes_in_a_slow_error(seed):
+    """A slow error of the rates (0.05"/s, nothing above 0.01 Hz) and 40 holes of 30 readings:
+    a bare cut's sidelobes carry the slow power into the band (without the ramps of
+    gap_taper: lag-1 +0.03 to +0.12 off, noise +4 to +7 %)."""
+    from scipy.ndimage import gaussian_filter1d
+    rng, e, (s_true, r_true) = _gyro2_errors(seed)
+    n = len(e)
+    slow = gaussian_filter1d(rng.normal(0, 1, n), 60 / T)
+    e = e + slow * 0.05 * ARCSEC_RAD / np.std(slow)
+    used = np.ones(n, bool)
+    for a in rng.choice(n - 40, 40, replace=False):
+        used[a:a + 30] = False
+    est = ma1_noise(e, ticks(n), used)
+    assert abs(est.lag1 - r_true) < 0.03
+    assert abs(est.sigma_rad_s / s_true - 1) < 0.02
+    assert est.n == used.sum()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_transient_of_the_rates_is_left_out_of_the_noise(seed):
+    """A 1.2"/s error ringing for 5 minutes (one seen in a simulated orbit's residuals): its
+    f^-2 spectrum took the noise +10 % and the lag-1 +0.1 over the whole band; the block
+    screening leaves it out."""
+    rng, e, (s_true, r_true) = _gyro2_errors(seed, 0.012)
+    k = np.arange(150)
+    a0 = int(rng.integers(1000, len(e) - 1000))
+    e[a0:a0 + 150] += -1.2 * ARCSEC_RAD * np.exp(-k / 40) * np.cos(2 * np.pi * k / 60)
+    est = ma1_noise(e, ticks(len(e)))
+    assert abs(est.lag1 - r_true) < 0.03
+    assert abs(est.sigma_rad_s / s_true - 1) < 0.02
+    assert len(e) - 400 < est.n < len(e)          # a block or three of 128 readings
