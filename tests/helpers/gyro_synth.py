@@ -46,3 +46,10 @@ def effective_noise(sigma_a, quantum=QUANTUM):
     q2 = (quantum / T) ** 2
     var = sigma_a ** 2 * 5 / 3 + q2 / 6
     return np.sqrt(var), (-sigma_a ** 2 / 3 - q2 / 12) / var
+
+
+def random_walk(t_s, rate, rng):
+    """A random walk of ``rate`` (variance per second) at the sorted times t_s, from 0 at the
+    first."""
+    dt = np.diff(np.asarray(t_s, float), prepend=t_s[0])
+    return np.cumsum(rng.normal(0.0, 1.0, len(dt)) * np.sqrt(rate * dt))

@@ -2,20 +2,52 @@
 real-time attitude determination)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
+from .robust import BURST_LEVEL
+
+#: readings in the running median of the burst detector (:func:`burst_noise_scale`)
+BURST_WINDOW = 17
+#: a running median of the squared standardised second differences above this is a burst:
+#: the fit's own level (normal: 0.455, the median of chi^2 with one degree of freedom; 6 is a
+#: noise 3.6x normal). Lower, a quantised gyro (gyro 2's noise is a third of a count: its
+#: second differences take a few values, 0.4, 1.6, 3.5, 6.3) passes for a burst by chance
+#: readings taken into a burst beyond each edge the median found (an edge is blurred by the
+#: window; the reading after a burst still carries its last reset error)
+BURST_PAD = 2
+#: median of chi^2 with one degree of freedom
+CHI2_1_MEDIAN = 0.4549364231195724
 
 
 @dataclass(frozen=True)
 class GyroCalibrationTerms:
     """What the rates need of one gyro's calibration: eq. 8.2's response (3,) and drift
-    (rad/s), their covariance (4, 4) (response x, y, z, drift), and the noise (rad/s)."""
+    (rad/s), their covariance (4, 4) (response x, y, z, drift), and the noise (rad/s).
+
+    For the drift's change since the calibration (:func:`calibrated_rates`): ``orbit``,
+    the OBT span of the calibration's readings (``first_obt_ticks``, ``last_obt_ticks``), the
+    drift curve at its knots (``knot_obt_ticks``, ``knot_drift_rad_s``; empty for a constant
+    drift) and the wander rate ``drift_walk_rad2_s3`` (:func:`drift_walk_rate`; 0: none).
+    ``lag1`` is the noise's lag-1 correlation, ``wave_rad_s`` and ``wave_hz`` the amplitude
+    and frequency of a periodic residual the calibration found (0: none)."""
     gyro_id: int
     response: np.ndarray
     drift_rad_s: float
     covariance: np.ndarray
     noise_rad_s: float
+    lag1: float = 0.0
+    orbit: int = -1
+    first_obt_ticks: int = 0
+    last_obt_ticks: int = 0
+    knot_obt_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    knot_drift_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    drift_walk_rad2_s3: float = 0.0
+    wave_rad_s: float = 0.0
+    wave_hz: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -36,14 +68,148 @@ class CalibratedRates:
                          np.stack([c[:, 4], c[:, 5], c[:, 2]], -1)], -2)
 
 
-def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibration_error=True):
+def _walk_time_s(span_s: float, gap_s: float) -> float:
+    """var(mean of a random walk over a span - its value ``gap_s`` after the span's end) over
+    the walk's rate: the gap plus a third of the span."""
+    return max(gap_s, 0.0) + span_s / 3.0
+
+
+def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) -> float:
+    """The rate q (rad^2/s^3) at which the drifts wander, var(d(t + s) - d(t)) = q s, from the
+    published calibrations themselves (seed 8.3: "the background of the drift variations is
+    unknown"; the calibrations see it).
+
+    From the changes between the calibrations of consecutive orbits of each gyro, in the
+    combination the rates use, (A w_ref + d): each change's square less its formal variance
+    (both calibrations' covariances), over what a random walk gives for the difference of two
+    span means, gap + (span_1 + span_2) / 3; pooled over the gyros (one rate for all, the
+    estimate from a few orbits too noisy per gyro). With a single calibration (the first orbits
+    of a run: nothing to difference), from the changes of its own drift curve between knots,
+    squared, over the knot spacing (their formal errors are not kept: an overestimate by the
+    curve's noise, a few per cent; a thermal change in an eclipse counts as wander too).
+
+    Parameters
+    ----------
+    histories : sequence of sequences of :class:`GyroCalibrationTerms`
+        Per gyro its calibrations, in orbit order.
+    rate_ref_rad_s : (3,)
+        The rate the changes are taken at (the scan rate about z).
+
+    Returns
+    -------
+    float
+        q >= 0; 0 when nothing tells.
+    """
+    ext = np.r_[np.asarray(rate_ref_rad_s, float), 1.0]
+    num = den = 0.0
+    for hist in histories:
+        for a, b in zip(hist[:-1], hist[1:]):
+            if b.orbit != a.orbit + 1:
+                continue
+            pa = np.r_[np.asarray(a.response, float), a.drift_rad_s]
+            pb = np.r_[np.asarray(b.response, float), b.drift_rad_s]
+            var = ext @ (np.asarray(a.covariance, float) + np.asarray(b.covariance, float)) @ ext
+            span_a = (a.last_obt_ticks - a.first_obt_ticks) / tick_hz
+            span_b = (b.last_obt_ticks - b.first_obt_ticks) / tick_hz
+            gap = (b.first_obt_ticks - a.last_obt_ticks) / tick_hz
+            num += float(ext @ (pb - pa)) ** 2 - var
+            den += _walk_time_s(span_a + span_b, gap)
+    if den > 0:
+        return max(num, 0.0) / den
+    for hist in histories:
+        if not len(hist):
+            continue
+        last = hist[-1]
+        if len(last.knot_obt_ticks) > 1:
+            num += float(np.sum(np.diff(np.asarray(last.knot_drift_rad_s, float)) ** 2))
+            den += float(np.sum(np.diff(np.asarray(last.knot_obt_ticks, np.int64)))) / tick_hz
+    return max(num, 0.0) / den if den > 0 else 0.0
+
+
+def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: int = FRAME_TICKS,
+                      window: int = BURST_WINDOW, level: float = BURST_LEVEL,
+                      pad: int = BURST_PAD, tick_hz: float = OBT_TICK_HZ) -> np.ndarray:
+    """Per reading, its noise over the calibration's (>= 1): noise bursts (seed 8.3: "sudden
+    and often dramatic increases in the noise level on the readings of one gyro") found in
+    the readings themselves, without the attitude.
+
+    The second difference of three successive readings cancels the rates (smooth but for
+    firings, which the median ignores) and leaves the noise, of variance
+    sigma^2 (6 - 8 rho) for the calibration's MA(1) noise (sigma, rho), plus a periodic
+    residual's power a^2 / 2 times the second difference's gain, (2 - 2 cos(2 pi f T))^2
+    (gyro 3's 0.1488 Hz: 7.9, more than its noise). Its square over that
+    is chi^2 with one degree of freedom; where its running median over ``window`` readings
+    exceeds ``level`` the readings are in a burst (``pad`` readings more each side; runs less
+    than a window apart are one), and each stretch's noise factor squared is the median there
+    over the chi^2 median.
+
+    Returns
+    -------
+    (n, k) array of factors, 1 outside bursts.
+    """
+    t = np.asarray(obt_ticks, np.int64)
+    g = np.asarray(readings_rad_s, float)
+    n, k = g.shape
+    out = np.ones((n, k))
+    if n < 3:
+        return out
+    ok = np.asarray(usable, bool) & np.isfinite(g)
+    follows = np.r_[False, np.diff(t) == step_ticks]
+    triple = np.zeros(n, bool)
+    triple[2:] = follows[2:] & follows[1:-1]
+    h = window // 2
+    for j, term in enumerate(terms):
+        rho = term.lag1 if np.isfinite(term.lag1) else 0.0
+        gain = (2.0 - 2.0 * np.cos(2 * np.pi * term.wave_hz * step_ticks / tick_hz)) ** 2
+        var = term.noise_rad_s ** 2 * (6.0 - 8.0 * rho) + gain * term.wave_rad_s ** 2 / 2.0
+        if not var > 0:
+            continue
+        z2 = np.full(n, np.nan)
+        sel = triple.copy()
+        sel[2:] &= ok[2:, j] & ok[1:-1, j] & ok[:-2, j]
+        idx = np.flatnonzero(sel)
+        z2[idx] = (g[idx, j] - 2 * g[idx - 1, j] + g[idx - 2, j]) ** 2 / var
+        if np.sum(np.isfinite(z2)) < window:
+            continue
+        # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
+        padded = np.r_[np.full(h - 1, np.nan), z2, np.full(h + 1, np.nan)]
+        with warnings.catch_warnings():        # windows without a difference (gaps): NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
+        hot = np.nan_to_num(med, nan=0.0) > level
+        if not hot.any():
+            continue
+        edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
+        runs: list[list[int]] = []
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            if runs and a - runs[-1][1] <= window:     # a burst's quiet moment: one burst
+                runs[-1][1] = b
+            else:
+                runs.append([a, b])
+        for a, b in runs:
+            a, b = max(a - pad, 0), min(b + pad, n)
+            inside = z2[a:min(b + 2, n)]
+            level_in = np.median(inside[np.isfinite(inside)]) / CHI2_1_MEDIAN
+            out[a:b, j] = np.sqrt(max(level_in, 1.0))
+    return out
+
+
+def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibration_error=True,
+                     noise_scale=None, tick_hz: float = OBT_TICK_HZ):
     """Inertial rates per frame from the gyros' readings with a given calibration: eq. 8.2
     (seed 8.3), g_k = A_k w + d_k, inverted by weighted least squares over the gyros that read
-    in the frame, w = (A' W A)^-1 A' W (g - d), W = diag(1 / noise_k^2).
+    in the frame, w = (A' W A)^-1 A' W (g - d), W = diag(1 / s_k^2): s_k^2 the reading's
+    noise, noise_k^2 ``noise_scale``^2 (a burst, :func:`burst_noise_scale`), plus the power
+    of a periodic residual the calibration found (``wave_rad_s``^2 / 2: not removed from the
+    readings, it is an error of each reading like the noise).
 
     The covariance holds the readings' noise, (A' W A)^-1, and (``with_calibration_error``)
-    the calibration's own errors carried through: dw = -(A' W A)^-1 A' W (dA w + dd), with
-    each gyro's (response, drift) covariance; these are common to all frames of an orbit.
+    the calibration's errors carried through, dw = -(A' W A)^-1 A' W (dA w + dd), per gyro
+    with variance [w, 1]' C_k [w, 1] + q (gap + span / 3): C_k the calibration's (response,
+    drift) covariance, its error where it was made, and the drift's wander since then, a
+    random walk of rate q = ``drift_walk_rad2_s3`` (:func:`drift_walk_rate`) from the
+    calibration's span of readings (mean over ``span``) to the frame (``gap`` after its last
+    reading). Both are common to frames close in time.
 
     Parameters
     ----------
@@ -54,6 +220,8 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
     usable : (n, k) bool
         Readings to use (not in bursts, de-storages, ...).
     terms : sequence of k :class:`GyroCalibrationTerms`
+    noise_scale : (n, k), optional
+        Each reading's noise over its calibration's (default 1).
 
     Returns
     -------
@@ -62,9 +230,12 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
     g = np.asarray(readings_rad_s, float)
     ok = np.asarray(usable, bool) & np.isfinite(g)
     n, k = g.shape
+    ticks = np.asarray(obt_ticks, np.int64)
     A = np.stack([np.asarray(t.response, float) for t in terms])            # (k, 3)
     d = np.array([t.drift_rad_s for t in terms])
-    wts = np.where(ok, 1.0 / np.array([t.noise_rad_s for t in terms]) ** 2, 0.0)   # (n, k)
+    sigma2 = np.array([t.noise_rad_s ** 2 + t.wave_rad_s ** 2 / 2.0 for t in terms])
+    scale2 = 1.0 if noise_scale is None else np.asarray(noise_scale, float) ** 2
+    wts = np.where(ok, 1.0 / (sigma2 * scale2), 0.0)                          # (n, k)
     normal = np.einsum("nk,ki,kj->nij", wts, A, A)
     count = ok.sum(axis=1)
     good = count >= 3
@@ -80,9 +251,13 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
         for j, t in enumerate(terms):
             gain = -inv @ A[j] * wts[:, j][:, None]                        # (n, 3)
             var = np.einsum("ni,ij,nj->n", ext, np.asarray(t.covariance, float), ext)
+            if t.drift_walk_rad2_s3 > 0:
+                span = (t.last_obt_ticks - t.first_obt_ticks) / tick_hz
+                gap = np.maximum((ticks - t.last_obt_ticks) / tick_hz, 0.0)
+                var = var + t.drift_walk_rad2_s3 * (gap + span / 3.0)
             cov = cov + gain[:, :, None] * gain[:, None, :] * var[:, None, None]
     six = np.stack([cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2], cov[:, 0, 1], cov[:, 0, 2],
                     cov[:, 1, 2]], axis=1)
     omega[~good] = np.nan
     six[~good] = np.nan
-    return CalibratedRates(np.asarray(obt_ticks, np.int64), omega, six, count)
+    return CalibratedRates(ticks, omega, six, count)

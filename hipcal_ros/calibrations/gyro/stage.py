@@ -22,7 +22,11 @@ orbit N - 1's window closes only after orbit N has begun (its reach overlaps N),
 latest one a live system has published when orbit N starts. Rates go out in blocks of
 ``rate_block_frames`` frames on a fixed OBT grid (split at orbit boundaries) once every gyro
 in use has delivered the block's frames (or lags the others by more than ``rate_lag_s``), not
-at the orbit's end. Their rms against the reconstructed rates is taken when the orbit closes.
+at the orbit's end. Their covariance (:func:`.calibrated.calibrated_rates`) holds besides the
+noise and the calibration's errors the noise bursts found in the bin's readings and the
+drifts' wander since the calibration, at the rate the calibrations held then show
+(:func:`.calibrated.drift_walk_rate`). Their rms against the reconstructed rates is taken
+when the orbit closes.
 
 Everything is decided by data time (watermarks, boundaries, the fixed grid), never by the
 order in which topics interleave. Memory: rows older than every open or revisable window
@@ -57,7 +61,12 @@ from ...topics import (
     OPS_EVENTS,
     ORBIT_EVENTS,
 )
-from .calibrated import GyroCalibrationTerms, calibrated_rates
+from .calibrated import (
+    GyroCalibrationTerms,
+    burst_noise_scale,
+    calibrated_rates,
+    drift_walk_rate,
+)
 from .destorage import DestorageTimes, find_destorages
 from .fit import GyroFit, fit_window
 from .information import gyro_information_share
@@ -484,6 +493,7 @@ class GyroStage(Stage):
                     GyroCalibration.QUALITY_CUT_SHORT if cut else 0)))
                 continue
             cals.append(self._calibration(w, g, stamp, fit, excl, exclude_spans, cut))
+            self.fits[(w.orbit, g)]["span_obt_ticks"] = (int(t[0]), int(t[-1]))
         self._rate_residuals(w, omegas)
         return OrbitResult(w.orbit, tuple(cals))
 
@@ -525,7 +535,9 @@ class GyroStage(Stage):
             "wave_hz": fit.wave.frequency_hz if fit.wave else None,
             "wave_rad_s": fit.wave.amplitude_rad_s if fit.wave else None,
             "chi2_dof": fit.chi2_dof, "bursts": len(fit.bursts),
-            "information_share": share, "noise_trend": trend}
+            "information_share": share, "noise_trend": trend,
+            "mean_scan_rate_rad_s": fit.mean_scan_rate_rad_s,
+            "drift_knots": (fit.drift_knot_obt_ticks, fit.drift_curve_rad_s)}
         for k in [k for k in self.fits if k[0] < w.orbit - cfg.trend_orbits]:
             del self.fits[k]
         return GyroCalibration(
@@ -589,21 +601,41 @@ class GyroStage(Stage):
         k = np.searchsorted(starts, ticks, side="right") - 1
         return np.where(k >= 0, numbers[np.maximum(k, 0)], numbers[0] - 1)
 
+    def _calibration_terms(self, orbit: int, g: int) -> GyroCalibrationTerms:
+        """One published calibration with what this stage kept of its fit (span of the
+        readings, drift curve, periodic residual)."""
+        c = self.latest[g][orbit]
+        f = self.fits.get((orbit, g), {})
+        first, last = f.get("span_obt_ticks", (0, 0))
+        knots, curve = f.get("drift_knots", (np.zeros(0, np.int64), np.zeros(0)))
+        return GyroCalibrationTerms(
+            g, c.response, c.drift_rad_s, c.covariance.reshape(4, 4), c.noise_rad_s,
+            lag1=c.lag1_correlation, orbit=orbit, first_obt_ticks=first, last_obt_ticks=last,
+            knot_obt_ticks=knots, knot_drift_rad_s=curve, wave_rad_s=f.get("wave_rad_s") or 0.0,
+            wave_hz=f.get("wave_hz") or 0.0)
+
     def _terms_for(self, orbit: int) -> list[GyroCalibrationTerms] | None:
         """Per gyro the latest usable calibration of an orbit <= orbit - 2 (module docstring);
-        None while orbit - 2 is still open (not decided yet)."""
+        None while orbit - 2 is still open (not decided yet). Each with the drifts' wander
+        rate from every calibration held of an orbit <= orbit - 2 (:func:`drift_walk_rate`:
+        only what was published before the orbit began)."""
         if not self.final and (self.windows.closed_through is None
                                or self.windows.closed_through < orbit - 2):
             return None
         oldest = orbit - 2 - self.config.calibration_max_age_orbits
-        terms = []
+        terms, histories, scan = [], [], []
         for g in sorted(self.latest):
-            cals = [o for o, c in self.latest[g].items() if oldest <= o <= orbit - 2
-                    and not c.quality & GyroCalibration.QUALITY_NO_DATA]
+            held = sorted(o for o, c in self.latest[g].items() if o <= orbit - 2
+                          and not c.quality & GyroCalibration.QUALITY_NO_DATA)
+            histories.append([self._calibration_terms(o, g) for o in held])
+            cals = [o for o in held if o >= oldest]
             if cals:
-                c = self.latest[g][max(cals)]
-                terms.append((max(cals), GyroCalibrationTerms(
-                    g, c.response, c.drift_rad_s, c.covariance.reshape(4, 4), c.noise_rad_s)))
+                terms.append((max(cals), histories[-1][held.index(max(cals))]))
+                scan.append(self.fits.get((max(cals), g), {}).get("mean_scan_rate_rad_s", np.nan))
+        if terms:
+            ref = np.array([0.0, 0.0, np.nanmean(scan) if np.isfinite(scan).any() else 0.0])
+            q = drift_walk_rate(histories, ref)
+            terms = [(o, dataclasses.replace(t, drift_walk_rad2_s3=q)) for o, t in terms]
         return terms  # type: ignore[return-value]
 
     def _rates_ready_until(self) -> float:
@@ -668,11 +700,25 @@ class GyroStage(Stage):
         return out
 
     def _rates_for(self, lo: int, hi: int, terms) -> tuple:
+        """The calibrated rates of the frames in [lo, hi), bin by bin of the fixed grid: each
+        bin's noise bursts found in its readings and those of the bin before
+        (:func:`.calibrated.burst_noise_scale`; what a live system has when it publishes the
+        bin), the same whether the bin goes out or an orbit's diagnostics take it."""
         gids = [t.gyro_id for _, t in terms]
-        ticks, y = self._frames(lo, hi, gids)
+        step = FRAME_TICKS * self.config.rate_block_frames
+        parts = []
+        for b in range((lo // step) * step, hi, step):
+            ticks, y = self._frames(b - step, b + step, gids)
+            scale = burst_noise_scale(ticks, y, np.isfinite(y), [t for _, t in terms])
+            own = (ticks >= max(lo, b)) & (ticks < min(hi, b + step))
+            parts.append((ticks[own], y[own], scale[own]))
+        ticks = np.concatenate([p[0] for p in parts])
         if not len(ticks):
             return ticks, None
-        rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms])
+        y = np.concatenate([p[1] for p in parts])
+        scale = np.concatenate([p[2] for p in parts])
+        rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms],
+                                 noise_scale=scale)
         return ticks, rates
 
     def _rate_block(self, lo: int, hi: int, terms) -> list[Emitted]:
@@ -753,7 +799,8 @@ class GyroStage(Stage):
         self.windows.trim()
         keep = self.windows.keep_from()
         if self.rates_done is not None:
-            keep = min(keep, float(self.rates_done))
+            # the bin before the next rates' bin: its readings tell bursts (_rates_for)
+            keep = min(keep, float(self.rates_done - FRAME_TICKS * self.config.rate_block_frames))
         if keep == self._trimmed_to:
             return                    # nothing more to drop (trimming costs a pass per gyro)
         self._trimmed_to = keep
