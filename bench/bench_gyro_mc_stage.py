@@ -77,9 +77,9 @@ def main(seeds: int, days: float) -> None:
     noise = np.abs([r["noise_rel"] for r in rows])
     lag1 = np.abs([r["d_lag1"] for r in rows])
     print(f"  noise level: |error| median {100 * np.median(noise):.1f} %, max "
-          f"{100 * noise.max():.1f} %, within 5 %: {100 * np.mean(noise <= 0.05):.0f} %")
+          f"{100 * noise.max():.1f} %, within 5 %: {100 * np.mean(noise <= 0.05):.1f} %")
     print(f"  lag-1: |error| median {np.median(lag1):.3f}, max {lag1.max():.3f}, within 0.03: "
-          f"{100 * np.mean(lag1 <= 0.03):.0f} %")
+          f"{100 * np.mean(lag1 <= 0.03):.1f} %")
     if rate_res:
         zr = np.concatenate(rate_res) / np.concatenate(rate_sig)
         print("  calibrated rates against the true rates: z rms x/y/z "
