@@ -69,18 +69,43 @@ def spline_knots(t0, t1, spacing_s, degree=3):
     return np.concatenate([[t0] * (degree + 1), interior, [t1] * (degree + 1)])
 
 
+def one_sided_slopes(t, e, k, direction):
+    """de/dt at grid points ``k`` from the two grid intervals on one side (``direction`` +1:
+    after, -1: before), second order in the step: the quadratic through the three points
+    differentiated at ``t[k]``. A two-point slope is off by half the acceleration of e times
+    the step; at the firing frames of a default run that acceleration is 5-13 mas/s^2 rms
+    (the nominal frame spins), so two-point kinks were off by 0.002-0.007"/s rms (up to
+    0.03"/s) with a mean per thruster and axis (the limit cycle ties the state at a firing to
+    its thruster): errors the reconstruction's documented firing-rate error does not have,
+    which biased the thruster calibration's z cross-couplings by ~1 sigma (issue 21)."""
+    i1, i2 = k + direction, k + 2 * direction
+    h1 = (t[i1] - t[k])[:, None]
+    h2 = (t[i2] - t[i1])[:, None]
+    return (-(2 * h1 + h2) / (h1 * (h1 + h2)) * e[k] + (h1 + h2) / (h1 * h2) * e[i1]
+            - h1 / (h2 * (h1 + h2)) * e[i2])
+
+
 def firing_kinks(grid_utc_s, grid_error_rad, firing_utc_s, slope_before_rad_s=None):
     """(times, rate jumps (m, 3)) of de/dt at the firing frames, from the quarter-frame grid
-    on which each firing falls on a point. A firing on the grid's first point needs the slope
-    before it (``slope_before_rad_s``, from the previous chunk); without it, it is left out."""
+    on which each firing falls on a point: the difference of the one-sided slopes of
+    ``one_sided_slopes`` (the two grid intervals on each side lie within the smooth stretches
+    around the firing: firings are at least a frame, four grid intervals, apart); a first-order
+    slope where a chunk edge leaves one interval. A firing on the grid's first point needs the
+    slope before it (``slope_before_rad_s``, from the previous chunk); without it, it is left
+    out."""
     times = np.unique(np.asarray(firing_utc_s, dtype=float))
     k = np.searchsorted(grid_utc_s, times)
-    first = slope_before_rad_s is not None and len(grid_utc_s) > 1
-    k = k[(k >= (0 if first else 1)) & (k < len(grid_utc_s) - 1)]
+    n = len(grid_utc_s)
+    first = slope_before_rad_s is not None and n > 1
+    k = k[(k >= (0 if first else 1)) & (k < n - 1)]
     t, e = grid_utc_s, grid_error_rad
     after = (e[k + 1] - e[k]) / (t[k + 1] - t[k])[:, None]
+    two = k < n - 2
+    after[two] = one_sided_slopes(t, e, k[two], +1)
     km = np.maximum(k - 1, 0)
     before = (e[k] - e[km]) / np.where(k > 0, t[k] - t[km], 1.0)[:, None]
+    two = k >= 2
+    before[two] = one_sided_slopes(t, e, k[two], -1)
     if first:
         before[k == 0] = slope_before_rad_s
     return t[k], after - before
@@ -224,6 +249,8 @@ def reconstruct(chunk, cfg: dict, rng, state: ReconstructionState | None = None)
     if state is not None:
         state.utc_s = t1
         state.e_rad, state.de_rad_s = e_end, de_end
-        state.true_slope_rad_s = ((chunk.grid_error_rad[-1] - chunk.grid_error_rad[-2])
-                                  / (t[-1] - t[-2]))
+        last = np.array([len(t) - 1])
+        state.true_slope_rad_s = (one_sided_slopes(t, chunk.grid_error_rad, last, -1)[0]
+                                  if len(t) > 2 else (chunk.grid_error_rad[-1]
+                                                      - chunk.grid_error_rad[-2]) / (t[-1] - t[-2]))
     return q, w
