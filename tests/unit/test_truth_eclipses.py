@@ -23,10 +23,12 @@ START, DAYS, SEED = "1990-03-20", 0.95, 5
 OVERRIDES = {"truth_series": False}
 #: per raw topic, sha256 over (log time, CDR bytes) of every message of this run, as the
 #: simulator wrote them at dfa05b7 (before the exact eclipse edges): a truth change must
-#: leave them alone (TEAM.md). Only a change meant to alter the raw bag may update them.
+#: leave them alone (TEAM.md). Only a change meant to alter the raw bag may update them:
+#: the reconstructed attitude's since the reconstruction's firing kinks became three-point
+#: slopes (issue 21; every other topic the same bytes).
 RAW_DIGESTS = {
     "/hipparcos/att/reconstructed":
-        "97926aecc49a3573319b5e141b90b4dbfab775f6be9a05ddf035cfdd0ce4fd07",
+        "b121b0d298cccb59c0b0e02b22868bd07348a7a88d827aab0571e6b2bf8fd935",
     "/hipparcos/ops/events": "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
     "/hipparcos/orbit/ephemeris":
         "e998e531e7a653addabe6db8ab3521951211c136bc9adf9df4f3583dd19ccbd3",
