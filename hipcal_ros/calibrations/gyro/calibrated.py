@@ -2,7 +2,6 @@
 real-time attitude determination)."""
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -126,6 +125,21 @@ def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) 
     return max(num, 0.0) / den if den > 0 else 0.0
 
 
+def _running_nanmedian(x, window: int) -> np.ndarray:
+    """The median of the non-NaN values of every ``window`` consecutive values of ``x`` (NaN
+    where there are none): ``numpy.nanmedian`` over the sliding windows, the same values
+    (sorted, the mean of the two middle ones), without its masked arrays (~0.6 ms a call on
+    the rates' 2-bin reads, most of the stage's time)."""
+    rows = np.sort(np.lib.stride_tricks.sliding_window_view(x, window), axis=1)   # NaN last
+    count = np.sum(~np.isnan(rows), axis=1)
+    hi = count // 2
+    lo = np.where(count % 2 == 1, hi, hi - 1)
+    i = np.arange(len(rows))
+    med = (rows[i, np.maximum(lo, 0)] + rows[i, hi]) / 2.0
+    med[count == 0] = np.nan
+    return med
+
+
 def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: int = FRAME_TICKS,
                       window: int = BURST_WINDOW, level: float = BURST_LEVEL,
                       pad: int = BURST_PAD, tick_hz: float = OBT_TICK_HZ) -> np.ndarray:
@@ -173,10 +187,7 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
             continue
         # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
         padded = np.r_[np.full(h - 1, np.nan), z2, np.full(h + 1, np.nan)]
-        with warnings.catch_warnings():        # windows without a difference (gaps): NaN
-            warnings.simplefilter("ignore", RuntimeWarning)
-            med = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
-        hot = np.nan_to_num(med, nan=0.0) > level
+        hot = _running_nanmedian(padded, window) > level     # no difference in it: NaN, cold
         if not hot.any():
             continue
         edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
