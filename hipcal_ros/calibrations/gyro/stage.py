@@ -253,6 +253,7 @@ class GyroStage(Stage):
         self._ramp_memo: dict = {}          # ramps fitted, by their inputs (windows overlap)
         self.rates_done = None                                # frames before this: emitted
         self.rate_rms: dict[int, np.ndarray] = {}
+        self._bin_memo: dict[tuple[int, int], dict[str, Any]] = {}   # (lo, hi) -> _rates_for
         self._trimmed_to = -np.inf
         self.counts = {"calibrations": 0, "destorages": 0, "rate_frames": 0,
                        "rate_frames_no_calibration": 0, "rate_frames_few_gyros": 0}
@@ -745,26 +746,61 @@ class GyroStage(Stage):
                 out += self._rate_block(a, b, terms, (ticks[i:j], part))
         return out
 
-    def _rates_for(self, lo: int, hi: int, terms) -> tuple:
+    def _rates_for(self, lo: int, hi: int, terms, *, omega_only: bool = False) -> tuple:
         """The calibrated rates of the frames in [lo, hi), bin by bin of the fixed grid: each
         bin's noise bursts found in its readings and those of the bin before
         (:func:`.calibrated.burst_noise_scale`; what a live system has when it publishes the
-        bin), the same whether the bin goes out or an orbit's diagnostics take it."""
-        gids = [t.gyro_id for _, t in terms]
+        bin), the same whether the bin goes out or an orbit's diagnostics take it.
+
+        Each bin's burst factors and rates are kept (:attr:`_bin_memo`) with the readings and
+        the calibration figures they came from: the orbit's diagnostics (``omega_only``: the
+        rates without their covariance) take the same bins again, and get them from there
+        when neither changed."""
+        tl = [t for _, t in terms]
+        gids = [t.gyro_id for t in tl]
+        key = tuple((t.gyro_id, t.noise_rad_s, t.lag1, t.wave_hz, t.wave_rad_s, t.drift_rad_s,
+                     tuple(np.asarray(t.response, float))) for t in tl)
         step = FRAME_TICKS * self.config.rate_block_frames
-        parts = []
-        for b in range((lo // step) * step, hi, step):
-            ticks, y = self._frames(b - step, b + step, gids)
-            scale = burst_noise_scale(ticks, y, np.isfinite(y), [t for _, t in terms])
-            own = (ticks >= max(lo, b)) & (ticks < min(hi, b + step))
-            parts.append((ticks[own], y[own], scale[own]))
+        bins = range((lo // step) * step, hi, step)
+        if not bins:
+            return np.zeros(0, np.int64), None
+        # every bin's two-bin read sliced from one read: the same frames and readings
+        all_t, all_y = self._frames(bins[0] - step, bins[-1] + step, gids)
+        edges = np.searchsorted(all_t, [b + d for b in bins for d in (-step, 0, step)])
+        parts, entries = [], []
+        for n, b in enumerate(bins):
+            i0, i1, i2 = (int(x) for x in edges[3 * n:3 * n + 3])
+            ticks, y = all_t[i0:i2], all_y[i0:i2]
+            a, c = max(lo, b), min(hi, b + step)
+            own = slice(*(int(x) for x in np.searchsorted(ticks, [a, c])))
+            memo = self._bin_memo.get((a, c))
+            if memo is None or memo["key"] != key or not (
+                    np.array_equal(memo["ticks"], ticks)
+                    and np.array_equal(memo["y"], y, equal_nan=True)):
+                scale = burst_noise_scale(ticks, y, np.isfinite(y), tl)
+                memo = self._bin_memo[(a, c)] = {"key": key, "ticks": ticks, "y": y,
+                                                 "scale": scale[own], "omega": None}
+            entries.append(memo)
+            parts.append((ticks[own], y[own], memo["scale"]))
         ticks = np.concatenate([p[0] for p in parts])
         if not len(ticks):
             return ticks, None
-        y = np.concatenate([p[1] for p in parts])
-        scale = np.concatenate([p[2] for p in parts])
-        rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms],
-                                 noise_scale=scale)
+        # the rates of a frame are its own arithmetic, whichever frames share the call: only
+        # the bins without them are computed for the diagnostics
+        todo = [n for n, m in enumerate(entries) if not omega_only or m["omega"] is None]
+        rates = None
+        if todo:
+            t_do = np.concatenate([parts[n][0] for n in todo])
+            y = np.concatenate([parts[n][1] for n in todo])
+            scale = np.concatenate([parts[n][2] for n in todo])
+            rates = calibrated_rates(t_do, y, np.isfinite(y), tl, noise_scale=scale,
+                                     with_calibration_error=not omega_only)
+            at = 0
+            for n in todo:
+                entries[n]["omega"] = rates.omega_rad_s[at:at + len(parts[n][0])]
+                at += len(parts[n][0])
+        if omega_only:
+            return ticks, np.concatenate([m["omega"] for m in entries])
         return ticks, rates
 
     def _rate_block(self, lo: int, hi: int, terms, computed=None) -> list[Emitted]:
@@ -803,17 +839,17 @@ class GyroStage(Stage):
             return
         lo = int(w.start)
         hi = int(w.end) if w.end is not None else int(max(t[-1] for t, *_ in omegas.values())) + 1
-        ticks, rates = self._rates_for(lo, hi, terms)
-        if rates is None:
+        ticks, omega_c = self._rates_for(lo, hi, terms, omega_only=True)
+        if omega_c is None:
             return
         g0 = max(omegas, key=lambda g: len(omegas[g][0]))
         t, _, omega, valid = omegas[g0]
         k = np.searchsorted(t, ticks)
         k = np.clip(k, 0, len(t) - 1)
-        hit = (t[k] == ticks) & valid[k] & np.all(np.isfinite(rates.omega_rad_s), axis=1)
+        hit = (t[k] == ticks) & valid[k] & np.all(np.isfinite(omega_c), axis=1)
         if hit.sum() < 10:
             return
-        diff = rates.omega_rad_s[hit] - omega[k[hit]]
+        diff = omega_c[hit] - omega[k[hit]]
         self.rate_rms[w.orbit] = np.sqrt(np.mean(diff ** 2, axis=0))
         for o in [o for o in self.rate_rms if o < w.orbit - self.config.trend_orbits]:
             del self.rate_rms[o]
@@ -853,6 +889,8 @@ class GyroStage(Stage):
         self._trimmed_to = keep
         for r in self.rows.values():
             r.trim_before(keep)
+        for k in [k for k in self._bin_memo if k[1] <= keep]:
+            del self._bin_memo[k]
         self.att.trim_before(keep - 4 * FRAME_TICKS)
         old = [b for b in self.boundaries if b[1] < keep]
         if len(old) > 1:
