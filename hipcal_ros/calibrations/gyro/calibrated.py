@@ -125,19 +125,27 @@ def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) 
     return max(num, 0.0) / den if den > 0 else 0.0
 
 
-def _running_nanmedian(x, window: int) -> np.ndarray:
-    """The median of the non-NaN values of every ``window`` consecutive values of ``x`` (NaN
-    where there are none): ``numpy.nanmedian`` over the sliding windows, the same values
-    (sorted, the mean of the two middle ones), without its masked arrays (~0.6 ms a call on
-    the rates' 2-bin reads, most of the stage's time)."""
-    rows = np.sort(np.lib.stride_tricks.sliding_window_view(x, window), axis=1)   # NaN last
-    count = np.sum(~np.isnan(rows), axis=1)
-    hi = count // 2
-    lo = np.where(count % 2 == 1, hi, hi - 1)
-    i = np.arange(len(rows))
-    med = (rows[i, np.maximum(lo, 0)] + rows[i, hi]) / 2.0
-    med[count == 0] = np.nan
-    return med
+def _running_median_above(x, window: int, level: float) -> np.ndarray:
+    """Per run of ``window`` consecutive values of ``x``: is the median of its non-NaN values
+    (``numpy.nanmedian``: sorted, the mean of the two middle ones) above ``level``? False
+    where there are none. Such a median needs at least half of the values above ``level``
+    (the upper middle one and all beyond it), counted by running sums; only the windows that
+    pass are sorted (normal noise: none; numpy.nanmedian over every window took most of the
+    stage's time)."""
+    fin = ~np.isnan(x)
+    c_fin = np.r_[0, np.cumsum(fin)]
+    c_up = np.r_[0, np.cumsum(fin & (x > level))]
+    count = c_fin[window:] - c_fin[:-window]
+    cand = np.flatnonzero((count > 0) & (2 * (c_up[window:] - c_up[:-window]) >= count))
+    hot = np.zeros(len(count), bool)
+    if len(cand):
+        rows = np.sort(np.lib.stride_tricks.sliding_window_view(x, window)[cand], axis=1)
+        c = count[cand]                                        # NaN sort last
+        hi = c // 2
+        lo = np.where(c % 2 == 1, hi, hi - 1)
+        i = np.arange(len(cand))
+        hot[cand] = (rows[i, lo] + rows[i, hi]) / 2.0 > level
+    return hot
 
 
 def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: int = FRAME_TICKS,
@@ -187,7 +195,7 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
             continue
         # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
         padded = np.r_[np.full(h - 1, np.nan), z2, np.full(h + 1, np.nan)]
-        hot = _running_nanmedian(padded, window) > level     # no difference in it: NaN, cold
+        hot = _running_median_above(padded, window, level)   # no difference in it: cold
         if not hot.any():
             continue
         edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
