@@ -131,19 +131,27 @@ def whittle_band(power, cos2, link, extra, factor):
     (V, C, A) and their covariance from the fit's own scatter (``factor``: ordinates per
     independent one of an oversampled transform)."""
     X = np.array([np.ones_like(cos2), link * cos2, extra])
-    pairs = X[:, None, :] * X[None, :, :]                 # (3, 3, m): the normal matrix's terms
+    # the normal matrix's six distinct terms X_i X_j, (0,0) (0,1) (0,2) (1,1) (1,2) (2,2)
+    pairs = np.array([X[0] * X[0], X[0] * X[1], X[0] * X[2], X[1] * X[1], X[1] * X[2],
+                      X[2] * X[2]])
+    upper = np.triu_indices(3)
+
+    def normal_of(w):
+        out = np.empty((3, 3))
+        out[upper] = np.sum(pairs * w, axis=1)
+        out.T[upper] = out[upper]
+        return out
     w = np.ones_like(power)                               # start: unweighted
     floor = 1e-3 * float(np.mean(power))                  # guards the weights only
     # sums as plain reductions: no BLAS threads for a 3 x m product
     for _ in range(WHITTLE_ITERATIONS + 1):
-        normal = np.sum(pairs * w, axis=2)
-        sol = np.linalg.solve(normal, np.sum(X * (w * power), axis=1))
+        sol = np.linalg.solve(normal_of(w), np.sum(X * (w * power), axis=1))
         s = np.maximum(sol @ X, floor)
         w = np.where(power < CLIP_POWER * s, 1.0 / s ** 2, 0.0)
     r = power - sol @ X
     kept = int(np.count_nonzero(w))
     s2 = float(np.sum(w * r * r)) / max(kept - len(X), 1) * factor
-    return sol, s2 * np.linalg.inv(np.sum(pairs * w, axis=2))
+    return sol, s2 * np.linalg.inv(normal_of(w))
 
 
 def screen_blocks(x, m, var, cov1, block: int = SCREEN_BLOCK, factor: float = SCREEN_FACTOR):
