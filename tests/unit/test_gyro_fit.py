@@ -10,6 +10,7 @@ from hipcal_ros.calibrations.gyro.noise import (
     banded_covariance,
     consecutive,
     gls_solve,
+    ma1_from_differences,
     ma1_noise,
     quantisation_noise,
 )
@@ -233,3 +234,27 @@ def test_a_transient_of_the_rates_is_left_out_of_the_noise(seed):
     assert abs(est.lag1 - r_true) < 0.03
     assert abs(est.sigma_rad_s / s_true - 1) < 0.02
     assert len(e) - 400 < est.n < len(e)          # a block or three of 128 readings
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_quick_noise_of_an_intermediate_pass_from_differences(seed):
+    """The quick MA(1) estimate fit_window's first pass weights the next with: the noise and
+    lag-1 (within 0.05) of the readings through 40 holes (readings not used must not count);
+    a slow error of the rates 6x the noise (0.05"/s) moves its lag-1 by < 0.1 and its level
+    by < 5 % (only weights: the published noise is ma1_noise's)."""
+    from scipy.ndimage import gaussian_filter1d
+    rng, e, (s_true, r_true) = _gyro2_errors(seed)
+    n = len(e)
+    used = np.ones(n, bool)
+    for a in rng.choice(n - 40, 40, replace=False):
+        used[a:a + 30] = False
+    e[~used] = 1.0
+    est = ma1_from_differences(e, ticks(n), used)
+    assert abs(est.lag1 - r_true) < 0.05          # scatter ~0.015 (ma1_noise's: ~0.005)
+    assert abs(est.sigma_rad_s / s_true - 1) < 0.02
+    assert est.n == used.sum()
+    slow = gaussian_filter1d(rng.normal(0, 1, n), 60 / T)
+    est = ma1_from_differences(e + slow * 0.05 * ARCSEC_RAD / np.std(slow), ticks(n), used)
+    assert abs(est.lag1 - r_true) < 0.1
+    assert abs(est.sigma_rad_s / s_true - 1) < 0.05
+    assert np.isnan(ma1_from_differences(e[:50], ticks(50)).sigma_rad_s)

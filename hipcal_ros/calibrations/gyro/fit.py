@@ -13,6 +13,7 @@ from .noise import (
     banded_covariance,
     consecutive,
     gls_solve_augmented,
+    ma1_from_differences,
     ma1_noise,
     quantisation_noise,
     sandwich_covariance,
@@ -143,7 +144,7 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
 
     cache: dict = {}
 
-    def solve(var, rho):
+    def augmented():
         key = (id(X), used.tobytes())
         if cache.get("key") != key:   # [X y] of the used readings, in LAPACK's order, once
             sel = np.flatnonzero(used)
@@ -151,26 +152,37 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
             aug[:, :-1] = X[sel]
             aug[:, -1] = y[sel]
             cache.update(key=key, sel=sel, aug=aug, link=consecutive(ticks[sel], step_ticks))
-        sel = cache["sel"]
+        return cache["sel"], cache["aug"]
+
+    def solve(var, rho):
+        sel, aug = augmented()
         ab = banded_covariance(var, rho, cache["link"], scale[sel])
-        p, cov, whitened, z = gls_solve_augmented(cache["aug"], ab)
+        p, cov, whitened, z = gls_solve_augmented(aug, ab)
         return sel, p, cov, whitened, y - X @ p, z
 
-    def noise_of(resid):
-        est = ma1_noise(resid, ticks, used, step_ticks=step_ticks, interval_s=integration_s)
+    def noise_of(resid, quick=False):
+        if quick:
+            est = ma1_from_differences(resid, ticks, used, step_ticks=step_ticks)
+        else:
+            est = ma1_noise(resid, ticks, used, step_ticks=step_ticks, interval_s=integration_s)
         if not np.isfinite(est.sigma_rad_s) or est.var < q_var:
             # never below what quantisation alone gives
             est = MA1Noise(float(np.sqrt(q_var)), q_cov / q_var, np.nan, np.nan, est.n)
         return est
-    # pass 1: a plain guess of the noise; bursts found and excluded
-    sel, p, cov, whitened, resid, _ = solve(np.var(y[base]) + q_var, -0.2)
-    noise = noise_of(resid)
+    # pass 1: ordinary least squares (normal equations of the unit-rms columns), its noise a
+    # quick one: they only find the bursts (by the residuals' differences) and give the next
+    # pass its lag-1 (the weights' level cancels while no reading is downweighted)
+    sel, aug = augmented()
+    normal = aug.T @ aug
+    p = np.linalg.solve(normal[:-1, :-1], normal[:-1, -1])
+    resid = y - X @ p
+    noise = noise_of(resid, quick=True)
     if bursts:
         found = find_bursts(ticks, resid, noise, base, integration_s=integration_s,
                             step_ticks=step_ticks)
         if found:
             used = base & ~stretch_mask(ticks, found, pad_after_ticks=step_ticks)
-            noise = noise_of(resid)
+            noise = noise_of(resid, quick=True)
     # further passes: the MA(1) model, a periodic term if one is significant, Huber weights
     for it in range(max(iterations - 1, 1)):
         sel, p, cov, whitened, resid, _ = solve(noise.var, noise.lag1)

@@ -236,6 +236,34 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
                     float(np.sqrt(j_r @ cov @ j_r)), n_used)
 
 
+def ma1_from_differences(residual, ticks, used=None, *,
+                         step_ticks: int = FRAME_TICKS) -> MA1Noise:
+    """A quick MA(1) level and lag-1 correlation for the weights of an intermediate GLS pass
+    (:func:`.fit.fit_window`; the noise published is :func:`ma1_noise`'s): from the first
+    differences d of successive used readings, whose lag-0 and lag-1 moments are
+    2 (V - C) and 2C - V for MA(1) noise (V, C), so V = m0 + m1 and C = m1 + m0 / 2.
+    Differencing takes most of the reconstructed rates' smooth errors away, not all (one 6x
+    the noise below 0.01 Hz: lag-1 +0.05..0.08, level +2 %), and a burst or a transient
+    counts; for weights that is nothing (the GLS is unbiased whatever they are, and the
+    stage's calibrations moved < 0.01 sigma against ma1_noise here). Formal errors: NaN."""
+    e = np.asarray(residual, float)
+    tk = np.asarray(ticks, np.int64)
+    ok = np.isfinite(e) if used is None else (np.asarray(used, bool) & np.isfinite(e))
+    linked = ok[1:] & ok[:-1] & (np.diff(tk) == int(step_ticks))
+    d = np.where(linked, np.diff(np.where(ok, e, 0.0)), 0.0)
+    both = linked[1:] & linked[:-1]
+    n0, n1 = int(linked.sum()), int(both.sum())
+    if n0 < 64 or n1 < 32:
+        return MA1Noise(np.nan, np.nan, np.nan, np.nan, int(ok.sum()))
+    m0 = float(d @ d) / n0
+    m1 = float(d[1:] @ d[:-1]) / n1              # zero where a pair is not linked
+    var, cov1 = m0 + m1, m1 + m0 / 2.0
+    if not var > 0:
+        return MA1Noise(np.nan, np.nan, np.nan, np.nan, int(ok.sum()))
+    return MA1Noise(float(np.sqrt(var)), float(np.clip(cov1 / var, -0.5, 0.5)), np.nan, np.nan,
+                    int(ok.sum()))
+
+
 def banded_covariance(var, rho, link, scale=None):
     """Upper banded form (2, n) of the MA(1) covariance S T S: T has ``var`` on the diagonal
     and rho var between linked successive readings; S = diag(sqrt(scale)) (robust weights as
