@@ -80,7 +80,21 @@ def design_eq82(omega, mean_scan_rate, drift_basis):
     columns w_x, w_y, w_z - mean scan rate, then the drift basis (a column of ones for a
     constant drift). The constant then carries the rate at the mean scan velocity."""
     w = np.asarray(omega, float)
-    return np.column_stack([w[:, 0], w[:, 1], w[:, 2] - mean_scan_rate, drift_basis])
+    basis = np.asarray(drift_basis, float).reshape(len(w), -1)
+    out = np.empty((len(w), 3 + basis.shape[1]), order="F")   # by columns: fit_window takes
+    out[:, :2] = w[:, :2]                                      # the used rows of each
+    out[:, 2] = w[:, 2] - mean_scan_rate
+    out[:, 3:] = basis
+    return out
+
+
+def _with_columns(X, *columns):
+    """X (Fortran order) with more columns, in Fortran order."""
+    out = np.empty((X.shape[0], X.shape[1] + len(columns)), order="F")
+    out[:, :X.shape[1]] = X
+    for j, c in enumerate(columns):
+        out[:, X.shape[1] + j] = c
+    return out
 
 
 def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantum_rad,
@@ -149,7 +163,8 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
         if cache.get("key") != key:   # [X y] of the used readings, in LAPACK's order, once
             sel = np.flatnonzero(used)
             aug = np.empty((len(sel), X.shape[1] + 1), order="F")
-            aug[:, :-1] = X[sel]
+            for j in range(X.shape[1]):          # column by column: X is in Fortran order
+                np.take(X[:, j], sel, out=aug[:, j])
             aug[:, -1] = y[sel]
             cache.update(key=key, sel=sel, aug=aug, link=consecutive(ticks[sel], step_ticks))
         return cache["sel"], cache["aug"]
@@ -191,7 +206,7 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
             wave = find_periodic(ticks, resid, used, noise, step_ticks=step_ticks, tick_hz=tick_hz)
             if wave is not None:
                 arg = 2 * np.pi * wave.frequency_hz * t_s
-                X = np.column_stack([X, np.sin(arg), np.cos(arg)])
+                X = _with_columns(X, np.sin(arg), np.cos(arg))
                 col = np.r_[col, 1.0, 1.0]
         scale = np.maximum(1.0, np.abs(resid) / (huber_k * noise.sigma_rad_s))
     sel, p, cov, whitened, resid, z = solve(noise.var, noise.lag1)
