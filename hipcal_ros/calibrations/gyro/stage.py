@@ -245,6 +245,9 @@ class GyroStage(Stage):
         self.boundaries: list[tuple[int, int]] = []          # every apogee: (orbit, obt_ticks)
         self.tests: list[tuple[float, int]] = []             # reported tests: (day utc, gyro)
         self.latest: dict[int, dict[int, GyroCalibration]] = {}   # gyro -> orbit -> calibration
+        # _terms_for's answers, by orbit, valid while nothing they read changed (latest, fits)
+        self._terms_memo: dict[tuple, tuple[int, Any]] = {}
+        self._terms_version = 0
         self.fits: dict[tuple[int, int], dict[str, Any]] = {}     # (orbit, gyro) -> figures
         self.noise_history: dict[int, dict[int, tuple[float, float]]] = {}
         self.failing: dict[int, bool] = {}
@@ -424,6 +427,7 @@ class GyroStage(Stage):
                     continue
                 c = dataclasses.replace(c, revision=published.revision)
                 self.latest.setdefault(c.gyro_id, {})[w.orbit] = c
+                self._terms_version += 1
                 self.counts["calibrations"] += 1
                 out.append((GYRO_CALIBRATION, c))
         return self._destorage_out(w) + out
@@ -507,6 +511,7 @@ class GyroStage(Stage):
                 continue
             cals.append(self._calibration(w, g, stamp, fit, excl, exclude_spans, cut))
             self.fits[(w.orbit, g)]["span_obt_ticks"] = (int(t[0]), int(t[-1]))
+            self._terms_version += 1
         self._rate_residuals(w, omegas)
         return OrbitResult(w.orbit, tuple(cals))
 
@@ -553,6 +558,7 @@ class GyroStage(Stage):
             "drift_knots": (fit.drift_knot_obt_ticks, fit.drift_curve_rad_s)}
         for k in [k for k in self.fits if k[0] < w.orbit - cfg.trend_orbits]:
             del self.fits[k]
+        self._terms_version += 1
         return GyroCalibration(
             stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), gyro_id=g,
             response=np.asarray(fit.response, float), drift_rad_s=float(fit.drift_rad_s),
@@ -636,6 +642,16 @@ class GyroStage(Stage):
         if not self.final and (self.windows.closed_through is None
                                or self.windows.closed_through < orbit - 2):
             return None
+        key = (orbit, self.final)
+        memo = self._terms_memo.get(key)
+        if memo is not None and memo[0] == self._terms_version:
+            return memo[1]
+        terms = self._terms_now(orbit)
+        self._terms_memo[key] = (self._terms_version, terms)
+        return terms
+
+    def _terms_now(self, orbit: int) -> list[tuple[int, GyroCalibrationTerms]]:
+        """:meth:`_terms_for` from what is held now."""
         oldest = orbit - 2 - self.config.calibration_max_age_orbits
         terms, histories, scan = [], [], []
         for g in sorted(self.latest):
@@ -657,9 +673,9 @@ class GyroStage(Stage):
             return np.inf
         if not self.gyro_watermark:
             return -np.inf
-        marks = np.array(list(self.gyro_watermark.values()), float)
+        marks = self.gyro_watermark.values()
         lag = self.config.rate_lag_s * OBT_TICK_HZ
-        return float(max(marks.min(), marks.max() - lag))
+        return max(float(min(marks)), float(max(marks)) - lag)
 
     def _frames(self, lo: int, hi: int, gids) -> tuple[np.ndarray, np.ndarray]:
         """Frame starts in [lo, hi) read by any of ``gids`` and the (n, k) readings."""
@@ -689,6 +705,8 @@ class GyroStage(Stage):
             return []
         ready = self._rates_ready_until()
         step = FRAME_TICKS * self.config.rate_block_frames
+        if self.rates_done is not None and self.rates_done + step > ready:
+            return []                         # the next bin is not ready (most blocks)
         first = min(int(r["obt"][0]) for r in self.rows.values() if r.size) if any(
             r.size for r in self.rows.values()) else None
         if first is None:
@@ -898,6 +916,9 @@ class GyroStage(Stage):
         for g in self.latest:
             for o in sorted(self.latest[g])[:-8]:
                 del self.latest[g][o]
+                self._terms_version += 1
+        for k in [k for k in self._terms_memo if k[0] < self.windows.closed_through - 2]:
+            del self._terms_memo[k]
         for k in [k for k, d in self.destorages.items()
                   if d.spin_down_end_obt_ticks < keep - 2 * self.windows.max_overlap]:
             del self.destorages[k]
