@@ -47,7 +47,9 @@ def smooth_pieces(t_s, w_rad_s, jump_rad_s=JUMP_RAD_S, break_s=None):
     d = np.diff(w, axis=0)                              # d[j] = w[j+1] - w[j]
     if len(d) >= 3:
         # the smooth slope by a running median (blind to a few firings in a row)
-        ref = median_filter(d, size=(JUMP_WINDOW, 1), mode="nearest")
+        # (axis by axis: scipy's 1-d filter, the same medians 5x faster than the n-d one)
+        ref = np.column_stack([median_filter(d[:, j], size=JUMP_WINDOW, mode="nearest")
+                               for j in range(d.shape[1])])
         jump = np.any(np.abs(d - ref) > jump_rad_s, axis=1)
         new[1:] |= jump
     if break_s is not None and len(break_s):
