@@ -126,25 +126,27 @@ def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) 
 
 
 def _running_median_above(x, window: int, level: float) -> np.ndarray:
-    """Per run of ``window`` consecutive values of ``x``: is the median of its non-NaN values
-    (``numpy.nanmedian``: sorted, the mean of the two middle ones) above ``level``? False
-    where there are none. Such a median needs at least half of the values above ``level``
-    (the upper middle one and all beyond it), counted by running sums; only the windows that
-    pass are sorted (normal noise: none; numpy.nanmedian over every window took most of the
-    stage's time)."""
+    """Per run of ``window`` consecutive rows of ``x`` (n, k), per column: is the median of
+    its non-NaN values (``numpy.nanmedian``: sorted, the mean of the two middle ones) above
+    ``level``? False where there are none. Such a median needs at least half of the values
+    above ``level`` (the upper middle one and all beyond it), counted by running sums; only
+    the windows that pass are sorted (normal noise: none; numpy.nanmedian over every window
+    took most of the stage's time)."""
     fin = ~np.isnan(x)
-    c_fin = np.r_[0, np.cumsum(fin)]
-    c_up = np.r_[0, np.cumsum(fin & (x > level))]
+    zero = np.zeros((1, x.shape[1]), np.int64)
+    c_fin = np.concatenate([zero, np.cumsum(fin, axis=0)])
+    c_up = np.concatenate([zero, np.cumsum(fin & (x > level), axis=0)])
     count = c_fin[window:] - c_fin[:-window]
-    cand = np.flatnonzero((count > 0) & (2 * (c_up[window:] - c_up[:-window]) >= count))
-    hot = np.zeros(len(count), bool)
-    if len(cand):
-        rows = np.sort(np.lib.stride_tricks.sliding_window_view(x, window)[cand], axis=1)
-        c = count[cand]                                        # NaN sort last
+    rows, cols = np.nonzero((count > 0) & (2 * (c_up[window:] - c_up[:-window]) >= count))
+    hot = np.zeros(count.shape, bool)
+    if len(rows):
+        runs = np.sort(np.lib.stride_tricks.sliding_window_view(x, window, axis=0)[rows, cols],
+                       axis=1)                                 # NaN sort last
+        c = count[rows, cols]
         hi = c // 2
         lo = np.where(c % 2 == 1, hi, hi - 1)
-        i = np.arange(len(cand))
-        hot[cand] = (rows[i, lo] + rows[i, hi]) / 2.0 > level
+        i = np.arange(len(rows))
+        hot[rows, cols] = (runs[i, lo] + runs[i, hi]) / 2.0 > level
     return hot
 
 
@@ -180,24 +182,23 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
     triple = np.zeros(n, bool)
     triple[2:] = follows[2:] & follows[1:-1]
     h = window // 2
+    var = np.zeros(k)
     for j, term in enumerate(terms):
         rho = term.lag1 if np.isfinite(term.lag1) else 0.0
         gain = (2.0 - 2.0 * np.cos(2 * np.pi * term.wave_hz * step_ticks / tick_hz)) ** 2
-        var = term.noise_rad_s ** 2 * (6.0 - 8.0 * rho) + gain * term.wave_rad_s ** 2 / 2.0
-        if not var > 0:
-            continue
-        z2 = np.full(n, np.nan)
-        sel = triple.copy()
-        sel[2:] &= ok[2:, j] & ok[1:-1, j] & ok[:-2, j]
-        idx = np.flatnonzero(sel)
-        z2[idx] = (g[idx, j] - 2 * g[idx - 1, j] + g[idx - 2, j]) ** 2 / var
-        if np.sum(np.isfinite(z2)) < window:
-            continue
-        # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
-        padded = np.r_[np.full(h - 1, np.nan), z2, np.full(h + 1, np.nan)]
-        hot = _running_median_above(padded, window, level)   # no difference in it: cold
-        if not hot.any():
-            continue
+        var[j] = term.noise_rad_s ** 2 * (6.0 - 8.0 * rho) + gain * term.wave_rad_s ** 2 / 2.0
+    # all gyros at once: the second differences of three readings that follow each other
+    sel = np.zeros((n, k), bool)
+    sel[2:] = triple[2:, None] & ok[2:] & ok[1:-1] & ok[:-2] & (var > 0)
+    z2_all = np.full((n, k), np.nan)
+    z2_all[2:] = (g[2:] - 2 * g[1:-1] + g[:-2]) ** 2 / np.where(var > 0, var, 1.0)
+    z2_all[~sel] = np.nan
+    # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
+    padded = np.concatenate([np.full((h - 1, k), np.nan), z2_all, np.full((h + 1, k), np.nan)])
+    hot_all = _running_median_above(padded, window, level)    # no difference in it: cold
+    enough = np.isfinite(z2_all).sum(axis=0) >= window
+    for j in np.flatnonzero(enough & hot_all.any(axis=0)):
+        z2, hot = z2_all[:, j], hot_all[:, j]
         edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
         runs: list[list[int]] = []
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
