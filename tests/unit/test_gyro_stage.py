@@ -2,6 +2,7 @@
 per orbit and gyro within 3 sigma of the truth, calibrated rates from the calibration of
 orbit N - 2 within their covariance, results independent of how the topics interleave, and
 every bad input counted, never a crash."""
+import copy
 import dataclasses
 
 import numpy as np
@@ -186,3 +187,28 @@ def test_a_gyro_whose_noise_rises_orbit_after_orbit_is_flagged_failing():
     assert st["gyro1.failing"] == "failing" and st["failing_gyros"] == 1
     assert st["gyro2.failing"] == st["gyro3.failing"] == "ok"
     assert any("gyros flagged failing" in reason for _, reason in stage.check())
+
+
+def test_rates_kept_per_bin_are_those_computed_afresh(solved):
+    """The orbit's rms diagnostic takes each bin's rates kept from their publication
+    (``omega_only``): the same numbers as computed afresh; a bin whose readings changed since
+    is computed again."""
+    stage = copy.deepcopy(solved["stage"])
+    g = sorted(stage.rows)[0]
+    held = stage.rows[g]["obt"]
+    lo, hi = int(held[len(held) // 2]), int(held[-1])
+    terms = stage._terms_for(int(stage._orbit_of(np.array([lo]))[0]))
+    assert terms
+    ticks, rates = stage._rates_for(lo, hi, terms)
+    assert len(ticks) > 1000 and stage._bin_memo
+    t2, omega = stage._rates_for(lo, hi, terms, omega_only=True)
+    assert np.array_equal(t2, ticks) and np.array_equal(omega, rates.omega_rad_s, equal_nan=True)
+    stage._bin_memo.clear()
+    _, fresh = stage._rates_for(lo, hi, terms, omega_only=True)
+    assert np.array_equal(fresh, omega, equal_nan=True)
+    k = int(np.searchsorted(held, ticks[500]))
+    stage.rows[g]["rate"][k] += 1.0 * ARCSEC_RAD         # a revised reading
+    _, revised = stage._rates_for(lo, hi, terms, omega_only=True)
+    assert np.all(np.isfinite(revised[500])) and not np.array_equal(revised[500], omega[500])
+    assert np.array_equal(np.delete(revised, 500, axis=0), np.delete(omega, 500, axis=0),
+                          equal_nan=True)
