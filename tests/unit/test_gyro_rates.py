@@ -157,3 +157,18 @@ def test_a_periodic_residual_found_by_the_calibration_enters_the_covariance():
     rms, rms_old = (np.sqrt(np.mean(v ** 2, axis=0)) for v in (z, z_old))
     assert np.all((rms > 0.9) & (rms < 1.1)), rms
     assert rms_old[2] > rms[2] + 0.12, (rms, rms_old)
+
+
+def test_inverse_of_the_frames_normal_matrices_by_cofactors():
+    """calibrated_rates' 3 x 3 inverses (by cofactors, all frames at once) are numpy's; a
+    singular one is flagged by its zero determinant."""
+    from hipcal_ros.calibrations.gyro.calibrated import _inverse_sym3
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(500, 4, 3)) * np.array([1e10, 1e11, 1e9])
+    m = np.einsum("nki,nkj->nij", a, a)
+    m[7] = np.outer([1.0, 2.0, 0.0], [1.0, 2.0, 0.0])
+    inv, det = _inverse_sym3(m.reshape(-1, 9))
+    ok = np.arange(500) != 7
+    assert np.allclose(inv[ok], np.linalg.inv(m[ok]), rtol=1e-9, atol=0)
+    assert np.allclose(det[ok], np.linalg.det(m[ok]), rtol=1e-9)
+    assert det[7] == 0.0 and np.all(inv[7] == 0.0)

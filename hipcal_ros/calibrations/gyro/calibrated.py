@@ -214,6 +214,25 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
     return out
 
 
+def _inverse_sym3(m9):
+    """Inverses (n, 3, 3) and determinants (n,) of symmetric 3 x 3 matrices given as rows of
+    9, by their cofactors (one pass of array arithmetic; numpy.linalg.inv and det take a
+    LAPACK call per matrix: most of the rates' time). Singular (det 0): zeros."""
+    a, b, c, d, e, f = (m9[:, i] for i in (0, 1, 2, 4, 5, 8))
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    r = np.zeros(len(det))
+    nz = det != 0
+    r[nz] = 1.0 / det[nz]
+    inv = np.empty((len(m9), 3, 3))
+    inv[:, 0, 0], inv[:, 1, 1], inv[:, 2, 2] = c00 * r, c11 * r, c22 * r
+    inv[:, 0, 1] = inv[:, 1, 0] = c01 * r
+    inv[:, 0, 2] = inv[:, 2, 0] = c02 * r
+    inv[:, 1, 2] = inv[:, 2, 1] = c12 * r
+    return inv, det
+
+
 def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibration_error=True,
                      noise_scale=None, tick_hz: float = OBT_TICK_HZ):
     """Inertial rates per frame from the gyros' readings with a given calibration: eq. 8.2
@@ -256,12 +275,14 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
     sigma2 = np.array([t.noise_rad_s ** 2 + t.wave_rad_s ** 2 / 2.0 for t in terms])
     scale2 = 1.0 if noise_scale is None else np.asarray(noise_scale, float) ** 2
     wts = np.where(ok, 1.0 / (sigma2 * scale2), 0.0)                          # (n, k)
-    normal = np.einsum("nk,ki,kj->nij", wts, A, A)
     count = ok.sum(axis=1)
-    good = count >= 3
-    good &= np.abs(np.linalg.det(np.where(good[:, None, None], normal, np.eye(3)))) > 0
-    inv = np.full((n, 3, 3), np.nan)
-    inv[good] = np.linalg.inv(normal[good])
+    outer = (A[:, :, None] * A[:, None, :]).reshape(k, 9)                    # A_k' A_k
+    normal = wts[:, 0, None] * outer[0]
+    for j in range(1, k):                # a sum over the few gyros: no BLAS call per block
+        normal += wts[:, j, None] * outer[j]
+    inv, det = _inverse_sym3(normal)
+    good = (count >= 3) & (np.abs(det) > 0)
+    inv[~good] = np.nan
     rhs = np.einsum("nk,ki,nk->ni", wts, A, np.where(ok, g - d, 0.0))
     omega = np.einsum("nij,nj->ni", inv, rhs)
     cov = inv.copy()
