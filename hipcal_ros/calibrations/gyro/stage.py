@@ -377,8 +377,11 @@ class GyroStage(Stage):
         if backwards:
             self.reject("obt_backwards", f"gyro {gid}: readings before earlier ones", backwards)
         held = rows["obt"]           # sorted: a search, not a set operation over all rows
-        k = np.clip(np.searchsorted(held, ticks), 0, max(len(held) - 1, 0))
-        repeated = held[k] == ticks if len(held) else np.zeros(len(ticks), bool)
+        if len(held) and ticks.min() <= held[-1]:
+            k = np.clip(np.searchsorted(held, ticks), 0, len(held) - 1)
+            repeated = held[k] == ticks
+        else:                        # all after the rows held (most blocks): none repeated
+            repeated = np.zeros(len(ticks), bool)
         if repeated.any():
             self.reject("obt_repeated", f"gyro {gid}: OBT already read", int(repeated.sum()))
             ticks = ticks[~repeated]
