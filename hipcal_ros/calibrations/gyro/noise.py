@@ -30,6 +30,7 @@ blocks far above the noise left out (:func:`screen_blocks`).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,6 +175,19 @@ def screen_blocks(x, m, var, cov1, block: int = SCREEN_BLOCK, factor: float = SC
     return out, len(bad)
 
 
+@functools.lru_cache(maxsize=32)
+def _band_terms(n_fft: int, interval_s: float, f_min_hz: float):
+    """The fitted band of an ``n_fft`` transform and its terms 2 cos(2 pi f T) and
+    (f / EXCESS_REF_HZ)^-EXCESS_INDEX (:func:`ma1_noise`; a fit's passes share them)."""
+    freq = rfftfreq(n_fft, interval_s)
+    band = (freq >= f_min_hz) & (freq < freq[-1])
+    cos2 = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
+    extra = (freq[band] / EXCESS_REF_HZ) ** -EXCESS_INDEX
+    for a in (band, cos2, extra):
+        a.flags.writeable = False            # shared between calls
+    return band, cos2, extra
+
+
 def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
               interval_s: float = FRAME_TICKS / OBT_TICK_HZ, f_min_hz: float = F_MIN_HZ) -> MA1Noise:
     """MA(1) noise level and lag-1 correlation of gyro readings (seed 8.3) from fit residuals,
@@ -204,10 +218,7 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
     x[k[ok]] = e[ok]
     m[k[ok]] = True
     n_fft = next_fast_len(len(x), real=True)
-    freq = rfftfreq(n_fft, interval_s)
-    band = (freq >= f_min_hz) & (freq < freq[-1])
-    cos2 = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
-    extra = (freq[band] / EXCESS_REF_HZ) ** -EXCESS_INDEX
+    band, cos2, extra = _band_terms(n_fft, float(interval_s), float(f_min_hz))
     # ordinates of an oversampled transform are not independent: count per independent one
     factor = n_fft / len(x)
 
