@@ -184,23 +184,28 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
             # never below what quantisation alone gives
             est = MA1Noise(float(np.sqrt(q_var)), q_cov / q_var, np.nan, np.nan, est.n)
         return est
-    # pass 1: ordinary least squares (normal equations of the unit-rms columns), its noise a
-    # quick one: they only find the bursts (by the residuals' differences) and give the next
-    # pass its lag-1 (the weights' level cancels while no reading is downweighted)
-    sel, aug = augmented()
-    normal = aug.T @ aug
-    p = np.linalg.solve(normal[:-1, :-1], normal[:-1, -1])
-    resid = y - X @ p
+    def ordinary():
+        """Residuals of ordinary least squares over the used readings (normal equations of
+        the unit-rms columns)."""
+        _, aug = augmented()
+        normal = aug.T @ aug
+        return y - X @ np.linalg.solve(normal[:-1, :-1], normal[:-1, -1])
+    # pass 1: ordinary least squares; the bursts found in its residuals' differences (a quick
+    # noise: find_bursts only checks there is one) and the fit made again without them
+    resid = ordinary()
     noise = noise_of(resid, quick=True)
     if bursts:
         found = find_bursts(ticks, resid, noise, base, integration_s=integration_s,
                             step_ticks=step_ticks)
         if found:
             used = base & ~stretch_mask(ticks, found, pad_after_ticks=step_ticks)
-            noise = noise_of(resid, quick=True)
-    # further passes: the MA(1) model, a periodic term if one is significant, Huber weights
+            resid = ordinary()
+    # then the MA(1) noise, a periodic term if one is significant, Huber weights; the first
+    # time from those residuals (a GLS pass in between moved the terms by < 0.02 sigma,
+    # their errors by < 0.2 % and the noise by < 1e-5, at 2 ms a fit), then from GLS passes
     for it in range(max(iterations - 1, 1)):
-        sel, p, cov, whitened, resid, _ = solve(noise.var, noise.lag1)
+        if it:
+            sel, p, cov, whitened, resid, _ = solve(noise.var, noise.lag1)
         noise = noise_of(resid)
         if it == 0 and periodic:
             wave = find_periodic(ticks, resid, used, noise, step_ticks=step_ticks, tick_hz=tick_hz)
