@@ -68,7 +68,7 @@ def hat_basis(t_s, knots_s):
     t = np.clip(np.asarray(t_s, float), knots_s[0], knots_s[-1])
     j = np.clip(np.searchsorted(knots_s, t, side="right") - 1, 0, len(knots_s) - 2)
     frac = (t - knots_s[j]) / (knots_s[j + 1] - knots_s[j])
-    out = np.zeros((len(t), len(knots_s)))
+    out = np.zeros((len(t), len(knots_s)), order="F")    # by columns, as the design
     rows = np.arange(len(t))
     out[rows, j] = 1 - frac
     out[rows, j + 1] = frac
