@@ -118,7 +118,7 @@ class AppendSamples(Samples):
     def merge(self, values: dict[str, np.ndarray], revision: int) -> None:
         keys = np.asarray(values[self.key])
         n = keys.size
-        if n and bool(np.all(np.diff(keys) > 0)) and (
+        if n and bool((keys[1:] > keys[:-1]).all()) and (
                 self._hi == self._lo or keys[0] > self._buf[self.key][self._hi - 1]):
             held = self._hi - self._lo
             if self._hi + n > self._buf[self.key].size:
@@ -372,7 +372,7 @@ class GyroStage(Stage):
         if rows is None:
             rows = self.rows[gid] = AppendSamples({"obt": np.int64, "rate": float},
                                                   key="obt", time="obt")
-        backwards = int(np.sum(np.diff(ticks) < 0)) + int(
+        backwards = int(np.count_nonzero(ticks[1:] < ticks[:-1])) + int(
             gid in self.gyro_watermark and ticks.min() < self.gyro_watermark[gid] - FRAME_TICKS)
         if backwards:
             self.reject("obt_backwards", f"gyro {gid}: readings before earlier ones", backwards)
