@@ -637,7 +637,7 @@ class GyroStage(Stage):
             knot_obt_ticks=knots, knot_drift_rad_s=curve, wave_rad_s=f.get("wave_rad_s") or 0.0,
             wave_hz=f.get("wave_hz") or 0.0)
 
-    def _terms_for(self, orbit: int) -> list[GyroCalibrationTerms] | None:
+    def _terms_for(self, orbit: int) -> list[tuple[int, GyroCalibrationTerms]] | None:
         """Per gyro the latest usable calibration of an orbit <= orbit - 2 (module docstring);
         None while orbit - 2 is still open (not decided yet). Each with the drifts' wander
         rate from every calibration held of an orbit <= orbit - 2 (:func:`drift_walk_rate`:
@@ -669,7 +669,7 @@ class GyroStage(Stage):
             ref = np.array([0.0, 0.0, np.nanmean(scan) if np.isfinite(scan).any() else 0.0])
             q = drift_walk_rate(histories, ref)
             terms = [(o, dataclasses.replace(t, drift_walk_rad2_s3=q)) for o, t in terms]
-        return terms  # type: ignore[return-value]
+        return terms
 
     def _rates_ready_until(self) -> float:
         if self.final:
