@@ -238,10 +238,10 @@ def test_a_transient_of_the_rates_is_left_out_of_the_noise(seed):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_quick_noise_of_an_intermediate_pass_from_differences(seed):
-    """The quick MA(1) estimate fit_window's first pass weights the next with: the noise and
-    lag-1 (within 0.05) of the readings through 40 holes (readings not used must not count);
-    a slow error of the rates 6x the noise (0.05"/s) moves its lag-1 by < 0.1 and its level
-    by < 5 % (only weights: the published noise is ma1_noise's)."""
+    """The quick MA(1) estimate of fit_window's first pass: the noise and lag-1 (within
+    0.05) of the readings through 40 holes (readings not used must not count); a slow error
+    of the rates 6x the noise (0.05"/s) moves its lag-1 by < 0.1 and its level by < 5 % (a
+    first look only: the published noise is ma1_noise's)."""
     from scipy.ndimage import gaussian_filter1d
     rng, e, (s_true, r_true) = _gyro2_errors(seed)
     n = len(e)

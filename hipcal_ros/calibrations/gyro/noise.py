@@ -249,14 +249,13 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
 
 def ma1_from_differences(residual, ticks, used=None, *,
                          step_ticks: int = FRAME_TICKS) -> MA1Noise:
-    """A quick MA(1) level and lag-1 correlation for the weights of an intermediate GLS pass
-    (:func:`.fit.fit_window`; the noise published is :func:`ma1_noise`'s): from the first
-    differences d of successive used readings, whose lag-0 and lag-1 moments are
-    2 (V - C) and 2C - V for MA(1) noise (V, C), so V = m0 + m1 and C = m1 + m0 / 2.
-    Differencing takes most of the reconstructed rates' smooth errors away, not all (one 6x
-    the noise below 0.01 Hz: lag-1 +0.05..0.08, level +2 %), and a burst or a transient
-    counts; for weights that is nothing (the GLS is unbiased whatever they are, and the
-    stage's calibrations moved < 0.01 sigma against ma1_noise here). Formal errors: NaN."""
+    """A quick MA(1) level and lag-1 correlation of fit residuals, for a first look
+    (:func:`.fit.fit_window`'s first pass, before the bursts are known; the noise published
+    is :func:`ma1_noise`'s): from the first differences d of successive used readings, whose
+    lag-0 and lag-1 moments are 2 (V - C) and 2C - V for MA(1) noise (V, C), so
+    V = m0 + m1 and C = m1 + m0 / 2. Differencing takes most of the reconstructed rates'
+    smooth errors away, not all (one 6x the noise below 0.01 Hz: lag-1 +0.05..0.08, level
+    +2 %), and a burst or a transient counts. Formal errors: NaN."""
     e = np.asarray(residual, float)
     tk = np.asarray(ticks, np.int64)
     ok = np.isfinite(e) if used is None else (np.asarray(used, bool) & np.isfinite(e))
