@@ -147,25 +147,35 @@ def fit_window(read_obt_ticks, rate_rad_s, omega_rad_s, *, integration_s, quantu
         knots = np.zeros(0)
         basis = np.ones((n, 1))
     X0 = design_eq82(np.where(np.isfinite(omega), omega, 0.0), mean_scan, basis)
-    # columns scaled to unit rms so that the 4x4 normal matrix is well conditioned
-    col = np.sqrt(np.mean(X0[base] ** 2, axis=0))
-    col[col == 0] = 1.0
     used = base.copy()
     scale = np.ones(n)
     wave: Wave | None = None
     found: tuple[Stretch, ...] = ()
-    X = X0 / col
-
     cache: dict = {}
+
+    def gathered(design):
+        """[design y] of the used readings, in LAPACK's order (column by column: the design
+        is in Fortran order)."""
+        sel = np.flatnonzero(used)
+        aug = np.empty((len(sel), design.shape[1] + 1), order="F")
+        for j in range(design.shape[1]):
+            np.take(design[:, j], sel, out=aug[:, j])
+        aug[:, -1] = y[sel]
+        return sel, aug
+    # columns scaled to unit rms over the readings used so that the normal matrix is well
+    # conditioned; the used rows of the scaled design are those gathered, scaled
+    sel, aug = gathered(X0)
+    col = np.sqrt(np.mean(aug[:, :-1] ** 2, axis=0))
+    col[col == 0] = 1.0
+    X = X0 / col
+    aug[:, :-1] /= col
+    cache.update(key=(id(X), used.tobytes()), sel=sel, aug=aug,
+                 link=consecutive(ticks[sel], step_ticks))
 
     def augmented():
         key = (id(X), used.tobytes())
-        if cache.get("key") != key:   # [X y] of the used readings, in LAPACK's order, once
-            sel = np.flatnonzero(used)
-            aug = np.empty((len(sel), X.shape[1] + 1), order="F")
-            for j in range(X.shape[1]):          # column by column: X is in Fortran order
-                np.take(X[:, j], sel, out=aug[:, j])
-            aug[:, -1] = y[sel]
+        if cache.get("key") != key:   # [X y] of the used readings once per design and set
+            sel, aug = gathered(X)
             cache.update(key=key, sel=sel, aug=aug, link=consecutive(ticks[sel], step_ticks))
         return cache["sel"], cache["aug"]
 
