@@ -2,7 +2,6 @@
 real-time attitude determination)."""
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -126,6 +125,31 @@ def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) 
     return max(num, 0.0) / den if den > 0 else 0.0
 
 
+def _running_median_above(x, window: int, level: float) -> np.ndarray:
+    """Per run of ``window`` consecutive rows of ``x`` (n, k), per column: is the median of
+    its non-NaN values (``numpy.nanmedian``: sorted, the mean of the two middle ones) above
+    ``level``? False where there are none. Such a median needs at least half of the values
+    above ``level`` (the upper middle one and all beyond it), counted by running sums; only
+    the windows that pass are sorted (normal noise: none; numpy.nanmedian over every window
+    took most of the stage's time)."""
+    fin = ~np.isnan(x)
+    zero = np.zeros((1, x.shape[1]), np.int64)
+    c_fin = np.concatenate([zero, np.cumsum(fin, axis=0)])
+    c_up = np.concatenate([zero, np.cumsum(fin & (x > level), axis=0)])
+    count = c_fin[window:] - c_fin[:-window]
+    rows, cols = np.nonzero((count > 0) & (2 * (c_up[window:] - c_up[:-window]) >= count))
+    hot = np.zeros(count.shape, bool)
+    if len(rows):
+        runs = np.sort(np.lib.stride_tricks.sliding_window_view(x, window, axis=0)[rows, cols],
+                       axis=1)                                 # NaN sort last
+        c = count[rows, cols]
+        hi = c // 2
+        lo = np.where(c % 2 == 1, hi, hi - 1)
+        i = np.arange(len(rows))
+        hot[rows, cols] = (runs[i, lo] + runs[i, hi]) / 2.0 > level
+    return hot
+
+
 def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: int = FRAME_TICKS,
                       window: int = BURST_WINDOW, level: float = BURST_LEVEL,
                       pad: int = BURST_PAD, tick_hz: float = OBT_TICK_HZ) -> np.ndarray:
@@ -158,27 +182,23 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
     triple = np.zeros(n, bool)
     triple[2:] = follows[2:] & follows[1:-1]
     h = window // 2
+    var = np.zeros(k)
     for j, term in enumerate(terms):
         rho = term.lag1 if np.isfinite(term.lag1) else 0.0
         gain = (2.0 - 2.0 * np.cos(2 * np.pi * term.wave_hz * step_ticks / tick_hz)) ** 2
-        var = term.noise_rad_s ** 2 * (6.0 - 8.0 * rho) + gain * term.wave_rad_s ** 2 / 2.0
-        if not var > 0:
-            continue
-        z2 = np.full(n, np.nan)
-        sel = triple.copy()
-        sel[2:] &= ok[2:, j] & ok[1:-1, j] & ok[:-2, j]
-        idx = np.flatnonzero(sel)
-        z2[idx] = (g[idx, j] - 2 * g[idx - 1, j] + g[idx - 2, j]) ** 2 / var
-        if np.sum(np.isfinite(z2)) < window:
-            continue
-        # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
-        padded = np.r_[np.full(h - 1, np.nan), z2, np.full(h + 1, np.nan)]
-        with warnings.catch_warnings():        # windows without a difference (gaps): NaN
-            warnings.simplefilter("ignore", RuntimeWarning)
-            med = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
-        hot = np.nan_to_num(med, nan=0.0) > level
-        if not hot.any():
-            continue
+        var[j] = term.noise_rad_s ** 2 * (6.0 - 8.0 * rho) + gain * term.wave_rad_s ** 2 / 2.0
+    # all gyros at once: the second differences of three readings that follow each other
+    sel = np.zeros((n, k), bool)
+    sel[2:] = triple[2:, None] & ok[2:] & ok[1:-1] & ok[:-2] & (var > 0)
+    z2_all = np.full((n, k), np.nan)
+    z2_all[2:] = (g[2:] - 2 * g[1:-1] + g[:-2]) ** 2 / np.where(var > 0, var, 1.0)
+    z2_all[~sel] = np.nan
+    # reading m is in the second differences ending at m, m + 1, m + 2: centre on m + 1
+    padded = np.concatenate([np.full((h - 1, k), np.nan), z2_all, np.full((h + 1, k), np.nan)])
+    hot_all = _running_median_above(padded, window, level)    # no difference in it: cold
+    enough = np.isfinite(z2_all).sum(axis=0) >= window
+    for j in np.flatnonzero(enough & hot_all.any(axis=0)):
+        z2, hot = z2_all[:, j], hot_all[:, j]
         edges = np.diff(np.r_[0, hot.astype(np.int8), 0])
         runs: list[list[int]] = []
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
@@ -192,6 +212,25 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
             level_in = np.median(inside[np.isfinite(inside)]) / CHI2_1_MEDIAN
             out[a:b, j] = np.sqrt(max(level_in, 1.0))
     return out
+
+
+def _inverse_sym3(m9):
+    """Inverses (n, 3, 3) and determinants (n,) of symmetric 3 x 3 matrices given as rows of
+    9, by their cofactors (one pass of array arithmetic; numpy.linalg.inv and det take a
+    LAPACK call per matrix: most of the rates' time). Singular (det 0): zeros."""
+    a, b, c, d, e, f = (m9[:, i] for i in (0, 1, 2, 4, 5, 8))
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    r = np.zeros(len(det))
+    nz = det != 0
+    r[nz] = 1.0 / det[nz]
+    inv = np.empty((len(m9), 3, 3))
+    inv[:, 0, 0], inv[:, 1, 1], inv[:, 2, 2] = c00 * r, c11 * r, c22 * r
+    inv[:, 0, 1] = inv[:, 1, 0] = c01 * r
+    inv[:, 0, 2] = inv[:, 2, 0] = c02 * r
+    inv[:, 1, 2] = inv[:, 2, 1] = c12 * r
+    return inv, det
 
 
 def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibration_error=True,
@@ -236,12 +275,14 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
     sigma2 = np.array([t.noise_rad_s ** 2 + t.wave_rad_s ** 2 / 2.0 for t in terms])
     scale2 = 1.0 if noise_scale is None else np.asarray(noise_scale, float) ** 2
     wts = np.where(ok, 1.0 / (sigma2 * scale2), 0.0)                          # (n, k)
-    normal = np.einsum("nk,ki,kj->nij", wts, A, A)
     count = ok.sum(axis=1)
-    good = count >= 3
-    good &= np.abs(np.linalg.det(np.where(good[:, None, None], normal, np.eye(3)))) > 0
-    inv = np.full((n, 3, 3), np.nan)
-    inv[good] = np.linalg.inv(normal[good])
+    outer = (A[:, :, None] * A[:, None, :]).reshape(k, 9)                    # A_k' A_k
+    normal = wts[:, 0, None] * outer[0]
+    for j in range(1, k):                # a sum over the few gyros: no BLAS call per block
+        normal += wts[:, j, None] * outer[j]
+    inv, det = _inverse_sym3(normal)
+    good = (count >= 3) & (np.abs(det) > 0)
+    inv[~good] = np.nan
     rhs = np.einsum("nk,ki,nk->ni", wts, A, np.where(ok, g - d, 0.0))
     omega = np.einsum("nij,nj->ni", inv, rhs)
     cov = inv.copy()

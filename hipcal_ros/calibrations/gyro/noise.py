@@ -30,6 +30,7 @@ blocks far above the noise left out (:func:`screen_blocks`).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,19 +132,27 @@ def whittle_band(power, cos2, link, extra, factor):
     (V, C, A) and their covariance from the fit's own scatter (``factor``: ordinates per
     independent one of an oversampled transform)."""
     X = np.array([np.ones_like(cos2), link * cos2, extra])
-    pairs = X[:, None, :] * X[None, :, :]                 # (3, 3, m): the normal matrix's terms
+    # the normal matrix's six distinct terms X_i X_j, (0,0) (0,1) (0,2) (1,1) (1,2) (2,2)
+    pairs = np.array([X[0] * X[0], X[0] * X[1], X[0] * X[2], X[1] * X[1], X[1] * X[2],
+                      X[2] * X[2]])
+    upper = np.triu_indices(3)
+
+    def normal_of(w):
+        out = np.empty((3, 3))
+        out[upper] = np.sum(pairs * w, axis=1)
+        out.T[upper] = out[upper]
+        return out
     w = np.ones_like(power)                               # start: unweighted
     floor = 1e-3 * float(np.mean(power))                  # guards the weights only
     # sums as plain reductions: no BLAS threads for a 3 x m product
     for _ in range(WHITTLE_ITERATIONS + 1):
-        normal = np.sum(pairs * w, axis=2)
-        sol = np.linalg.solve(normal, np.sum(X * (w * power), axis=1))
+        sol = np.linalg.solve(normal_of(w), np.sum(X * (w * power), axis=1))
         s = np.maximum(sol @ X, floor)
         w = np.where(power < CLIP_POWER * s, 1.0 / s ** 2, 0.0)
     r = power - sol @ X
     kept = int(np.count_nonzero(w))
     s2 = float(np.sum(w * r * r)) / max(kept - len(X), 1) * factor
-    return sol, s2 * np.linalg.inv(np.sum(pairs * w, axis=2))
+    return sol, s2 * np.linalg.inv(normal_of(w))
 
 
 def screen_blocks(x, m, var, cov1, block: int = SCREEN_BLOCK, factor: float = SCREEN_FACTOR):
@@ -164,6 +173,19 @@ def screen_blocks(x, m, var, cov1, block: int = SCREEN_BLOCK, factor: float = SC
     for k in bad:
         out[k * block:(k + 1) * block + 1] = False
     return out, len(bad)
+
+
+@functools.lru_cache(maxsize=32)
+def _band_terms(n_fft: int, interval_s: float, f_min_hz: float):
+    """The fitted band of an ``n_fft`` transform and its terms 2 cos(2 pi f T) and
+    (f / EXCESS_REF_HZ)^-EXCESS_INDEX (:func:`ma1_noise`; a fit's passes share them)."""
+    freq = rfftfreq(n_fft, interval_s)
+    band = (freq >= f_min_hz) & (freq < freq[-1])
+    cos2 = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
+    extra = (freq[band] / EXCESS_REF_HZ) ** -EXCESS_INDEX
+    for a in (band, cos2, extra):
+        a.flags.writeable = False            # shared between calls
+    return band, cos2, extra
 
 
 def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
@@ -196,10 +218,7 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
     x[k[ok]] = e[ok]
     m[k[ok]] = True
     n_fft = next_fast_len(len(x), real=True)
-    freq = rfftfreq(n_fft, interval_s)
-    band = (freq >= f_min_hz) & (freq < freq[-1])
-    cos2 = 2 * np.cos(2 * np.pi * freq[band] * interval_s)
-    extra = (freq[band] / EXCESS_REF_HZ) ** -EXCESS_INDEX
+    band, cos2, extra = _band_terms(n_fft, float(interval_s), float(f_min_hz))
     # ordinates of an oversampled transform are not independent: count per independent one
     factor = n_fft / len(x)
 
@@ -226,6 +245,33 @@ def ma1_noise(residual, ticks, used=None, *, step_ticks: int = FRAME_TICKS,
     j_r = np.array([-cov1 / var ** 2, 1.0 / var])
     return MA1Noise(float(sigma), float(rho), float(np.sqrt(j_s @ cov @ j_s)),
                     float(np.sqrt(j_r @ cov @ j_r)), n_used)
+
+
+def ma1_from_differences(residual, ticks, used=None, *,
+                         step_ticks: int = FRAME_TICKS) -> MA1Noise:
+    """A quick MA(1) level and lag-1 correlation of fit residuals, for a first look
+    (:func:`.fit.fit_window`'s first pass, before the bursts are known; the noise published
+    is :func:`ma1_noise`'s): from the first differences d of successive used readings, whose
+    lag-0 and lag-1 moments are 2 (V - C) and 2C - V for MA(1) noise (V, C), so
+    V = m0 + m1 and C = m1 + m0 / 2. Differencing takes most of the reconstructed rates'
+    smooth errors away, not all (one 6x the noise below 0.01 Hz: lag-1 +0.05..0.08, level
+    +2 %), and a burst or a transient counts. Formal errors: NaN."""
+    e = np.asarray(residual, float)
+    tk = np.asarray(ticks, np.int64)
+    ok = np.isfinite(e) if used is None else (np.asarray(used, bool) & np.isfinite(e))
+    linked = ok[1:] & ok[:-1] & (np.diff(tk) == int(step_ticks))
+    d = np.where(linked, np.diff(np.where(ok, e, 0.0)), 0.0)
+    both = linked[1:] & linked[:-1]
+    n0, n1 = int(linked.sum()), int(both.sum())
+    if n0 < 64 or n1 < 32:
+        return MA1Noise(np.nan, np.nan, np.nan, np.nan, int(ok.sum()))
+    m0 = float(d @ d) / n0
+    m1 = float(d[1:] @ d[:-1]) / n1              # zero where a pair is not linked
+    var, cov1 = m0 + m1, m1 + m0 / 2.0
+    if not var > 0:
+        return MA1Noise(np.nan, np.nan, np.nan, np.nan, int(ok.sum()))
+    return MA1Noise(float(np.sqrt(var)), float(np.clip(cov1 / var, -0.5, 0.5)), np.nan, np.nan,
+                    int(ok.sum()))
 
 
 def banded_covariance(var, rho, link, scale=None):

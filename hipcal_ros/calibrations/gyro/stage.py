@@ -118,7 +118,7 @@ class AppendSamples(Samples):
     def merge(self, values: dict[str, np.ndarray], revision: int) -> None:
         keys = np.asarray(values[self.key])
         n = keys.size
-        if n and bool(np.all(np.diff(keys) > 0)) and (
+        if n and bool((keys[1:] > keys[:-1]).all()) and (
                 self._hi == self._lo or keys[0] > self._buf[self.key][self._hi - 1]):
             held = self._hi - self._lo
             if self._hi + n > self._buf[self.key].size:
@@ -245,6 +245,9 @@ class GyroStage(Stage):
         self.boundaries: list[tuple[int, int]] = []          # every apogee: (orbit, obt_ticks)
         self.tests: list[tuple[float, int]] = []             # reported tests: (day utc, gyro)
         self.latest: dict[int, dict[int, GyroCalibration]] = {}   # gyro -> orbit -> calibration
+        # _terms_for's answers, by orbit, valid while nothing they read changed (latest, fits)
+        self._terms_memo: dict[tuple, tuple[int, Any]] = {}
+        self._terms_version = 0
         self.fits: dict[tuple[int, int], dict[str, Any]] = {}     # (orbit, gyro) -> figures
         self.noise_history: dict[int, dict[int, tuple[float, float]]] = {}
         self.failing: dict[int, bool] = {}
@@ -253,6 +256,7 @@ class GyroStage(Stage):
         self._ramp_memo: dict = {}          # ramps fitted, by their inputs (windows overlap)
         self.rates_done = None                                # frames before this: emitted
         self.rate_rms: dict[int, np.ndarray] = {}
+        self._bin_memo: dict[tuple[int, int], dict[str, Any]] = {}   # (lo, hi) -> _rates_for
         self._trimmed_to = -np.inf
         self.counts = {"calibrations": 0, "destorages": 0, "rate_frames": 0,
                        "rate_frames_no_calibration": 0, "rate_frames_few_gyros": 0}
@@ -368,13 +372,16 @@ class GyroStage(Stage):
         if rows is None:
             rows = self.rows[gid] = AppendSamples({"obt": np.int64, "rate": float},
                                                   key="obt", time="obt")
-        backwards = int(np.sum(np.diff(ticks) < 0)) + int(
+        backwards = int(np.count_nonzero(ticks[1:] < ticks[:-1])) + int(
             gid in self.gyro_watermark and ticks.min() < self.gyro_watermark[gid] - FRAME_TICKS)
         if backwards:
             self.reject("obt_backwards", f"gyro {gid}: readings before earlier ones", backwards)
         held = rows["obt"]           # sorted: a search, not a set operation over all rows
-        k = np.clip(np.searchsorted(held, ticks), 0, max(len(held) - 1, 0))
-        repeated = held[k] == ticks if len(held) else np.zeros(len(ticks), bool)
+        if len(held) and ticks.min() <= held[-1]:
+            k = np.clip(np.searchsorted(held, ticks), 0, len(held) - 1)
+            repeated = held[k] == ticks
+        else:                        # all after the rows held (most blocks): none repeated
+            repeated = np.zeros(len(ticks), bool)
         if repeated.any():
             self.reject("obt_repeated", f"gyro {gid}: OBT already read", int(repeated.sum()))
             ticks = ticks[~repeated]
@@ -423,6 +430,7 @@ class GyroStage(Stage):
                     continue
                 c = dataclasses.replace(c, revision=published.revision)
                 self.latest.setdefault(c.gyro_id, {})[w.orbit] = c
+                self._terms_version += 1
                 self.counts["calibrations"] += 1
                 out.append((GYRO_CALIBRATION, c))
         return self._destorage_out(w) + out
@@ -506,6 +514,7 @@ class GyroStage(Stage):
                 continue
             cals.append(self._calibration(w, g, stamp, fit, excl, exclude_spans, cut))
             self.fits[(w.orbit, g)]["span_obt_ticks"] = (int(t[0]), int(t[-1]))
+            self._terms_version += 1
         self._rate_residuals(w, omegas)
         return OrbitResult(w.orbit, tuple(cals))
 
@@ -552,6 +561,7 @@ class GyroStage(Stage):
             "drift_knots": (fit.drift_knot_obt_ticks, fit.drift_curve_rad_s)}
         for k in [k for k in self.fits if k[0] < w.orbit - cfg.trend_orbits]:
             del self.fits[k]
+        self._terms_version += 1
         return GyroCalibration(
             stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), gyro_id=g,
             response=np.asarray(fit.response, float), drift_rad_s=float(fit.drift_rad_s),
@@ -627,7 +637,7 @@ class GyroStage(Stage):
             knot_obt_ticks=knots, knot_drift_rad_s=curve, wave_rad_s=f.get("wave_rad_s") or 0.0,
             wave_hz=f.get("wave_hz") or 0.0)
 
-    def _terms_for(self, orbit: int) -> list[GyroCalibrationTerms] | None:
+    def _terms_for(self, orbit: int) -> list[tuple[int, GyroCalibrationTerms]] | None:
         """Per gyro the latest usable calibration of an orbit <= orbit - 2 (module docstring);
         None while orbit - 2 is still open (not decided yet). Each with the drifts' wander
         rate from every calibration held of an orbit <= orbit - 2 (:func:`drift_walk_rate`:
@@ -635,6 +645,16 @@ class GyroStage(Stage):
         if not self.final and (self.windows.closed_through is None
                                or self.windows.closed_through < orbit - 2):
             return None
+        key = (orbit, self.final)
+        memo = self._terms_memo.get(key)
+        if memo is not None and memo[0] == self._terms_version:
+            return memo[1]
+        terms = self._terms_now(orbit)
+        self._terms_memo[key] = (self._terms_version, terms)
+        return terms
+
+    def _terms_now(self, orbit: int) -> list[tuple[int, GyroCalibrationTerms]]:
+        """:meth:`_terms_for` from what is held now."""
         oldest = orbit - 2 - self.config.calibration_max_age_orbits
         terms, histories, scan = [], [], []
         for g in sorted(self.latest):
@@ -649,16 +669,16 @@ class GyroStage(Stage):
             ref = np.array([0.0, 0.0, np.nanmean(scan) if np.isfinite(scan).any() else 0.0])
             q = drift_walk_rate(histories, ref)
             terms = [(o, dataclasses.replace(t, drift_walk_rad2_s3=q)) for o, t in terms]
-        return terms  # type: ignore[return-value]
+        return terms
 
     def _rates_ready_until(self) -> float:
         if self.final:
             return np.inf
         if not self.gyro_watermark:
             return -np.inf
-        marks = np.array(list(self.gyro_watermark.values()), float)
+        marks = self.gyro_watermark.values()
         lag = self.config.rate_lag_s * OBT_TICK_HZ
-        return float(max(marks.min(), marks.max() - lag))
+        return max(float(min(marks)), float(max(marks)) - lag)
 
     def _frames(self, lo: int, hi: int, gids) -> tuple[np.ndarray, np.ndarray]:
         """Frame starts in [lo, hi) read by any of ``gids`` and the (n, k) readings."""
@@ -688,6 +708,8 @@ class GyroStage(Stage):
             return []
         ready = self._rates_ready_until()
         step = FRAME_TICKS * self.config.rate_block_frames
+        if self.rates_done is not None and self.rates_done + step > ready:
+            return []                         # the next bin is not ready (most blocks)
         first = min(int(r["obt"][0]) for r in self.rows.values() if r.size) if any(
             r.size for r in self.rows.values()) else None
         if first is None:
@@ -745,26 +767,61 @@ class GyroStage(Stage):
                 out += self._rate_block(a, b, terms, (ticks[i:j], part))
         return out
 
-    def _rates_for(self, lo: int, hi: int, terms) -> tuple:
+    def _rates_for(self, lo: int, hi: int, terms, *, omega_only: bool = False) -> tuple:
         """The calibrated rates of the frames in [lo, hi), bin by bin of the fixed grid: each
         bin's noise bursts found in its readings and those of the bin before
         (:func:`.calibrated.burst_noise_scale`; what a live system has when it publishes the
-        bin), the same whether the bin goes out or an orbit's diagnostics take it."""
-        gids = [t.gyro_id for _, t in terms]
+        bin), the same whether the bin goes out or an orbit's diagnostics take it.
+
+        Each bin's burst factors and rates are kept (:attr:`_bin_memo`) with the readings and
+        the calibration figures they came from: the orbit's diagnostics (``omega_only``: the
+        rates without their covariance) take the same bins again, and get them from there
+        when neither changed."""
+        tl = [t for _, t in terms]
+        gids = [t.gyro_id for t in tl]
+        key = tuple((t.gyro_id, t.noise_rad_s, t.lag1, t.wave_hz, t.wave_rad_s, t.drift_rad_s,
+                     tuple(np.asarray(t.response, float))) for t in tl)
         step = FRAME_TICKS * self.config.rate_block_frames
-        parts = []
-        for b in range((lo // step) * step, hi, step):
-            ticks, y = self._frames(b - step, b + step, gids)
-            scale = burst_noise_scale(ticks, y, np.isfinite(y), [t for _, t in terms])
-            own = (ticks >= max(lo, b)) & (ticks < min(hi, b + step))
-            parts.append((ticks[own], y[own], scale[own]))
+        bins = range((lo // step) * step, hi, step)
+        if not bins:
+            return np.zeros(0, np.int64), None
+        # every bin's two-bin read sliced from one read: the same frames and readings
+        all_t, all_y = self._frames(bins[0] - step, bins[-1] + step, gids)
+        edges = np.searchsorted(all_t, [b + d for b in bins for d in (-step, 0, step)])
+        parts, entries = [], []
+        for n, b in enumerate(bins):
+            i0, i1, i2 = (int(x) for x in edges[3 * n:3 * n + 3])
+            ticks, y = all_t[i0:i2], all_y[i0:i2]
+            a, c = max(lo, b), min(hi, b + step)
+            own = slice(*(int(x) for x in np.searchsorted(ticks, [a, c])))
+            memo = self._bin_memo.get((a, c))
+            if memo is None or memo["key"] != key or not (
+                    np.array_equal(memo["ticks"], ticks)
+                    and np.array_equal(memo["y"], y, equal_nan=True)):
+                scale = burst_noise_scale(ticks, y, np.isfinite(y), tl)
+                memo = self._bin_memo[(a, c)] = {"key": key, "ticks": ticks, "y": y,
+                                                 "scale": scale[own], "omega": None}
+            entries.append(memo)
+            parts.append((ticks[own], y[own], memo["scale"]))
         ticks = np.concatenate([p[0] for p in parts])
         if not len(ticks):
             return ticks, None
-        y = np.concatenate([p[1] for p in parts])
-        scale = np.concatenate([p[2] for p in parts])
-        rates = calibrated_rates(ticks, y, np.isfinite(y), [t for _, t in terms],
-                                 noise_scale=scale)
+        # the rates of a frame are its own arithmetic, whichever frames share the call: only
+        # the bins without them are computed for the diagnostics
+        todo = [n for n, m in enumerate(entries) if not omega_only or m["omega"] is None]
+        rates = None
+        if todo:
+            t_do = np.concatenate([parts[n][0] for n in todo])
+            y = np.concatenate([parts[n][1] for n in todo])
+            scale = np.concatenate([parts[n][2] for n in todo])
+            rates = calibrated_rates(t_do, y, np.isfinite(y), tl, noise_scale=scale,
+                                     with_calibration_error=not omega_only)
+            at = 0
+            for n in todo:
+                entries[n]["omega"] = rates.omega_rad_s[at:at + len(parts[n][0])]
+                at += len(parts[n][0])
+        if omega_only:
+            return ticks, np.concatenate([m["omega"] for m in entries])
         return ticks, rates
 
     def _rate_block(self, lo: int, hi: int, terms, computed=None) -> list[Emitted]:
@@ -803,17 +860,17 @@ class GyroStage(Stage):
             return
         lo = int(w.start)
         hi = int(w.end) if w.end is not None else int(max(t[-1] for t, *_ in omegas.values())) + 1
-        ticks, rates = self._rates_for(lo, hi, terms)
-        if rates is None:
+        ticks, omega_c = self._rates_for(lo, hi, terms, omega_only=True)
+        if omega_c is None:
             return
         g0 = max(omegas, key=lambda g: len(omegas[g][0]))
         t, _, omega, valid = omegas[g0]
         k = np.searchsorted(t, ticks)
         k = np.clip(k, 0, len(t) - 1)
-        hit = (t[k] == ticks) & valid[k] & np.all(np.isfinite(rates.omega_rad_s), axis=1)
+        hit = (t[k] == ticks) & valid[k] & np.all(np.isfinite(omega_c), axis=1)
         if hit.sum() < 10:
             return
-        diff = rates.omega_rad_s[hit] - omega[k[hit]]
+        diff = omega_c[hit] - omega[k[hit]]
         self.rate_rms[w.orbit] = np.sqrt(np.mean(diff ** 2, axis=0))
         for o in [o for o in self.rate_rms if o < w.orbit - self.config.trend_orbits]:
             del self.rate_rms[o]
@@ -853,6 +910,8 @@ class GyroStage(Stage):
         self._trimmed_to = keep
         for r in self.rows.values():
             r.trim_before(keep)
+        for k in [k for k in self._bin_memo if k[1] <= keep]:
+            del self._bin_memo[k]
         self.att.trim_before(keep - 4 * FRAME_TICKS)
         old = [b for b in self.boundaries if b[1] < keep]
         if len(old) > 1:
@@ -860,6 +919,9 @@ class GyroStage(Stage):
         for g in self.latest:
             for o in sorted(self.latest[g])[:-8]:
                 del self.latest[g][o]
+                self._terms_version += 1
+        for k in [k for k in self._terms_memo if k[0] < self.windows.closed_through - 2]:
+            del self._terms_memo[k]
         for k in [k for k, d in self.destorages.items()
                   if d.spin_down_end_obt_ticks < keep - 2 * self.windows.max_overlap]:
             del self.destorages[k]
