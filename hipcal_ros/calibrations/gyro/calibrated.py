@@ -209,8 +209,10 @@ def burst_noise_scale(obt_ticks, readings_rad_s, usable, terms, *, step_ticks: i
         for a, b in runs:
             a, b = max(a - pad, 0), min(b + pad, n)
             inside = z2[a:min(b + 2, n)]
-            level_in = np.median(inside[np.isfinite(inside)]) / CHI2_1_MEDIAN
-            out[a:b, j] = np.sqrt(max(level_in, 1.0))
+            inside = inside[np.isfinite(inside)]
+            if not inside.size:       # no difference of its own to size it (a short read)
+                continue
+            out[a:b, j] = np.sqrt(max(float(np.median(inside)) / CHI2_1_MEDIAN, 1.0))
     return out
 
 
