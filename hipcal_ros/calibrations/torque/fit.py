@@ -433,27 +433,52 @@ def _residuals(design: _Design, x):
 
 
 def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
-    """Covariance of the free parameters robust to correlated noise: M^-1 S M^-1 with S the
-    sum over time blocks of the blocks' summed score vectors (batch means; the derivative's
-    noise is correlated over its window and the reconstruction's knot spacing)."""
+    """Covariance of the free parameters robust to correlated noise: the block jackknife
+    (leave one time block out, CR3) sum_b d_b d_b^T, d_b = (M - M_b)^-1 g_b the change of the
+    solution without block b (M_b and g_b the block's normal matrix and summed score vector).
+
+    Why not batch means (M^-1 sum_b g_b g_b^T M^-1, the estimate before): the derivative's
+    noise is correlated over its window and the reconstruction's knots, and the terms with
+    slow columns (the constants, the ratios of the nearly constant w products, the moments of
+    the perigee-peaked field and gravity gradient) take part of each block's error into the
+    solution, so the fitted residuals' scores lack it (the blocks' leverage). On simulated
+    days (seeds 210-213, errors against the same orbit's solution on the true rates) batch
+    means gave rms z 1.4-2.2 for those terms, 1.0-1.5 from the true errors' scores; the
+    jackknife's (M - M_b)^-1 restores each block's share (rms z 0.7-1.7). It is cautious by
+    construction (CR3): the spin harmonics' formal errors grew by ~10 % (rms z 0.85 -> 0.78).
+    A block whose removal leaves a parameter without data keeps the term M^-1 g_b."""
     pos = {k: i for i, k in enumerate(x_free_idx)}
     p = len(x_free_idx)
     block = np.floor((t_sel - t_sel[0]) / block_s).astype(int)
     nb = int(block.max()) + 1
     g = np.zeros((nb, p))
-    n_obs = 0
+    mb = np.zeros((nb, p, p))
+    starts = np.flatnonzero(np.r_[True, np.diff(block) != 0])   # rows are in time order
     for axis, (idx, a, _y, _s, _ns) in design.rows.items():
         wt = weights[axis] * keep[axis]
-        n_obs += int(keep[axis].sum())
         cols = [j for j, k in enumerate(idx) if k in pos]
-        target = [pos[idx[j]] for j in cols]
-        score = a[:, cols] * (wt * res[axis])[:, None]
+        target = np.array([pos[idx[j]] for j in cols], dtype=int)
+        ac = a[:, cols]
+        score = ac * (wt * res[axis])[:, None]
         sums = np.zeros((nb, len(cols)))
-        starts = np.flatnonzero(np.r_[True, np.diff(block) != 0])   # rows are in time order
         sums[block[starts]] = np.add.reduceat(score, starts, axis=0)
         g[:, target] += sums
-    s = g.T @ g * n_obs / max(n_obs - p, 1)
-    return m_inv @ s @ m_inv
+        acw = ac * wt[:, None]
+        ends = np.r_[starts[1:], len(block)]
+        for lo, hi in zip(starts, ends):
+            mb[block[lo]][np.ix_(target, target)] += acw[lo:hi].T @ ac[lo:hi]
+    m = mb.sum(axis=0)
+    d = 1.0 / np.sqrt(np.where(np.diag(m) > 0, np.diag(m), 1.0))
+    deltas = g @ m_inv       # batch means' terms (m_inv symmetric)
+    for b in range(nb):
+        if not g[b].any():
+            continue
+        rest = (m - mb[b]) * d[:, None] * d[None, :]
+        evals, evecs = np.linalg.eigh(rest)
+        if evals[0] <= 1e-10 * evals[-1]:
+            continue   # the block holds (nearly) all of some parameter's data
+        deltas[b] = d * ((evecs / evals) @ (evecs.T @ (d * g[b])))
+    return deltas.T @ deltas
 
 
 def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeometry,
