@@ -11,10 +11,11 @@ from .robust import BURST_LEVEL
 
 #: readings in the running median of the burst detector (:func:`burst_noise_scale`)
 BURST_WINDOW = 17
-#: a running median of the squared standardised second differences above this is a burst:
-#: the fit's own level (normal: 0.455, the median of chi^2 with one degree of freedom; 6 is a
-#: noise 3.6x normal). Lower, a quantised gyro (gyro 2's noise is a third of a count: its
-#: second differences take a few values, 0.4, 1.6, 3.5, 6.3) passes for a burst by chance
+# A running median of the squared standardised second differences above robust.BURST_LEVEL
+# is a burst: the fit's own level (normal: 0.455, the median of chi^2 with one degree of
+# freedom; 6 is a noise 3.6x normal). Lower, a quantised gyro (gyro 2's noise is a third of a
+# count: its second differences take a few values, 0.4, 1.6, 3.5, 6.3) passes for a burst by
+# chance.
 #: readings taken into a burst beyond each edge the median found (an edge is blurred by the
 #: window; the reading after a burst still carries its last reset error)
 BURST_PAD = 2
