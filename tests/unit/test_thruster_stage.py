@@ -405,3 +405,31 @@ def test_a_window_without_firings_still_says_how_far_they_reach(one_day):
     assert all(len(f) == 0 for f in fires)
     ends = [f.obt_end_ticks for f in fires]
     assert ends == sorted(ends) and len(set(ends)) == len(ends)
+
+
+def test_an_out_of_margin_stretch_is_found_excluded_and_reported():
+    """Seed 8.4's recovery (minimum-length firings in every frame, alternating) through the
+    stage: found once, to the frame, its firings published unusable, the windows over it
+    flagged and still within their errors; the normal firings around it kept."""
+    from unit.test_thruster_core import recovery_case
+
+    ticks, rates, f_ticks, thr, units, (lo, hi) = recovery_case()
+    data = {"ticks": ticks, "rates": rates, "firing_ticks": f_ticks, "thruster": thr,
+            "units": units}
+    stage, cals, fires, rejected = run(feed(data), ThrusterConfig(window_orbits=2))
+    assert len(stage.unusable_found) == 1
+    a, b = stage.unusable_found[0]
+    assert a == lo and hi <= b <= hi + 2 * FRAME_TICKS
+    assert stage.status()["unusable_stretches"] == 1
+    published = np.concatenate([f.obt_ticks for f in fires]).astype(np.int64)
+    flags = np.concatenate([f.flags for f in fires])
+    inside = (published >= lo) & (published < hi)
+    assert inside.sum() == hi // FRAME_TICKS - lo // FRAME_TICKS        # every frame of it
+    assert np.all(flags[inside] & FiringBlock.FLAG_UNUSABLE)
+    assert (flags[~inside] == 0).mean() > 0.9
+    assert rejected.get("in_unusable_stretch", 0) == inside.sum()     # counted once
+    over = [c for c in cals if c.quality == 0 and np.all(np.isfinite(c.zero_point_units))]
+    assert over
+    for c in over:
+        z = (np.asarray(c.zero_point_units) - ZERO_POINT) / np.asarray(c.sigma_zero_point_units)
+        assert np.all(np.abs(z) < 4), z

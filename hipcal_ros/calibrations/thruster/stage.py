@@ -474,10 +474,17 @@ class ThrusterStage(Stage):
                                      same=lambda a, b: _same_fit(a.fit, b.fit))
         if solved is None:
             return []
+        f_obt = table_in[0]
         for a, b in unusable.tolist():
             if w.start <= a < w.end and (a, b) not in self.unusable_found:
                 self.unusable_found.append((a, b))
                 del self.unusable_found[:-100]
+                # counted once, by the window the stretch starts in (the firings are
+                # published flagged unusable)
+                n = int(np.count_nonzero((f_obt >= a) & (f_obt < b)))
+                self.reject("in_unusable_stretch", f"out-of-margin recovery: {n} firings over "
+                            f"{(b - a) / OBT_TICK_HZ:.0f} s from OBT {a / OBT_TICK_HZ:.1f} s "
+                            "excluded", n)
         if fit.quality & QUALITY_NOT_CONVERGED:
             self.reject("fit_not_converged", f"orbits {w.first_orbit}-{w.last_orbit}")
         out: list[Emitted] = [(THRUSTER_CALIBRATION, self._calibration(w, fit, quality,
