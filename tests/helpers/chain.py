@@ -1,6 +1,7 @@
 """Two chained test nodes built on the calibration node base: A re-publishes every time-tag
 block on /test/a; B, slow by a parameter and with a shallow input queue, re-publishes what
 it gets on /test/b. Without credits on every edge B would lose messages."""
+import dataclasses
 import signal
 import time
 
@@ -8,6 +9,8 @@ from hipcal_msgs.msg import TimeTagBlock
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from hipcal_ros.nodes.calibration import CalibrationNode
+from hipcal_ros.nodes.qos import profile
+from hipcal_ros.topics import SOLUTION_QOS
 
 TAGS = "/hipparcos/tm/time_tags"
 #: What B logs once it has passed MID_RUN_BLOCKS blocks on (of the sample bag's 232): the
@@ -24,10 +27,16 @@ class ChainA(CalibrationNode):
     def __init__(self, **kwargs):
         super().__init__(self.default_name, **kwargs)
         self.declare_params()
-        self.out = self.add_output(TimeTagBlock, "/test/a")
+        # keep_all: a writer that never drops, so that only output_window bounds what is
+        # outstanding (a keep_last output is held to its depth, Credits.limit)
+        keep_all = profile(dataclasses.replace(SOLUTION_QOS, history="keep_all"))
+        self.out = self.add_output(TimeTagBlock, "/test/a",
+                                   keep_all if self.output_keep_all else None)
         self.add_input(TimeTagBlock, TAGS, lambda block: self.emit(self.out, block))
 
     def declare_params(self):
+        self.output_keep_all = self.param("output_keep_all", False,
+                                          "Publish /test/a keep_all instead of keep_last 100")
         self.declare_flow_params()
 
 

@@ -52,11 +52,14 @@ def test_slow_node_in_a_chain_loses_nothing_and_ends_with_the_counts(tmp_path, m
 
 
 def test_without_credits_the_shallow_slow_node_would_lose_messages(tmp_path):
-    """The control: A publishing without a window (output_window huge) overruns B's
-    10-deep queue, so the test above would fail without flow control on the A -> B edge."""
+    """The control: A publishing without a window (output_window huge, and keep_all: a
+    keep_last output is held to its depth, which would be a window of 100) overruns B's
+    10-deep queue, so the test above would fail without flow control on the A -> B edge.
+    A has published everything once it has taken its whole input."""
     out = tmp_path / "out"
     path = tmp_path / "nowindow.yaml"
-    path.write_text("/**:\n  ros__parameters:\n    delay_s: 0.01\n    output_window: 100000\n")
+    path.write_text("/**:\n  ros__parameters:\n    delay_s: 0.01\n    output_window: 100000\n"
+                    "    output_keep_all: true\n")
     proc = popen([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(SAMPLE), "--out",
                   str(out), "--quiet", "--node", "helpers.chain:ChainA",
                   "--node", "helpers.chain:ChainB", "--params", str(path)],
