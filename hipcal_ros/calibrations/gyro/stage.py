@@ -748,8 +748,8 @@ class GyroStage(Stage):
         return out
 
     def _rate_group(self, bins, terms) -> list[Emitted]:
-        """:meth:`_rate_block` of consecutive bins [a, b) sharing ``terms``, the rates of all
-        computed in one call."""
+        """The RateBlocks of consecutive bins [a, b) sharing ``terms`` (:meth:`_rate_block`
+        each), the rates of all computed in one call."""
         lo, hi = bins[0][0], bins[-1][1]
         if not terms:
             ticks, _ = self._frames(lo, hi, sorted(self.rows))
@@ -764,7 +764,7 @@ class GyroStage(Stage):
             if j > i:
                 part = type(rates)(**{f.name: getattr(rates, f.name)[i:j]
                                       for f in dataclasses.fields(rates)})
-                out += self._rate_block(a, b, terms, (ticks[i:j], part))
+                out += self._rate_block(terms, ticks[i:j], part)
         return out
 
     def _rates_for(self, lo: int, hi: int, terms, *, omega_only: bool = False) -> tuple:
@@ -787,10 +787,10 @@ class GyroStage(Stage):
             return np.zeros(0, np.int64), None
         # every bin's two-bin read sliced from one read: the same frames and readings
         all_t, all_y = self._frames(bins[0] - step, bins[-1] + step, gids)
-        edges = np.searchsorted(all_t, [b + d for b in bins for d in (-step, 0, step)])
+        edges = np.searchsorted(all_t, [b + d for b in bins for d in (-step, step)])
         parts, entries = [], []
         for n, b in enumerate(bins):
-            i0, i1, i2 = (int(x) for x in edges[3 * n:3 * n + 3])
+            i0, i2 = (int(x) for x in edges[2 * n:2 * n + 2])
             ticks, y = all_t[i0:i2], all_y[i0:i2]
             a, c = max(lo, b), min(hi, b + step)
             own = slice(*(int(x) for x in np.searchsorted(ticks, [a, c])))
@@ -824,15 +824,8 @@ class GyroStage(Stage):
             return ticks, np.concatenate([m["omega"] for m in entries])
         return ticks, rates
 
-    def _rate_block(self, lo: int, hi: int, terms, computed=None) -> list[Emitted]:
-        """The RateBlock of the frames [lo, hi) (``computed``: their (ticks, rates) already)."""
-        if not terms:
-            ticks, _ = self._frames(lo, hi, sorted(self.rows))
-            self.counts["rate_frames_no_calibration"] += len(ticks)
-            return []
-        ticks, rates = self._rates_for(lo, hi, terms) if computed is None else computed
-        if rates is None:
-            return []
+    def _rate_block(self, terms, ticks, rates) -> list[Emitted]:
+        """The RateBlock of one bin's frames ``ticks`` and their calibrated ``rates``."""
         good = np.all(np.isfinite(rates.omega_rad_s), axis=1)
         self.counts["rate_frames_few_gyros"] += int((~good).sum())
         if not good.any():
