@@ -68,10 +68,10 @@ class CalibratedRates:
                          np.stack([c[:, 4], c[:, 5], c[:, 2]], -1)], -2)
 
 
-def _walk_time_s(span_s: float, gap_s: float) -> float:
+def _walk_time_s(span_s, gap_s):
     """var(mean of a random walk over a span - its value ``gap_s`` after the span's end) over
-    the walk's rate: the gap plus a third of the span."""
-    return max(gap_s, 0.0) + span_s / 3.0
+    the walk's rate: the gap (none if negative) plus a third of the span; arrays or floats."""
+    return np.maximum(gap_s, 0.0) + span_s / 3.0
 
 
 def drift_walk_rate(histories, rate_ref_rad_s, *, tick_hz: float = OBT_TICK_HZ) -> float:
@@ -297,8 +297,8 @@ def calibrated_rates(obt_ticks, readings_rad_s, usable, terms, *, with_calibrati
             var = np.einsum("ni,ij,nj->n", ext, np.asarray(t.covariance, float), ext)
             if t.drift_walk_rad2_s3 > 0:
                 span = (t.last_obt_ticks - t.first_obt_ticks) / tick_hz
-                gap = np.maximum((ticks - t.last_obt_ticks) / tick_hz, 0.0)
-                var = var + t.drift_walk_rad2_s3 * (gap + span / 3.0)
+                gap = (ticks - t.last_obt_ticks) / tick_hz
+                var = var + t.drift_walk_rad2_s3 * _walk_time_s(span, gap)
             cov = cov + gain[:, :, None] * gain[:, None, :] * var[:, None, None]
     six = np.stack([cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2], cov[:, 0, 1], cov[:, 0, 2],
                     cov[:, 1, 2]], axis=1)

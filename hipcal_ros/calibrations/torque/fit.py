@@ -454,6 +454,7 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
     g = np.zeros((nb, p))
     mb = np.zeros((nb, p, p))
     starts = np.flatnonzero(np.r_[True, np.diff(block) != 0])   # rows are in time order
+    ends = np.r_[starts[1:], len(block)]
     for axis, (idx, a, _y, _s, _ns) in design.rows.items():
         wt = weights[axis] * keep[axis]
         cols = [j for j, k in enumerate(idx) if k in pos]
@@ -464,7 +465,6 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
         sums[block[starts]] = np.add.reduceat(score, starts, axis=0)
         g[:, target] += sums
         acw = ac * wt[:, None]
-        ends = np.r_[starts[1:], len(block)]
         for lo, hi in zip(starts, ends):
             mb[block[lo]][np.ix_(target, target)] += acw[lo:hi].T @ ac[lo:hi]
     m = mb.sum(axis=0)
