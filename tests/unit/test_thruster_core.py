@@ -62,6 +62,16 @@ def test_velocity_changes_measured_with_honest_errors(two_days):
     assert np.all(res.changes.n_before >= 8) and np.all(res.changes.n_after >= 8)
 
 
+def test_own_noise_is_the_residual_less_the_measurement_errors():
+    # rates noisy enough that the measured changes' errors (~NOISE) add to the firing noise:
+    # the residual holds both (the seed's figure), the own noise the firings' alone
+    s = scenario(days=2.0, seed=5, rate_noise=1e-7)
+    f = solve(s).fit
+    assert np.all(f.residual_rad_s > 1.3 * NOISE)
+    assert 0.85 < np.sqrt(np.mean(f.own_noise_rad_s**2)) / NOISE < 1.15
+    assert np.all(f.own_noise_rad_s < f.residual_rad_s)
+
+
 def test_window_solution_within_the_issue_targets(two_days):
     _, res = two_days
     f = res.fit

@@ -84,7 +84,13 @@ class ThrusterFit:
     zero_point_units, sigma_zero_point_units : (6,)
     residual_rad_s : (6,)
         Rms residual on the thruster's own axis of the frames it fired in (dof-corrected):
-        the noise left after the fit (seed 8.4: 0.01"/s first tank, 0.02"/s second).
+        the noise left after the fit (seed 8.4: 0.01"/s first tank, 0.02"/s second), the
+        thruster's own scatter and the measurements' errors together, as the seed's figure.
+    own_noise_rad_s : (6,)
+        The thruster's own scatter: the residual's variance less the mean measurement
+        variance the formal errors of those frames carry (``own_noise``). An upper bound: an
+        error of the reconstructed rates' jump at a firing that the rates' local fits cannot
+        see (a smooth reconstruction with the jump it was given) stays in it.
     cross_coupling_plus_z, cross_coupling_minus_z : (2,)
         x and y change per unit of |z change|, and their sigma_* (2,).
     determined : (6,) bool
@@ -125,6 +131,19 @@ class ThrusterFit:
     outliers: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.full(6, np.nan))
     sigma_torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: np.full(6, np.nan))
+    own_noise_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: np.full(6, np.nan))
+
+
+def own_noise(residuals_rad_s, sigma_rad_s, n_params=2):
+    """The scatter of the velocity changes themselves from a line's residuals: the residual
+    variance (dof-corrected, ``n_params`` fitted) less the mean variance of the measurements
+    (the seed's noise left after the fit, 8.4, is both together); 0 when the measurements
+    explain all of it."""
+    r = np.asarray(residuals_rad_s, float)
+    v = np.asarray(sigma_rad_s, float)**2
+    if r.size <= n_params:
+        return float("nan")
+    return float(np.sqrt(max(0.0, np.sum(r**2) / (r.size - n_params) - np.mean(v))))
 
 
 def model_and_jacobian(parameters, units):
@@ -274,10 +293,12 @@ def fit_calibration(events: FiringEvents, changes: VelocityChanges,
     # zero point = beta / alpha, first-order propagation of the (alpha, beta) covariance
     var_zp = (var_b - 2 * zp * cov_ab + zp**2 * var_a) / alpha**2
     residual = np.full(6, np.nan)
+    own = np.full(6, np.nan)
     for k in range(N_THRUSTERS):
         sel = on[:, k] & rows[:, THRUSTER_AXIS[k]]
         if determined[k] and sel.sum() > 2:
             residual[k] = np.sqrt(np.sum(r[sel, THRUSTER_AXIS[k]]**2) / (sel.sum() - 2))
+            own[k] = own_noise(r[sel, THRUSTER_AXIS[k]], np.sqrt(var[sel, THRUSTER_AXIS[k]]))
     c = p_out[12:16]
     sc = np.sqrt(np.diag(cov)[12:16])
     return ThrusterFit(
@@ -288,7 +309,7 @@ def fit_calibration(events: FiringEvents, changes: VelocityChanges,
         sigma_cross_coupling_plus_z=sc[:2].copy(), sigma_cross_coupling_minus_z=sc[2:].copy(),
         determined=determined, noise_rad_s=np.sqrt(s2), parameters=p_out, covariance=cov,
         n_events_used=int((usable & ~outlier).sum()), chi2_per_dof=chi2, quality=int(quality),
-        outliers=np.flatnonzero(outlier))
+        outliers=np.flatnonzero(outlier), own_noise_rad_s=own)
 
 
 def _gauss_newton(p, u, y, var, rows, idx, n_params_axis, max_iterations, start_linear=True):

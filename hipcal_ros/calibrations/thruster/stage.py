@@ -602,6 +602,11 @@ class ThrusterStage(Stage):
             s["last_quality"] = int(self.last.quality)
             s["last_unusable_excluded"] = int(bool(fit.quality & QUALITY_UNUSABLE_EXCLUDED))
             s["last_not_converged"] = int(bool(fit.quality & QUALITY_NOT_CONVERGED))
+            if np.isfinite(fit.residual_rad_s).any():
+                # the noise left after the fit (the seed's figure) and the thrusters' own
+                # part of it, worst thruster
+                s["last_residual_max_rad_s"] = float(np.nanmax(fit.residual_rad_s))
+                s["last_own_noise_max_rad_s"] = float(np.nanmax(fit.own_noise_rad_s))
         s.update(self.figures)
         return s
 
