@@ -136,12 +136,25 @@ class GyroTruth:
     bursts: tuple
 
 
+def _firings(root) -> dict:
+    """The truth's firings (firings.csv) as ThrusterTruth's firing_* arrays (none: empty)."""
+    rows = _rows(root / "firings.csv")
+    if not rows:
+        return {}
+    return {"firing_obt_ticks": _col(rows, "frame_obt_ticks", np.int64),
+            "firing_thruster": _col(rows, "thruster", np.int64),
+            "firing_dw_rad_s": np.column_stack([_col(rows, k) for k in
+                                                ("dwx_rad_s", "dwy_rad_s", "dwz_rad_s")])}
+
+
 @dataclass(frozen=True)
 class ThrusterTruth:
     """ThrusterCalibration's terms per mission day: ``mission_day`` (n,), ``gain_rad_s_per_unit``,
     ``zero_point_units``, ``torque_nm``, (n, 6) in thruster order +x -x +y -y +z -z;
     ``noise_rad_s`` (n,) the firing noise per axis; ``cross_coupling_plus_z`` and
-    ``cross_coupling_minus_z`` (2,) as in Figure 8.10; ``tank_change_day``."""
+    ``cross_coupling_minus_z`` (2,) as in Figure 8.10; ``tank_change_day``; per simulated
+    firing ``firing_obt_ticks`` (its frame's start), ``firing_thruster``, ``firing_dw_rad_s``
+    (m, 3) its true velocity change (firings.csv)."""
     mission_day: np.ndarray
     gain_rad_s_per_unit: np.ndarray
     zero_point_units: np.ndarray
@@ -150,6 +163,9 @@ class ThrusterTruth:
     cross_coupling_plus_z: np.ndarray
     cross_coupling_minus_z: np.ndarray
     tank_change_day: float
+    firing_obt_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    firing_thruster: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    firing_dw_rad_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def on_day(self, day: float) -> dict:
         """The row of the mission day holding ``day`` (fractional days allowed)."""
@@ -298,7 +314,8 @@ def load_truth(directory) -> Truth:
             noise_rad_s=grid("noise_rad_s")[:, 0],
             cross_coupling_plus_z=np.array(constants["cross_coupling_plus_z"]),
             cross_coupling_minus_z=np.array(constants["cross_coupling_minus_z"]),
-            tank_change_day=float(scenario["thrusters"]["tank_change_day"]))
+            tank_change_day=float(scenario["thrusters"]["tank_change_day"]),
+            **_firings(root))
 
     torques = None
     q = _rows(root / "torque_orbits.csv")

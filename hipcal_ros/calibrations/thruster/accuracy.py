@@ -81,6 +81,56 @@ def prediction_rms(firings) -> tuple[float, int, float]:
             float(np.sqrt(np.mean(zz**2))) if zz.size else float("nan"))
 
 
+def measurement_errors(firings, t) -> np.ndarray:
+    """Rms per thruster (6,) of the measured - true change on its own axis over the usable
+    firings of the solutions (true: the truth's firings of the frame summed), the 5-sigma
+    outliers of the robust scatter left out as the fit leaves them out; NaN without firings."""
+    from .inputs import THRUSTER_AXIS
+    if not len(t.firing_obt_ticks):
+        return np.full(6, np.nan)
+    frames, inverse = np.unique(t.firing_obt_ticks, return_inverse=True)
+    true = np.zeros((len(frames), 3))
+    np.add.at(true, inverse, t.firing_dw_rad_s)
+    err: list[list[float]] = [[] for _ in range(6)]
+    for b in firings:
+        thr = np.asarray(b.thruster, int)
+        obt = np.asarray(b.obt_ticks, np.int64)
+        k = np.clip(np.searchsorted(frames, obt), 0, len(frames) - 1)
+        ok = ((np.asarray(b.flags) == 0) & (np.asarray(b.on_time_units) > 0) & (thr < 6)
+              & (frames[k] == obt))
+        m = np.column_stack([b.dwx_rad_s, b.dwy_rad_s, b.dwz_rad_s])
+        for i in np.flatnonzero(ok):
+            a = THRUSTER_AXIS[thr[i]]
+            err[thr[i]].append(float(m[i, a] - true[k[i], a]))
+    out = np.full(6, np.nan)
+    for j, e in enumerate(err):
+        v = np.asarray(e)
+        if v.size > 2:
+            robust = 1.4826 * np.median(np.abs(v - np.median(v)))
+            v = v[np.abs(v - np.median(v)) <= 5 * robust]
+            out[j] = float(np.sqrt(np.mean(v**2)))
+    return out
+
+
+def residual_ratios(cals, firings, t) -> tuple[np.ndarray, np.ndarray]:
+    """Per nominal window and thruster: the residual noise over the firing noise alone and
+    over what the truth says the residual must be, the firing noise and the measurements'
+    own errors (``measurement_errors``) in quadrature (the seed's 0.01-0.02"/s were measured
+    on reconstructed attitude too, so its figure holds both). Two (W, 6) arrays."""
+    e = measurement_errors(firings, t)
+    alone, expected = [], []
+    for c in cals:
+        if int(c.quality) != 0:
+            continue
+        end = float(mission_day(stamp_s(c)))
+        lo = end - (int(c.last_orbit) - int(c.first_orbit) + 1) * ORBIT_DAYS
+        noise = truth_over(t, lo, end)["noise_rad_s"]
+        r = np.asarray(c.residual_rad_s, float)
+        alone.append(r / noise)
+        expected.append(r / np.sqrt(noise**2 + e**2))
+    return np.array(alone).reshape(-1, 6), np.array(expected).reshape(-1, 6)
+
+
 @check("thruster")
 def thruster(solutions, truth) -> tuple[list[str], dict[str, float]]:
     cals = latest(solutions.get(THRUSTER_CALIBRATION, []))
@@ -104,6 +154,15 @@ def thruster(solutions, truth) -> tuple[list[str], dict[str, float]]:
         lines.append(f"gains: max error {100 * fig['gain_max_rel_error']:.2f} %, "
                      f"{100 * fig['gain_within_3_sigma']:.0f} % within 3 sigma")
         lines.append(f"z cross-coupling: max error {fig['coupling_max_error']:.4f}")
+        alone, expected = residual_ratios(cals, solutions.get(THRUSTER_FIRINGS, []), t)
+        if np.isfinite(expected).any():
+            fig.update(residual_over_firing_noise=float(np.nanmedian(alone)),
+                       residual_over_expected=float(np.nanmedian(expected)),
+                       residual_within_10_percent=float(np.mean(np.abs(expected - 1) <= 0.1)))
+            lines.append(f"residual noise: median {fig['residual_over_firing_noise']:.2f} x the "
+                         f"true firing noise, {fig['residual_over_expected']:.2f} x that and the "
+                         f"measured - true changes' rms in quadrature "
+                         f"({100 * fig['residual_within_10_percent']:.0f} % within 10 %)")
     rms, n, z = prediction_rms(solutions.get(THRUSTER_FIRINGS, []))
     noise = float(np.mean(t.noise_rad_s))
     fig.update(prediction_rms_rad_s=rms, prediction_n=float(n), prediction_z_rms=z,
