@@ -11,6 +11,7 @@ import yaml
 from hipcal_msgs.msg import FiringBlock as FiringBlockMsg
 from rosbags.highlevel import AnyReader
 
+from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import REPO, finish, start_node
 from helpers.rosproc import hipcal_ok as run
 from hipcal_ros.bag import BagReader, BagWriter, cdr
@@ -135,3 +136,24 @@ def test_node_over_dds_publishes_what_solve_gives(bags):
                 proc.send_signal(2)
         for proc in (replay, node, recorder):
             finish(proc, 30)
+
+
+def test_a_bag_rosbags_wrote_from_the_contract_gives_the_same_calibration(tmp_path):
+    # issue 21: the same on a bag another tool wrote with only the contract's fields (the
+    # thruster node's inputs come from the raw attitude, firings, ops events and the orbit
+    # and gyro nodes, all in the chain)
+    copy = tmp_path / "rosbags_copy"
+    write_rosbags_copy(SAMPLE / "raw", copy, gyro=True, thrusters=True)
+    nodes = ("--node", "orbit", "--node", "timetag", "--node", "gyro", "--node", "thruster")
+    run("solve", SAMPLE / "raw", "--out", tmp_path / "ours", *nodes)
+    run("solve", copy, "--out", tmp_path / "theirs", *nodes)
+    ours = messages(tmp_path / "ours", THRUSTER_CALIBRATION)
+    theirs = messages(tmp_path / "theirs", THRUSTER_CALIBRATION)
+    assert any(np.isfinite(c.zero_point_units).all() for c in ours)   # numbers, not only NaN
+    assert [fields(c) for c in latest(theirs)] == [fields(c) for c in latest(ours)]
+    for name in ("obt_ticks", "dwx_rad_s", "dwy_rad_s", "dwz_rad_s", "flags"):
+        got = np.concatenate([np.asarray(getattr(f, name))
+                              for f in messages(tmp_path / "theirs", THRUSTER_FIRINGS)])
+        want = np.concatenate([np.asarray(getattr(f, name))
+                               for f in messages(tmp_path / "ours", THRUSTER_FIRINGS)])
+        np.testing.assert_array_equal(got, want, err_msg=name)
