@@ -196,12 +196,36 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _dds_options(parser: argparse.ArgumentParser) -> None:
+    """--discovery and --interface: where a run's DDS discovers and talks (rosenv)."""
+    parser.add_argument("--discovery", choices=("localhost", "subnet", "off"),
+                        help="DDS discovery range of every node (ROS_AUTOMATIC_DISCOVERY_RANGE;"
+                        " default: localhost, subnet with --interface): subnet for nodes on "
+                        "several hosts")
+    parser.add_argument("--interface", action="append", metavar="ADDR",
+                        help="IPv4 address of this host's interface that DDS may use, and no "
+                        "other (repeatable; HIPCAL_DDS_INTERFACES): a UDPv4 transport bound to "
+                        "it, no shared memory")
+
+
+def _apply_dds_options(args) -> None:
+    """The options as the environment every node of the run inherits."""
+    import os
+
+    from . import rosenv
+    if args.discovery:
+        os.environ[rosenv.DISCOVERY_VAR] = args.discovery.upper()
+    if args.interface:
+        os.environ[rosenv.INTERFACES_VAR] = ",".join(args.interface)
+
+
 def _cmd_reprocess(args) -> int:
     from .reprocess import reprocess  # it checks the bag before any node starts
+    _apply_dds_options(args)
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
                      progress=not args.quiet, linger_s=args.linger, rate=args.rate,
-                     clock_hz=args.clock, kill_after_s=args.kill_after)
+                     clock_hz=args.clock, kill_after_s=args.kill_after, part=args.part)
 
 
 def _cmd_solve(args) -> int:
@@ -233,6 +257,7 @@ def _cmd_report(args) -> int:
 
 def _cmd_launch(args) -> int:
     from .launch import run_launch
+    _apply_dds_options(args)
     try:
         return run_launch(args.file, sigterm_timeout=args.sigterm_timeout,
                           sigkill_timeout=args.sigkill_timeout)
@@ -398,8 +423,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = commands.add_parser("reprocess", help="replay a bag through every node over DDS and "
                               "record the solutions")
-    rep.add_argument("bag", help="bag directory or bare .mcap file")
-    rep.add_argument("--out", required=True, help="solutions bag directory to write")
+    rep.add_argument("bag", nargs="?", help="bag directory or bare .mcap file (not needed by "
+                     "--part nodes)")
+    rep.add_argument("--out", help="solutions bag directory to write (required, but by --part "
+                     "replay)")
+    rep.add_argument("--part", choices=("all", "replay", "nodes"), default="all",
+                     help="run the whole pipeline here (all, default), or one half of a run "
+                     "across two hosts: replay (the host with the bag) or nodes (the "
+                     "calibration nodes and the recorder); both halves with the same --node, "
+                     "--params and --record-raw, in one exported ROS_DOMAIN_ID, with "
+                     "--interface")
     rep.add_argument("--params", help="ROS params file given to every node")
     rep.add_argument("--single-process", action="store_true",
                      help="compose every node in one process on one executor")
@@ -422,6 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--clock", type=float, metavar="HZ",
                      help="replay publishes /clock (data time) at HZ, wall clock (default: the "
                      "params file's replay clock, else none)")
+    _dds_options(rep)
     rep.set_defaults(func=_cmd_reprocess)
 
     sol = commands.add_parser("solve", help="run the calibrations directly on a bag, in one "
@@ -455,6 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "S seconds (ros2 launch's sigterm_timeout; default 5)")
     lau.add_argument("--sigkill-timeout", type=float, default=5.0, metavar="S",
                      help="then SIGKILL those still running S seconds later (default 5)")
+    _dds_options(lau)
     lau.set_defaults(func=_cmd_launch)
 
     demo = commands.add_parser("demo", help="run the main job on the built-in simulated mission")

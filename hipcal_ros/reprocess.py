@@ -8,6 +8,11 @@ count, every message recorded). Nothing ends a node that still has work: the dat
 travels down the chain. A node that dies is reported with its name and status, the others
 are stopped upstream first and the run exits non-zero. A signal stops replay; what was
 played still flows through the chain into the bag, and the run exits 130/143.
+
+Across hosts (``part``): ``replay`` on the host that has the bag, ``nodes`` (the calibration
+nodes and the recorder) on another, the same plan on both (the same nodes, params file and
+--record-raw) in one ROS_DOMAIN_ID of the user's, DDS on the hosts' network
+(``HIPCAL_DDS_INTERFACES``, rosenv). Each half waits for the other as for its own nodes.
 """
 from __future__ import annotations
 
@@ -53,6 +58,8 @@ CONSUMER_TIMEOUT_S = 600.0
 STATUS_TOPIC = "/replay/status"
 #: Topics of a run that shares its domain with another go under this prefix + its pid.
 RUN_PREFIX = "/hipcal_run_"
+#: ``reprocess(part=...)``: the whole run here, or one half of a run across two hosts.
+PARTS = ("all", "replay", "nodes")
 
 
 class PlanError(ValueError):
@@ -77,8 +84,11 @@ def run_topics(classes) -> list[str]:
 
 
 def bag_topics(bag) -> set[str]:
-    """The topics ``bag`` holds (none when it cannot be read: check_input says why)."""
+    """The topics ``bag`` holds (none when it cannot be read, check_input says why, or when
+    there is none here: the nodes' half of a run across hosts)."""
     from .bag import BagReader, BagReadError
+    if not bag:
+        return set()
     try:
         return set(BagReader(pathlib.Path(bag)).topics)
     except (BagReadError, OSError):
@@ -205,28 +215,61 @@ class Progress:
             self._thread.join(timeout=5)
 
 
+def check_part(part: str, bag, out, params, single_process: bool) -> str | None:
+    """Why a run of ``part`` (:data:`PARTS`) cannot start (None: it can): each half of a run
+    across hosts needs what it uses (replay the bag, the nodes the output) and the domain
+    both halves share, which a free id picked here would not be."""
+    from .checks import check_input, check_out, check_params_file
+    if part not in PARTS:
+        return f"part {part!r}: one of {', '.join(PARTS)}"
+    if part == "all":
+        if bag is None or out is None:
+            return "a run needs the input bag and --out"
+        return check_run(bag, out, params)
+    if single_process:
+        return f"--part {part} runs one half of a run across hosts: not with --single-process"
+    if rosenv.user_domain_id() is None:
+        return (f"--part {part}: both halves of a run across hosts must be in one domain: "
+                f"export {rosenv.DOMAIN_VAR}=N (the same N on both hosts)")
+    if part == "replay":
+        problem = "the replay half needs the input bag" if bag is None else check_input(bag)
+    else:
+        problem = "the nodes' half needs --out" if out is None else check_out(out)
+    return problem or (check_params_file(params) if params else None)
+
+
 def reprocess(bag, out, params=None, single_process=False, record_raw=False, nodes=None,
               progress=True, log: Callable[[str], None] | None = None,
               linger_s: float = LINGER_AFTER_RECORDER_S, rate=None,
               clock_hz: float | None = None,
-              kill_after_s: float = KILL_AFTER_SIGTERM_S) -> int:
+              kill_after_s: float = KILL_AFTER_SIGTERM_S, part: str = "all") -> int:
     """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
     cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted).
     ``rate``: replay's pace, a factor of real time or 'afap' (None: the params file's, else
     afap); ``clock_hz``: publish /clock (data time) at this wall rate (None: the params
-    file's, else none)."""
+    file's, else none). ``part``: ``replay`` or ``nodes`` runs one half of a run across two
+    hosts (``bag`` or ``out`` may then be None)."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
-    out = pathlib.Path(out)
-    problem = check_run(bag, out, params)
+    problem = check_part(part, bag, out, params, single_process)
+    out = pathlib.Path(out) if out is not None else None
     notes: list[str] = []
     prefix = ""
     if problem is None:
         try:
             plan(bag, out, params, record_raw, nodes, single_process, rate, clock_hz, notes)
             env = rosenv.child_env(rosenv.run_domain_id())
+            # this process's own participant (the progress bar) on the run's DDS settings
+            for var in (rosenv.DISCOVERY_VAR, *rosenv.PROFILES_VARS):
+                if var in env:
+                    os.environ[var] = env[var]
         except (PlanError, ValueError, ImportError, AttributeError, RuntimeError) as exc:
             problem = str(exc)
-    if problem is None:
+    if problem is None and part != "all":
+        # the two halves share the domain by design, and a prefix picked on one host would
+        # not be the other's: no lock
+        recorder, calib, replay = plan(bag, out, params, record_raw, nodes, False, rate,
+                                       clock_hz)
+    elif problem is None:
         holder = rosenv.claim_run_domain(int(env[rosenv.DOMAIN_VAR]))
         if holder is not None:
             # another run's nodes talk on the contract's names in this domain: this one keeps
@@ -245,10 +288,14 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
     for note in notes:
         log(note)
     played = replay.parameters[-1]   # what reprocess sets over the params file
+    where = {"all": "", "replay": "; this host: replay only",
+             "nodes": "; this host: the nodes and the recorder, replay elsewhere"}[part]
     log(f"ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}; calibration nodes: "
         f"{', '.join(c.node for c in calib) or 'none'}; "
         f"{'single process' if single_process else 'one process per node'}; "
-        f"replay rate {played['rate']}")
+        f"replay rate {played['rate']}{where}"
+        + (f"; DDS on {', '.join(rosenv.interfaces(env))} only" if rosenv.interfaces(env)
+           else ""))
     group = ProcessGroup(env=env, log=log)
     bar = Progress(env, progress, asked_rate=played["rate"], topic=prefix + STATUS_TOPIC)
     signals: list[int] = []
@@ -268,11 +315,12 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
             group.start(composed)
             order = [composed.label]
         else:
-            group.start(recorder)
-            for spec in calib:
-                group.start(spec)
-            group.start(replay)
-            order = [replay.label, *(c.label for c in calib), recorder.label]
+            mine = {"all": [replay, *calib, recorder], "replay": [replay],
+                    "nodes": [*calib, recorder]}[part]
+            for spec in [recorder, *calib, replay]:   # the recorder first, replay last
+                if spec in mine:
+                    group.start(spec)
+            order = [spec.label for spec in mine]
         codes, failed = _supervise(group, order, signals, log, linger_s, kill_after_s)
         bar.stop()
         elapsed = time.monotonic() - start
@@ -281,7 +329,9 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
                 f"replayed in {elapsed:.1f} s, {format_factor(bar.status.achieved_rate)} real "
                 f"time (rate {played['rate']})")
         recorder_code = codes.get(order[-1])
-        if recorder_code not in (0, None) and not single_process:
+        if out is None:   # the replay half: the bag is written on the other host
+            pass
+        elif recorder_code not in (0, None) and not single_process:
             log(f"the recorder ended with status {recorder_code}: {out} may be torn; "
                 f"`hipcal bag recover {out}` copies every complete chunk into a finished bag")
         elif out.exists() and (failed or signals):

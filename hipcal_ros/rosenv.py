@@ -1,6 +1,10 @@
 """Process environment for DDS: keep discovery on this machine unless the user asked otherwise,
 and give each multi-process run a ROS_DOMAIN_ID of its own.
 
+Across hosts (HIPCAL_DDS_INTERFACES): the generated Fast DDS profile carries a UDPv4
+transport bound to the named addresses only, and no shared-memory transport, so that every
+byte goes over the network the user chose; discovery is then SUBNET unless set otherwise.
+
 Imported (and applied) before rclpy.init, since the rmw reads these variables at context start.
 
 Domain ids are reserved with ``ros-domain-coordinator`` (what ROS 2's own tests use): a run
@@ -25,6 +29,8 @@ LEASE_VAR = "HIPCAL_DDS_LEASE_S"
 #: (issue 19). A paused process is not a crashed one: it keeps its matches for this long. A
 #: crash is still seen at once where a supervisor (reprocess, launch) watches the process.
 DEFAULT_LEASE_S = 300.0
+#: IPv4 addresses (commas between) of this host's interfaces that DDS may use, and no other.
+INTERFACES_VAR = "HIPCAL_DDS_INTERFACES"
 #: Run domains are 1..RUN_DOMAIN_IDS (ros-domain-coordinator's range; 0 stays the user's).
 RUN_DOMAIN_IDS = 100
 #: Highest ROS_DOMAIN_ID Fast DDS maps to ports on one host.
@@ -34,35 +40,102 @@ _reservations: list[tuple[int, contextlib.ExitStack]] = []
 _run_id: int | None = None
 
 
-def localhost_discovery() -> None:
-    """Default DDS discovery to LOCALHOST; an explicit user setting (e.g. SUBNET) wins. Also
-    gives the participant the pause-tolerant lease (:func:`lease_profile`)."""
-    os.environ.setdefault(DISCOVERY_VAR, "LOCALHOST")
-    use_lease_profile(os.environ)
+def localhost_discovery(strict: bool = True) -> None:
+    """Default DDS discovery to LOCALHOST (SUBNET when HIPCAL_DDS_INTERFACES names
+    interfaces); an explicit user setting wins. Also gives the participant the pause-tolerant
+    lease and the interfaces (:func:`lease_profile`). Interfaces that cannot be honoured
+    raise ValueError (``strict=False``: at a module's import, where the node's ``run`` says
+    it in one line later), discovery then LOCALHOST: never wider than the user asked."""
+    try:
+        use_lease_profile(os.environ)
+    except ValueError:
+        os.environ.setdefault(DISCOVERY_VAR, "LOCALHOST")
+        if strict:
+            raise
+        return
+    os.environ.setdefault(DISCOVERY_VAR, default_discovery(os.environ))
+    try:
+        check_range(os.environ)
+    except ValueError:
+        if strict:
+            raise
+
+
+def check_range(env) -> None:
+    """ValueError when HIPCAL_DDS_INTERFACES names interfaces and the discovery range keeps
+    to this machine: discovery would look for peers on 127.0.0.1, which the profile leaves
+    out, and every node would wait for peers it can never find."""
+    if interfaces(env) and env.get(DISCOVERY_VAR, "").strip().upper() in ("LOCALHOST", "OFF"):
+        raise ValueError(f"{INTERFACES_VAR} names interfaces, and "
+                         f"{DISCOVERY_VAR}={env[DISCOVERY_VAR]} keeps discovery off them: "
+                         "set it to SUBNET (--discovery subnet), or unset one of the two")
+
+
+def default_discovery(env) -> str:
+    """The discovery range when the user set none: SUBNET where HIPCAL_DDS_INTERFACES names
+    interfaces (LOCALHOST would look for peers on 127.0.0.1, which the profile excludes),
+    else LOCALHOST."""
+    return "SUBNET" if env.get(INTERFACES_VAR, "").strip() else "LOCALHOST"
+
+
+def interfaces(env=None) -> list[str]:
+    """The IPv4 addresses of HIPCAL_DDS_INTERFACES (in ``env``, default this process's), in
+    their order; ValueError naming the first that is not one."""
+    import ipaddress
+    value = (os.environ if env is None else env).get(INTERFACES_VAR, "")
+    addresses = []
+    for part in (p.strip() for p in value.split(",")):
+        if not part:
+            continue
+        try:
+            addresses.append(str(ipaddress.IPv4Address(part)))
+        except ValueError:
+            raise ValueError(f"{INTERFACES_VAR}={value!r}: {part!r} is not an IPv4 address "
+                             "(the address of one of this host's interfaces)") from None
+    return addresses
 
 
 def use_lease_profile(env) -> None:
     """Point ``env`` at the lease profile unless it names a Fast DDS profile already (a bad
-    HIPCAL_DDS_LEASE_S: one line saying so, and Fast DDS's own lease)."""
+    HIPCAL_DDS_LEASE_S: one line saying so, and Fast DDS's own lease). HIPCAL_DDS_INTERFACES
+    that cannot be honoured (a bad address, a profile of the user's own, no profile written)
+    raise ValueError: DDS on other interfaces than the user named must not start."""
+    import sys
+    wanted = interfaces(env)
     if any(env.get(v) for v in PROFILES_VARS):
+        own = next(env[v] for v in PROFILES_VARS if env.get(v))
+        if wanted and not _ours(own):
+            raise ValueError(f"{INTERFACES_VAR} is set, and so is a Fast DDS profile of your "
+                             f"own ({own}), which decides the transports: name the addresses "
+                             f"in that profile (interfaceWhiteList) and unset {INTERFACES_VAR}, "
+                             f"or unset {PROFILES_VARS[0]}")
         return
     try:
-        profile = lease_profile()
+        profile = lease_profile(env=env)
     except ValueError as exc:
-        import sys
         print(f"hipcal: {exc}; using Fast DDS's default lease", file=sys.stderr, flush=True)
-        return
+        if not wanted:
+            return
+        profile = lease_profile(env=env, lease=None)
     if profile:
         for var in PROFILES_VARS:
             env[var] = profile
+    elif wanted:
+        raise ValueError(f"{INTERFACES_VAR}: the Fast DDS profile that binds DDS to "
+                         f"{', '.join(wanted)} could not be written in the temporary directory")
 
 
-def _lease_spec() -> tuple[float, dict[str, float]]:
+def _ours(profile: str) -> bool:
+    """Whether ``profile`` is one :func:`lease_profile` wrote (for this run, by its parent)."""
+    return os.path.basename(profile).startswith("hipcal-fastdds-lease-")
+
+
+def _lease_spec(env=None) -> tuple[float, dict[str, float]]:
     """HIPCAL_DDS_LEASE_S as (the lease of every process, the leases of named nodes): a
     number of seconds, or ``node=seconds`` entries (and at most one bare number), commas
     between, e.g. ``recorder=3``: only that node's participant is dropped 3 s after it falls
     silent (a test pausing one node keeps the others' pause tolerance on a loaded machine)."""
-    value = os.environ.get(LEASE_VAR, "").strip()
+    value = (os.environ if env is None else env).get(LEASE_VAR, "").strip()
     default, named = DEFAULT_LEASE_S, {}
     for part in (p.strip() for p in value.split(",")):
         if not part:
@@ -82,10 +155,10 @@ def _lease_spec() -> tuple[float, dict[str, float]]:
     return default, named
 
 
-def lease_s(node: str | None = None) -> float:
+def lease_s(node: str | None = None, env=None) -> float:
     """The participant lease of hipcal processes (of ``node``'s, when HIPCAL_DDS_LEASE_S
     names it), s; default 300."""
-    default, named = _lease_spec()
+    default, named = _lease_spec(env)
     return named.get(node, default) if node else default
 
 
@@ -96,7 +169,7 @@ def node_lease(node: str) -> None:
     if node not in _lease_spec()[1]:
         return
     current = next((os.environ[v] for v in PROFILES_VARS if os.environ.get(v)), "")
-    if current and not os.path.basename(current).startswith("hipcal-fastdds-lease-"):
+    if current and not _ours(current):
         return
     profile = lease_profile(node)
     if profile:
@@ -104,26 +177,41 @@ def node_lease(node: str) -> None:
             os.environ[var] = profile
 
 
-def lease_profile(node: str | None = None) -> str | None:
+#: ``lease_profile(lease=...)`` default: the lease of :func:`lease_s`.
+_LEASE_OF_ENV = -1.0
+
+
+def lease_profile(node: str | None = None, env=None,
+                  lease: float | None = _LEASE_OF_ENV) -> str | None:
     """A Fast DDS XML profile file whose default participant has the lease :func:`lease_s`
-    (announced every lease/10, at most every 3 s); None when it cannot be written."""
+    (announced every lease/10, at most every 3 s; ``lease=None``: Fast DDS's own) and, where
+    HIPCAL_DDS_INTERFACES names addresses (:func:`transport_xml`), only a UDPv4 transport on
+    them; None when it cannot be written. ``env``: where the variables are read (default
+    this process's)."""
     import tempfile
-    lease = lease_s(node)
-    announce = min(3.0, lease / 10.0)
+    if lease == _LEASE_OF_ENV:
+        lease = lease_s(node, env)
+    addresses = interfaces(env)
 
     def duration(seconds: float) -> str:
         sec, nsec = divmod(int(round(seconds * 1e9)), 10**9)
         return f"<sec>{sec}</sec><nanosec>{nsec}</nanosec>"
 
+    builtin = "" if lease is None else (
+        '      <builtin><discovery_config>\n'
+        f'        <leaseDuration>{duration(lease)}</leaseDuration>\n'
+        f'        <leaseAnnouncement>{duration(min(3.0, lease / 10.0))}</leaseAnnouncement>\n'
+        '      </discovery_config></builtin>\n')
+    descriptors, transports = transport_xml(addresses)
     text = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
-            '<dds xmlns="http://www.eprosima.com"><profiles>\n'
+            '<dds xmlns="http://www.eprosima.com"><profiles>\n' + descriptors +
             '  <participant profile_name="hipcal_participant" is_default_profile="true">\n'
-            '    <rtps><builtin><discovery_config>\n'
-            f'      <leaseDuration>{duration(lease)}</leaseDuration>\n'
-            f'      <leaseAnnouncement>{duration(announce)}</leaseAnnouncement>\n'
-            '    </discovery_config></builtin></rtps>\n'
+            '    <rtps>\n' + transports + builtin + '    </rtps>\n'
             '  </participant>\n</profiles></dds>\n')
-    path = os.path.join(tempfile.gettempdir(), f"hipcal-fastdds-lease-{lease:g}s-{os.getuid()}.xml")
+    name = "default" if lease is None else f"{lease:g}s"
+    if addresses:
+        name += "-on-" + "_".join(addresses)
+    path = os.path.join(tempfile.gettempdir(), f"hipcal-fastdds-lease-{name}-{os.getuid()}.xml")
     try:
         if not os.path.exists(path) or open(path).read() != text:
             tmp = f"{path}.{os.getpid()}"
@@ -133,6 +221,26 @@ def lease_profile(node: str | None = None) -> str | None:
     except OSError:
         return None
     return path
+
+
+def transport_xml(addresses: list[str]) -> tuple[str, str]:
+    """The profile's transport descriptor and the participant's transport settings that keep
+    DDS on ``addresses`` (none: both empty, Fast DDS's built-in transports). One UDPv4
+    transport with those addresses as its interface whitelist, and the built-in transports
+    off: the shared-memory transport would carry data between processes of one machine
+    beside the network (two network namespaces share /dev/shm), and the default UDPv4 one
+    listens on every interface."""
+    if not addresses:
+        return "", ""
+    listed = "".join(f"<address>{a}</address>" for a in addresses)
+    descriptors = ('  <transport_descriptors><transport_descriptor>\n'
+                   '    <transport_id>hipcal_udpv4</transport_id><type>UDPv4</type>\n'
+                   f'    <interfaceWhiteList>{listed}</interfaceWhiteList>\n'
+                   '  </transport_descriptor></transport_descriptors>\n')
+    transports = ('      <userTransports><transport_id>hipcal_udpv4</transport_id>'
+                  '</userTransports>\n'
+                  '      <useBuiltinTransports>false</useBuiltinTransports>\n')
+    return descriptors, transports
 
 
 def user_domain_id() -> int | None:
@@ -250,10 +358,12 @@ def child_env(domain_id: int) -> dict[str, str]:
     """Environment for a child process of a multi-process run (reprocess, launch): one BLAS
     thread per node unless the user set it, as `hipcal solve` has (the stages' matrices have
     tens of columns, where a second thread only spins against the first, and the run's
-    nodes share the cores already)."""
+    nodes share the cores already). ValueError when HIPCAL_DDS_INTERFACES cannot be
+    honoured (:func:`use_lease_profile`, :func:`check_range`)."""
     env = dict(os.environ)
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
-    env.setdefault(DISCOVERY_VAR, "LOCALHOST")
+    env.setdefault(DISCOVERY_VAR, default_discovery(env))
+    check_range(env)
     use_lease_profile(env)
     env[DOMAIN_VAR] = str(domain_id)
     return env

@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 
 from .. import rosenv, stacks
 
-rosenv.localhost_discovery()  # before rclpy creates any context
+rosenv.localhost_discovery(strict=False)  # before rclpy creates any context
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
@@ -291,7 +291,11 @@ def run(node_factory: Callable[[], HipcalNode | list[HipcalNode]],
     args = list(sys.argv if args is None else args)
     prog = prog or (args[0].rsplit("/", 1)[-1] if args else "hipcal-node")
     stacks.enable()   # a supervisor about to kill us first asks where we are stuck
-    rosenv.localhost_discovery()
+    try:
+        rosenv.localhost_discovery()
+    except ValueError as exc:   # e.g. HIPCAL_DDS_INTERFACES that cannot be honoured
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     if isinstance(node_factory, type) and _help_requested(args):
         return print_help(node_factory, prog)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

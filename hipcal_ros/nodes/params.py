@@ -7,7 +7,7 @@ import sys
 
 from .. import rosenv
 
-rosenv.localhost_discovery()  # before rclpy creates any context
+rosenv.localhost_discovery(strict=False)  # before rclpy creates any context
 
 import rclpy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
