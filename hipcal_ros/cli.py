@@ -225,7 +225,8 @@ def _cmd_reprocess(args) -> int:
     return reprocess(args.bag, args.out, params=args.params, single_process=args.single_process,
                      record_raw=args.record_raw, nodes=args.node or None,
                      progress=not args.quiet, linger_s=args.linger, rate=args.rate,
-                     clock_hz=args.clock, kill_after_s=args.kill_after, part=args.part)
+                     clock_hz=args.clock, kill_after_s=args.kill_after, part=args.part,
+                     peer_timeout_s=args.peer_timeout)
 
 
 def _cmd_solve(args) -> int:
@@ -455,6 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--clock", type=float, metavar="HZ",
                      help="replay publishes /clock (data time) at HZ, wall clock (default: the "
                      "params file's replay clock, else none)")
+    rep.add_argument("--peer-timeout", type=_seconds, metavar="S",
+                     help="with --part: fail (exit 1, saying so) when the other half has not "
+                     "shown itself in S seconds (default: replay's consumer_timeout, 600)")
     _dds_options(rep)
     rep.set_defaults(func=_cmd_reprocess)
 

@@ -242,13 +242,16 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
               progress=True, log: Callable[[str], None] | None = None,
               linger_s: float = LINGER_AFTER_RECORDER_S, rate=None,
               clock_hz: float | None = None,
-              kill_after_s: float = KILL_AFTER_SIGTERM_S, part: str = "all") -> int:
+              kill_after_s: float = KILL_AFTER_SIGTERM_S, part: str = "all",
+              peer_timeout_s: float | None = None) -> int:
     """Run the whole pipeline on ``bag``; returns the exit status (0: every node ended
     cleanly; 1: a node failed; 2: the run could not start; 130/143: interrupted).
     ``rate``: replay's pace, a factor of real time or 'afap' (None: the params file's, else
     afap); ``clock_hz``: publish /clock (data time) at this wall rate (None: the params
     file's, else none). ``part``: ``replay`` or ``nodes`` runs one half of a run across two
-    hosts (``bag`` or ``out`` may then be None)."""
+    hosts (``bag`` or ``out`` may then be None); the other half must show itself within
+    ``peer_timeout_s`` (None: replay's consumer_timeout, CONSUMER_TIMEOUT_S unless the
+    params file says otherwise), else the run fails, saying so."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     problem = check_part(part, bag, out, params, single_process)
     out = pathlib.Path(out) if out is not None else None
@@ -269,6 +272,8 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
         # not be the other's: no lock
         recorder, calib, replay = plan(bag, out, params, record_raw, nodes, False, rate,
                                        clock_hz)
+        if peer_timeout_s is not None:   # over the params file's, as --rate is
+            replay.parameters[-1]["consumer_timeout"] = float(peer_timeout_s)
     elif problem is None:
         holder = rosenv.claim_run_domain(int(env[rosenv.DOMAIN_VAR]))
         if holder is not None:
@@ -321,7 +326,9 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
                 if spec in mine:
                     group.start(spec)
             order = [spec.label for spec in mine]
-        codes, failed = _supervise(group, order, signals, log, linger_s, kill_after_s)
+        watch = (_replay_seen(bar, start, _peer_timeout(replay, peer_timeout_s), env)
+                 if part == "nodes" else None)
+        codes, failed = _supervise(group, order, signals, log, linger_s, kill_after_s, watch)
         bar.stop()
         elapsed = time.monotonic() - start
         if bar.status is not None:
@@ -353,10 +360,43 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
             shutil.rmtree(compose_dir, ignore_errors=True)
 
 
+def _peer_timeout(replay: NodeSpec, peer_timeout_s: float | None) -> float:
+    """How long the nodes' half waits for the replay half: ``peer_timeout_s``, else the
+    consumer_timeout replay has in this plan (the params file's, else CONSUMER_TIMEOUT_S)."""
+    if peer_timeout_s is not None:
+        return float(peer_timeout_s)
+    timeout = CONSUMER_TIMEOUT_S
+    for params in replay.parameters:
+        if isinstance(params, dict):
+            timeout = float(params.get("consumer_timeout", timeout))
+        else:
+            from .replay_params import file_section
+            timeout = float(file_section(params).get("consumer_timeout", timeout))
+    return timeout
+
+
+def _replay_seen(bar: Progress, start: float, timeout_s: float, env: dict):
+    """For the nodes' half of a run across hosts: a check that fails (the reason) when no
+    replay status has come within ``timeout_s`` — the replay half is not running, is in
+    another domain, or no network joins the hosts' interfaces; nodes that wait for their
+    inputs would otherwise wait forever."""
+    def check() -> str | None:
+        if bar.status is not None or time.monotonic() - start < timeout_s:
+            return None
+        where = (f" through {', '.join(rosenv.interfaces(env))}" if rosenv.interfaces(env)
+                 else f" ({rosenv.DISCOVERY_VAR}={env.get(rosenv.DISCOVERY_VAR)})")
+        return (f"no replay in ROS_DOMAIN_ID={env[rosenv.DOMAIN_VAR]}{where} after "
+                f"{timeout_s:g} s: is the replay half (--part replay) running, in this domain, "
+                "on a network this host reaches?")
+    return check
+
+
 def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
                linger_s: float = LINGER_AFTER_RECORDER_S,
-               kill_after_s: float = KILL_AFTER_SIGTERM_S):
+               kill_after_s: float = KILL_AFTER_SIGTERM_S,
+               watch: Callable[[], str | None] | None = None):
     """Wait until every process has ended; returns (exit codes, whether any failed).
+    ``watch``: called each round; a reason it returns fails the run as a node's death does.
 
     ``order`` runs upstream to downstream (replay first, the recorder last). The run ends
     normally when the recorder ends. A process that exits non-zero is reported and the
@@ -390,6 +430,10 @@ def _supervise(group: ProcessGroup, order: list[str], signals: list[int], log,
         alive = [label for label in order if label not in codes]
         if not alive:
             return codes, failed or bool(damaged)
+        reason = watch() if watch is not None and not failed else None
+        if reason:
+            failed = True
+            log(reason)
         now = time.monotonic()
         if codes.get(order[-1]) == 0 and recorder_done_at is None:
             recorder_done_at = now

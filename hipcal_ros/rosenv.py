@@ -96,12 +96,13 @@ def interfaces(env=None) -> list[str]:
 
 
 def use_lease_profile(env) -> None:
-    """Point ``env`` at the lease profile unless it names a Fast DDS profile already (a bad
-    HIPCAL_DDS_LEASE_S: one line saying so, and Fast DDS's own lease). HIPCAL_DDS_INTERFACES
-    that cannot be honoured (a bad address, a profile of the user's own, no profile written)
-    raise ValueError: DDS on other interfaces than the user named must not start."""
+    """Point ``env`` at the lease profile (of this process's variables) unless it names a
+    Fast DDS profile already (a bad HIPCAL_DDS_LEASE_S: one line saying so, and Fast DDS's
+    own lease). HIPCAL_DDS_INTERFACES that cannot be honoured (a bad address, a profile of
+    the user's own, no profile written) raise ValueError: DDS on other interfaces than the
+    user named must not start."""
     import sys
-    wanted = interfaces(env)
+    wanted = interfaces()
     if any(env.get(v) for v in PROFILES_VARS):
         own = next(env[v] for v in PROFILES_VARS if env.get(v))
         if wanted and not _ours(own):
@@ -111,12 +112,12 @@ def use_lease_profile(env) -> None:
                              f"or unset {PROFILES_VARS[0]}")
         return
     try:
-        profile = lease_profile(env=env)
+        profile = lease_profile()
     except ValueError as exc:
         print(f"hipcal: {exc}; using Fast DDS's default lease", file=sys.stderr, flush=True)
         if not wanted:
             return
-        profile = lease_profile(env=env, lease=None)
+        profile = lease_profile(lease=None)
     if profile:
         for var in PROFILES_VARS:
             env[var] = profile
@@ -130,12 +131,12 @@ def _ours(profile: str) -> bool:
     return os.path.basename(profile).startswith("hipcal-fastdds-lease-")
 
 
-def _lease_spec(env=None) -> tuple[float, dict[str, float]]:
+def _lease_spec() -> tuple[float, dict[str, float]]:
     """HIPCAL_DDS_LEASE_S as (the lease of every process, the leases of named nodes): a
     number of seconds, or ``node=seconds`` entries (and at most one bare number), commas
     between, e.g. ``recorder=3``: only that node's participant is dropped 3 s after it falls
     silent (a test pausing one node keeps the others' pause tolerance on a loaded machine)."""
-    value = (os.environ if env is None else env).get(LEASE_VAR, "").strip()
+    value = os.environ.get(LEASE_VAR, "").strip()
     default, named = DEFAULT_LEASE_S, {}
     for part in (p.strip() for p in value.split(",")):
         if not part:
@@ -155,10 +156,10 @@ def _lease_spec(env=None) -> tuple[float, dict[str, float]]:
     return default, named
 
 
-def lease_s(node: str | None = None, env=None) -> float:
+def lease_s(node: str | None = None) -> float:
     """The participant lease of hipcal processes (of ``node``'s, when HIPCAL_DDS_LEASE_S
     names it), s; default 300."""
-    default, named = _lease_spec(env)
+    default, named = _lease_spec()
     return named.get(node, default) if node else default
 
 
@@ -181,17 +182,16 @@ def node_lease(node: str) -> None:
 _LEASE_OF_ENV = -1.0
 
 
-def lease_profile(node: str | None = None, env=None,
+def lease_profile(node: str | None = None,
                   lease: float | None = _LEASE_OF_ENV) -> str | None:
     """A Fast DDS XML profile file whose default participant has the lease :func:`lease_s`
     (announced every lease/10, at most every 3 s; ``lease=None``: Fast DDS's own) and, where
     HIPCAL_DDS_INTERFACES names addresses (:func:`transport_xml`), only a UDPv4 transport on
-    them; None when it cannot be written. ``env``: where the variables are read (default
-    this process's)."""
+    them; None when it cannot be written."""
     import tempfile
     if lease == _LEASE_OF_ENV:
-        lease = lease_s(node, env)
-    addresses = interfaces(env)
+        lease = lease_s(node)
+    addresses = interfaces()
 
     def duration(seconds: float) -> str:
         sec, nsec = divmod(int(round(seconds * 1e9)), 10**9)
