@@ -254,6 +254,8 @@ def reprocess(bag, out, params=None, single_process=False, record_raw=False, nod
     params file says otherwise), else the run fails, saying so."""
     log = log or (lambda m: print(f"hipcal reprocess: {m}", file=sys.stderr, flush=True))
     problem = check_part(part, bag, out, params, single_process)
+    if problem is None and part == "all" and peer_timeout_s is not None:
+        problem = "--peer-timeout is for a half of a run across hosts (--part replay|nodes)"
     out = pathlib.Path(out) if out is not None else None
     notes: list[str] = []
     prefix = ""

@@ -3,6 +3,7 @@ named addresses (a UDPv4 whitelist, the built-in transports, shared memory among
 discovery defaults to SUBNET with it, and what cannot be honoured is refused, saying why,
 before any participant starts. `hipcal reprocess --part` refuses a half that could not meet
 the other. No DDS."""
+import pathlib
 import subprocess
 import sys
 
@@ -79,3 +80,11 @@ def test_a_half_of_a_run_across_hosts_needs_its_input_and_a_shared_domain(monkey
     assert "needs --out" in check_part("nodes", None, None, None, False)
     assert "--single-process" in check_part("nodes", None, tmp_path / "o", None, True)
     assert check_part("nodes", None, tmp_path / "o", None, False) is None
+
+
+def test_a_peer_timeout_without_a_part_is_refused(tmp_path):
+    sample = pathlib.Path(__file__).resolve().parents[2] / "bags" / "sample" / "raw"
+    out = subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "reprocess", str(sample),
+                          "--out", str(tmp_path / "o"), "--peer-timeout", "5"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--peer-timeout is for a half" in out.stderr, out.stderr
