@@ -111,6 +111,8 @@ def use_lease_profile(env) -> None:
                              f"in that profile (interfaceWhiteList) and unset {INTERFACES_VAR}, "
                              f"or unset {PROFILES_VARS[0]}")
         return
+    for address in wanted:
+        check_local(address)
     try:
         profile = lease_profile()
     except ValueError as exc:
@@ -124,6 +126,18 @@ def use_lease_profile(env) -> None:
     elif wanted:
         raise ValueError(f"{INTERFACES_VAR}: the Fast DDS profile that binds DDS to "
                          f"{', '.join(wanted)} could not be written in the temporary directory")
+
+
+def check_local(address: str) -> None:
+    """ValueError when ``address`` is not one of this host's (Fast DDS would whitelist an
+    interface that is not there and have none to talk on: every node waiting, silent)."""
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind((address, 0))
+        except OSError as exc:
+            raise ValueError(f"{INTERFACES_VAR}: {address} is not an address of this host "
+                             f"({exc.strerror}; `ip -4 addr` lists them)") from None
 
 
 def _ours(profile: str) -> bool:

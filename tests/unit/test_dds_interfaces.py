@@ -22,11 +22,11 @@ def _clean(monkeypatch, **values):
 
 
 def test_the_profile_binds_dds_to_the_named_addresses_and_nothing_else(monkeypatch):
-    _clean(monkeypatch, HIPCAL_DDS_INTERFACES="192.0.2.1, 169.254.7.9")
+    _clean(monkeypatch, HIPCAL_DDS_INTERFACES="127.0.0.1, 127.0.0.2")
     env = rosenv.child_env(7)
     assert env[rosenv.DISCOVERY_VAR] == "SUBNET"
     text = open(env[rosenv.PROFILES_VARS[0]]).read()
-    assert ("<interfaceWhiteList><address>192.0.2.1</address><address>169.254.7.9</address>"
+    assert ("<interfaceWhiteList><address>127.0.0.1</address><address>127.0.0.2</address>"
             "</interfaceWhiteList>") in text
     assert "<useBuiltinTransports>false</useBuiltinTransports>" in text
     assert "<userTransports><transport_id>hipcal_udpv4</transport_id></userTransports>" in text
@@ -39,19 +39,21 @@ def test_the_profile_binds_dds_to_the_named_addresses_and_nothing_else(monkeypat
 
 
 def test_a_nodes_own_lease_keeps_the_interfaces(monkeypatch):
-    _clean(monkeypatch, HIPCAL_DDS_INTERFACES="192.0.2.2", HIPCAL_DDS_LEASE_S="recorder=3")
+    _clean(monkeypatch, HIPCAL_DDS_INTERFACES="127.0.0.2", HIPCAL_DDS_LEASE_S="recorder=3")
     for var, value in rosenv.child_env(7).items():
         monkeypatch.setenv(var, value)
     rosenv.node_lease("recorder")
     text = open(rosenv.os.environ[rosenv.PROFILES_VARS[0]]).read()
-    assert "<leaseDuration><sec>3</sec>" in text and "<address>192.0.2.2</address>" in text
+    assert "<leaseDuration><sec>3</sec>" in text and "<address>127.0.0.2</address>" in text
 
 
 @pytest.mark.parametrize("values, says", [
     ({"HIPCAL_DDS_INTERFACES": "eth0"}, "'eth0' is not an IPv4 address"),
-    ({"HIPCAL_DDS_INTERFACES": "192.0.2.1", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+    # TEST-NET-1: on no interface of a test machine (the namespaces of test_hosts.py aside)
+    ({"HIPCAL_DDS_INTERFACES": "192.0.2.77"}, "192.0.2.77 is not an address of this host"),
+    ({"HIPCAL_DDS_INTERFACES": "127.0.0.1", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
      "set it to SUBNET"),
-    ({"HIPCAL_DDS_INTERFACES": "192.0.2.1", "FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"},
+    ({"HIPCAL_DDS_INTERFACES": "127.0.0.1", "FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"},
      "a Fast DDS profile of your own (/mine.xml)"),
 ])
 def test_interfaces_that_cannot_be_honoured_are_refused(monkeypatch, values, says):
