@@ -90,3 +90,16 @@ def test_a_peer_timeout_without_a_part_is_refused(tmp_path):
                           "--out", str(tmp_path / "o"), "--peer-timeout", "5"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "--peer-timeout is for a half" in out.stderr, out.stderr
+
+
+def test_launch_takes_the_interfaces_too_and_refuses_one_that_is_not_here():
+    repo = pathlib.Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in rosenv.os.environ.items() if k not in rosenv.PROFILES_VARS}
+    env.pop(rosenv.DISCOVERY_VAR, None)
+    out = subprocess.run([sys.executable, "-m", "hipcal_ros.cli", "launch",
+                          str(repo / "hipcal_ros" / "config" / "launch" / "single_node.yaml"),
+                          "--interface", "192.0.2.77"],
+                         env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "hipcal launch: HIPCAL_DDS_INTERFACES: 192.0.2.77 is not an address of this host" \
+        in out.stderr
