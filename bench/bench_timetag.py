@@ -42,11 +42,14 @@ LOCKINS_X20 = {"ground": {"lockin_probability_per_lock":
                           {"ODW": 0.0, "PER": 0.0056, "KRU": 0.038, "GDS": 0.064}}}
 
 
-def main(days: float, seed: int, start: str | None = None) -> None:
+def timetag_run(days: float, seed: int, start: str | None, overrides: dict | None):
+    """Simulate (printing its time) and run the timetag stage over the whole bag.
+    Returns the bag's blocks, the stage's outputs, the truth, the stage, its rejections by
+    reason and the stage's wall time."""
     with tempfile.TemporaryDirectory() as tmp:
         run = pathlib.Path(tmp) / "run"
         t0 = time.perf_counter()
-        simulate(run, days, seed, start=start, overrides=LOCKINS_X20, progress=False)
+        simulate(run, days, seed, start=start, overrides=overrides, progress=False)
         print(f"  simulated {days:g} d in {time.perf_counter() - t0:.0f} s", flush=True)
         blocks = [(raw.topic, to_block(msg)) for raw, msg in BagReader(run / "raw").decoded(
             [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC, OPS_EVENTS_TOPIC])]
@@ -60,7 +63,11 @@ def main(days: float, seed: int, start: str | None = None) -> None:
         if topic in stage.inputs:
             out += stage.on_block(topic, block)
     out += stage.on_end()
-    wall = time.perf_counter() - t0
+    return blocks, out, truth, stage, rejected, time.perf_counter() - t0
+
+
+def main(days: float, seed: int, start: str | None = None) -> None:
+    blocks, out, truth, stage, rejected, wall = timetag_run(days, seed, start, LOCKINS_X20)
     tt = truth.time_tagging
     print(f"  {stage.formats_done} formats through the stage in {wall:.1f} s: "
           f"{stage.formats_done / wall:.0f} formats/s; rejected {rejected or 'none'}")
@@ -144,9 +151,11 @@ def main(days: float, seed: int, start: str | None = None) -> None:
     sources(blocks, out, tt)
 
 
-def sources(blocks, out, tt) -> None:
+def sources(blocks, out, tt) -> dict:
     """Issue 26: the orbit and clock stages on the corrected times (as `hipcal solve` chains
-    them), the share of each station's formats by delay source, and the bridges' errors."""
+    them), the share of each station's formats by delay source, and the bridges' errors.
+    Returns ``times`` (:func:`delay_sources`), ``bridges`` and ``errors`` (:func:`bridge_errors`,
+    None without bridges)."""
     orbit = OrbitStage(config_from(OrbitStage.Config, {}))
     clock = ClockStage(config_from(ClockConfig, {}))
     t0 = time.perf_counter()
@@ -171,8 +180,8 @@ def sources(blocks, out, tt) -> None:
         print(f"    {code}: {src.size} formats, delay from "
               + ", ".join(f"{s} {np.mean(src == s) * 100:.1f} %" for s in SOURCES)
               + f"; hand-over or bridge {np.isin(src, ['handover', 'clock_bridge']).mean() * 100:.1f} %")
-    if bridges:
-        e = bridge_errors(bridges, tt)
+    e = bridge_errors(bridges, tt) if bridges else None
+    if e is not None:
         az = np.abs(e["z"])
         print(f"  bridged corrections against the truth: {az.size}; within 1/2/3 sigma "
               + "/".join(f"{np.mean(az <= k) * 100:.0f}" for k in (1, 2, 3)) + " %; |error| "
@@ -181,6 +190,7 @@ def sources(blocks, out, tt) -> None:
               f"{np.median(e['sigma_s']) * 1e6:.0f} us; within 1 ms "
               f"{np.mean(np.abs(e['error_s']) <= 1e-3) * 100:.0f} %; "
               f"{int(e['mixed'].sum())} span a true delay change")
+    return {"times": times, "bridges": bridges, "errors": e}
 
 
 if __name__ == "__main__":
