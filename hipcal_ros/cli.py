@@ -55,6 +55,19 @@ def _cmd_bag_info(args) -> int:
     return 1 if skipped or reader.torn_files else 0
 
 
+def _cmd_bag_split(args) -> int:
+    """Exit 0, 2 when the input is not a bag or a part cannot be written."""
+    from .archive import split_bag
+    from .bag import BagReadError
+    try:
+        parts = split_bag(args.path, args.out, args.days)
+    except (BagReadError, OSError) as exc:
+        print(f"hipcal bag split: {exc}", file=sys.stderr)
+        return 2
+    print(f"{len(parts)} bag(s) in {args.out}")
+    return 0
+
+
 def _cmd_bag_recover(args) -> int:
     """Exit 0 when the input was whole, 1 when data was lost (damaged chunks skipped, a
     truncated file's last chunk), 2 when nothing could be recovered; every readable message
@@ -210,6 +223,13 @@ def _cmd_solve(args) -> int:
     # matrices have tens of columns, where a second thread only spins against the first
     # (2-day bag: 18 % less CPU for the whole solve, the same solutions to the bit)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    if args.workers is not None or args.scheduler:
+        from .shard import solve_sharded
+        return solve_sharded(args.bag, args.out, workers=args.workers or 2,
+                             scheduler=args.scheduler, shard_days=args.shard_days,
+                             look_back_h=args.look_back_h, look_ahead_h=args.look_ahead_h,
+                             cross_check_h=args.cross_check_h, params=args.params,
+                             nodes=args.node or None, progress=not args.quiet)
     from .solve import solve
     return solve(args.bag, args.out, params=args.params, nodes=args.node or None,
                  progress=not args.quiet)
@@ -426,8 +446,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     sol = commands.add_parser("solve", help="run the calibrations directly on a bag, in one "
                               "process without DDS (the reference of reprocess)")
-    sol.add_argument("bag", help="bag directory or bare .mcap file")
+    sol.add_argument("bag", nargs="+", help="bag directory or bare .mcap file; several, or "
+                     "a directory of bags: an archive, read as one stream")
     sol.add_argument("--out", required=True, help="solutions bag directory to write")
+    sol.add_argument("--workers", type=int, metavar="N",
+                     help="cut the archive into shards of data time and solve them on a dask "
+                     "LocalCluster of N processes, merged into one bag")
+    sol.add_argument("--scheduler", metavar="ADDRESS",
+                     help="solve the shards on the dask cluster at ADDRESS (e.g. "
+                     "tcp://host:8786, started with `dask scheduler` / `dask worker`)")
+    sol.add_argument("--shard-days", type=float, default=2.0, metavar="D",
+                     help="own span of each shard, days of data (default 2)")
+    sol.add_argument("--look-back-h", type=float, metavar="H",
+                     help="data a shard reads before its span, hours (default: the stages' "
+                     "look-back from their parameters)")
+    sol.add_argument("--look-ahead-h", type=float, metavar="H",
+                     help="data a shard reads after its span, hours (default: the stages' "
+                     "look-ahead, revisions included)")
+    sol.add_argument("--cross-check-h", type=float, default=12.0, metavar="H",
+                     help="hours each side of a cut solved by both neighbours with their full "
+                     "reach and compared (default 12; 0: no cross-check)")
     sol.add_argument("--params", help="ROS params file (the nodes' parameters)")
     sol.add_argument("--node", action="append", metavar="NODE",
                      help="calibration node whose stage to run (repeatable; default: all)")
@@ -526,6 +564,13 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("path", help="torn .mcap file or bag directory")
     rec.add_argument("--out", help="output bag directory (default: <name>-recovered)")
     rec.set_defaults(func=_cmd_bag_recover)
+    spl = bag_commands.add_parser("split", help="cut a bag by log time into one bag per D "
+                                  "days (an archive for `hipcal solve --workers`)")
+    spl.add_argument("path", help="bag directory or .mcap file")
+    spl.add_argument("--out", required=True, help="directory of the parts (part_000, ...)")
+    spl.add_argument("--days", type=float, default=1.0, help="days of log time per part "
+                     "(default 1)")
+    spl.set_defaults(func=_cmd_bag_split)
     return parser
 
 

@@ -19,12 +19,13 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from .archive import ArchiveSource, archive_bags
 from .bag import BagWriteError, BagWriter, cdr
-from .checks import check_run
+from .checks import check_input, check_out, check_params_file
 from .convert import BlockError, message_class, to_block
 from .estimators.base import Stage, config_from
 from .nodes.registry import SERVICE_NODES  # plain data: no rclpy
-from .playback import BagSource, Selection
+from .playback import Selection
 from .topics import BY_NAME, SOLUTION_QOS
 
 
@@ -79,12 +80,15 @@ def params_for(name: str, params_file: str | None) -> dict[str, Any]:
 
 
 def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
-          progress: bool = True, log: Callable[[str], None] | None = None) -> int:
-    """Run the stages on ``bag`` into the bag directory ``out``; the exit status (0; 1: the
-    input was damaged or a write failed mid-run; 2: the run could not start)."""
+          progress: bool = True, log: Callable[[str], None] | None = None,
+          span_ns: tuple[int | None, int | None] = (None, None)) -> int:
+    """Run the stages on ``bag`` (a bag, or a list of bags and directories of bags: an
+    archive) into the bag directory ``out``, reading only the log times in ``span_ns``
+    ([start, end), None: open); the exit status (0; 1: the input was damaged or a write
+    failed mid-run; 2: the run could not start)."""
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
     try:
-        return _solve(bag, out, params, nodes, progress, log)
+        return _solve(bag, out, params, nodes, progress, log, span_ns)
     except BagWriteError as exc:
         # e.g. a disk full mid-run: the bag so far is a torn file, readable to its last
         # complete chunk; one line, no traceback
@@ -93,9 +97,15 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
         return 1
 
 
-def _solve(bag, out, params, nodes, progress, log) -> int:
+def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None)) -> int:
     out = pathlib.Path(out)
-    problem = check_run(bag, out, params)
+    try:
+        bags = archive_bags(bag if isinstance(bag, (list, tuple)) else [bag])
+    except FileNotFoundError as exc:
+        log(str(exc))
+        return 2
+    problem = check_out(out) or next(filter(None, map(check_input, bags)), None) \
+        or (check_params_file(params) if params else None)
     if problem is not None:
         log(problem)
         return 2
@@ -159,8 +169,9 @@ def _solve(bag, out, params, nodes, progress, log) -> int:
             deliver(emitted)
 
     # the bag as replay sees it: older or foreign schemas mapped onto the installed types
-    source = BagSource(bag, Selection(sorted(consumers)),
-                       on_warning=lambda text: log(f"damaged input: {text}"))
+    source = ArchiveSource(bags, Selection(sorted(consumers)),
+                           on_warning=lambda text: log(f"damaged input: {text}"),
+                           start_ns=span_ns[0], end_ns=span_ns[1])
     for note in source.notes:
         log(note)
     began = time.monotonic()
@@ -194,7 +205,7 @@ def _solve(bag, out, params, nodes, progress, log) -> int:
             "samples/s)")
     for key, n in sorted(rejected.items()):
         log(f"rejected {n}: {key}")
-    summary = source.reader.damage_summary()
+    summary = source.damage_summary()
     if summary:
         log(f"DAMAGED INPUT: {summary}")
         return 1

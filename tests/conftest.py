@@ -26,7 +26,7 @@ os.environ[rosenv.DOMAIN_VAR] = str(rosenv.run_domain_id())
 #: Modules whose every test is ``slow`` (pytest.ini): multi-day simulations or whole reprocess
 #: runs (a test elsewhere can carry ``@pytest.mark.slow`` itself).
 SLOW_MODULES = {"test_determinism.py", "test_clock_node.py", "test_timetag_node.py",
-                "test_clock.py", "test_time_tagging.py", "test_sim_stress.py"}
+                "test_clock.py", "test_time_tagging.py", "test_sim_stress.py", "test_shard.py"}
 
 
 #: The files that take longest (seconds of a worker, clean clone, 2026-12-18), run first:
@@ -36,7 +36,7 @@ SLOW_MODULES = {"test_determinism.py", "test_clock_node.py", "test_timetag_node.
 LONGEST_FIRST = ("test_flow_faults.py", "test_reprocess_faults.py", "test_replay.py",
                  "test_determinism.py", "test_clock_node.py", "test_monitor.py", "test_clock.py",
                  "test_report.py", "test_timetag_node.py", "test_static_checks.py",
-                 "test_chain.py", "test_gyro_node.py", "test_torque_node.py")
+                 "test_chain.py", "test_gyro_node.py", "test_torque_node.py", "test_shard.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -150,6 +150,8 @@ class BagWriter:
         self._chunk_since: float | None = None   # when the open chunk got its first message
         self.closed = False
         self.error: BagWriteError | None = None
+        #: extra rosbag2 custom_data (string to string) written into metadata.yaml
+        self.custom_data: dict[str, str] = {}
         self._open_file()
         _OPEN_WRITERS.add(self)
 
@@ -381,7 +383,7 @@ class BagWriter:
                        "starting_time": {"nanoseconds_since_epoch": f.start_ns or 0},
                        "duration": {"nanoseconds": (f.end_ns or 0) - (f.start_ns or 0)},
                        "message_count": f.count} for f in self._files],
-            "custom_data": {"writer": f"hipcal_ros {__version__}"},
+            "custom_data": {"writer": f"hipcal_ros {__version__}", **self.custom_data},
             "ros_distro": ROS_DISTRO,
         }
         return info

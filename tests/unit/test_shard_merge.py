@@ -1,0 +1,41 @@
+"""The shard plan and the merge's comparison (no cluster here): shards cut by data time with
+their reach, and a solution that two runs give differently named by topic, orbit and field."""
+from hipcal_ros.bag import cdr
+from hipcal_ros.shard import Shard, compare_messages, plan, summary
+
+CLOCK = "hipcal_msgs/msg/ClockSolution"
+DAY_NS = 86_400 * 10**9
+
+
+def clock_message(orbit: int, rms_s: float, stamp_ns: int):
+    data = cdr.encode(CLOCK, stamp_ns=stamp_ns, orbit=orbit, model="spline",
+                      rms_residual_s=rms_s)
+    return ("/hipcal/clock/solution", CLOCK, stamp_ns, data)
+
+
+def test_plan_cuts_by_data_time_and_reads_the_reach_beyond():
+    shards = plan(0, 6 * DAY_NS, 2 * 86_400.0, look_back_s=3600.0, look_ahead_s=7200.0,
+                  cross_check_s=600.0)
+    assert [s.index for s in shards] == [0, 1, 2]
+    assert shards[0] == Shard(0, None, 2 * DAY_NS, None, 2 * DAY_NS + 7800 * 10**9)
+    assert shards[1].own_start_ns == 2 * DAY_NS and shards[1].own_end_ns == 4 * DAY_NS
+    assert shards[1].read_start_ns == 2 * DAY_NS - 4200 * 10**9
+    assert shards[2].own_end_ns is None and shards[2].read_end_ns is None
+    # every data time is owned by exactly one shard
+    for t in (0, 2 * DAY_NS - 1, 2 * DAY_NS, 5 * DAY_NS, 6 * DAY_NS):
+        assert sum(s.owns(t) for s in shards) == 1
+    # a remainder under a tenth of a shard joins the last one
+    assert len(plan(0, 6 * DAY_NS + DAY_NS // 10, 2 * 86_400.0, 0, 0, 0)) == 3
+
+
+def test_compare_names_the_orbit_and_the_fields_that_differ():
+    a = [clock_message(1296, 1e-5, 10), clock_message(1297, 2e-5, 20)]
+    b = [clock_message(1296, 1e-5, 10), clock_message(1297, 3e-5, 20)]
+    found = compare_messages(a, b, "shard 0", "shard 1")
+    assert len(found) == 1
+    assert found[0].orbit == "orbit 1297"
+    assert "shard 0 and shard 1 differ in rms_residual_s" in str(found[0])
+    assert summary(found) == ["/hipcal/clock/solution: 1 solution(s) differ, in orbit 1297"]
+    missing = compare_messages(a, a[:1], "sequential", "sharded")
+    assert [d.text for d in missing] == ["1 message(s) in sequential, 0 in sharded"]
+    assert compare_messages(a, list(a), "x", "y") == []
