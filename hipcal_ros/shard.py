@@ -29,7 +29,6 @@ import math
 import pathlib
 import shutil
 import sys
-import tempfile
 import time
 from typing import Any, Callable
 
@@ -138,41 +137,41 @@ def plan(first_ns: int, last_ns: int, shard_s: float, look_back_s: float,
 
 @dataclasses.dataclass
 class ShardResult:
-    """What a shard's task returns: its exit status, log, and the solution messages it wrote
-    (topic, type, log time ns, CDR bytes) in the order it wrote them."""
+    """What a task returns: its exit status and log; its solutions are in its bag."""
 
     index: int
     status: int
     log: list[str]
-    messages: list[tuple[str, str, int, bytes]]
     seconds: float
 
 
 def run_shard(bags: list[str], shard: Shard | None, params: str | None,
-              nodes: list[str] | None, keep: str | None = None) -> ShardResult:
-    """A shard's task (on a dask worker): ``hipcal solve`` over the shard's read range into a
-    scratch bag on the worker, read back and returned (only the archive need be visible to
-    every worker, not the output directory)."""
+              nodes: list[str] | None, bag: str) -> ShardResult:
+    """A task (on a dask worker): ``hipcal solve`` of ``nodes`` over the shard's read range
+    (``shard`` None: the whole archive) into the bag directory ``bag``, replaced if a failed
+    try left one. The solutions stay on disk, so the client merges them as a stream, not from
+    memory."""
     import os
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from .solve import solve
     lines: list[str] = []
     began = time.monotonic()
-    index = -1 if shard is None else shard.index
-    scratch = tempfile.mkdtemp(prefix=f"hipcal-shard{index}-")
-    try:
-        bag = pathlib.Path(keep) if keep else pathlib.Path(scratch) / "solutions"
-        span = (None, None) if shard is None else (shard.read_start_ns, shard.read_end_ns)
-        status = solve(bags, bag, params=params, nodes=nodes, progress=False, log=lines.append,
-                       span_ns=span)
-        messages = []
-        if bag.exists():
-            reader = BagReader(bag)
-            messages = [(m.topic, m.type, m.log_time_ns, bytes(m.data))
-                        for m in reader.messages()]
-        return ShardResult(index, status, lines, messages, time.monotonic() - began)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+    shutil.rmtree(bag, ignore_errors=True)
+    span = (None, None) if shard is None else (shard.read_start_ns, shard.read_end_ns)
+    status = solve(bags, bag, params=params, nodes=nodes, progress=False, log=lines.append,
+                   span_ns=span)
+    return ShardResult(-1 if shard is None else shard.index, status, lines,
+                       time.monotonic() - began)
+
+
+Message = tuple[str, str, int, bytes]   # topic, type, log time ns, CDR bytes
+
+
+def bag_messages(bag, start_ns: int | None = None, end_ns: int | None = None) -> list[Message]:
+    """The messages of ``bag`` (over [start_ns, end_ns) of log time) as the merge compares
+    them, in the order the bag holds them."""
+    return [(m.topic, m.type, m.log_time_ns, bytes(m.data))
+            for m in BagReader(bag).messages(start_ns=start_ns, end_ns=end_ns)]
 
 
 # -- the merge ------------------------------------------------------------------------------
@@ -222,10 +221,9 @@ class Difference:
         return f"{self.topic} at {when}.{self.stamp_ns % 10**9:09d} ({self.orbit}): {self.text}"
 
 
-def compare_messages(a: list[tuple[str, str, int, bytes]],
-                     b: list[tuple[str, str, int, bytes]], a_name: str, b_name: str,
+def compare_messages(a: list[Message], b: list[Message], a_name: str, b_name: str,
                      within: Callable[[int], bool] = lambda t: True) -> list[Difference]:
-    """Every solution of ``a`` and ``b`` (messages as :class:`ShardResult` holds them) with a
+    """Every solution of ``a`` and ``b`` (messages as :func:`bag_messages` gives them) with a
     stamp ``within`` compared: per topic and header stamp (its data time) the messages in the
     order each run wrote them, field for field."""
     def group(msgs):
@@ -262,46 +260,41 @@ def summary(differences: list[Difference]) -> list[str]:
             + ", ".join(sorted({d.orbit for d in ds})) for topic, ds in sorted(by_topic.items())]
 
 
-def merge(shards: list[Shard], results: dict[int, ShardResult], out: pathlib.Path,
-          plan_info: dict) -> tuple[list[Difference], dict[str, int]]:
-    """Write the bag ``out``: each solution from the shard owning its stamp (in shard order,
-    each shard's in the order it wrote them). Returns the differences found where
-    neighbours both solved a stretch with their full reach (one line each) and the counts."""
+def merge(run: "_Run", out: pathlib.Path) -> tuple[list[Difference], dict[str, int]]:
+    """Write the bag ``out`` from the tasks' bags, read as streams: every solution of the
+    whole-archive stages, then each shard's that it owns (by stamp), in shard order, each in
+    the order its shard wrote them. Returns the cross-check's differences and the counts."""
+    sources = ([run.whole_bag] if run.whole else []) + [run.shard_bag(s) for s in run.shards]
+    readers = [BagReader(b) for b in sources if run.sharded or b == run.whole_bag]
     writer = BagWriter(out, chunk_size=64 << 10)
-    types = {t: ty for r in results.values() for t, ty, _, _ in r.messages}
+    types = {t.name: t.type for r in readers for t in r.topics.values()}
     for topic in sorted(types):
         writer.add_topic(topic, types[topic], [SOLUTION_QOS] if topic in BY_NAME else [])
-    if -1 in results:    # the whole-archive stages' solutions, every one
-        for topic, _, stamp, data in results[-1].messages:
-            writer.write(topic, data, stamp)
-    for shard in shards:
-        if shard.index not in results:
-            continue
-        for topic, _, stamp, data in results[shard.index].messages:
-            if shard.owns(stamp):
-                writer.write(topic, data, stamp)
-    differences = cross_check(shards, results, int(plan_info["cross_check_s"] * 1e9))
-    plan_info = dict(plan_info, cross_check_differences=len(differences))
+    if run.whole:
+        for m in readers[0].messages():
+            writer.write(m.topic, m.data, m.log_time_ns)
+    if run.sharded:
+        for shard, reader in zip(run.shards, readers[len(readers) - len(run.shards):]):
+            for m in reader.messages(start_ns=shard.own_start_ns, end_ns=shard.own_end_ns):
+                writer.write(m.topic, m.data, m.log_time_ns)
+    differences = cross_check(run) if run.sharded else []
+    plan_info = dict(run.plan_info, cross_check_differences=len(differences))
     writer.custom_data["hipcal_shard_plan"] = json.dumps(plan_info, sort_keys=True)
     writer.close()
     return differences, writer.counts
 
 
-def cross_check(shards: list[Shard], results: dict[int, ShardResult],
-                check_ns: int) -> list[Difference]:
-    """The solutions within ``check_ns`` of each cut that the two neighbours give apart."""
+def cross_check(run: "_Run") -> list[Difference]:
+    """The solutions within the cross-check span of each cut that the two neighbours give
+    apart (read from their bags over that span only)."""
+    check_ns = int(run.plan_info["cross_check_s"] * 1e9)
     differences: list[Difference] = []
-    for left, right in zip(shards, shards[1:]):
-        if left.index not in results or right.index not in results:
-            continue
+    for left, right in zip(run.shards, run.shards[1:]):
         assert right.own_start_ns is not None
         lo, hi = right.own_start_ns - check_ns, right.own_start_ns + check_ns
-
-        def near_cut(t: int, lo: int = lo, hi: int = hi) -> bool:
-            return lo <= t < hi
         differences += compare_messages(
-            results[left.index].messages, results[right.index].messages,
-            f"shard {left.index}", f"shard {right.index}", within=near_cut)
+            bag_messages(run.shard_bag(left), lo, hi), bag_messages(run.shard_bag(right), lo, hi),
+            f"shard {left.index}", f"shard {right.index}")
     return differences
 
 
@@ -316,8 +309,9 @@ def solve_sharded(archive: list[str], out, workers: int = 2, scheduler: str | No
     """Solve ``archive`` in shards on dask.distributed (a LocalCluster of ``workers``
     processes, or the cluster at ``scheduler``) into the bag ``out``. The stages of
     :data:`WHOLE_ARCHIVE_STAGES` run first, as one task over the whole archive, into
-    ``<out>.whole`` (beside ``out``, removed at the end: with a remote cluster it must be on a
-    file system every worker sees, as the archive); the shards read it with the archive. Exit
+    ``<out>.work/whole``, the shards into ``<out>.work/shard_NNN`` (beside ``out``, removed at
+    the end: with a remote cluster it must be on a file system every worker sees, as the
+    archive); the shards read the whole-archive bag with the archive. Exit
     status as :func:`hipcal_ros.solve.solve`; 1 also when a task failed after ``retries``
     retries or the cross-check found a difference."""
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
@@ -328,13 +322,14 @@ def solve_sharded(archive: list[str], out, workers: int = 2, scheduler: str | No
         return run
     began = time.monotonic()
     try:
+        run.work_dir.mkdir(parents=True)
         with _Cluster(workers, scheduler) as client:
             results = _execute(client, run, params, retries, task, progress, log)
+        if isinstance(results, int):
+            return results
+        return _finish(run, results, out, cross_check_h, began, log)
     finally:
-        shutil.rmtree(run.whole_dir, ignore_errors=True)
-    if isinstance(results, int):
-        return results
-    return _finish(run, results, out, cross_check_h, began, log)
+        shutil.rmtree(run.work_dir, ignore_errors=True)
 
 
 @dataclasses.dataclass
@@ -342,9 +337,16 @@ class _Run:
     bags: list[str]
     whole: list[str]          # stages run over the whole archive
     sharded: list[str]        # stages run in shards
-    whole_dir: pathlib.Path
+    work_dir: pathlib.Path    # the tasks' bags
     shards: list[Shard]
     plan_info: dict
+
+    @property
+    def whole_bag(self) -> str:
+        return str(self.work_dir / "whole")
+
+    def shard_bag(self, shard: Shard) -> str:
+        return str(self.work_dir / f"shard_{shard.index:03d}")
 
 
 def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
@@ -353,7 +355,7 @@ def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
     from .checks import check_input, check_out, check_params_file
     from .estimators.base import config_from
     from .solve import params_for, stage_classes
-    whole_dir = out.with_name(out.name + ".whole")
+    work_dir = out.with_name(out.name + ".work")
     try:
         bags = [str(b) for b in archive_bags(archive)]
         stages = [cls(config_from(cls.Config, params_for(cls.name, params)))
@@ -366,7 +368,7 @@ def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
         return 2
     problem = check_out(out) or next(filter(None, map(check_input, bags)), None) \
         or (check_params_file(params) if params else None) \
-        or (f"{whole_dir} exists (a run's scratch bag): remove it" if whole_dir.exists()
+        or (f"{work_dir} exists (a run's scratch bags): remove it" if work_dir.exists()
             else None)
     if problem is not None:
         log(problem)
@@ -388,7 +390,7 @@ def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
         + f"; {', '.join(names)} in {len(shards)} shard(s) of {shard_days:g} days, each "
         f"reading {back_s / 3600:.1f} h before and {ahead_s / 3600:.1f} h after its own span, "
         f"and {cross_check_h:g} h more each side to cross-check its neighbours")
-    return _Run(bags, whole, names, whole_dir, shards, plan_info)
+    return _Run(bags, whole, names, work_dir, shards, plan_info)
 
 
 def _execute(client, run: _Run, params, retries, task, progress,
@@ -398,7 +400,7 @@ def _execute(client, run: _Run, params, retries, task, progress,
     results: dict[int, ShardResult] = {}
     if run.whole:
         done, failed = _run_tasks(client, [(-1, (run.bags, None, params, run.whole,
-                                                 str(run.whole_dir)))],
+                                                 run.whole_bag))],
                                   task, retries, progress, "whole archive", log)
         if failed or done[-1].status:
             for line in done[-1].log if not failed else []:
@@ -406,9 +408,10 @@ def _execute(client, run: _Run, params, retries, task, progress,
             log(f"the whole-archive task ({', '.join(run.whole)}) failed: no merged bag")
             return 1 if failed or done[-1].status == 1 else 2
         results[-1] = done[-1]
-    inputs = run.bags + ([str(run.whole_dir)] if run.whole else [])
+    inputs = run.bags + ([run.whole_bag] if run.whole else [])
     if run.sharded:
-        done, failed = _run_tasks(client, [(sh.index, (inputs, sh, params, run.sharded))
+        done, failed = _run_tasks(client, [(sh.index, (inputs, sh, params, run.sharded,
+                                                       run.shard_bag(sh)))
                                            for sh in run.shards],
                                   task, retries, progress, "shards", log)
         if failed:
@@ -430,7 +433,7 @@ def _finish(run: _Run, results: dict[int, ShardResult], out: pathlib.Path, cross
                 f"({r.seconds:.1f} s): {line}")
     if status == 2:
         return 2
-    differences, counts = merge(run.shards, results, out, run.plan_info)
+    differences, counts = merge(run, out)
     log(f"{sum(counts.values())} solution message(s) merged in "
         f"{time.monotonic() - began:.1f} s: "
         + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))

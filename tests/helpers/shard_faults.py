@@ -5,7 +5,7 @@ import pathlib
 from hipcal_ros.shard import run_shard
 
 
-def fail_once(bags, shard, params, nodes, keep=None, *, marker_dir: str, index: int):
+def fail_once(bags, shard, params, nodes, bag, *, marker_dir: str, index: int):
     """Shard ``index`` raises on its first try (a marker file in ``marker_dir`` remembers it
     across worker processes); every other call is :func:`run_shard`."""
     if shard is not None and shard.index == index:
@@ -13,4 +13,4 @@ def fail_once(bags, shard, params, nodes, keep=None, *, marker_dir: str, index: 
         if not marker.exists():
             marker.touch()
             raise RuntimeError(f"shard {index}: injected failure")
-    return run_shard(bags, shard, params, nodes, keep)
+    return run_shard(bags, shard, params, nodes, bag)
