@@ -41,13 +41,17 @@ def archive_bags(paths: Iterable[str | pathlib.Path]) -> list[pathlib.Path]:
 
 class ArchiveSource:
     """The selected topics of several bags as one stream in log-time order, optionally only
-    over [start_ns, end_ns). Messages of equal log time keep their bag's order, bags in the
-    order given (a bag split by time gives the same stream as the bag itself)."""
+    over [start_ns, end_ns), except the topics ``from_start``, read from the archive's start
+    (sparse reports of a state, e.g. the operations reports: a gyro switched off months ago
+    is still off). Messages of equal log time keep their bag's order, bags in the order given
+    (a bag split by time gives the same stream as the bag itself)."""
 
     def __init__(self, paths: Iterable[str | pathlib.Path], selection: Selection,
-                 on_warning=None, start_ns: int | None = None, end_ns: int | None = None):
+                 on_warning=None, start_ns: int | None = None, end_ns: int | None = None,
+                 from_start: Iterable[str] = ()):
         self.sources = [BagSource(p, selection, on_warning=on_warning) for p in paths]
         self.start_ns, self.end_ns = start_ns, end_ns
+        self.from_start = sorted(from_start) if start_ns is not None else []
         self.notes = [n for s in self.sources for n in s.notes]
         self.topics = {t: ty for s in self.sources for t, ty in s.topics.items()}
         # a bag that ends before the range or starts after it is not read at all
@@ -57,7 +61,8 @@ class ArchiveSource:
     def _overlaps(self, source: BagSource) -> bool:
         first, last = source.bounds()
         return ((self.end_ns is None or first < self.end_ns)
-                and (self.start_ns is None or last >= self.start_ns))
+                and (self.start_ns is None or last >= self.start_ns
+                     or any(t in source.topics for t in self.from_start)))
 
     def bounds(self) -> tuple[int, int]:
         """(first, last) log time over every bag, ns."""
@@ -65,7 +70,12 @@ class ArchiveSource:
         return min(x[0] for x in b), max(x[1] for x in b)
 
     def items(self) -> Iterator[Item]:
-        streams = [s.items(start_ns=self.start_ns, end_ns=self.end_ns) for s in self._used]
+        streams = []
+        for s in self._used:
+            if self.from_start:
+                # the state reports before the range, then the range's messages
+                streams.append(s.items(end_ns=self.start_ns, topics=self.from_start))
+            streams.append(s.items(start_ns=self.start_ns, end_ns=self.end_ns))
         # heapq.merge is stable: on equal keys the earlier stream's item comes first
         return heapq.merge(*streams, key=lambda item: item.stamp_ns)
 

@@ -35,7 +35,7 @@ from typing import Any, Callable
 from .archive import ArchiveSource, archive_bags
 from .bag import BagReader, BagWriter
 from .playback import Selection
-from .topics import BY_NAME, SOLUTION_QOS
+from .topics import BY_NAME, OPS_EVENTS, SOLUTION_QOS
 
 DAY_S = 86_400.0
 #: differences the merge lists one by one (then per topic only)
@@ -51,6 +51,9 @@ ORBIT_S = 38_400.0
 #: corrected times, and with 12 h of look-back 1 536 of the 2 072 corrected blocks of a
 #: 6-day run differed.
 WHOLE_ARCHIVE_STAGES = ("timetag",)
+#: Topics every shard reads from the archive's start, not from its look-back: the operations
+#: reports (months apart) say what holds until the next one (a gyro off, sun-pointing mode)
+STATE_TOPICS = (OPS_EVENTS,)
 #: calibrations per gyro the gyro stage keeps for the drift's wander (its ``trim``)
 GYRO_HISTORY_ORBITS = 8
 
@@ -159,7 +162,7 @@ def run_shard(bags: list[str], shard: Shard | None, params: str | None,
     shutil.rmtree(bag, ignore_errors=True)
     span = (None, None) if shard is None else (shard.read_start_ns, shard.read_end_ns)
     status = solve(bags, bag, params=params, nodes=nodes, progress=False, log=lines.append,
-                   span_ns=span)
+                   span_ns=span, from_start=STATE_TOPICS)
     return ShardResult(-1 if shard is None else shard.index, status, lines,
                        time.monotonic() - began)
 

@@ -81,14 +81,16 @@ def params_for(name: str, params_file: str | None) -> dict[str, Any]:
 
 def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
           progress: bool = True, log: Callable[[str], None] | None = None,
-          span_ns: tuple[int | None, int | None] = (None, None)) -> int:
+          span_ns: tuple[int | None, int | None] = (None, None),
+          from_start: tuple[str, ...] = ()) -> int:
     """Run the stages on ``bag`` (a bag, or a list of bags and directories of bags: an
     archive) into the bag directory ``out``, reading only the log times in ``span_ns``
-    ([start, end), None: open); the exit status (0; 1: the input was damaged or a write
+    ([start, end), None: open; the topics ``from_start`` from the archive's start); the exit
+    status (0; 1: the input was damaged or a write
     failed mid-run; 2: the run could not start)."""
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
     try:
-        return _solve(bag, out, params, nodes, progress, log, span_ns)
+        return _solve(bag, out, params, nodes, progress, log, span_ns, from_start)
     except BagWriteError as exc:
         # e.g. a disk full mid-run: the bag so far is a torn file, readable to its last
         # complete chunk; one line, no traceback
@@ -97,7 +99,8 @@ def solve(bag, out, params: str | None = None, nodes: list[str] | None = None,
         return 1
 
 
-def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None)) -> int:
+def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None),
+           from_start=()) -> int:
     out = pathlib.Path(out)
     try:
         bags = archive_bags(bag if isinstance(bag, (list, tuple)) else [bag])
@@ -171,7 +174,7 @@ def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None)) -> int:
     # the bag as replay sees it: older or foreign schemas mapped onto the installed types
     source = ArchiveSource(bags, Selection(sorted(consumers)),
                            on_warning=lambda text: log(f"damaged input: {text}"),
-                           start_ns=span_ns[0], end_ns=span_ns[1])
+                           start_ns=span_ns[0], end_ns=span_ns[1], from_start=from_start)
     for note in source.notes:
         log(note)
     began = time.monotonic()

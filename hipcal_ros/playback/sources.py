@@ -6,7 +6,7 @@ import dataclasses
 import pathlib
 import re
 import tempfile
-from typing import Iterator
+from typing import Iterable, Iterator
 
 from ..bag import BagReader
 from ..bag.compat import Translator, same_layout
@@ -86,8 +86,12 @@ class BagSource:
                 self._bounds = (min(stamps), max(stamps)) if stamps else (0, 0)
         return self._bounds
 
-    def items(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Item]:
-        for raw in self.reader.messages(self.topics, start_ns=start_ns, end_ns=end_ns):
+    def items(self, start_ns: int | None = None, end_ns: int | None = None,
+              topics: Iterable[str] | None = None) -> Iterator[Item]:
+        """The messages of the selected topics (or of those of ``topics`` that are selected)
+        over [start_ns, end_ns) of log time."""
+        wanted = self.topics if topics is None else [t for t in topics if t in self.topics]
+        for raw in self.reader.messages(wanted, start_ns=start_ns, end_ns=end_ns):
             data = raw.data
             translate = self.translators.get(raw.topic)
             if translate is not None:

@@ -37,3 +37,16 @@ def test_split_parts_read_as_one_archive_give_the_bag_stream(tmp_path):
     ranged = ArchiveSource(parts, every, start_ns=lo, end_ns=hi)
     assert stream(ranged) == [m for m in whole if lo <= m[1] < hi]
     assert len(ranged._used) < len(parts)
+
+
+def test_state_reports_are_read_from_the_archive_start(tmp_path):
+    """A range that starts after the operations reports still gets them (first, in their
+    order), and nothing else from before it."""
+    parts = archive_bags([SAMPLE])
+    every = Selection()
+    whole = stream(BagSource(SAMPLE, every))
+    ops = [m for m in whole if m[0] == "/hipparcos/ops/events"]
+    assert ops and ops[-1][1] < whole[len(whole) // 2][1]
+    lo = whole[len(whole) // 2][1]
+    ranged = ArchiveSource(parts, every, start_ns=lo, from_start=["/hipparcos/ops/events"])
+    assert stream(ranged) == ops + [m for m in whole if m[1] >= lo]
