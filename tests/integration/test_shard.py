@@ -79,6 +79,22 @@ def test_sharded_solve_equals_the_sequential_solve_and_retries_a_failed_shard(ar
     assert read_days < 5.0
 
 
+def test_a_reach_too_short_is_named_by_the_cross_check(archive, tmp_path):
+    """With 2 h of look-back and look-ahead the neighbours disagree near the cuts: the merge
+    names each solution (topic, data time, orbit, fields) and exits 1; the bag is written,
+    its plan counting the differences."""
+    lines = []
+    out = tmp_path / "sharded"
+    assert solve_sharded([str(archive / "days")], out, workers=2, shard_days=2.0,
+                         look_back_h=2.0, look_ahead_h=2.0, cross_check_h=6.0, nodes=NODES,
+                         progress=False, log=lines.append) == 1
+    named = [line for line in lines if line.startswith("cross-check: /hipcal/")
+             and "(orbit " in line and " differ in " in line]
+    assert named, "\n".join(lines)
+    assert any("solution(s) differ between neighbouring shards" in line for line in lines)
+    assert plan_of(out)["cross_check_differences"] > 0
+
+
 def test_the_default_reach_covers_each_stage_and_its_inputs():
     """The look-back adds along the chain: the torque's reaches past the thruster's window
     and the gyro's calibration history (numbers from the stages' default parameters)."""
