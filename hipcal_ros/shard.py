@@ -393,6 +393,10 @@ def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
         + f"; {', '.join(names)} in {len(shards)} shard(s) of {shard_days:g} days, each "
         f"reading {back_s / 3600:.1f} h before and {ahead_s / 3600:.1f} h after its own span, "
         f"and {cross_check_h:g} h more each side to cross-check its neighbours")
+    whole_reads = sum(s.read_start_ns is None and s.read_end_ns is None for s in shards)
+    if len(shards) > 1 and whole_reads == len(shards):
+        log("every shard reads the whole archive (the reach is longer than it): no faster than "
+            "the sequential run; shards pay off on archives many times the reach")
     return _Run(bags, whole, names, work_dir, shards, plan_info)
 
 
