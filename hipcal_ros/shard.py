@@ -35,7 +35,7 @@ from typing import Any, Callable
 from .archive import ArchiveSource, archive_bags
 from .bag import BagReader, BagWriter
 from .playback import Selection
-from .topics import BY_NAME, OPS_EVENTS, SOLUTION_QOS
+from .topics import BY_NAME, GYRO_CALIBRATION, GYRO_DESTORAGE, OPS_EVENTS, SOLUTION_QOS
 
 DAY_S = 86_400.0
 #: differences the merge lists one by one (then per topic only)
@@ -86,20 +86,38 @@ def _own_reach_s(name: str, c: Any) -> tuple[float, float] | None:
     return None
 
 
+def _topic_reach_s(name: str, topic: str, c: Any) -> tuple[float, float] | None:
+    """(back, ahead) of one output topic of a stage where it is shorter than the stage's own
+    (None: the stage's)."""
+    if name == "gyro" and topic == GYRO_DESTORAGE:
+        # found in the orbit's window alone (the running gyros' ramps); re-published within
+        # the horizon: none of the calibrations' history or trend
+        return ORBIT_S + c.overlap_s, c.overlap_s + c.margin_s + c.revision_horizon_s
+    return None
+
+
+#: (stage, input) pairs whose values never reach the stage's solutions: the torque reads the
+#: gyro calibrations only for how far the gyro stage has got (a watermark, _add_gyro_progress)
+PROGRESS_ONLY = {("torque", GYRO_CALIBRATION)}
+
+
 def stage_reach_s(stages: list) -> tuple[float, float]:
     """(look-back, look-ahead) of the chained ``stages`` (instances, upstream first), s: the
-    widest over the stages of their own reach plus the widest of the stages that feed them
-    (an input no stage of ``stages`` produces is read whole: it adds nothing)."""
+    widest over their output topics of the topic's own reach plus the widest of the topics
+    its stage takes values from (an input no stage of ``stages`` produces is read whole: it
+    adds nothing)."""
     reach: dict[str, tuple[float, float]] = {}
-    produced_by = {t: s.name for s in stages for t in s.outputs}
     for s in stages:
         own = _own_reach_s(s.name, s.config)
         if own is None:
             raise ValueError(f"stage {s.name}: its look-back is not known; give "
                              "--look-back-h and --look-ahead-h")
-        up = [reach[produced_by[t]] for t in s.inputs if t in produced_by]
-        reach[s.name] = (own[0] + max([u[0] for u in up], default=0.0),
-                         own[1] + max([u[1] for u in up], default=0.0))
+        up = [reach[t] for t in s.inputs if t in reach and (s.name, t) not in PROGRESS_ONLY]
+        back_up = max([u[0] for u in up], default=0.0)
+        ahead_up = max([u[1] for u in up], default=0.0)
+        for topic in s.outputs:
+            mine = _topic_reach_s(s.name, topic, s.config) or own
+            reach[topic] = (mine[0] + back_up, mine[1] + ahead_up)
     return (max([r[0] for r in reach.values()], default=0.0),
             max([r[1] for r in reach.values()], default=0.0))
 

@@ -96,8 +96,10 @@ def test_a_reach_too_short_is_named_by_the_cross_check(archive, tmp_path):
 
 
 def test_the_default_reach_covers_each_stage_and_its_inputs():
-    """The look-back adds along the chain: the torque's reaches past the thruster's window
-    and the gyro's calibration history (numbers from the stages' default parameters)."""
+    """The look-back adds along the chain, per topic: the thruster's takes the orbit events'
+    and the gyro's de-storages' (their orbit's window, not the gyro calibrations' history);
+    the torque's the thruster's, not the gyro calibrations' it reads as progress only
+    (numbers from the stages' default parameters)."""
     from hipcal_ros.estimators.base import config_from
     from hipcal_ros.solve import stage_classes
     stages = {cls.name: cls(config_from(cls.Config, {})) for cls in stage_classes()}
@@ -106,6 +108,14 @@ def test_the_default_reach_covers_each_stage_and_its_inputs():
     assert back_orbit == 38_400 + 43_200 and ahead_orbit == 43_200
     assert back_clock == back_orbit + 38_400 + 28_800
     assert ahead_clock == ahead_orbit + 28_800 + 600 + 86_400
-    everything = [stages[n] for n in ("orbit", "clock", "gyro", "thruster", "torque")]
-    back, _ = stage_reach_s(everything)
-    assert back > 5 * 86_400   # beyond two shards of 2 days: each reads the whole 6 days
+    orbit, day = 38_400, 86_400
+    destorage = back_orbit + orbit + 7_200
+    thruster = 6 * orbit + 21_600 + destorage
+    assert stage_reach_s([stages[n] for n in ("orbit", "gyro", "thruster")])[0] \
+        == back_orbit + 13 * orbit + 7_200          # the gyro's trend leads
+    no_gyro_history = [stages[n] for n in ("orbit", "clock", "gyro", "thruster", "torque")]
+    for s in no_gyro_history:   # the torque's own reach: the gyro's outputs but de-storages
+        s.outputs = tuple(t for t in s.outputs if s.name != "gyro" or "destorage" in t)
+    back, ahead = stage_reach_s(no_gyro_history)
+    assert back == orbit + thruster
+    assert ahead == (600 + day) + (21_600 + 600 + 2 * day) + (7_200 + 600 + day) + 43_200
