@@ -9,17 +9,18 @@ before it and ``look_ahead_s`` after it gives, for every solution whose header s
 data time) lies in its own span, what the sequential run gives: the stage held the same data
 when it solved it, and every revision of it that the sequential run publishes came from data
 within the look-ahead. The merge takes each message from the one shard whose own span holds
-its stamp.
+its stamp. A stage without a bounded look-back (:data:`WHOLE_ARCHIVE_STAGES`) runs once over
+the whole archive first; the shards read its solutions as input.
 
-How far each stage looks (:func:`stage_reach_s`, from its configuration): a stage's solution
-at data time t uses its inputs over [t - back, t + ahead]; an input that is itself another
-stage's output reaches that stage's own reach further, so the reaches add along the chain.
+How far each stage looks (:func:`stage_reach_s`, from its configuration): a solution at data
+time t uses its inputs over [t - back, t + ahead]; an input that is itself another stage's
+output reaches that topic's own reach further, so the reaches add along the chain.
 
-What checks it: each shard also reads ``cross_check_s`` more on each side, so that the
-solutions within ``cross_check_s`` of every cut are solved by both neighbours, each with its
-full look-back and look-ahead; the merge compares them (:func:`merge`) and names every one
-that differs, field by field. ``tests/integration/test_shard.py`` compares the merged bag with
-the sequential ``hipcal solve``.
+What checks it: each shard also reads ``cross_check_s`` (H) more on each side. Its own
+solutions so have at least look-back + H; the neighbour solves the 2H around the cut with at
+least the look-back alone, and the merge compares the two (:func:`cross_check`), naming
+every solution that differs, field by field. ``tests/integration/test_shard.py`` compares the
+merged bag with the sequential ``hipcal solve``.
 """
 from __future__ import annotations
 
