@@ -299,6 +299,51 @@ def test_a_destorage_run_gives_the_gyro_offsets_and_the_orbit_mean_constants():
         assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis
 
 
+@pytest.mark.parametrize("hours", [(2.0, 3.0), (7.0, 30.0)])
+def test_a_gyro_switched_on_by_the_operations_reports_gives_its_offsets(hours):
+    """Section 8.6 from the operations reports: gyro 4 switched on (``gyro_on``) and off
+    (``gyro_off``) inside the orbit, or switched on and still running at its end: the run
+    (clipped to the orbit) gets the x and y offsets (x:gyro4, y:gyro4) within 3 sigma of
+    the rotor's -w x h / I, the constants the orbit's mean; without the reports the step of
+    the constants is not modelled and no offset is published."""
+    s = synth_orbit(seed=2, day=DAY, gyro_interval_h=hours)
+    items = stream(s)
+    for kind, h in zip(("gyro_on", "gyro_off"), hours):
+        items.insert(1, (OPS_EVENTS, OperationsEvent(stamp_utc_ns=int(T0 * 1e9), kind=kind,
+                                                     utc_s=T0 + h * 3600, gyro_id=4,
+                                                     detail="")))
+    c = run(items)[1][0]
+    terms = list(c.term)
+    assert terms[-2:] == ["x:gyro4", "y:gyro4"] and c.quality & Q.QUALITY_NO_DATA == 0
+    end = min(T0 + hours[1] * 3600, s.utc_s[-1])
+    inside = (s.utc_s >= T0 + hours[0] * 3600) & (s.utc_s <= end)
+    wz = s.w_true[inside, 2].mean()
+    h = (-0.011540, 0.006966)                    # synth_orbit's default rotor momentum
+    expect = np.array([wz * h[1] / s.tensor[0, 0], -wz * h[0] / s.tensor[1, 1]])
+    share = (end - (T0 + hours[0] * 3600)) / (s.utc_s[-1] - s.utc_s[0])
+    for k, axis in enumerate("xy"):
+        j = terms.index(f"{axis}:gyro4")
+        assert abs(c.value_rad_s2[j] - expect[k]) < 3 * c.sigma_rad_s2[j], axis
+        j = terms.index(f"{axis}:const")
+        mean = s.truth[f"{axis}:const"] + share * expect[k]
+        assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis
+    plain = run(stream(s))[1][0]
+    assert list(plain.term) == TERMS
+
+
+def test_switched_runs_clip_to_the_orbit_and_join_a_replacement():
+    stage = TorqueStage(TorqueStageConfig())
+    for utc, gid, kind in ((100.0, 4, "gyro_on"), (300.0, 4, "gyro_off"), (10.0, 3, "gyro_on"),
+                           (500.0, 3, "gyro_off"), (500.0, 5, "gyro_on"), (50.0, 2, "gyro_on")):
+        stage.on_block(OPS_EVENTS, OperationsEvent(stamp_utc_ns=0, kind=kind, utc_s=utc,
+                                                   gyro_id=gid, detail=""))
+    # gyro 2 on through the orbit: in the constants; gyro 3 replaced by gyro 5 at 500 s:
+    # gyro 5's run alone (the two would sum to the constant)
+    assert stage.switched_runs(80.0, 900.0) == [(4, 100.0, 300.0), (5, 500.0, 900.0)]
+    assert stage.switched_runs(200.0, 400.0) == [(4, 200.0, 300.0)]
+    assert stage.switched_runs(600.0, 900.0) == []
+
+
 def test_a_revised_clock_solution_re_solves_the_orbit(orbit, nominal):
     """A clock solution revised by 20 ms moves the frames' UTC (the spin phase by ~0.1 mas):
     the orbit is re-solved and published as revision 1 only if its numbers changed; the same

@@ -302,6 +302,7 @@ class TorqueStage(Stage):
         self.events_utc: list[float] = []
         self.apogees: dict[int, int] = {}                  # orbit -> apogee obt_ticks
         self.sun_pointing: list[list[float]] = []          # [start, end] UTC
+        self.gyro_switches: list[tuple[float, int, bool]] = []   # (UTC, gyro, on) reported
         self.eph_utc_watermark = -np.inf
         self.last: dict[str, Any] = {}
         self.seconds: list[float] = []
@@ -327,7 +328,7 @@ class TorqueStage(Stage):
         elif topic == GYRO_CALIBRATION:
             self._add_gyro_progress(block)
         elif topic == OPS_EVENTS:
-            self._add_ops(block)
+            out += self._add_ops(block)
         return out + self._process()
 
     def on_end(self) -> list[Emitted]:
@@ -469,7 +470,21 @@ class TorqueStage(Stage):
         if nxt:
             self.watermarks.advance("gyro", float(min(nxt)))
 
-    def _add_ops(self, e: OperationsEvent) -> None:
+    def _add_ops(self, e: OperationsEvent) -> list[Emitted]:
+        if e.kind in ("gyro_on", "gyro_off"):
+            if not np.isfinite(e.utc_s):
+                self.reject("gyro_switch_time", f"{e.kind} of gyro {e.gyro_id} without a time")
+                return []
+            switch = (float(e.utc_s), int(e.gyro_id), e.kind == "gyro_on")
+            if switch in self.gyro_switches:
+                return []
+            self.gyro_switches.append(switch)
+            self.gyro_switches.sort()
+            if not self.events_obt:
+                return []
+            # a report after the orbit it falls in was solved: that orbit again
+            at = self._obt_of(float(e.utc_s))
+            return self._resolve(None, at, at)
         if e.kind == "sun_pointing_start":
             self.sun_pointing.append([float(e.utc_s), np.inf])
         elif e.kind == "sun_pointing_end":
@@ -479,6 +494,36 @@ class TorqueStage(Stage):
             else:
                 self.sun_pointing.append([-np.inf, float(e.utc_s)])
         self.sun_pointing.sort()
+        return []
+
+    def switched_runs(self, u0: float, u1: float) -> list[tuple[int, float, float]]:
+        """The runs of gyros switched on or off (operations reports ``gyro_on``/``gyro_off``)
+        inside the orbit [u0, u1] UTC, as (gyro, start, end) clipped to it: a gyro on through
+        the whole orbit is in its constants (nothing to separate), one switched inside it
+        changes the constants there (section 8.6, as a de-storage run). A gyro switched off
+        where another is switched on (within ``spin_margin_s``: a replacement, seed day 545)
+        leaves one run, the new gyro's, its offset the change of momentum (the two runs would
+        sum to the constant)."""
+        runs = []
+        for gid in sorted({g for _, g, _ in self.gyro_switches}):
+            start = -np.inf
+            state = None
+            for t, g, on in self.gyro_switches:
+                if g != gid:
+                    continue
+                if on and state is not True:
+                    start, state = t, True
+                elif not on and state is not False:
+                    if start < u1 and t > u0:
+                        runs.append((gid, max(start, u0), min(t, u1)))
+                    state = False
+            if state is True and start < u1:
+                runs.append((gid, max(start, u0), u1))
+        runs = [r for r in runs if not (r[1] <= u0 and r[2] >= u1)]
+        margin = self.config.spin_margin_s
+        starts = [r[1] for r in runs if r[1] > u0]
+        return [r for r in runs if not (r[1] <= u0 and r[2] < u1
+                                        and any(abs(s - r[2]) <= margin for s in starts))]
 
     # -- orbits -----------------------------------------------------------------------------
     def _process(self) -> list[Emitted]:
@@ -633,6 +678,12 @@ class TorqueStage(Stage):
                 on = (min(0.5 * (times[2] + times[3]), utc[-1])
                       - max(0.5 * (times[0] + times[1]), utc[0]))
                 self._runs.append((int(d.gyro_id), max(on, 0.0)))
+        for gid, a, b in self.switched_runs(float(utc[0]), float(utc[-1])):
+            # the rotor's spin-up or run-down at the switch (not in the reconstructed
+            # rates' model) is left out as a de-storage spin is
+            spins += [(t - margin, t + margin) for t in (a, b) if utc[0] < t < utc[-1]]
+            runs.append((a, b))
+            self._runs.append((gid, b - a))
         sp = np.zeros(utc.size, bool)
         for a, b in self.sun_pointing:
             sp |= (utc >= a) & (utc < b)
