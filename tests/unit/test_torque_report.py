@@ -2,6 +2,8 @@
 TorqueCalibration messages with known values and errors: the run's weighted mean and the
 day-800 line recover what was put in within their errors, the observed solar terms are the
 1-AU values times 1/d², alternate orbits are drawn apart, and every figure has error bars."""
+import dataclasses
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -91,3 +93,34 @@ def test_every_trend_figure_draws_error_bars_and_counts_its_points():
         fig = Figure()
         assert draw(fig, data, None) == expected, draw.__name__
         assert all(ax.containers for ax in fig.axes if ax.has_data()), draw.__name__
+
+
+def test_gyro_induced_torques_per_orbit_and_their_mean():
+    """Section 8.6 in the report: orbits with x:gyro4/y:gyro4 give the induced torque
+    -offset x I_aa in uN m with the orbit's tensor; the seed's offsets (2.200, 3.305 mas/s^2)
+    with the tensor of Table 7.1 give the seed's -5.70 and -9.45; orbits without a run are
+    left out; none at all is a skip, not an empty table."""
+    from hipcal_ros.mission.torques import inertia_ratios
+    from hipcal_ros.report.registry import Skip
+    tensor = np.array([[534.0, -5.0, 4.0], [-5.0, 590.0, 6.0], [4.0, 6.0, 495.0]])   # Table 7.1
+    plain = cals(n=4)
+    with pytest.raises(Skip):
+        report.gyro_induced({TORQUE_CALIBRATION: plain}, None)
+    runs = []
+    for k, c in enumerate(plain[:3]):
+        off = np.array([2.200, 3.305]) * MAS_RAD * (1 + 0.01 * k)
+        runs.append(dataclasses.replace(
+            c, term=np.array(list(TERMS) + ["x:gyro4", "y:gyro4"]),
+            value_rad_s2=np.r_[c.value_rad_s2, off],
+            sigma_rad_s2=np.r_[c.sigma_rad_s2, 0.01 * MAS_RAD, 0.02 * MAS_RAD],
+            inertia_ratio=inertia_ratios(tensor)))
+    table = report.gyro_induced({TORQUE_CALIBRATION: runs + plain[3:]}, None)
+    rows = {v[0]: v for v in table.values}
+    assert list(rows) == ["100", "101", "102", "mean of 3"]
+    first = rows["100"]
+    assert first[6:8] == pytest.approx((-2.200 * MAS_RAD * 534.0e6, -3.305 * MAS_RAD * 590.0e6))
+    assert first[6:8] == pytest.approx((-5.70, -9.45), abs=0.01)
+    assert first[8:10] == pytest.approx((0.01 * MAS_RAD * 534e6, 0.02 * MAS_RAD * 590e6))
+    mean = rows["mean of 3"]
+    assert mean[2:4] == pytest.approx((2.222, 3.338), abs=1e-3)
+    assert mean[10:] == pytest.approx((2.200, 3.305, -5.70, -9.45))

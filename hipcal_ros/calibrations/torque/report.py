@@ -6,19 +6,21 @@ Table 8.4 over the run (per term the weighted mean with its error, the line of
 the simulator's mean over the same orbits), Figures 8.11-8.16 (solar terms as observed and
 at 1 AU, magnetic moments, the remaining z terms with the x constant, the y constant over the
 run and by alternate orbits), each with its formal error bars, from /hipcal/torque/calibration
-(latest revisions)."""
+(latest revisions), and the additional gyros' offsets of the constants with their induced
+torques (section 8.6)."""
 from __future__ import annotations
 
 import numpy as np
 
 from ...mission.constants import MAS_RAD
 from ...mission.geometry import sun_geocentric_m
+from ...mission.torques import inertia_from_ratios
 from ...report.registry import Skip, Table, figure, table
 from ...report.style import day, day_axis, legend, new_axes
 from ...topics import ORBIT_EVENTS, TORQUE_CALIBRATION
 from ..gyro.accuracy import latest, truth_orbits
-from .effects import fit_trends
-from .fit import EXTRA_Z_TERMS, SOLAR_TERMS
+from .effects import fit_trends, gyro_induced_torque_unm
+from .fit import EXTRA_Z_TERMS, SOLAR_TERMS, TorqueConfig
 from .panels import quality_text
 
 MAIN = ("x:sin1", "y:cos1", "z:sin3", "x:const", "y:const", "z:const")
@@ -323,3 +325,65 @@ def y_constant_alternate(fig, data, truth):
     ax.set_ylabel("mas/s²")
     legend(ax)
     return out
+
+
+#: seed 8.6: gyro 4's offsets of the x and y constants (mas/s^2) and induced torque (uN m)
+SEED_GYRO_4 = ((2.200, 3.305), (-5.70, -9.45))
+
+
+@table("torque_gyro_induced", topics=[TORQUE_CALIBRATION],
+       title="Additional gyros: offsets of the constants and induced torques (seed 8.6)")
+def gyro_induced(data, truth) -> Table:
+    """Per orbit with an additional gyro's run (a de-storage found by the gyro node, or a gyro
+    switched on or off by the operations reports): the x and y constants' offsets while it
+    runs (terms ``x:gyroN``, ``y:gyroN``, mas/s² ± σ) and the induced torque
+    -offset · I_aa (µN m, :func:`.effects.gyro_induced_torque_unm`) with the orbit's tensor
+    (its published ratios scaled to the default fixed Ixx); per gyro the weighted mean over
+    the orbits; the seed's gyro 4 (2.200, 3.305 mas/s² -> -5.70, -9.45 µN m) beside it. The
+    torques' errors are the offsets' times I_aa (the ratios' share is below 1e-3 of it)."""
+    ixx = float(TorqueConfig().ixx_kg_m2)
+    per_gyro: dict[str, list] = {}
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
+
+    def add(label, gyro, off, s_off, tensor):
+        torque = gyro_induced_torque_unm(off, tensor)
+        s_torque = np.abs(gyro_induced_torque_unm(s_off, tensor))
+        seed = SEED_GYRO_4 if gyro == "4" else ((np.nan, np.nan), (np.nan, np.nan))
+        m = 1.0 / MAS_RAD
+        values.append((label, gyro, *(off * m), *(s_off * m), *torque, *s_torque,
+                       *seed[0], *seed[1]))
+        rows.append((label, gyro, *[f"{a * m:.3f} ± {b * m:.3f}" for a, b in zip(off, s_off)],
+                     *[f"{a:.2f} ± {b:.2f}" for a, b in zip(torque, s_torque)],
+                     " / ".join(f"{v:.3f}" for v in seed[0]) if gyro == "4" else "",
+                     " / ".join(f"{v:.2f}" for v in seed[1]) if gyro == "4" else ""))
+
+    for c in calibrations(data):
+        names = list(c.term)
+        gyros = [t[6:] for t in names if t.startswith("x:gyro") and f"y:{t[2:]}" in names]
+        if not gyros:
+            continue
+        tensor = inertia_from_ratios(np.asarray(c.inertia_ratio, float), ixx)
+        if not np.all(np.isfinite(np.diag(tensor))):
+            continue
+        for g in gyros:
+            k = [names.index(f"{a}:gyro{g}") for a in "xy"]
+            off = np.asarray(c.value_rad_s2, float)[k]
+            s_off = np.asarray(c.sigma_rad_s2, float)[k]
+            if not np.all(np.isfinite(off)):
+                continue
+            per_gyro.setdefault(g, []).append((off, s_off, tensor))
+            add(str(int(c.orbit)), g, off, s_off, tensor)
+    if not values:
+        raise Skip("no additional gyro ran in an orbit with numbers")
+    for g, items in sorted(per_gyro.items()):
+        off = np.array([i[0] for i in items])
+        s_off = np.array([i[1] for i in items])
+        mean = np.array([weighted_mean(off[:, a], s_off[:, a])[:2] for a in range(2)])
+        tensor = np.mean([i[2] for i in items], axis=0)
+        add(f"mean of {len(items)}", g, mean[:, 0], mean[:, 1], tensor)
+    return Table(("orbit", "gyro", "x offset mas/s²", "y offset mas/s²", "x torque µN m",
+                  "y torque µN m", "seed offsets", "seed torques"), rows, values,
+                 note="induced torque = -offset × I_aa (Ixx fixed at "
+                 f"{ixx:g} kg m², Iyy from the ratios); the seed's Table 7.2 nominal values "
+                 "for gyro 4 are -5.52 and -9.01 µN m")
