@@ -470,14 +470,17 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
     m = mb.sum(axis=0)
     d = 1.0 / np.sqrt(np.where(np.diag(m) > 0, np.diag(m), 1.0))
     deltas = g @ m_inv       # batch means' terms (m_inv symmetric)
-    for b in range(nb):
-        if not g[b].any():
-            continue
-        rest = (m - mb[b]) * d[:, None] * d[None, :]
-        evals, evecs = np.linalg.eigh(rest)
-        if evals[0] <= 1e-10 * evals[-1]:
-            continue   # the block holds (nearly) all of some parameter's data
-        deltas[b] = d * ((evecs / evals) @ (evecs.T @ (d * g[b])))
+    # every block's rest at once (one batched LAPACK call, not ~120 per orbit); the
+    # eigenvalues only for the test below, the solution by LU of the normalised rest (an
+    # eigen-decomposition per block for both cost as much as the rest of the orbit's fit)
+    active = np.flatnonzero(g.any(axis=1))
+    rests = (m[None] - mb[active]) * d[None, :, None] * d[None, None, :]
+    evals = np.linalg.eigvalsh(rests)
+    # a block that holds (nearly) all of some parameter's data keeps M^-1 g_b
+    ok = evals[:, 0] > 1e-10 * evals[:, -1]
+    if ok.any():
+        x = np.linalg.solve(rests[ok], (d * g[active[ok]])[..., None])[..., 0]
+        deltas[active[ok]] = d * x
     return deltas.T @ deltas
 
 
