@@ -67,11 +67,13 @@ def _basis(term, omega):
 def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
                 moment=(0.0, -2.7, 0.3), eclipse_moment=-2.2, gyro_interval_h=None,
                 gyro_h_nms=(-0.011540, 0.006966, 0.0), firing_every_frames=(150, 400),
-                spin_up_h=None, hit_at_h=None, hit_rad_s=None):
+                spin_up_h=None, hit_at_h=None, hit_rad_s=None, eclipse_h=None):
     """One orbit of frames from mission ``day``: true torques of Table 8.4 and the scenario's
     other terms, magnetic moment (extra z in eclipse), gravity gradient; firings that keep the
     rates near nominal; rate noise white (``noise_rad_s``) plus a part correlated over ~60 s.
-    ``gyro_interval_h`` = (start, end) hours: an additional rotor of ``gyro_h_nms`` runs."""
+    ``gyro_interval_h`` = (start, end) hours: an additional rotor of ``gyro_h_nms`` runs;
+    ``eclipse_h`` = (start, end) hours: the Earth's shadow there whatever the geometry (a
+    long eclipse: no solar torque, the eclipse moment on)."""
     rng = np.random.default_rng(seed)
     sc = load()
     t0 = MISSION_DAY0_UTC_S + day * DAY_S
@@ -82,6 +84,8 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     pos, _ = orbit.state(grid)
     sun, d_au = sun_geocentric_m(grid)
     sunlit = sunlit_fraction(pos, sun)
+    if eclipse_h is not None:
+        sunlit[(grid >= t0 + eclipse_h[0] * 3600) & (grid <= t0 + eclipse_h[1] * 3600)] = 0.0
     q = nominal_attitude(grid, sun, sc["attitude"], MISSION_DAY0_UTC_S)
     omega = spin_phase_rad(q, sun)
     diag = np.diag(tensor)

@@ -180,6 +180,29 @@ def test_no_eclipse_data_publishes_the_eclipse_moment_as_undetermined(orbit):
     assert abs(sol.magnetic_moment_am2[1] - s.moment_am2[1]) < 0.1
 
 
+def test_an_eclipse_longer_than_the_fit_window_publishes_no_solar_terms():
+    """Every usable frame of the window in eclipse (a long eclipse, the data stopping before
+    it ends): the solar terms have no data and are published as undetermined (NaN, flagged),
+    the eclipse moment is fixed (it cannot be told from m_z without sunlit frames); the
+    terms the eclipse does not switch off are still within 3 sigma, m_y and m_z within
+    0.1 A m^2 (with the eclipse moment fixed at the truth's -2.2 here)."""
+    from hipcal_ros.calibrations.torque.fit import Q_UNDETERMINED, SOLAR_TERMS
+    s = synth_orbit(seed=3, eclipse_h=(0.0, 8.0))
+    keep = s.utc_s < s.utc_s[0] + 7.5 * 3600
+    sol = calibrate_orbit(8, s.utc_s[keep], s.w[keep], s.q[keep], s.pos_m[keep],
+                          s.sunlit[keep], frame_s=FRAME_S, firing_utc_s=s.firing_utc_s)
+    assert not sol.quality & Q_TOO_LITTLE_DATA, sol.reason
+    assert sol.quality & Q_UNDETERMINED and sol.quality & Q_ECLIPSE_MOMENT_FIXED
+    solar = [TERMS.index(t) for t in SOLAR_TERMS]
+    assert np.all(np.isnan(sol.value_rad_s2[solar]))
+    assert np.isnan(sol.eclipse_magnetic_moment_z_am2)
+    rest = [k for k in range(len(TERMS)) if k not in solar]
+    z = (sol.value_rad_s2[rest] - np.array([s.truth[TERMS[k]] for k in rest])) \
+        / sol.sigma_rad_s2[rest]
+    assert np.all(np.abs(z) < 3), dict(zip([TERMS[k] for k in rest], np.round(z, 2)))
+    assert np.abs(sol.magnetic_moment_am2[1:] - s.moment_am2[1:]).max() < 0.1
+
+
 def test_additional_gyro_offsets_and_induced_torque():
     """Section 8.6: the x and y constants' offsets while a rotor runs, and its torque."""
     s = synth_orbit(seed=5, gyro_interval_h=(2.0, 6.0))

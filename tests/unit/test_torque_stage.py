@@ -190,6 +190,8 @@ def test_orbit_within_3_sigma_of_truth(orbit, nominal):
     assert np.all((miss < 0.01 * np.abs(truth_r)) | (miss < 3 * c.sigma_inertia_ratio))
     st = stage.status()
     assert st["calibrations_published"] == 1 and st["orbits_coarse_time"] == 0
+    assert st["orbits_sun_pointing"] == 0
+    assert st["orbits_undetermined"] == int(bool(c.quality & Q.QUALITY_UNDETERMINED))
     assert 0 < st["last_rms_residual_rad_s2"] < stage.config.diag_max_rms_residual_rad_s2
     assert np.isfinite(st["last_condition_number"])
     assert stage.check() == []
@@ -249,6 +251,7 @@ def test_orbit_with_too_little_data_publishes_no_numbers_and_says_why(orbit):
 def test_sun_pointing_is_flagged(orbit):
     stage, cals = run(stream(orbit, sun_pointing_h=(2.0, 3.0)))
     assert cals[0].quality & Q.QUALITY_SUN_POINTING
+    assert stage.status()["orbits_sun_pointing"] == 1
 
 
 def test_firings_alone_without_attitude_or_garbage_never_crash():

@@ -306,7 +306,8 @@ class TorqueStage(Stage):
         self.eph_utc_watermark = -np.inf
         self.last: dict[str, Any] = {}
         self.seconds: list[float] = []
-        self.counts = {"calibrations": 0, "no_numbers": 0, "coarse_time": 0, "hits": 0}
+        self.counts = {"calibrations": 0, "no_numbers": 0, "coarse_time": 0, "hits": 0,
+                       "undetermined": 0, "sun_pointing": 0}
 
     # -- input -----------------------------------------------------------------------------
     def on_block(self, topic: str, block) -> list[Emitted]:
@@ -620,7 +621,13 @@ class TorqueStage(Stage):
             n_used = 0
         else:
             n_used = int(sol.n_used)
-            self.counts["hits"] += len(sol.hits) if first else 0
+            if first:
+                self.counts["hits"] += len(sol.hits)
+                # published with some coefficients NaN (a long eclipse: the solar terms; the
+                # x moment), or in sun-pointing mode: flagged in quality, counted here
+                self.counts["undetermined"] += bool(sol.quality & (core.Q_UNDETERMINED
+                                                                   | core.Q_ECLIPSE_MOMENT_FIXED))
+                self.counts["sun_pointing"] += bool(sol.quality & core.Q_SUN_POINTING)
         quality = message_quality(int(sol.quality) | (core.Q_NAN_RATES if nan_rates else 0),
                                   coarse, cut, n_used if n_frames else 0)
         terms, values, sigmas = published_terms(sol, self._runs, float(utc[-1] - utc[0])
@@ -779,6 +786,8 @@ class TorqueStage(Stage):
             "calibrations_published": self.counts["calibrations"],
             "orbits_without_numbers": self.counts["no_numbers"],
             "orbits_coarse_time": self.counts["coarse_time"],
+            "orbits_undetermined": self.counts["undetermined"],
+            "orbits_sun_pointing": self.counts["sun_pointing"],
             "hits_found": self.counts["hits"],
             "revisions": self.windows.revisions, "late_attitude": self.windows.late,
         }
