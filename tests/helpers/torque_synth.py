@@ -120,6 +120,9 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     qcur = q[0]
     j = 0
     firings, changes = [], []
+    # an impulsive hit: a jump of the rates at that instant, the dynamics going on from the
+    # new rates (the controller's next firing takes it out)
+    hit_k = int(hit_at_h * 3600 / FRAME_S) * SUB if hit_at_h is not None else -1
     while j < n - 1:
         step = int(rng.integers(*firing_every_frames)) * SUB
         j_end = min(j + step, n - 1)
@@ -128,12 +131,21 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
         # a deadband-like controller: fire at the first frame start where the rates are off
         off = (np.abs(w_seg[:, :2]).max(axis=1) > 1.5e-5) | (np.abs(w_seg[:, 2] - spin) > 6e-6)
         off[:SUB * 20] = False
-        if off.any():
+        hit_now = j < hit_k <= j_end and not (off.any() and j + int(np.argmax(off)) < hit_k)
+        if hit_now:
+            j_end = hit_k
+        elif off.any():
             j_end = j + (int(np.argmax(off)) // SUB) * SUB
+        if hit_now or off.any():
             w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]),
                                          torque[j:j_end + 1], rotor[j:j_end + 1], tensor, inv)
         w_grid[j:j_end + 1] = w_seg
         w0 = w_seg[-1].copy()
+        if hit_now:
+            w0 = w0 + np.asarray(hit_rad_s, float)
+            w_grid[j_end] = w0
+            j = j_end
+            continue
         if j_end < n - 1:
             dw = np.array([-w0[0] + rng.normal(0, 6e-6), -w0[1] + rng.normal(0, 6e-6),
                            spin - w0[2] + rng.normal(0, 2e-6)])
@@ -142,9 +154,6 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
             firings.append(grid[j_end])
             changes.append(dw)
         j = j_end
-    if hit_at_h is not None:   # an impulsive hit: a jump of the rates from there on
-        k = int(hit_at_h * 3600 / FRAME_S) * SUB
-        w_grid[k:] += np.asarray(hit_rad_s)
     mid = np.arange(SUB // 2, n - 1, SUB)
     w_true = w_grid[mid]
     white = rng.normal(0, noise_rad_s, (n_frames, 3))

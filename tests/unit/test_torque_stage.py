@@ -254,6 +254,24 @@ def test_sun_pointing_is_flagged(orbit):
     assert stage.status()["orbits_sun_pointing"] == 1
 
 
+def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size():
+    """Seed 8.6: a 2"/s hit by an external object in the orbit: found, cut from the fit
+    (every determined term still within 3 sigma), counted, and its time and size on the
+    stage's status (/diagnostics)."""
+    from hipcal_ros.mission.constants import ARCSEC_RAD
+    jump = np.array([2.0, -1.0, 0.0]) * ARCSEC_RAD
+    s = synth_orbit(seed=1, day=DAY, hit_at_h=5.0, hit_rad_s=jump)
+    stage, cals = run(stream(s))
+    st = stage.status()
+    assert st["hits_found"] == 1 and st["last_hit_orbit"] == 7
+    assert abs(st["last_hit_utc_s"] - (T0 + 5.0 * 3600)) < 2 * FRAME_S
+    assert abs(st["last_hit_rad_s"] - np.linalg.norm(jump)) < 3 * st["last_hit_sigma_rad_s"]
+    c = cals[0]
+    z = np.array([(c.value_rad_s2[k] - s.truth[t]) / c.sigma_rad_s2[k]
+                  for k, t in enumerate(c.term) if np.isfinite(c.value_rad_s2[k])])
+    assert z.size >= len(TERMS) - 2 and np.all(np.abs(z) < 3), z
+
+
 def test_firings_alone_without_attitude_or_garbage_never_crash():
     stage = TorqueStage(TorqueStageConfig())
     out = stage.on_block(ORBIT_EVENTS, OrbitEvent(stamp_utc_ns=0, orbit=3, kind="apogee",

@@ -306,6 +306,7 @@ class TorqueStage(Stage):
         self.eph_utc_watermark = -np.inf
         self.last: dict[str, Any] = {}
         self.seconds: list[float] = []
+        self.hit_log: list[tuple[int, float, np.ndarray, np.ndarray]] = []  # the latest 16
         self.counts = {"calibrations": 0, "no_numbers": 0, "coarse_time": 0, "hits": 0,
                        "undetermined": 0, "sun_pointing": 0}
 
@@ -623,6 +624,11 @@ class TorqueStage(Stage):
             n_used = int(sol.n_used)
             if first:
                 self.counts["hits"] += len(sol.hits)
+                # impulsive hits (seed 8.6), cut from the fit: each with its time and jump
+                # on /diagnostics (TorqueCalibration has no field for them)
+                self.hit_log += [(int(w.orbit), float(h.utc_s), np.asarray(h.jump_rad_s, float),
+                                  np.asarray(h.sigma_rad_s, float)) for h in sol.hits]
+                del self.hit_log[:-16]
                 # published with some coefficients NaN (a long eclipse: the solar terms; the
                 # x moment), or in sun-pointing mode: flagged in quality, counted here
                 self.counts["undetermined"] += bool(sol.quality & (core.Q_UNDETERMINED
@@ -796,6 +802,12 @@ class TorqueStage(Stage):
             out["last_rms_residual_rad_s2"] = self.last["rms"]
             out["last_condition_number"] = self.last["condition"]
             out["last_undetermined"] = self.last["undetermined"]
+        if self.hit_log:
+            orbit, utc, jump, sigma = self.hit_log[-1]
+            out["last_hit_orbit"] = orbit
+            out["last_hit_utc_s"] = utc
+            out["last_hit_rad_s"] = float(np.linalg.norm(jump))
+            out["last_hit_sigma_rad_s"] = float(np.linalg.norm(sigma))
         if self.seconds:
             out["solve_cpu_s_per_orbit"] = float(np.mean(self.seconds))
         return out
