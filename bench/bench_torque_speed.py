@@ -183,7 +183,7 @@ def main(argv=None) -> int:
                 f"{min(s):.3f} s, median {np.median(s):.3f} s")
         if orbit in designs:
             x, y = designs[orbit]
-            bare = cpu(lambda: np.linalg.lstsq(x, y, rcond=None), args.repeat)
+            bare = cpu(lambda x=x, y=y: np.linalg.lstsq(x, y, rcond=None), args.repeat)
             line += (f"; bare lstsq ({x.shape[0]} x {x.shape[1]}) min {min(bare):.3f} s: "
                      f"stage / bare {min(s) / min(bare):.1f}x")
         print(line)

@@ -64,6 +64,51 @@ def _basis(term, omega):
     return (np.sin if name.startswith("sin") else np.cos)(k * omega)
 
 
+def _controlled_rates(grid, q0, spin, torque, rotor, tensor, rng, firing_every_frames,
+                      hit_k=-1, hit_rad_s=None):
+    """The rates on the sub-frame grid under the torques and a deadband-like controller's
+    firings (their instants and changes), with an impulsive hit at grid index ``hit_k``."""
+    n = grid.size
+    inv = np.linalg.inv(tensor)
+    w_grid = np.empty((n, 3))
+    w0 = np.array([0.0, 0.0, spin])
+    qcur = q0
+    j = 0
+    firings, changes = [], []
+    while j < n - 1:
+        step = int(rng.integers(*firing_every_frames)) * SUB
+        j_end = min(j + step, n - 1)
+        w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]), torque[j:j_end + 1],
+                                     rotor[j:j_end + 1], tensor, inv)
+        # a deadband-like controller: fire at the first frame start where the rates are off
+        off = (np.abs(w_seg[:, :2]).max(axis=1) > 1.5e-5) | (np.abs(w_seg[:, 2] - spin) > 6e-6)
+        off[:SUB * 20] = False
+        hit_now = j < hit_k <= j_end and not (off.any() and j + int(np.argmax(off)) < hit_k)
+        if hit_now:
+            j_end = hit_k
+        elif off.any():
+            j_end = j + (int(np.argmax(off)) // SUB) * SUB
+        if hit_now or off.any():
+            w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]),
+                                         torque[j:j_end + 1], rotor[j:j_end + 1], tensor, inv)
+        w_grid[j:j_end + 1] = w_seg
+        w0 = w_seg[-1].copy()
+        if hit_now:
+            w0 = w0 + np.asarray(hit_rad_s, float)
+            w_grid[j_end] = w0
+            j = j_end
+            continue
+        if j_end < n - 1:
+            dw = np.array([-w0[0] + rng.normal(0, 6e-6), -w0[1] + rng.normal(0, 6e-6),
+                           spin - w0[2] + rng.normal(0, 2e-6)])
+            w0 = w0 + dw
+            w_grid[j_end] = w0
+            firings.append(grid[j_end])
+            changes.append(dw)
+        j = j_end
+    return w_grid, firings, changes
+
+
 def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
                 moment=(0.0, -2.7, 0.3), eclipse_moment=-2.2, gyro_interval_h=None,
                 gyro_h_nms=(-0.011540, 0.006966, 0.0), firing_every_frames=(150, 400),
@@ -114,46 +159,11 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     if spin_up_h is not None:   # a rotor spinning up: an uncalibrated torque for a minute
         lo = t0 + spin_up_h * 3600
         torque[(grid >= lo) & (grid <= lo + 60)] += np.array([3e-4, -2e-4, 1e-4])
-    inv = np.linalg.inv(tensor)
-    w_grid = np.empty((n, 3))
-    w0 = np.array([0.0, 0.0, spin])
-    qcur = q[0]
-    j = 0
-    firings, changes = [], []
     # an impulsive hit: a jump of the rates at that instant, the dynamics going on from the
     # new rates (the controller's next firing takes it out)
     hit_k = int(hit_at_h * 3600 / FRAME_S) * SUB if hit_at_h is not None else -1
-    while j < n - 1:
-        step = int(rng.integers(*firing_every_frames)) * SUB
-        j_end = min(j + step, n - 1)
-        w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]), torque[j:j_end + 1],
-                                     rotor[j:j_end + 1], tensor, inv)
-        # a deadband-like controller: fire at the first frame start where the rates are off
-        off = (np.abs(w_seg[:, :2]).max(axis=1) > 1.5e-5) | (np.abs(w_seg[:, 2] - spin) > 6e-6)
-        off[:SUB * 20] = False
-        hit_now = j < hit_k <= j_end and not (off.any() and j + int(np.argmax(off)) < hit_k)
-        if hit_now:
-            j_end = hit_k
-        elif off.any():
-            j_end = j + (int(np.argmax(off)) // SUB) * SUB
-        if hit_now or off.any():
-            w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]),
-                                         torque[j:j_end + 1], rotor[j:j_end + 1], tensor, inv)
-        w_grid[j:j_end + 1] = w_seg
-        w0 = w_seg[-1].copy()
-        if hit_now:
-            w0 = w0 + np.asarray(hit_rad_s, float)
-            w_grid[j_end] = w0
-            j = j_end
-            continue
-        if j_end < n - 1:
-            dw = np.array([-w0[0] + rng.normal(0, 6e-6), -w0[1] + rng.normal(0, 6e-6),
-                           spin - w0[2] + rng.normal(0, 2e-6)])
-            w0 = w0 + dw
-            w_grid[j_end] = w0
-            firings.append(grid[j_end])
-            changes.append(dw)
-        j = j_end
+    w_grid, firings, changes = _controlled_rates(grid, q[0], spin, torque, rotor, tensor, rng,
+                                                 firing_every_frames, hit_k, hit_rad_s)
     mid = np.arange(SUB // 2, n - 1, SUB)
     w_true = w_grid[mid]
     white = rng.normal(0, noise_rad_s, (n_frames, 3))
