@@ -116,6 +116,10 @@ attitude:
   reconstruction_knot_spacing_s: 60.0  # B-spline knot spacing, s (assumption)
   reconstruction_firing_rate_error_arcsec_s: 0.01  # error of the calibrated velocity change the fit removes at
                                # each firing, per axis, arcsec/s (seed 8.4: 0.01-0.02 arcsec/s after a firing)
+  reconstruction_bent_ramps: false  # true: the ramp removed at a firing bends with the spin of the nominal frame
+                               # (the error's curvature jumps by -w_nom x dw there); false: a straight ramp, whose
+                               # missing bend the spline smooths into rate errors of ~4e-3 dw across x/y for a
+                               # minute or two (x/y rate errors' rms about doubled; not the torque ratios' bias, issue 22)
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)

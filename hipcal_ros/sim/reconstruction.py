@@ -14,7 +14,8 @@ conditions ... that allowed for attitude modelling across thruster firings", 8.4
 removes from the measurements each firing's velocity change as the thruster calibration
 predicts it — the true change plus a calibration error of ``reconstruction_firing_rate_error
 _arcsec_s`` per axis (seed 8.4: 0.01-0.02 arcsec/s after a firing) — as a ramp from the firing
-on, fits the rest with a cubic least-squares B-spline with knots every
+on (with ``reconstruction_bent_ramps`` bending with the spin of the nominal frame the error is
+taken in, :func:`ramps`; straight by default), fits the rest with a cubic least-squares B-spline with knots every
 ``reconstruction_knot_spacing_s``, and adds the predicted ramps back. The reconstructed
 attitude is nominal * exp(fit); its rates are the true rates plus the fit's derivative error.
 Errors are correlated over a knot interval, step at firings by the calibration error, and are
@@ -111,18 +112,41 @@ def firing_kinks(grid_utc_s, grid_error_rad, firing_utc_s, slope_before_rad_s=No
     return t[k], after - before
 
 
-def ramps(t, kink_times, kink_rates):
-    """Sum over firings (sorted times) of rate jump x (t - t_firing) after it, and its
-    derivative (the jumps summed so far): ((n, 3), (n, 3)). By cumulative sums: sum over
-    t_f < t of dw_f (t - t_f) = t C1 - C2 with C1 = sum dw_f, C2 = sum t_f dw_f."""
+def ramps(t, kink_times, kink_rates, spin_rate_rad_s=0.0):
+    """Sum over firings (sorted times) of the attitude error's response to its rate jump
+    after it, and its derivative: ((n, 3), (n, 3)).
+
+    The error e is taken in the nominal frame, which spins at ``spin_rate_rad_s`` about z
+    (e' = w - w_nom - w_nom x e to first order): a jump a = dw_x + i dw_y of the x and y
+    rates moves e by a (1 - exp(-i W tau)) / (i W) a time tau after it (a ramp bending with
+    the spin: to second order a tau - i W a tau^2 / 2), z by dw_z tau. The straight ramp
+    alone (W = 0) leaves the spline a jump of curvature -w_nom x dw at each firing, which
+    its knots smooth into rate errors of ~5e-3 dw across the other axis for a minute or two
+    either side (the x/y rate errors' rms about halves without them; issue 22 looked at them as
+    the cause of the torque fit's ~1-sigma inertia-ratio bias: they are not). Cumulative
+    sums: sum over t_f < t of dw_f (t - t_f) = t C1 - C2, C1 = sum dw_f, C2 = sum t_f dw_f;
+    the rotating part sum a_f (1 - exp(-i W (t - t_f))) = S1 - exp(-i W t) sum a_f exp(i W t_f).
+    """
     t = np.asarray(t, dtype=float)
     n_before = np.searchsorted(kink_times, t, side="left")
     ref = float(kink_times[0]) if len(kink_times) else 0.0   # small numbers: no cancellation
     t, kink_times = t - ref, np.asarray(kink_times, float) - ref
+    kink_rates = np.asarray(kink_rates, float).reshape(-1, 3)
     c1 = np.vstack([np.zeros((1, 3)), np.cumsum(kink_rates, axis=0)])
     c2 = np.vstack([np.zeros((1, 3)), np.cumsum(kink_rates * kink_times[:, None], axis=0)])
     slope = c1[n_before]
-    return t[:, None] * slope - c2[n_before], slope
+    value = t[:, None] * slope - c2[n_before]
+    w = float(spin_rate_rad_s)
+    if w != 0.0 and len(kink_times):
+        a = kink_rates[:, 0] + 1j * kink_rates[:, 1]
+        s1 = np.concatenate([[0.0], np.cumsum(a)])
+        s2 = np.concatenate([[0.0], np.cumsum(a * np.exp(1j * w * kink_times))])
+        turn = np.exp(-1j * w * t) * s2[n_before]
+        v = (s1[n_before] - turn) / (1j * w)
+        value[:, 0], value[:, 1] = v.real, v.imag
+        slope = slope.copy()
+        slope[:, 0], slope[:, 1] = turn.real, turn.imag
+    return value, slope
 
 
 def usable_knots(t_meas, knots, degree=3, min_points=2):
@@ -215,16 +239,17 @@ def reconstruct(chunk, cfg: dict, rng, state: ReconstructionState | None = None)
     prev = state if (state is not None and state.e_rad is not None and state.de_rad_s is not None
                      and abs(state.utc_s - t0) < 1e-6 * max(1.0, abs(t0))) else None
     knots = spline_knots(t0, t1, cfg["reconstruction_knot_spacing_s"])
+    bend = spin_rate if cfg.get("reconstruction_bent_ramps", False) else 0.0
     kink_t, kink_true = firing_kinks(t, chunk.grid_error_rad, [f.utc_s for f in chunk.firings],
                                      None if prev is None else prev.true_slope_rad_s)
     kink_pred = kink_true + rng.normal(0.0, cfg["reconstruction_firing_rate_error_arcsec_s"]
                                        * ARCSEC_RAD, kink_true.shape)
     mid = chunk.mid_utc_s
     h = RATE_STEP_S
-    ramp_mid, _ = ramps(mid, kink_t, kink_pred)
-    ramp_lo, _ = ramps(mid - h, kink_t, kink_pred)
-    ramp_hi, _ = ramps(mid + h, kink_t, kink_pred)
-    ramp_end, slope_end = ramps(np.array([t1]), kink_t, kink_pred)
+    ramp_mid, _ = ramps(mid, kink_t, kink_pred, bend)
+    ramp_lo, _ = ramps(mid - h, kink_t, kink_pred, bend)
+    ramp_hi, _ = ramps(mid + h, kink_t, kink_pred, bend)
+    ramp_end, slope_end = ramps(np.array([t1]), kink_t, kink_pred, bend)
     e_fit = np.empty((len(mid), 3))
     e_lo = np.empty((len(mid), 3))
     e_hi = np.empty((len(mid), 3))
@@ -234,7 +259,7 @@ def reconstruct(chunk, cfg: dict, rng, state: ReconstructionState | None = None)
     for axis in range(3):
         tm = transit_times(t0, t1, rates[axis], spin_phase_at, mod, rng)
         y = np.interp(tm, t, chunk.grid_error_rad[:, axis]) + rng.normal(0.0, sigma, tm.size)
-        y = y - ramps(tm, kink_t, kink_pred)[0][:, axis]
+        y = y - ramps(tm, kink_t, kink_pred, bend)[0][:, axis]
         start = None if prev is None else (prev.e_rad[axis], prev.de_rad_s[axis])  # type: ignore[index]
         spline = fit_axis(tm, y, knots, start=start)
         e_fit[:, axis] = spline(mid) + ramp_mid[:, axis]

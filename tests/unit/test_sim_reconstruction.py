@@ -12,13 +12,16 @@ from hipcal_ros.sim.reconstruction import spline_knots, usable_knots
 from hipcal_ros.sim.run import simulate
 
 
-@pytest.fixture(scope="module")
-def errors(tmp_path_factory):
+def _run(tmp_path_factory, overrides=None):
     out = tmp_path_factory.mktemp("recon") / "run"
-    simulate(out, 0.5, 9, progress=False)
+    simulate(out, 0.5, 9, overrides=overrides, progress=False)
+    return out
+
+
+def _errors(out):
     data = [np.load(f) for f in sorted(glob.glob(str(out / "truth" / "series" / "*.npz")))]
     s = {n: np.concatenate([d[n] for d in data])
-         for n in ("frame_obt_ticks", "w_true_rad_s", "q_true", "spin_phase_rad")}
+         for n in ("frame_obt_ticks", "w_true_rad_s", "q_true", "spin_phase_rad", "mid_utc_s")}
     with AnyReader([out / "raw"]) as reader:
         conns = [c for c in reader.connections if c.topic == "/hipparcos/att/reconstructed"]
         msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
@@ -29,11 +32,26 @@ def errors(tmp_path_factory):
     k = np.searchsorted(s["frame_obt_ticks"] + FRAME_TICKS // 2, ticks)
     d_angle = quat_to_rotvec(quat_mul(quat_conj(s["q_true"][k]), q)) / ARCSEC_RAD
     d_rate = (w - s["w_true_rad_s"][k]) / ARCSEC_RAD
-    return ticks, d_angle, d_rate, s["spin_phase_rad"][k]
+    return ticks, d_angle, d_rate, s["spin_phase_rad"][k], s["mid_utc_s"][k]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    return _run(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def errors(run_dir):
+    return _errors(run_dir)
+
+
+@pytest.fixture(scope="module")
+def bent_dir(tmp_path_factory):
+    return _run(tmp_path_factory, {"attitude": {"reconstruction_bent_ramps": True}})
 
 
 def test_rate_errors_at_the_seeds_level_and_correlated(errors):
-    ticks, d_angle, d_rate, _ = errors
+    ticks, d_angle, d_rate, _, _ = errors
     rms = np.sqrt(np.median(d_rate**2, axis=0))         # robust: tails near firings
     assert np.all(rms[:2] < 0.03) and rms[2] < 0.005     # arcsec/s (seed 8.4: 0.01-0.02 after a firing)
     assert np.all(np.std(d_rate, axis=0) > 5e-4)         # not truth plus nothing
@@ -45,11 +63,65 @@ def test_rate_errors_at_the_seeds_level_and_correlated(errors):
 
 
 def test_fewer_stars_worse_attitude(errors):
-    _, d_angle, _, phase = errors
+    _, d_angle, _, phase, _ = errors
     density = 1 + 0.6 * np.cos(2 * phase)
     sparse, dense = density < 0.7, density > 1.3
     z = np.abs(d_angle[:, 2])
     assert np.median(z[sparse]) > 1.2 * np.median(z[dense])
+
+
+def _cross_axis_gain(run_dir, d_rate, utc):
+    """Regression of the rate errors of the 12 s after each firing on its change: (dw axis,
+    error axis), dimensionless."""
+    firings = np.genfromtxt(run_dir / "truth" / "firings.csv", delimiter=",", names=True)
+    times, inverse = np.unique(firings["utc_s"], return_inverse=True)
+    dw = np.zeros((times.size, 3))
+    for a, name in enumerate(("dwx_rad_s", "dwy_rad_s", "dwz_rad_s")):
+        np.add.at(dw[:, a], inverse, firings[name])
+    k = np.searchsorted(times, utc) - 1
+    near = (k >= 0) & (utc - times[np.maximum(k, 0)] < 12.0)
+    gain, *_ = np.linalg.lstsq(dw[k[near]], d_rate[near] * ARCSEC_RAD, rcond=None)
+    return gain
+
+
+def test_bent_ramps_take_the_other_axis_change_out_of_the_rate_errors(errors, run_dir, bent_dir):
+    """The error is taken in the spinning nominal frame: a rate jump dw bends its ramp
+    (curvature -w_nom x dw). A straight ramp (the default) leaves that to the spline, whose
+    knots make rate errors of ~3.8e-3 x dw_y on x and -3.5e-3 x dw_x on y in the ten seconds
+    after each x/y firing (ringing for two minutes); with ``reconstruction_bent_ramps``
+    what is left there is mostly the gyroscopic term's own change (~0.9e-3 on x: (Izz - Iyy)/Ixx of the spin's share), and the
+    rate errors' rms on x and y is about halved."""
+    _, _, d_rate, _, utc = errors
+    straight = _cross_axis_gain(run_dir, d_rate, utc)
+    assert abs(straight[1, 0]) > 3e-3 and abs(straight[0, 1]) > 3e-3, straight
+    _, _, d_bent, _, utc_bent = _errors(bent_dir)
+    bent = _cross_axis_gain(bent_dir, d_bent, utc_bent)
+    assert abs(bent[1, 0]) < 2e-3 and abs(bent[0, 1]) < 1e-3, bent
+    ratio = np.sqrt(np.mean(d_bent ** 2, axis=0) / np.mean(d_rate ** 2, axis=0))
+    assert np.all(ratio[:2] < 0.7) and abs(ratio[2] - 1) < 0.1, ratio
+
+
+def test_ramp_bends_with_the_spin():
+    """ramps() in the spinning frame: a jump a = dw_x + i dw_y gives a (1 - exp(-i W tau)) /
+    (i W), i.e. a tau - i W a tau^2 / 2 at first, its slope the derivative, z straight."""
+    from hipcal_ros.sim.reconstruction import ramps
+    spin = 168.75 * ARCSEC_RAD
+    dw = np.array([[2e-5, -1e-5, 3e-6], [-1e-5, 0.0, 0.0]])
+    kinks = np.array([100.0, 400.0])
+    t = np.array([50.0, 110.0, 390.0, 700.0, 5000.0])
+    value, slope = ramps(t, kinks, dw, spin)
+    straight, _ = ramps(t, kinks, dw)
+    tau = np.clip(t[:, None] - kinks[None, :], 0, None)
+    a = dw[:, 0] + 1j * dw[:, 1]
+    exact = np.sum(np.where(tau > 0, a * (1 - np.exp(-1j * spin * tau)) / (1j * spin), 0), 1)
+    assert np.allclose(value[:, 0] + 1j * value[:, 1], exact, rtol=0, atol=1e-15)
+    assert np.allclose(value[:, 2], straight[:, 2], rtol=0, atol=1e-18) and np.all(value[0] == 0)
+    h = 1e-3
+    numeric = (ramps(t + h, kinks, dw, spin)[0] - ramps(t - h, kinks, dw, spin)[0]) / (2 * h)
+    assert np.allclose(numeric, slope, rtol=0, atol=1e-12)
+    early = value[1, :2] - straight[1, :2]            # 10 s after the first jump
+    curvature = -spin * np.array([-dw[0, 1], dw[0, 0]]) * 10.0 ** 2 / 2
+    assert np.allclose(early, curvature, rtol=1e-3)
 
 
 def test_knots_keep_data_in_every_span():
