@@ -225,10 +225,14 @@ class MissionStream:
             frame_orbits = orbit.orbit_number(chunk.mid_utc_s)
             for number in np.unique(frame_orbits):
                 sel = frame_orbits == number
-                entry = tables["constant_stats"].setdefault(int(number), [0, np.zeros(3), np.zeros(3)])
+                entry = tables["constant_stats"].setdefault(
+                    int(number), [0, np.zeros(3), np.zeros(3), np.zeros(3)])
                 entry[0] += int(sel.sum())
                 entry[1] += chunk.torque_parts["constant"][sel].sum(axis=0)
                 entry[2] += chunk.rotor_momentum[sel].sum(axis=0)
+                # the rotors' w x h with the true rates (the limit cycle's mean rates and w_z
+                # off the nominal spin move the orbit's mean torque too)
+                entry[3] += np.cross(chunk.w_mid[sel], chunk.rotor_momentum[sel]).sum(axis=0)
             series_gyro = {}
             for gid, readout in readouts.items():
                 active = schedule.active(gid, chunk.mid_utc_s)

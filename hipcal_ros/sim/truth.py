@@ -61,7 +61,7 @@ In the estimators' terms (read them with `hipcal_ros.sim.truth.load_truth(DIR)`)
 - `thrusters_daily.csv`: mission_day, thruster, gain_rad_s_per_unit, zero_point_units,
   torque_nm, noise_rad_s.
 - `torque_orbits.csv`: orbit, term (TorqueCalibration names), value_rad_s2 (solar terms at 1 AU;
-  constants include the running gyros' -w x h).
+  constants include the running gyros' -w x h, the orbit's mean with the true rates).
 """
 
 
@@ -297,12 +297,19 @@ def _write_estimator_tables(truth, scenario, orbit, readouts, attitude, t_start,
             terms.update(solar_coefficients(tcfg, float(mission_day(mid))))
         for term, value in tcfg["other_harmonics"].items():
             terms[term] = terms.get(term, 0.0) + value
-        # constants: the scenario's plus the running gyros' -w x h (seed 8.6), w ~ (0, 0, w_z)
-        n, total, rotor = tables["constant_stats"].get(row[0], (0, None, None))
-        # running rotors (operational and de-stored) averaged over the orbit
-        h = (rotor / n if n else attitude.schedule.rotor_momentum(np.array([mid]))[0]) \
-            if tcfg["gyro_induced"] else np.zeros(3)
-        induced = np.array([spin * h[1], -spin * h[0], 0.0]) / diag
+        # constants: the scenario's plus the running gyros' -w x h (seed 8.6), the orbit's mean
+        # with the true rates (TorqueCalibration's constants are the orbit's mean torques:
+        # w_z off the nominal spin and the limit cycle's mean x/y rates move them by up to
+        # ~0.002 mas/s^2, 0.2-0.6 sigma of an orbit's constants); without frames of the orbit
+        # the rotors' momentum then with w ~ (0, 0, nominal spin)
+        n, total, _rotor, w_cross_h = tables["constant_stats"].get(row[0], (0, None, None, None))
+        if not tcfg["gyro_induced"]:
+            induced = np.zeros(3)
+        elif n:
+            induced = -w_cross_h / n / diag
+        else:
+            h = attitude.schedule.rotor_momentum(np.array([mid]))[0]
+            induced = np.array([spin * h[1], -spin * h[0], 0.0]) / diag
         # the constant torques as simulated, averaged over the orbit (with the 57-day
         # modulation and the perigee windmill), else the scenario's constants
         const = (total / n / diag / MAS_RAD if n else

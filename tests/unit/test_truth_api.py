@@ -132,3 +132,25 @@ def test_thruster_and_torque_truth(run):
     o = int(tq.orbit[0])
     assert abs(tq.value(o, "x:sin1") / MAS_RAD - (-2.28005)) < 0.01      # Table 8.4 at ~day 793
     assert set(["x:const", "y:const", "z:const", "z:sin3"]) <= set(tq.term)
+    # the constants are the orbit's mean torques over I: the constant part as simulated and
+    # the running rotors' -w x h with the true rates (not the nominal spin: w_z off it and the
+    # limit cycle's mean x/y rates move them by ~0.002 mas/s^2, a fraction of their sigma)
+    import glob
+    series = [np.load(f) for f in sorted(glob.glob(str(out / "truth" / "series" / "*.npz")))]
+    t = np.concatenate([d["mid_utc_s"] for d in series])
+    w = np.concatenate([d["w_true_rad_s"] for d in series])
+    h = np.concatenate([d["rotor_momentum_nms"] for d in series])
+    n_const = np.concatenate([d["torque_constant_nm"] for d in series])
+    diag = np.array([534.0, 590.0, 495.0])
+    with open(out / "truth" / "orbits.csv") as f:
+        orbits = list(csv.DictReader(f))
+    checked = 0
+    for r in orbits:
+        sel = (t >= float(r["apogee_utc_s"])) & (t < float(r["next_apogee_utc_s"]))
+        if not sel.any() or int(r["orbit"]) not in list(tq.orbit):
+            continue
+        mean = (n_const[sel].mean(axis=0) - np.cross(w[sel], h[sel]).mean(axis=0)) / diag
+        for k, a in enumerate("xyz"):
+            assert abs(tq.value(int(r["orbit"]), f"{a}:const") - mean[k]) < 1e-5 * MAS_RAD, a
+        checked += 1
+    assert checked >= 2
