@@ -33,7 +33,6 @@ from hipcal_ros.calibrations.torque.fit import (  # noqa: E402
     SOLAR_TERMS,
 )
 from hipcal_ros.report.data import read_input  # noqa: E402
-from hipcal_ros.report.registry import Skip  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
 from hipcal_ros.solve import solve  # noqa: E402
@@ -89,13 +88,11 @@ def main() -> int:
         print(f"  moments y, z: per orbit error max {np.max(np.abs(err[ok])):.4f} A m^2 "
               f"(criterion 0.1), rms {np.sqrt(np.mean(err[ok] ** 2)):.4f} over "
               f"{int(ok.sum())} values")
-    try:
-        gyro = report.gyro_induced(data, truth)
-        print("  additional gyros (orbit, gyro, x and y offsets mas/s^2, torques uN m):")
-        for r in gyro.rows:
-            print("    " + "  ".join(r[:6]))
-    except Skip as why:
-        print(f"  additional gyros: {why}")
+    gyro = report.gyro_induced(data, truth)
+    print("  additional gyros (orbit, gyro, x and y offsets mas/s^2, torques uN m):"
+          + ("" if gyro.rows else " none; " + gyro.note.split(";")[0]))
+    for r in gyro.rows:
+        print("    " + "  ".join(r[:6]))
     return 0
 
 

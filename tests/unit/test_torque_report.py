@@ -99,13 +99,12 @@ def test_gyro_induced_torques_per_orbit_and_their_mean():
     """Section 8.6 in the report: orbits with x:gyro4/y:gyro4 give the induced torque
     -offset x I_aa in uN m with the orbit's tensor; the seed's offsets (2.200, 3.305 mas/s^2)
     with the tensor of Table 7.1 give the seed's -5.70 and -9.45; orbits without a run are
-    left out; none at all is a skip, not an empty table."""
+    left out; none at all is a table without rows that says so."""
     from hipcal_ros.mission.torques import inertia_ratios
-    from hipcal_ros.report.registry import Skip
     tensor = np.array([[534.0, -5.0, 4.0], [-5.0, 590.0, 6.0], [4.0, 6.0, 495.0]])   # Table 7.1
     plain = cals(n=4)
-    with pytest.raises(Skip):
-        report.gyro_induced({TORQUE_CALIBRATION: plain}, None)
+    empty = report.gyro_induced({TORQUE_CALIBRATION: plain}, None)
+    assert empty.rows == [] and empty.note.startswith("no additional gyro ran")
     runs = []
     for k, c in enumerate(plain[:3]):
         off = np.array([2.200, 3.305]) * MAS_RAD * (1 + 0.01 * k)

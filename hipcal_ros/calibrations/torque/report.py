@@ -339,8 +339,8 @@ def gyro_induced(data, truth) -> Table:
     runs (terms ``x:gyroN``, ``y:gyroN``, mas/s² ± σ) and the induced torque
     -offset · I_aa (µN m, :func:`.effects.gyro_induced_torque_unm`) with the orbit's tensor
     (its published ratios scaled to the default fixed Ixx); per gyro the weighted mean over
-    the orbits; the seed's gyro 4 (2.200, 3.305 mas/s² -> -5.70, -9.45 µN m) beside it. The
-    torques' errors are the offsets' times I_aa (the ratios' share is below 1e-3 of it)."""
+    the orbits; the seed's gyro 4 (2.200, 3.305 mas/s² -> -5.70, -9.45 µN m) beside it; no rows (the
+    note says so) when no additional gyro ran in an orbit with numbers. The torques' errors are the offsets' times I_aa (the ratios' share is below 1e-3 of it)."""
     ixx = float(TorqueConfig().ixx_kg_m2)
     per_gyro: dict[str, list] = {}
     rows: list[tuple[str, ...]] = []
@@ -374,16 +374,16 @@ def gyro_induced(data, truth) -> Table:
                 continue
             per_gyro.setdefault(g, []).append((off, s_off, tensor))
             add(str(int(c.orbit)), g, off, s_off, tensor)
-    if not values:
-        raise Skip("no additional gyro ran in an orbit with numbers")
     for g, items in sorted(per_gyro.items()):
         off = np.array([i[0] for i in items])
         s_off = np.array([i[1] for i in items])
         mean = np.array([weighted_mean(off[:, a], s_off[:, a])[:2] for a in range(2)])
         tensor = np.mean([i[2] for i in items], axis=0)
         add(f"mean of {len(items)}", g, mean[:, 0], mean[:, 1], tensor)
+    note = ("induced torque = -offset × I_aa (Ixx fixed at "
+            f"{ixx:g} kg m², Iyy from the ratios); the seed's Table 7.2 nominal values "
+            "for gyro 4 are -5.52 and -9.01 µN m")
+    if not values:
+        note = "no additional gyro ran in an orbit with numbers; " + note
     return Table(("orbit", "gyro", "x offset mas/s²", "y offset mas/s²", "x torque µN m",
-                  "y torque µN m", "seed offsets", "seed torques"), rows, values,
-                 note="induced torque = -offset × I_aa (Ixx fixed at "
-                 f"{ixx:g} kg m², Iyy from the ratios); the seed's Table 7.2 nominal values "
-                 "for gyro 4 are -5.52 and -9.01 µN m")
+                  "y torque µN m", "seed offsets", "seed torques"), rows, values, note=note)
