@@ -64,14 +64,61 @@ def _basis(term, omega):
     return (np.sin if name.startswith("sin") else np.cos)(k * omega)
 
 
+def _controlled_rates(grid, q0, spin, torque, rotor, tensor, rng, firing_every_frames,
+                      hit_k=-1, hit_rad_s=None):
+    """The rates on the sub-frame grid under the torques and a deadband-like controller's
+    firings (their instants and changes), with an impulsive hit at grid index ``hit_k``."""
+    n = grid.size
+    inv = np.linalg.inv(tensor)
+    w_grid = np.empty((n, 3))
+    w0 = np.array([0.0, 0.0, spin])
+    qcur = q0
+    j = 0
+    firings, changes = [], []
+    while j < n - 1:
+        step = int(rng.integers(*firing_every_frames)) * SUB
+        j_end = min(j + step, n - 1)
+        w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]), torque[j:j_end + 1],
+                                     rotor[j:j_end + 1], tensor, inv)
+        # a deadband-like controller: fire at the first frame start where the rates are off
+        off = (np.abs(w_seg[:, :2]).max(axis=1) > 1.5e-5) | (np.abs(w_seg[:, 2] - spin) > 6e-6)
+        off[:SUB * 20] = False
+        hit_now = j < hit_k <= j_end and not (off.any() and j + int(np.argmax(off)) < hit_k)
+        if hit_now:
+            j_end = hit_k
+        elif off.any():
+            j_end = j + (int(np.argmax(off)) // SUB) * SUB
+        if hit_now or off.any():
+            w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]),
+                                         torque[j:j_end + 1], rotor[j:j_end + 1], tensor, inv)
+        w_grid[j:j_end + 1] = w_seg
+        w0 = w_seg[-1].copy()
+        if hit_now:
+            w0 = w0 + np.asarray(hit_rad_s, float)
+            w_grid[j_end] = w0
+            j = j_end
+            continue
+        if j_end < n - 1:
+            dw = np.array([-w0[0] + rng.normal(0, 6e-6), -w0[1] + rng.normal(0, 6e-6),
+                           spin - w0[2] + rng.normal(0, 2e-6)])
+            w0 = w0 + dw
+            w_grid[j_end] = w0
+            firings.append(grid[j_end])
+            changes.append(dw)
+        j = j_end
+    return w_grid, firings, changes
+
+
 def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
                 moment=(0.0, -2.7, 0.3), eclipse_moment=-2.2, gyro_interval_h=None,
                 gyro_h_nms=(-0.011540, 0.006966, 0.0), firing_every_frames=(150, 400),
-                spin_up_h=None, hit_at_h=None, hit_rad_s=None):
+                spin_up_h=None, hit_at_h=None, hit_rad_s=None, eclipse_h=None):
     """One orbit of frames from mission ``day``: true torques of Table 8.4 and the scenario's
     other terms, magnetic moment (extra z in eclipse), gravity gradient; firings that keep the
     rates near nominal; rate noise white (``noise_rad_s``) plus a part correlated over ~60 s.
-    ``gyro_interval_h`` = (start, end) hours: an additional rotor of ``gyro_h_nms`` runs."""
+    ``gyro_interval_h`` = (start, end) hours: an additional rotor of ``gyro_h_nms`` runs;
+    ``eclipse_h`` = (start, end) hours: the Earth's shadow there whatever the geometry (a
+    long eclipse: no solar torque, the eclipse moment on)."""
     rng = np.random.default_rng(seed)
     sc = load()
     t0 = MISSION_DAY0_UTC_S + day * DAY_S
@@ -82,6 +129,8 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     pos, _ = orbit.state(grid)
     sun, d_au = sun_geocentric_m(grid)
     sunlit = sunlit_fraction(pos, sun)
+    if eclipse_h is not None:
+        sunlit[(grid >= t0 + eclipse_h[0] * 3600) & (grid <= t0 + eclipse_h[1] * 3600)] = 0.0
     q = nominal_attitude(grid, sun, sc["attitude"], MISSION_DAY0_UTC_S)
     omega = spin_phase_rad(q, sun)
     diag = np.diag(tensor)
@@ -110,37 +159,11 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     if spin_up_h is not None:   # a rotor spinning up: an uncalibrated torque for a minute
         lo = t0 + spin_up_h * 3600
         torque[(grid >= lo) & (grid <= lo + 60)] += np.array([3e-4, -2e-4, 1e-4])
-    inv = np.linalg.inv(tensor)
-    w_grid = np.empty((n, 3))
-    w0 = np.array([0.0, 0.0, spin])
-    qcur = q[0]
-    j = 0
-    firings, changes = [], []
-    while j < n - 1:
-        step = int(rng.integers(*firing_every_frames)) * SUB
-        j_end = min(j + step, n - 1)
-        w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]), torque[j:j_end + 1],
-                                     rotor[j:j_end + 1], tensor, inv)
-        # a deadband-like controller: fire at the first frame start where the rates are off
-        off = (np.abs(w_seg[:, :2]).max(axis=1) > 1.5e-5) | (np.abs(w_seg[:, 2] - spin) > 6e-6)
-        off[:SUB * 20] = False
-        if off.any():
-            j_end = j + (int(np.argmax(off)) // SUB) * SUB
-            w_seg, _ = propagate_segment(qcur, w0, np.diff(grid[j:j_end + 1]),
-                                         torque[j:j_end + 1], rotor[j:j_end + 1], tensor, inv)
-        w_grid[j:j_end + 1] = w_seg
-        w0 = w_seg[-1].copy()
-        if j_end < n - 1:
-            dw = np.array([-w0[0] + rng.normal(0, 6e-6), -w0[1] + rng.normal(0, 6e-6),
-                           spin - w0[2] + rng.normal(0, 2e-6)])
-            w0 = w0 + dw
-            w_grid[j_end] = w0
-            firings.append(grid[j_end])
-            changes.append(dw)
-        j = j_end
-    if hit_at_h is not None:   # an impulsive hit: a jump of the rates from there on
-        k = int(hit_at_h * 3600 / FRAME_S) * SUB
-        w_grid[k:] += np.asarray(hit_rad_s)
+    # an impulsive hit: a jump of the rates at that instant, the dynamics going on from the
+    # new rates (the controller's next firing takes it out)
+    hit_k = int(hit_at_h * 3600 / FRAME_S) * SUB if hit_at_h is not None else -1
+    w_grid, firings, changes = _controlled_rates(grid, q[0], spin, torque, rotor, tensor, rng,
+                                                 firing_every_frames, hit_k, hit_rad_s)
     mid = np.arange(SUB // 2, n - 1, SUB)
     w_true = w_grid[mid]
     white = rng.normal(0, noise_rad_s, (n_frames, 3))

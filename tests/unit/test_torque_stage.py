@@ -190,6 +190,8 @@ def test_orbit_within_3_sigma_of_truth(orbit, nominal):
     assert np.all((miss < 0.01 * np.abs(truth_r)) | (miss < 3 * c.sigma_inertia_ratio))
     st = stage.status()
     assert st["calibrations_published"] == 1 and st["orbits_coarse_time"] == 0
+    assert st["orbits_sun_pointing"] == 0
+    assert st["orbits_undetermined"] == int(bool(c.quality & Q.QUALITY_UNDETERMINED))
     assert 0 < st["last_rms_residual_rad_s2"] < stage.config.diag_max_rms_residual_rad_s2
     assert np.isfinite(st["last_condition_number"])
     assert stage.check() == []
@@ -249,6 +251,25 @@ def test_orbit_with_too_little_data_publishes_no_numbers_and_says_why(orbit):
 def test_sun_pointing_is_flagged(orbit):
     stage, cals = run(stream(orbit, sun_pointing_h=(2.0, 3.0)))
     assert cals[0].quality & Q.QUALITY_SUN_POINTING
+    assert stage.status()["orbits_sun_pointing"] == 1
+
+
+def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size():
+    """Seed 8.6: a 2"/s hit by an external object in the orbit: found, cut from the fit
+    (every determined term still within 3 sigma), counted, and its time and size on the
+    stage's status (/diagnostics)."""
+    from hipcal_ros.mission.constants import ARCSEC_RAD
+    jump = np.array([2.0, -1.0, 0.0]) * ARCSEC_RAD
+    s = synth_orbit(seed=1, day=DAY, hit_at_h=5.0, hit_rad_s=jump)
+    stage, cals = run(stream(s))
+    st = stage.status()
+    assert st["hits_found"] == 1 and st["last_hit_orbit"] == 7
+    assert abs(st["last_hit_utc_s"] - (T0 + 5.0 * 3600)) < 2 * FRAME_S
+    assert abs(st["last_hit_rad_s"] - np.linalg.norm(jump)) < 3 * st["last_hit_sigma_rad_s"]
+    c = cals[0]
+    z = np.array([(c.value_rad_s2[k] - s.truth[t]) / c.sigma_rad_s2[k]
+                  for k, t in enumerate(c.term) if np.isfinite(c.value_rad_s2[k])])
+    assert z.size >= len(TERMS) - 2 and np.all(np.abs(z) < 3), z
 
 
 def test_firings_alone_without_attitude_or_garbage_never_crash():
@@ -297,6 +318,51 @@ def test_a_destorage_run_gives_the_gyro_offsets_and_the_orbit_mean_constants():
         j = terms.index(f"{axis}:const")
         mean = s.truth[f"{axis}:const"] + 3600.0 / span * expect[k]
         assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis
+
+
+@pytest.mark.parametrize("hours", [(2.0, 3.0), (7.0, 30.0)])
+def test_a_gyro_switched_on_by_the_operations_reports_gives_its_offsets(hours):
+    """Section 8.6 from the operations reports: gyro 4 switched on (``gyro_on``) and off
+    (``gyro_off``) inside the orbit, or switched on and still running at its end: the run
+    (clipped to the orbit) gets the x and y offsets (x:gyro4, y:gyro4) within 3 sigma of
+    the rotor's -w x h / I, the constants the orbit's mean; without the reports the step of
+    the constants is not modelled and no offset is published."""
+    s = synth_orbit(seed=2, day=DAY, gyro_interval_h=hours)
+    items = stream(s)
+    for kind, h in zip(("gyro_on", "gyro_off"), hours):
+        items.insert(1, (OPS_EVENTS, OperationsEvent(stamp_utc_ns=int(T0 * 1e9), kind=kind,
+                                                     utc_s=T0 + h * 3600, gyro_id=4,
+                                                     detail="")))
+    c = run(items)[1][0]
+    terms = list(c.term)
+    assert terms[-2:] == ["x:gyro4", "y:gyro4"] and c.quality & Q.QUALITY_NO_DATA == 0
+    end = min(T0 + hours[1] * 3600, s.utc_s[-1])
+    inside = (s.utc_s >= T0 + hours[0] * 3600) & (s.utc_s <= end)
+    wz = s.w_true[inside, 2].mean()
+    h = (-0.011540, 0.006966)                    # synth_orbit's default rotor momentum
+    expect = np.array([wz * h[1] / s.tensor[0, 0], -wz * h[0] / s.tensor[1, 1]])
+    share = (end - (T0 + hours[0] * 3600)) / (s.utc_s[-1] - s.utc_s[0])
+    for k, axis in enumerate("xy"):
+        j = terms.index(f"{axis}:gyro4")
+        assert abs(c.value_rad_s2[j] - expect[k]) < 3 * c.sigma_rad_s2[j], axis
+        j = terms.index(f"{axis}:const")
+        mean = s.truth[f"{axis}:const"] + share * expect[k]
+        assert abs(c.value_rad_s2[j] - mean) < 3 * c.sigma_rad_s2[j], axis
+    plain = run(stream(s))[1][0]
+    assert list(plain.term) == TERMS
+
+
+def test_switched_runs_clip_to_the_orbit_and_join_a_replacement():
+    stage = TorqueStage(TorqueStageConfig())
+    for utc, gid, kind in ((100.0, 4, "gyro_on"), (300.0, 4, "gyro_off"), (10.0, 3, "gyro_on"),
+                           (500.0, 3, "gyro_off"), (500.0, 5, "gyro_on"), (50.0, 2, "gyro_on")):
+        stage.on_block(OPS_EVENTS, OperationsEvent(stamp_utc_ns=0, kind=kind, utc_s=utc,
+                                                   gyro_id=gid, detail=""))
+    # gyro 2 on through the orbit: in the constants; gyro 3 replaced by gyro 5 at 500 s:
+    # gyro 5's run alone (the two would sum to the constant)
+    assert stage.switched_runs(80.0, 900.0) == [(4, 100.0, 300.0), (5, 500.0, 900.0)]
+    assert stage.switched_runs(200.0, 400.0) == [(4, 200.0, 300.0)]
+    assert stage.switched_runs(600.0, 900.0) == []
 
 
 def test_a_revised_clock_solution_re_solves_the_orbit(orbit, nominal):
