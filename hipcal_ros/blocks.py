@@ -335,6 +335,11 @@ class TorqueCalibration(Block):
     sigma_magnetic_moment_am2: np.ndarray = dataclasses.field(
         default_factory=lambda: np.full(3, np.nan))   # (3,), A m^2 (NaN: undetermined)
     sigma_eclipse_magnetic_moment_z_am2: float = float("nan")
+    # impulsive hits (seed 8.6) found in the orbit and cut from the fit, as events: UTC s,
+    # and per hit the rate jump and its formal error, 3 values each (x, y, z), rad/s
+    hit_utc_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    hit_jump_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    sigma_hit_jump_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     revision: int = 0
     quality: int = 0
 

@@ -36,7 +36,8 @@ NUMERIC = {
 PARALLEL_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {
     "ClockSolution": (("break_obt_s", "break_size_s"), ("coefficients", "coefficient_sigma_s")),
     "GyroCalibration": (("excluded_start_obt_s", "excluded_end_obt_s"),),
-    "TorqueCalibration": (("term", "value_rad_s2", "sigma_rad_s2"),),
+    "TorqueCalibration": (("term", "value_rad_s2", "sigma_rad_s2"),
+                          ("hit_utc_s", "hit_jump_rad_s", "sigma_hit_jump_rad_s")),
 }
 
 #: Sequence fields of blocks that may be empty (not given: the block class fills them in).
@@ -64,7 +65,9 @@ NOT_PER_SAMPLE: dict[str, tuple[str, ...]] = {"RateBlock": ("gyro_ids",)}
 #: Sequence fields of blocks holding several values per sample: length = width x samples.
 WIDTHS: dict[str, dict[str, int]] = {"RateBlock": {"covariance": 6},
                                      "FiringBlock": {"sigma_dw_rad_s": 3,
-                                                     "sigma_predicted_dw_rad_s": 3}}
+                                                     "sigma_predicted_dw_rad_s": 3},
+                                     "TorqueCalibration": {"hit_jump_rad_s": 3,
+                                                           "sigma_hit_jump_rad_s": 3}}
 
 
 class BlockError(ValueError):

@@ -21,5 +21,8 @@ float64[3] sigma_magnetic_moment_am2  # formal errors of magnetic_moment_am2, A 
 float64 sigma_eclipse_magnetic_moment_z_am2  # formal error of the eclipse moment, A m^2
 float64 rms_residual_rad_s2 # rms residual of the accelerations, rad/s^2
 uint32 n_used               # acceleration samples used
+float64[] hit_utc_s         # impulsive hits found in the orbit and cut from the fit (seed 8.6): UTC s between the two frames
+float64[] hit_jump_rad_s    # 3 per hit (x, y, z, satellite axes): rate after - rate before, rad/s
+float64[] sigma_hit_jump_rad_s  # 3 per hit: formal error of each component of hit_jump_rad_s, rad/s
 uint32 revision             # 0 for the first publication, +1 each time later data changes it
 uint8 quality               # QUALITY_* bits above; 0 = nominal

@@ -131,3 +131,23 @@ def test_nan_is_a_published_value_where_it_means_undetermined_and_inf_never(type
     setattr(msg, field, values)
     with pytest.raises(BlockError, match=field):
         to_block(msg)
+
+
+def test_torque_hits_round_trip_three_values_per_hit_and_a_short_array_is_refused():
+    """TorqueCalibration's impulsive hits (seed 8.6) as events: a time per hit, the jump and
+    its error 3 values per hit; none is an empty set, and a count that disagrees is refused."""
+    from hipcal_ros.blocks import TorqueCalibration
+    from hipcal_ros.convert import from_block, to_block
+    kw = dict(stamp_utc_ns=1, orbit=3, term=np.array(["x:const"]), value_rad_s2=np.array([1.0]),
+              sigma_rad_s2=np.array([0.1]), inertia_ratio=np.zeros(6),
+              sigma_inertia_ratio=np.zeros(6), magnetic_moment_am2=np.zeros(3),
+              eclipse_magnetic_moment_z_am2=0.0, rms_residual_rad_s2=0.0, n_used=5)
+    jump, sigma = np.array([1e-5, -5e-6, 0.0, 2e-7, 1e-7, 0.0]), np.full(6, 1e-8)
+    back = to_block(from_block(TorqueCalibration(**kw, hit_utc_s=np.array([10.0, 20.0]),
+                                                 hit_jump_rad_s=jump, sigma_hit_jump_rad_s=sigma)))
+    assert np.array_equal(back.hit_utc_s, [10.0, 20.0]) and np.array_equal(back.hit_jump_rad_s, jump)
+    assert np.array_equal(back.sigma_hit_jump_rad_s, sigma)
+    assert to_block(from_block(TorqueCalibration(**kw))).hit_utc_s.size == 0
+    with pytest.raises(BlockError, match="hit_jump_rad_s"):
+        from_block(TorqueCalibration(**kw, hit_utc_s=np.array([10.0]), hit_jump_rad_s=jump,
+                                     sigma_hit_jump_rad_s=sigma))

@@ -123,3 +123,17 @@ def test_gyro_induced_torques_per_orbit_and_their_mean():
     mean = rows["mean of 3"]
     assert mean[2:4] == pytest.approx((2.222, 3.338), abs=1e-3)
     assert mean[10:] == pytest.approx((2.200, 3.305, -5.70, -9.45))
+
+
+def test_impulsive_hits_are_listed_per_orbit_with_their_jumps_and_none_is_said():
+    from hipcal_ros.mission.constants import ARCSEC_RAD
+    c = cals(n=3)
+    jump = np.array([2.0, -1.0, 0.0, 0.0, 0.0, 0.05]) * ARCSEC_RAD   # a major and a small one
+    c[1] = dataclasses.replace(c[1], hit_utc_s=np.array([c[1].stamp_utc_s, c[1].stamp_utc_s + 60]),
+                               hit_jump_rad_s=jump, sigma_hit_jump_rad_s=np.full(6, 0.001 * ARCSEC_RAD))
+    table = report.impulsive_hits({TORQUE_CALIBRATION: c}, None)
+    assert [v[0] for v in table.values] == [101, 101] and not table.note
+    assert table.values[0][-2] == pytest.approx(np.sqrt(5.0)) and table.values[1][-2] == pytest.approx(0.05)
+    assert table.values[0][2:5] == pytest.approx((2.0, -1.0, 0.0))
+    empty = report.impulsive_hits({TORQUE_CALIBRATION: cals(n=2)}, None)
+    assert not empty.rows and "no impulsive hit" in empty.note

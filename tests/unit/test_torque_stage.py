@@ -267,6 +267,10 @@ def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size():
     assert abs(st["last_hit_utc_s"] - (T0 + 5.0 * 3600)) < 2 * FRAME_S
     assert abs(st["last_hit_rad_s"] - np.linalg.norm(jump)) < 3 * st["last_hit_sigma_rad_s"]
     c = cals[0]
+    # and as an event in the orbit's calibration: its time, its jump per axis with errors
+    assert c.hit_utc_s.shape == (1,) and abs(c.hit_utc_s[0] - (T0 + 5.0 * 3600)) < 2 * FRAME_S
+    assert c.hit_jump_rad_s.shape == c.sigma_hit_jump_rad_s.shape == (3,)
+    assert np.all(np.abs(c.hit_jump_rad_s - jump) < 3 * c.sigma_hit_jump_rad_s + 1e-3 * ARCSEC_RAD)
     z = np.array([(c.value_rad_s2[k] - s.truth[t]) / c.sigma_rad_s2[k]
                   for k, t in enumerate(c.term) if np.isfinite(c.value_rad_s2[k])])
     assert z.size >= len(TERMS) - 2 and np.all(np.abs(z) < 3), z

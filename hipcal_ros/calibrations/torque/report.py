@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...mission.constants import MAS_RAD
+from ...mission.constants import ARCSEC_RAD, MAS_RAD
 from ...mission.geometry import sun_geocentric_m
 from ...mission.torques import inertia_from_ratios
 from ...report.registry import Skip, Table, figure, table
@@ -387,3 +387,28 @@ def gyro_induced(data, truth) -> Table:
         note = "no additional gyro ran in an orbit with numbers; " + note
     return Table(("orbit", "gyro", "x offset mas/s²", "y offset mas/s²", "x torque µN m",
                   "y torque µN m", "seed offsets", "seed torques"), rows, values, note=note)
+
+
+@table("torque_hits", topics=[TORQUE_CALIBRATION],
+       title="Impulsive hits found and cut from the fits (seed 8.6)")
+def impulsive_hits(data, truth) -> Table:
+    """Every impulsive hit of the orbits' latest calibrations (TorqueCalibration
+    ``hit_utc_s``, ``hit_jump_rad_s``, ``sigma_hit_jump_rad_s``): orbit, mission day, the
+    rate jump per axis and its size in arcsec/s with errors; the seed's two major hits were of
+    ~2 arcsec/s, 10-15 smaller ones over the mission. No rows (the note says so) without one."""
+    rows: list[tuple[str, ...]] = []
+    values: list[tuple] = []
+    for c in calibrations(data):
+        t = np.asarray(c.hit_utc_s, float)
+        jump = np.asarray(c.hit_jump_rad_s, float).reshape(-1, 3) / ARCSEC_RAD
+        sigma = np.asarray(c.sigma_hit_jump_rad_s, float).reshape(-1, 3) / ARCSEC_RAD
+        for k in range(t.size):
+            size = float(np.linalg.norm(jump[k]))
+            s_size = float(np.linalg.norm(jump[k] * sigma[k]) / size) if size > 0 else np.nan
+            values.append((int(c.orbit), t[k], *jump[k], *sigma[k], size, s_size))
+            rows.append((str(int(c.orbit)), f"{day(np.array([t[k]]))[0]:.4f}",
+                         *[f"{a:+.3f} ± {b:.3f}" for a, b in zip(jump[k], sigma[k])],
+                         f"{size:.3f} ± {s_size:.3f}"))
+    note = "" if rows else "no impulsive hit found in the orbits with numbers"
+    return Table(("orbit", "mission day", "x jump ″/s", "y jump ″/s", "z jump ″/s", "size ″/s"),
+                 rows, values, note=note)

@@ -649,7 +649,11 @@ class TorqueStage(Stage):
             eclipse_magnetic_moment_z_am2=float(sol.eclipse_magnetic_moment_z_am2),
             sigma_magnetic_moment_am2=np.asarray(sol.magnetic_moment_sigma_am2, float),
             sigma_eclipse_magnetic_moment_z_am2=float(sol.eclipse_magnetic_moment_z_sigma_am2),
-            rms_residual_rad_s2=float(sol.rms_residual_rad_s2), n_used=n_used, quality=quality)
+            rms_residual_rad_s2=float(sol.rms_residual_rad_s2), n_used=n_used,
+            hit_utc_s=np.array([h.utc_s for h in sol.hits], float),
+            hit_jump_rad_s=np.array([h.jump_rad_s for h in sol.hits], float).reshape(-1),
+            sigma_hit_jump_rad_s=np.array([h.sigma_rad_s for h in sol.hits], float).reshape(-1),
+            quality=quality)
         if n_used:
             self.last = {"orbit": int(w.orbit), "rms": float(sol.rms_residual_rad_s2),
                          "condition": float(sol.condition_number),
