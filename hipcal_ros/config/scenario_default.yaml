@@ -168,6 +168,18 @@ torques:
   earth_dipole_pole_lon_deg: -71.1
   gyro_induced: true           # seed 8.6: offsets of an additional running gyro
 
+impulsive_hits:                # seed 8.6: hits of the satellite by external objects; each a step of the true rates
+  enabled: true                # at a frame start, recorded only in the truth (truth/hits.csv), like an unrecorded firing
+  mission_days: 1230.0         # span the seed's counts refer to: the observations, ~Nov 1989 to Mar 1993 (seed, ch. 8)
+  major_per_mission: 2.0       # seed: "two fairly major ones"; a Poisson rate of 2 per mission_days
+  major_jump_arcsec_s: [1.5, 2.5]   # size of a major hit, uniform: seed "of the order of 2 arcsec/s" (spread: assumption)
+  minor_per_mission: 12.5      # seed: "10 to 15 smaller ones" (the middle, as a Poisson rate)
+  minor_jump_arcsec_s: [0.05, 0.5]  # size of a smaller hit, uniform: assumption (the seed gives none; from the
+                               # reconstruction's firing-change error, 0.01-0.02"/s, up to a quarter of a major one)
+                               # directions of both kinds isotropic (assumption: no preferred side)
+  forced: []                   # list of {day: mission day | day_offset: days after the start, jump_arcsec_s: [x, y, z]}
+                               # (satellite axes): hits at given instants, e.g. for tests
+
 thrusters:
   enabled: true
   deadband_rad: 0.0029089      # seed: pointing kept within 10 arcmin of the nominal attitude

@@ -2,7 +2,7 @@
 attitude, segment-wise propagation, and the deadband controller's firings."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,12 +67,13 @@ class ChunkAttitude:
     grid_utc_s: np.ndarray         # quarter-frame grid (4N + 1,)
     grid_error_rad: np.ndarray     # true attitude relative to nominal on it (4N + 1, 3)
     q_nom_mid: np.ndarray          # nominal attitude at frame middles (N, 4)
+    hits: list = field(default_factory=list)   # impulsive hits applied in the chunk (hits.Hit)
 
 
 class AttitudeSim:
     """Carries the attitude state from chunk to chunk."""
 
-    def __init__(self, scenario, orbit, clock, schedule, t_start, rng):
+    def __init__(self, scenario, orbit, clock, schedule, t_start, rng, hits=()):
         self.cfg = scenario["attitude"]
         self.torque_cfg = scenario["torques"]
         self.thermal_cfg = scenario["thermal"]
@@ -93,6 +94,9 @@ class AttitudeSim:
         self.updates = [(event_utc_s(u, t_start), np.radians(np.asarray(u["offset_arcmin"], float) / 60.0),
                          float(u["drift_hours"]) * 3600.0)
                         for u in self.thruster_cfg.get("attitude_updates") or []]
+        # impulsive hits (seed 8.6, sim/hits.py), time-sorted, applied in turn
+        self.pending_hits = list(hits)
+        self._applied: dict[int, list] = {}
         self.recovery_parity = 0
         self.recoveries: list[list[float]] = []   # [start, end] UTC of out-of-margin stretches
         self.q = None
@@ -174,6 +178,20 @@ class AttitudeSim:
         out[:, 1] = cfg["amplitude_mas_s2"] * level * MAS_RAD * self.inertia[1, 1]
         return out
 
+    def _hit_indices(self, utc, ticks, n):
+        """Grid index (a frame start) of each pending hit up to the chunk's last frame start:
+        the first frame start at or after the hit's instant (one left from the previous
+        chunk's last frame goes on this chunk's first). Marks them applied."""
+        starts = np.arange(0, n - 1, SUBSTEPS)
+        out: dict[int, list] = {}
+        while self.pending_hits and self.pending_hits[0].utc_s <= utc[starts[-1]]:
+            hit = self.pending_hits.pop(0)
+            k = int(starts[np.searchsorted(utc[starts], hit.utc_s, side="left")])
+            hit.applied_utc_s, hit.frame_obt_ticks = float(utc[k]), int(ticks[k])
+            out.setdefault(k, []).append(hit)
+        self._applied = {k: list(v) for k, v in out.items()}
+        return out
+
     def run(self, first_frame_ticks: int, n_frames: int) -> ChunkAttitude:
         n = n_frames * SUBSTEPS + 1
         ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
@@ -213,8 +231,16 @@ class AttitudeSim:
         control = self.thruster_cfg["enabled"]
         j = 0
         w_all[0], q_all[0] = self.w, self.q
+        hit_at = self._hit_indices(utc, ticks, n)
         while j < n - 1:
-            j_end = min(j + SUBSTEPS * HORIZON_FRAMES, n - 1)
+            for impact in hit_at.pop(j, ()):
+                # a step of the true rates at this frame start; the frame before ends with the
+                # rate from before it (as at a firing: pre_firing)
+                if j > 0:
+                    pre_firing.setdefault(j, self.w.copy())
+                self.w = self.w + impact.jump_rad_s
+                w_all[j] = self.w
+            j_end = min([j + SUBSTEPS * HORIZON_FRAMES, n - 1] + [k for k in hit_at if k > j])
             sl = slice(j, j_end + 1)
             seg_torque = torque[sl]
             if on_true:
@@ -272,6 +298,7 @@ class AttitudeSim:
                 j = j_end
             else:
                 j = fired_at
+        applied_hits = [h for k in sorted(self._applied) for h in self._applied[k]]
         if on_true:   # the truth holds the torques and spin phase as they acted
             for key, value in corrections.items():
                 parts[key] = parts[key] + value
@@ -292,4 +319,4 @@ class AttitudeSim:
             spin_phase=spin_phase[mid], sunlit=sunlit[mid] > 0.5, sun_distance_au=d_au[mid],
             rotor_momentum=rotor[mid], error=attitude_error(q_all[starts], q_nom[starts]),
             firings=firings, grid_utc_s=utc, grid_error_rad=attitude_error(q_all, q_nom),
-            q_nom_mid=q_nom[mid])
+            q_nom_mid=q_nom[mid], hits=applied_hits)

@@ -16,6 +16,7 @@ from ..topics import RAW_TOPICS
 from .clock import ThermalClock
 from .dynamics import AttitudeSim
 from .ground import GroundSegment
+from .hits import draw_hits
 from .gyros import GyroReadout, GyroSchedule
 from .orbit import TruthOrbit
 from .reconstruction import ReconstructionState, reconstruct
@@ -144,7 +145,10 @@ class MissionStream:
         clock = ThermalClock(scenario, orbit, t_start, np.random.default_rng(streams[4]), t_end)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
         ground = GroundSegment(scenario, rng_ground)
-        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
+        # hits (seed 8.6) on a stream of their own: every other draw of a seed stays the same
+        hits = draw_hits(scenario.get("impulsive_hits"), t_start, t_end,
+                         np.random.default_rng(streams[5]))
+        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters, hits)
         gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
                     for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
@@ -259,6 +263,9 @@ class MissionStream:
                 truth.firings[1].writerow([f.frame_ticks, f"{f.utc_s:.6f}", f.thruster, f.units,
                                            *(f"{v:.6e}" for v in f.delta_omega)])
             n_firings += len(chunk.firings)
+            for h in chunk.hits:   # the truth only: no message, no operations report
+                truth.hits[1].writerow([h.kind, f"{h.applied_utc_s:.6f}", h.frame_obt_ticks,
+                                        f"{h.utc_s:.6f}", *(f"{v:.6e}" for v in h.jump_rad_s)])
             for sl in _block_slices(fire_ticks, block_edges):
                 idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
                 if idx:

@@ -34,6 +34,9 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   acquisition, n_tags, n_relocks (lock-ins and Goldstone changes inside a pass: tag_segments.csv).
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
   (true velocity change of the firing).
+- `hits.csv`: kind (forced|major|minor), utc_s (the frame start at which the true rates
+  stepped), frame_obt_ticks, planned_utc_s (the instant drawn or forced), dwx/dwy/dwz_rad_s:
+  impulsive hits by external objects (seed 8.6); in no message and no operations report.
 - `events.csv`: kind, utc_s, gyro_id, detail: every operations event at its true time
   (de-storages with their true spin-up start), bursts and recovery stretches (detail "until
   END"), heater anomalies, ground updates of the on-board attitude.
@@ -72,6 +75,8 @@ class TruthWriter:
         (root / "README.md").write_text(TRUTH_README)
         self.firings = self._csv("firings.csv", ["frame_obt_ticks", "utc_s", "thruster", "units",
                                                   "dwx_rad_s", "dwy_rad_s", "dwz_rad_s"])
+        self.hits = self._csv("hits.csv", ["kind", "utc_s", "frame_obt_ticks", "planned_utc_s",
+                                           "dwx_rad_s", "dwy_rad_s", "dwz_rad_s"])
         self.chunk = 0
 
     def _csv(self, name, header):
@@ -100,6 +105,7 @@ class TruthWriter:
 
     def close(self):
         self.firings[0].close()
+        self.hits[0].close()
 
 
 def accumulate_orbit_clock(stats, orbits, rate, temperature):

@@ -194,6 +194,27 @@ class TorqueTruth:
 
 
 @dataclass(frozen=True)
+class HitsTruth:
+    """The impulsive hits (seed 8.6) the simulator applied (hits.csv): ``utc_s`` (m,) the frame
+    start at which the true rates stepped, ``frame_obt_ticks`` (m,), ``jump_rad_s`` (m, 3) the
+    step of the body rates, ``kind`` (forced | major | minor). Empty when none."""
+    utc_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    frame_obt_ticks: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    jump_rad_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    kind: tuple = ()
+
+
+def _hits(root) -> HitsTruth:
+    rows = _rows(root / "hits.csv")
+    if not rows:
+        return HitsTruth()
+    return HitsTruth(utc_s=_col(rows, "utc_s"), frame_obt_ticks=_col(rows, "frame_obt_ticks", np.int64),
+                     jump_rad_s=np.column_stack([_col(rows, k) for k in
+                                                 ("dwx_rad_s", "dwy_rad_s", "dwz_rad_s")]),
+                     kind=tuple(r["kind"] for r in rows))
+
+
+@dataclass(frozen=True)
 class Truth:
     """Everything :func:`load_truth` returns."""
     directory: pathlib.Path
@@ -207,6 +228,7 @@ class Truth:
     gyros: dict = field(default_factory=dict)      # gyro_id -> GyroTruth
     thrusters: ThrusterTruth | None = None
     torques: TorqueTruth | None = None
+    hits: HitsTruth = field(default_factory=HitsTruth)
 
 
 def _series(root: pathlib.Path, names):
@@ -233,7 +255,7 @@ def load_truth(directory) -> Truth:
     -------
     Truth
         ``clock``, ``time_tagging``, ``orbit_events``, ``gyros`` (by id), ``thrusters``,
-        ``torques``: see each class.
+        ``torques``, ``hits``: see each class.
     """
     root = pathlib.Path(directory)
     if (root / "truth" / "scenario.yaml").exists():
@@ -336,7 +358,7 @@ def load_truth(directory) -> Truth:
     return Truth(directory=root, seed=int(meta["seed"]), start=str(meta["start"]),
                  days=float(meta["days"]), scenario=scenario, clock=clock,
                  time_tagging=time_tagging, orbit_events=orbit_events, gyros=gyros,
-                 thrusters=thrusters, torques=torques)
+                 thrusters=thrusters, torques=torques, hits=_hits(root))
 
 
 def _merge_lockins(segments) -> tuple:
