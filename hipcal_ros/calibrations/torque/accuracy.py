@@ -1,12 +1,14 @@
 """The torque node's accuracy check of :mod:`hipcal_ros.accuracy` (``hipcal demo``, reports):
 TorqueCalibration per orbit against the simulator's truth (``TorqueTruth``: the terms at 1 AU,
 the ratios, the magnetic moment). Never used by the pipeline. Orbits without numbers are
-counted, not compared; a term is compared where both it and the truth are finite."""
+counted, not compared; a term is compared where both it and the truth are finite. Impulsive hits
+(seed 8.6) against the truth's (``HitsTruth``): found, missed and false."""
 from __future__ import annotations
 
 import numpy as np
 
 from ...accuracy import check
+from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
 from ...topics import ORBIT_EVENTS, TORQUE_CALIBRATION
 from ..gyro.accuracy import latest, truth_orbits
 
@@ -35,6 +37,58 @@ def compare(calibrations, truth, events=()) -> list[dict]:
     return rows
 
 
+#: a published hit is the truth's when its time is within this of the true step (two frames:
+#: the detector gives the boundary between two frames, the truth the frame start it fell on)
+HIT_MATCH_S = 2 * FRAME_TICKS / OBT_TICK_HZ
+
+
+def compare_hits(calibrations, truth, events=(), match_s=HIT_MATCH_S) -> dict:
+    """The published hits against the truth's, over the orbits with numbers (a true hit in an
+    orbit without numbers, or outside every published orbit, is not counted: nothing could
+    find it). Returns ``found`` [(true index, time error s, jump error / sigma (3,))],
+    ``missed`` [true index], ``false`` [(orbit, utc_s)], ``n_true``."""
+    hits = truth.hits
+    numbers = truth_orbits(events, truth)
+    ev = truth.orbit_events
+    apo = np.asarray(ev.kind) == "apogee"
+    apo_utc, apo_orbit = np.asarray(ev.utc_s)[apo], np.asarray(ev.orbit)[apo]
+    spans = []
+    published = []
+    for orbit, c in sorted(latest(calibrations, lambda m: m.orbit).items()):
+        t = np.asarray(c.hit_utc_s, float)
+        jumps = np.asarray(c.hit_jump_rad_s, float).reshape(-1, 3)
+        sigmas = np.asarray(c.sigma_hit_jump_rad_s, float).reshape(-1, 3)
+        published += [(int(orbit), float(t[k]), jumps[k], sigmas[k]) for k in range(t.size)]
+        o = numbers.get(int(orbit))
+        if not np.isfinite(np.asarray(c.value_rad_s2, float)).any() or o not in list(apo_orbit):
+            continue
+        k = list(apo_orbit).index(o)
+        if k + 1 < len(apo_utc):
+            spans.append((apo_utc[k], apo_utc[k + 1]))
+    inside = [i for i, t in enumerate(hits.utc_s) if any(lo <= t < hi for lo, hi in spans)]
+    found, used = [], set()
+    for i in inside:
+        near = [(abs(p[1] - hits.utc_s[i]), j) for j, p in enumerate(published)
+                if j not in used and abs(p[1] - hits.utc_s[i]) <= match_s]
+        if near:
+            _, j = min(near)
+            used.add(j)
+            _, t, jump, sigma = published[j]
+            found.append((i, t - float(hits.utc_s[i]), (jump - hits.jump_rad_s[i]) / sigma))
+    missed = [i for i in inside if i not in {f[0] for f in found}]
+    false = [(p[0], p[1]) for j, p in enumerate(published) if j not in used]
+    return {"found": found, "missed": missed, "false": false, "n_true": len(inside)}
+
+
+def hit_figures(h: dict) -> dict:
+    figures = {"hits_true": float(h["n_true"]), "hits_found": float(len(h["found"])),
+               "hits_missed": float(len(h["missed"])), "hits_false": float(len(h["false"]))}
+    if h["found"]:
+        figures["hits_max_time_error_s"] = float(max(abs(f[1]) for f in h["found"]))
+        figures["hits_max_abs_jump_z"] = float(max(np.max(np.abs(f[2])) for f in h["found"]))
+    return figures
+
+
 @check("torque")
 def torque_accuracy(solutions, truth):
     cals = solutions.get(TORQUE_CALIBRATION, [])
@@ -43,8 +97,15 @@ def torque_accuracy(solutions, truth):
     n_empty = sum(1 for c in latest(cals, lambda m: m.orbit).values()
                   if not np.isfinite(np.asarray(c.value_rad_s2, float)).any())
     figures["orbits_without_numbers"] = float(n_empty)
+    figures.update(hit_figures(compare_hits(cals, truth, solutions.get(ORBIT_EVENTS, []))))
+    hit_line = (f"impulsive hits: {figures['hits_found']:.0f} of {figures['hits_true']:.0f} found "
+                f"({figures['hits_missed']:.0f} missed), {figures['hits_false']:.0f} false"
+                + (f"; time within {figures['hits_max_time_error_s']:.1f} s, jumps max "
+                   f"|z| {figures['hits_max_abs_jump_z']:.2f}" if "hits_max_abs_jump_z" in figures
+                   else ""))
     if not rows:
-        return [f"no torque calibration with numbers to compare ({n_empty} without)"], figures
+        return [f"no torque calibration with numbers to compare ({n_empty} without)",
+                hit_line], figures
     z = np.concatenate([r["z"] for r in rows])
     ratio_ok = np.concatenate([(r["ratio_rel"] < 0.01) | (np.abs(r["ratio_z"]) < 3)
                                for r in rows])
@@ -61,4 +122,4 @@ def torque_accuracy(solutions, truth):
             f"{100 * figures['terms_within_3_sigma']:.0f} % of {z.size} terms within 3 sigma "
             f"(rms z {figures['rms_z']:.2f}, max {figures['max_abs_z']:.2f}); ratios within "
             f"1 % or 3 sigma {100 * figures['ratios_within_1pc_or_3_sigma']:.0f} %; m_y, m_z "
-            f"error max {figures['max_moment_yz_error_am2']:.3f} A m^2"], figures
+            f"error max {figures['max_moment_yz_error_am2']:.3f} A m^2", hit_line], figures
