@@ -227,7 +227,7 @@ class AttitudeSim:
         w_all = np.empty((n, 3))
         q_all = np.empty((n, 4))
         firings = []
-        pre_firing = {}  # grid index of a firing -> rate just before it (end of previous frame)
+        pre_firing: dict[int, np.ndarray] = {}  # grid index of a firing -> rate just before it (end of previous frame)
         control = self.thruster_cfg["enabled"]
         j = 0
         w_all[0], q_all[0] = self.w, self.q
@@ -236,9 +236,10 @@ class AttitudeSim:
             for impact in hit_at.pop(j, ()):
                 # a step of the true rates at this frame start; the frame before ends with the
                 # rate from before it (as at a firing: pre_firing)
+                w_now = np.asarray(self.w, float)
                 if j > 0:
-                    pre_firing.setdefault(j, self.w.copy())
-                self.w = self.w + impact.jump_rad_s
+                    pre_firing.setdefault(j, w_now.copy())
+                self.w = w_now + impact.jump_rad_s
                 w_all[j] = self.w
             j_end = min([j + SUBSTEPS * HORIZON_FRAMES, n - 1] + [k for k in hit_at if k > j])
             sl = slice(j, j_end + 1)

@@ -16,8 +16,8 @@ from ..topics import RAW_TOPICS
 from .clock import ThermalClock
 from .dynamics import AttitudeSim
 from .ground import GroundSegment
-from .hits import draw_hits
 from .gyros import GyroReadout, GyroSchedule
+from .hits import draw_hits
 from .orbit import TruthOrbit
 from .reconstruction import ReconstructionState, reconstruct
 from .scenario import load

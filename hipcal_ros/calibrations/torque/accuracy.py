@@ -73,8 +73,8 @@ def compare_hits(calibrations, truth, events=(), match_s=HIT_MATCH_S) -> dict:
         if near:
             _, j = min(near)
             used.add(j)
-            _, t, jump, sigma = published[j]
-            found.append((i, t - float(hits.utc_s[i]), (jump - hits.jump_rad_s[i]) / sigma))
+            _, t_found, jump, sigma = published[j]
+            found.append((i, t_found - float(hits.utc_s[i]), (jump - hits.jump_rad_s[i]) / sigma))
     missed = [i for i in inside if i not in {f[0] for f in found}]
     false = [(p[0], p[1]) for j, p in enumerate(published) if j not in used]
     return {"found": found, "missed": missed, "false": false, "n_true": len(inside)}
