@@ -34,6 +34,13 @@ orbit:
   mean_anomaly_deg: 120.0      # deg at the epoch (assumption)
   perigee_longitude_rate_deg_day: 0.3741  # seed: 588.7 d between Sun conjunctions = 0.9856 - 360/588.7
   ephemeris_step_s: 60.0       # design: 60 s ephemeris samples
+  ephemeris_error:             # the published ephemeris is ESOC's orbit determination, not the truth
+    enabled: true              # (issue 23.4); its velocities are the exact derivative of its positions
+    rtn_rms_m: [2.0, 6.0, 1.5] # rms radial / along-track / cross-track, m (assumption: "positions off by
+                               # metres", issue 23.4; once- and twice-per-rev element-error patterns,
+                               # Montenbruck & Gill, Satellite Orbits, 2000, sec. 8)
+    variation_days: [1.0, 5.0] # the pattern's amplitudes change over these periods, days (assumption: a new
+                               # determination every few days)
 
 thermal:                        # one lumped temperature, 1 = steady full sunlight at 1 AU
   enabled: true

@@ -123,17 +123,37 @@ class TruthOrbit:
         argp = self.cfg["arg_perigee_deg"] * DEG_RAD + self.argp_rate * (t - self.t0)
         return a, e, self.inc, raan, argp
 
+    def element_rates(self, t):
+        """(da/dt m/s, de/dt 1/s, dM/dt rad/s) at UTC t: the slopes of the daily grid's
+        interpolants (period and perigee height linear in a cell, mean anomaly quadratic)."""
+        t, k, tau = self._cell(t)
+        period_rate = (self.period_grid[k + 1] - self.period_grid[k]) / GRID_S
+        hp_rate = (self.hp_grid[k + 1] - self.hp_grid[k]) / GRID_S
+        a, e, *_ = self.elements(t)
+        a_rate = 2.0 / 3.0 * a / self.period_s(t) * period_rate     # Kepler: a ~ P^(2/3)
+        # e = 1 - (R + hp) / a
+        e_rate = -hp_rate / a + (R_EARTH_EQ_M + self.perigee_height_m(t)) / a**2 * a_rate
+        n0, n1 = self.n_grid[k], self.n_grid[k + 1]
+        return a_rate, e_rate, n0 + (n1 - n0) / GRID_S * tau
+
     def state(self, t):
-        """Geocentric position (m) and velocity (m/s), J2000 axes, at UTC t (..., 3)."""
+        """Geocentric position (m) and velocity (m/s), J2000 axes, at UTC t (..., 3). The
+        velocity is the time derivative of the position, the element rates included (the
+        decaying period and the swinging perigee height add ~1 cm/s radially; without them
+        the largest |r| fell 53 ms off the apogee at r.v = 0, issue 23.4)."""
         t = np.asarray(t, dtype=float)
         a, e, inc, raan, argp = self.elements(t)
+        a_rate, e_rate, m_rate = self.element_rates(t)
         ecc = solve_kepler(self.mean_anomaly(t), e)
-        n = TWO_PI / self.period_s(t)
         cos_e, sin_e = np.cos(ecc), np.sin(ecc)
-        b = a * np.sqrt(1 - e**2)
+        root = np.sqrt(1 - e**2)
+        b = a * root
         r_pf = np.stack([a * (cos_e - e), b * sin_e, np.zeros_like(a)], -1)
-        edot = n / (1 - e * cos_e)
-        v_pf = np.stack([-a * sin_e * edot, b * cos_e * edot, np.zeros_like(a)], -1)
+        # M = E - e sin E: dE/dt = (dM/dt + de/dt sin E) / (1 - e cos E)
+        edot = (m_rate + e_rate * sin_e) / (1 - e * cos_e)
+        b_rate = a_rate * root - a * e * e_rate / root
+        v_pf = np.stack([-a * sin_e * edot + a_rate * (cos_e - e) - a * e_rate,
+                         b * cos_e * edot + b_rate * sin_e, np.zeros_like(a)], -1)
         rot = perifocal_to_j2000(raan, inc, argp)
         r = np.einsum("...ij,...j->...i", rot, r_pf)
         # the turning orbit (node and perigee rates) adds omega x r to the Keplerian velocity
@@ -141,11 +161,25 @@ class TruthOrbit:
         v = np.einsum("...ij,...j->...i", rot, v_pf) + np.cross(turn, r)
         return r, v
 
+    def _apsis_shift_s(self, t, apogee: bool):
+        """Time from M = pi (apogee) or M = 0 (perigee) to the extreme of |r| (r.v = 0), s:
+        the element rates tilt r(t) by w = d/dt of r at fixed E, and near the apsis
+        r'' = -/+ a e Edot^2, so the extreme moves by w / |r''| (to first order)."""
+        a, e, *_ = self.elements(t)
+        a_rate, e_rate, m_rate = self.element_rates(t)
+        sign = 1.0 if apogee else -1.0         # cos E at the apsis
+        w = a_rate * (1 + sign * e) + sign * a * e_rate    # r = a (1 - e cos E)
+        edot = m_rate / (1 + sign * e)
+        return sign * w / (a * e * edot**2)
+
+    # -- events ------------------------------------------------------------------------
     # -- events ------------------------------------------------------------------------
     def orbit_number(self, t):
-        """Apogee-to-apogee orbit number at UTC t (increments at each apogee)."""
+        """Apogee-to-apogee orbit number at UTC t (increments at each apogee, r.v = 0)."""
+        t = np.asarray(t, dtype=float)
+        shift = self._apsis_shift_s(t, True)
         return (self._orbit_base
-                + np.floor((self.mean_anomaly(t) - np.pi) / TWO_PI).astype(np.int64))
+                + np.floor((self.mean_anomaly(t - shift) - np.pi) / TWO_PI).astype(np.int64))
 
     def times_of_mean_anomaly(self, phase: float, t_start: float, t_end: float):
         """UTC instants in [t_start, t_end) where the mean anomaly is phase mod 2 pi."""
@@ -157,8 +191,72 @@ class TruthOrbit:
             t = t - (self.mean_anomaly(t) - targets) / self._interp(self.n_grid, t)
         return t[(t >= t_start) & (t < t_end)]
 
+    def _apsides(self, phase: float, t_start: float, t_end: float):
+        """Extremes of |r| near M = phase: r.v = 0 by Newton from the mean-anomaly instant
+        (d(r.v)/dt = v.v - mu / |r| for the Keplerian acceleration)."""
+        t = self.times_of_mean_anomaly(phase, t_start - 3600.0, t_end + 3600.0)
+        for _ in range(3):
+            r, v = self.state(t)
+            rv = np.sum(r * v, -1)
+            t = t - rv / (np.sum(v * v, -1) - MU_EARTH_M3_S2 / np.linalg.norm(r, axis=-1))
+        return t[(t >= t_start) & (t < t_end)]
+
     def apogees(self, t_start, t_end):
-        return self.times_of_mean_anomaly(np.pi, t_start, t_end)
+        return self._apsides(np.pi, t_start, t_end)
 
     def perigees(self, t_start, t_end):
-        return self.times_of_mean_anomaly(0.0, t_start, t_end)
+        return self._apsides(0.0, t_start, t_end)
+
+
+def rtn_axes(r, v):
+    """Radial, along-track (transverse) and cross-track unit vectors (..., 3, 3) as columns."""
+    radial = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    normal = np.cross(r, v)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    return np.stack([radial, np.cross(normal, radial), normal], -1)
+
+
+class EphemerisError:
+    """The orbit determination's error in the published ephemeris (issue 23.4: ESOC's orbit
+    is not the true one). Element errors map into once- and twice-per-revolution patterns in
+    radial / along-track / cross-track axes plus a constant (Montenbruck & Gill, Satellite
+    Orbits, 2000, sec. 8): each axis is a sum over k = 0, 1, 2 of A cos(k M + phi), each
+    amplitude varying smoothly over days (a new determination every few days), so the error is
+    smooth; the published velocity carries the error's exact time derivative, so positions and
+    velocities stay consistent. ``cfg``: ``rtn_rms_m`` (expected rms per axis) and
+    ``variation_days`` (range of the amplitudes' periods)."""
+
+    HARMONICS = (0, 1, 2)
+    STEP_S = 1.0   # central difference of the error alone (metres: no rounding trouble)
+
+    def __init__(self, cfg: dict, orbit: TruthOrbit, rng: np.random.Generator):
+        self.orbit = orbit
+        self.enabled = bool(cfg.get("enabled", False))
+        rms = np.asarray(cfg.get("rtn_rms_m", [0.0, 0.0, 0.0]), float)
+        shape = (3, len(self.HARMONICS))
+        # E[A^2 cos^2] = 0.5 * 1.125 * sigma_a^2 per term, three terms per axis
+        self.amplitude_m = rng.normal(0.0, 1.0, shape) * (rms / np.sqrt(1.6875))[:, None]
+        self.phase = rng.uniform(0.0, TWO_PI, shape)
+        lo, hi = cfg.get("variation_days", [1.0, 5.0])
+        self.period_s = rng.uniform(lo, hi, shape) * DAY_S
+        self.period_phase = rng.uniform(0.0, TWO_PI, shape)
+
+    def _offset_m(self, t):
+        """The error in J2000 axes at UTC t (..., 3)."""
+        t = np.asarray(t, dtype=float)
+        m = self.orbit.mean_anomaly(t)[..., None, None]
+        k = np.asarray(self.HARMONICS, float)
+        slow = 1.0 + 0.5 * np.sin(TWO_PI * t[..., None, None] / self.period_s + self.period_phase)
+        rtn = np.sum(self.amplitude_m * slow * np.cos(k * m + self.phase), -1)
+        r, v = self.orbit.state(t)
+        return np.einsum("...ij,...j->...i", rtn_axes(r, v), rtn)
+
+    def published(self, t):
+        """The published ephemeris at UTC t: position (m) and velocity (m/s), J2000."""
+        r, v = self.orbit.state(t)
+        if not self.enabled:
+            return r, v
+        h = self.STEP_S
+        dr = self._offset_m(t)
+        dv = (self._offset_m(np.asarray(t, float) + h) - self._offset_m(np.asarray(t, float) - h)) / (2 * h)
+        return r + dr, v + dv

@@ -17,7 +17,7 @@ from .clock import ThermalClock
 from .dynamics import AttitudeSim
 from .ground import GroundSegment
 from .gyros import GyroReadout, GyroSchedule
-from .orbit import TruthOrbit
+from .orbit import EphemerisError, TruthOrbit
 from .reconstruction import ReconstructionState, reconstruct
 from .scenario import load
 from .truth import (
@@ -142,6 +142,11 @@ class MissionStream:
         rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
         orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
         clock = ThermalClock(scenario, orbit, t_start, np.random.default_rng(streams[4]), t_end)
+        # the world's extra imperfections draw from streams of their own, so each leaves
+        # every other draw of a seed as it was
+        rng_ephemeris, rng_refs, rng_tags, rng_heater = (
+            np.random.default_rng(s) for s in streams[5].spawn(4))
+        ephemeris = EphemerisError(scenario["orbit"].get("ephemeris_error") or {}, orbit, rng_ephemeris)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
         ground = GroundSegment(scenario, rng_ground)
         attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
@@ -286,7 +291,7 @@ class MissionStream:
             eph_t = np.arange(next_eph, min(end_utc, t_end + eph_step), eph_step)
             if eph_t.size:
                 next_eph = eph_t[-1] + eph_step
-                pos, vel = orbit.state(eph_t)
+                pos, vel = ephemeris.published(eph_t)   # ESOC's orbit, not the truth
                 for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
                                                         eph_t[-1] + 2 * eph_block, eph_block)):
                     if sl.stop > sl.start:

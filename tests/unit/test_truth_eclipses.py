@@ -20,21 +20,29 @@ from hipcal_ros.sim.run import simulate
 
 # the equinox season of 1990: ~100-min eclipses at the run's two apogees (one whole orbit)
 START, DAYS, SEED = "1990-03-20", 0.95, 5
-OVERRIDES = {"truth_series": False}
+# the published ephemeris exact (its orbit-determination error off, issue 23.4): this module
+# measures the orbit node's own edge finding against the truth's, which a few metres of
+# ephemeris error (up to 8 ms at an edge, README) would hide
+OVERRIDES = {"truth_series": False, "orbit": {"ephemeris_error": {"enabled": False}}}
 #: per raw topic, sha256 over (log time, CDR bytes) of every message of this run, as the
 #: simulator wrote them at dfa05b7 (before the exact eclipse edges): a truth change must
 #: leave them alone (TEAM.md). Only a change meant to alter the raw bag may update them:
 #: the reconstructed attitude's since the reconstruction's firing kinks became three-point
 #: slopes (issue 21; every other topic the same bytes).
+#: Issue 23.4 (meant to alter the raw bag): the truth's velocity with its element rates, so the
+#: perigees at r.v = 0 (~1 ms later: the windmill torque, so gyro, thruster, attitude bytes) and
+#: the ephemeris' velocities (its orbit-determination error is off here, above).
 RAW_DIGESTS = {
     "/hipparcos/att/reconstructed":
-        "b121b0d298cccb59c0b0e02b22868bd07348a7a88d827aab0571e6b2bf8fd935",
-    "/hipparcos/ops/events": "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
+        "c732702cd55f0d3d0260304d95f401a4aff4d1ad3e8d175242f0e33bf519c000",
+    "/hipparcos/ops/events":
+        "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
     "/hipparcos/orbit/ephemeris":
-        "e998e531e7a653addabe6db8ab3521951211c136bc9adf9df4f3583dd19ccbd3",
-    "/hipparcos/tm/gyro": "cc7ea6dd12b308b0714e1c79b71fc5b9d9e9e0b43539d5f864666e4b698dd845",
+        "8ab78c7e6113ab95b65f1990da146cb674d0586ba169042656d90a46e5349190",
+    "/hipparcos/tm/gyro":
+        "eb4d0459858160034ca4964c51e7ce8c23f5fae5cf1ce6c0945bf96817e4d2b7",
     "/hipparcos/tm/thrusters":
-        "95e4989c42492636e3fe2579d0db75517b2628f28f45bbd75edfe2dc728be827",
+        "a5900d72e70016639261ac9056ba6e0b6dd9337c4ec330706b2b7a0627e9481c",
     "/hipparcos/tm/time_tags":
         "0ebdb07fdd606b3c853ef3d83fc47197c0b6e695c6485aac9ffd63cdd7a35a12",
 }

@@ -1,0 +1,62 @@
+"""The simulator's world is richer than the estimators' assumptions (issue 23.4): each
+imperfection is a scenario parameter, on by default, and here tested on its own, fast."""
+import numpy as np
+import pytest
+
+from hipcal_ros.mission.timescales import utc_s_from_iso
+from hipcal_ros.sim.orbit import EphemerisError, TruthOrbit, rtn_axes
+from hipcal_ros.sim.scenario import load
+
+START = utc_s_from_iso("1991-03-05")
+
+
+@pytest.fixture(scope="module")
+def orbit():
+    sc = load()
+    return TruthOrbit(sc["orbit"], START, START + 3 * 86400.0, utc_s_from_iso(sc["mission_start_utc"]))
+
+
+def derivative(fn, t, h=1.0):
+    """Five-point central difference at whole-second t (t +- h exact in a double)."""
+    return (8 * (fn(t + h) - fn(t - h)) - (fn(t + 2 * h) - fn(t - 2 * h))) / (12 * h)
+
+
+def test_truth_velocity_is_the_derivative_of_the_position(orbit):
+    # the element rates (period decay, perigee height swing) were left out: 11 mm/s off
+    t = START + np.round(np.linspace(0.0, 2 * 86400.0, 1500)) + 7.0
+    _, v = orbit.state(t)
+    v_num = derivative(lambda x: orbit.state(x)[0], t)
+    assert np.abs(v - v_num).max() < 5e-4
+
+
+def test_apsides_are_the_extremes_of_the_distance(orbit):
+    apogees = orbit.apogees(START, START + 2 * 86400.0)
+    perigees = orbit.perigees(START, START + 2 * 86400.0)
+    assert len(apogees) >= 4 and len(perigees) >= 4
+    for times in (apogees, perigees):
+        # d|r|/dt = 0 there, within 1 ms of motion (r'' ~ 0.2 m/s^2 at apogee; M = pi was
+        # 31 ms off the largest |r| at this date)
+        rdot = derivative(lambda x: np.linalg.norm(orbit.state(x)[0], axis=-1), times)
+        assert np.all(np.abs(rdot) < 1e-3 * 0.16)
+    # the orbit number steps exactly there
+    assert np.all(orbit.orbit_number(apogees + 1e-3) - orbit.orbit_number(apogees - 1e-3) == 1)
+
+
+def test_published_ephemeris_is_off_by_metres_with_consistent_velocities(orbit):
+    cfg = load()["orbit"]["ephemeris_error"]
+    assert cfg["enabled"]
+    eph = EphemerisError(cfg, orbit, np.random.default_rng(3))
+    t = START + np.round(np.linspace(0.0, 2 * 86400.0, 1500)) + 7.0
+    r_pub, v_pub = eph.published(t)
+    r, v = orbit.state(t)
+    rtn = np.einsum("...ji,...j->...i", rtn_axes(r, v), r_pub - r)
+    rms = np.sqrt(np.mean(rtn**2, axis=0))
+    assert np.all(rms > 0.1) and np.all(rms < 30.0) and rms.max() > 1.0   # metres, not mm or km
+    # smooth: a minute's change is small against the error itself
+    step = np.linalg.norm(np.diff(eph.published(START + np.arange(0.0, 3600.0, 60.0))[0]
+                                  - orbit.state(START + np.arange(0.0, 3600.0, 60.0))[0], axis=0), axis=1)
+    assert step.max() < 0.5
+    # the published velocity is the derivative of the published position, not the truth's
+    v_num = derivative(lambda x: eph.published(x)[0], t)
+    assert np.abs(v_pub - v_num).max() < 5e-4
+    assert np.abs(v_pub - v).max() > 1e-4
