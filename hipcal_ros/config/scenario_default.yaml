@@ -88,6 +88,11 @@ ground:
   handover_gap_s: [15.0, 55.0] # gap at a hand-over, uniform (seed: usually less than a minute)
   handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
   tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
+  reference_delay_error_s: {ODW: 2.0e-5, PER: 3.0e-5}
+                               # rms of a reference station's true delay error, drawn once per pass, s: the
+                               # node takes ODW and PER as exact, no hand-over between them can show it
+                               # (assumption, issue 23.4: "tens of microseconds"; seed 8.2 calls their
+                               # timings "much more reliable", not perfect)
   drop_uncovered_telemetry: true  # no station, no telemetry (seed: contact > 60 % of the time)
   relock_rate_per_hour: 0.25   # re-locks on the 1-s block signal during a pass, per hour of tracking (assumption:
                                # a lock-in stretch lasts "from a (re)lock to the next re-lock", minutes to hours)

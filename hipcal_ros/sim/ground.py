@@ -53,6 +53,9 @@ class GroundSegment:
     scenario: dict
     rng: np.random.Generator
     passes: list[Pass] = field(default_factory=list)
+    #: draws of the world's extra imperfections (issue 23.4), apart from ``rng`` so that a
+    #: seed's passes, lock-ins and Goldstone changes stay what they were
+    rng_extra: np.random.Generator | None = None
 
     def __post_init__(self):
         self.cfg = self.scenario["ground"]
@@ -77,6 +80,12 @@ class GroundSegment:
         for e in self.cfg.get("goldstone_jumps") or []:
             self.forced_jumps.setdefault(int(e["pass"]), []).append(
                 (float(e.get("at_h", 0.0)) * 3600.0, float(e["correction_s"])))
+        # each reference station's delay is off by a small amount per pass that no hand-over
+        # can show (both references are taken as exact): issue 23.4
+        self.reference_error_s = {c: float(v) for c, v in
+                                  (self.cfg.get("reference_delay_error_s") or {}).items()}
+        self.pass_error_s = 0.0
+        self.extra = self.rng_extra if self.rng_extra is not None else np.random.default_rng(0)
         self.lockin_now = 0
         self.next_relock = np.inf
         self.next_gds_change = np.inf
@@ -118,12 +127,14 @@ class GroundSegment:
             if self.rng.random() < self.cfg["goldstone_change_probability_per_pass"]:
                 self._gds_switch()
             self.next_gds_change = self._next_after(t, self.cfg["goldstone_change_rate_per_hour"])
+        sigma = self.reference_error_s.get(code, 0.0)
+        self.pass_error_s = float(self.extra.normal(0.0, sigma)) if sigma > 0 else 0.0
         self.current = Pass(code, index, t, lockin_s=self.lockin_now,
-                            delay_correction_s=self.correction[code])
+                            delay_correction_s=self.correction[code] + self.pass_error_s)
         self.passes.append(self.current)
         self._apply_forced(t)
         self.current.lockin_s = self.lockin_now
-        self.current.delay_correction_s = self.correction[code]
+        self.current.delay_correction_s = self.correction[code] + self.pass_error_s
 
     def _in_pass(self) -> Pass:
         """The pass under way (these steps run only inside one)."""
@@ -207,7 +218,7 @@ class GroundSegment:
                 self.current.n_tags += 1
                 self.tag_passes.append(self.current)
                 self.tag_lockin.append(self.lockin_now)
-                self.tag_correction.append(self.correction[self.current.station])
+                self.tag_correction.append(self.correction[self.current.station] + self.pass_error_s)
         return chosen, elevation
 
     def tags(self, utc_emit_s, sat_m, chosen):

@@ -148,7 +148,7 @@ class MissionStream:
             np.random.default_rng(s) for s in streams[5].spawn(4))
         ephemeris = EphemerisError(scenario["orbit"].get("ephemeris_error") or {}, orbit, rng_ephemeris)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
-        ground = GroundSegment(scenario, rng_ground)
+        ground = GroundSegment(scenario, rng_ground, rng_extra=rng_refs)
         attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
         gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))

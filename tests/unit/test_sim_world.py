@@ -60,3 +60,30 @@ def test_published_ephemeris_is_off_by_metres_with_consistent_velocities(orbit):
     v_num = derivative(lambda x: eph.published(x)[0], t)
     assert np.abs(v_pub - v_num).max() < 5e-4
     assert np.abs(v_pub - v).max() > 1e-4
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """A day of the default world (seed 4), tables only."""
+    from hipcal_ros.sim.run import simulate
+    out = tmp_path_factory.mktemp("world") / "run"
+    simulate(out, 1.0, 4, overrides={"truth_series": False}, progress=False)
+    return out
+
+
+def rows(path):
+    import csv
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_reference_stations_delays_are_off_by_microseconds_per_pass(short_run):
+    sigma = load()["ground"]["reference_delay_error_s"]
+    passes = [p for p in rows(short_run / "truth" / "passes.csv") if p["station"] in sigma]
+    assert len(passes) >= 2
+    error = np.array([float(p["delay_correction_s"]) for p in passes])   # their nominal is 0
+    assert np.all(error != 0.0) and len(np.unique(error)) == len(error)  # one draw per pass
+    assert np.all(np.abs(error) < 5 * max(sigma.values()))
+    # the tags carry it: the truth's per-format correction of those passes is the pass's error
+    segments = [s for s in rows(short_run / "truth" / "tag_segments.csv") if s["station"] in sigma]
+    assert {round(float(s["delay_correction_s"]), 6) for s in segments} <= set(np.round(error, 6))

@@ -31,20 +31,21 @@ OVERRIDES = {"truth_series": False, "orbit": {"ephemeris_error": {"enabled": Fal
 #: slopes (issue 21; every other topic the same bytes).
 #: Issue 23.4 (meant to alter the raw bag): the truth's velocity with its element rates, so the
 #: perigees at r.v = 0 (~1 ms later: the windmill torque, so gyro, thruster, attitude bytes) and
-#: the ephemeris' velocities (its orbit-determination error is off here, above).
+#: the ephemeris' velocities (its orbit-determination error is off here, above); the time tags'
+#: since the reference stations' delays are off per pass.
 RAW_DIGESTS = {
     "/hipparcos/att/reconstructed":
-        "c732702cd55f0d3d0260304d95f401a4aff4d1ad3e8d175242f0e33bf519c000",
+        "10200d4a4ef07a226773732a0ec515f5ca87197f60469035e54358441bf343d5",
     "/hipparcos/ops/events":
         "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
     "/hipparcos/orbit/ephemeris":
         "8ab78c7e6113ab95b65f1990da146cb674d0586ba169042656d90a46e5349190",
     "/hipparcos/tm/gyro":
-        "eb4d0459858160034ca4964c51e7ce8c23f5fae5cf1ce6c0945bf96817e4d2b7",
+        "22708c1826cb173e619a99a3901f11b98b0ab0e91fd67d53b39f6f0fc397be06",
     "/hipparcos/tm/thrusters":
-        "a5900d72e70016639261ac9056ba6e0b6dd9337c4ec330706b2b7a0627e9481c",
+        "19cc33ad5eec3a26a6430cea4fb38c290b61692e8b41cf084ec16727f9c4a29c",
     "/hipparcos/tm/time_tags":
-        "0ebdb07fdd606b3c853ef3d83fc47197c0b6e695c6485aac9ffd63cdd7a35a12",
+        "8ef078329046672d0ebfceaa383e26f8e97bd7abfea714976db48625057590c9",
 }
 
 
