@@ -31,6 +31,7 @@ from hipcal_ros.estimators.time_tagging import (
     DELAYS_TOPIC,
     EPHEMERIS_TOPIC,
     FLAG_DELAY_UNCALIBRATED,
+    FLAG_REJECTED_OUTLIER,
     TIME_TAGS_TOPIC,
     TimeTagConfig,
     TimeTagStage,
@@ -92,7 +93,12 @@ def main(days: float, seed: int, start: str | None = None) -> None:
     fc = np.array(sorted(latest))
     k = np.searchsorted(tt.format_counter, fc)
     error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
-    cal = np.array([latest[f][1] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
+    # a tag flagged as an outlier is none of the figures below (its error is the outlier's)
+    flagged = np.array([latest[f][1] & FLAG_REJECTED_OUTLIER != 0 for f in fc])
+    n_true = sum(int(p.get("n_outliers", 0)) for p in truth.passes)
+    print(f"  tag outliers: {n_true} true, {flagged.sum()} flagged; on the rest |emission UTC "
+          f"error| max {np.abs(error[~flagged]).max() * 1e3:.2f} ms")
+    cal = np.array([latest[f][1] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc]) & ~flagged
     noise = truth.scenario["ground"]["tag_noise_s"]
     print(f"  emission UTC on the {cal.mean() * 100:.0f} % of formats with calibrated delays: rms "
           f"{np.sqrt(np.mean(error[cal] ** 2)) * 1e3:.3f} ms (tag noise {noise * 1e3:.1f} ms), "
@@ -108,8 +114,8 @@ def main(days: float, seed: int, start: str | None = None) -> None:
         rms = np.sqrt(np.mean(error[m & cal] ** 2)) * 1e3 if (m & cal).any() else float("nan")
         print(f"    {code}: {(m & cal).sum()} of {m.sum()} formats calibrated "
               f"({(m & cal).sum() / m.sum() * 100:.1f} %), emission UTC rms {rms:.3f} ms there"
-              + (f", {np.sqrt(np.mean(error[m & ~cal] ** 2)) * 1e3:.2f} ms uncalibrated"
-                 if (m & ~cal).any() else ""))
+              + (f", {np.sqrt(np.mean(error[m & ~cal & ~flagged] ** 2)) * 1e3:.2f} ms uncalibrated"
+                 if (m & ~cal & ~flagged).any() else ""))
     # the delay correction applied to each true Goldstone configuration stretch (latest
     # revision, formats with calibrated delays) against the truth relative to the references
     corr = {}

@@ -56,11 +56,13 @@ clock:
   rate_offset: 1.0e-6          # mean d(OBT-UTC)/dt (assumption: max drift ~0.07 s/orbit, seed 8.2)
   rate_per_temperature: -1.4e-6  # d rate / d temperature: faster when cold (seed Fig. 8.5, 8.6); magnitude
                                  # assumption: a 90-min eclipse changes the rate by ~1e-6 (seed 8.2)
-  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s}:
-                               # near-discrete shifts of OBT-UTC (seed 8.2)
+  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s,
+                               # reported: true|false (default true)}: near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
   heater_anomaly_rate_per_year: 1.5   # random heater anomalies besides the listed ones (seed 8.2 gives no count:
                                       # assumption, a few over the mission's ~3.4 years)
+  heater_anomaly_unreported_fraction: 0.25  # random anomalies no operations report mentions (assumption,
+                                            # issue 23.4: "now and then"; the clock must find them itself)
   heater_anomaly_size_s: [0.001, 0.010]  # magnitude of a random shift, uniform, either sign (assumption: ms level,
                                          # "almost discrete shifts", seed 8.2)
   rate_flicker_sigma: 1.0e-8   # oscillator rate noise besides the thermal law (no exact smooth model fits it):
@@ -88,6 +90,12 @@ ground:
   handover_gap_s: [15.0, 55.0] # gap at a hand-over, uniform (seed: usually less than a minute)
   handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
   tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
+  tag_noise_pass_spread: 0.3   # each pass's noise level is tag_noise_s x exp(N(0, this)): receiver and link
+                               # differ from pass to pass (assumption, issue 23.4: "a per-pass level")
+  tag_outlier_probability: 2.0e-4  # a tag now and then off by far more than the noise (a misread time code;
+                                   # assumption, issue 23.4: ~1.5 a day)
+  tag_outlier_size_s: [0.002, 0.020]  # its error, uniform, either sign, s (assumption: 10-100x the noise, up
+                                      # to beyond the 5-ms delay-jump threshold)
   reference_delay_error_s: {ODW: 2.0e-5, PER: 3.0e-5}
                                # rms of a reference station's true delay error, drawn once per pass, s: the
                                # node takes ODW and PER as exact, no hand-over between them can show it

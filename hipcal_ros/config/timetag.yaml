@@ -48,6 +48,11 @@ timetag:
     clock_step_threshold_s: 0.002
     # Formats averaged on each side when looking for clock shifts in a hand-over stretch [int; 2..]
     clock_step_window: 6
+    # A format further than this many noise sigmas from its two neighbours' mean, which agree, is
+    # an outlier (flagged, counted, not used) [float; 3.0..]
+    spike_sigma: 6.0
+    # Smallest departure from its neighbours taken as an outlier, s [float; 0.0..]
+    spike_floor_s: 0.0005
     # How long corrected blocks are kept for revision by a later hand-over, s [float; 3600..]
     revision_horizon_s: 86400.0
     # /diagnostics WARN when the formal error of the last relative delay solved at a hand-over is

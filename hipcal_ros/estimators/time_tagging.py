@@ -263,6 +263,40 @@ def delay_steps(offset_s: np.ndarray, threshold_s: float, window: int = 6) -> np
     return out
 
 
+def isolated_spikes(offset_s: np.ndarray, n_sigma: float, floor_s: float) -> np.ndarray:
+    """Single-format outliers of a station's tags (issue 23.4: a tag now and then far off):
+    a format whose emission TT - OBT departs from the mean of its two neighbours by more than
+    ``n_sigma`` times the noise of that difference (or ``floor_s``) while the neighbours agree
+    better with each other than with it. A delay step or a heater shift's ramp moves the
+    neighbours apart and is no spike; the ends (one neighbour) are never one.
+
+    Parameters
+    ----------
+    offset_s : (n,) array
+        Emission TT - OBT of consecutive formats of one pass, s.
+    n_sigma : float
+        Threshold in robust sigmas of the tag noise (from the format-to-format jumps) times
+        sqrt(3/2), the noise of a tag less its neighbours' mean.
+    floor_s : float
+        Smallest departure taken as a spike, s.
+
+    Returns
+    -------
+    (n,) bool array
+        The spikes.
+    """
+    out = np.zeros(offset_s.size, bool)
+    if offset_s.size < 3:
+        return out
+    y = np.asarray(offset_s, float)
+    departure = y[1:-1] - 0.5 * (y[:-2] + y[2:])
+    across = y[2:] - y[:-2]
+    noise = robust_sigma(np.diff(y)) / np.sqrt(2.0)
+    threshold = max(n_sigma * noise * np.sqrt(1.5), floor_s)
+    out[1:-1] = (np.abs(departure) > threshold) & (np.abs(across) < np.abs(departure))
+    return out
+
+
 def delay_step_sigma(offset_s: np.ndarray, window: int = 6) -> float:
     """Formal error of a step sized by :func:`delay_steps`: the tag noise (from the scatter of
     the format-to-format jumps, robustly: a jump is the difference of two tags) times
@@ -498,6 +532,11 @@ class TimeTagConfig:
                                            "hand-over stretch, s", min_value=0.0002)
     clock_step_window: int = option(6, "Formats averaged on each side when looking for clock "
                                     "shifts in a hand-over stretch", min_value=2)
+    spike_sigma: float = option(6.0, "A format further than this many noise sigmas from its "
+                                "two neighbours' mean, which agree, is an outlier (flagged, "
+                                "counted, not used)", min_value=3.0)
+    spike_floor_s: float = option(0.0005, "Smallest departure from its neighbours taken as an "
+                                  "outlier, s", min_value=0.0)
     revision_horizon_s: float = option(86400.0, "How long corrected blocks are kept for "
                                        "revision by a later hand-over, s", min_value=3600.0)
     diag_max_handover_sigma_s: float = option(0.0005, "/diagnostics WARN when the formal "
@@ -883,8 +922,9 @@ class TimeTagStage(Stage):
         """The corrections of one run of station ``code`` (formats ``seg``) into ``out``:
         the station's running correction plus the in-pass delay steps found in the run."""
         cfg = self.config
-        use = ~found.outlier[seg]
         series = found.offset_raw[seg]
+        self._flag_spikes(seg, series, found)
+        use = ~found.outlier[seg]
         steps = self._in_pass_steps(code, series, use, fc[seg], found.utc0[seg])
         out.correction[seg] = self.correction[code] + np.cumsum(steps)
         self.correction[code] = float(out.correction[seg][-1])
@@ -900,6 +940,20 @@ class TimeTagStage(Stage):
             tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
             self.pass_state.tail = np.concatenate([self.pass_state.tail,
                                                    tail])[-cfg.clock_step_window:]
+
+    def _flag_spikes(self, seg: slice, series: np.ndarray, found: _Lockins) -> None:
+        """Single-format outliers of the run (its pass' last format before it as the first
+        one's left neighbour): flagged as outliers and counted, so that neither an in-pass
+        step (a spike beyond the jump threshold is two opposite jumps), a hand-over nor the
+        clock takes them."""
+        use = np.flatnonzero(~found.outlier[seg])
+        head = self.pass_state.tail[-1:]
+        spikes = isolated_spikes(np.concatenate([head, series[use]]), self.config.spike_sigma,
+                                 self.config.spike_floor_s)[head.size:]
+        if spikes.any():
+            found.outlier[seg.start + use[spikes]] = True
+            self.reject("tag_outlier", f"{int(spikes.sum())} time tag(s) far off both "
+                        "neighbours (flagged)", int(spikes.sum()))
 
     def _in_pass_steps(self, code: str, series: np.ndarray, use: np.ndarray, fc: np.ndarray,
                        utc0: np.ndarray) -> np.ndarray:

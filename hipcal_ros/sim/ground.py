@@ -46,6 +46,8 @@ class Pass:
     delay_correction_s: float = 0.0   # true correction at acquisition
     n_tags: int = 0
     n_relocks: int = 0
+    tag_noise_s: float = 0.0      # this pass's white noise level of a tag
+    n_outliers: int = 0
 
 
 @dataclass
@@ -129,8 +131,13 @@ class GroundSegment:
             self.next_gds_change = self._next_after(t, self.cfg["goldstone_change_rate_per_hour"])
         sigma = self.reference_error_s.get(code, 0.0)
         self.pass_error_s = float(self.extra.normal(0.0, sigma)) if sigma > 0 else 0.0
+        # each pass has its own noise level (receiver, link margin): issue 23.4
+        spread = float(self.cfg.get("tag_noise_pass_spread", 0.0))
+        level = self.cfg["tag_noise_s"] * (float(np.exp(self.extra.normal(0.0, spread)))
+                                           if spread > 0 else 1.0)
         self.current = Pass(code, index, t, lockin_s=self.lockin_now,
-                            delay_correction_s=self.correction[code] + self.pass_error_s)
+                            delay_correction_s=self.correction[code] + self.pass_error_s,
+                            tag_noise_s=level)
         self.passes.append(self.current)
         self._apply_forced(t)
         self.current.lockin_s = self.lockin_now
@@ -234,6 +241,27 @@ class GroundSegment:
         reported = np.array([self.stations[self.codes[k]]["reported_delay_s"] for k in idx])
         correction = np.array(self.tag_correction, dtype=float)
         lockin = np.array(self.tag_lockin, dtype=np.int64)
-        noise = self.rng.normal(0.0, self.cfg["tag_noise_s"], len(t))
+        # the unit draw as before (a seed's other tags unchanged), at each pass's own level,
+        # plus now and then an outlier (issue 23.4)
+        level = np.array([p.tag_noise_s for p in self.tag_passes]) / self.cfg["tag_noise_s"]
+        noise = self.rng.normal(0.0, self.cfg["tag_noise_s"], len(t)) * level
+        self.tag_outlier_s = self.outliers(self.tag_passes)   # the truth's record of them
+        noise += self.tag_outlier_s
         gst = t + lt + reported + correction + noise + lockin
         return keep, gst, lt, reported, correction, lockin, [self.codes[k] for k in idx]
+
+    def outliers(self, tag_passes: list[Pass]) -> np.ndarray:
+        """Outlier errors of the tags (0 for most), s: with probability
+        ``tag_outlier_probability`` a tag is off by a size uniform in ``tag_outlier_size_s``,
+        either sign; counted in each pass."""
+        n = len(tag_passes)
+        p = float(self.cfg.get("tag_outlier_probability", 0.0))
+        out = np.zeros(n)
+        if p <= 0 or n == 0:
+            return out
+        hit = np.flatnonzero(self.extra.random(n) < p)
+        lo, hi = self.cfg["tag_outlier_size_s"]
+        out[hit] = self.extra.uniform(lo, hi, hit.size) * self.extra.choice([-1.0, 1.0], hit.size)
+        for k in hit:
+            tag_passes[k].n_outliers += 1
+        return out

@@ -80,7 +80,8 @@ class OpsEvent:
     true_utc_s: float = field(default=np.nan)
 
 
-def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, attitude):
+def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, attitude,
+                       clock_reported):
     events = []
     for gyro_id, unit in schedule.units.items():
         for lo, hi in unit["active"]:
@@ -98,11 +99,23 @@ def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, 
     for lo, hi in attitude.sun_pointing:
         events.append(OpsEvent("sun_pointing_start", to_the_minute(lo), 0, "z axis to the Sun", lo))
         events.append(OpsEvent("sun_pointing_end", to_the_minute(hi), 0, "back to the scanning law", hi))
-    for t, _size in clock.anomalies:
+    for (t, _size), reported in zip(clock.anomalies, clock_reported):
         # the report says what happened and when, to the minute; the shift is for the clock
-        # calibration to find
-        events.append(OpsEvent("heater_anomaly", to_the_minute(t), 0, "heater problem", t))
+        # calibration to find. Not every anomaly was reported (issue 23.4)
+        if reported:
+            events.append(OpsEvent("heater_anomaly", to_the_minute(t), 0, "heater problem", t))
     return sorted(events, key=lambda e: e.utc_s)
+
+
+def anomalies_reported(clock_cfg: dict, anomalies, t_start: float, rng) -> list[bool]:
+    """Whether an operations report mentions each heater anomaly: a listed one unless it says
+    ``reported: false``; a random one with probability 1 - ``heater_anomaly_unreported_fraction``
+    (issue 23.4: the clock must find a shift no report announces)."""
+    from .clock import event_utc_s
+    listed = {event_utc_s(a, t_start): bool(a.get("reported", True))
+              for a in clock_cfg.get("heater_anomalies") or []}
+    fraction = float(clock_cfg.get("heater_anomaly_unreported_fraction", 0.0))
+    return [listed[t] if t in listed else bool(rng.random() >= fraction) for t, _ in anomalies]
 
 
 def scenario_day_utc(day: float) -> float:
@@ -153,7 +166,9 @@ class MissionStream:
         gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
                     for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
-        events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
+        anomaly_reported = anomalies_reported(scenario["clock"], clock.anomalies, t_start, rng_heater)
+        events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude,
+                                     anomaly_reported)
         recon_state = ReconstructionState()   # chunks' attitude fits join (issue 20)
 
         self.truth_dir.mkdir(parents=True, exist_ok=True)
@@ -273,12 +288,14 @@ class MissionStream:
             tables["tag_segments"].add(format_counter, tagged, stations, correction, lockin, utc_emit)
             chunk_end = min(end_utc, t_end)
             tables["orbit_events"] += orbit_events_in(orbit, clock, chunk_start_utc, chunk_end)
-            for t_anomaly, size in clock.anomalies:
+            for (t_anomaly, size), was_reported in zip(clock.anomalies, anomaly_reported):
                 if chunk_start_utc <= t_anomaly < chunk_end:
                     duration = scenario["clock"]["heater_shift_duration_s"]
                     # TT - OBT changes by -size (OBT gains size) over the shift
                     tables["clock_breaks"].append([f"{t_anomaly:.3f}", f"{float(clock.obt_s(t_anomaly + duration / 2)):.6f}",
-                                                   f"{-size:.6f}", duration, "heater_anomaly"])
+                                                   f"{-size:.6f}", duration,
+                                                   "heater_anomaly" if was_reported
+                                                   else "heater_anomaly_unreported"])
             format_edges = block_edges // FORMAT_TICKS
             stations = np.asarray(stations)
             for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
@@ -331,6 +348,7 @@ class MissionStream:
                     **series_gyro,
                     format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
                     tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
+                    tag_outlier_s=ground.tag_outlier_s,
                     clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
                     clock_rate=clock.rate[clock_sel],
                     clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]),

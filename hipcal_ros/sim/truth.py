@@ -31,7 +31,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   apogee is one row). Edges root-found on the shadow model (to ~1 us, printed to the ms), and
   orbits.csv's eclipse_s is the time in shadow between the orbit's apogees from them.
 - `passes.csv`: station, pass, start_utc_s, end_utc_s, lockin_s and delay_correction_s at
-  acquisition, n_tags, n_relocks (lock-ins and Goldstone changes inside a pass: tag_segments.csv).
+  acquisition, n_tags, n_relocks (lock-ins and Goldstone changes inside a pass: tag_segments.csv),
+  tag_noise_s (the pass's white tag noise level), n_outliers (tags with an outlier error).
 - `firings.csv`: frame_obt_ticks, utc_s, thruster (0 +x .. 5 -z), units, dwx/dwy/dwz_rad_s
   (true velocity change of the firing).
 - `events.csv`: kind, utc_s, gyro_id, detail: every operations event at its true time
@@ -44,7 +45,8 @@ Times are UTC POSIX s unless a name says otherwise; OBT in ticks of 1/230400 s.
   `error_rad` (attitude error at frame starts), `covered` (telemetry received),
   `gyro<i>_true_rate_rad_s`, `gyro<i>_drift_rad_s`, `gyro<i>_noise_scale`, `gyro<i>_active`,
   `format_counter`, `format_utc_emit_s`, `format_tagged`, `tag_light_time_s`,
-  `tag_delay_correction_s`, `tag_lockin_s`, `clock_utc_s`, `clock_temperature`, `clock_rate`,
+  `tag_delay_correction_s`, `tag_lockin_s`, `tag_outlier_s` (a tag's outlier error, 0 for
+  most), `clock_utc_s`, `clock_temperature`, `clock_rate`,
   `clock_utc_minus_obt_s` (UTC - OBT on a 10 s grid; steps by -1 s at a leap second),
   `clock_tt_minus_obt_s` (TT s since J2000 - OBT s, the ClockSolution offset; no leap steps).
 
@@ -54,7 +56,8 @@ In the estimators' terms (read them with `hipcal_ros.sim.truth.load_truth(DIR)`)
   and lock-in error.
 - `orbit_events.csv`: orbit, kind (apogee|perigee|eclipse_entry|eclipse_exit), utc_s, obt_ticks.
 - `clock_breaks.csv`: utc_s, obt_s (middle of the shift), size_s (TT - OBT after - before),
-  duration_s, kind.
+  duration_s, kind (`heater_anomaly`, or `heater_anomaly_unreported` for one no operations
+  event announces).
 - `gyro_orbits.csv`: orbit, gyro_id, response_x/y/z, drift_rad_s (orbit mean), noise_rad_s and
   lag1_correlation (effective: readout + reset + quantisation), active_fraction,
   nominal_noise_fraction.
@@ -202,9 +205,11 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
     }
     (truth.root / "constants.yaml").write_text(yaml.safe_dump(constants, sort_keys=False))
     truth.write_rows("passes.csv", ["station", "pass", "start_utc_s", "end_utc_s", "lockin_s",
-                                    "delay_correction_s", "n_tags", "n_relocks"],
+                                    "delay_correction_s", "n_tags", "n_relocks", "tag_noise_s",
+                                    "n_outliers"],
                      [[p.station, p.index, f"{p.start_utc:.3f}", f"{p.end_utc:.3f}", p.lockin_s,
-                       f"{p.delay_correction_s:.6f}", p.n_tags, p.n_relocks] for p in ground.passes])
+                       f"{p.delay_correction_s:.6f}", p.n_tags, p.n_relocks,
+                       f"{p.tag_noise_s:.7f}", p.n_outliers] for p in ground.passes])
     rows = [[e.kind, f"{e.true_utc_s:.3f}", e.gyro_id, e.detail] for e in events]
     for gid, r in readouts.items():
         rows += [["noise_burst", f"{lo:.3f}", gid, f"until {hi:.3f}"] for lo, hi in r.bursts]

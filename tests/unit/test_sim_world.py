@@ -87,3 +87,78 @@ def test_reference_stations_delays_are_off_by_microseconds_per_pass(short_run):
     # the tags carry it: the truth's per-format correction of those passes is the pass's error
     segments = [s for s in rows(short_run / "truth" / "tag_segments.csv") if s["station"] in sigma]
     assert {round(float(s["delay_correction_s"]), 6) for s in segments} <= set(np.round(error, 6))
+
+
+def test_tag_noise_has_a_level_per_pass_and_outliers(short_run):
+    g = load()["ground"]
+    passes = rows(short_run / "truth" / "passes.csv")
+    levels = np.array([float(p["tag_noise_s"]) for p in passes])
+    assert len(np.unique(levels)) == len(levels)                       # one level per pass
+    assert np.all((levels > g["tag_noise_s"] / 4) & (levels < g["tag_noise_s"] * 4))
+    assert sum(int(p["n_outliers"]) for p in passes) >= 1              # ~1.5 a day
+
+
+def test_isolated_spikes_are_not_steps_or_ramps():
+    from hipcal_ros.estimators.time_tagging import isolated_spikes
+    rng = np.random.default_rng(1)
+    y = 1e-6 * 10.0 * np.arange(60) + rng.normal(0.0, 2e-4, 60)    # drift and 0.2 ms noise
+    y[20] += 0.008                                                   # a spike beyond the 5 ms jump
+    y[40:] += 0.03                                                   # a Goldstone-like step
+    y[50:56] += np.linspace(0.0, 0.005, 6)                           # a heater-like ramp...
+    y[56:] += 0.005                                                  # ...and its new level
+    found = isolated_spikes(y, 6.0, 5e-4)
+    assert np.flatnonzero(found).tolist() == [20]
+
+
+def test_timetag_stage_flags_and_counts_the_outliers_without_false_steps(short_run):
+    from hipcal_ros.bag import BagReader
+    from hipcal_ros.convert import to_block
+    from hipcal_ros.estimators.base import config_from
+    from hipcal_ros.estimators.time_tagging import (
+        EPHEMERIS_TOPIC,
+        FLAG_REJECTED_OUTLIER,
+        TIME_TAGS_TOPIC,
+        TimeTagConfig,
+        TimeTagStage,
+    )
+    stage = TimeTagStage(config_from(TimeTagConfig, {}))
+    out = []
+    for raw, msg in BagReader(short_run / "raw").decoded([TIME_TAGS_TOPIC, EPHEMERIS_TOPIC]):
+        out += stage.on_block(raw.topic, to_block(msg))
+    out += stage.on_end()
+    passes = rows(short_run / "truth" / "passes.csv")
+    true_outliers = sum(int(p["n_outliers"]) for p in passes)
+    assert true_outliers >= 2                       # seed 4: 3 (KRU, GDS, PER)
+    flagged = {}
+    for _, b in out:
+        if hasattr(b, "flags"):
+            for f, fl in zip(b.format_counter.tolist(), b.flags.tolist()):
+                flagged[f] = bool(fl & FLAG_REJECTED_OUTLIER)
+    # an outlier at a block's last format has no right neighbour: at most one of them missed
+    assert true_outliers - 1 <= stage.rejected.get("tag_outlier", 0) <= true_outliers
+    assert sum(flagged.values()) == stage.rejected.get("tag_outlier", 0)
+    # no in-pass delay change from a spike (this run has no true Goldstone change inside a pass)
+    assert not [c for c in stage.delay_changes if c.kind == "in_pass"]
+
+
+def test_an_unreported_heater_anomaly_is_found_by_the_clock(tmp_path):
+    """A 4-ms shift half a day in that no operations event announces (issue 23.4): the clock
+    finds it from the tags alone, as a break of that size, and none false."""
+    from helpers.clock_data import run_clock, upstream
+    from hipcal_ros.calibrations.clock.accuracy import clock_accuracy
+    from hipcal_ros.estimators.clock import CORRECTED_TOPIC
+    from hipcal_ros.sim.run import simulate
+    from hipcal_ros.sim.truth_reader import load_truth
+    out = tmp_path / "run"
+    simulate(out, 1.0, 6, overrides={"truth_series": False, "clock": {
+        "heater_anomaly_rate_per_year": 0.0,
+        "heater_anomalies": [{"day_offset": 0.45, "size_s": 0.004, "reported": False}]}},
+        progress=False)
+    truth = load_truth(out)
+    assert truth.clock.break_kind == ("heater_anomaly_unreported",)
+    assert not [e for e in rows(out / "truth" / "events.csv") if e["kind"] == "heater_anomaly"]
+    blocks = upstream(out, goldstone_from_launch=False)
+    _, solutions, _ = run_clock(blocks)
+    fig = clock_accuracy(solutions, [b for t, b in blocks if t == CORRECTED_TOPIC], truth)
+    assert fig["breaks_true"] == 1 and fig["breaks_found"] == 1 and fig["breaks_false"] == 0
+    assert fig["breaks_size_within_3_sigma"] == 1

@@ -221,7 +221,7 @@ def test_time_tags_light_time_and_lockin(run):
     reported = np.concatenate([m.reported_delay_s for m in tags])
     counter = np.concatenate([m.format_counter for m in tags])
     s = series(out, "format_counter", "format_utc_emit_s", "format_tagged", "tag_light_time_s",
-               "tag_delay_correction_s", "tag_lockin_s")
+               "tag_delay_correction_s", "tag_lockin_s", "tag_outlier_s")
     tagged = s["format_tagged"]
     assert np.array_equal(s["format_counter"][tagged], counter)
     emit = s["format_utc_emit_s"][tagged]
@@ -239,8 +239,13 @@ def test_time_tags_light_time_and_lockin(run):
         assert np.allclose(np.linalg.norm(sat - ant, axis=1) / C_LIGHT_M_S, lt[sel], atol=2e-4)
     residual = gst - emit - lt - reported - s["tag_delay_correction_s"]
     lockin = s["tag_lockin_s"]
-    assert np.all(np.abs(residual - lockin) < 5 * sc["ground"]["tag_noise_s"])
     passes = rows(out / "truth" / "passes.csv")
+    # each pass has its own noise level, and a few tags an outlier error (issue 23.4)
+    worst_level = max(float(p["tag_noise_s"]) for p in passes)
+    outlier = s["tag_outlier_s"]
+    assert np.all(np.abs(residual - lockin - outlier) < 5 * worst_level)
+    assert np.count_nonzero(outlier) == sum(int(p["n_outliers"]) for p in passes)
+    assert np.all(np.abs(outlier[outlier != 0]) >= sc["ground"]["tag_outlier_size_s"][0])
     first_per = next(p for p in passes if p["station"] == "PER")
     assert int(first_per["lockin_s"]) == 1                   # forced by the scenario
     assert set(np.unique(lockin)) <= {-2, -1, 0, 1, 2}

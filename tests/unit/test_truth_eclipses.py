@@ -32,20 +32,21 @@ OVERRIDES = {"truth_series": False, "orbit": {"ephemeris_error": {"enabled": Fal
 #: Issue 23.4 (meant to alter the raw bag): the truth's velocity with its element rates, so the
 #: perigees at r.v = 0 (~1 ms later: the windmill torque, so gyro, thruster, attitude bytes) and
 #: the ephemeris' velocities (its orbit-determination error is off here, above); the time tags'
-#: since the reference stations' delays are off per pass.
+#: since the reference stations' delays are off per pass and the tags have a noise level per pass
+#: and outliers; the operations events' since some heater anomalies go unreported.
 RAW_DIGESTS = {
     "/hipparcos/att/reconstructed":
-        "10200d4a4ef07a226773732a0ec515f5ca87197f60469035e54358441bf343d5",
+        "2294c5590a57c38a6773e92ff4d65b5260cb944f372e0bf58f4afe8963d5bb01",
     "/hipparcos/ops/events":
         "ffd236eb00e850dcc292ae91fbaeaece7c8dba8cfebfba9172c5a170d51bcc1a",
     "/hipparcos/orbit/ephemeris":
         "8ab78c7e6113ab95b65f1990da146cb674d0586ba169042656d90a46e5349190",
     "/hipparcos/tm/gyro":
-        "22708c1826cb173e619a99a3901f11b98b0ab0e91fd67d53b39f6f0fc397be06",
+        "4dbb1234d148e06745f80d4e437bad926bbeed26778f2364ec9df82bfa063d3b",
     "/hipparcos/tm/thrusters":
-        "19cc33ad5eec3a26a6430cea4fb38c290b61692e8b41cf084ec16727f9c4a29c",
+        "67c7970cf628024048f7ac1a4784138f46a1689587e5dd3cc984176e27e2a823",
     "/hipparcos/tm/time_tags":
-        "8ef078329046672d0ebfceaa383e26f8e97bd7abfea714976db48625057590c9",
+        "14724504c4b72c6950a7b268e75b4e167f56108304d9514ad0230124c9be729f",
 }
 
 
