@@ -95,7 +95,7 @@ def main(days: float, seed: int, start: str | None = None) -> None:
     error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
     # a tag flagged as an outlier is none of the figures below (its error is the outlier's)
     flagged = np.array([latest[f][1] & FLAG_REJECTED_OUTLIER != 0 for f in fc])
-    n_true = sum(int(p.get("n_outliers", 0)) for p in truth.passes)
+    n_true = sum(int(p.get("n_outliers", 0)) for p in tt.passes)
     print(f"  tag outliers: {n_true} true, {flagged.sum()} flagged; on the rest |emission UTC "
           f"error| max {np.abs(error[~flagged]).max() * 1e3:.2f} ms")
     cal = np.array([latest[f][1] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc]) & ~flagged

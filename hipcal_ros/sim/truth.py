@@ -208,7 +208,7 @@ def write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, g
                                     "delay_correction_s", "n_tags", "n_relocks", "tag_noise_s",
                                     "n_outliers"],
                      [[p.station, p.index, f"{p.start_utc:.3f}", f"{p.end_utc:.3f}", p.lockin_s,
-                       f"{p.delay_correction_s:.6f}", p.n_tags, p.n_relocks,
+                       f"{p.delay_correction_s:.9f}", p.n_tags, p.n_relocks,
                        f"{p.tag_noise_s:.7f}", p.n_outliers] for p in ground.passes])
     rows = [[e.kind, f"{e.true_utc_s:.3f}", e.gyro_id, e.detail] for e in events]
     for gid, r in readouts.items():
@@ -352,7 +352,8 @@ class TagSegments:
         if self.open is not None:
             self.rows.append(self.open)
             self.open = None
-        return [[r[0], r[1], r[2], f"{r[3]:.6f}", r[4], f"{r[5]:.3f}", f"{r[6]:.3f}"]
+        # to the ns: a reference's per-pass delay error is not a whole number of us
+        return [[r[0], r[1], r[2], f"{r[3]:.9f}", r[4], f"{r[5]:.3f}", f"{r[6]:.3f}"]
                 for r in self.rows]
 
 

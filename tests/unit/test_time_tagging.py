@@ -88,7 +88,10 @@ def test_every_lockin_stretch_found_exactly_and_no_false_one(stress):
     per_station = stress["stage"].status()
     assert {k: v for k, v in per_station.items() if k.startswith("lockins.")} == \
         {"lockins.GDS": 1, "lockins.PER": 2, "lockins.KRU": 1}
-    assert stress["rejected"] == {}
+    # nothing rejected but the tags' outliers (issue 23.4), each one the truth has, flagged
+    true_outliers = sum(int(p["n_outliers"]) for p in truth.passes)
+    assert true_outliers >= 1
+    assert stress["rejected"] == {"tag_outlier": true_outliers}
 
 
 def test_relative_delays_at_hand_overs_within_3_sigma_of_truth(stress):
@@ -102,10 +105,16 @@ def test_relative_delays_at_hand_overs_within_3_sigma_of_truth(stress):
         assert abs(c.relative_delay_s - true) <= 3 * c.sigma_s, (c, true)
         print(f"{c.reference_station}->{c.station}: {c.relative_delay_s * 1e3:+.4f} ms, truth "
               f"{true * 1e3:+.4f}, sigma {c.sigma_s * 1e6:.1f} us, n {c.n_samples}")
+        # the bounds hold for the nominal 0.2 ms of tag noise; each pass has its own level
+        # now (issue 23.4): scaled by the noisier of the two passes
+        scale = max(1.0, max(float(p["tag_noise_s"]) for p in truth.passes
+                             if p["station"] in (c.station, c.reference_station)
+                             and float(p["start_utc_s"]) - 3600 <= c.utc_s
+                             <= float(p["end_utc_s"]) + 3600) / 0.0002)
         if c.n_samples >= full:
-            assert c.sigma_s <= 50e-6
+            assert c.sigma_s <= 50e-6 * scale
         else:   # one side cut short by a delay jump or clock shift just before the switch
-            assert c.sigma_s <= 100e-6
+            assert c.sigma_s <= 100e-6 * scale
     assert sum(c.n_samples >= full for c in cals) >= 1
 
 

@@ -41,7 +41,11 @@ def test_clock_truth_is_tt_minus_obt_and_explains_the_time_tags(run):
     assert np.array_equal(tt.format_counter[k], counter) and tt.tagged[k].all()
     utc_emit = gst - tt.light_time_s[k] - reported - tt.delay_correction_s[k] - tt.lockin_seconds[k]
     offset = tt_s_from_utc_s(utc_emit) - obt_s
-    assert np.abs(offset - truth.clock.offset_at(obt_s)).max() < 5 * 0.0002 + 1e-6
+    # within 5 sigma of its pass's noise level but for the tags with an outlier (issue 23.4)
+    worst_level = max(float(p["tag_noise_s"]) for p in tt.passes)
+    n_outliers = sum(int(p["n_outliers"]) for p in tt.passes)
+    far = np.abs(offset - truth.clock.offset_at(obt_s)) >= 5 * worst_level + 1e-6
+    assert far.sum() <= n_outliers
     # the break: TT - OBT drops by the shift within its minute
     (b_obt,), (b_size,) = truth.clock.break_obt_s, truth.clock.break_size_s
     assert b_size == pytest.approx(-0.005)
