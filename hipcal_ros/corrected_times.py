@@ -6,7 +6,8 @@ pyarrow is installed).
 
 The delay source of a format (latest revision of it):
 
-* ``reference``: a reference station (its delay taken as exact: ``delay_sigma_s`` 0);
+* ``reference``: a reference station (its delay taken as correct, applied correction 0;
+  ``delay_sigma_s`` its a-priori error, issue 23.4);
 * ``handover``: calibrated by the time tagging's hand-overs (directly or through the
   network of hand-overs);
 * ``clock_bridge``: not calibrated by a hand-over, but covered by a bridged delay of the
@@ -24,6 +25,9 @@ import numpy as np
 from .blocks import FLAG_DELAY_UNCALIBRATED, StationDelayCalibration, TimeCorrectionBlock
 
 SOURCES = ("reference", "handover", "clock_bridge", "none")
+#: the timetag node's default reference_stations (a reference's delay_sigma_s is its a-priori
+#: error, not 0, so the station tells a reference from a hand-over)
+REFERENCE_STATIONS = ("ODW", "PER")
 #: a bridge's validity is the emission UTC of its first and last format as the clock saw
 #: them; a later revision of those formats' applied correction moves them by ms at most
 VALIDITY_SLACK_S = 0.5
@@ -64,7 +68,8 @@ def latest_bridges(bridges: Iterable[StationDelayCalibration]) -> list[StationDe
     return sorted(out, key=lambda b: (b.valid_from_utc_s, b.station))
 
 
-def delay_sources(formats: dict[str, np.ndarray], bridges: list[StationDelayCalibration]
+def delay_sources(formats: dict[str, np.ndarray], bridges: list[StationDelayCalibration],
+                  reference_stations: Iterable[str] = REFERENCE_STATIONS
                   ) -> dict[str, np.ndarray]:
     """Each format's delay source (module docstring), its total delay correction, the
     correction's formal error (NaN: none) and its emission UTC with that correction, from
@@ -75,7 +80,8 @@ def delay_sources(formats: dict[str, np.ndarray], bridges: list[StationDelayCali
     station = formats["station"].astype(str)
     unc = (formats["flags"].astype(np.uint8) & FLAG_DELAY_UNCALIBRATED) != 0
     sigma = formats["delay_sigma_s"].astype(float)
-    source = np.where(unc, "none", np.where(sigma > 0, "handover", "reference")).astype(object)
+    reference = np.isin(station, list(reference_stations))
+    source = np.where(unc, "none", np.where(reference, "reference", "handover")).astype(object)
     correction = formats["delay_correction_s"].astype(float).copy()
     out_sigma = np.where(unc, np.nan, sigma)
     utc = formats["utc_emit_s"].astype(float).copy()

@@ -15,6 +15,13 @@ timetag:
     # Stations whose reported delays are taken as correct; the others are re-calibrated against them
     # at hand-overs [str[]]
     reference_stations: [ODW, PER]
+    # A-priori error of each reference station's delay (one per reference_stations entry, in order),
+    # s: their delays are taken as correct, yet their timings are only 'much more reliable' (seed
+    # 8.2), not exact; the node cannot see the error (no hand-over between two references shows
+    # which is off), only its size is assumed (tens of us, the simulator's
+    # ground.reference_delay_error_s, issue 23.4). It is published as those formats' delay_sigma_s,
+    # one error per pass, and carried into every delay tied through them [float[]]
+    reference_delay_sigma_s: [2.0e-05, 3.0e-05]
     # Stations whose delay may change between any two passes (seed: Goldstone's configuration
     # changes): each pass is a delay epoch of its own in the hand-over network; the others keep
     # their delay across gaps until a change of it is found [str[]]
@@ -48,10 +55,10 @@ timetag:
     clock_step_threshold_s: 0.002
     # Formats averaged on each side when looking for clock shifts in a hand-over stretch [int; 2..]
     clock_step_window: 6
-    # A format further than this many noise sigmas from its two neighbours' mean, which agree, is
-    # an outlier (flagged, counted, not used) [float; 3.0..]
+    # A format further than this many noise sigmas from its two neighbours' mean, which agree, is an
+    # outlier (flagged, counted, not used) [float; 3..]
     spike_sigma: 6.0
-    # Smallest departure from its neighbours taken as an outlier, s [float; 0.0..]
+    # Smallest departure from its neighbours taken as an outlier, s [float; 0..]
     spike_floor_s: 0.0005
     # How long corrected blocks are kept for revision by a later hand-over, s [float; 3600..]
     revision_horizon_s: 86400.0

@@ -1419,8 +1419,9 @@ class ClockStage(Stage):
         tied = fitted & ~free
         if not tied.any():
             return []     # nothing calibrated in the fit: its zero points have no reference
-        delay_sigma = self.rows["delay_sigma"][pick.sel]
-        exact = tied & (delay_sigma == 0)
+        # the references: a delay taken as correct (applied correction 0, issue 23.4: yet with
+        # an a-priori error, so not told by a zero delay_sigma any more)
+        exact = tied & (self.rows["correction"][pick.sel] == 0)
         reference = "+".join(sorted(set(d.stations[exact if exact.any() else tied].tolist())))
         fine = None
         if cfg.model != "cubic":

@@ -421,7 +421,7 @@ def handover_delay_selected(obt_s: np.ndarray, offset_s: np.ndarray, is_second: 
 
 
 def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative_s: np.ndarray,
-                   sigma_s: np.ndarray, fixed: np.ndarray
+                   sigma_s: np.ndarray, fixed: np.ndarray, fixed_sigma_s: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Station delay corrections from a network of hand-overs ("Delay Time Checks": Goldstone
     "re-calibrated ... relative to the much more reliable Odenwald and Perth timings" through
@@ -443,6 +443,12 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         Their formal errors, s (> 0).
     fixed : (n_nodes,) bool array
         The reference nodes (delay correction 0 by definition).
+    fixed_sigma_s : (n_nodes,) array, optional
+        The a-priori error of each reference node's delay, s (0 elsewhere): a reference is
+        taken as exact, but its true delay is off by that much (one pass each), which every
+        relative delay through it carries. Propagated into the free nodes' errors (the
+        solution G e of it, G = C A^T W F with F the hand-overs' coefficients of the fixed
+        nodes), not into their values: the node cannot see it.
 
     Returns
     -------
@@ -450,7 +456,8 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         Each node's delay correction relative to the references, s (0 at a reference, NaN
         where no path of hand-overs reaches one).
     delay_sigma_s : (n_nodes,) array
-        Its formal error from the network's covariance, s (0 at a reference, NaN untied).
+        Its formal error from the network's covariance and the references' own errors, s
+        (``fixed_sigma_s`` at a reference, NaN untied).
     tied : (n_nodes,) bool array
         A path of hand-overs joins the node to a reference (references included).
     """
@@ -464,8 +471,10 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         if (grown == tied).all():
             break
         tied = grown
+    fixed_sigma = (np.zeros(n_nodes) if fixed_sigma_s is None
+                   else np.where(fixed, np.asarray(fixed_sigma_s, float), 0.0))
     delay = np.where(fixed, 0.0, np.nan)
-    delay_sigma = np.where(fixed, 0.0, np.nan)
+    delay_sigma = np.where(fixed, fixed_sigma, np.nan)
     free = np.flatnonzero(tied & ~fixed)
     if free.size == 0:
         return delay, delay_sigma, tied
@@ -481,6 +490,13 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
     normal = design.T @ (design * w[:, None])
     cov = np.linalg.inv(normal)
     delay[free] = cov @ (design.T @ (w * np.asarray(relative_s, float)[use]))
+    if fixed_sigma.any():
+        # each hand-over with a reference measures against that reference's true delay
+        on_fixed = np.zeros((i.size, n_nodes))
+        np.add.at(on_fixed, (rows, j), fixed[j].astype(float))
+        np.add.at(on_fixed, (rows, i), -fixed[i].astype(float))
+        gain = cov @ (design.T @ (w[:, None] * on_fixed))
+        cov = cov + (gain * fixed_sigma ** 2) @ gain.T
     delay_sigma[free] = np.sqrt(np.diag(cov))
     return delay, delay_sigma, tied
 
@@ -496,6 +512,14 @@ class TimeTagConfig:
     reference_stations: list = option(["ODW", "PER"],
                                       "Stations whose reported delays are taken as correct; the "
                                       "others are re-calibrated against them at hand-overs")
+    reference_delay_sigma_s: list = option(
+        [2.0e-5, 3.0e-5], "A-priori error of each reference station's delay (one per "
+        "reference_stations entry, in order), s: their delays are taken as correct, yet their "
+        "timings are only 'much more reliable' (seed 8.2), not exact; the node cannot see the "
+        "error (no hand-over between two references shows which is off), only its size is "
+        "assumed (tens of us, the simulator's ground.reference_delay_error_s, issue 23.4). It "
+        "is published as those formats' delay_sigma_s, one error per pass, and carried into "
+        "every delay tied through them")
     reconfigured_stations: list = option(["GDS"],
                                          "Stations whose delay may change between any two "
                                          "passes (seed: Goldstone's configuration changes): "
@@ -672,6 +696,14 @@ class TimeTagStage(Stage):
         super().__init__(config, report)
         self.table = parse_station_table(list(config.stations))
         self.references = set(config.reference_stations)
+        if len(config.reference_delay_sigma_s) != len(config.reference_stations) or \
+                any(not float(v) >= 0 for v in config.reference_delay_sigma_s):
+            raise ValueError("reference_delay_sigma_s: one error >= 0 s per reference station "
+                             f"{list(config.reference_stations)}, got "
+                             f"{list(config.reference_delay_sigma_s)}")
+        #: each reference's a-priori delay error, s (one draw per pass in the world)
+        self.reference_sigma: dict[str, float] = {
+            c: float(v) for c, v in zip(config.reference_stations, config.reference_delay_sigma_s)}
         self.eph_t: np.ndarray = np.empty(0)
         self.eph_r: np.ndarray = np.empty((0, 3))
         self.eph_v: np.ndarray = np.empty((0, 3))
@@ -686,7 +718,8 @@ class TimeTagStage(Stage):
         self.model_y: np.ndarray = np.empty(0)
         self.records: list[_Record] = []
         self.correction: dict[str, float] = {c: 0.0 for c in self.table}
-        self.correction_sigma: dict[str, float] = {c: 0.0 for c in self.table}
+        self.correction_sigma: dict[str, float] = {c: self.reference_sigma.get(c, 0.0)
+                                                   for c in self.table}
         self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
         self.pass_state = PassState()
         self.handovers: list[Handover] = []   # waiting for the stretch after the switch
@@ -1173,9 +1206,17 @@ class TimeTagStage(Stage):
         orbit downstream)."""
         epochs = {code: self._epochs(code) for code in self.table}
 
+        # a reference is one delay epoch (taken as exact), but its true error is drawn anew
+        # each pass: one fixed node per pass, so that the errors of what ties through two of
+        # its passes are independent (the values are the same: every fixed node is 0)
+        ref_passes = {code: np.array(sorted(k for k, p in self.passes.items()
+                                            if p.station == code), np.int64)
+                      for code in self.references}
+
         def node(code: str, f: int) -> tuple[str, int]:
-            k = int(np.searchsorted(epochs[code], f, side="right")) - 1
-            return code, int(epochs[code][k]) if k >= 0 else -1
+            starts = ref_passes.get(code, epochs[code])
+            k = int(np.searchsorted(starts, f, side="right")) - 1
+            return code, int(starts[k]) if k >= 0 else -1
 
         edges = [(node(t.first_station, t.last_from), node(t.second_station, t.first_to),
                   t.relative_s, t.sigma_s) for t in self.ties]
@@ -1188,7 +1229,8 @@ class TimeTagStage(Stage):
         delay, delay_sigma, tied = network_delays(
             len(names), np.array([index[e[0]] for e in edges], np.int64),
             np.array([index[e[1]] for e in edges], np.int64), np.array([e[2] for e in edges]),
-            np.array([e[3] for e in edges]), np.array([n[0] in self.references for n in names]))
+            np.array([e[3] for e in edges]), np.array([n[0] in self.references for n in names]),
+            np.array([self.reference_sigma.get(n[0], 0.0) for n in names]))
         out: list[Emitted] = []
         for p in sorted(self.passes.values(), key=lambda p: p.first_format):
             if p.direct or p.station in self.references:

@@ -71,3 +71,27 @@ def test_the_formal_errors_hold_the_scatter_of_the_solutions():
     assert tied.all()
     rms = np.sqrt(np.mean(z ** 2, axis=0))
     assert ((rms > 0.85) & (rms < 1.15)).all(), rms
+
+
+def test_the_references_own_errors_reach_every_delay_tied_through_them():
+    # issue 23.4: each reference pass's true delay is off by an error of a-priori size (ODW
+    # 20 us, PER 30 us) that the network takes as 0; the values stay, the errors take it in
+    rng = np.random.default_rng(9)
+    first, second = np.array([ODW, KRU, PER]), np.array([KRU, GDS, GDS])
+    sig = np.full(3, 40e-6)
+    a_priori = np.array([0.0, 0.0, 20e-6, 30e-6])
+    true = np.array([3e-3, 1e-3, 0.0, 0.0])
+    _, bare, _ = network_delays(4, first, second, [0.0] * 3, sig, REFERENCE)
+    _, sigma, _ = network_delays(4, first, second, [0.0] * 3, sig, REFERENCE, a_priori)
+    assert sigma[ODW] == 20e-6 and sigma[PER] == 30e-6
+    assert (sigma[[GDS, KRU]] > bare[[GDS, KRU]] * 1.1).all()
+    errors = []
+    for _ in range(2000):
+        e = rng.normal(0.0, a_priori)          # the pass's true reference errors
+        world = true + e
+        obs = world[second] - world[first] + rng.normal(0.0, sig)
+        delay, again, _ = network_delays(4, first, second, obs, sig, REFERENCE, a_priori)
+        np.testing.assert_array_equal(again, sigma)
+        errors.append(delay - world)
+    rms = np.sqrt(np.mean(np.array(errors) ** 2, axis=0)) / sigma
+    assert ((rms > 0.93) & (rms < 1.07)).all(), rms

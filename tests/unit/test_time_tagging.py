@@ -165,7 +165,9 @@ def test_emission_utc_within_3x_tag_noise_where_the_delays_are_calibrated(stress
 
 def test_each_correction_carries_its_formal_error_and_the_truth_lies_within_it(stress):
     # a station calibrated at a hand-over carries that hand-over's error (and its partner's,
-    # and each in-pass step's): the clock node weighs its level by it; a reference carries none
+    # and each in-pass step's): the clock node weighs its level by it; a reference carries its
+    # a-priori error (issue 23.4: its true delay is off by tens of us a pass, which the node
+    # cannot see), and so does every delay tied through it
     tt = stress["truth"].time_tagging
     latest = latest_per_format(stress["out"])
     fc = np.array(sorted(latest))
@@ -175,7 +177,12 @@ def test_each_correction_carries_its_formal_error_and_the_truth_lies_within_it(s
     calibrated = np.array([latest[f]["flags"] & FLAG_DELAY_UNCALIBRATED == 0 for f in fc])
     error = tt.delay_correction_s[k] - np.array([latest[f]["corr"] for f in fc])
     reference = np.isin(stations, ["ODW", "PER"])
-    assert (sigma[reference] == 0).all() and (error[reference] == 0).all()
+    a_priori = dict(zip(TimeTagConfig().reference_stations,
+                        TimeTagConfig().reference_delay_sigma_s))
+    assert all((sigma[stations == c] == a_priori[c]).all() for c in ("ODW", "PER"))
+    assert (np.array([latest[f]["corr"] for f in fc])[reference] == 0).all()
+    assert np.abs(error[reference]).max() > 1e-6    # the world's reference error is there
+    assert np.mean(np.abs(error[reference]) <= 3 * sigma[reference]) >= 0.99
     assert (sigma[~calibrated] == 0).all()          # flag bit 2 says it: not known at all
     tied = calibrated & ~reference
     assert tied.sum() > 500

@@ -74,10 +74,24 @@ def test_lockin_stretches_and_delay_segments(run):
         assert np.allclose(tt.delay_correction_s[k][sel], seg.delay_correction_s)
         covered |= sel
     assert covered.all()
+    # a non-reference station's truth is its equipment's delay alone (Goldstone: one of its
+    # configuration states); a reference's is its nominal correction plus this pass's own
+    # delay error (issue 23.4: tens of us, which the node cannot see)
+    ground = truth.scenario["ground"]
+    for seg in tt.segments:
+        if seg.station == "GDS":
+            assert seg.delay_correction_s in ground["goldstone_delay_states_s"]
+        if seg.station in ground["reference_delay_error_s"]:
+            nominal = truth.scenario["stations"][seg.station]["delay_correction_s"]
+            assert abs(seg.delay_correction_s - nominal) < \
+                5 * ground["reference_delay_error_s"][seg.station]
     gds = [s for s in tt.segments if s.station == "GDS"]
     if gds:
-        assert tt.relative_delay_s("GDS", "PER", gds[0].end_utc_emit_s) == pytest.approx(
-            gds[0].delay_correction_s - truth.scenario["stations"]["PER"]["delay_correction_s"])
+        t = gds[0].end_utc_emit_s
+        per = [s for s in tt.segments if s.station == "PER" and s.start_utc_emit_s <= t][-1]
+        assert per.delay_correction_s != truth.scenario["stations"]["PER"]["delay_correction_s"]
+        assert tt.relative_delay_s("GDS", "PER", t) == pytest.approx(
+            gds[0].delay_correction_s - per.delay_correction_s)
 
 
 def test_orbit_events_are_ordered_numbered_and_on_the_clock(run):
