@@ -957,6 +957,7 @@ class TimeTagStage(Stage):
         cfg = self.config
         series = found.offset_raw[seg]
         self._flag_spikes(seg, series, found)
+        self._flag_trailing_jump(code, seg, series, found)
         use = ~found.outlier[seg]
         steps = self._in_pass_steps(code, series, use, fc[seg], found.utc0[seg])
         out.correction[seg] = self.correction[code] + np.cumsum(steps)
@@ -987,6 +988,25 @@ class TimeTagStage(Stage):
             found.outlier[seg.start + use[spikes]] = True
             self.reject("tag_outlier", f"{int(spikes.sum())} time tag(s) far off both "
                         "neighbours (flagged)", int(spikes.sum()))
+
+    def _flag_trailing_jump(self, code: str, seg: slice, series: np.ndarray,
+                            found: _Lockins) -> None:
+        """A jump beyond ``delay_jump_threshold_s`` onto the run's last format: no format after
+        it (the next block's) can tell a delay change from a spike there, and a 2-20 ms tag
+        outlier taken as a change put an 11.6-ms error into that format's correction (issue
+        23.4, default 2.5-day run, seed 3). It is flagged as an outlier (counted, not used):
+        a real change shows again at the next run's first format against the pass' tail,
+        which leaves it out, and is found there, one format late."""
+        if code in self.references:
+            return     # a reference has no delay steps: a spike there moves one format only
+        use = np.flatnonzero(~found.outlier[seg])
+        y = np.concatenate([self.pass_state.tail, series[use]])
+        if use.size == 0 or y.size < 3:
+            return
+        drift = float(np.median(np.diff(y)))
+        if abs(y[-1] - y[-2] - drift) > self.config.delay_jump_threshold_s:
+            found.outlier[seg.start + use[-1]] = True
+            self.reject("tag_outlier", "a time tag jumps at the end of its block (flagged)", 1)
 
     def _in_pass_steps(self, code: str, series: np.ndarray, use: np.ndarray, fc: np.ndarray,
                        utc0: np.ndarray) -> np.ndarray:

@@ -79,9 +79,29 @@ def test_offset_and_rate_against_the_truth_with_honest_errors(case, request):
     # (the stress run's Goldstone chains leave the most of it: 89 %, the default run 98 %)
     assert fig["offset_within_3_sigma"] >= 0.85, fig
     assert fig["mean_rate_error_rms"] < 1.5e-8, fig
+    levels = pass_noise_levels(data["truth"])
     for s in latest(data["out"]).values():
         assert s.quality & ClockSolution.QUALITY_NO_DATA == 0
-        assert s.rms_residual_s == pytest.approx(2e-4, rel=0.1)   # the tag noise
+        # the tag noise: each pass has its own level now (issue 23.4), the orbit's residuals
+        # the rms of its formats' levels
+        obt = levels["obt_s"]
+        mine = (obt >= s.obt_start_ticks / OBT_TICK_HZ) & (obt < s.obt_end_ticks / OBT_TICK_HZ)
+        expected = np.sqrt(np.mean(levels["level_s"][mine] ** 2))
+        assert s.rms_residual_s == pytest.approx(expected, rel=0.1), (s.orbit, expected)
+
+
+def pass_noise_levels(truth):
+    """OBT s and the true white-noise level of its pass (passes.csv tag_noise_s) of each
+    tagged format."""
+    tt = truth.time_tagging
+    utc = tt.utc_emit_s[tt.tagged]
+    level = np.full(utc.size, np.nan)
+    for p in tt.passes:
+        end = float(p["end_utc_s"]) if p["end_utc_s"] != "nan" else np.inf
+        level[(utc >= float(p["start_utc_s"])) & (utc <= end)] = float(p["tag_noise_s"])
+    obt = np.interp(utc, truth.clock.utc_s, truth.clock.obt_s)
+    ok = np.isfinite(level)
+    return {"obt_s": obt[ok], "level_s": level[ok]}
 
 
 def test_uncalibrated_stretches_are_tied_from_both_sides_with_honest_errors(default):
@@ -89,7 +109,10 @@ def test_uncalibrated_stretches_are_tied_from_both_sides_with_honest_errors(defa
     # passes on either side; a window ending inside it (each orbit's fit tying it from its own
     # side only) gave 121 us rms with errors a quarter too small (chi2 per format 1.7)
     fig = figures(default)
-    assert fig["offset_uncalibrated_rms_s"] < 100e-6, fig
+    # on the richer world (issue 23.4: the references' per-pass delay errors, per-pass noise
+    # levels) this run's one uncalibrated Goldstone pass is bridged 102-138 us off in its two
+    # orbits, within 1 sigma of its formal errors (82-170 us): one draw, not the old 0.1 ms
+    assert fig["offset_uncalibrated_rms_s"] < 130e-6, fig
     assert fig["offset_uncalibrated_chi2"] < 1.4, fig
 
 

@@ -141,6 +141,50 @@ def test_timetag_stage_flags_and_counts_the_outliers_without_false_steps(short_r
     assert not [c for c in stage.delay_changes if c.kind == "in_pass"]
 
 
+def test_an_outlier_at_a_blocks_last_format_is_flagged_not_a_delay_change(short_run):
+    # the last format of a block has no right neighbour yet: a 2-20 ms spike there was taken
+    # as a delay change (and its correction 11.6 ms off, default 2.5-day run, seed 3); now a
+    # jump onto a block's last format is flagged, a real change found at the next block's first
+    import dataclasses
+
+    from hipcal_ros.bag import BagReader
+    from hipcal_ros.convert import to_block
+    from hipcal_ros.estimators.base import config_from
+    from hipcal_ros.estimators.time_tagging import (
+        CORRECTED_TOPIC,
+        EPHEMERIS_TOPIC,
+        FLAG_REJECTED_OUTLIER,
+        TIME_TAGS_TOPIC,
+        TimeTagConfig,
+        TimeTagStage,
+    )
+    blocks = [(raw.topic, to_block(msg)) for raw, msg in BagReader(short_run / "raw").decoded(
+        [TIME_TAGS_TOPIC, EPHEMERIS_TOPIC])]
+    # a Kourou block in the middle of a pass (its neighbours Kourou's too): its last tag 8 ms off
+    tags = [i for i, (t, b) in enumerate(blocks) if t == TIME_TAGS_TOPIC]
+    k = next(i for a, i, c in zip(tags, tags[1:], tags[2:])
+             if all(set(blocks[j][1].station.tolist()) == {"KRU"} for j in (a, i, c)))
+    hit = blocks[k][1]
+    gst = hit.gst_utc_s.copy()
+    gst[-1] += 0.008
+    blocks[k] = (TIME_TAGS_TOPIC, dataclasses.replace(hit, gst_utc_s=gst))
+    stage = TimeTagStage(config_from(TimeTagConfig, {}))
+    out = []
+    for topic, b in blocks:
+        out += stage.on_block(topic, b)
+    out += stage.on_end()
+    last = {}
+    for t, b in out:
+        if t == CORRECTED_TOPIC:
+            for f, fl, c in zip(b.format_counter.tolist(), b.flags.tolist(),
+                                b.delay_correction_s.tolist()):
+                last[f] = (fl, c)
+    f = int(hit.format_counter[-1])
+    assert last[f][0] & FLAG_REJECTED_OUTLIER
+    assert last[f][1] == last[f - 1][1] == last[f + 1][1]      # the pass' one correction
+    assert not [c for c in stage.delay_changes if c.kind == "in_pass"]
+
+
 def test_an_unreported_heater_anomaly_is_found_by_the_clock(tmp_path):
     """A 4-ms shift half a day in that no operations event announces (issue 23.4): the clock
     finds it from the tags alone, as a break of that size, and none false."""
