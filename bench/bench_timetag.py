@@ -84,12 +84,13 @@ def main(days: float, seed: int, start: str | None = None) -> None:
               f"max {np.abs(err).max() * 1e6:.0f} us; sigma median {np.median(sig) * 1e6:.0f} us, "
               f"{(sig <= 50e-6).mean() * 100:.0f} % <= 50 us; within 3 sigma: "
               f"{(np.abs(z) <= 3).mean() * 100:.0f} %; rms of error/sigma {np.sqrt(np.mean(z ** 2)):.2f}")
-    latest, latest_station = {}, {}
+    latest, latest_station, latest_delay = {}, {}, {}
     for t, b in out:
         if t == CORRECTED_TOPIC:
             for i, f in enumerate(b.format_counter.tolist()):
                 latest[f] = (b.utc_emit_s[i], int(b.flags[i]))
                 latest_station[f] = str(b.station[i])
+                latest_delay[f] = (b.delay_correction_s[i], b.delay_sigma_s[i])
     fc = np.array(sorted(latest))
     k = np.searchsorted(tt.format_counter, fc)
     error = np.array([latest[f][0] for f in fc]) - tt.utc_emit_s[k]
@@ -116,6 +117,19 @@ def main(days: float, seed: int, start: str | None = None) -> None:
               f"({(m & cal).sum() / m.sum() * 100:.1f} %), emission UTC rms {rms:.3f} ms there"
               + (f", {np.sqrt(np.mean(error[m & ~cal & ~flagged] ** 2)) * 1e3:.2f} ms uncalibrated"
                  if (m & ~cal & ~flagged).any() else ""))
+    # the delay error each calibrated format carries (truth - applied) against its formal
+    # error: the references' a-priori error included (issue 23.4), and whatever is tied to them
+    applied = np.array([latest_delay[f][0] for f in fc])
+    d_sigma = np.array([latest_delay[f][1] for f in fc])
+    d_err = tt.delay_correction_s[k] - applied
+    for name, m in (("reference", cal & np.isin(station, ["ODW", "PER"])),
+                    ("tied", cal & ~np.isin(station, ["ODW", "PER"]))):
+        if m.any():
+            z = d_err[m] / d_sigma[m]
+            print(f"  delay error of {name} formats: rms {np.sqrt(np.mean(d_err[m] ** 2)) * 1e6:.1f} "
+                  f"us, sigma median {np.median(d_sigma[m]) * 1e6:.1f} us, within 1/2/3 sigma "
+                  + " / ".join(f"{np.mean(np.abs(z) <= n) * 100:.1f}" for n in (1, 2, 3))
+                  + f" % (formats; {len(np.unique(d_err[m]))} distinct errors)")
     # the delay correction applied to each true Goldstone configuration stretch (latest
     # revision, formats with calibrated delays) against the truth relative to the references
     corr = {}
@@ -133,7 +147,8 @@ def main(days: float, seed: int, start: str | None = None) -> None:
         applied = np.median([corr[f] for f in fs])
         seg_ok += abs(applied - seg.delay_correction_s) <= 1e-3
     print(f"  Goldstone stretches with calibrated delays: {seg_ok} of {seg_n} corrected within "
-          "1 ms of the truth (ODW's true correction is 0; PER's, 0.3 ms, is taken as 0)")
+          "1 ms of the truth (the references' true corrections, their per-pass errors of tens of "
+          "us, are taken as 0)")
     gds = [s for s in tt.segments if s.station == "GDS"]
     changes = [(b.first_format, b.delay_correction_s - a.delay_correction_s)
                for a, b in zip(gds, gds[1:]) if b.delay_correction_s != a.delay_correction_s]
