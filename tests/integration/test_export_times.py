@@ -41,8 +41,14 @@ def test_export_times_writes_every_format_with_its_time_sigma_and_delay_source(s
         assert len(hit) == 1
         assert float(r["delay_correction_s"]) == hit[0]["relative_delay_s"]
         assert float(r["delay_sigma_s"]) == hit[0]["sigma_s"]
+    # a reference: its correction 0 (taken as correct), its sigma the a-priori error of its
+    # delay (issue 23.4: reference_delay_sigma_s), not 0
+    from hipcal_ros.estimators.time_tagging import TimeTagConfig
+    a_priori = dict(zip(TimeTagConfig().reference_stations,
+                        TimeTagConfig().reference_delay_sigma_s))
     refs = [r for r in rows if r["delay_source"] == "reference"]
-    assert refs and all(float(r["delay_sigma_s"]) == 0 for r in refs)
+    assert refs and all(float(r["delay_correction_s"]) == 0
+                        and float(r["delay_sigma_s"]) == a_priori[r["station"]] for r in refs)
     utc = np.array([float(r["utc_clock_s"]) for r in rows])
     sigma = np.array([float(r["utc_clock_sigma_s"]) for r in rows])
     emit = np.array([float(r["utc_emit_s"]) for r in rows])

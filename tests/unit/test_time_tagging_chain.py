@@ -12,6 +12,7 @@ from hipcal_ros.estimators.time_tagging import (
     CORRECTED_TOPIC,
     DELAYS_TOPIC,
     FLAG_DELAY_UNCALIBRATED,
+    FLAG_REJECTED_OUTLIER,
     TimeTagConfig,
     TimeTagStage,
 )
@@ -50,9 +51,14 @@ def test_goldstone_is_calibrated_through_kourou_within_its_formal_errors(chain):
     assert gds.sum() > 3000
     print(f"Goldstone: {calibrated[gds].mean() * 100:.1f} % of {gds.sum()} formats calibrated")
     assert calibrated[gds].mean() > 0.95          # 0 without the network
-    m = gds & calibrated
+    # a tag flagged an outlier carries its outlier's error (issue 23.4: 2-20 ms), and each
+    # pass has its own noise level: Goldstone's here (0.30 ms, 1.5x the nominal) is the scale
+    flagged = np.array([latest[f]["flags"] & FLAG_REJECTED_OUTLIER != 0 for f in fc])
+    m = gds & calibrated & ~flagged
+    level = max([float(p["tag_noise_s"]) for p in tt.passes if p["station"] == "GDS"] + [noise])
     error = np.array([latest[f]["utc"] for f in fc[m]]) - tt.utc_emit_s[k[m]]
-    assert np.sqrt(np.mean(error ** 2)) <= 1.5 * noise      # 21 ms off uncalibrated
+    assert np.sqrt(np.mean(error ** 2)) <= 1.5 * level      # 21 ms off uncalibrated
+    m = gds & calibrated
     corr_error = np.array([latest[f]["corr"] for f in fc[m]]) - tt.delay_correction_s[k[m]]
     sigma = np.array([latest[f]["sigma"] for f in fc[m]])
     # the network's sigma: at least the Goldstone-Kourou hand-over's and Kourou's tie's
