@@ -263,6 +263,40 @@ def delay_steps(offset_s: np.ndarray, threshold_s: float, window: int = 6) -> np
     return out
 
 
+def isolated_spikes(offset_s: np.ndarray, n_sigma: float, floor_s: float) -> np.ndarray:
+    """Single-format outliers of a station's tags (issue 23.4: a tag now and then far off):
+    a format whose emission TT - OBT departs from the mean of its two neighbours by more than
+    ``n_sigma`` times the noise of that difference (or ``floor_s``) while the neighbours agree
+    better with each other than with it. A delay step or a heater shift's ramp moves the
+    neighbours apart and is no spike; the ends (one neighbour) are never one.
+
+    Parameters
+    ----------
+    offset_s : (n,) array
+        Emission TT - OBT of consecutive formats of one pass, s.
+    n_sigma : float
+        Threshold in robust sigmas of the tag noise (from the format-to-format jumps) times
+        sqrt(3/2), the noise of a tag less its neighbours' mean.
+    floor_s : float
+        Smallest departure taken as a spike, s.
+
+    Returns
+    -------
+    (n,) bool array
+        The spikes.
+    """
+    out = np.zeros(offset_s.size, bool)
+    if offset_s.size < 3:
+        return out
+    y = np.asarray(offset_s, float)
+    departure = y[1:-1] - 0.5 * (y[:-2] + y[2:])
+    across = y[2:] - y[:-2]
+    noise = robust_sigma(np.diff(y)) / np.sqrt(2.0)
+    threshold = max(n_sigma * noise * np.sqrt(1.5), floor_s)
+    out[1:-1] = (np.abs(departure) > threshold) & (np.abs(across) < np.abs(departure))
+    return out
+
+
 def delay_step_sigma(offset_s: np.ndarray, window: int = 6) -> float:
     """Formal error of a step sized by :func:`delay_steps`: the tag noise (from the scatter of
     the format-to-format jumps, robustly: a jump is the difference of two tags) times
@@ -387,7 +421,7 @@ def handover_delay_selected(obt_s: np.ndarray, offset_s: np.ndarray, is_second: 
 
 
 def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative_s: np.ndarray,
-                   sigma_s: np.ndarray, fixed: np.ndarray
+                   sigma_s: np.ndarray, fixed: np.ndarray, fixed_sigma_s: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Station delay corrections from a network of hand-overs ("Delay Time Checks": Goldstone
     "re-calibrated ... relative to the much more reliable Odenwald and Perth timings" through
@@ -409,6 +443,12 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         Their formal errors, s (> 0).
     fixed : (n_nodes,) bool array
         The reference nodes (delay correction 0 by definition).
+    fixed_sigma_s : (n_nodes,) array, optional
+        The a-priori error of each reference node's delay, s (0 elsewhere): a reference is
+        taken as exact, but its true delay is off by that much (one pass each), which every
+        relative delay through it carries. Propagated into the free nodes' errors (the
+        solution G e of it, G = C A^T W F with F the hand-overs' coefficients of the fixed
+        nodes), not into their values: the node cannot see it.
 
     Returns
     -------
@@ -416,7 +456,8 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         Each node's delay correction relative to the references, s (0 at a reference, NaN
         where no path of hand-overs reaches one).
     delay_sigma_s : (n_nodes,) array
-        Its formal error from the network's covariance, s (0 at a reference, NaN untied).
+        Its formal error from the network's covariance and the references' own errors, s
+        (``fixed_sigma_s`` at a reference, NaN untied).
     tied : (n_nodes,) bool array
         A path of hand-overs joins the node to a reference (references included).
     """
@@ -430,8 +471,10 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
         if (grown == tied).all():
             break
         tied = grown
+    fixed_sigma = (np.zeros(n_nodes) if fixed_sigma_s is None
+                   else np.where(fixed, np.asarray(fixed_sigma_s, float), 0.0))
     delay = np.where(fixed, 0.0, np.nan)
-    delay_sigma = np.where(fixed, 0.0, np.nan)
+    delay_sigma = np.where(fixed, fixed_sigma, np.nan)
     free = np.flatnonzero(tied & ~fixed)
     if free.size == 0:
         return delay, delay_sigma, tied
@@ -447,6 +490,13 @@ def network_delays(n_nodes: int, first: np.ndarray, second: np.ndarray, relative
     normal = design.T @ (design * w[:, None])
     cov = np.linalg.inv(normal)
     delay[free] = cov @ (design.T @ (w * np.asarray(relative_s, float)[use]))
+    if fixed_sigma.any():
+        # each hand-over with a reference measures against that reference's true delay
+        on_fixed = np.zeros((i.size, n_nodes))
+        np.add.at(on_fixed, (rows, j), fixed[j].astype(float))
+        np.add.at(on_fixed, (rows, i), -fixed[i].astype(float))
+        gain = cov @ (design.T @ (w[:, None] * on_fixed))
+        cov = cov + (gain * fixed_sigma ** 2) @ gain.T
     delay_sigma[free] = np.sqrt(np.diag(cov))
     return delay, delay_sigma, tied
 
@@ -462,6 +512,14 @@ class TimeTagConfig:
     reference_stations: list = option(["ODW", "PER"],
                                       "Stations whose reported delays are taken as correct; the "
                                       "others are re-calibrated against them at hand-overs")
+    reference_delay_sigma_s: list = option(
+        [2.0e-5, 3.0e-5], "A-priori error of each reference station's delay (one per "
+        "reference_stations entry, in order), s: their delays are taken as correct, yet their "
+        "timings are only 'much more reliable' (seed 8.2), not exact; the node cannot see the "
+        "error (no hand-over between two references shows which is off), only its size is "
+        "assumed (tens of us, the simulator's ground.reference_delay_error_s, issue 23.4). It "
+        "is published as those formats' delay_sigma_s, one error per pass, and carried into "
+        "every delay tied through them")
     reconfigured_stations: list = option(["GDS"],
                                          "Stations whose delay may change between any two "
                                          "passes (seed: Goldstone's configuration changes): "
@@ -498,6 +556,11 @@ class TimeTagConfig:
                                            "hand-over stretch, s", min_value=0.0002)
     clock_step_window: int = option(6, "Formats averaged on each side when looking for clock "
                                     "shifts in a hand-over stretch", min_value=2)
+    spike_sigma: float = option(6.0, "A format further than this many noise sigmas from its "
+                                "two neighbours' mean, which agree, is an outlier (flagged, "
+                                "counted, not used)", min_value=3.0)
+    spike_floor_s: float = option(0.0005, "Smallest departure from its neighbours taken as an "
+                                  "outlier, s", min_value=0.0)
     revision_horizon_s: float = option(86400.0, "How long corrected blocks are kept for "
                                        "revision by a later hand-over, s", min_value=3600.0)
     diag_max_handover_sigma_s: float = option(0.0005, "/diagnostics WARN when the formal "
@@ -633,6 +696,14 @@ class TimeTagStage(Stage):
         super().__init__(config, report)
         self.table = parse_station_table(list(config.stations))
         self.references = set(config.reference_stations)
+        if len(config.reference_delay_sigma_s) != len(config.reference_stations) or \
+                any(not float(v) >= 0 for v in config.reference_delay_sigma_s):
+            raise ValueError("reference_delay_sigma_s: one error >= 0 s per reference station "
+                             f"{list(config.reference_stations)}, got "
+                             f"{list(config.reference_delay_sigma_s)}")
+        #: each reference's a-priori delay error, s (one draw per pass in the world)
+        self.reference_sigma: dict[str, float] = {
+            c: float(v) for c, v in zip(config.reference_stations, config.reference_delay_sigma_s)}
         self.eph_t: np.ndarray = np.empty(0)
         self.eph_r: np.ndarray = np.empty((0, 3))
         self.eph_v: np.ndarray = np.empty((0, 3))
@@ -647,7 +718,8 @@ class TimeTagStage(Stage):
         self.model_y: np.ndarray = np.empty(0)
         self.records: list[_Record] = []
         self.correction: dict[str, float] = {c: 0.0 for c in self.table}
-        self.correction_sigma: dict[str, float] = {c: 0.0 for c in self.table}
+        self.correction_sigma: dict[str, float] = {c: self.reference_sigma.get(c, 0.0)
+                                                   for c in self.table}
         self.calibrated: dict[str, bool] = {c: c in self.references for c in self.table}
         self.pass_state = PassState()
         self.handovers: list[Handover] = []   # waiting for the stretch after the switch
@@ -883,8 +955,10 @@ class TimeTagStage(Stage):
         """The corrections of one run of station ``code`` (formats ``seg``) into ``out``:
         the station's running correction plus the in-pass delay steps found in the run."""
         cfg = self.config
-        use = ~found.outlier[seg]
         series = found.offset_raw[seg]
+        self._flag_spikes(seg, series, found)
+        self._flag_trailing_jump(code, seg, series, found)
+        use = ~found.outlier[seg]
         steps = self._in_pass_steps(code, series, use, fc[seg], found.utc0[seg])
         out.correction[seg] = self.correction[code] + np.cumsum(steps)
         self.correction[code] = float(out.correction[seg][-1])
@@ -900,6 +974,39 @@ class TimeTagStage(Stage):
             tail = series[use] - np.cumsum(steps)[use] + np.cumsum(steps)[use][-1]
             self.pass_state.tail = np.concatenate([self.pass_state.tail,
                                                    tail])[-cfg.clock_step_window:]
+
+    def _flag_spikes(self, seg: slice, series: np.ndarray, found: _Lockins) -> None:
+        """Single-format outliers of the run (its pass' last format before it as the first
+        one's left neighbour): flagged as outliers and counted, so that neither an in-pass
+        step (a spike beyond the jump threshold is two opposite jumps), a hand-over nor the
+        clock takes them."""
+        use = np.flatnonzero(~found.outlier[seg])
+        head = self.pass_state.tail[-1:]
+        spikes = isolated_spikes(np.concatenate([head, series[use]]), self.config.spike_sigma,
+                                 self.config.spike_floor_s)[head.size:]
+        if spikes.any():
+            found.outlier[seg.start + use[spikes]] = True
+            self.reject("tag_outlier", f"{int(spikes.sum())} time tag(s) far off both "
+                        "neighbours (flagged)", int(spikes.sum()))
+
+    def _flag_trailing_jump(self, code: str, seg: slice, series: np.ndarray,
+                            found: _Lockins) -> None:
+        """A jump beyond ``delay_jump_threshold_s`` onto the run's last format: no format after
+        it (the next block's) can tell a delay change from a spike there, and a 2-20 ms tag
+        outlier taken as a change put an 11.6-ms error into that format's correction (issue
+        23.4, default 2.5-day run, seed 3). It is flagged as an outlier (counted, not used):
+        a real change shows again at the next run's first format against the pass' tail,
+        which leaves it out, and is found there, one format late."""
+        if code in self.references:
+            return     # a reference has no delay steps: a spike there moves one format only
+        use = np.flatnonzero(~found.outlier[seg])
+        y = np.concatenate([self.pass_state.tail, series[use]])
+        if use.size == 0 or y.size < 3:
+            return
+        drift = float(np.median(np.diff(y)))
+        if abs(y[-1] - y[-2] - drift) > self.config.delay_jump_threshold_s:
+            found.outlier[seg.start + use[-1]] = True
+            self.reject("tag_outlier", "a time tag jumps at the end of its block (flagged)", 1)
 
     def _in_pass_steps(self, code: str, series: np.ndarray, use: np.ndarray, fc: np.ndarray,
                        utc0: np.ndarray) -> np.ndarray:
@@ -1119,9 +1226,17 @@ class TimeTagStage(Stage):
         orbit downstream)."""
         epochs = {code: self._epochs(code) for code in self.table}
 
+        # a reference is one delay epoch (taken as exact), but its true error is drawn anew
+        # each pass: one fixed node per pass, so that the errors of what ties through two of
+        # its passes are independent (the values are the same: every fixed node is 0)
+        ref_passes = {code: np.array(sorted(k for k, p in self.passes.items()
+                                            if p.station == code), np.int64)
+                      for code in self.references}
+
         def node(code: str, f: int) -> tuple[str, int]:
-            k = int(np.searchsorted(epochs[code], f, side="right")) - 1
-            return code, int(epochs[code][k]) if k >= 0 else -1
+            starts = ref_passes.get(code, epochs[code])
+            k = int(np.searchsorted(starts, f, side="right")) - 1
+            return code, int(starts[k]) if k >= 0 else -1
 
         edges = [(node(t.first_station, t.last_from), node(t.second_station, t.first_to),
                   t.relative_s, t.sigma_s) for t in self.ties]
@@ -1134,7 +1249,8 @@ class TimeTagStage(Stage):
         delay, delay_sigma, tied = network_delays(
             len(names), np.array([index[e[0]] for e in edges], np.int64),
             np.array([index[e[1]] for e in edges], np.int64), np.array([e[2] for e in edges]),
-            np.array([e[3] for e in edges]), np.array([n[0] in self.references for n in names]))
+            np.array([e[3] for e in edges]), np.array([n[0] in self.references for n in names]),
+            np.array([self.reference_sigma.get(n[0], 0.0) for n in names]))
         out: list[Emitted] = []
         for p in sorted(self.passes.values(), key=lambda p: p.first_format):
             if p.direct or p.station in self.references:

@@ -46,6 +46,8 @@ class Pass:
     delay_correction_s: float = 0.0   # true correction at acquisition
     n_tags: int = 0
     n_relocks: int = 0
+    tag_noise_s: float = 0.0      # this pass's white noise level of a tag
+    n_outliers: int = 0
 
 
 @dataclass
@@ -53,6 +55,9 @@ class GroundSegment:
     scenario: dict
     rng: np.random.Generator
     passes: list[Pass] = field(default_factory=list)
+    #: draws of the world's extra imperfections (issue 23.4), apart from ``rng`` so that a
+    #: seed's passes, lock-ins and Goldstone changes stay what they were
+    rng_extra: np.random.Generator | None = None
 
     def __post_init__(self):
         self.cfg = self.scenario["ground"]
@@ -77,6 +82,12 @@ class GroundSegment:
         for e in self.cfg.get("goldstone_jumps") or []:
             self.forced_jumps.setdefault(int(e["pass"]), []).append(
                 (float(e.get("at_h", 0.0)) * 3600.0, float(e["correction_s"])))
+        # each reference station's delay is off by a small amount per pass that no hand-over
+        # can show (both references are taken as exact): issue 23.4
+        self.reference_error_s = {c: float(v) for c, v in
+                                  (self.cfg.get("reference_delay_error_s") or {}).items()}
+        self.pass_error_s = 0.0
+        self.extra = self.rng_extra if self.rng_extra is not None else np.random.default_rng(0)
         self.lockin_now = 0
         self.next_relock = np.inf
         self.next_gds_change = np.inf
@@ -118,12 +129,19 @@ class GroundSegment:
             if self.rng.random() < self.cfg["goldstone_change_probability_per_pass"]:
                 self._gds_switch()
             self.next_gds_change = self._next_after(t, self.cfg["goldstone_change_rate_per_hour"])
+        sigma = self.reference_error_s.get(code, 0.0)
+        self.pass_error_s = float(self.extra.normal(0.0, sigma)) if sigma > 0 else 0.0
+        # each pass has its own noise level (receiver, link margin): issue 23.4
+        spread = float(self.cfg.get("tag_noise_pass_spread", 0.0))
+        level = self.cfg["tag_noise_s"] * (float(np.exp(self.extra.normal(0.0, spread)))
+                                           if spread > 0 else 1.0)
         self.current = Pass(code, index, t, lockin_s=self.lockin_now,
-                            delay_correction_s=self.correction[code])
+                            delay_correction_s=self.correction[code] + self.pass_error_s,
+                            tag_noise_s=level)
         self.passes.append(self.current)
         self._apply_forced(t)
         self.current.lockin_s = self.lockin_now
-        self.current.delay_correction_s = self.correction[code]
+        self.current.delay_correction_s = self.correction[code] + self.pass_error_s
 
     def _in_pass(self) -> Pass:
         """The pass under way (these steps run only inside one)."""
@@ -207,7 +225,7 @@ class GroundSegment:
                 self.current.n_tags += 1
                 self.tag_passes.append(self.current)
                 self.tag_lockin.append(self.lockin_now)
-                self.tag_correction.append(self.correction[self.current.station])
+                self.tag_correction.append(self.correction[self.current.station] + self.pass_error_s)
         return chosen, elevation
 
     def tags(self, utc_emit_s, sat_m, chosen):
@@ -223,6 +241,27 @@ class GroundSegment:
         reported = np.array([self.stations[self.codes[k]]["reported_delay_s"] for k in idx])
         correction = np.array(self.tag_correction, dtype=float)
         lockin = np.array(self.tag_lockin, dtype=np.int64)
-        noise = self.rng.normal(0.0, self.cfg["tag_noise_s"], len(t))
+        # the unit draw as before (a seed's other tags unchanged), at each pass's own level,
+        # plus now and then an outlier (issue 23.4)
+        level = np.array([p.tag_noise_s for p in self.tag_passes]) / self.cfg["tag_noise_s"]
+        noise = self.rng.normal(0.0, self.cfg["tag_noise_s"], len(t)) * level
+        self.tag_outlier_s = self.outliers(self.tag_passes)   # the truth's record of them
+        noise += self.tag_outlier_s
         gst = t + lt + reported + correction + noise + lockin
         return keep, gst, lt, reported, correction, lockin, [self.codes[k] for k in idx]
+
+    def outliers(self, tag_passes: list[Pass]) -> np.ndarray:
+        """Outlier errors of the tags (0 for most), s: with probability
+        ``tag_outlier_probability`` a tag is off by a size uniform in ``tag_outlier_size_s``,
+        either sign; counted in each pass."""
+        n = len(tag_passes)
+        p = float(self.cfg.get("tag_outlier_probability", 0.0))
+        out = np.zeros(n)
+        if p <= 0 or n == 0:
+            return out
+        hit = np.flatnonzero(self.extra.random(n) < p)
+        lo, hi = self.cfg["tag_outlier_size_s"]
+        out[hit] = self.extra.uniform(lo, hi, hit.size) * self.extra.choice([-1.0, 1.0], hit.size)
+        for k in hit:
+            tag_passes[k].n_outliers += 1
+        return out
