@@ -23,6 +23,15 @@ scenario:
     mean_anomaly_deg: 120.0
     perigee_longitude_rate_deg_day: 0.3741
     ephemeris_step_s: 60.0
+    ephemeris_error:
+      enabled: true
+      rtn_rms_m:
+      - 2.0
+      - 6.0
+      - 1.5
+      variation_days:
+      - 1.0
+      - 5.0
   thermal:
     enabled: true
     time_constant_s: 5400.0
@@ -38,6 +47,7 @@ scenario:
     heater_anomalies: []
     heater_shift_duration_s: 60.0
     heater_anomaly_rate_per_year: 1.5
+    heater_anomaly_unreported_fraction: 0.25
     heater_anomaly_size_s:
     - 0.001
     - 0.01
@@ -69,6 +79,14 @@ scenario:
     - 55.0
     handover_at_elevation_deg: 8.0
     tag_noise_s: 0.0002
+    tag_noise_pass_spread: 0.3
+    tag_outlier_probability: 0.0002
+    tag_outlier_size_s:
+    - 0.002
+    - 0.02
+    reference_delay_error_s:
+      ODW: 2.0e-05
+      PER: 3.0e-05
     drop_uncovered_telemetry: true
     relock_rate_per_hour: 0.25
     lockin_probability_per_lock:
@@ -110,6 +128,7 @@ scenario:
     reconstruction_star_density_modulation: 0.6
     reconstruction_knot_spacing_s: 60.0
     reconstruction_firing_rate_error_arcsec_s: 0.01
+    reconstruction_bent_ramps: false
   torques:
     gravity_gradient: true
     on_true_attitude: true
