@@ -325,8 +325,9 @@ def test_command_writes_the_report_and_says_where(bags, tmp_path):
     assert str(out / "index.html") in result.stdout
     # the orbit, timetag, gyro, thruster and torque figures and tables of the sample's solutions
     # (timetag: with Figure 8.4 of hand-overs and bridges, and the delay-source table; torque:
-    # Figures 8.11-8.16, the Table 8.4 trends and the additional gyros' induced torques)
-    assert re.search(r"report: 19 figure\(s\), 10 table\(s\)", result.stdout), result.stdout
+    # Figures 8.11-8.16, the Table 8.4 trends, the additional gyros' induced torques and the
+    # impulsive hits)
+    assert re.search(r"report: 19 figure\(s\), 11 table\(s\)", result.stdout), result.stdout
     assert "skipped clock_table: no /hipcal/clock/solution in the input" in result.stdout
     assert len(list(out.glob("*.png"))) == 19
 
