@@ -201,10 +201,12 @@ def in_earth_shadow(sat_m, sun_m):
     return (along < 0) & (perp < R_EARTH_EQ_M)
 
 
-def spin_phase_rad(q, sun_m):
+def spin_phase_rad(q, sun_m, sun_body=None):
     """Spin phase Omega: azimuth of the Sun in the satellite's xy plane, from +x towards +y.
 
-    The torque harmonics of Table 8.4 are functions of this angle.
+    The torque harmonics of Table 8.4 are functions of this angle. ``sun_body``: the Sun's
+    unit vector already rotated into satellite axes by q, if the caller has it.
     """
-    s_body = rotate_into_body(q, sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True))
+    s_body = (rotate_into_body(q, sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True))
+              if sun_body is None else sun_body)
     return np.arctan2(s_body[..., 1], s_body[..., 0])

@@ -102,7 +102,7 @@ def solar_coefficients_mas_s2(mission_day, table=None, reference_day=TABLE_8_4_R
     return out
 
 
-def gravity_gradient_torque_nm(q, pos_m, inertia_kg_m2):
+def gravity_gradient_torque_nm(q, pos_m, inertia_kg_m2, nadir_body=None):
     """Gravity-gradient torque N_G = 3 mu / r^3 (n x I n) (seed eq. 8.8, its Eq. 7.6).
 
     Parameters
@@ -113,6 +113,9 @@ def gravity_gradient_torque_nm(q, pos_m, inertia_kg_m2):
         Geocentric satellite position, J2000 axes, m.
     inertia_kg_m2 : ndarray, shape (3, 3)
         Inertia tensor, satellite axes.
+    nadir_body : ndarray, shape (n, 3), optional
+        pos_m / |pos_m| already rotated into satellite axes by q (a caller that has it
+        saves the rotation).
 
     Returns
     -------
@@ -120,7 +123,7 @@ def gravity_gradient_torque_nm(q, pos_m, inertia_kg_m2):
         Torque in satellite axes, N m.
     """
     r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    n = rotate_into_body(q, pos_m / r)
+    n = rotate_into_body(q, pos_m / r) if nadir_body is None else nadir_body
     return 3 * MU_EARTH_M3_S2 / r**3 * np.cross(n, n @ np.asarray(inertia_kg_m2).T)
 
 

@@ -27,15 +27,15 @@ from ..mission.geometry import (
     quat_from_matrix,
     quat_from_rotvec,
     quat_mul,
+    quat_to_matrix,
     quat_to_rotvec,
-    rotate_into_body,
     spin_phase_rad,
 )
 from ..mission.torques import (
     dipole_field_t,
     gravity_gradient_torque_nm,
-    harmonic_basis,
     magnetic_torque_nm,
+    parse_term,
     solar_coefficients_mas_s2,
 )
 
@@ -79,11 +79,39 @@ def solar_coefficients(cfg, mission_day):
 
 # -- torques used by the simulator -----------------------------------------------------------------------------
 
-def _basis_derivative(term, omega):
-    """d/dOmega of a harmonic term's basis."""
-    from ..mission.torques import parse_term
-    _, kind, k = parse_term(term)
-    return k * (np.cos(k * omega) if kind == "sin" else -np.sin(k * omega))
+class _Harmonics:
+    """sin(k Omega) and cos(k Omega) of one spin-phase array, each order computed once: the
+    basis of a harmonic term and its derivative by Omega share them (the 24 terms need 12
+    orders, and the trigonometry was a tenth of the simulator). Same expressions as
+    :func:`harmonic_basis`, so the same bits."""
+
+    def __init__(self, omega):
+        self.omega = np.asarray(omega, float)
+        self._sin: dict[int, np.ndarray] = {}
+        self._cos: dict[int, np.ndarray] = {}
+
+    def sin(self, k):
+        if k not in self._sin:
+            self._sin[k] = np.sin(k * self.omega)
+        return self._sin[k]
+
+    def cos(self, k):
+        if k not in self._cos:
+            self._cos[k] = np.cos(k * self.omega)
+        return self._cos[k]
+
+    def basis(self, term):
+        """(axis, basis) as :func:`harmonic_basis` gives them."""
+        axis, kind, k = parse_term(term)
+        if k == 0:
+            raise ValueError(f"'{term}' is not a harmonic term")
+        return axis, (self.sin(k) if kind == "sin" else self.cos(k))
+
+    def derivative(self, term):
+        """d/dOmega of a harmonic term's basis."""
+        _, kind, k = parse_term(term)
+        return k * (self.cos(k) if kind == "sin" else -self.sin(k))
+
 
 
 def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, inertia, cfg,
@@ -95,23 +123,32 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
     diag = np.diag(inertia)
     parts = {}
     zero = np.zeros((n, 3))
-    parts["gravity_gradient"] = (gravity_gradient_torque_nm(q, pos_m, inertia)
+    # one rotation matrix for every body vector below (each was rotated with its own)
+    to_body = quat_to_matrix(q)
+
+    def into_body(v):
+        return np.einsum("...ij,...j->...i", to_body, v)
+    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
+    nadir_body = into_body(pos_m / r)
+    parts["gravity_gradient"] = (gravity_gradient_torque_nm(q, pos_m, inertia, nadir_body)
                                  if cfg["gravity_gradient"] else zero)
-    omega = spin_phase_rad(q, sun_m)
+    sun_body = into_body(sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True))
+    omega = spin_phase_rad(q, sun_m, sun_body)
+    harmonics = _Harmonics(omega)
     solar = np.zeros((n, 3))
     d_solar = np.zeros((n, 3))    # derivatives by the spin phase, for torques on the true attitude
     if cfg["solar"]:
         scale = sunlit / d_au**2 * np.where(sun_pointing, cfg["solar_sun_pointing_factor"], 1.0)
         for term, coeff in solar_coefficients(cfg, mission_day).items():
-            axis, basis = harmonic_basis(term, omega)
+            axis, basis = harmonics.basis(term)
             solar[:, axis] += coeff * basis * scale
-            d_solar[:, axis] += coeff * _basis_derivative(term, omega) * scale
+            d_solar[:, axis] += coeff * harmonics.derivative(term) * scale
     other = np.zeros((n, 3))
     d_other = np.zeros((n, 3))
     for term, coeff in cfg["other_harmonics"].items():
-        axis, basis = harmonic_basis(term, omega)
+        axis, basis = harmonics.basis(term)
         other[:, axis] += coeff * basis
-        d_other[:, axis] += coeff * _basis_derivative(term, omega)
+        d_other[:, axis] += coeff * harmonics.derivative(term)
     constants = np.array([cfg["constants_mas_s2"][a] for a in AXES])
     parts["solar"] = solar * MAS_RAD * diag
     parts["other_harmonics"] = other * MAS_RAD * diag
@@ -123,17 +160,16 @@ def external_torques(q, pos_m, sun_m, d_au, sunlit, sun_pointing, mission_day, i
     if cfg["magnetic"]:
         moment = np.broadcast_to(np.asarray(cfg["magnetic_moment_am2"], float), (n, 3)).copy()
         moment[:, 2] += np.where(sunlit > 0.5, 0.0, cfg["eclipse_magnetic_moment_z_am2"])
-        b_body = rotate_into_body(q, dipole_field_t(
+        b_body = into_body(dipole_field_t(
             pos_m, pole_lat_deg=cfg["earth_dipole_pole_lat_deg"],
             pole_lon_deg=cfg["earth_dipole_pole_lon_deg"], utc_s=utc_s))
         parts["magnetic"] = magnetic_torque_nm(moment, b_body)
     else:
         parts["magnetic"] = zero
         moment, b_body = zero, zero
-    r = np.linalg.norm(pos_m, axis=-1, keepdims=True)
-    lin = {"sun_body": rotate_into_body(q, sun_m / np.linalg.norm(sun_m, axis=-1, keepdims=True)),
+    lin = {"sun_body": sun_body,
            "d_solar": d_solar * MAS_RAD * diag, "d_other": d_other * MAS_RAD * diag,
-           "nadir_body": rotate_into_body(q, pos_m / r),
+           "nadir_body": nadir_body,
            "gg_scale": (3 * MU_EARTH_M3_S2 / r**3) if cfg["gravity_gradient"] else np.zeros((n, 1)),
            "moment": moment, "b_body": b_body}
     total = sum(parts.values())
