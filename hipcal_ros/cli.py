@@ -95,7 +95,8 @@ def _cmd_simulate(args) -> int:
         return 2
     try:
         summary = simulate(out, args.days, args.seed, start=args.start,
-                           scenario_path=args.scenario, progress=not args.quiet)
+                           scenario_path=args.scenario, progress=not args.quiet,
+                           workers=args.workers)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f"hipcal simulate: {exc}", file=sys.stderr)
         return 2
@@ -394,6 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--scenario", help="scenario YAML merged over the default")
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.add_argument("--workers", type=int, default=1,
+                     help="2: the attitude runs ahead in a second process (the same bytes)")
     sim.set_defaults(func=_cmd_simulate)
 
     rep = commands.add_parser("reprocess", help="replay a bag through every node over DDS and "

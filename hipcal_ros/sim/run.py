@@ -116,17 +116,48 @@ def _block_slices(keys, edges):
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def chunk_plan(clock, scenario: dict, t_end: float):
+    """The chunks of a run: (first frame OBT ticks, frames, end ticks, start UTC, end UTC)
+    each, the clock extended over each before it is yielded. Chunks hold whole blocks; the
+    first starts on a format boundary, the last ends with the format that holds ``t_end``.
+    The main process and the attitude worker (sim.pipeline) walk the same plan."""
+    block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
+                                                    / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
+    chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
+    obt0 = int(scenario["clock"]["obt_start_ticks"])
+    frame_ticks = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
+    while True:
+        chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
+        if chunk_start_utc >= t_end:
+            return
+        clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
+                     keep_from=chunk_start_utc - 3600.0)
+        end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
+        end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        n_frames = chunk_frames
+        if end_utc > t_end:  # last chunk: whole formats up to the end
+            n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
+            n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
+            end_ticks = frame_ticks + n_frames * FRAME_TICKS
+            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        yield frame_ticks, n_frames, end_ticks, chunk_start_utc, end_utc
+        frame_ticks = end_ticks
+
+
 class MissionStream:
     """The simulated raw telemetry as an iterator of (topic, stamp_ns, canonical CDR bytes)
     in time order, chunk by chunk; the truth goes to ``truth_dir`` as it is made.
-    ``summary`` is filled when the iteration ends."""
+    ``summary`` is filled when the iteration ends. ``workers`` >= 2: the attitude runs
+    ahead in a process of its own (sim.pipeline; the same bytes)."""
 
     def __init__(self, truth_dir, days: float, seed: int, start: str | None = None,
-                 scenario_path=None, overrides: dict | None = None, progress: bool = False):
+                 scenario_path=None, overrides: dict | None = None, progress: bool = False,
+                 workers: int = 1):
         self.truth_dir = pathlib.Path(truth_dir)
         self.days, self.seed, self.start = days, seed, start
         self.scenario = load(scenario_path, overrides)
         self.progress = progress
+        self.workers = workers
         self.summary: dict | None = None
 
     def __iter__(self):
@@ -156,9 +187,6 @@ class MissionStream:
 
         block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
                                                         / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
-        chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
-        obt0 = int(scenario["clock"]["obt_start_ticks"])
-        first_frame = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
         eph_step = scenario["orbit"]["ephemeris_step_s"]
         eph_block = scenario["ephemeris_block_s"]
         next_eph = np.ceil(t_start / eph_step) * eph_step
@@ -171,25 +199,16 @@ class MissionStream:
         tables = {"tag_segments": TagSegments(), "orbit_events": [], "clock_breaks": [],
                   "gyro_stats": {}, "constant_stats": {}}
         bar = _progress(days, progress)
-        frame_ticks = first_frame
-        while True:
-            chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
-            if chunk_start_utc >= t_end:
-                break
-            clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
-                         keep_from=chunk_start_utc - 3600.0)
-            end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
-            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
-            n_frames = chunk_frames
-            if end_utc > t_end:  # last chunk: whole formats up to the end
-                n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
-                n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
-                end_ticks = frame_ticks + n_frames * FRAME_TICKS
-                end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        source = attitude
+        if self.workers >= 2:
+            from .pipeline import AttitudeWorker
+            source = AttitudeWorker(scenario, seed, t_start, t_end)
+        for frame_ticks, n_frames, end_ticks, chunk_start_utc, end_utc in chunk_plan(
+                clock, scenario, t_end):
             messages = []
 
             # -- attitude, gyros, thrusters ----------------------------------------------------
-            chunk = attitude.run(frame_ticks, n_frames)
+            chunk = source.run(frame_ticks, n_frames)
             format_counter = np.arange(frame_ticks // FORMAT_TICKS, end_ticks // FORMAT_TICKS,
                                        dtype=np.uint64)
             format_obt = format_counter * np.uint64(FORMAT_TICKS)
@@ -331,7 +350,8 @@ class MissionStream:
                     clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]),
                     clock_tt_minus_obt_s=clock.tt_minus_obt_s(clock.t[clock_sel]))
             bar.update(min(end_utc, t_end) - chunk_start_utc)
-            frame_ticks = end_ticks
+        if source is not attitude:
+            source.finish(attitude)   # the worker's recoveries, for the truth's events
         while pending:
             stamp, _, type_name, fields = heapq.heappop(pending)
             topic = TOPIC[type_name]
@@ -347,11 +367,12 @@ class MissionStream:
 
 
 def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
-             overrides: dict | None = None, progress: bool = True) -> dict:
+             overrides: dict | None = None, progress: bool = True, workers: int = 1) -> dict:
     """Simulate ``days`` of mission from ``start`` into out/raw (bag) and out/truth; returns a
-    summary dict."""
+    summary dict. ``workers`` >= 2 runs the attitude in a process of its own (same bytes)."""
     out = pathlib.Path(out)
-    stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress)
+    stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress,
+                           workers)
     with BagWriter(out / "raw") as writer:
         for topic in RAW_TOPICS:
             writer.add_topic(topic.name, topic.type, [topic.qos])

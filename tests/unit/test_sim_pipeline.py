@@ -1,0 +1,35 @@
+"""`hipcal simulate --workers 2` (the attitude in a process of its own, sim.pipeline) writes
+exactly the sequential run's bag and truth (issue 24.3)."""
+import numpy as np
+
+from hipcal_ros.sim.run import simulate
+
+#: hour-long chunks (several hand-overs of the attitude state and of held-back messages) and a
+#: ground update of the on-board attitude beyond the margin (recoveries: state the worker
+#: hands back at the end)
+OVERRIDES = {"chunk_s": 3600.0, "thrusters": {"attitude_updates": [
+    {"day_offset": 0.15, "offset_arcmin": [0.0, 14.0, 0.0], "drift_hours": 3.0}]}}
+
+
+def test_attitude_worker_gives_the_sequential_bytes(tmp_path):
+    days = 0.25
+    simulate(tmp_path / "seq", days, 5, overrides=OVERRIDES, progress=False)
+    summary = simulate(tmp_path / "par", days, 5, overrides=OVERRIDES, progress=False, workers=2)
+    seq, par = tmp_path / "seq", tmp_path / "par"
+    assert (seq / "raw" / "raw_0.mcap").read_bytes() == (par / "raw" / "raw_0.mcap").read_bytes()
+    assert summary["firings"] > 0
+    events = (par / "truth" / "events.csv").read_text()
+    assert "recovery" in events     # the worker's recoveries reached the truth
+    files = sorted(p.relative_to(seq / "truth") for p in (seq / "truth").rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(par / "truth") for p in (par / "truth").rglob("*")
+                           if p.is_file())
+    chunks = [f for f in files if f.suffix == ".npz"]
+    assert len(chunks) >= 6
+    for rel in files:
+        if rel.suffix != ".npz":    # (a zip member holds its write time)
+            assert (seq / "truth" / rel).read_bytes() == (par / "truth" / rel).read_bytes(), rel
+            continue
+        a, b = np.load(seq / "truth" / rel), np.load(par / "truth" / rel)
+        assert list(a.keys()) == list(b.keys())
+        for key in a.keys():
+            assert a[key].dtype == b[key].dtype and a[key].tobytes() == b[key].tobytes(), (rel, key)
