@@ -96,7 +96,7 @@ def _cmd_simulate(args) -> int:
     try:
         summary = simulate(out, args.days, args.seed, start=args.start,
                            scenario_path=args.scenario, progress=not args.quiet,
-                           workers=args.workers)
+                           workers=args.workers, chunk_days=args.chunk_days)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f"hipcal simulate: {exc}", file=sys.stderr)
         return 2
@@ -397,6 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.add_argument("--workers", type=int, default=1,
                      help="2: the attitude runs ahead in a second process (the same bytes)")
+    sim.add_argument("--chunk-days", type=float, default=0.0,
+                     help="split the raw bag into files of this many days each (default: one file)")
     sim.set_defaults(func=_cmd_simulate)
 
     rep = commands.add_parser("reprocess", help="replay a bag through every node over DDS and "

@@ -367,13 +367,16 @@ class MissionStream:
 
 
 def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
-             overrides: dict | None = None, progress: bool = True, workers: int = 1) -> dict:
+             overrides: dict | None = None, progress: bool = True, workers: int = 1,
+             chunk_days: float = 0.0) -> dict:
     """Simulate ``days`` of mission from ``start`` into out/raw (bag) and out/truth; returns a
-    summary dict. ``workers`` >= 2 runs the attitude in a process of its own (same bytes)."""
+    summary dict. ``workers`` >= 2 runs the attitude in a process of its own (same bytes);
+    ``chunk_days`` > 0 splits the bag into files of that many days of receipt time each
+    (raw_0.mcap, raw_1.mcap, ...: a mission archive in pieces a reader can take one by one)."""
     out = pathlib.Path(out)
     stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress,
                            workers)
-    with BagWriter(out / "raw") as writer:
+    with BagWriter(out / "raw", split_duration_s=chunk_days * DAY_S) as writer:
         for topic in RAW_TOPICS:
             writer.add_topic(topic.name, topic.type, [topic.qos])
         for topic, stamp_ns, data in stream:

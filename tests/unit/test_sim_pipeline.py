@@ -1,6 +1,8 @@
 """`hipcal simulate --workers 2` (the attitude in a process of its own, sim.pipeline) writes
-exactly the sequential run's bag and truth (issue 24.3)."""
+exactly the sequential run's bag and truth, and `--chunk-days` splits the bag into files that
+hold the same messages (issue 24.3)."""
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 from hipcal_ros.sim.run import simulate
 
@@ -11,12 +13,23 @@ OVERRIDES = {"chunk_s": 3600.0, "thrusters": {"attitude_updates": [
     {"day_offset": 0.15, "offset_arcmin": [0.0, 14.0, 0.0], "drift_hours": 3.0}]}}
 
 
+def messages(bag):
+    """(topic, log time, CDR bytes) of every message, as rosbags reads the bag."""
+    with AnyReader([bag]) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
 def test_attitude_worker_gives_the_sequential_bytes(tmp_path):
     days = 0.25
     simulate(tmp_path / "seq", days, 5, overrides=OVERRIDES, progress=False)
     summary = simulate(tmp_path / "par", days, 5, overrides=OVERRIDES, progress=False, workers=2)
+    simulate(tmp_path / "split", days, 5, overrides=OVERRIDES, progress=False, workers=2,
+             chunk_days=0.1)
     seq, par = tmp_path / "seq", tmp_path / "par"
     assert (seq / "raw" / "raw_0.mcap").read_bytes() == (par / "raw" / "raw_0.mcap").read_bytes()
+    assert len(list((tmp_path / "split" / "raw").glob("*.mcap"))) == 3
+    whole = messages(seq / "raw")
+    assert len(whole) > 100 and messages(tmp_path / "split" / "raw") == whole
     assert summary["firings"] > 0
     events = (par / "truth" / "events.csv").read_text()
     assert "recovery" in events     # the worker's recoveries reached the truth
