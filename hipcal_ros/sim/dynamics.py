@@ -174,7 +174,17 @@ class AttitudeSim:
         out[:, 1] = cfg["amplitude_mas_s2"] * level * MAS_RAD * self.inertia[1, 1]
         return out
 
-    def run(self, first_frame_ticks: int, n_frames: int) -> ChunkAttitude:
+    #: what :meth:`prepare` hands to :meth:`run`
+    PREPARED = ("n", "ticks", "utc", "dt", "pos", "d_au", "sunlit", "q_nom", "day", "torque",
+                "parts", "spin_phase", "lin", "on_true", "corrections", "d_phase", "w_nom",
+                "rotor")
+
+    def prepare(self, first_frame_ticks: int, n_frames: int) -> dict:
+        """The part of a chunk that does not depend on the attitude state: the grid, orbit,
+        Sun, nominal attitude and the torques along it. Pure (no random draw, no state), so
+        the attitude worker (sim.pipeline) computes the next chunk's in a thread while this
+        one integrates (numpy leaves the lock on these long arrays); the clock must already
+        cover the chunk."""
         n = n_frames * SUBSTEPS + 1
         ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
         utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
@@ -203,6 +213,17 @@ class AttitudeSim:
         spin_torque = self.schedule.spin_torque(utc)
         parts["gyro_spin_up_down"] = spin_torque
         torque = torque + spin_torque
+        return dict(n=n, ticks=ticks, utc=utc, dt=dt, pos=pos, d_au=d_au, sunlit=sunlit,
+                    q_nom=q_nom, day=day, torque=torque, parts=parts, spin_phase=spin_phase,
+                    lin=lin, on_true=on_true, corrections=corrections, d_phase=d_phase,
+                    w_nom=w_nom, rotor=rotor)
+
+    def run(self, first_frame_ticks: int, n_frames: int, prepared: dict | None = None) -> ChunkAttitude:
+        """The chunk's attitude from the state the previous chunk left (``prepared``: this
+        chunk's :meth:`prepare`, if already made)."""
+        p = self.prepare(first_frame_ticks, n_frames) if prepared is None else prepared
+        (n, ticks, utc, dt, pos, d_au, sunlit, q_nom, day, torque, parts, spin_phase, lin,
+         on_true, corrections, d_phase, w_nom, rotor) = (p[k] for k in self.PREPARED)
         if self.q is None:  # start on the nominal attitude at the nominal rate
             self.q = q_nom[0]
             self.w = np.array([0.0, 0.0, self.cfg["spin_rate_arcsec_s"] * ARCSEC_RAD])

@@ -8,7 +8,9 @@ and deterministic, so a worker process builds its own copies from the seed (the 
 ``SeedSequence`` children as :class:`~hipcal_ros.sim.run.MissionStream`), walks the same
 chunk plan (:func:`~hipcal_ros.sim.run.chunk_plan`, with the clock extended as the main
 process extends its own) and sends each chunk's :class:`ChunkAttitude` ahead through a
-bounded queue, while the main process turns the previous chunk into telemetry and truth. The
+bounded queue, while the main process turns the previous chunk into telemetry and truth; in
+the worker a thread prepares the next chunk's state-independent arrays while the current one
+integrates. The
 bytes are those of the sequential run (tests/unit/test_sim_pipeline.py); memory stays flat
 (at most ``AHEAD`` chunks wait).
 """
@@ -46,10 +48,30 @@ def attitude_world(scenario: dict, seed: int, t_start: float, t_end: float, rng_
 def _worker(scenario, seed, t_start, t_end, queue):
     """Run the attitude chunk after chunk into ``queue``; then its end state."""
     try:
+        from concurrent.futures import ThreadPoolExecutor
+
         from .run import chunk_plan
         _, clock, _, attitude = attitude_world(scenario, seed, t_start, t_end)
-        for frame_ticks, n_frames, *_ in chunk_plan(clock, scenario, t_end):
-            queue.put(("chunk", frame_ticks, attitude.run(frame_ticks, n_frames)))
+        plan = chunk_plan(clock, scenario, t_end)
+
+        def next_prepared():
+            """The plan's next chunk (the clock extended over it) with its state-independent
+            part (AttitudeSim.prepare), or None after the last."""
+            step = next(plan, None)
+            if step is None:
+                return None
+            frame_ticks, n_frames = step[0], step[1]
+            return frame_ticks, n_frames, attitude.prepare(frame_ticks, n_frames)
+
+        # the next chunk's grid, orbit, nominal attitude and torques (long arrays, numpy
+        # without the lock) are made in a thread while this chunk integrates (short arrays,
+        # Python-bound): the integration alone sets the worker's pace
+        with ThreadPoolExecutor(1) as pool:
+            ahead = pool.submit(next_prepared)
+            while (item := ahead.result()) is not None:
+                ahead = pool.submit(next_prepared)
+                frame_ticks, n_frames, prepared = item
+                queue.put(("chunk", frame_ticks, attitude.run(frame_ticks, n_frames, prepared)))
         queue.put(("end", attitude.recoveries, attitude.recovery_parity))
     except BaseException:  # noqa: BLE001 - handed to the main process, which raises it
         queue.put(("error", traceback.format_exc()))
