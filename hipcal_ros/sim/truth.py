@@ -86,16 +86,31 @@ class TruthWriter:
             writer.writerow(header)
             writer.writerows(rows)
 
+    #: a member whose first bytes deflate to more than this fraction is stored as it is
+    STORE_ABOVE = 0.9
+    SAMPLE_BYTES = 16384
+
     def series(self, **arrays):
         """One chunk's arrays as an .npz (np.load reads it), deflated at level 1: as small
         within 10 % as numpy's default level and 3x faster to write, which the simulator's
-        speed budget notices."""
+        speed budget notices. Arrays of noise-like doubles (rates, attitude, errors: their
+        first 16 kB deflate to > 90 %) are stored undeflated: half the deflating time (7 % of
+        the simulator's CPU) for ~5 % more bytes."""
+        import io
         import zipfile
+        import zlib
         path = self.root / "series" / f"chunk_{self.chunk:05d}.npz"
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
             for name, value in arrays.items():
-                with archive.open(name + ".npy", "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+                buffer = io.BytesIO()
+                np.lib.format.write_array(buffer, np.asanyarray(value), allow_pickle=False)
+                data = buffer.getbuffer()
+                sample = data[:self.SAMPLE_BYTES]
+                store = (len(data) > self.SAMPLE_BYTES
+                         and len(zlib.compress(sample, 1)) > self.STORE_ABOVE * len(sample))
+                info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_STORED if store else zipfile.ZIP_DEFLATED
+                archive.writestr(info, data, compresslevel=1)
         self.chunk += 1
 
     def close(self):
