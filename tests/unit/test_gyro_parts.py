@@ -234,3 +234,29 @@ def test_fit_ramp_memo_returns_the_ramp_fitted_on_the_same_numbers():
     assert fit_ramp(tk, ys, [0.02 * ARCSEC_RAD] * 3, 141, 168, T, memo=memo) is not first
     assert len(memo) == 2
     assert abs((first.start_obt_ticks - TICK0) / OBT_TICK_HZ - 300.3) < T
+
+
+def test_ramp_covariance_is_the_curvatures_and_never_a_negative_variance():
+    """A de-storage ramp's times get their covariance from chi^2's curvature; where a small
+    stencil sees a saddle (the simplex stops within 1e-3 s of a rough minimum) the step
+    widens, and a surface with no positive curvature gives None (the caller's fallback),
+    where sqrt of a negative variance had been published as a zero sigma."""
+    from hipcal_ros.calibrations.gyro.destorage import ramp_covariance
+    cov_true = np.array([[0.04, 0.01], [0.01, 0.09]])
+    inv = np.linalg.inv(cov_true)
+
+    def bowl(t1, t2):
+        d = np.stack([np.asarray(t1) - 10.0, np.asarray(t2) - 20.0], -1)
+        return np.einsum("...i,ij,...j->...", d, inv, d)     # chi^2: cov = 2 H^-1 = cov_true
+
+    assert np.allclose(ramp_covariance(bowl, 10.0, 20.0, 1.0), cov_true)
+    assert np.allclose(ramp_covariance(bowl, 10.0, 20.0, 2.0), 2 * cov_true)
+
+    def rough(t1, t2):     # the bowl on a ripple of 0.4 s peaking at the minimum: a saddle
+        return bowl(t1, t2) + np.cos(2 * np.pi * (np.asarray(t1) - 10.0) / 0.4)  # at 0.05 s
+    assert ramp_covariance(rough, 10.0, 20.0, 1.0, steps_s=(0.05,)) is None
+    assert np.allclose(ramp_covariance(rough, 10.0, 20.0, 1.0), cov_true)   # the 0.2-s step
+
+    def saddle(t1, t2):
+        return (np.asarray(t1) - 10.0) ** 2 - (np.asarray(t2) - 20.0) ** 2
+    assert ramp_covariance(saddle, 10.0, 20.0, 1.0) is None

@@ -286,20 +286,11 @@ def _fit_ramp(ticks, series, sigmas, first, last, integration_s, lo, hi, *, tick
     c0, fits = fits_at(t1, t2)
     dof = max(len(ys) * (n - 4 - H.shape[1]) - 2, 1)
     chi2_dof = c0 / dof
-    # curvature of chi^2 by central differences (the 16 points at once): cov = 2 H^-1
-    # (chi^2 scaled to dof)
-    h = 0.05
-    x0 = np.array([t1, t2])
-    eye = np.eye(2) * h
-    points = np.array([[x0 + eye[i] + eye[j], x0 + eye[i] - eye[j], x0 - eye[i] + eye[j],
-                        x0 - eye[i] - eye[j]] for i in range(2) for j in range(2)])  # (4, 4, 2)
-    f = chi2(points[..., 0], points[..., 1])
-    hess = ((f[:, 0] - f[:, 1] - f[:, 2] + f[:, 3]) / (4 * h * h)).reshape(2, 2)
-    try:
-        cov = 2 * np.linalg.inv(hess) * max(chi2_dof, 1.0)
-        e1, e2 = float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))
-    except np.linalg.LinAlgError:
-        e1 = e2 = np.nan
+    cov = ramp_covariance(chi2, t1, t2, max(chi2_dof, 1.0))
+    # no positive curvature at any step: chi^2 is flat or rough there, and the times are known
+    # no better than the reading they fall in (a uniform spread over its integration)
+    e1, e2 = (float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))) if cov is not None \
+        else (integration_s / np.sqrt(12.0),) * 2
     start_ticks = ref + t1 * tick_hz
     end_ticks = ref + t2 * tick_hz
 
@@ -309,6 +300,25 @@ def _fit_ramp(ticks, series, sigmas, first, last, integration_s, lo, hi, *, tick
     change = {gid: float(p[2]) for gid, p in zip(gids, fits)}
     return Ramp(float(start_ticks), float(end_ticks), e1, e2, frame_of(start_ticks),
                 frame_of(end_ticks), change, float(chi2_dof))
+
+
+def ramp_covariance(chi2, t1: float, t2: float, scale: float,
+                    steps_s=(0.05, 0.2, 0.5)) -> np.ndarray | None:
+    """Covariance of a ramp's two times (s^2) from chi^2's curvature at its minimum by central
+    differences (the 16 points at once): cov = 2 H^-1, times ``scale`` (chi^2 per dof). The
+    simplex stops within 1e-3 s, where a small step can see a rough or saddle-shaped
+    surface, so the step widens until the curvature is positive definite; None when it
+    never is (a negative variance was published as a zero sigma before)."""
+    x0 = np.array([t1, t2])
+    for h in steps_s:
+        eye = np.eye(2) * h
+        points = np.array([[x0 + eye[i] + eye[j], x0 + eye[i] - eye[j], x0 - eye[i] + eye[j],
+                            x0 - eye[i] - eye[j]] for i in range(2) for j in range(2)])
+        f = chi2(points[..., 0], points[..., 1])
+        hess = ((f[:, 0] - f[:, 1] - f[:, 2] + f[:, 3]) / (4 * h * h)).reshape(2, 2)
+        if np.all(np.isfinite(hess)) and np.all(np.linalg.eigvalsh(0.5 * (hess + hess.T)) > 0):
+            return 2 * np.linalg.inv(hess) * scale
+    return None
 
 
 def find_destorages(gyro_ids, ticks, readings, sigmas, integration_s, *, running_ids=None,
