@@ -21,13 +21,13 @@ import os
 import pathlib
 import sys
 import tempfile
-import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")     # as `hipcal solve` runs (cli.py)
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
+from common import cpu, cpu_by_part  # noqa: E402
 
 from hipcal_ros.calibrations.gyro import fit as fit_module  # noqa: E402
 from hipcal_ros.calibrations.gyro import stage as stage_module  # noqa: E402
@@ -112,40 +112,6 @@ def bare_designs(calls) -> list:
     return out
 
 
-def cpu(fn, repeat: int) -> list[float]:
-    times = []
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        times.append(time.process_time() - t0)
-    return times
-
-
-def parts(inputs) -> tuple[float, dict[str, float]]:
-    """The stage's CPU by component, one run with each part wrapped."""
-    spent: dict[str, float] = {}
-    saved = []
-    for owner, name in PARTS:
-        original = getattr(owner, name)
-        saved.append((owner, name, original))
-
-        def timed(*args, _f=original, _n=name, **kwargs):
-            t0 = time.process_time()
-            try:
-                return _f(*args, **kwargs)
-            finally:
-                spent[_n] = spent.get(_n, 0.0) + time.process_time() - t0
-        setattr(owner, name, timed)
-    try:
-        t0 = time.process_time()
-        run_stage(inputs)
-        total = time.process_time() - t0
-    finally:
-        for owner, name, original in saved:
-            setattr(owner, name, original)
-    return total, spent
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--days", type=float, default=1.0)
@@ -183,7 +149,7 @@ def main(argv=None) -> int:
     print(f"  stage / bare lstsq (eq. 8.2 on the stage's own {cols[0]}-{cols[-1]}-column "
           f"designs, the same readings): {min(stage_s) / min(bare_s):.0f}x (min), "
           f"{np.median(stage_s) / np.median(bare_s):.0f}x (median)")
-    total, spent = parts(inputs)
+    total, spent = cpu_by_part(PARTS, lambda: run_stage(inputs))
     print(f"  by component (one wrapped run, {total:.3f} s; nested parts are inside their "
           "callers: fit_window holds gls_solve_augmented, ma1_noise, find_bursts, "
           "find_periodic; _emit_rates and _rate_residuals hold calibrated_rates):")

@@ -29,6 +29,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
+from common import cpu, cpu_by_part  # noqa: E402
 
 from hipcal_ros.calibrations.torque import accelerations as acc_module  # noqa: E402
 from hipcal_ros.calibrations.torque import fit as fit_module  # noqa: E402
@@ -126,42 +127,6 @@ def bare_designs(inputs) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     return captured
 
 
-def cpu(fn, repeat: int) -> list[float]:
-    times = []
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        times.append(time.process_time() - t0)
-    return times
-
-
-def parts(inputs) -> tuple[float, dict[str, float]]:
-    """The stage's CPU by component, one run with each part wrapped."""
-    spent: dict[str, float] = {}
-    saved = []
-    for owner, name in PARTS:
-        original = getattr(owner, name)
-        saved.append((owner, name, original))
-
-        label = f"{getattr(owner, '__name__', '').split('.')[-1]}.{name}"
-
-        def timed(*args, _f=original, _n=label, **kwargs):
-            t0 = time.process_time()
-            try:
-                return _f(*args, **kwargs)
-            finally:
-                spent[_n] = spent.get(_n, 0.0) + time.process_time() - t0
-        setattr(owner, name, timed)
-    try:
-        t0 = time.process_time()
-        run_stage(inputs)
-        total = time.process_time() - t0
-    finally:
-        for owner, name, original in saved:
-            setattr(owner, name, original)
-    return total, spent
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bag", type=pathlib.Path, default=REPO / "bags" / "sample" / "raw")
@@ -187,7 +152,7 @@ def main(argv=None) -> int:
             line += (f"; bare lstsq ({x.shape[0]} x {x.shape[1]}) min {min(bare):.3f} s: "
                      f"stage / bare {min(s) / min(bare):.1f}x")
         print(line)
-    total, spent = parts(inputs)
+    total, spent = cpu_by_part(PARTS, lambda: run_stage(inputs), qualified=True)
     print(f"  by component (one wrapped run, {total:.3f} s; nested parts inside their "
           "callers: _solve > _calibrate > calibrate_orbit > accelerations, orbit_geometry, "
           "solve_orbit > _build, _normal, _solve, _sandwich):")

@@ -2,6 +2,7 @@
 import pathlib
 import subprocess
 import sys
+import time
 
 
 def bag_from_argv(tmp: pathlib.Path, days: float = 10.0) -> pathlib.Path:
@@ -12,3 +13,40 @@ def bag_from_argv(tmp: pathlib.Path, days: float = 10.0) -> pathlib.Path:
                     "--seed", "1", "--out", str(tmp / "sim"), "--quiet"], check=True,
                    stdout=subprocess.DEVNULL)
     return tmp / "sim" / "raw"
+
+
+def cpu(fn, repeat: int) -> list[float]:
+    """The process CPU seconds of each of ``repeat`` calls of ``fn``."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return times
+
+
+def cpu_by_part(parts, run, qualified: bool = False) -> tuple[float, dict[str, float]]:
+    """One ``run()`` with each (owner, name) of ``parts`` wrapped to add up its CPU: the total
+    and the seconds per part, named ``name`` (``module.name`` when ``qualified``)."""
+    spent: dict[str, float] = {}
+    saved = []
+    for owner, name in parts:
+        original = getattr(owner, name)
+        saved.append((owner, name, original))
+        label = f"{getattr(owner, '__name__', '').split('.')[-1]}.{name}" if qualified else name
+
+        def timed(*args, _f=original, _n=label, **kwargs):
+            t0 = time.process_time()
+            try:
+                return _f(*args, **kwargs)
+            finally:
+                spent[_n] = spent.get(_n, 0.0) + time.process_time() - t0
+        setattr(owner, name, timed)
+    try:
+        t0 = time.process_time()
+        run()
+        total = time.process_time() - t0
+    finally:
+        for owner, name, original in saved:
+            setattr(owner, name, original)
+    return total, spent
