@@ -498,8 +498,10 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument("--scheduler", metavar="ADDRESS",
                      help="solve the shards on the dask cluster at ADDRESS (e.g. "
                      "tcp://host:8786, started with `dask scheduler` / `dask worker`)")
-    sol.add_argument("--shard-days", type=float, default=2.0, metavar="D",
-                     help="own span of each shard, days of data (default 2)")
+    sol.add_argument("--shard-days", type=float, metavar="D",
+                     help="own span of each shard, days of data (default: the archive's span "
+                     "over --workers, at least 2 days: each shard re-reads the stages' "
+                     "look-back and look-ahead)")
     sol.add_argument("--look-back-h", type=float, metavar="H",
                      help="data a shard reads before its span, hours (default: the stages' "
                      "look-back from their parameters)")

@@ -321,8 +321,18 @@ def cross_check(run: "_Run") -> list[Difference]:
 
 
 # -- the run --------------------------------------------------------------------------------
+MIN_SHARD_DAYS = 2.0    # the default shards' least span: shorter ones mostly re-read overlap
+
+
+def default_shard_days(span_days: float, workers: int) -> float:
+    """The shards' span when the user gives none: the archive over the workers, so that each
+    worker takes one shard and the overlap is paid as few times as possible, but at least
+    :data:`MIN_SHARD_DAYS`."""
+    return max(MIN_SHARD_DAYS, span_days / max(int(workers), 1))
+
+
 def solve_sharded(archive: list[str], out, workers: int = 2, scheduler: str | None = None,
-                  shard_days: float = 2.0, look_back_h: float | None = None,
+                  shard_days: float | None = None, look_back_h: float | None = None,
                   look_ahead_h: float | None = None, cross_check_h: float = 12.0,
                   params: str | None = None, nodes: list[str] | None = None,
                   progress: bool = True, retries: int = 2,
@@ -335,11 +345,13 @@ def solve_sharded(archive: list[str], out, workers: int = 2, scheduler: str | No
     the end: with a remote cluster it must be on a file system every worker sees, as the
     archive); the shards read the whole-archive bag with the archive. Exit
     status as :func:`hipcal_ros.solve.solve`; 1 also when a task failed after ``retries``
-    retries or the cross-check found a difference."""
+    retries or the cross-check found a difference. ``shard_days`` None: the archive's span
+    over ``workers`` (at least :data:`MIN_SHARD_DAYS`), as few shards as keep every worker
+    busy, since each pays the stages' look-back and look-ahead again."""
     log = log or (lambda m: print(f"hipcal solve: {m}", file=sys.stderr, flush=True))
     out = pathlib.Path(out)
     run = _prepare(archive, out, shard_days, look_back_h, look_ahead_h, cross_check_h, params,
-                   nodes, log)
+                   nodes, log, workers)
     if isinstance(run, int):
         return run
     began = time.monotonic()
@@ -372,7 +384,7 @@ class _Run:
 
 
 def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
-             cross_check_h, params, nodes, log) -> _Run | int:
+             cross_check_h, params, nodes, log, workers: int = 2) -> _Run | int:
     """The plan of a run, or the exit status (2) of one that cannot start, logged."""
     from .checks import check_input, check_out, check_params_file
     from .estimators.base import config_from
@@ -399,6 +411,8 @@ def _prepare(archive, out: pathlib.Path, shard_days, look_back_h, look_ahead_h,
     ahead_s = ahead_s if look_ahead_h is None else look_ahead_h * 3600.0
     consumed = sorted({t for s in stages for t in s.inputs})
     first_ns, last_ns = ArchiveSource(bags, Selection(consumed)).bounds()
+    if shard_days is None:
+        shard_days = default_shard_days((last_ns + 1 - first_ns) / 86400e9, workers)
     shards = plan(first_ns, last_ns + 1, shard_days * DAY_S, back_s, ahead_s,
                   cross_check_h * 3600.0)
     whole = [s.name for s in stages if s.name in WHOLE_ARCHIVE_STAGES]

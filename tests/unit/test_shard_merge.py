@@ -1,7 +1,7 @@
 """The shard plan and the merge's comparison (no cluster here): shards cut by data time with
 their reach, and a solution that two runs give differently named by topic, orbit and field."""
 from hipcal_ros.bag import cdr
-from hipcal_ros.shard import Shard, compare_messages, plan, summary
+from hipcal_ros.shard import Shard, compare_messages, default_shard_days, plan, summary
 
 CLOCK = "hipcal_msgs/msg/ClockSolution"
 DAY_NS = 86_400 * 10**9
@@ -39,3 +39,12 @@ def test_compare_names_the_orbit_and_the_fields_that_differ():
     missing = compare_messages(a, a[:1], "sequential", "sharded")
     assert [d.text for d in missing] == ["1 message(s) in sequential, 0 in sharded"]
     assert compare_messages(a, list(a), "x", "y") == []
+
+
+def test_by_default_each_worker_takes_one_shard_of_the_archive_but_never_a_tiny_one():
+    """Each shard re-reads the stages' look-back and look-ahead (~12 days with every stage),
+    so the default cuts a 1230-day mission into one shard per worker, not 615 of 2 days."""
+    assert len(plan(0, 1230 * DAY_NS, default_shard_days(1230.0, 2) * 86_400.0,
+                    look_back_s=163 * 3600.0, look_ahead_s=117 * 3600.0, cross_check_s=0.0)) == 2
+    assert default_shard_days(1230.0, 8) == 1230.0 / 8
+    assert default_shard_days(3.0, 4) == 2.0
