@@ -120,6 +120,8 @@ attitude:
                                # (the error's curvature jumps by -w_nom x dw there); false: a straight ramp, whose
                                # missing bend the spline smooths into rate errors of ~4e-3 dw across x/y for a
                                # minute or two (x/y rate errors' rms about doubled; not the torque ratios' bias, issue 22)
+  reconstruction_firing_knots: false  # true: a double knot at each firing (seed 8.4: the pieces joined by boundary
+                               # conditions only, so the curvature is free to jump there; issue 22)
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)

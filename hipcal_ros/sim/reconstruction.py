@@ -16,7 +16,9 @@ predicts it — the true change plus a calibration error of ``reconstruction_fir
 _arcsec_s`` per axis (seed 8.4: 0.01-0.02 arcsec/s after a firing) — as a ramp from the firing
 on (with ``reconstruction_bent_ramps`` bending with the spin of the nominal frame the error is
 taken in, :func:`ramps`; straight by default), fits the rest with a cubic least-squares B-spline with knots every
-``reconstruction_knot_spacing_s``, and adds the predicted ramps back. The reconstructed
+``reconstruction_knot_spacing_s`` (with ``reconstruction_firing_knots`` also a double knot at
+each firing, :func:`with_firing_knots`: the curvature may jump there, the slope may not), and
+adds the predicted ramps back. The reconstructed
 attitude is nominal * exp(fit); its rates are the true rates plus the fit's derivative error.
 Errors are correlated over a knot interval, step at firings by the calibration error, and are
 larger where stars are fewer. Each chunk (6 h) is fitted on its own, starting from where the
@@ -149,6 +151,31 @@ def ramps(t, kink_times, kink_rates, spin_rate_rad_s=0.0):
     return value, slope
 
 
+def with_firing_knots(knots, firing_utc_s, spacing_s, degree=3):
+    """The knot vector with a double knot at each firing inside it: the spline (fitted after
+    the predicted ramps are taken out) stays continuous in value and slope there, so the
+    imposed velocity-change error remains, but its curvature may jump. The seed's
+    reconstruction joined the attitude across a firing by boundary conditions only (8.4:
+    "boundary conditions ... that allowed for attitude modelling across thruster firings"):
+    nothing tied the curvature either side, and it does jump there, by the gyroscopic term's
+    change and, for an error taken in the spinning nominal frame, by -w_nom x dw. Without the
+    knot the spline smoothed that jump (~1e-8 rad/s^2 at an x/y firing) into acceleration
+    errors of ~5 % of w_nom dw within ~90 s either side, whose sign follows the x/y rates the
+    firing reverses, as the gyroscopic columns do (issue 22: the inertia ratios' ~1-sigma
+    bias). Regular knots closer than a quarter spacing to a firing go (no short spans)."""
+    lo, hi = knots[degree], knots[-degree - 1]
+    fire = np.unique(np.asarray(firing_utc_s, float))
+    fire = fire[(fire > lo) & (fire < hi)]
+    regular = np.unique(knots[degree + 1:-(degree + 1)])
+    if fire.size == 0:
+        return knots
+    k = np.clip(np.searchsorted(fire, regular), 1, fire.size) - 1
+    near = np.minimum(np.abs(regular - fire[k]),
+                      np.abs(regular - fire[np.minimum(k + 1, fire.size - 1)]))
+    interior = np.sort(np.concatenate([regular[near >= 0.25 * spacing_s], fire, fire]))
+    return np.concatenate([knots[:degree + 1], interior, knots[-(degree + 1):]])
+
+
 def usable_knots(t_meas, knots, degree=3, min_points=2):
     """Drop interior knots until every knot span holds ``min_points`` measurements (the
     Schoenberg-Whitney condition with a margin; a triple firing knot goes as a whole)."""
@@ -238,10 +265,12 @@ def reconstruct(chunk, cfg: dict, rng, state: ReconstructionState | None = None)
         return phase0 + spin_rate * (x - t0)
     prev = state if (state is not None and state.e_rad is not None and state.de_rad_s is not None
                      and abs(state.utc_s - t0) < 1e-6 * max(1.0, abs(t0))) else None
-    knots = spline_knots(t0, t1, cfg["reconstruction_knot_spacing_s"])
     bend = spin_rate if cfg.get("reconstruction_bent_ramps", False) else 0.0
     kink_t, kink_true = firing_kinks(t, chunk.grid_error_rad, [f.utc_s for f in chunk.firings],
                                      None if prev is None else prev.true_slope_rad_s)
+    knots = spline_knots(t0, t1, cfg["reconstruction_knot_spacing_s"])
+    if cfg.get("reconstruction_firing_knots", False):
+        knots = with_firing_knots(knots, kink_t, cfg["reconstruction_knot_spacing_s"])
     kink_pred = kink_true + rng.normal(0.0, cfg["reconstruction_firing_rate_error_arcsec_s"]
                                        * ARCSEC_RAD, kink_true.shape)
     mid = chunk.mid_utc_s

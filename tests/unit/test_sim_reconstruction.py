@@ -131,3 +131,30 @@ def test_knots_keep_data_in_every_span():
     knots = usable_knots(t, spline_knots(0.0, 3600.0, 60.0))
     edges = np.unique(knots)
     assert np.all(np.histogram(t, edges)[0] >= 2)
+
+
+def test_firing_knots_let_the_curvature_jump():
+    """At a firing the attitude error's curvature jumps (the gyroscopic term's change, and
+    -w_nom x dw in the spinning nominal frame): a spline with only regular knots smooths that
+    into acceleration errors either side whose sign follows the jump (issue 22: the inertia
+    ratios' bias); a double knot at the firing (reconstruction_firing_knots) follows it, and
+    keeps the slope continuous there (the imposed velocity-change error stays)."""
+    from hipcal_ros.sim.reconstruction import fit_axis, with_firing_knots
+    rng = np.random.default_rng(4)
+    t_fire, jump = 1015.0, 2e-8                                # s, rad/s^2 (~w_nom dw)
+    t = np.sort(rng.uniform(0.0, 2400.0, 2400))
+    y = 0.5 * jump * np.clip(t - t_fire, 0.0, None) ** 2       # C1, curvature jump at t_fire
+    regular = spline_knots(0.0, 2400.0, 60.0)
+    knots = with_firing_knots(regular, [t_fire], 60.0)
+    inner = knots[4:-4]
+    assert np.sum(inner == t_fire) == 2 and np.min(np.abs(np.setdiff1d(inner, [t_fire]) - t_fire)) >= 15.0
+    near = np.linspace(t_fire - 90.0, t_fire + 90.0, 181)
+    near = near[np.abs(near - t_fire) > 30.0]                  # the derivative's window
+    truth = jump * (near > t_fire)
+    smooth = fit_axis(t, y, regular).derivative(2)(near)
+    free = fit_axis(t, y, knots).derivative(2)(near)
+    assert np.sqrt(np.mean((smooth - truth) ** 2)) > 0.03 * jump
+    assert np.sqrt(np.mean((free - truth) ** 2)) < 1e-3 * jump
+    spline = fit_axis(t, y + 1e-7 * np.clip(t - t_fire, 0.0, None), knots)   # a rate step
+    d = spline.derivative()
+    assert abs(d(t_fire + 1e-6) - d(t_fire - 1e-6)) < 1e-12   # slope continuous: step not followed
