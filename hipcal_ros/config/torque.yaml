@@ -42,6 +42,10 @@ torque:
     # edges of the distance to the nearest firing (s) within which the accelerations' noise is
     # estimated apart (the weights) [float[]]
     noise_bins_s: [40.0, 60.0, 90.0, 120.0, 200.0]
+    # decay of the y torque after a perigee (seed Fig. 8.16), s: fitted as two exponentials (the
+    # previous perigee's tail, this perigee's), the y constant published as the orbit's mean; 0: not
+    # modelled [float; 0..]
+    windmill_decay_s: 14400.0
     # frames nearer a firing (a stretch's end) than this are not used, s [float; 0..]
     min_edge_distance_s: 0.0
     # passes of eq. 8.8, each with the previous pass's tensor (seed: 2) [int; 2..8]

@@ -112,13 +112,18 @@ def _controlled_rates(grid, q0, spin, torque, rotor, tensor, rng, firing_every_f
 def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
                 moment=(0.0, -2.7, 0.3), eclipse_moment=-2.2, gyro_interval_h=None,
                 gyro_h_nms=(-0.011540, 0.006966, 0.0), firing_every_frames=(150, 400),
-                spin_up_h=None, hit_at_h=None, hit_rad_s=None, eclipse_h=None):
+                spin_up_h=None, hit_at_h=None, hit_rad_s=None, eclipse_h=None,
+                windmill_mas=None, windmill_decay_s=14400.0):
     """One orbit of frames from mission ``day``: true torques of Table 8.4 and the scenario's
     other terms, magnetic moment (extra z in eclipse), gravity gradient; firings that keep the
     rates near nominal; rate noise white (``noise_rad_s``) plus a part correlated over ~60 s.
     ``gyro_interval_h`` = (start, end) hours: an additional rotor of ``gyro_h_nms`` runs;
     ``eclipse_h`` = (start, end) hours: the Earth's shadow there whatever the geometry (a
-    long eclipse: no solar torque, the eclipse moment on)."""
+    long eclipse: no solar torque, the eclipse moment on). ``windmill_mas`` = (before,
+    after): a y torque decaying by exp(-t / windmill_decay_s) from the grid's start (the
+    previous perigee's tail) until the perigee (the grid's lowest point) and from the
+    perigee's level ``after`` on (seed Fig. 8.16); the y constant's truth is then the orbit's
+    mean."""
     rng = np.random.default_rng(seed)
     sc = load()
     t0 = MISSION_DAY0_UTC_S + day * DAY_S
@@ -147,6 +152,13 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     m[:, 2] += np.where(sunlit > 0.5, 0.0, eclipse_moment)
     torque += magnetic_torque_nm(m, b_body)
     torque += gravity_gradient_torque_nm(q, pos, tensor)
+    windmill_mean = 0.0
+    if windmill_mas is not None:
+        t_p = grid[int(np.argmin(np.linalg.norm(pos, axis=1)))]
+        level = np.where(grid < t_p, windmill_mas[0] * np.exp(-(grid - grid[0]) / windmill_decay_s),
+                         windmill_mas[1] * np.exp(-(grid - t_p) / windmill_decay_s))
+        torque[:, 1] += level * MAS_RAD * diag[1]
+        windmill_mean = float(np.mean(level[SUB // 2:n - 1:SUB])) * MAS_RAD
     rotor = np.zeros((n, 3))
     intervals, offsets = [], []
     spin = sc["attitude"]["spin_rate_arcsec_s"] * ARCSEC_RAD
@@ -174,6 +186,7 @@ def synth_orbit(seed=1, day=793.0, hours=10.65, noise_rad_s=2e-9, tensor=TENSOR,
     truth = {t: c * MAS_RAD for t, c in SOLAR_MAS.items()}
     truth.update({t: c * MAS_RAD for t, c in OTHER_MAS.items()})
     truth.update({t: c * MAS_RAD for t, c in CONST_MAS.items()})
+    truth["y:const"] += windmill_mean
     return SynthOrbit(utc_s=grid[mid], w=w_noisy, w_true=w_true, q=q[mid], pos_m=pos[mid],
                       sunlit=sunlit[mid], firing_utc_s=np.array(firings), truth=truth,
                       tensor=np.asarray(tensor, float), moment_am2=np.asarray(moment, float),

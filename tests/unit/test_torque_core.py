@@ -264,3 +264,24 @@ def test_trends_give_table_8_4_layout():
     assert abs(trend.value - truth[0]) < 3 * trend.sigma_value
     assert abs(trend.derivative_per_year - truth[1]) < 3 * trend.sigma_derivative_per_year
     assert 0.5 < trend.reduced_chi2 < 1.6
+
+
+def test_perigee_windmill_is_fitted_not_left_to_the_y_ratios():
+    """The y torque after a perigee (seed Fig. 8.16) decays over the orbit; a constant alone
+    leaves the decay to the y row, whose ratios take it through the y rates' slow mean
+    (issue 22: (Ixx-Izz)/Iyy +1.2 and Ixy/Iyy -0.8 sigma on average over 50 simulated seeds).
+    Fitted (two exponentials), the ratios are honest and the y constant is the orbit's mean."""
+    s = synth_orbit(seed=1, windmill_mas=(0.2, 0.6))
+    truth = inertia_ratios(s.tensor)
+
+    def solve(decay_s):
+        return calibrate_orbit(7, s.utc_s, s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
+                               firing_utc_s=s.firing_utc_s,
+                               config=TorqueConfig(windmill_decay_s=decay_s))
+    fitted, left = solve(TorqueConfig().windmill_decay_s), solve(0.0)
+    z_fitted = (fitted.inertia_ratio - truth) / fitted.inertia_ratio_sigma
+    z_left = (left.inertia_ratio - truth) / left.inertia_ratio_sigma
+    assert np.all(np.abs(z_fitted) < 3.0), z_fitted
+    assert abs(z_left[3]) > 3.0, z_left                       # Ixy/Iyy
+    assert abs(fitted.value("y:const") - s.truth["y:const"]) < 3 * fitted.sigma("y:const")
+    assert np.all(fitted.determined) and "y:windmill_after" in fitted.parameters

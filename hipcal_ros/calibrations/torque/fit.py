@@ -51,6 +51,8 @@ EXTRA_Z_TERMS = ["z:cos1", "z:sin1", "z:cos2", "z:sin2"]
 CONSTANT_TERMS = ["x:const", "y:const", "z:const"]
 #: TorqueCalibration's ``term`` list, in this order.
 TERMS = SOLAR_TERMS + CONSTANT_TERMS + EXTRA_Z_TERMS
+#: the fit's y windmill columns (not published: folded into the y constant, :func:`windmill_columns`)
+WINDMILL_TERMS = ["y:windmill_before", "y:windmill_after"]
 RATIO_NAMES = ["(Izz-Iyy)/Ixx", "Ixy/Ixx", "(Ixx-Izz)/Iyy", "Ixy/Iyy", "Iyz/Izz", "Ixz/Izz"]
 
 # quality bits (TorqueCalibration.quality; 0 = nominal)
@@ -100,6 +102,10 @@ class TorqueConfig:
     noise_bins_s: list = option([40.0, 60.0, 90.0, 120.0, 200.0],
                                 "edges of the distance to the nearest firing (s) within which the "
                                 "accelerations' noise is estimated apart (the weights)")
+    windmill_decay_s: float = option(
+        14400.0, "decay of the y torque after a perigee (seed Fig. 8.16), s: fitted as two "
+        "exponentials (the previous perigee's tail, this perigee's), the y constant published "
+        "as the orbit's mean; 0: not modelled", min_value=0.0)
     min_edge_distance_s: float = option(
         0.0, "frames nearer a firing (a stretch's end) than this are not used, s", min_value=0.0)
     passes: int = option(3, "passes of eq. 8.8, each with the previous pass's tensor (seed: 2)",
@@ -308,12 +314,31 @@ def _parameter_names(n_gyro_intervals):
     names = list(SOLAR_TERMS) + list(CONSTANT_TERMS) + list(EXTRA_Z_TERMS)
     names += [f"ratio{k}" for k in range(6)]
     names += ["m:x", "m:y", "m:z", "m:z_eclipse", "rotor:hx", "rotor:hy"]
+    names += list(WINDMILL_TERMS)
     for i in range(n_gyro_intervals):
         names += [f"gyro{i}:hx", f"gyro{i}:hy"]
     return names
 
 
-def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float):
+def windmill_columns(utc_s, perigee_utc_s, decay_s):
+    """The y torque after a perigee passage (seed Fig. 8.16: one side heated at perigee, the
+    heat lost over the following orbit), as a level decaying by exp(-t / decay_s) from each
+    perigee, of unknown size per perigee: over an orbit (apogee to apogee) the previous
+    perigee's tail before this one's passage and this one's after it, (n, 2). A constant alone
+    leaves the decay in the y residuals (up to ~0.1 mas/s^2), and the y rates' slow mean, which
+    the controller's limit cycle ties to the torque, carries it into the y row's ratios
+    ((Ixx-Izz)/Iyy, Ixy/Iyy: ~2e-4, ~1 sigma, on the simulator's true rates too; issue 22)."""
+    t = np.asarray(utc_s, float)
+    out = np.zeros((t.size, 2))
+    if not decay_s > 0 or not np.isfinite(perigee_utc_s) or t.size == 0:
+        return out
+    after = t >= perigee_utc_s
+    out[~after, 0] = np.exp(-(t[~after] - t[0]) / decay_s)
+    out[after, 1] = np.exp(-(t[after] - perigee_utc_s) / decay_s)
+    return out
+
+
+def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float, windmill=None):
     """What the design needs that no pass changes: the harmonics (by powers of exp(i Omega),
     cheaper than a sine per term), the field, the nadir, the masks, on the frames ``sel``."""
     omega = geom.spin_phase_rad[sel]
@@ -331,6 +356,9 @@ def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float):
     for axis, letter in enumerate("xyz"):
         cols = dict(harmonics[axis])
         cols[f"{letter}:const"] = np.ones(sel.size)
+        if axis == 1 and windmill is not None:
+            for j, name in enumerate(WINDMILL_TERMS):
+                cols[name] = windmill[sel, j]
         static[axis] = (list(cols), list(cols.values()))
     return {"static": static, "matrix": {}, "gram": {}, "ws": w[sel], "a_obs": acc.acc_rad_s2[sel],
             "sigma": acc.sigma_rad_s2[sel], "b": geom.field_body_t[sel],
@@ -484,6 +512,24 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s):
     return deltas.T @ deltas
 
 
+def _fold_windmill(x, cov, index, free, windmill):
+    """The y constant as the orbit's mean torque (as TorqueCalibration and the truth hold it):
+    the fitted constant plus the windmill levels times their columns' means over the orbit's
+    frames; the covariance transformed alike."""
+    c = index["y:const"]
+    jac = np.eye(len(x))
+    for j, name in enumerate(WINDMILL_TERMS):
+        k = index[name]
+        if free[k] and free[c]:
+            jac[c, k] = float(np.mean(windmill[:, j]))
+    if np.all(jac == np.eye(len(x))):
+        return x, cov
+    fin = np.isfinite(np.diag(cov))
+    out = np.full_like(cov, np.nan)
+    out[np.ix_(fin, fin)] = jac[np.ix_(fin, fin)] @ cov[np.ix_(fin, fin)] @ jac[np.ix_(fin, fin)].T
+    return jac @ x, out
+
+
 def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeometry,
                 config: TorqueConfig | None = None, gyro_intervals=(), inertia_kg_m2=None):
     """Eq. 8.7/8.8 for one orbit.
@@ -547,7 +593,10 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     tensor = apriori_tensor(config)
     edge = acc.edge_distance_s[sel] if acc.edge_distance_s.size else np.full(sel.size, np.inf)
     bins = np.searchsorted(np.asarray(config.noise_bins_s, float), edge)
-    static = _static(acc, w, geom, sel, gyro_masks, config.sun_pointing_factor)
+    radius = np.linalg.norm(geom.pos_m, axis=1)
+    perigee_utc_s = float(t_all[int(np.nanargmin(radius))]) if np.isfinite(radius).any() else np.nan
+    windmill = windmill_columns(t_all, perigee_utc_s, config.windmill_decay_s)
+    static = _static(acc, w, geom, sel, gyro_masks, config.sun_pointing_factor, windmill)
     keep = {a: np.ones(sel.size, bool) for a in range(3)}
     weights = {a: 1.0 / static["sigma"][:, a] ** 2 for a in range(3)}
     version = 0
@@ -590,6 +639,7 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     cov_f = _sandwich(design, f, m_inv, res, keep, weights, t_all[sel], config.block_s)
     cov = np.full((len(x), len(x)), np.nan)
     cov[np.ix_(f, f)] = cov_f
+    x, cov = _fold_windmill(x, cov, design.index, free, windmill)
     sigma = np.sqrt(np.diag(cov))
     determined = free & ~undetermined
     for name in ("m:x", "m:y", "m:z", "m:z_eclipse"):
