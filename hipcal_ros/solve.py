@@ -22,7 +22,7 @@ import yaml
 from .archive import ArchiveSource, archive_bags
 from .bag import BagWriteError, BagWriter, cdr
 from .checks import check_input, check_out, check_params_file
-from .convert import BlockError, message_class, to_block
+from .convert import BlockError
 from .estimators.base import Stage, config_from
 from .nodes.registry import SERVICE_NODES  # plain data: no rclpy
 from .playback import Selection
@@ -186,7 +186,7 @@ def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None),
         if bar is not None:
             bar.update()
         try:
-            block = to_block(cdr.decode(item.type, item.data, message_class(item.type)))
+            block = cdr.decode_block(item.type, item.data)
         except BlockError as exc:
             key = f"bad_block.{item.type.split('/')[-1]}"
             rejected[key] = rejected.get(key, 0) + 1

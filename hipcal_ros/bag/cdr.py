@@ -139,3 +139,29 @@ def decode(type_name: str, data: bytes, cls=None):
         msg.header.frame_id = header.frame_id
     return msg
 
+
+
+def decode_block(type_name: str, data: bytes):
+    """CDR bytes -> the typed block (:mod:`hipcal_ros.blocks`), exactly what
+    ``to_block(decode(type_name, data))`` gives, with the same checks and BlockErrors, but
+    without building the rclpy message between (``hipcal solve`` reads every input block
+    so: the message's array copies and its second validation were a fifth of the solve)."""
+    from .. import blocks
+    from ..convert import BlockError, block_from_values, message_class
+    pkg, kind, name = schema.normalize_type(type_name)
+    type_name = f"{pkg}/{kind}/{name}"
+    block_cls = blocks.BY_TYPE.get(type_name)
+    if block_cls is None:
+        raise BlockError(type_name, "-", "no block class for this type")
+    cls = message_class(type_name)
+    _rosbags_class(type_name)    # registers the installed definition once
+    decoded = _store().deserialize_cdr(data, type_name)
+    fields = {f: getattr(decoded, f) for f in _field_names(cls)}
+    _, values = validated_fields(cls, **fields)
+    stamp = decoded.header.stamp
+    return block_from_values(block_cls, cls, values, stamp.sec * 1_000_000_000 + stamp.nanosec)
+
+
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    return tuple(f for f in cls.get_fields_and_field_types() if f != "header")
