@@ -1304,8 +1304,8 @@ class ClockStage(Stage):
         if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, used):
             return none
         zero_id, zero_sigma = zeros
-        fine = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, finer, zero_id,
-                          zero_sigma)
+        # the search has mostly fitted this spacing already: the memo gives it back
+        fine = self._fit(x, y, used, knots, finer, zero_id, zero_sigma)
         at = x[used]
         basis = BSpline.design_matrix(at, fit.knots, DEGREE)
         diff = (BSpline.design_matrix(at, fine.knots, DEGREE) @ fine.coefficients
@@ -1467,8 +1467,7 @@ class ClockStage(Stage):
         knots = knot_vector(d.lo, d.hi, np.asarray(found.breaks, float), finer)
         if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, found.fitted):
             return None
-        return fit_spline(d.x, d.y, found.fitted, knots, cfg.curvature_sigma_per_s, finer,
-                          d.zeros[0], d.zeros[1])
+        return self._fit(d.x, d.y, found.fitted, knots, finer, d.zeros[0], d.zeros[1])
 
     def _count(self, counts: dict[str, int]) -> None:
         for reason, n in counts.items():
