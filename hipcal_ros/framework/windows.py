@@ -145,6 +145,14 @@ class Samples:
                                      if name != "revision" else np.full(n_new, revision,
                                                                         np.int64)])
                for name, old in self.columns.items()}
+        new_keys = cat[self.key][cat[self.key].size - n_new:]
+        held = self.columns[self.key]
+        if n_new and (held.size == 0 or new_keys[0] > held[-1]) and (
+                n_new == 1 or bool(np.all(new_keys[1:] > new_keys[:-1]))):
+            # the usual block: new keys after every key held, in order, each once; the sort
+            # below would keep every row in place (the rows held are sorted, one per key)
+            self.columns = cat
+            return
         arrival = np.arange(cat[self.key].size)
         order = np.lexsort((arrival, cat["revision"], cat[self.key]))
         keys = cat[self.key][order]
