@@ -371,18 +371,17 @@ def to_block(msg) -> Any:
 def block_from_values(block_cls, msg_cls, values: Mapping[str, Any], stamp_utc_ns: int) -> Any:
     """The block :func:`to_block` makes of ``to_msg(msg_cls, **values)`` (``values`` as
     :func:`validated_fields` returned them, every field given), without the message: numeric
-    sequences as writable arrays of their dtype, string sequences as numpy str arrays."""
+    arrays writable, of their dtype; string sequences as numpy str arrays."""
     sequences, _, _ = _layout(msg_cls)
     names = _block_field_names(block_cls)
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         if name not in names:
             continue
-        if name in sequences:
-            if sequences[name] is None:
-                value = np.asarray(value, dtype=str) if value else np.empty(0, dtype="<U1")
-            elif not value.flags.writeable:   # a view of the CDR bytes: the block owns its data
-                value = value.copy()
+        if name in sequences and sequences[name] is None:
+            value = np.asarray(value, dtype=str) if value else np.empty(0, dtype="<U1")
+        elif isinstance(value, np.ndarray) and not value.flags.writeable:
+            value = value.copy()   # a view of the CDR bytes: the block owns its data, as via rclpy
         kwargs[name] = value
     return block_cls(stamp_utc_ns=stamp_utc_ns, **kwargs)
 

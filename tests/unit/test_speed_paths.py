@@ -5,6 +5,8 @@ the hourly precession-nutation terms computed alone or among others, the gyro re
 in-order path against the general one. The solutions themselves are compared bit for bit by
 test_solve_reference.py and test_time_tagging.py; bench/bench_speed.py --check does it for
 every calibration."""
+import dataclasses
+
 import numpy as np
 
 from hipcal_ros.calibrations.gyro.inputs import clean_readings
@@ -129,3 +131,88 @@ def test_gyro_readings_in_order_take_the_short_path_to_the_same_readings():
     np.testing.assert_array_equal(fast.rate_rad_s, general.rate_rad_s)
     assert fast.rejected == {} and general.rejected["obt_backwards"] > 0
     assert not np.shares_memory(fast.obt_ticks, ticks)
+
+
+def _reference_merge(held: dict, values: dict, revision: int) -> None:
+    """Samples' rule spelled out: per key the row of the highest revision, the later arrival
+    on a tie."""
+    for i, k in enumerate(np.asarray(values["obt"]).tolist()):
+        if k not in held or revision >= held[k][1]:
+            held[k] = (float(values["rate"][i]), revision)
+
+
+def test_samples_append_path_keeps_the_rows_the_sort_keeps():
+    rng = np.random.default_rng(7)
+    rows, held = Samples(COLUMNS, "obt", "obt"), {}
+    blocks = list(_merges(rng))
+    blocks.insert(3, ({"obt": np.array([400, 400, 401]), "rate": np.ones(3)}, 0))  # a key twice
+    for values, revision in blocks:
+        rows.merge(values, revision)
+        _reference_merge(held, values, revision)
+        keys = sorted(held)
+        np.testing.assert_array_equal(rows["obt"], keys)
+        np.testing.assert_array_equal(rows["rate"], [held[k][0] for k in keys])
+        np.testing.assert_array_equal(rows["revision"], [held[k][1] for k in keys])
+
+
+def _fields_of(cls, rng, n: int) -> dict:
+    """Every field of message class ``cls`` filled: n samples per numeric array (times its
+    width), station-like strings, the rclpy defaults for scalars."""
+    from hipcal_ros.convert import WIDTHS, _layout
+    sequences, others, _ = _layout(cls)
+    defaults, fields = cls(), {}
+    for name, element in sequences.items():
+        width = WIDTHS.get(cls.__name__, {}).get(name, 1)
+        if element is None:
+            fields[name] = [("GOL", "KOU", "ODE")[i % 3] for i in range(n * width)]
+        elif element in ("float", "double"):
+            fields[name] = rng.normal(size=n * width)
+        elif element == "boolean":
+            fields[name] = rng.integers(0, 2, n * width).astype(bool)
+        else:
+            fields[name] = rng.integers(0, 100, n * width)
+    for name in others:
+        if name != "header":
+            fields[name] = getattr(defaults, name)
+    return fields
+
+
+def test_decode_block_gives_the_block_of_the_rclpy_message():
+    """cdr.decode_block (hipcal solve's reader) against to_block(decode()), for every block
+    type: the same block to the dtype and the bit, or the same BlockError."""
+    from hipcal_ros import blocks
+    from hipcal_ros.bag import cdr
+    from hipcal_ros.convert import BlockError, message_class, to_block
+    rng = np.random.default_rng(3)
+    decoded = 0
+    for type_name, block_cls in sorted(blocks.BY_TYPE.items(), key=lambda kv: kv[0]):
+        cls = message_class(type_name)
+        try:
+            data = cdr.encode(type_name, stamp_ns=1_234_567_890_123_456_789,
+                              **_fields_of(cls, rng, 5))
+        except BlockError:
+            continue      # a type whose fields must hang together more than random ones do
+        try:
+            want = to_block(cdr.decode(type_name, data, cls))
+        except BlockError as exc:
+            try:
+                cdr.decode_block(type_name, data)
+            except BlockError as got:
+                assert str(got) == str(exc)
+                continue
+            raise AssertionError(f"{type_name}: decode_block took what to_block refused")
+        got = cdr.decode_block(type_name, data)
+        assert type(got) is block_cls and got.stamp_utc_ns == want.stamp_utc_ns
+        for f in dataclasses.fields(block_cls):
+            a, b = getattr(got, f.name), getattr(want, f.name)
+            if isinstance(b, np.ndarray):
+                assert a.dtype == b.dtype, (type_name, f.name)
+                assert a.flags.writeable == b.flags.writeable, (type_name, f.name)
+                np.testing.assert_array_equal(a, b)
+            else:
+                assert type(a) is type(b) and a == b, (type_name, f.name)
+        decoded += 1
+    for raw in ("TimeTagBlock", "EphemerisBlock", "AttitudeBlock", "GyroBlock",
+                "ThrusterBlock"):
+        assert any(c.__name__ == raw for c in blocks.BY_TYPE.values())
+    assert decoded >= 5, decoded
