@@ -146,6 +146,8 @@ def _check_lengths(type_name: str, lengths: Mapping[str, int], groups) -> None:
 
 
 def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
+    if values.dtype.kind != "f":     # only floats hold NaN/inf
+        return
     if field in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ()):
         if values.dtype.kind == "f" and np.isinf(values).any():
             raise BlockError(type_name, field, "infinite value(s)")
@@ -168,7 +170,9 @@ def _as_numeric(type_name: str, field: str, values: Any, element: str) -> np.nda
         raise BlockError(type_name, field, f"expected a 1-d array, got shape {arr.shape}")
     kind = arr.dtype.kind
     target = np.dtype(dtype)
-    if target.kind in "iu":
+    if arr.dtype == target:
+        pass    # values of the field's own dtype are within its range
+    elif target.kind in "iu":
         if kind not in "iub":
             raise BlockError(type_name, field,
                              f"expected integers ({element}), got {arr.dtype} values")
@@ -222,6 +226,13 @@ def utc_s_to_stamp(utc_s: float, stamp=None):
     return stamp
 
 
+@functools.cache
+def _scratch(cls):
+    """One instance per message class whose generated setters check the scalars (what it
+    holds is never read): building one per message was a tenth of the checks' time."""
+    return cls()
+
+
 def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
     """Check every field against the message type; return (class, values) with numeric
     sequences as numpy arrays of the field's dtype and string sequences as lists of str.
@@ -258,7 +269,7 @@ def validated_fields(cls_or_type, **fields: Any) -> tuple[Any, dict[str, Any]]:
             _check_integer(type_name, name, value, others[name])
             if isinstance(value, np.ndarray):
                 _check_finite(type_name, name, value)
-            scratch = cls() if scratch is None else scratch
+            scratch = _scratch(cls) if scratch is None else scratch
             try:  # the generated setter knows each scalar's type and range
                 setattr(scratch, name, value)
             except (AssertionError, TypeError, ValueError) as exc:

@@ -39,7 +39,7 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
     cls, values = validated_fields(type_name, **fields)
     store = _store()
     target = _rosbags_class(type_name)
-    defaults = cls()  # rclpy defaults for fields not given
+    defaults = _defaults(cls)  # rclpy defaults for fields not given (read, never written)
     kwargs = {}
     for field in cls.get_fields_and_field_types():
         if field == "header":
@@ -56,6 +56,11 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
         else:
             kwargs[field] = _from_rclpy_default(getattr(defaults, field))
     return bytes(store.serialize_cdr(target(**kwargs), type_name))
+
+
+@functools.cache
+def _defaults(cls):
+    return cls()
 
 
 def strict_payload(type_name: str, data: bytes) -> tuple[bytes, int]:
