@@ -285,6 +285,9 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     """
     x, y = obt_s[used], offset_s[used]
     design, data_n, prior, _ = spline_normal_equations(x, y, knots, curvature_sigma_per_s)
+    # every tag used (9 fits in 10): the basis at all tags below is this one, the same bits
+    mask = np.asarray(used)
+    every = mask.dtype == bool and mask.shape == obt_s.shape and bool(mask.all())
     p = design.shape[1]
     zid = np.full(obt_s.size, -1) if zero_id is None else np.asarray(zero_id)
     stretches = np.unique(zid[zid >= 0])
@@ -322,7 +325,7 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
         czz = np.diag(normal[p:, p:])
         info = info - (normal[:p, p:] / czz) @ normal[p:, :p]
-    fitted = BSpline.design_matrix(obt_s, knots, DEGREE) @ c[:p]
+    fitted = (design if every else BSpline.design_matrix(obt_s, knots, DEGREE)) @ c[:p]
     if m:
         k = np.searchsorted(stretches, zid)
         has = zid >= 0
