@@ -907,21 +907,27 @@ class ClockStage(Stage):
         cfg = self.config
         reach = max(cfg.overlap_s, cfg.max_overlap_s)
         flags, t = self.rows["flags"], self.rows["utc"]
-        usable = (flags & FLAG_REJECTED_OUTLIER) == 0
-        calibrated = usable & ((flags & FLAG_DELAY_UNCALIBRATED) == 0)
-        # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond
+        # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond;
+        # utc is sorted, so both are index ranges (the masks of every row held were 10 % of
+        # the clock's time)
         base = edge_utc_s + direction * cfg.overlap_s
         lo, hi = (edge_utc_s, base) if direction > 0 else (base, edge_utc_s)
-        near = (t >= lo) & (t < hi)
-        far = t >= hi if direction > 0 else t < lo
-        outward = slice(None) if direction > 0 else slice(None, None, -1)   # utc is sorted
-        inside = np.flatnonzero(usable & near)[outward]
-        if not inside.size or calibrated[inside[-1]]:
+        i_lo, i_hi = np.searchsorted(t, [lo, hi], side="left").tolist()
+        near = flags[i_lo:i_hi]
+        usable = np.flatnonzero((near & FLAG_REJECTED_OUTLIER) == 0)
+        if not usable.size:
             return cfg.overlap_s
-        beyond = np.flatnonzero(calibrated & far)[outward]
+        # the usable format of the stretch farthest out from the edge
+        last = int(near[usable[-1] if direction > 0 else usable[0]])
+        if (last & FLAG_DELAY_UNCALIBRATED) == 0:
+            return cfg.overlap_s
+        far = slice(i_hi, None) if direction > 0 else slice(None, i_lo)
+        bad = FLAG_REJECTED_OUTLIER | FLAG_DELAY_UNCALIBRATED
+        beyond = np.flatnonzero((flags[far] & bad) == 0)
         if not beyond.size:
             return reach
-        return float(min(reach, abs(t[beyond[0]] - edge_utc_s) + cfg.overlap_s))
+        first = (i_hi + int(beyond[0])) if direction > 0 else int(beyond[-1])
+        return float(min(reach, abs(t[first] - edge_utc_s) + cfg.overlap_s))
 
     # -- orbits -------------------------------------------------------------------------------
     def _has_data(self, w: Window) -> bool:

@@ -216,3 +216,46 @@ def test_decode_block_gives_the_block_of_the_rclpy_message():
                 "ThrusterBlock"):
         assert any(c.__name__ == raw for c in blocks.BY_TYPE.values())
     assert decoded >= 5, decoded
+
+
+def _overlap_by_masks(cfg, flags, t, edge_utc_s, direction):
+    """The clock's widening rule on masks of every row (its form before the index ranges)."""
+    from hipcal_ros.blocks import FLAG_DELAY_UNCALIBRATED, FLAG_REJECTED_OUTLIER
+    reach = max(cfg.overlap_s, cfg.max_overlap_s)
+    usable = (flags & FLAG_REJECTED_OUTLIER) == 0
+    calibrated = usable & ((flags & FLAG_DELAY_UNCALIBRATED) == 0)
+    base = edge_utc_s + direction * cfg.overlap_s
+    lo, hi = (edge_utc_s, base) if direction > 0 else (base, edge_utc_s)
+    near = (t >= lo) & (t < hi)
+    far = t >= hi if direction > 0 else t < lo
+    outward = slice(None) if direction > 0 else slice(None, None, -1)
+    inside = np.flatnonzero(usable & near)[outward]
+    if not inside.size or calibrated[inside[-1]]:
+        return cfg.overlap_s
+    beyond = np.flatnonzero(calibrated & far)[outward]
+    if not beyond.size:
+        return reach
+    return float(min(reach, abs(t[beyond[0]] - edge_utc_s) + cfg.overlap_s))
+
+
+def test_clock_overlap_on_index_ranges_is_the_rule_on_masks():
+    rng = np.random.default_rng(5)
+    stage = ClockStage(config_from(ClockConfig, {}))
+    cfg = stage.config
+    n = 4000
+    t = np.sort(rng.uniform(0, 6 * cfg.max_overlap_s, n))
+    # stretches of uncalibrated delay and outliers, so that every branch is taken
+    uncal = ((np.sin(t / (0.37 * cfg.overlap_s)) > 0.3)
+             | (t < 2 * cfg.overlap_s) | (t > t[-1] - 2 * cfg.overlap_s)) * 4
+    flags = (uncal | (rng.uniform(size=n) < 0.05) * 2).astype(np.uint8)
+    stage.rows.merge({"fc": np.arange(n), "obt": np.arange(n), "utc": t, "tt": t,
+                      "flags": flags, "delay_sigma": np.zeros(n),
+                      "station": np.array(["GOL"] * n, object), "correction": np.zeros(n)}, 0)
+    answers = set()
+    for edge in np.linspace(-cfg.overlap_s, t[-1] + cfg.overlap_s, 301):
+        for direction in (1, -1):
+            got = stage._overlap(float(edge), direction)
+            assert got == _overlap_by_masks(cfg, flags, t, float(edge), direction)
+            answers.add("overlap" if got == cfg.overlap_s else "reach"
+                        if got == max(cfg.overlap_s, cfg.max_overlap_s) else "beyond")
+    assert answers == {"overlap", "reach", "beyond"}
