@@ -200,7 +200,7 @@ def test_decode_block_gives_the_block_of_the_rclpy_message():
             except BlockError as got:
                 assert str(got) == str(exc)
                 continue
-            raise AssertionError(f"{type_name}: decode_block took what to_block refused")
+            raise AssertionError(f"{type_name}: decode_block took what to_block refused") from exc
         got = cdr.decode_block(type_name, data)
         assert type(got) is block_cls and got.stamp_utc_ns == want.stamp_utc_ns
         for f in dataclasses.fields(block_cls):
