@@ -39,7 +39,7 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
     cls, values = validated_fields(type_name, **fields)
     store = _store()
     target = _rosbags_class(type_name)
-    defaults = cls()  # rclpy defaults for fields not given
+    defaults = _defaults(cls)  # rclpy defaults for fields not given (read, never written)
     kwargs = {}
     for field in cls.get_fields_and_field_types():
         if field == "header":
@@ -56,6 +56,11 @@ def encode(type_name: str, stamp_utc_s: float | None = None, frame_id: str = "",
         else:
             kwargs[field] = _from_rclpy_default(getattr(defaults, field))
     return bytes(store.serialize_cdr(target(**kwargs), type_name))
+
+
+@functools.cache
+def _defaults(cls):
+    return cls()
 
 
 def strict_payload(type_name: str, data: bytes) -> tuple[bytes, int]:
@@ -139,3 +144,29 @@ def decode(type_name: str, data: bytes, cls=None):
         msg.header.frame_id = header.frame_id
     return msg
 
+
+
+def decode_block(type_name: str, data: bytes):
+    """CDR bytes -> the typed block (:mod:`hipcal_ros.blocks`), exactly what
+    ``to_block(decode(type_name, data))`` gives, with the same checks and BlockErrors, but
+    without building the rclpy message between (``hipcal solve`` reads every input block
+    so: the message's array copies and its second validation were a fifth of the solve)."""
+    from .. import blocks
+    from ..convert import BlockError, block_from_values, message_class
+    pkg, kind, name = schema.normalize_type(type_name)
+    type_name = f"{pkg}/{kind}/{name}"
+    block_cls = blocks.BY_TYPE.get(type_name)
+    if block_cls is None:
+        raise BlockError(type_name, "-", "no block class for this type")
+    cls = message_class(type_name)
+    _rosbags_class(type_name)    # registers the installed definition once
+    decoded = _store().deserialize_cdr(data, type_name)
+    fields = {f: getattr(decoded, f) for f in _field_names(cls)}
+    _, values = validated_fields(cls, **fields)
+    stamp = decoded.header.stamp
+    return block_from_values(block_cls, cls, values, stamp.sec * 1_000_000_000 + stamp.nanosec)
+
+
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    return tuple(f for f in cls.get_fields_and_field_types() if f != "header")

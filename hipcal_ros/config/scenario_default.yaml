@@ -34,6 +34,13 @@ orbit:
   mean_anomaly_deg: 120.0      # deg at the epoch (assumption)
   perigee_longitude_rate_deg_day: 0.3741  # seed: 588.7 d between Sun conjunctions = 0.9856 - 360/588.7
   ephemeris_step_s: 60.0       # design: 60 s ephemeris samples
+  ephemeris_error:             # the published ephemeris is ESOC's orbit determination, not the truth
+    enabled: true              # (issue 23.4); its velocities are the exact derivative of its positions
+    rtn_rms_m: [2.0, 6.0, 1.5] # rms radial / along-track / cross-track, m (assumption: "positions off by
+                               # metres", issue 23.4; once- and twice-per-rev element-error patterns,
+                               # Montenbruck & Gill, Satellite Orbits, 2000, sec. 8)
+    variation_days: [1.0, 5.0] # the pattern's amplitudes change over these periods, days (assumption: a new
+                               # determination every few days)
 
 thermal:                        # one lumped temperature, 1 = steady full sunlight at 1 AU
   enabled: true
@@ -49,11 +56,13 @@ clock:
   rate_offset: 1.0e-6          # mean d(OBT-UTC)/dt (assumption: max drift ~0.07 s/orbit, seed 8.2)
   rate_per_temperature: -1.4e-6  # d rate / d temperature: faster when cold (seed Fig. 8.5, 8.6); magnitude
                                  # assumption: a 90-min eclipse changes the rate by ~1e-6 (seed 8.2)
-  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s}:
-                               # near-discrete shifts of OBT-UTC (seed 8.2)
+  heater_anomalies: []         # list of {day: mission day | day_offset: days after the start, size_s: s,
+                               # reported: true|false (default true)}: near-discrete shifts of OBT-UTC (seed 8.2)
   heater_shift_duration_s: 60.0  # assumption: "almost discrete" = over one minute
   heater_anomaly_rate_per_year: 1.5   # random heater anomalies besides the listed ones (seed 8.2 gives no count:
                                       # assumption, a few over the mission's ~3.4 years)
+  heater_anomaly_unreported_fraction: 0.25  # random anomalies no operations report mentions (assumption,
+                                            # issue 23.4: "now and then"; the clock must find them itself)
   heater_anomaly_size_s: [0.001, 0.010]  # magnitude of a random shift, uniform, either sign (assumption: ms level,
                                          # "almost discrete shifts", seed 8.2)
   rate_flicker_sigma: 1.0e-8   # oscillator rate noise besides the thermal law (no exact smooth model fits it):
@@ -81,6 +90,17 @@ ground:
   handover_gap_s: [15.0, 55.0] # gap at a hand-over, uniform (seed: usually less than a minute)
   handover_at_elevation_deg: 8.0  # hand over when the tracking station sinks below this and another is up (assumption)
   tag_noise_s: 0.0002          # white noise of a ground time tag, s (assumption)
+  tag_noise_pass_spread: 0.3   # each pass's noise level is tag_noise_s x exp(N(0, this)): receiver and link
+                               # differ from pass to pass (assumption, issue 23.4: "a per-pass level")
+  tag_outlier_probability: 2.0e-4  # a tag now and then off by far more than the noise (a misread time code;
+                                   # assumption, issue 23.4: ~1.5 a day)
+  tag_outlier_size_s: [0.002, 0.020]  # its error, uniform, either sign, s (assumption: 10-100x the noise, up
+                                      # to beyond the 5-ms delay-jump threshold)
+  reference_delay_error_s: {ODW: 2.0e-5, PER: 3.0e-5}
+                               # rms of a reference station's true delay error, drawn once per pass, s: the
+                               # node takes ODW and PER as exact, no hand-over between them can show it
+                               # (assumption, issue 23.4: "tens of microseconds"; seed 8.2 calls their
+                               # timings "much more reliable", not perfect)
   drop_uncovered_telemetry: true  # no station, no telemetry (seed: contact > 60 % of the time)
   relock_rate_per_hour: 0.25   # re-locks on the 1-s block signal during a pass, per hour of tracking (assumption:
                                # a lock-in stretch lasts "from a (re)lock to the next re-lock", minutes to hours)
@@ -120,6 +140,8 @@ attitude:
                                # (the error's curvature jumps by -w_nom x dw there); false: a straight ramp, whose
                                # missing bend the spline smooths into rate errors of ~4e-3 dw across x/y for a
                                # minute or two (x/y rate errors' rms about doubled; not the torque ratios' bias, issue 22)
+  reconstruction_firing_knots: false  # true: a double knot at each firing (seed 8.4: the pieces joined by boundary
+                               # conditions only, so the curvature is free to jump there; issue 22)
 
 torques:
   gravity_gradient: true       # seed eq. 8.8 (Eq. 7.6)

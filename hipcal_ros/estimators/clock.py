@@ -285,6 +285,9 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     """
     x, y = obt_s[used], offset_s[used]
     design, data_n, prior, _ = spline_normal_equations(x, y, knots, curvature_sigma_per_s)
+    # every tag used (9 fits in 10): the basis at all tags below is this one, the same bits
+    mask = np.asarray(used)
+    every = mask.dtype == bool and mask.shape == obt_s.shape and bool(mask.all())
     p = design.shape[1]
     zid = np.full(obt_s.size, -1) if zero_id is None else np.asarray(zero_id)
     stretches = np.unique(zid[zid >= 0])
@@ -322,7 +325,7 @@ def fit_spline(obt_s: np.ndarray, offset_s: np.ndarray, used: np.ndarray, knots:
     if m:   # eliminate the zero points (their block is diagonal: the stretches are disjoint)
         czz = np.diag(normal[p:, p:])
         info = info - (normal[:p, p:] / czz) @ normal[p:, :p]
-    fitted = BSpline.design_matrix(obt_s, knots, DEGREE) @ c[:p]
+    fitted = (design if every else BSpline.design_matrix(obt_s, knots, DEGREE)) @ c[:p]
     if m:
         k = np.searchsorted(stretches, zid)
         has = zid >= 0
@@ -904,21 +907,27 @@ class ClockStage(Stage):
         cfg = self.config
         reach = max(cfg.overlap_s, cfg.max_overlap_s)
         flags, t = self.rows["flags"], self.rows["utc"]
-        usable = (flags & FLAG_REJECTED_OUTLIER) == 0
-        calibrated = usable & ((flags & FLAG_DELAY_UNCALIBRATED) == 0)
-        # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond
+        # the overlap_s next to the edge, as the fit window's [lo, hi) cuts it, and beyond;
+        # utc is sorted, so both are index ranges (the masks of every row held were 10 % of
+        # the clock's time)
         base = edge_utc_s + direction * cfg.overlap_s
         lo, hi = (edge_utc_s, base) if direction > 0 else (base, edge_utc_s)
-        near = (t >= lo) & (t < hi)
-        far = t >= hi if direction > 0 else t < lo
-        outward = slice(None) if direction > 0 else slice(None, None, -1)   # utc is sorted
-        inside = np.flatnonzero(usable & near)[outward]
-        if not inside.size or calibrated[inside[-1]]:
+        i_lo, i_hi = np.searchsorted(t, [lo, hi], side="left").tolist()
+        near = flags[i_lo:i_hi]
+        usable = np.flatnonzero((near & FLAG_REJECTED_OUTLIER) == 0)
+        if not usable.size:
             return cfg.overlap_s
-        beyond = np.flatnonzero(calibrated & far)[outward]
+        # the usable format of the stretch farthest out from the edge
+        last = int(near[usable[-1] if direction > 0 else usable[0]])
+        if (last & FLAG_DELAY_UNCALIBRATED) == 0:
+            return cfg.overlap_s
+        far = slice(i_hi, None) if direction > 0 else slice(None, i_lo)
+        bad = FLAG_REJECTED_OUTLIER | FLAG_DELAY_UNCALIBRATED
+        beyond = np.flatnonzero((flags[far] & bad) == 0)
         if not beyond.size:
             return reach
-        return float(min(reach, abs(t[beyond[0]] - edge_utc_s) + cfg.overlap_s))
+        first = (i_hi + int(beyond[0])) if direction > 0 else int(beyond[-1])
+        return float(min(reach, abs(t[first] - edge_utc_s) + cfg.overlap_s))
 
     # -- orbits -------------------------------------------------------------------------------
     def _has_data(self, w: Window) -> bool:
@@ -1304,8 +1313,8 @@ class ClockStage(Stage):
         if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, used):
             return none
         zero_id, zero_sigma = zeros
-        fine = fit_spline(x, y, used, knots, cfg.curvature_sigma_per_s, finer, zero_id,
-                          zero_sigma)
+        # the search has mostly fitted this spacing already: the memo gives it back
+        fine = self._fit(x, y, used, knots, finer, zero_id, zero_sigma)
         at = x[used]
         basis = BSpline.design_matrix(at, fit.knots, DEGREE)
         diff = (BSpline.design_matrix(at, fine.knots, DEGREE) @ fine.coefficients
@@ -1419,8 +1428,9 @@ class ClockStage(Stage):
         tied = fitted & ~free
         if not tied.any():
             return []     # nothing calibrated in the fit: its zero points have no reference
-        delay_sigma = self.rows["delay_sigma"][pick.sel]
-        exact = tied & (delay_sigma == 0)
+        # the references: a delay taken as correct (applied correction 0, issue 23.4: yet with
+        # an a-priori error, so not told by a zero delay_sigma any more)
+        exact = tied & (self.rows["correction"][pick.sel] == 0)
         reference = "+".join(sorted(set(d.stations[exact if exact.any() else tied].tolist())))
         fine = None
         if cfg.model != "cubic":
@@ -1466,8 +1476,7 @@ class ClockStage(Stage):
         knots = knot_vector(d.lo, d.hi, np.asarray(found.breaks, float), finer)
         if finer < cfg.min_knot_spacing_s * 0.999 or too_many_knots(knots, found.fitted):
             return None
-        return fit_spline(d.x, d.y, found.fitted, knots, cfg.curvature_sigma_per_s, finer,
-                          d.zeros[0], d.zeros[1])
+        return self._fit(d.x, d.y, found.fitted, knots, finer, d.zeros[0], d.zeros[1])
 
     def _count(self, counts: dict[str, int]) -> None:
         for reason, n in counts.items():

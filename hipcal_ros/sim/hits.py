@@ -53,3 +53,16 @@ def draw_hits(cfg: dict | None, t_start: float, t_end: float, rng) -> list[Hit]:
         dirs = isotropic_directions(n, rng)
         hits += [Hit(float(t), s * d, kind) for t, s, d in zip(times, sizes, dirs)]
     return sorted(hits, key=lambda h: h.utc_s)
+
+
+#: the child of ``SeedSequence(seed).spawn(8)`` the hits draw from: 0-3 ground, thrusters,
+#: reconstruction, gyros; 4 the clock; 5 the world's imperfections (ephemeris, reference
+#: delays, tags, heater); 6 no one else's, so the hits leave every other draw of a seed as it was
+HITS_STREAM = 6
+
+
+def scenario_hits(scenario: dict, streams, t_start: float, t_end: float) -> list[Hit]:
+    """The run's hits from the seed's own stream (``streams``: the seed's 8 children), as both
+    the sequential run (sim.run) and the attitude worker (sim.pipeline) draw them."""
+    return draw_hits(scenario.get("impulsive_hits"), t_start, t_end,
+                     np.random.default_rng(streams[HITS_STREAM]))

@@ -17,8 +17,8 @@ from .clock import ThermalClock
 from .dynamics import AttitudeSim
 from .ground import GroundSegment
 from .gyros import GyroReadout, GyroSchedule
-from .hits import draw_hits
-from .orbit import TruthOrbit
+from .hits import scenario_hits
+from .orbit import EphemerisError, TruthOrbit
 from .reconstruction import ReconstructionState, reconstruct
 from .scenario import load
 from .truth import (
@@ -81,7 +81,8 @@ class OpsEvent:
     true_utc_s: float = field(default=np.nan)
 
 
-def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, attitude):
+def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, attitude,
+                       clock_reported):
     events = []
     for gyro_id, unit in schedule.units.items():
         for lo, hi in unit["active"]:
@@ -99,11 +100,23 @@ def _operations_events(scenario, schedule: GyroSchedule, t_start, t_end, clock, 
     for lo, hi in attitude.sun_pointing:
         events.append(OpsEvent("sun_pointing_start", to_the_minute(lo), 0, "z axis to the Sun", lo))
         events.append(OpsEvent("sun_pointing_end", to_the_minute(hi), 0, "back to the scanning law", hi))
-    for t, _size in clock.anomalies:
+    for (t, _size), reported in zip(clock.anomalies, clock_reported):
         # the report says what happened and when, to the minute; the shift is for the clock
-        # calibration to find
-        events.append(OpsEvent("heater_anomaly", to_the_minute(t), 0, "heater problem", t))
+        # calibration to find. Not every anomaly was reported (issue 23.4)
+        if reported:
+            events.append(OpsEvent("heater_anomaly", to_the_minute(t), 0, "heater problem", t))
     return sorted(events, key=lambda e: e.utc_s)
+
+
+def anomalies_reported(clock_cfg: dict, anomalies, t_start: float, rng) -> list[bool]:
+    """Whether an operations report mentions each heater anomaly: a listed one unless it says
+    ``reported: false``; a random one with probability 1 - ``heater_anomaly_unreported_fraction``
+    (issue 23.4: the clock must find a shift no report announces)."""
+    from .clock import event_utc_s
+    listed = {event_utc_s(a, t_start): bool(a.get("reported", True))
+              for a in clock_cfg.get("heater_anomalies") or []}
+    fraction = float(clock_cfg.get("heater_anomaly_unreported_fraction", 0.0))
+    return [listed[t] if t in listed else bool(rng.random() >= fraction) for t, _ in anomalies]
 
 
 def scenario_day_utc(day: float) -> float:
@@ -117,17 +130,48 @@ def _block_slices(keys, edges):
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def chunk_plan(clock, scenario: dict, t_end: float):
+    """The chunks of a run: (first frame OBT ticks, frames, end ticks, start UTC, end UTC)
+    each, the clock extended over each before it is yielded. Chunks hold whole blocks; the
+    first starts on a format boundary, the last ends with the format that holds ``t_end``.
+    The main process and the attitude worker (sim.pipeline) walk the same plan."""
+    block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
+                                                    / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
+    chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
+    obt0 = int(scenario["clock"]["obt_start_ticks"])
+    frame_ticks = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
+    while True:
+        chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
+        if chunk_start_utc >= t_end:
+            return
+        clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
+                     keep_from=chunk_start_utc - 3600.0)
+        end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
+        end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        n_frames = chunk_frames
+        if end_utc > t_end:  # last chunk: whole formats up to the end
+            n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
+            n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
+            end_ticks = frame_ticks + n_frames * FRAME_TICKS
+            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        yield frame_ticks, n_frames, end_ticks, chunk_start_utc, end_utc
+        frame_ticks = end_ticks
+
+
 class MissionStream:
     """The simulated raw telemetry as an iterator of (topic, stamp_ns, canonical CDR bytes)
     in time order, chunk by chunk; the truth goes to ``truth_dir`` as it is made.
-    ``summary`` is filled when the iteration ends."""
+    ``summary`` is filled when the iteration ends. ``workers`` >= 2: the attitude runs
+    ahead in a process of its own (sim.pipeline; the same bytes)."""
 
     def __init__(self, truth_dir, days: float, seed: int, start: str | None = None,
-                 scenario_path=None, overrides: dict | None = None, progress: bool = False):
+                 scenario_path=None, overrides: dict | None = None, progress: bool = False,
+                 workers: int = 1):
         self.truth_dir = pathlib.Path(truth_dir)
         self.days, self.seed, self.start = days, seed, start
         self.scenario = load(scenario_path, overrides)
         self.progress = progress
+        self.workers = workers
         self.summary: dict | None = None
 
     def __iter__(self):
@@ -143,16 +187,21 @@ class MissionStream:
         rng_ground, rng_thrusters, rng_recon, rng_gyros = (np.random.default_rng(s) for s in streams[:4])
         orbit = TruthOrbit(scenario["orbit"], t_start, t_end, utc_s_from_iso(str(scenario["mission_start_utc"])))
         clock = ThermalClock(scenario, orbit, t_start, np.random.default_rng(streams[4]), t_end)
+        # the world's extra imperfections draw from streams of their own, so each leaves
+        # every other draw of a seed as it was
+        rng_ephemeris, rng_refs, rng_tags, rng_heater = (
+            np.random.default_rng(s) for s in streams[5].spawn(4))
+        ephemeris = EphemerisError(scenario["orbit"].get("ephemeris_error") or {}, orbit, rng_ephemeris)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
-        ground = GroundSegment(scenario, rng_ground)
-        # hits (seed 8.6) on a stream of their own: every other draw of a seed stays the same
-        hits = draw_hits(scenario.get("impulsive_hits"), t_start, t_end,
-                         np.random.default_rng(streams[5]))
-        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters, hits)
+        ground = GroundSegment(scenario, rng_ground, rng_extra=rng_refs)
+        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters,
+                               scenario_hits(scenario, streams, t_start, t_end))
         gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
                     for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
-        events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude)
+        anomaly_reported = anomalies_reported(scenario["clock"], clock.anomalies, t_start, rng_heater)
+        events = _operations_events(scenario, schedule, t_start, t_end, clock, attitude,
+                                     anomaly_reported)
         recon_state = ReconstructionState()   # chunks' attitude fits join (issue 20)
 
         self.truth_dir.mkdir(parents=True, exist_ok=True)
@@ -160,9 +209,6 @@ class MissionStream:
 
         block_frames = max(FRAMES_PER_FORMAT, int(round(scenario["block_s"] / FRAME_S
                                                         / FRAMES_PER_FORMAT)) * FRAMES_PER_FORMAT)
-        chunk_frames = max(block_frames, int(scenario["chunk_s"] / FRAME_S) // block_frames * block_frames)
-        obt0 = int(scenario["clock"]["obt_start_ticks"])
-        first_frame = -(-obt0 // FORMAT_TICKS) * FORMAT_TICKS   # start on a format boundary
         eph_step = scenario["orbit"]["ephemeris_step_s"]
         eph_block = scenario["ephemeris_block_s"]
         next_eph = np.ceil(t_start / eph_step) * eph_step
@@ -175,25 +221,16 @@ class MissionStream:
         tables = {"tag_segments": TagSegments(), "orbit_events": [], "clock_breaks": [],
                   "gyro_stats": {}, "constant_stats": {}}
         bar = _progress(days, progress)
-        frame_ticks = first_frame
-        while True:
-            chunk_start_utc = float(clock.utc_s(frame_ticks / OBT_TICK_HZ))
-            if chunk_start_utc >= t_end:
-                break
-            clock.extend(chunk_start_utc + chunk_frames * FRAME_S + 3600.0,
-                         keep_from=chunk_start_utc - 3600.0)
-            end_ticks = frame_ticks + chunk_frames * FRAME_TICKS
-            end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
-            n_frames = chunk_frames
-            if end_utc > t_end:  # last chunk: whole formats up to the end
-                n_formats = int(np.ceil((clock.obt_s(t_end) * OBT_TICK_HZ - frame_ticks) / FORMAT_TICKS))
-                n_frames = max(FRAMES_PER_FORMAT, n_formats * FRAMES_PER_FORMAT)
-                end_ticks = frame_ticks + n_frames * FRAME_TICKS
-                end_utc = float(clock.utc_s(end_ticks / OBT_TICK_HZ))
+        source = attitude
+        if self.workers >= 2:
+            from .pipeline import AttitudeWorker
+            source = AttitudeWorker(scenario, seed, t_start, t_end)
+        for frame_ticks, n_frames, end_ticks, chunk_start_utc, end_utc in chunk_plan(
+                clock, scenario, t_end):
             messages = []
 
             # -- attitude, gyros, thrusters ----------------------------------------------------
-            chunk = attitude.run(frame_ticks, n_frames)
+            chunk = source.run(frame_ticks, n_frames)
             format_counter = np.arange(frame_ticks // FORMAT_TICKS, end_ticks // FORMAT_TICKS,
                                        dtype=np.uint64)
             format_obt = format_counter * np.uint64(FORMAT_TICKS)
@@ -279,12 +316,14 @@ class MissionStream:
             tables["tag_segments"].add(format_counter, tagged, stations, correction, lockin, utc_emit)
             chunk_end = min(end_utc, t_end)
             tables["orbit_events"] += orbit_events_in(orbit, clock, chunk_start_utc, chunk_end)
-            for t_anomaly, size in clock.anomalies:
+            for (t_anomaly, size), was_reported in zip(clock.anomalies, anomaly_reported):
                 if chunk_start_utc <= t_anomaly < chunk_end:
                     duration = scenario["clock"]["heater_shift_duration_s"]
                     # TT - OBT changes by -size (OBT gains size) over the shift
                     tables["clock_breaks"].append([f"{t_anomaly:.3f}", f"{float(clock.obt_s(t_anomaly + duration / 2)):.6f}",
-                                                   f"{-size:.6f}", duration, "heater_anomaly"])
+                                                   f"{-size:.6f}", duration,
+                                                   "heater_anomaly" if was_reported
+                                                   else "heater_anomaly_unreported"])
             format_edges = block_edges // FORMAT_TICKS
             stations = np.asarray(stations)
             for sl in _block_slices(tag_counter.astype(np.int64), format_edges):
@@ -297,7 +336,7 @@ class MissionStream:
             eph_t = np.arange(next_eph, min(end_utc, t_end + eph_step), eph_step)
             if eph_t.size:
                 next_eph = eph_t[-1] + eph_step
-                pos, vel = orbit.state(eph_t)
+                pos, vel = ephemeris.published(eph_t)   # ESOC's orbit, not the truth
                 for sl in _block_slices(eph_t, np.arange(np.floor(eph_t[0] / eph_block) * eph_block,
                                                         eph_t[-1] + 2 * eph_block, eph_block)):
                     if sl.stop > sl.start:
@@ -337,12 +376,14 @@ class MissionStream:
                     **series_gyro,
                     format_counter=format_counter, format_utc_emit_s=utc_emit, format_tagged=tagged,
                     tag_light_time_s=lt, tag_delay_correction_s=correction, tag_lockin_s=lockin,
+                    tag_outlier_s=ground.tag_outlier_s,
                     clock_utc_s=clock.t[clock_sel], clock_temperature=clock.temperature[clock_sel],
                     clock_rate=clock.rate[clock_sel],
                     clock_utc_minus_obt_s=clock.utc_minus_obt_s(clock.t[clock_sel]),
                     clock_tt_minus_obt_s=clock.tt_minus_obt_s(clock.t[clock_sel]))
             bar.update(min(end_utc, t_end) - chunk_start_utc)
-            frame_ticks = end_ticks
+        if source is not attitude:
+            source.finish(attitude)   # the worker's recoveries, for the truth's events
         while pending:
             stamp, _, type_name, fields = heapq.heappop(pending)
             topic = TOPIC[type_name]
@@ -358,12 +399,16 @@ class MissionStream:
 
 
 def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
-             overrides: dict | None = None, progress: bool = True) -> dict:
+             overrides: dict | None = None, progress: bool = True, workers: int = 1,
+             chunk_days: float = 0.0) -> dict:
     """Simulate ``days`` of mission from ``start`` into out/raw (bag) and out/truth; returns a
-    summary dict."""
+    summary dict. ``workers`` >= 2 runs the attitude in a process of its own (same bytes);
+    ``chunk_days`` > 0 splits the bag into files of that many days of receipt time each
+    (raw_0.mcap, raw_1.mcap, ...: a mission archive in pieces a reader can take one by one)."""
     out = pathlib.Path(out)
-    stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress)
-    with BagWriter(out / "raw") as writer:
+    stream = MissionStream(out / "truth", days, seed, start, scenario_path, overrides, progress,
+                           workers)
+    with BagWriter(out / "raw", split_duration_s=chunk_days * DAY_S) as writer:
         for topic in RAW_TOPICS:
             writer.add_topic(topic.name, topic.type, [topic.qos])
         for topic, stamp_ns, data in stream:

@@ -41,7 +41,11 @@ def test_clock_truth_is_tt_minus_obt_and_explains_the_time_tags(run):
     assert np.array_equal(tt.format_counter[k], counter) and tt.tagged[k].all()
     utc_emit = gst - tt.light_time_s[k] - reported - tt.delay_correction_s[k] - tt.lockin_seconds[k]
     offset = tt_s_from_utc_s(utc_emit) - obt_s
-    assert np.abs(offset - truth.clock.offset_at(obt_s)).max() < 5 * 0.0002 + 1e-6
+    # within 5 sigma of its pass's noise level but for the tags with an outlier (issue 23.4)
+    worst_level = max(float(p["tag_noise_s"]) for p in tt.passes)
+    n_outliers = sum(int(p["n_outliers"]) for p in tt.passes)
+    far = np.abs(offset - truth.clock.offset_at(obt_s)) >= 5 * worst_level + 1e-6
+    assert far.sum() <= n_outliers
     # the break: TT - OBT drops by the shift within its minute
     (b_obt,), (b_size,) = truth.clock.break_obt_s, truth.clock.break_size_s
     assert b_size == pytest.approx(-0.005)
@@ -70,10 +74,24 @@ def test_lockin_stretches_and_delay_segments(run):
         assert np.allclose(tt.delay_correction_s[k][sel], seg.delay_correction_s)
         covered |= sel
     assert covered.all()
+    # a non-reference station's truth is its equipment's delay alone (Goldstone: one of its
+    # configuration states); a reference's is its nominal correction plus this pass's own
+    # delay error (issue 23.4: tens of us, which the node cannot see)
+    ground = truth.scenario["ground"]
+    for seg in tt.segments:
+        if seg.station == "GDS":
+            assert seg.delay_correction_s in ground["goldstone_delay_states_s"]
+        if seg.station in ground["reference_delay_error_s"]:
+            nominal = truth.scenario["stations"][seg.station]["delay_correction_s"]
+            assert abs(seg.delay_correction_s - nominal) < \
+                5 * ground["reference_delay_error_s"][seg.station]
     gds = [s for s in tt.segments if s.station == "GDS"]
     if gds:
-        assert tt.relative_delay_s("GDS", "PER", gds[0].end_utc_emit_s) == pytest.approx(
-            gds[0].delay_correction_s - truth.scenario["stations"]["PER"]["delay_correction_s"])
+        t = gds[0].end_utc_emit_s
+        per = [s for s in tt.segments if s.station == "PER" and s.start_utc_emit_s <= t][-1]
+        assert per.delay_correction_s != truth.scenario["stations"]["PER"]["delay_correction_s"]
+        assert tt.relative_delay_s("GDS", "PER", t) == pytest.approx(
+            gds[0].delay_correction_s - per.delay_correction_s)
 
 
 def test_orbit_events_are_ordered_numbered_and_on_the_clock(run):
