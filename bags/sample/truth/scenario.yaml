@@ -129,6 +129,7 @@ scenario:
     reconstruction_knot_spacing_s: 60.0
     reconstruction_firing_rate_error_arcsec_s: 0.01
     reconstruction_bent_ramps: false
+    reconstruction_firing_knots: false
   torques:
     gravity_gradient: true
     on_true_attitude: true
@@ -221,6 +222,18 @@ scenario:
     earth_dipole_pole_lat_deg: 78.9
     earth_dipole_pole_lon_deg: -71.1
     gyro_induced: true
+  impulsive_hits:
+    enabled: true
+    mission_days: 1230.0
+    major_per_mission: 2.0
+    major_jump_arcsec_s:
+    - 1.5
+    - 2.5
+    minor_per_mission: 12.5
+    minor_jump_arcsec_s:
+    - 0.05
+    - 0.5
+    forced: []
   thrusters:
     enabled: true
     deadband_rad: 0.0029089
