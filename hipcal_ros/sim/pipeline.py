@@ -3,8 +3,9 @@ sequential run makes it (issue 24.3).
 
 The attitude is the simulator's one inherently sequential heavy part: each chunk starts from
 the state the previous chunk's firings left, so chunks cannot be shared out. What it needs —
-the orbit, the thermal clock, the gyro schedule and the thrusters' random stream — is cheap
-and deterministic, so a worker process builds its own copies from the seed (the same
+the orbit, the thermal clock, the gyro schedule, the thrusters' random stream and the
+impulsive hits (drawn from their own stream; applied in ``run``, they reach the truth on each
+chunk's ``hits``) — is cheap and deterministic, so a worker process builds its own copies from the seed (the same
 ``SeedSequence`` children as :class:`~hipcal_ros.sim.run.MissionStream`), walks the same
 chunk plan (:func:`~hipcal_ros.sim.run.chunk_plan`, with the clock extended as the main
 process extends its own) and sends each chunk's :class:`ChunkAttitude` ahead through a
@@ -29,11 +30,12 @@ AHEAD = 2
 def attitude_world(scenario: dict, seed: int, t_start: float, t_end: float, rng_thrusters=None):
     """(orbit, clock, schedule, attitude) as MissionStream builds them: the orbit, the clock
     from the seed's fifth stream, the gyro schedule and the attitude with the thrusters'
-    (second) stream."""
+    (second) stream and the impulsive hits (their own stream, sim.hits.HITS_STREAM)."""
     from ..mission.timescales import utc_s_from_iso
     from .clock import ThermalClock
     from .dynamics import AttitudeSim
     from .gyros import GyroSchedule
+    from .hits import scenario_hits
     from .orbit import TruthOrbit
     streams = np.random.SeedSequence(seed).spawn(8)
     orbit = TruthOrbit(scenario["orbit"], t_start, t_end,
@@ -41,7 +43,8 @@ def attitude_world(scenario: dict, seed: int, t_start: float, t_end: float, rng_
     clock = ThermalClock(scenario, orbit, t_start, np.random.default_rng(streams[4]), t_end)
     schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
     rng = rng_thrusters if rng_thrusters is not None else np.random.default_rng(streams[1])
-    attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng)
+    attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng,
+                           scenario_hits(scenario, streams, t_start, t_end))
     return orbit, clock, schedule, attitude
 
 

@@ -17,6 +17,7 @@ from .clock import ThermalClock
 from .dynamics import AttitudeSim
 from .ground import GroundSegment
 from .gyros import GyroReadout, GyroSchedule
+from .hits import scenario_hits
 from .orbit import EphemerisError, TruthOrbit
 from .reconstruction import ReconstructionState, reconstruct
 from .scenario import load
@@ -193,7 +194,8 @@ class MissionStream:
         ephemeris = EphemerisError(scenario["orbit"].get("ephemeris_error") or {}, orbit, rng_ephemeris)
         schedule = GyroSchedule(scenario["gyros"], t_start, t_end)
         ground = GroundSegment(scenario, rng_ground, rng_extra=rng_refs)
-        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters)
+        attitude = AttitudeSim(scenario, orbit, clock, schedule, t_start, rng_thrusters,
+                               scenario_hits(scenario, streams, t_start, t_end))
         gyro_seeds = np.random.SeedSequence(int(rng_gyros.integers(2**63))).spawn(len(schedule.units))
         readouts = {gid: GyroReadout(gid, unit, scenario["gyros"], np.random.default_rng(s))
                     for (gid, unit), s in zip(sorted(schedule.units.items()), gyro_seeds)}
@@ -298,6 +300,9 @@ class MissionStream:
                 truth.firings[1].writerow([f.frame_ticks, f"{f.utc_s:.6f}", f.thruster, f.units,
                                            *(f"{v:.6e}" for v in f.delta_omega)])
             n_firings += len(chunk.firings)
+            for h in chunk.hits:   # the truth only: no message, no operations report
+                truth.hits[1].writerow([h.kind, f"{h.applied_utc_s:.6f}", h.frame_obt_ticks,
+                                        f"{h.utc_s:.6f}", *(f"{v:.6e}" for v in h.jump_rad_s)])
             for sl in _block_slices(fire_ticks, block_edges):
                 idx = [i for i in range(sl.start, sl.stop) if fire_seen[i]]
                 if idx:

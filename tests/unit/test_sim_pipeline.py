@@ -6,11 +6,13 @@ from rosbags.highlevel import AnyReader
 
 from hipcal_ros.sim.run import simulate
 
-#: hour-long chunks (several hand-overs of the attitude state and of held-back messages) and a
+#: hour-long chunks (several hand-overs of the attitude state and of held-back messages), a
 #: ground update of the on-board attitude beyond the margin (recoveries: state the worker
-#: hands back at the end)
+#: hands back at the end) and an impulsive hit inside a chunk (the worker must draw and apply
+#: the same hits: they step the rates the telemetry and firings follow)
 OVERRIDES = {"chunk_s": 3600.0, "thrusters": {"attitude_updates": [
-    {"day_offset": 0.15, "offset_arcmin": [0.0, 14.0, 0.0], "drift_hours": 3.0}]}}
+    {"day_offset": 0.15, "offset_arcmin": [0.0, 14.0, 0.0], "drift_hours": 3.0}]},
+    "impulsive_hits": {"forced": [{"day_offset": 0.07, "jump_arcsec_s": [1.0, -0.5, 0.3]}]}}
 
 
 def messages(bag):
@@ -33,6 +35,8 @@ def test_attitude_worker_gives_the_sequential_bytes(tmp_path):
     assert summary["firings"] > 0
     events = (par / "truth" / "events.csv").read_text()
     assert "recovery" in events     # the worker's recoveries reached the truth
+    hits = (par / "truth" / "hits.csv").read_text().splitlines()
+    assert len(hits) == 2 and hits[1].startswith("forced,")   # and the hit it applied
     files = sorted(p.relative_to(seq / "truth") for p in (seq / "truth").rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(par / "truth") for p in (par / "truth").rglob("*")
                            if p.is_file())
