@@ -3,20 +3,21 @@ solution's data has been published by replay the solution itself is published, a
 a real-time factor, per solution topic.
 
     .venv/bin/python bench/bench_latency.py [--days D] [--rate R ...] [--bag RAW]
-    (default: a 0.3-day bag, seed 31; rates afap and 100)
+    (default: a 1-day bag, seed 31: 2 whole orbits; rates afap and 100, ~15 min)
 
 Nothing in the pipeline measures this (no latency figure in the monitor, replay's status or
 the diagnostics), so it is measured from the bag `reprocess --record-raw` writes: the
 recorder writes each message with its DDS source timestamp (the publisher's wall clock) as
-the MCAP publish time. A solution's header stamp is the UTC at which its data ends
-(CONTRACT.md); a raw block's is its ground receipt time. The end of a solution's data is
-taken as the last raw message stamped at or before the solution's stamp: its latency is the
-solution's publish time less that raw message's publish time. It includes what a node must
-wait for by design (the clock's bridge to the next orbit, the thruster's window, the next
-block that closes an orbit): at a real-time factor that waiting is data time / R, afap it
-is only the nodes' work. "at end": solutions published after replay's last raw message (the
-stream's end flushes them; a short bag has many). A revision (a second message of one topic and stamp) is counted
-from the same end of data, so it shows how late the revision comes.
+the MCAP publish time. Orbit n ends at the apogee event of orbit n + 1 (/hipcal/orbit/events,
+data time); the end of its data has been published when replay has published the first raw
+message stamped (ground receipt time) at or after that apogee. The latency of a topic for
+orbit n is the publish time of its first solution with orbit n (a thruster window's
+last_orbit) less that instant. It includes what a stage waits for by design (the clock's
+bridge into the next orbit, the orbit node's look-ahead to see the apogee): at a real-time
+factor that waiting is data time / R, afap only the nodes' work. "at end": orbits whose
+first solution came after replay's last raw message (flushed at the end of the stream; an
+orbit not ended within the bag is measured from that last message). Per-block topics
+(/hipcal/time/corrected) have no orbit of their own and are not measured.
 """
 from __future__ import annotations
 
@@ -45,33 +46,47 @@ def header_stamp_ns(data: bytes) -> int:
 
 
 def latencies(bag: pathlib.Path) -> tuple[dict[str, list[float]], dict[str, int]]:
-    """Per solution topic, the latency of each solution, s, and how many of them were
-    published after replay's last raw message (flushed at the end of the stream)."""
+    """Per solution topic with an orbit field (``orbit``, a thruster window's
+    ``last_orbit``): the latency of the first solution of each orbit, s, and how many orbits'
+    first solutions were published after replay's last raw message (flushed at the end of the
+    stream: their orbit did not end within the bag)."""
     from hipcal_ros.bag import BagReader
+    reader = BagReader(bag)
     raw: list[tuple[int, int]] = []
-    sols: list[tuple[str, int, int]] = []
-    for m in BagReader(bag).messages():
-        stamp = header_stamp_ns(bytes(m.data))
-        if m.topic.startswith(RAW_PREFIX):
-            raw.append((stamp, m.publish_time_ns))
-        elif m.topic not in NOT_SOLUTIONS and not m.topic.startswith("/hipcal/replay"):
-            sols.append((m.topic, stamp, m.publish_time_ns))
+    for m in reader.messages([t for t in reader.topics if t.startswith(RAW_PREFIX)]):
+        raw.append((header_stamp_ns(bytes(m.data)), m.publish_time_ns))
     raw.sort()
-    # the latest publish time among raw messages stamped <= t (replay publishes in stamp
-    # order, but take the running max so that an out-of-order pair cannot shorten it)
     stamps = [s for s, _ in raw]
-    published, latest = [], 0
-    for _, p in raw:
-        latest = max(latest, p)
-        published.append(latest)
+    # replay delivered data past t: the earliest publish time of a raw message stamped >= t
+    first_after = [0] * len(raw)
+    earliest = 2**63
+    for i in range(len(raw) - 1, -1, -1):
+        earliest = min(earliest, raw[i][1])
+        first_after[i] = earliest
+    last_raw_pub = max(p for _, p in raw)
+    orbit_end: dict[int, int] = {}     # orbit n ends at the apogee that starts orbit n + 1
+    first_pub: dict[tuple[str, int], int] = {}
+    topics = [t for t in reader.topics if not t.startswith(RAW_PREFIX)
+              and t not in NOT_SOLUTIONS]
+    for m, msg in reader.decoded(topics):
+        if m.topic == "/hipcal/orbit/events" and msg.kind == "apogee":
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            orbit_end[int(msg.orbit) - 1] = stamp
+        orbit = getattr(msg, "orbit", getattr(msg, "last_orbit", None))
+        if orbit is None or m.topic == "/hipcal/orbit/events":
+            continue
+        key = (m.topic, int(orbit))
+        first_pub[key] = min(first_pub.get(key, 2**63), m.publish_time_ns)
     out: dict[str, list[float]] = {}
     at_end: dict[str, int] = {}
-    for topic, stamp, pub in sols:
-        i = bisect.bisect_right(stamps, stamp) - 1
-        if i < 0:
-            continue
-        out.setdefault(topic, []).append((pub - published[i]) / 1e9)
-        at_end[topic] = at_end.get(topic, 0) + (pub > published[-1])
+    for (topic, orbit), pub in first_pub.items():
+        if orbit in orbit_end:
+            i = bisect.bisect_left(stamps, orbit_end[orbit])
+            ref = first_after[i] if i < len(raw) else last_raw_pub
+        else:
+            ref = last_raw_pub
+        out.setdefault(topic, []).append((pub - ref) / 1e9)
+        at_end[topic] = at_end.get(topic, 0) + (pub > last_raw_pub)
     return out, at_end
 
 
@@ -83,7 +98,7 @@ def quantile(xs: list[float], q: float) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bag", type=pathlib.Path, help="raw bag (default: simulate one)")
-    ap.add_argument("--days", type=float, default=0.3)
+    ap.add_argument("--days", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=31)
     ap.add_argument("--rate", action="append", help="afap or a factor (repeatable)")
     args = ap.parse_args(argv)
@@ -123,4 +138,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if status:               # (0: no exit, so that run_all.py goes on to the next script)
+        sys.exit(status)

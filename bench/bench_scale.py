@@ -226,4 +226,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if status:               # (0: no exit, so that run_all.py goes on to the next script)
+        sys.exit(status)
