@@ -27,7 +27,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
-from common import cpu, cpu_by_part  # noqa: E402
+from common import cpu, cpu_by_part, stage_inputs  # noqa: E402
 
 from hipcal_ros.calibrations.gyro import fit as fit_module  # noqa: E402
 from hipcal_ros.calibrations.gyro import stage as stage_module  # noqa: E402
@@ -35,7 +35,6 @@ from hipcal_ros.calibrations.gyro.fit import design_eq82, hat_basis  # noqa: E40
 from hipcal_ros.estimators.base import config_from  # noqa: E402
 from hipcal_ros.mission.constants import OBT_TICK_HZ  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
-from hipcal_ros.solve import solve  # noqa: E402
 from hipcal_ros.topics import GYRO_READINGS  # noqa: E402
 
 DAY_S = 86400.0
@@ -47,24 +46,6 @@ PARTS = [(stage_module, "find_destorages"), (stage_module, "fit_window"),
          (fit_module, "find_bursts"), (fit_module, "find_periodic"),
          (GyroStage, "_emit_rates"), (GyroStage, "_rate_residuals"),
          (GyroStage, "_screen_and_hold"), (GyroStage, "_take"), (GyroStage, "_add_attitude")]
-
-
-def record_inputs(bag: pathlib.Path, out: pathlib.Path) -> list:
-    """Every (topic, block) the gyro stage is given in a solve of orbit, timetag, gyro."""
-    seen: list = []
-    original = GyroStage.on_block
-
-    def on_block(self, topic, block):
-        seen.append((topic, block))
-        return original(self, topic, block)
-    GyroStage.on_block = on_block
-    try:
-        if solve(bag, out, nodes=["orbit", "timetag", "gyro"], progress=False,
-                 log=lambda m: None):
-            raise SystemExit("hipcal solve failed")
-    finally:
-        GyroStage.on_block = original
-    return seen
 
 
 def run_stage(inputs) -> int:
@@ -121,7 +102,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_gyro_speed_") as tmp:
         run = pathlib.Path(tmp) / "run"
         simulate(run, args.days, args.seed, progress=False)
-        inputs = record_inputs(run / "raw", pathlib.Path(tmp) / "solved")
+        inputs = stage_inputs(GyroStage, run / "raw", pathlib.Path(tmp) / "solved",
+                              ["orbit", "timetag", "gyro"])
     readings: dict[int, int] = {}
     lo, hi = np.inf, -np.inf
     for topic, block in inputs:

@@ -29,13 +29,12 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
-from common import cpu, cpu_by_part  # noqa: E402
+from common import cpu, cpu_by_part, stage_inputs  # noqa: E402
 
 from hipcal_ros.calibrations.torque import accelerations as acc_module  # noqa: E402
 from hipcal_ros.calibrations.torque import fit as fit_module  # noqa: E402
 from hipcal_ros.calibrations.torque import stage as stage_module  # noqa: E402
 from hipcal_ros.estimators.base import config_from  # noqa: E402
-from hipcal_ros.solve import solve  # noqa: E402
 
 TorqueStage, TorqueStageConfig = stage_module.TorqueStage, stage_module.TorqueStageConfig
 NODES = ["orbit", "timetag", "clock", "gyro", "thruster", "torque"]
@@ -46,23 +45,6 @@ PARTS = [(TorqueStage, "_solve"), (TorqueStage, "_calibrate"), (TorqueStage, "_u
          (stage_module, "calibrate_orbit"), (acc_module, "accelerations"),
          (fit_module, "orbit_geometry"), (fit_module, "solve_orbit"), (fit_module, "_build"),
          (fit_module, "_normal"), (fit_module, "_solve"), (fit_module, "_sandwich")]
-
-
-def record_inputs(bag: pathlib.Path, out: pathlib.Path) -> list:
-    """Every (topic, block) the torque stage is given in a solve of the chain."""
-    seen: list = []
-    original = TorqueStage.on_block
-
-    def on_block(self, topic, block):
-        seen.append((topic, block))
-        return original(self, topic, block)
-    TorqueStage.on_block = on_block
-    try:
-        if solve(bag, out, nodes=NODES, progress=False, log=lambda m: None):
-            raise SystemExit("hipcal solve failed")
-    finally:
-        TorqueStage.on_block = original
-    return seen
 
 
 def run_stage(inputs) -> TorqueStage:
@@ -133,7 +115,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_torque_speed_") as tmp:
-        inputs = record_inputs(args.bag, pathlib.Path(tmp) / "solved")
+        inputs = stage_inputs(TorqueStage, args.bag, pathlib.Path(tmp) / "solved",
+                              NODES)
     replay_s = cpu(lambda: run_stage(inputs), args.repeat)
     runs = [per_orbit(inputs) for _ in range(args.repeat)]
     designs = bare_designs(inputs)

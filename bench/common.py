@@ -50,3 +50,22 @@ def cpu_by_part(parts, run, qualified: bool = False) -> tuple[float, dict[str, f
         for owner, name, original in saved:
             setattr(owner, name, original)
     return total, spent
+
+
+def stage_inputs(stage_cls, bag: pathlib.Path, out: pathlib.Path, nodes: list[str]) -> list:
+    """Every (topic, block) that ``stage_cls`` is given in a `hipcal solve` of ``nodes`` on
+    ``bag`` (solutions into ``out``), recorded to replay the stage alone."""
+    from hipcal_ros.solve import solve
+    seen: list = []
+    original = stage_cls.on_block
+
+    def on_block(self, topic, block):
+        seen.append((topic, block))
+        return original(self, topic, block)
+    stage_cls.on_block = on_block
+    try:
+        if solve(bag, out, nodes=nodes, progress=False, log=lambda m: None):
+            raise SystemExit("hipcal solve failed")
+    finally:
+        stage_cls.on_block = original
+    return seen
