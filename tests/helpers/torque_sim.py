@@ -63,3 +63,14 @@ def orbit_inputs(raw, truth, orbit):
     return {"utc_s": utc[sel], "w": raw["w"][sel], "q": raw["q"][sel], "pos_m": pos,
             "sunlit": sunlit_fraction(pos, sun), "firing_utc_s": fire_utc,
             "start_utc_s": lo, "end_utc_s": hi}
+
+
+def assert_orbit_within_truth(m: dict, truth, orbit: int) -> None:
+    """A TorqueCalibration's fields (``m``) against the truth of its orbit: every term within
+    3 sigma, every inertia ratio within 1 % or 3 sigma (the issue's per-orbit criteria)."""
+    z = np.array([(v - truth.torques.value(orbit, t)) / s
+                  for t, v, s in zip(m["term"], m["value_rad_s2"], m["sigma_rad_s2"])])
+    assert np.all(np.abs(z) < 3), dict(zip(m["term"], np.round(z, 2)))
+    miss = np.abs(np.array(m["inertia_ratio"]) - truth.torques.inertia_ratio)
+    assert np.all((miss < 0.01 * np.abs(truth.torques.inertia_ratio))
+                  | (miss < 3 * np.array(m["sigma_inertia_ratio"])))

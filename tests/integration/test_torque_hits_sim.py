@@ -12,6 +12,7 @@ from rosbags.highlevel import AnyReader
 
 from helpers.compare import fields_of
 from helpers.rosproc import hipcal_ok as run
+from helpers.torque_sim import assert_orbit_within_truth
 from hipcal_ros.accuracy import read_solutions
 from hipcal_ros.calibrations.torque.accuracy import HIT_MATCH_S, torque_accuracy
 from hipcal_ros.mission.constants import ARCSEC_RAD, FRAME_TICKS, OBT_TICK_HZ
@@ -74,12 +75,7 @@ def test_orbit_with_hits_stays_within_3_sigma(day):
     truth = load_truth(day / "sim")
     m = {c["orbit"]: c for c in fields_of(day / "solve", (TOPIC,))[TOPIC]}[1294]
     assert m["quality"] == 0 and m["n_used"] > 10000
-    z = np.array([(v - truth.torques.value(1294, t)) / s
-                  for t, v, s in zip(m["term"], m["value_rad_s2"], m["sigma_rad_s2"])])
-    assert np.all(np.abs(z) < 3), dict(zip(m["term"], np.round(z, 2)))
-    miss = np.abs(np.array(m["inertia_ratio"]) - truth.torques.inertia_ratio)
-    assert np.all((miss < 0.01 * np.abs(truth.torques.inertia_ratio))
-                  | (miss < 3 * np.array(m["sigma_inertia_ratio"])))
+    assert_orbit_within_truth(m, truth, 1294)
 
 
 def test_accuracy_check_counts_the_hits(day):

@@ -10,6 +10,7 @@ from helpers.compare import fields_of
 from helpers.rosbags_copy import write_rosbags_copy
 from helpers.rosproc import SAMPLE
 from helpers.rosproc import hipcal_ok as run
+from helpers.torque_sim import assert_orbit_within_truth
 from hipcal_ros.sim.truth_reader import load_truth
 
 TOPIC = "/hipcal/torque/calibration"
@@ -56,12 +57,7 @@ def test_dds_matches_solve_and_the_whole_orbit_is_within_3_sigma(tmp_path):
                  if e["orbit"] == 1294 and e["kind"] == "apogee")
     assert int(np.asarray(ev.orbit)[apo][np.argmin(np.abs(np.asarray(ev.utc_s)[apo]
                                                           - start))]) == 1294
-    z = np.array([(v - truth.torques.value(1294, t)) / s
-                  for t, v, s in zip(m["term"], m["value_rad_s2"], m["sigma_rad_s2"])])
-    assert np.all(np.abs(z) < 3), dict(zip(m["term"], np.round(z, 2)))
-    miss = np.abs(np.array(m["inertia_ratio"]) - truth.torques.inertia_ratio)
-    assert np.all((miss < 0.01 * np.abs(truth.torques.inertia_ratio))
-                  | (miss < 3 * np.array(m["sigma_inertia_ratio"])))
+    assert_orbit_within_truth(m, truth, 1294)
     err = np.array(m["magnetic_moment_am2"][1:]) - truth.torques.magnetic_moment_am2[1:]
     assert np.abs(err).max() < 0.1
     values = {}
