@@ -149,14 +149,11 @@ def _check_finite(type_name: str, field: str, values: np.ndarray) -> None:
     if values.dtype.kind != "f":     # only floats hold NaN/inf
         return
     if field in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ()):
-        if values.dtype.kind == "f" and np.isinf(values).any():
+        if np.isinf(values).any():
             raise BlockError(type_name, field, "infinite value(s)")
         return
-    if values.dtype.kind == "f" and values.size and not np.isfinite(values).all():
-        nan_ok = field in NAN_ALLOWED.get(type_name.rsplit("/", 1)[-1], ())
-        bad = np.flatnonzero(np.isinf(values) if nan_ok else ~np.isfinite(values))
-        if not bad.size:
-            return
+    if not np.isfinite(values).all():
+        bad = np.flatnonzero(~np.isfinite(values))
         raise BlockError(type_name, field,
                          f"{bad.size} NaN/inf value(s), first at index {int(bad[0])}")
 
