@@ -24,7 +24,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
 from hipcal_ros.calibrations.clock.accuracy import clock_accuracy  # noqa: E402
 from hipcal_ros.clock_model import offset_s  # noqa: E402
-from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
+from hipcal_ros.estimators.clock import TAGGED_TOPIC  # noqa: E402
 from hipcal_ros.mission.constants import OBT_TICK_HZ  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
@@ -57,14 +57,14 @@ def main(days: float, seed: int, tag_noise_us: float | None = None) -> None:
         blocks = upstream(run, goldstone_from_launch=False)
         print(f"  orbit + timetag stages in {time.perf_counter() - t0:.0f} s", flush=True)
         truth = load_truth(run)
-    n_formats = sum(len(b) for t, b in blocks if t == CORRECTED_TOPIC)
+    n_formats = sum(len(b) for t, b in blocks if t == TAGGED_TOPIC)
     t0 = time.perf_counter()
     stage, out, rejected = run_clock(blocks)
     wall = time.perf_counter() - t0
     print(f"  clock stage: {n_formats} corrected formats (all revisions) in {wall:.1f} s: "
           f"{n_formats / wall:.0f} formats/s; {len(out)} solutions, {stage.revisions} "
           f"revisions; rejected {rejected or 'none'}")
-    corrected = [b for t, b in blocks if t == CORRECTED_TOPIC]
+    corrected = [b for t, b in blocks if t == TAGGED_TOPIC]
     fig = clock_accuracy(out, corrected, truth)
     print(f"  breaks: {fig['breaks_true']:.0f} true (sizes "
           f"{np.round(np.sort(np.abs(truth.clock.break_size_s)) * 1e3, 1).tolist()} ms), "

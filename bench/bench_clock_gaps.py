@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import run_clock, upstream  # noqa: E402
 from hipcal_ros.calibrations.clock.accuracy import clock_accuracy  # noqa: E402
-from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
+from hipcal_ros.estimators.clock import TAGGED_TOPIC  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
 
@@ -92,7 +92,7 @@ def main(keep: pathlib.Path, seeds: list[int]) -> None:
         t0 = time.perf_counter()
         _stage, out, _rejected = run_clock(blocks)
         wall = time.perf_counter() - t0
-        fig = clock_accuracy(out, [b for t, b in blocks if t == CORRECTED_TOPIC], truth)
+        fig = clock_accuracy(out, [b for t, b in blocks if t == TAGGED_TOPIC], truth)
         figs.append(fig)
         print(f"seed {seed}, {CASES[seed][0]} (clock stage {wall:.0f} s):")
         for key, what in KEYS:

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from helpers.clock_data import latest, run_clock, upstream  # noqa: E402
 from hipcal_ros.calibrations.clock.accuracy import latest_formats, orbit_z  # noqa: E402
-from hipcal_ros.estimators.clock import CORRECTED_TOPIC  # noqa: E402
+from hipcal_ros.estimators.clock import TAGGED_TOPIC  # noqa: E402
 from hipcal_ros.sim.run import simulate  # noqa: E402
 from hipcal_ros.sim.truth_reader import load_truth  # noqa: E402
 
@@ -35,7 +35,7 @@ def main(seeds: int, days: float) -> None:
             blocks = upstream(run, goldstone_from_launch=False)
             truth = load_truth(run)
         _stage, out, _rejected = run_clock(blocks)
-        z = orbit_z(latest(out), latest_formats([b for t, b in blocks if t == CORRECTED_TOPIC]),
+        z = orbit_z(latest(out), latest_formats([b for t, b in blocks if t == TAGGED_TOPIC]),
                     truth)
         got: dict[str, list[float]] = {"offset": [], "offset_uncalibrated": [], "mean_rate": []}
         for by_key in z.values():

@@ -17,7 +17,7 @@ bridge into the next orbit, the orbit node's look-ahead to see the apogee): at a
 factor that waiting is data time / R, afap only the nodes' work. "at end": orbits whose
 first solution came after replay's last raw message (flushed at the end of the stream; an
 orbit not ended within the bag is measured from that last message). Per-block topics
-(/hipcal/time/corrected) have no orbit of their own and are not measured.
+(/hipcal/time/tagged, /hipcal/time/corrected) have no orbit of their own and are not measured.
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 figure, and in all, with and without the truth; the figures' point counts.
 
 The clock node has not landed yet, so its figures are drawn from clock solutions fitted by
-least squares from the run's corrected time (tests/helpers/clock_fit.py, as the report's
+least squares from the run's tagged time (tests/helpers/clock_fit.py, as the report's
 tests do). Usage: bench_report.py [DAYS] [SEED]  (default 30 days, seed 1; the simulation
 takes ~4 s a day, `hipcal solve` ~2 s a day).
 """
@@ -31,10 +31,10 @@ def with_clock(solutions: pathlib.Path, out: pathlib.Path) -> int:
     """Copy of the solutions bag plus fitted clock solutions; their count."""
     reader = BagReader(solutions)
     blocks = collections.defaultdict(list)
-    for raw, msg in reader.decoded(["/hipcal/orbit/events", "/hipcal/time/corrected"]):
+    for raw, msg in reader.decoded(["/hipcal/orbit/events", "/hipcal/time/tagged"]):
         blocks[raw.topic].append(to_block(msg))
     apogees = [(e.orbit, e.utc_s) for e in blocks["/hipcal/orbit/events"] if e.kind == "apogee"]
-    clock = fit_solutions(blocks["/hipcal/time/corrected"], apogees)
+    clock = fit_solutions(blocks["/hipcal/time/tagged"], apogees)
     with BagWriter(out) as writer:
         for topic, info in reader.topics.items():
             writer.add_topic(topic, info.type, info.qos)

@@ -27,11 +27,11 @@ from hipcal_ros.estimators.base import config_from
 from hipcal_ros.estimators.clock import BRIDGES_TOPIC, OPS_EVENTS_TOPIC, ClockConfig, ClockStage
 from hipcal_ros.estimators.orbit_events import OrbitStage
 from hipcal_ros.estimators.time_tagging import (
-    CORRECTED_TOPIC,
     DELAYS_TOPIC,
     EPHEMERIS_TOPIC,
     FLAG_DELAY_UNCALIBRATED,
     FLAG_REJECTED_OUTLIER,
+    TAGGED_TOPIC,
     TIME_TAGS_TOPIC,
     TimeTagConfig,
     TimeTagStage,
@@ -93,7 +93,7 @@ def main(days: float, seed: int, start: str | None = None) -> None:
               f"{(np.abs(z) <= 3).mean() * 100:.0f} %; rms of error/sigma {np.sqrt(np.mean(z ** 2)):.2f}")
     latest, latest_station, latest_delay = {}, {}, {}
     for t, b in out:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             for i, f in enumerate(b.format_counter.tolist()):
                 latest[f] = (b.utc_emit_s[i], int(b.flags[i]))
                 latest_station[f] = str(b.station[i])
@@ -141,7 +141,7 @@ def main(days: float, seed: int, start: str | None = None) -> None:
     # revision, formats with calibrated delays) against the truth relative to the references
     corr = {}
     for t, b in out:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             for i, f in enumerate(b.format_counter.tolist()):
                 corr[f] = b.delay_correction_s[i]
     seg_ok = seg_n = 0
@@ -183,16 +183,16 @@ def sources(blocks, out, tt) -> dict:
     # the orbit stage takes the ephemeris and the corrected times (its results do not depend
     # on how the two interleave)
     feed = [(t, b) for t, b in blocks if t in orbit.inputs] + \
-        [(t, b) for t, b in out if t == CORRECTED_TOPIC]
+        [(t, b) for t, b in out if t == TAGGED_TOPIC]
     events = [e for t, b in feed for e in orbit.on_block(t, b)] + orbit.on_end()
     got = []
     for t, b in events + [(t, b) for t, b in blocks if t == OPS_EVENTS_TOPIC] + \
-            [(t, b) for t, b in out if t == CORRECTED_TOPIC]:
+            [(t, b) for t, b in out if t == TAGGED_TOPIC]:
         if t in clock.inputs:
             got += clock.on_block(t, b)
     got += clock.on_end()
     bridges = latest_bridges(b for t, b in got if t == BRIDGES_TOPIC)
-    times = delay_sources(latest_formats([b for t, b in out if t == CORRECTED_TOPIC]), bridges)
+    times = delay_sources(latest_formats([b for t, b in out if t == TAGGED_TOPIC]), bridges)
     print(f"  clock stage: {sum(t != BRIDGES_TOPIC for t, _ in got)} solutions, "
           f"{sum(t == BRIDGES_TOPIC for t, _ in got)} bridged delays published "
           f"({len(bridges)} in force) in {time.perf_counter() - t0:.1f} s (orbit + clock)")

@@ -156,15 +156,22 @@ class OrbitEvent(Block):
 
 
 #: TimeCorrectionBlock.flags bits (CONTRACT.md, msg_defs/msg/TimeCorrectionBlock.msg): the one
-#: place they are defined (the time tagging sets them; the clock, report and monitor read them).
+#: place they are defined (the time tagging sets bits 0-2 on /hipcal/time/tagged; the clock
+#: re-publishes that stream on /hipcal/time/corrected with its bridged delays, bit 3; the
+#: report and monitor read them).
 FLAG_BELOW_HORIZON = 1
 FLAG_REJECTED_OUTLIER = 2
 FLAG_DELAY_UNCALIBRATED = 4
+#: delay bridged by the clock from calibrated passes (a clock_bridge of
+#: /hipcal/clock/station_delays applied; bit 2 then clear)
+FLAG_DELAY_BRIDGED = 8
 
 
 @dataclasses.dataclass(frozen=True)
 class TimeCorrectionBlock(Block):
-    """Corrected time of the formats of one time-tag block (timetag node)."""
+    """Corrected time of the formats of one time-tag block: as the timetag node tags them
+    (/hipcal/time/tagged), or with the clock node's bridged delays applied
+    (/hipcal/time/corrected)."""
 
     ARRAYS: ClassVar[tuple[str, ...]] = ("format_counter", "obt_ticks", "utc_emit_s", "tt_s",
                                          "light_time_s", "delay_correction_s",

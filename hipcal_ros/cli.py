@@ -407,7 +407,8 @@ def _cmd_export_sclk(args) -> int:
 def _cmd_export_times(args) -> int:
     """Solutions bag -> per-format emission UTC, its formal error and the delay source
     (hipcal_ros.corrected_times), as CSV or Parquet. Exit 0; 2 when nothing could be
-    written (no bag, no corrected time in it, Parquet without pyarrow, an unwritable file)."""
+    written (no bag, no corrected nor tagged time in it, Parquet without pyarrow, an
+    unwritable file)."""
     import pathlib
 
     import numpy as np

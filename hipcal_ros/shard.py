@@ -49,8 +49,9 @@ ORBIT_S = 38_400.0
 #: shards (whose stages read their outputs as input). The time tagging ties each station's
 #: delay to the reference through every hand-over since the station's delay last changed (up
 #: to ``MAX_OPEN_TIES`` of them, ``_trim_network``): a delay months old shapes today's
-#: corrected times, and with 12 h of look-back 1 536 of the 2 072 corrected blocks of a
-#: 6-day run differed.
+#: tagged times, and with 12 h of look-back 1 536 of the 2 072 tagged blocks of a 6-day run
+#: differed. The shards' stages read its ``/hipcal/time/tagged`` (the clock makes
+#: ``/hipcal/time/corrected`` from it in each shard, with its bridges).
 WHOLE_ARCHIVE_STAGES = ("timetag",)
 #: Topics every shard reads from the archive's start, not from its look-back: the operations
 #: reports (months apart) say what holds until the next one (a gyro off, sun-pointing mode)

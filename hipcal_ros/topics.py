@@ -54,6 +54,7 @@ GYRO_READINGS = "/hipparcos/tm/gyro"
 THRUSTER_FIRINGS_RAW = "/hipparcos/tm/thrusters"
 OPS_EVENTS = "/hipparcos/ops/events"
 ORBIT_EVENTS = "/hipcal/orbit/events"
+TAGGED_TIME = "/hipcal/time/tagged"
 CORRECTED_TIME = "/hipcal/time/corrected"
 STATION_DELAYS = "/hipcal/time/station_delays"
 CLOCK_SOLUTION = "/hipcal/clock/solution"
@@ -84,6 +85,7 @@ RAW_TOPICS = (
 
 SOLUTION_TOPICS = (
     Topic(ORBIT_EVENTS, "hipcal_msgs/msg/OrbitEvent", SOLUTION_QOS),
+    Topic(TAGGED_TIME, "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
     Topic(CORRECTED_TIME, "hipcal_msgs/msg/TimeCorrectionBlock", SOLUTION_QOS),
     Topic(STATION_DELAYS, "hipcal_msgs/msg/StationDelayCalibration", SOLUTION_QOS),
     Topic(CLOCK_SOLUTION, "hipcal_msgs/msg/ClockSolution", SOLUTION_QOS),

@@ -31,6 +31,7 @@ recorder:
       - /hipcal/thruster/firings
       - /hipcal/time/corrected
       - /hipcal/time/station_delays
+      - /hipcal/time/tagged
       - /hipcal/torque/calibration
       - /hipparcos/att/reconstructed
       - /hipparcos/ops/events

@@ -24,7 +24,7 @@ from ..mission.geometry import sun_geocentric_m
 from ..mission.orbit import exposure_factor, mission_orbit_number
 from ..mission.timescales import tt_s_from_utc_s
 from .base import Emitted, Limit, Stage, option, robust_sigma
-from .time_tagging import CORRECTED_TOPIC, FLAG_DELAY_UNCALIBRATED, FLAG_REJECTED_OUTLIER
+from .time_tagging import FLAG_DELAY_UNCALIBRATED, FLAG_REJECTED_OUTLIER, TAGGED_TOPIC
 
 #: Earth's equatorial radius (WGS-84), m: altitudes are given above it.
 EARTH_EQUATORIAL_RADIUS_M = 6_378_137.0
@@ -624,7 +624,7 @@ class OrbitStage(Stage):
     corrected times have passed it (:class:`EventTimer`) and published with its OBT."""
 
     name = "orbit"
-    inputs = (EPHEMERIS_TOPIC, CORRECTED_TOPIC)
+    inputs = (EPHEMERIS_TOPIC, TAGGED_TOPIC)
     outputs = (EVENTS_TOPIC,)
     Config = OrbitConfig
     limits = (Limit("period_s", "orbital period", below="diag_min_period_s",
@@ -637,7 +637,7 @@ class OrbitStage(Stage):
                                 config.obt_curvature_per_s, config.uncalibrated_delay_sigma_s)
 
     def on_block(self, topic: str, block) -> list[Emitted]:
-        if topic == CORRECTED_TOPIC:
+        if topic == TAGGED_TOPIC:
             self.timer.add(block)
         else:
             events, refused = self.events.add(block)

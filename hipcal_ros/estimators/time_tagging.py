@@ -16,6 +16,11 @@ For every telemetry format of ``/hipparcos/tm/time_tags``:
   blocks already published with a correction a later hand-over revises are published again
   with ``revision`` + 1.
 
+The blocks go out on ``/hipcal/time/tagged``; the clock stage (``estimators/clock.py``)
+re-publishes them on ``/hipcal/time/corrected`` with the delays it bridges where no hand-over
+ties a station (flag bit 2 here), so that the clock, which fits the tagged stream, never
+consumes its own output.
+
 The stage holds a time-tag block until the ephemeris stream's watermark covers its formats
 (or the ephemeris ended), so results depend on the data alone, never on how the two topics
 interleave. Memory is bounded: the ephemeris and the corrected blocks of the last
@@ -48,7 +53,7 @@ from .base import Emitted, Limit, Stage, option, robust_sigma
 
 TIME_TAGS_TOPIC = "/hipparcos/tm/time_tags"
 EPHEMERIS_TOPIC = "/hipparcos/orbit/ephemeris"
-CORRECTED_TOPIC = "/hipcal/time/corrected"
+TAGGED_TOPIC = "/hipcal/time/tagged"
 DELAYS_TOPIC = "/hipcal/time/station_delays"
 
 
@@ -689,7 +694,7 @@ class TimeTagStage(Stage):
     name = "timetag"
     MAX_OPEN_TIES = 64   # hand-overs beyond the revision horizon kept in the network
     inputs = (TIME_TAGS_TOPIC, EPHEMERIS_TOPIC)
-    outputs = (CORRECTED_TOPIC, DELAYS_TOPIC)
+    outputs = (TAGGED_TOPIC, DELAYS_TOPIC)
     Config = TimeTagConfig
     limits = (Limit("handover_sigma_s", "formal error of the last relative delay",
                     above="diag_max_handover_sigma_s", unit="ms", scale=1e3),
@@ -895,7 +900,7 @@ class TimeTagStage(Stage):
         rec = records[0] if len(records) == 1 else self._merge(records)
         self.records.append(rec)
         self._trim()
-        out.append((CORRECTED_TOPIC, self._publish(rec)))
+        out.append((TAGGED_TOPIC, self._publish(rec)))
         out += self._handovers_ready()
         return out
 
@@ -1367,7 +1372,7 @@ class TimeTagStage(Stage):
             rec.calibrated = np.where(sel, calibrated, rec.calibrated)
             rec.revision += 1
             self.revisions += 1
-            out.append((CORRECTED_TOPIC, self._publish(rec)))
+            out.append((TAGGED_TOPIC, self._publish(rec)))
         return out
 
     # -- output -----------------------------------------------------------------------

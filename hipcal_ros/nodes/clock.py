@@ -1,6 +1,8 @@
 """clock: on-board-time drift of section 8.2 — one ClockSolution per orbit (and its revisions)
-on ``/hipcal/clock/solution``, and the service ``~/obt_to_utc`` (hipcal_msgs/srv/ObtToUtc)
-answering from the solutions this node has published (``hipcal_ros.clock_model``).
+on ``/hipcal/clock/solution``, the delays it bridges on ``/hipcal/clock/station_delays``, the
+time tagging's ``/hipcal/time/tagged`` re-published with them on ``/hipcal/time/corrected``,
+and the service ``~/obt_to_utc`` (hipcal_msgs/srv/ObtToUtc) answering from the solutions this
+node has published (``hipcal_ros.clock_model``).
 
 The computation is the ROS-free ``hipcal_ros.estimators.clock.ClockStage``; this shell names
 it and serves conversions. Params file: ``config/clock.yaml``.
@@ -21,7 +23,8 @@ KEEP_ORBITS = 1000
 
 
 class ClockNode(StageNode):
-    """Corrected time -> per-orbit clock solutions; OBT -> UTC on request."""
+    """Tagged time -> per-orbit clock solutions (and the corrected time); OBT -> UTC on
+    request."""
 
     stage_class = ClockStage
 

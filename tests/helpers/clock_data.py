@@ -9,10 +9,10 @@ from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.base import config_from
 from hipcal_ros.estimators.clock import (
-    CORRECTED_TOPIC,
     OPS_EVENTS_TOPIC,
     ORBIT_EVENTS_TOPIC,
     SOLUTION_TOPIC,
+    TAGGED_TOPIC,
     ClockConfig,
     ClockStage,
 )
@@ -51,7 +51,7 @@ def upstream(run, goldstone_from_launch=True, timetag_params=None):
         for t, b in stage.on_end():
             out.append((t, b))
             route(t, b)
-    return [(t, b) for t, b in out if t in (CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC,
+    return [(t, b) for t, b in out if t in (TAGGED_TOPIC, ORBIT_EVENTS_TOPIC,
                                              OPS_EVENTS_TOPIC)]
 
 

@@ -99,9 +99,10 @@ def differences(path, emitted, topics, limit: int = 10) -> list[str]:
 # -- the cases: inputs as `hipcal solve` reads them, and the outputs compared ---------------
 
 CLOCK_TOPIC = "/hipcal/clock/solution"
+TAGGED_TOPIC = "/hipcal/time/tagged"
 CORRECTED_TOPIC = "/hipcal/time/corrected"
 DELAYS_TOPIC = "/hipcal/time/station_delays"
-TOPICS = (CLOCK_TOPIC, CORRECTED_TOPIC, DELAYS_TOPIC)
+TOPICS = (CLOCK_TOPIC, TAGGED_TOPIC, CORRECTED_TOPIC, DELAYS_TOPIC)
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SAMPLE_RAW = REPO / "bags" / "sample" / "raw"
 STRESS_SCENARIO = REPO / "hipcal_ros" / "config" / "scenario_stress.yaml"

@@ -51,9 +51,11 @@ def runs(tmp_path_factory):
 
 
 def test_dds_on_a_rosbags_bag_matches_solve_and_finds_the_break(runs):
-    dds = messages(runs["root"] / "dds", SOLUTION)
-    solve = messages(runs["root"] / "solve", SOLUTION)
-    assert dds and [plain(m) for m in dds] == [plain(m) for m in solve]
+    # and the corrected stream the clock re-publishes with its bridges (issue 23 item 1)
+    for topic in (SOLUTION, "/hipcal/clock/station_delays", "/hipcal/time/corrected"):
+        dds = messages(runs["root"] / "dds", topic)
+        solve = messages(runs["root"] / "solve", topic)
+        assert dds and [plain(m) for m in dds] == [plain(m) for m in solve], topic
     from hipcal_ros.accuracy import evaluate
     lines, figures = evaluate(runs["root"] / "dds", runs["sim"])
     assert "clock:" in lines
@@ -64,13 +66,13 @@ def test_dds_on_a_rosbags_bag_matches_solve_and_finds_the_break(runs):
 
 
 def test_obt_to_utc_answers_from_the_published_solutions(runs, tmp_path):
-    # the clock node alone, fed by replay from the recorded corrected times and orbit events
+    # the clock node alone, fed by replay from the recorded tagged times and orbit events
     spinner = Spinner()
     got = []
     spinner.node.create_subscription(ClockSolutionMsg, SOLUTION, got.append, qos.SOLUTION)
     clock = start_node("clock")
     replay = start_node("replay", "-p", f"bag:={runs['root'] / 'solve'}", "-p", "rate:=afap",
-                        "-p", "topics:=[/hipcal/time/corrected,/hipcal/orbit/events]",
+                        "-p", "topics:=[/hipcal/time/tagged,/hipcal/orbit/events]",
                         "-p", "expect_consumers:=[/clock]")
     try:
         assert wait_until(lambda: len(got) >= 2, 120), "no clock solution over DDS"

@@ -1,7 +1,7 @@
 """`hipcal export-times` (issue 26) on the solutions of `hipcal solve` on the sample bag: one
 row per format with its emission UTC from the clock model, its formal error and its delay
-source, the bridged formats being those of the clock's /hipcal/clock/station_delays; bad
-arguments exit 2 with one line."""
+source, the bridged formats being those of the clock's /hipcal/clock/station_delays (flag
+bit 3 of the corrected stream); bad arguments exit 2 with one line."""
 import csv
 
 import numpy as np
@@ -34,6 +34,20 @@ def test_export_times_writes_every_format_with_its_time_sigma_and_delay_source(s
                for h in msgs["/hipcal/time/station_delays"])
     bridged = [r for r in rows if r["delay_source"] == "clock_bridge"]
     assert bridged
+    # the corrected stream carries the bridges itself (issue 23 item 1): the formats of flag
+    # bit 3 (its latest revision) are those export-times calls clock_bridge, none of bit 2
+    # is left that a bridge covers, and the tagged stream has the same formats
+    from hipcal_ros.blocks import FLAG_DELAY_BRIDGED, FLAG_DELAY_UNCALIBRATED
+    latest = {}
+    for b in msgs["/hipcal/time/corrected"]:
+        for f, fl in zip(b["format_counter"], b["flags"]):
+            if f not in latest or latest[f][1] <= b["revision"]:
+                latest[f] = (fl, b["revision"])
+    assert {int(r["format_counter"]) for r in bridged} == \
+        {f for f, (fl, _) in latest.items() if fl & FLAG_DELAY_BRIDGED}
+    assert {int(r["format_counter"]) for r in rows if r["delay_source"] == "none"} == \
+        {f for f, (fl, _) in latest.items() if fl & FLAG_DELAY_UNCALIBRATED}
+    assert {f for b in msgs["/hipcal/time/tagged"] for f in b["format_counter"]} == fcs
     for r in bridged:   # inside a bridge of its station, carrying its correction and sigma
         t = float(r["utc_emit_s"])
         hit = [b for b in bridges if b["station"] == r["station"]

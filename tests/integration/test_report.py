@@ -48,7 +48,7 @@ def bags(tmp_path_factory):
         if raw.topic.startswith("/hipcal/"):
             blocks[raw.topic].append(to_block(msg))
     apogees = [(e.orbit, e.utc_s) for e in blocks["/hipcal/orbit/events"] if e.kind == "apogee"]
-    clock = fit_solutions(blocks["/hipcal/time/corrected"], apogees,
+    clock = fit_solutions(blocks["/hipcal/time/tagged"], apogees,
                           break_in_orbit=apogees[0][0])
     assert len(clock) >= 2 and sum(len(s.break_obt_s) for s in clock) == 1
     with_clock = root / "with_clock"
@@ -129,7 +129,7 @@ def test_every_figure_is_drawn_from_the_points_of_the_bag(bags, reports):
                                        if k == "eclipse_exit"),
                  "exposure_factor": sum(e.exposure_factor > 0 for e in complete)}
     assert result.figures["perigee_longitude_local_time"].plotted["local_time"] == kinds["perigee"]
-    formats = latest_formats(msgs["/hipcal/time/corrected"])
+    formats = latest_formats(msgs["/hipcal/time/tagged"])
     per_station = collections.Counter(v[1] for v in formats.values())
     assert result.figures["station_delay_corrections"].plotted == dict(per_station)
     locked = collections.Counter(v[1] for v in formats.values() if v[3] != 0)
@@ -266,7 +266,7 @@ def test_a_figure_registers_itself_without_editing_the_framework(bags, tmp_path)
 
 
 def test_invalid_messages_are_counted_not_dropped_silently(bags, tmp_path):
-    """A corrected-time block whose arrays differ in length is rejected with the reason,
+    """A tagged-time block whose arrays differ in length is rejected with the reason,
     in the summary; the rest of the report is made."""
     solutions, _ = bags
     reader = BagReader(solutions)
@@ -276,13 +276,13 @@ def test_invalid_messages_are_counted_not_dropped_silently(bags, tmp_path):
             writer.add_topic(topic, info.type, info.qos)
         for raw, _ in reader.decoded():
             writer.write(raw.topic, raw.data, raw.log_time_ns)
-        broken = next(m for r, m in reader.decoded(["/hipcal/time/corrected"]))
+        broken = next(m for r, m in reader.decoded(["/hipcal/time/tagged"]))
         broken.flags = broken.flags[:-1]
-        writer.write_message("/hipcal/time/corrected", broken, raw.log_time_ns + 1)
+        writer.write_message("/hipcal/time/tagged", broken, raw.log_time_ns + 1)
     result = build_report(bad, tmp_path / "r")
     ((topic, reason), n), = result.rejected.items()
-    assert topic == "/hipcal/time/corrected" and n == 1 and "flags" in reason
-    assert "REJECTED 1 message(s) of /hipcal/time/corrected" in result.summary.read_text()
+    assert topic == "/hipcal/time/tagged" and n == 1 and "flags" in reason
+    assert "REJECTED 1 message(s) of /hipcal/time/tagged" in result.summary.read_text()
     assert "station_delay_corrections" in result.figures
 
 

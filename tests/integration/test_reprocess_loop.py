@@ -33,7 +33,7 @@ def test_two_loops_replay_everything_and_record_the_first_loops_solutions(tmp_pa
     total = BagReader(SAMPLE).message_count   # replay plays every raw topic of the bag
     assert [e["replayed"] for e in loops] == [total, total], loops
     first, second = recorded(out / "loop_0001"), recorded(out / "loop_0002")
-    assert first["/hipcal/time/corrected"] and first["/hipcal/time/station_delays"]
+    assert first["/hipcal/time/tagged"] and first["/hipcal/time/station_delays"]
     assert {t: len(m) for t, m in second.items()} == {t: len(m) for t, m in first.items()}
     assert second == first
     assert sorted(p.name for p in out.iterdir()) == ["loop_0001", "loop_0002", "loops.jsonl"]

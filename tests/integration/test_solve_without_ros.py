@@ -34,5 +34,6 @@ def test_solve_runs_on_the_sample_bag_with_rclpy_refused(tmp_path):
     assert result.returncode == 0, result.stderr
     with AnyReader([out]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    for topic in ("/hipcal/orbit/events", "/hipcal/time/corrected", "/hipcal/clock/solution"):
+    for topic in ("/hipcal/orbit/events", "/hipcal/time/tagged", "/hipcal/time/corrected",
+                  "/hipcal/clock/solution"):
         assert counts.get(topic, 0) > 0, counts

@@ -53,7 +53,9 @@ def plain(msg):
 
 
 def test_dds_run_on_a_rosbags_bag_matches_solve_on_the_simulators_bag(runs):
-    for topic in ("/hipcal/time/corrected", "/hipcal/time/station_delays"):
+    # the time tagging alone: its tagged stream, no corrected one (the clock publishes that)
+    assert "/hipcal/time/corrected" not in runs["dds"]
+    for topic in ("/hipcal/time/tagged", "/hipcal/time/station_delays"):
         assert [plain(m) for m in runs["dds"][topic]] == [plain(m) for m in runs["solve"][topic]]
 
 
@@ -61,7 +63,7 @@ def test_dds_results_against_the_truth(runs):
     truth = runs["truth"]
     tt = truth.time_tagging
     latest = {}
-    for m in runs["dds"]["/hipcal/time/corrected"]:
+    for m in runs["dds"]["/hipcal/time/tagged"]:
         for i, f in enumerate(m.format_counter.tolist()):
             if f not in latest or latest[f][-1] <= m.revision:
                 latest[f] = (m.utc_emit_s[i], int(m.lockin_seconds[i]), int(m.flags[i]),

@@ -12,7 +12,7 @@ from helpers.clock_data import latest, run_clock, upstream
 from hipcal_ros.blocks import ClockSolution
 from hipcal_ros.calibrations.clock.accuracy import clock_accuracy
 from hipcal_ros.clock_model import ClockModel, offset_s, rate, rate_sigma
-from hipcal_ros.estimators.clock import CORRECTED_TOPIC, ORBIT_EVENTS_TOPIC, knot_vector
+from hipcal_ros.estimators.clock import ORBIT_EVENTS_TOPIC, TAGGED_TOPIC, knot_vector
 from hipcal_ros.mission.constants import OBT_TICK_HZ
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth
@@ -41,7 +41,7 @@ def default(tmp_path_factory):
 
 
 def corrected(blocks):
-    return [b for t, b in blocks if t == CORRECTED_TOPIC]
+    return [b for t, b in blocks if t == TAGGED_TOPIC]
 
 
 def run_orbit(case, k: int) -> int:
@@ -316,8 +316,8 @@ def test_rates_and_figures_of_each_solution(default):
 
 def test_order_of_the_inputs_does_not_change_a_solution(default):
     blocks = default["blocks"]
-    events = [tb for tb in blocks if tb[0] != CORRECTED_TOPIC]
-    tags = [tb for tb in blocks if tb[0] == CORRECTED_TOPIC]
+    events = [tb for tb in blocks if tb[0] != TAGGED_TOPIC]
+    tags = [tb for tb in blocks if tb[0] == TAGGED_TOPIC]
     for order in (events + tags, tags + events):
         _stage, out, _ = run_clock(order)
         assert len(out) == len(default["out"])
@@ -336,13 +336,13 @@ def test_a_revised_corrected_block_revises_the_orbit_it_falls_in(default):
     target = next(s for s in first.values() if s.orbit == orbit)
     # (a block of the reference stations only: the hand-over network re-publishes others of
     # this orbit later itself, which would overtake the injected revision)
-    k, block = next((i, b) for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
+    k, block = next((i, b) for i, (t, b) in enumerate(blocks) if t == TAGGED_TOPIC
                     and b.obt_ticks[0] > target.obt_start_ticks + 230400 * 7200
                     and np.isin(b.station, ["ODW", "PER"]).all())
     revised = dataclasses.replace(block, tt_s=block.tt_s + 0.003, revision=block.revision + 3)
-    closes_at = next(i for i, (t, b) in enumerate(blocks) if t == CORRECTED_TOPIC
+    closes_at = next(i for i, (t, b) in enumerate(blocks) if t == TAGGED_TOPIC
                      and b.obt_ticks[0] > target.obt_end_ticks + 230400 * 9000)
-    blocks.insert(closes_at + 1, (CORRECTED_TOPIC, revised))
+    blocks.insert(closes_at + 1, (TAGGED_TOPIC, revised))
     stage, out, _ = run_clock(blocks)
     # the revisions of orbit 2 without it (the time tagging's own, e.g. a pass tied later
     # through the hand-over network), and one more for it, on top of the last of those
@@ -398,7 +398,7 @@ def test_an_orbit_without_tags_is_flagged_no_data(default):
     lo, hi = _orbit_span_utc(default["blocks"], orbit)
     blocks = []
     for t, b in default["blocks"]:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             b = b.select((b.utc_emit_s < lo) | (b.utc_emit_s >= hi))
         blocks.append((t, b))
     _stage, out, _ = run_clock(blocks)
@@ -420,7 +420,7 @@ def test_a_single_station_for_a_day_is_flagged(default):
     station = codes[np.argmax(counts)]
     blocks = []
     for t, b in default["blocks"]:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             inside = (b.utc_emit_s >= lo) & (b.utc_emit_s < lo + 86400.0)
             b = b.select(~inside | (b.station == station))
         blocks.append((t, b))
@@ -441,7 +441,7 @@ def test_outliers_are_rejected_counted_and_do_not_move_the_fit(default):
         return np.where(bad, np.where(fc % 2 == 0, size, -size), 0.0), bad
     blocks, bad_formats = [], set()
     for t, b in default["blocks"]:
-        if t == CORRECTED_TOPIC and len(b):
+        if t == TAGGED_TOPIC and len(b):
             err, bad = error_s(b.format_counter)
             bad &= (b.flags & 2) == 0        # not those the timetag node rejected already
             bad_formats |= set(b.format_counter[bad].tolist())
@@ -464,7 +464,7 @@ def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
     reset = np.uint64(2_457_600 * 300_000)
     blocks = []
     for t, b in default["blocks"]:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             after = b.utc_emit_s >= mid
             b = dataclasses.replace(b, obt_ticks=np.where(after, b.obt_ticks - reset,
                                                           b.obt_ticks))
@@ -490,11 +490,11 @@ def test_an_obt_counter_reset_is_flagged_and_never_fitted_across(default):
 
 def test_bad_corrected_values_are_counted_not_fatal(default):
     blocks = list(default["blocks"])
-    k = next(i for i, (t, _) in enumerate(blocks) if t == CORRECTED_TOPIC)
+    k = next(i for i, (t, _) in enumerate(blocks) if t == TAGGED_TOPIC)
     b = blocks[k][1]
     tt = b.tt_s.copy()
     tt[:5] = np.nan
-    blocks[k] = (CORRECTED_TOPIC, dataclasses.replace(b, tt_s=tt))
+    blocks[k] = (TAGGED_TOPIC, dataclasses.replace(b, tt_s=tt))
     _stage, out, rejected = run_clock(blocks)
     assert rejected["nan_values"] == 5
     assert len(latest(out)) == len(latest(default["out"]))
@@ -527,7 +527,7 @@ def test_a_step_the_next_hand_over_undoes_is_a_delay_change_not_a_break(default,
     step_from = (first + last) // 2
     blocks = []
     for t, b in default["blocks"]:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             fc = b.format_counter.astype(np.int64)
             hit = fc >= step_from if kind == "clock_break" else (fc >= step_from) & (fc <= last)
             b = dataclasses.replace(b, tt_s=b.tt_s + np.where(hit, 0.005, 0.0))

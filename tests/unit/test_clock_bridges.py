@@ -125,9 +125,9 @@ def run_stage(blocks, extra=()):
     stage = ClockStage(config_from(ClockConfig, {}))
     out = []
     for b in blocks:
-        out += stage.on_block("/hipcal/time/corrected", b)
+        out += stage.on_block("/hipcal/time/tagged", b)
     for b in extra:
-        out += stage.on_block("/hipcal/time/corrected", b)
+        out += stage.on_block("/hipcal/time/tagged", b)
     out += stage.on_end()
     return out
 
@@ -186,7 +186,7 @@ def test_a_revision_of_the_orbit_republishes_its_bridges_with_the_solutions_revi
             stamp_utc_ns=stamp_ns(t), orbit=orbit, kind="apogee", utc_s=t, obt_ticks=0,
             altitude_m=0.0))
     for b in blocks:
-        out += stage.on_block("/hipcal/time/corrected", b)
+        out += stage.on_block("/hipcal/time/tagged", b)
     first = [b for t, b in out if t == BRIDGES_TOPIC]
     assert len(first) == 1 and first[0].orbit == 1 and first[0].revision == 0
     # the uncalibrated pass' applied correction revised by 1 ms (its data move by 1 ms)
@@ -195,7 +195,7 @@ def test_a_revision_of_the_orbit_republishes_its_bridges_with_the_solutions_revi
                if (b.flags & FLAG_DELAY_UNCALIBRATED).any()]
     later = []
     for b in revised:
-        later += stage.on_block("/hipcal/time/corrected", b)
+        later += stage.on_block("/hipcal/time/tagged", b)
     later += stage.on_end()
     sols = [b for t, b in out + later if t == SOLUTION_TOPIC and b.orbit == 1]
     bridges = [b for t, b in later if t == BRIDGES_TOPIC]

@@ -26,7 +26,8 @@ def apogee(orbit, utc_s, period_s):
 
 def test_the_built_in_panels_are_registered_for_their_topics():
     topics = set(panels())
-    assert {"/hipcal/orbit/events", "/hipcal/time/corrected", "/hipcal/time/station_delays",
+    assert {"/hipcal/orbit/events", "/hipcal/time/tagged", "/hipcal/time/corrected",
+            "/hipcal/time/station_delays",
             "/hipcal/clock/solution", "/hipcal/clock/station_delays"} <= topics
     assert topics <= set(BY_NAME)
 

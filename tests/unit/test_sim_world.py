@@ -151,9 +151,9 @@ def test_an_outlier_at_a_blocks_last_format_is_flagged_not_a_delay_change(short_
     from hipcal_ros.convert import to_block
     from hipcal_ros.estimators.base import config_from
     from hipcal_ros.estimators.time_tagging import (
-        CORRECTED_TOPIC,
         EPHEMERIS_TOPIC,
         FLAG_REJECTED_OUTLIER,
+        TAGGED_TOPIC,
         TIME_TAGS_TOPIC,
         TimeTagConfig,
         TimeTagStage,
@@ -175,7 +175,7 @@ def test_an_outlier_at_a_blocks_last_format_is_flagged_not_a_delay_change(short_
     out += stage.on_end()
     last = {}
     for t, b in out:
-        if t == CORRECTED_TOPIC:
+        if t == TAGGED_TOPIC:
             for f, fl, c in zip(b.format_counter.tolist(), b.flags.tolist(),
                                 b.delay_correction_s.tolist()):
                 last[f] = (fl, c)
@@ -190,7 +190,7 @@ def test_an_unreported_heater_anomaly_is_found_by_the_clock(tmp_path):
     finds it from the tags alone, as a break of that size, and none false."""
     from helpers.clock_data import run_clock, upstream
     from hipcal_ros.calibrations.clock.accuracy import clock_accuracy
-    from hipcal_ros.estimators.clock import CORRECTED_TOPIC
+    from hipcal_ros.estimators.clock import TAGGED_TOPIC
     from hipcal_ros.sim.run import simulate
     from hipcal_ros.sim.truth_reader import load_truth
     out = tmp_path / "run"
@@ -203,6 +203,6 @@ def test_an_unreported_heater_anomaly_is_found_by_the_clock(tmp_path):
     assert not [e for e in rows(out / "truth" / "events.csv") if e["kind"] == "heater_anomaly"]
     blocks = upstream(out, goldstone_from_launch=False)
     _, solutions, _ = run_clock(blocks)
-    fig = clock_accuracy(solutions, [b for t, b in blocks if t == CORRECTED_TOPIC], truth)
+    fig = clock_accuracy(solutions, [b for t, b in blocks if t == TAGGED_TOPIC], truth)
     assert fig["breaks_true"] == 1 and fig["breaks_found"] == 1 and fig["breaks_false"] == 0
     assert fig["breaks_size_within_3_sigma"] == 1

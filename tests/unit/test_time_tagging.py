@@ -13,10 +13,10 @@ from hipcal_ros.bag import BagReader
 from hipcal_ros.convert import to_block
 from hipcal_ros.estimators.base import config_from
 from hipcal_ros.estimators.time_tagging import (
-    CORRECTED_TOPIC,
     DELAYS_TOPIC,
     EPHEMERIS_TOPIC,
     FLAG_DELAY_UNCALIBRATED,
+    TAGGED_TOPIC,
     TIME_TAGS_TOPIC,
     TimeTagConfig,
     TimeTagStage,
@@ -52,7 +52,7 @@ def latest_per_format(out):
     """format -> (row fields) of the latest revision published for it."""
     latest = {}
     for topic, b in out:
-        if topic != CORRECTED_TOPIC:
+        if topic != TAGGED_TOPIC:
             continue
         for i, f in enumerate(b.format_counter.tolist()):
             if f not in latest or latest[f]["revision"] <= b.revision:
@@ -193,7 +193,7 @@ def test_each_correction_carries_its_formal_error_and_the_truth_lies_within_it(s
 
 
 def test_a_revised_correction_is_published_again_with_the_same_formats(stress):
-    blocks = [b for t, b in stress["out"] if t == CORRECTED_TOPIC]
+    blocks = [b for t, b in stress["out"] if t == TAGGED_TOPIC]
     first = {tuple(b.format_counter.tolist()): b for b in blocks if b.revision == 0}
     revised = [b for b in blocks if b.revision > 0]
     assert revised
@@ -264,7 +264,7 @@ def test_bad_input_is_counted_and_never_stops_the_stage(first_hours):
     assert rejected["format_repeated_or_out_of_order"] == len(tags[11]) + len(tags[15])
     assert rejected["before_ephemeris"] > 0
     assert rejected["ephemeris_gap"] > 0
-    corrected = [b for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0]
+    corrected = [b for tp, b in out if tp == TAGGED_TOPIC and b.revision == 0]
     done = sum(len(b) for b in corrected)
     refused_tags = (1 + rejected["unknown_station"] + rejected["before_ephemeris"]
                     + rejected["ephemeris_gap"])
@@ -292,7 +292,7 @@ def test_an_obt_counter_reset_restarts_the_model_without_false_lockins(first_hou
     last = max(int(b.format_counter[-1]) for b in tags)
     assert [(s.first_format, s.last_format) for s in stage.lockins] == \
         [(lo, hi) for lo, hi in TRUE_LOCKINS if lo <= last]
-    assert sum(len(b) for tp, b in out if tp == CORRECTED_TOPIC and b.revision == 0) == \
+    assert sum(len(b) for tp, b in out if tp == TAGGED_TOPIC and b.revision == 0) == \
         sum(len(b) for b in tags)
 
 
@@ -352,3 +352,24 @@ def test_the_stress_run_gives_the_solutions_recorded_before_the_windows_componen
     assert len(clock) == 4 and sum(s.break_obt_s.size for s in clock) >= 1   # the heater break
     assert reference.differences(reference.DATA / "reference_stress.npz", out,
                                  reference.TOPICS) == []
+    # issue 23 item 1: the corrected stream carries the clock's bridges, so that the share of
+    # Goldstone formats left with a stale delay (flag bit 2) in it is what export-times' rule
+    # (the tagged stream, the bridges of /hipcal/clock/station_delays applied) leaves with none
+    from hipcal_ros.blocks import FLAG_DELAY_UNCALIBRATED
+    from hipcal_ros.corrected_times import (
+        delay_sources,
+        latest_bridges,
+        latest_formats,
+        source_shares,
+    )
+    from hipcal_ros.estimators.clock import BRIDGES_TOPIC
+
+    def stale_goldstone(topic):
+        f = latest_formats([b for t, b in out if t == topic])
+        gds = f["station"].astype(str) == "GDS"
+        return float(np.mean((f["flags"][gds] & FLAG_DELAY_UNCALIBRATED) != 0))
+    bridges = latest_bridges([b for t, b in out if t == BRIDGES_TOPIC])
+    tagged = latest_formats([b for t, b in out if t == reference.TAGGED_TOPIC])
+    none = source_shares(delay_sources(tagged, bridges))["GDS"]["none"]
+    assert stale_goldstone(reference.TAGGED_TOPIC) > 0.5      # no hand-over ties most of it
+    assert stale_goldstone(reference.CORRECTED_TOPIC) == none < 0.05

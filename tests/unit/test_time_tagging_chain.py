@@ -9,10 +9,10 @@ import pytest
 from helpers.stages import drive
 from hipcal_ros.estimators.base import config_from
 from hipcal_ros.estimators.time_tagging import (
-    CORRECTED_TOPIC,
     DELAYS_TOPIC,
     FLAG_DELAY_UNCALIBRATED,
     FLAG_REJECTED_OUTLIER,
+    TAGGED_TOPIC,
     TimeTagConfig,
     TimeTagStage,
 )
@@ -71,7 +71,7 @@ def test_goldstone_is_calibrated_through_kourou_within_its_formal_errors(chain):
 
 
 def test_goldstone_blocks_are_published_again_once_the_chain_closes(chain):
-    blocks = [b for t, b in chain["out"] if t == CORRECTED_TOPIC]
+    blocks = [b for t, b in chain["out"] if t == TAGGED_TOPIC]
     revised = [b for b in blocks if b.revision > 0 and (b.station == "GDS").any()]
     assert revised
     first = {tuple(b.format_counter.tolist()): b for b in blocks if b.revision == 0}

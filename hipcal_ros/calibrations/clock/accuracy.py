@@ -20,7 +20,7 @@ import numpy as np
 from ...accuracy import check
 from ...blocks import FLAG_DELAY_UNCALIBRATED
 from ...mission.constants import OBT_TICK_HZ
-from ...topics import CLOCK_SOLUTION, CORRECTED_TIME
+from ...topics import CLOCK_SOLUTION, CORRECTED_TIME, TAGGED_TIME
 
 #: how close (OBT s) a break found must be to a true one to be matched with it
 BREAK_MATCH_S = 120.0
@@ -265,7 +265,10 @@ def clock(solutions, truth) -> tuple[list[str], dict[str, float]]:
     sols = [to_block(m) for m in solutions.get(CLOCK_SOLUTION, [])]
     if not sols:
         return ["no clock solution in the solutions"], {}
-    corrected = [to_block(m) for m in solutions.get(CORRECTED_TIME, [])]
+    # the stream the clock fitted (its uncalibrated stretches are where the level comes from
+    # bridging): the tagged one (the corrected one in a bag of before it)
+    fitted = solutions.get(TAGGED_TIME) or solutions.get(CORRECTED_TIME, [])
+    corrected = [to_block(m) for m in fitted]
     fig = clock_accuracy(sols, corrected, truth)
     lines = [f"{int(fig['orbits'])} orbit(s); breaks {int(fig['breaks_true'])} true, "
              f"{int(fig['breaks_found'])} found, {int(fig['breaks_located'])} within one format "

@@ -6,18 +6,19 @@ import numpy as np
 
 from ...accuracy import check
 from ...blocks import FLAG_DELAY_UNCALIBRATED
-from ...topics import CORRECTED_TIME, STATION_DELAYS
+from ...topics import CORRECTED_TIME, STATION_DELAYS, TAGGED_TIME
 
 
 @check("time tagging")
 def time_tagging(solutions, truth) -> tuple[list[str], dict[str, float]]:
     """The timetag node's accuracy: lock-in stretches found/false, relative delays at
     hand-overs against the truth (error/sigma), emission UTC rms on the formats with
-    calibrated delays (latest revision of each format)."""
+    calibrated delays (latest revision of each format), all of its own stream
+    (/hipcal/time/tagged; /hipcal/time/corrected in a bag of before it)."""
     from ...convert import to_block
     tt = truth.time_tagging
     latest: dict[int, tuple] = {}
-    for msg in solutions.get(CORRECTED_TIME, []):
+    for msg in solutions.get(TAGGED_TIME) or solutions.get(CORRECTED_TIME, []):
         block = to_block(msg)
         for i, f in enumerate(block.format_counter.tolist()):
             if f not in latest or latest[f][-1] <= block.revision:

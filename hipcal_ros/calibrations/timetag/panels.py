@@ -1,15 +1,29 @@
-"""Monitor panels of the time tagging: corrected time and station delays (ms, µs)."""
+"""Monitor panels of the time tagging: tagged time and station delays (ms, µs); and the
+corrected time the clock node re-publishes from it with its bridged delays."""
 from __future__ import annotations
 
 import numpy as np
 
-from ...blocks import FLAG_DELAY_UNCALIBRATED
+from ...blocks import FLAG_DELAY_BRIDGED, FLAG_DELAY_UNCALIBRATED
 from ...monitor.registry import Row, panel
-from ...topics import CORRECTED_TIME, STATION_DELAYS
+from ...topics import CORRECTED_TIME, STATION_DELAYS, TAGGED_TIME
 
 
-@panel(CORRECTED_TIME, title="corrected time", node="timetag", orbit=lambda m: None)
+@panel(TAGGED_TIME, title="tagged time", node="timetag", orbit=lambda m: None)
+def tagged_time_rows(msg) -> list[Row]:
+    return _time_rows(msg)
+
+
+@panel(CORRECTED_TIME, title="corrected time", node="clock", orbit=lambda m: None)
 def corrected_time_rows(msg) -> list[Row]:
+    rows = _time_rows(msg)
+    if len(msg.format_counter):
+        flags = np.asarray(msg.flags, dtype=np.uint8)
+        rows.insert(-1, Row("bridged formats", int(np.count_nonzero(flags & FLAG_DELAY_BRIDGED))))
+    return rows
+
+
+def _time_rows(msg) -> list[Row]:
     n = len(msg.format_counter)
     if n == 0:
         return [Row("formats", 0)]

@@ -1,14 +1,17 @@
 """The timetag node's figures (seed Figure 8.4 and the lock-ins of section 8.2) and tables,
-from /hipcal/time/corrected and /hipcal/time/station_delays."""
+from /hipcal/time/tagged (the lock-ins: the time tagging's own), /hipcal/time/corrected (the
+delays applied: the clock's bridges in them) and /hipcal/time/station_delays; a bag of
+before the tagged stream (or of the time tagging alone) gives them from the one it has."""
 from __future__ import annotations
 
 import numpy as np
 
 from ...report.registry import Skip, Table, figure, table
 from ...report.style import day, day_axis, legend, min_span, new_axes, residual_axis, station_colour
-from ...topics import CLOCK_STATION_DELAYS, CORRECTED_TIME, STATION_DELAYS
+from ...topics import CLOCK_STATION_DELAYS, CORRECTED_TIME, STATION_DELAYS, TAGGED_TIME
 
 CORRECTED = CORRECTED_TIME
+TAGGED = TAGGED_TIME
 #: the hand-over figure's marker per reference station (its colour is the station's)
 REFERENCE_MARKERS = {"PER": "o", "ODW": "s", "GDS": "^", "KRU": "v"}
 DELAYS = STATION_DELAYS
@@ -28,6 +31,14 @@ def latest_formats(blocks) -> dict[str, np.ndarray]:
     fc = cat["format_counter"][order]
     last = np.r_[fc[1:] != fc[:-1], True] if fc.size else np.zeros(0, bool)
     return {n: v[order][last] for n, v in cat.items()}
+
+
+def _stream(data, *topics):
+    """The blocks of the first of ``topics`` the input has (Skip: none)."""
+    for t in topics:
+        if data.get(t):
+            return data[t]
+    raise Skip(f"no {' nor '.join(topics)} in the input")
 
 
 def _runs(fc: np.ndarray, station: np.ndarray, value: np.ndarray) -> np.ndarray:
@@ -57,14 +68,14 @@ def _truth_per_format(truth, fc: np.ndarray):
     return ok, tt.delay_correction_s[k], tt.lockin_seconds[k]
 
 
-@figure("station_delay_corrections", topics=[CORRECTED],
+@figure("station_delay_corrections", topics=[], optional=[CORRECTED, TAGGED],
         title="Station delay corrections applied per format (cf. seed Figure 8.4)")
 def delay_corrections(fig, data, truth):
     """The delay correction added on top of each station's reported delay, per format and
-    station (latest revision; each run of equal corrections is one segment, so the
-    Goldstone jumps show as steps); with the truth, the simulator's correction dashed and
+    station (latest revision of the corrected stream, the clock's bridges applied; each run
+    of equal corrections is one segment, so the Goldstone jumps show as steps); with the truth, the simulator's correction dashed and
     the applied minus the true correction below."""
-    f = latest_formats(data[CORRECTED])
+    f = latest_formats(_stream(data, CORRECTED, TAGGED))
     if f["format_counter"].size == 0:
         raise Skip("no formats in the corrected time")
     per = _truth_per_format(truth, f["format_counter"]) if truth is not None else None
@@ -131,15 +142,15 @@ def handover_delays(fig, data, truth):
     return plotted
 
 
-@figure("lockins", topics=[CORRECTED],
+@figure("lockins", topics=[], optional=[TAGGED, CORRECTED],
         title="Lock-in errors found and removed (section 8.2)", size_in=(10, 5.5))
 def lockins(fig, data, truth):
     """Whole-second tagging errors found and removed, per format and station (formats with
     none are not drawn; the faint bar in each station's colour shows which formats it tagged); with the
     truth, the true lock-in per format (dashed) and the formats where the two differ."""
-    f = latest_formats(data[CORRECTED])
+    f = latest_formats(_stream(data, TAGGED, CORRECTED))
     if f["format_counter"].size == 0:
-        raise Skip("no formats in the corrected time")
+        raise Skip("no formats in the tagged time")
     per = _truth_per_format(truth, f["format_counter"]) if truth is not None else None
     axes = new_axes(fig, 2 if per is not None else 1,
                     height_ratios=[3, 1.2] if per is not None else None)
@@ -209,10 +220,11 @@ def station_delay_table(data, truth) -> Table:
     return Table(columns, rows, values)
 
 
-@table("lockin_table", topics=[CORRECTED], title="Lock-in stretches found")
+@table("lockin_table", topics=[], optional=[TAGGED, CORRECTED],
+       title="Lock-in stretches found")
 def lockin_table(data, truth) -> Table:
     """Consecutive formats of one station with one lock-in error (latest revisions)."""
-    f = latest_formats(data[CORRECTED])
+    f = latest_formats(_stream(data, TAGGED, CORRECTED))
     lock = f["lockin_seconds"].astype(int)
     starts = _runs(f["format_counter"], f["station"], lock)
     ends = np.r_[starts[1:], lock.size] - 1
@@ -230,7 +242,7 @@ def lockin_table(data, truth) -> Table:
                  "a lock-in error." if rows else f"No lock-in found in {lock.size} formats.")
 
 
-@figure("station_delays_8_4", topics=[DELAYS], optional=[BRIDGES, CORRECTED],
+@figure("station_delays_8_4", topics=[DELAYS], optional=[BRIDGES, CORRECTED, TAGGED],
         title="Station delay corrections from hand-overs and clock bridges (seed Figure 8.4)",
         size_in=(10, 6.0))
 def station_delays_8_4(fig, data, truth):
@@ -245,8 +257,8 @@ def station_delays_8_4(fig, data, truth):
     from ...corrected_times import delay_sources, latest_bridges
     from ...corrected_times import latest_formats as latest
     bridges = latest_bridges(data.get(BRIDGES, []))
-    if data.get(CORRECTED):
-        t = delay_sources(latest(data[CORRECTED]), [])
+    if data.get(CORRECTED) or data.get(TAGGED):
+        t = delay_sources(latest(_stream(data, CORRECTED, TAGGED)), [])
         refs = set(t["station"][t["delay_source"] == "reference"].tolist())
     else:
         refs = {r for b in bridges for r in b.reference_station.split("+")}
@@ -308,14 +320,15 @@ def _true_relative(truth, c) -> float:
     return truth.time_tagging.relative_delay_s(c.station, c.reference_station, c.utc_s + 1.0)
 
 
-@table("station_delay_sources", topics=[CORRECTED], optional=[BRIDGES],
+@table("station_delay_sources", topics=[], optional=[CORRECTED, TAGGED, BRIDGES],
        title="Share of each station's formats by delay source")
 def station_delay_sources(data, truth) -> Table:
     """Per station: formats, and the share whose delay is a reference's, a hand-over's, a
     clock bridge's or none (hipcal_ros.corrected_times; latest revisions)."""
     from ...corrected_times import SOURCES, delay_sources, latest_bridges
     from ...corrected_times import latest_formats as latest
-    times = delay_sources(latest(data[CORRECTED]), latest_bridges(data.get(BRIDGES, [])))
+    times = delay_sources(latest(_stream(data, CORRECTED, TAGGED)),
+                          latest_bridges(data.get(BRIDGES, [])))
     rows, values = [], []
     for code in sorted(set(times["station"].tolist())):
         src = times["delay_source"][times["station"] == code]

@@ -15,9 +15,9 @@ launch:
       param:
         - {name: topic_prefix, value: ''}
         - {name: output, value: $(env HIPCAL_OUT out/launch_reprocess)}
-        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/clock/station_delays, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/torque/calibration]}
+        - {name: topics, value: [/diagnostics, /hipcal/clock/solution, /hipcal/clock/station_delays, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/time/tagged, /hipcal/torque/calibration]}
         - {name: regex, value: '^/hipcal/(?!flow/)'}
-        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/clock/station_delays, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/torque/calibration]}
+        - {name: flow_topics, value: [/hipcal/clock/solution, /hipcal/clock/station_delays, /hipcal/gyro/calibration, /hipcal/gyro/destorage, /hipcal/gyro/rates, /hipcal/orbit/events, /hipcal/thruster/calibration, /hipcal/thruster/firings, /hipcal/time/corrected, /hipcal/time/station_delays, /hipcal/time/tagged, /hipcal/torque/calibration]}
         - {name: expect_producers, value: [/replay, /clock, /gyro, /orbit, /thruster, /timetag, /torque]}
         - {name: exit_when_inputs_end, value: true}
         - {name: message_info, value: true}
