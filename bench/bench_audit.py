@@ -9,8 +9,9 @@ second; solved with timetag_stress.yaml's station table); ``leap`` default 3 day
 1990-12-30 (seed 23, over the 1991-01-01 leap second); ``march`` 6 days from 1990-03-10 in the
 eclipse season with 30x the lock-in rate and random heater anomalies at 120 a year (seed 24).
 
-Per case: Goldstone's share of formats calibrated (and by delay source); the share of formats
-whose emission UTC is off by more than the seed's 0.01 s; the clock offset at the tagged
+Per case: Goldstone's share of formats calibrated by hand-overs (the tagged stream), bridged
+by the clock and left stale (the corrected stream), and by export-times' delay source; the
+share of formats whose emission UTC is off by more than the seed's 0.01 s (in both streams); the clock offset at the tagged
 formats and at every untagged OBT of the spans within 1/2/3 sigma, rms z, max |z|; each true
 heater break with the size found, its sigma and z; lock-in stretches found exactly / false;
 the light time's largest error; hand-over delays within 1/2/3 sigma; apogee and eclipse
@@ -103,52 +104,81 @@ def fractions(z) -> str:
 def measure(sim: pathlib.Path, sol: pathlib.Path) -> dict:
     """Every figure of one case (printed; returned for pooling)."""
     from hipcal_ros.accuracy import evaluate, read_solutions
-    from hipcal_ros.blocks import FLAG_DELAY_UNCALIBRATED
+    from hipcal_ros.blocks import FLAG_DELAY_BRIDGED, FLAG_DELAY_UNCALIBRATED
     from hipcal_ros.calibrations.clock.accuracy import BREAK_MATCH_S, latest_solutions
     from hipcal_ros.clock_model import ClockModel
     from hipcal_ros.convert import to_block
     from hipcal_ros.estimators.time_tagging import FLAG_REJECTED_OUTLIER
     from hipcal_ros.mission.constants import OBT_TICK_HZ
     from hipcal_ros.sim.truth_reader import load_truth
-    from hipcal_ros.topics import CLOCK_SOLUTION, CORRECTED_TIME, ORBIT_EVENTS, STATION_DELAYS
+    from hipcal_ros.topics import (
+        CLOCK_SOLUTION,
+        CORRECTED_TIME,
+        ORBIT_EVENTS,
+        STATION_DELAYS,
+        TAGGED_TIME,
+    )
 
     truth = load_truth(sim / "truth")
     solutions = read_solutions(sol)
     _, figures = evaluate(sol, sim / "truth")
     tt = truth.time_tagging
     out: dict = {}
-    # corrected times, latest revision of each format
-    latest: dict[int, tuple] = {}
-    for msg in solutions.get(CORRECTED_TIME, []):
-        b = to_block(msg)
-        for i, f in enumerate(b.format_counter.tolist()):
-            if f not in latest or latest[f][-1] <= b.revision:
-                latest[f] = (float(b.utc_emit_s[i]), float(b.light_time_s[i]), int(b.flags[i]),
-                             str(b.station[i]), b.revision)
-    fc = np.array(sorted(latest), dtype=np.int64)
-    utc = np.array([latest[f][0] for f in fc])
-    light = np.array([latest[f][1] for f in fc])
-    flags = np.array([latest[f][2] for f in fc])
-    station = np.array([latest[f][3] for f in fc])
-    calibrated = (flags & FLAG_DELAY_UNCALIBRATED) == 0
-    outlier = (flags & FLAG_REJECTED_OUTLIER) != 0
+
+    def latest_of(topic):
+        """The latest revision of each format of ``topic``: (fc, utc, light, flags, station)."""
+        latest: dict[int, tuple] = {}
+        for msg in solutions.get(topic, []):
+            b = to_block(msg)
+            for i, f in enumerate(b.format_counter.tolist()):
+                if f not in latest or latest[f][-1] <= b.revision:
+                    latest[f] = (float(b.utc_emit_s[i]), float(b.light_time_s[i]),
+                                 int(b.flags[i]), str(b.station[i]), b.revision)
+        fc = np.array(sorted(latest), dtype=np.int64)
+        return (fc, np.array([latest[f][0] for f in fc]), np.array([latest[f][1] for f in fc]),
+                np.array([latest[f][2] for f in fc], dtype=np.uint8),
+                np.array([latest[f][3] for f in fc]))
+
+    def above_10ms(fc, utc, flags):
+        k = np.searchsorted(tt.format_counter, fc)
+        known = (k < tt.format_counter.size) & (
+            tt.format_counter[np.minimum(k, tt.format_counter.size - 1)] == fc)
+        err = utc[known] - tt.utc_emit_s[k[known]]
+        outlier = (flags[known] & FLAG_REJECTED_OUTLIER) != 0
+        return known, err, int(np.sum(np.abs(err) > 0.01)), \
+            int(np.sum((np.abs(err) > 0.01) & ~outlier))
+
+    # the tagged stream (the time tagging's) and the corrected one (the clock's bridges in it;
+    # a bag of before it: the corrected stream was the tagged one)
+    tagged_topic = TAGGED_TIME if solutions.get(TAGGED_TIME) else CORRECTED_TIME
+    tfc, tutc, _, tflags, tstation = latest_of(tagged_topic)
+    fc, utc, light, flags, station = latest_of(CORRECTED_TIME)
+    gds_t = tstation == "GDS"
     gds = station == "GDS"
     out["gds_formats"] = int(gds.sum())
-    out["gds_calibrated"] = int((gds & calibrated).sum())
+    out["gds_calibrated"] = int((gds_t & ((tflags & FLAG_DELAY_UNCALIBRATED) == 0)).sum())
+    out["gds_bridged"] = int((gds & ((flags & FLAG_DELAY_BRIDGED) != 0)).sum())
+    out["gds_stale"] = int((gds & ((flags & FLAG_DELAY_UNCALIBRATED) != 0)).sum())
     src = figures.get("station delay sources", {})
     shares = ", ".join(f"{k.split('.')[-1]} {v * 100:.1f} %" for k, v in src.items()
                        if k.startswith("share.GDS.") and v > 0)
-    print(f"  Goldstone: {out['gds_calibrated']} of {out['gds_formats']} formats calibrated "
-          f"(flag), delay from {shares or '-'}")
-    k = np.searchsorted(tt.format_counter, fc)
-    known = (k < tt.format_counter.size) & (tt.format_counter[np.minimum(k, tt.format_counter.size - 1)] == fc)
-    err = utc[known] - tt.utc_emit_s[k[known]]
-    out["formats"] = int(known.sum())
-    out["utc_above_10ms"] = int(np.sum(np.abs(err) > 0.01))
-    out["utc_above_10ms_not_outlier"] = int(np.sum((np.abs(err) > 0.01) & ~outlier[known]))
-    print(f"  emission UTC error > 0.01 s: {out['utc_above_10ms']} of {out['formats']} formats "
-          f"({out['utc_above_10ms'] / max(out['formats'], 1) * 100:.2f} %; "
-          f"{out['utc_above_10ms_not_outlier']} not flagged as tag outliers)")
+    n_gds = max(out["gds_formats"], 1)
+    print(f"  Goldstone: {out['gds_formats']} formats; tagged: {out['gds_calibrated']} calibrated "
+          f"by hand-overs ({out['gds_calibrated'] / n_gds * 100:.1f} %); corrected: "
+          f"{out['gds_bridged']} bridged (bit 3, {out['gds_bridged'] / n_gds * 100:.1f} %), "
+          f"{out['gds_stale']} stale (bit 2, {out['gds_stale'] / n_gds * 100:.1f} %); export-times' "
+          f"delay sources {shares or '-'}")
+    for name, (f_, u_, fl_) in (("tagged", (tfc, tutc, tflags)),
+                                ("corrected", (fc, utc, flags))):
+        known_, _, n10, n10_ok = above_10ms(f_, u_, fl_)
+        if name == "corrected":
+            known = known_
+            k = np.searchsorted(tt.format_counter, fc)
+            out["formats"] = int(known.sum())
+            out["utc_above_10ms"], out["utc_above_10ms_not_outlier"] = n10, n10_ok
+        print(f"  emission UTC error > 0.01 s in /hipcal/time/{name}: {n10} of {int(known_.sum())} "
+              f"formats ({n10 / max(int(known_.sum()), 1) * 100:.2f} %; {n10_ok} not flagged as "
+              "tag outliers)")
     lt_err = light[known] - tt.light_time_s[k[known]]
     out["light_time_max_error_s"] = float(np.max(np.abs(lt_err))) if lt_err.size else np.nan
     print(f"  light time: |error| max {out['light_time_max_error_s'] * 1e6:.2f} us")
