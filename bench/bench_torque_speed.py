@@ -36,7 +36,6 @@ from hipcal_ros.calibrations.torque import fit as fit_module  # noqa: E402
 from hipcal_ros.calibrations.torque import hits as hits_module  # noqa: E402
 from hipcal_ros.calibrations.torque import stage as stage_module  # noqa: E402
 from hipcal_ros.estimators.base import config_from  # noqa: E402
-from hipcal_ros.mission import geometry  # noqa: E402
 
 TorqueStage, TorqueStageConfig = stage_module.TorqueStage, stage_module.TorqueStageConfig
 NODES = ["orbit", "timetag", "clock", "gyro", "thruster", "torque"]
@@ -44,7 +43,6 @@ NODES = ["orbit", "timetag", "clock", "gyro", "thruster", "torque"]
 PARTS = [(TorqueStage, "_solve"), (TorqueStage, "_calibrate"), (TorqueStage, "_utc"),
          (TorqueStage, "_positions"), (TorqueStage, "_firing_frames"),
          (stage_module, "sunlit_fraction"), (stage_module, "sun_geocentric_m"),
-         (fit_module, "sun_geocentric_m"),
          (stage_module, "calibrate_orbit"), (acc_module, "accelerations"),
          (fit_module, "orbit_geometry"), (fit_module, "solve_orbit"), (fit_module, "_build"),
          (fit_module, "_normal"), (fit_module, "_solve"), (fit_module, "_sandwich"),
@@ -52,9 +50,6 @@ PARTS = [(TorqueStage, "_solve"), (TorqueStage, "_calibrate"), (TorqueStage, "_u
 
 
 def run_stage(inputs) -> TorqueStage:
-    # every run as the first: the Sun of the last run's orbit is not kept over (in a solve
-    # each orbit is solved once; the memo serves the core's second call for the same frames)
-    geometry._SUN_LAST = None
     stage = TorqueStage(config_from(TorqueStageConfig, {}))
     for topic, block in inputs:
         stage.on_block(topic, block)

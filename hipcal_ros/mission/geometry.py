@@ -105,32 +105,16 @@ def quat_cumprod(q):
 SUN_GRID_S = 600.0
 
 
-#: the last :func:`sun_geocentric_m` call's instants and result (the torque stage and its
-#: core ask for the same frames' Sun one after the other: 6 ms of an orbit's 18 000 frames)
-_SUN_LAST: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-
-
 def sun_geocentric_m(utc_s):
     """Geocentric Sun position, J2000/BCRS axes, m, and Earth-Sun distance in AU.
 
     ERFA's epv00 (40 us a call) is evaluated on a 600 s grid and interpolated linearly:
     the Sun moves 1e-4 rad in 600 s, so the interpolation error is below 1e-8 rad.
-    A call with the same instants as the last one (equal element for element) returns
-    copies of its result: the same to the bit, each element being computed on its own.
+    Each instant's value is computed on its own (from its two grid knots), so a subset of
+    the instants gives the same bits. Nothing is kept between calls: a caller that needs the
+    same frames' Sun twice passes it on (the torque stage to its core).
     """
-    global _SUN_LAST
     utc_s = np.asarray(utc_s, dtype=float)
-    last = _SUN_LAST        # one read: another thread may replace it meanwhile
-    if last is not None and last[0].shape == utc_s.shape and np.array_equal(last[0], utc_s):
-        return last[1].copy(), last[2].copy()
-    sun_m, d_au = _sun_geocentric_m(utc_s)
-    if utc_s.size >= 1000:     # the frames of an orbit; small calls are cheap anyway
-        _SUN_LAST = (utc_s.copy(), sun_m.copy(), d_au.copy())
-    return sun_m, d_au
-
-
-def _sun_geocentric_m(utc_s: np.ndarray):
-    """:func:`sun_geocentric_m` computed (no memo)."""
     cell = np.floor(utc_s / SUN_GRID_S)
     knots, inverse = np.unique(np.concatenate([cell.ravel(), cell.ravel() + 1]),
                                return_inverse=True)

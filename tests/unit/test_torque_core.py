@@ -24,7 +24,7 @@ from hipcal_ros.calibrations.torque.fit import (
     spin_phase,
 )
 from hipcal_ros.mission.constants import ARCSEC_RAD, MAS_RAD
-from hipcal_ros.mission.geometry import quat_from_rotvec, quat_mul
+from hipcal_ros.mission.geometry import quat_from_rotvec, quat_mul, sun_geocentric_m
 from hipcal_ros.mission.torques import (
     gyroscopic_term_nm,
     inertia_from_ratios,
@@ -158,6 +158,20 @@ def test_a_priori_tensor_a_few_per_cent_off_gives_the_same_solution(orbit, solut
     other = calibrate_orbit(7, s.utc_s, s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
                             firing_utc_s=s.firing_utc_s, config=cfg)
     assert np.all(np.abs(other.value_rad_s2 - solution.value_rad_s2) < 0.3 * solution.sigma_rad_s2)
+
+
+def test_the_callers_sun_gives_the_same_bits_and_a_wrong_one_a_clear_error(orbit, solution):
+    """The stage passes the frames' Sun it computed for the sunlit fraction (no memo in
+    sun_geocentric_m): the solution the same to the bit as the core's own."""
+    s = orbit
+    sun = sun_geocentric_m(s.utc_s)
+    given = calibrate_orbit(7, s.utc_s, s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
+                            firing_utc_s=s.firing_utc_s, sun=sun)
+    for name in ("value_rad_s2", "sigma_rad_s2", "inertia_ratio", "estimate", "covariance"):
+        assert np.array_equal(getattr(given, name), getattr(solution, name), equal_nan=True)
+    with pytest.raises(ValueError, match="sun has shapes"):
+        calibrate_orbit(7, s.utc_s, s.w, s.q, s.pos_m, s.sunlit, frame_s=FRAME_S,
+                        sun=(sun[0][:-1], sun[1][:-1]))
 
 
 def test_no_eclipse_data_publishes_the_eclipse_moment_as_undetermined(orbit):

@@ -146,14 +146,24 @@ def spin_phase(utc_s, q):
     return spin_phase_rad(q, sun_m), d_au, sun_m
 
 
-def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None):
+def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None,
+                   sun=None):
     """The frames' geometry: spin phase (:func:`spin_phase`), Sun distance, field (tilted
-    dipole, satellite axes), the nadir in satellite axes; one rotation matrix per frame."""
+    dipole, satellite axes), the nadir in satellite axes; one rotation matrix per frame.
+    ``sun``: (Sun m (n, 3), distance AU (n,)) of ``utc_s`` from
+    :func:`~hipcal_ros.mission.geometry.sun_geocentric_m` where the caller has it (the stage
+    computed it for the sunlit fraction), else computed here."""
     config = config or TorqueConfig()
     utc_s = np.asarray(utc_s, float)
     pos_m = np.asarray(pos_m, float)
     rot = quat_to_matrix(q)
-    sun_m, d_au = sun_geocentric_m(utc_s)
+    if sun is None:
+        sun_m, d_au = sun_geocentric_m(utc_s)
+    else:
+        sun_m, d_au = (np.asarray(v, float) for v in sun)
+        if sun_m.shape != (utc_s.size, 3) or d_au.shape != (utc_s.size,):
+            raise ValueError(f"orbit_geometry: sun has shapes {sun_m.shape}, {d_au.shape}; "
+                             f"({utc_s.size}, 3), ({utc_s.size},) expected")
     sun_body = np.einsum("nij,nj->ni", rot, sun_m)
     omega = np.arctan2(sun_body[:, 1], sun_body[:, 0])   # as mission.geometry.spin_phase_rad
     b = dipole_field_t(pos_m, pole_lat_deg=config.dipole_pole_lat_deg,
@@ -797,10 +807,12 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
 
 def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, firing_utc_s=(),
                     spin_intervals=(), gyro_intervals=(), sun_pointing=None, rate_variance=None,
-                    config: TorqueConfig | None = None, inertia_kg_m2=None, **acc_kwargs):
+                    config: TorqueConfig | None = None, inertia_kg_m2=None, sun=None,
+                    **acc_kwargs):
     """The whole core for one orbit: accelerations (firings, de-storage spins and hits
     excluded), geometry, eq. 8.7/8.8. ``spin_intervals``: de-storage spin-up/down [start,
-    end] UTC; the other arguments as :func:`solve_orbit` and
+    end] UTC; ``sun``: the frames' (Sun m, distance AU) where the caller has them
+    (:func:`orbit_geometry`); the other arguments as :func:`solve_orbit` and
     :func:`.accelerations.accelerations`. Bad input (too few frames) gives a solution with
     no numbers and its reason, never an exception."""
     from .accelerations import accelerations
@@ -823,7 +835,7 @@ def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, fi
                         excluded_intervals=spin_intervals, rate_variance=rate_variance,
                         half_width=config.derivative_half_width, degree=config.derivative_degree,
                         sunlit=sunlit, sun_pointing=sun_pointing, **acc_kwargs)
-    geom = orbit_geometry(t, q, pos_m, sunlit, sun_pointing, config)
+    geom = orbit_geometry(t, q, pos_m, sunlit, sun_pointing, config, sun=sun)
     return solve_orbit(orbit, t, w_rad_s, acc, geom, config, gyro_intervals, inertia_kg_m2)
 
 

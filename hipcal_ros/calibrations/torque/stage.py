@@ -677,8 +677,8 @@ class TorqueStage(Stage):
 
     def _calibrate(self, w, ticks, utc, q, om, pos, lo, hi) -> TorqueSolution:
         cfg = self.config
-        sun, _ = sun_geocentric_m(utc)
-        sunlit = sunlit_fraction(pos, sun)
+        sun = sun_geocentric_m(utc)      # (m, AU): the sunlit fraction's and the core's
+        sunlit = sunlit_fraction(pos, sun[0])
         f_ticks, f_step, f_sigma = self._firing_frames(w.orbit, lo, hi)
         fire_utc, _ = self._utc(f_ticks, lo, hi) if f_ticks.size else (np.zeros(0), False)
         spins, runs = [], []
@@ -713,7 +713,7 @@ class TorqueStage(Stage):
                                    jump_inertia_kg_m2=core.apriori_tensor(cfg),
                                    spin_intervals=spins,
                                    gyro_intervals=runs, sun_pointing=sp if sp.any() else None,
-                                   config=cfg)
+                                   config=cfg, sun=sun)
         except (ValueError, np.linalg.LinAlgError) as exc:
             return core.empty_solution(w.orbit, str(exc))
 
