@@ -116,13 +116,24 @@ def sun_geocentric_m(utc_s):
     """
     utc_s = np.asarray(utc_s, dtype=float)
     cell = np.floor(utc_s / SUN_GRID_S)
-    knots, inverse = np.unique(np.concatenate([cell.ravel(), cell.ravel() + 1]),
-                               return_inverse=True)
+    first = float(cell.min()) if cell.size else 0.0
+    span = float(cell.max()) - first + 2.0 if cell.size else 0.0
+    if cell.size and np.isfinite(span) and span <= 2 * cell.size + 16:
+        # the instants cover a few grid cells (an orbit's frames: 65 knots): every knot of
+        # their range, indexed by arithmetic (np.unique's sort of 2n cells was 2-4 ms); the
+        # knots are the same integers, so the same bits
+        knots = first + np.arange(int(span), dtype=float)
+        lo_k = (cell.ravel() - first).astype(np.intp)
+        hi_k = lo_k + 1
+    else:
+        knots, inverse = np.unique(np.concatenate([cell.ravel(), cell.ravel() + 1]),
+                                   return_inverse=True)
+        lo_k, hi_k = inverse[:cell.size], inverse[cell.size:]
     tt1, tt2 = tt_jd(knots * SUN_GRID_S)  # TDB ~ TT to 1.7 ms: irrelevant here
     pvh, _ = erfa.epv00(tt1, tt2)
     sun_knots = -np.asarray(pvh["p"])
-    lo = sun_knots[inverse[:cell.size]].reshape(cell.shape + (3,))
-    hi = sun_knots[inverse[cell.size:]].reshape(cell.shape + (3,))
+    lo = sun_knots[lo_k].reshape(cell.shape + (3,))
+    hi = sun_knots[hi_k].reshape(cell.shape + (3,))
     frac = (utc_s / SUN_GRID_S - cell)[..., None]
     sun_au = lo + (hi - lo) * frac
     return sun_au * AU_M, np.linalg.norm(sun_au, axis=-1)
@@ -181,7 +192,20 @@ def celestial_to_terrestrial(utc_s):
     r3[..., 1, 0] = -s
     r3[..., 1, 1] = c
     r3[..., 2, 2] = 1.0
-    return r3 @ npb[inverse]
+    flat_inv = inverse.reshape(-1)
+    starts = np.flatnonzero(np.r_[True, flat_inv[1:] != flat_inv[:-1]]) if flat_inv.size \
+        else np.zeros(0, np.intp)
+    if starts.size > max(flat_inv.size // 16, 1):
+        return r3 @ npb[inverse]       # hours interleaved: a 3x3 product per instant
+    # per run of instants in one hour one product (3m x 3) @ (3 x 3), not m of 3 x 3 (numpy
+    # calls the BLAS once a matrix: 8 ms of an orbit's 18 000 frames): each element the
+    # same length-3 dot product, the same bits (checked against the stacked product)
+    out = np.empty(r3.shape)
+    rows, out_rows = r3.reshape(-1, 3, 3), out.reshape(-1, 3, 3)
+    for lo, hi in zip(starts.tolist(), np.r_[starts[1:], flat_inv.size].tolist()):
+        np.matmul(rows[lo:hi].reshape(-1, 3), npb[flat_inv[lo]],
+                  out=out_rows[lo:hi].reshape(-1, 3))
+    return out
 
 
 def station_itrs_m(lat_deg, lon_deg, height_m):

@@ -163,3 +163,19 @@ def test_eclipse_geometry_umbra_penumbra_and_intervals():
     entry, exit_ = eclipse_intervals(t, np.array([1, 1, 0, 0, 1, 1, 1, 0, 0, 1], bool))
     assert np.isnan(entry[0]) and list(entry[1:]) == [4.0, 9.0]
     assert list(exit_[:2]) == [2.0, 7.0] and np.isnan(exit_[2])
+
+
+def test_sun_and_earth_rotation_of_sorted_frames_are_those_of_each_instant_alone():
+    """The fast paths (an orbit's frames: every grid knot of their range, one matrix product a
+    run of instants in one hour) give the bits of the general ones (shuffled instants: the
+    knots by np.unique, a 3x3 product per instant; one instant alone)."""
+    from hipcal_ros.mission.geometry import celestial_to_terrestrial, sun_geocentric_m
+    t = utc_s_from_iso("1991-03-01T00:00:00") + np.arange(0.0, 12000.0, 32.0 / 15.0)
+    perm = np.random.default_rng(5).permutation(t.size)
+    c2t, (sun, d_au) = celestial_to_terrestrial(t), sun_geocentric_m(t)
+    c2t_p, (sun_p, d_p) = celestial_to_terrestrial(t[perm]), sun_geocentric_m(t[perm])
+    assert np.array_equal(c2t[perm], c2t_p)
+    assert np.array_equal(sun[perm], sun_p) and np.array_equal(d_au[perm], d_p)
+    for i in (0, 1687, t.size - 1):
+        assert np.array_equal(celestial_to_terrestrial(t[i:i + 1])[0], c2t[i])
+        assert np.array_equal(sun_geocentric_m(t[i:i + 1])[0][0], sun[i])
