@@ -186,13 +186,14 @@ def binned_sigma(values, ok, distance, edges, min_count=200):
     Returns (sigma (n, 3), per bin (len(edges), 3))."""
     n = len(values)
     b = np.clip(np.searchsorted(np.asarray(edges), distance, side="right") - 1, 0, len(edges) - 1)
-    overall = robust_sigma_columns(values[ok]) if ok.any() else np.full(3, np.nan)
     table: np.ndarray = np.empty((len(edges), 3))
-    last = overall
-    for j in range(len(edges)):
+    last = None     # the scatter of all only where a bin nearer the ends has too few (its
+    for j in range(len(edges)):     # medians cost as much as every bin's together)
         sel = ok & (b == j)
         if sel.sum() >= min_count:
             last = robust_sigma_columns(values[sel])
+        elif last is None:
+            last = robust_sigma_columns(values[ok]) if ok.any() else np.full(3, np.nan)
         table[j] = last
     table = np.asarray(np.where(table > 0, table, np.inf))
     return (table[b] if n else np.zeros((0, 3))), table
@@ -208,10 +209,10 @@ def _filter_output(w, weights, lo):
     full = correlate1d(w, weights, axis=0, mode="constant")
     out = np.zeros_like(full)
     shift = lo + c
-    k = np.arange(n)
-    src = k + shift
-    inside = (src >= 0) & (src < n)
-    out[inside] = full[src[inside]]
+    # out[k] = full[k + shift] where 0 <= k + shift < n (a slice, not a gather)
+    k0, k1 = max(-shift, 0), min(n - shift, n)
+    if k1 > k0:
+        out[k0:k1] = full[k0 + shift:k1 + shift]
     return out
 
 
