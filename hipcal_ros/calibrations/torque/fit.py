@@ -240,7 +240,7 @@ def tensor_columns(w, dw, nadir, gg_scale, tensor, cache=None):
     grav, _ = gyroscopic_columns(nadir, t, sub("nadir"))
 
     def tensor_free():
-        out = {(a, k): gyro[a][k] - gg_scale * grav[a][k] for a, k in TENSOR_FREE_COLUMNS}
+        out: dict = {(a, k): gyro[a][k] - gg_scale * grav[a][k] for a, k in TENSOR_FREE_COLUMNS}
         # (I dw/dt)_a / I_aa - dw_a/dt, the terms without a diagonal ratio: x: r1 dwy;
         # y: r3 dwx; z: r5 dwx + r4 dwy
         out[0, 1] = out[0, 1] + dw[:, 1]
@@ -456,19 +456,19 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
             if name == "m:z_eclipse" and not eclipse_free:
                 yy = yy - eclipse_prior * col / diag[axis]
                 continue
-            cols[name] = memo((name, axis, d), lambda col=col: col / d)
+            cols[name] = memo((name, axis, d), lambda col=col, d=d: col / d)
         # the running gyros' rotors (h, satellite axes) add w x h to the gyroscopic term: its
         # orbit mean is in the constants (as TorqueCalibration's constants hold it, seed 8.6);
         # what the rates' changes make of it (a z firing moves wz by ~1 %, ~0.02 mas/s^2 of
         # the x and y constants, at the firings' ~7-per-revolution rhythm) is fitted here
         dw = st["dw_mean"]
         if axis == 0:
-            cols["rotor:hy"] = memo(("rotor:hy", 0, d), lambda: dw[:, 2] / d)
+            cols["rotor:hy"] = memo(("rotor:hy", 0, d), lambda dw=dw, d=d: dw[:, 2] / d)
         elif axis == 1:
-            cols["rotor:hx"] = memo(("rotor:hx", 1, d), lambda: -dw[:, 2] / d)
+            cols["rotor:hx"] = memo(("rotor:hx", 1, d), lambda dw=dw, d=d: -dw[:, 2] / d)
         else:
-            cols["rotor:hx"] = memo(("rotor:hx", 2, d), lambda: dw[:, 1] / d)
-            cols["rotor:hy"] = memo(("rotor:hy", 2, d), lambda: -dw[:, 0] / d)
+            cols["rotor:hx"] = memo(("rotor:hx", 2, d), lambda dw=dw, d=d: dw[:, 1] / d)
+            cols["rotor:hy"] = memo(("rotor:hy", 2, d), lambda dw=dw, d=d: -dw[:, 0] / d)
         # an additional rotor's momentum h adds w x h to the gyroscopic term (eq. 8.3 with
         # h): -(w x h)_a / I_aa, h = (hx, hy, 0) in satellite axes (seed 8.6: x and y offsets)
         for i, mask in enumerate(st["masks"]):
