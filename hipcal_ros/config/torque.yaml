@@ -66,6 +66,26 @@ torque:
     join_sigma_rad_s: 0.0
     # frames this close to a de-storage spin-up or spin-down are excluded too, s [float; 0..]
     spin_margin_s: 120.0
+    # look for impulsive hits in the reconstructed rates, report them and cut their zones from the
+    # fit (seed 8.6); false: no search, no hits [bool]
+    hit_search: true
+    # knot spacing of the attitude reconstruction's spline, s: the shape a hit takes in the
+    # reconstructed rates [float; 1..]
+    hit_knot_s: 60.0
+    # a hit's significance (root of the chi-square over the axes) at least this, whatever the
+    # false-alarm rate gives (the errors' tails are not Gaussian) [float; 0..]
+    hit_min_sigma: 12.0
+    # a hit's rate change |J| at least this, rad/s (0.1 arcsec/s: the reconstruction's own error
+    # steps next to firings reach 0.09) [float; 0..]
+    hit_min_jump_rad_s: 4.84813681109536e-07
+    # false hits per orbit the chi-square threshold allows (over the independent windows scanned)
+    # [float; 1e-12..]
+    hit_false_alarms: 0.01
+    # no hit is looked for this near a de-storage spin, a sun-pointing interval or a firing whose
+    # change is unknown, s (the reconstruction rings there) [float; 0..]
+    hit_quiet_margin_s: 480.0
+    # frames either side of a hit left out of the fit (its ringing: 4 knots of 60 s) [int; 0..]
+    hit_zone_frames: 112
     # /diagnostics WARN when the last orbit's rms residual of the accelerations is above this,
     # rad/s^2 (~0.4 mas/s^2) [float; 0..]
     diag_max_rms_residual_rad_s2: 2.0e-09

@@ -254,14 +254,27 @@ def test_sun_pointing_is_flagged(orbit):
     assert stage.status()["orbits_sun_pointing"] == 1
 
 
-def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size():
+HIT_RAD_S = np.array([2.0, -1.0, 0.0]) * 4.84813681109536e-06     # 2.24"/s
+
+
+@pytest.fixture(scope="module")
+def hit_orbit():
+    return synth_orbit(seed=1, day=DAY, hit_at_h=5.0, hit_rad_s=HIT_RAD_S)
+
+
+@pytest.fixture(scope="module")
+def hit_nominal(hit_orbit):
+    return run(stream(hit_orbit))
+
+
+def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size(hit_orbit, hit_nominal):
     """Seed 8.6: a 2"/s hit by an external object in the orbit: found, cut from the fit
     (every determined term still within 3 sigma), counted, and its time and size on the
     stage's status (/diagnostics)."""
     from hipcal_ros.mission.constants import ARCSEC_RAD
-    jump = np.array([2.0, -1.0, 0.0]) * ARCSEC_RAD
-    s = synth_orbit(seed=1, day=DAY, hit_at_h=5.0, hit_rad_s=jump)
-    stage, cals = run(stream(s))
+    jump = HIT_RAD_S
+    s = hit_orbit
+    stage, cals = hit_nominal
     st = stage.status()
     assert st["hits_found"] == 1 and st["last_hit_orbit"] == 7
     assert abs(st["last_hit_utc_s"] - (T0 + 5.0 * 3600)) < 2 * FRAME_S
@@ -274,6 +287,31 @@ def test_an_impulsive_hit_is_cut_and_reported_with_its_time_and_size():
     z = np.array([(c.value_rad_s2[k] - s.truth[t]) / c.sigma_rad_s2[k]
                   for k, t in enumerate(c.term) if np.isfinite(c.value_rad_s2[k])])
     assert z.size >= len(TERMS) - 2 and np.all(np.abs(z) < 3), z
+
+
+def test_the_hit_search_settings_are_the_stages_options(hit_orbit, hit_nominal):
+    """The HitScan the stage uses comes from its options (ROS parameters, params file), not
+    the dataclass's defaults: search off, no hit (the zone's frames back in the fit); a
+    floor above the hit's 2.24"/s rejects it; the rest reach the search as given."""
+    from hipcal_ros.calibrations.torque.hits import HitScan
+    from hipcal_ros.calibrations.torque.stage import hit_scan_of
+    from hipcal_ros.estimators.base import config_from
+    assert hit_scan_of(TorqueStageConfig()) == HitScan()       # the defaults the same
+    given = config_from(TorqueStageConfig, {"hit_knot_s": 30.0, "hit_min_sigma": 9.0,
+                                            "hit_false_alarms": 0.1, "hit_quiet_margin_s": 240.0,
+                                            "hit_zone_frames": 56})
+    scan = TorqueStage(given).hit_scan
+    assert (scan.knot_s, scan.min_sigma, scan.false_alarms, scan.quiet_margin_s,
+            scan.zone_frames) == (30.0, 9.0, 0.1, 240.0, 56)
+    _, (found,) = hit_nominal
+    assert found.hit_utc_s.size == 1
+    for options in ({"hit_search": False}, {"hit_min_jump_rad_s": 3.0 * 4.84813681109536e-06}):
+        stage, (cal,) = run(stream(hit_orbit), config_from(TorqueStageConfig, options))
+        assert stage.status()["hits_found"] == 0 and cal.hit_utc_s.size == 0, options
+        assert cal.hit_jump_rad_s.size == 0 and np.isfinite(cal.value_rad_s2).any()
+        assert cal.n_used > found.n_used            # the hit's zone is not cut
+    with pytest.raises(ValueError, match="hit_knot_s"):
+        config_from(TorqueStageConfig, {"hit_knot_s": 0.0})
 
 
 def test_firings_alone_without_attitude_or_garbage_never_crash():

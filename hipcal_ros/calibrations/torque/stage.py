@@ -19,7 +19,8 @@ thruster firings"), elsewhere the firing frame is excluded and starts a new stre
 the thruster node flags unusable (out-of-margin recoveries, spins, gaps) are always cut.
 The gyro node's de-storages ``/hipcal/gyro/destorage`` (spin-up and spin-down
 excluded, the run between them an additional-gyro interval of section 8.6) and the operations
-reports ``/hipparcos/ops/events`` (sun-pointing intervals).
+reports ``/hipparcos/ops/events`` (sun-pointing intervals). The impulsive-hit search's
+settings are the ``hit_*`` options (:func:`hit_scan_of` makes the :class:`.hits.HitScan`).
 
 How it streams (:mod:`hipcal_ros.framework.windows`): an orbit's window closes once every
 input's watermark (OBT) has passed its end plus ``margin_s``: attitude, firings (each
@@ -58,7 +59,7 @@ from ...blocks import (
 from ...clock_model import ClockModel, ClockModelError
 from ...estimators.base import Emitted, Limit, Stage, option
 from ...framework.windows import Join, OrbitWindows, Samples, Watermarks, Window
-from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
+from ...mission.constants import ARCSEC_RAD, FRAME_TICKS, OBT_TICK_HZ
 from ...mission.eclipse import sunlit_fraction
 from ...mission.geometry import sun_geocentric_m
 from ...topics import (
@@ -76,6 +77,7 @@ from ...topics import (
 from ..gyro.stage import AppendSamples
 from . import fit as core
 from .fit import TorqueConfig, TorqueSolution, calibrate_orbit
+from .hits import HitScan
 
 FRAME_S = FRAME_TICKS / OBT_TICK_HZ
 Q = TorqueCalibration
@@ -235,6 +237,31 @@ class TorqueStageConfig(TorqueConfig):
         min_value=0.0)
     spin_margin_s: float = option(120.0, "frames this close to a de-storage spin-up or "
                                   "spin-down are excluded too, s", min_value=0.0)
+    # the impulsive-hit search (seed 8.6; :class:`.hits.HitScan`, the module docstring of
+    # calibrations/torque/hits.py says what each does): the settings a calibration engineer
+    # sets; the scan's windows stay in frames as tuned for 60 s knots
+    hit_search: bool = option(True, "look for impulsive hits in the reconstructed rates, "
+                              "report them and cut their zones from the fit (seed 8.6); "
+                              "false: no search, no hits")
+    hit_knot_s: float = option(60.0, "knot spacing of the attitude reconstruction's spline, s: "
+                               "the shape a hit takes in the reconstructed rates",
+                               min_value=1.0)
+    hit_min_sigma: float = option(12.0, "a hit's significance (root of the chi-square over "
+                                  "the axes) at least this, whatever the false-alarm rate "
+                                  "gives (the errors' tails are not Gaussian)", min_value=0.0)
+    hit_min_jump_rad_s: float = option(0.1 * ARCSEC_RAD, "a hit's rate change |J| at least "
+                                       "this, rad/s (0.1 arcsec/s: the reconstruction's own "
+                                       "error steps next to firings reach 0.09)",
+                                       min_value=0.0)
+    hit_false_alarms: float = option(0.01, "false hits per orbit the chi-square threshold "
+                                     "allows (over the independent windows scanned)",
+                                     min_value=1e-12)
+    hit_quiet_margin_s: float = option(480.0, "no hit is looked for this near a de-storage "
+                                       "spin, a sun-pointing interval or a firing whose "
+                                       "change is unknown, s (the reconstruction rings there)",
+                                       min_value=0.0)
+    hit_zone_frames: int = option(112, "frames either side of a hit left out of the fit "
+                                  "(its ringing: 4 knots of 60 s)", min_value=0)
     diag_max_rms_residual_rad_s2: float = option(
         2.0e-9, "/diagnostics WARN when the last orbit's rms residual of the accelerations is "
         "above this, rad/s^2 (~0.4 mas/s^2)", min_value=0.0)
@@ -247,6 +274,16 @@ class OrbitResult:
     orbit: int
     calibration: TorqueCalibration
     revision: int = 0
+
+
+def hit_scan_of(config: TorqueStageConfig) -> HitScan:
+    """The hit search's settings from the stage's options (the rest HitScan's defaults)."""
+    return dataclasses.replace(HitScan(), knot_s=float(config.hit_knot_s),
+                               min_sigma=float(config.hit_min_sigma),
+                               min_jump_rad_s=float(config.hit_min_jump_rad_s),
+                               false_alarms=float(config.hit_false_alarms),
+                               quiet_margin_s=float(config.hit_quiet_margin_s),
+                               zone_frames=int(config.hit_zone_frames))
 
 
 def _same(a: OrbitResult, b: OrbitResult) -> bool:
@@ -278,6 +315,7 @@ class TorqueStage(Stage):
     def __init__(self, config: TorqueStageConfig, report=None):
         super().__init__(config, report)
         hz = OBT_TICK_HZ
+        self.hit_scan = hit_scan_of(config)
         self.watermarks = Watermarks(["attitude", "thrusters", "thruster_cal", "ephemeris",
                                       "clock", "gyro"])
         self.windows: OrbitWindows[OrbitResult] = OrbitWindows(
@@ -713,7 +751,8 @@ class TorqueStage(Stage):
                                    jump_inertia_kg_m2=core.apriori_tensor(cfg),
                                    spin_intervals=spins,
                                    gyro_intervals=runs, sun_pointing=sp if sp.any() else None,
-                                   config=cfg, sun=sun)
+                                   config=cfg, sun=sun, find_hits=bool(cfg.hit_search),
+                                   hit_scan=self.hit_scan)
         except (ValueError, np.linalg.LinAlgError) as exc:
             return core.empty_solution(w.orbit, str(exc))
 
