@@ -30,7 +30,6 @@ of the x and y constants while an additional gyro runs (section 8.6).
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -179,48 +178,28 @@ def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueCon
                          nadir_body=np.einsum("nij,nj->ni", rot, pos_m / r))
 
 
-def _memo(cache, key, make):
-    """``make()``, kept in ``cache`` under ``key`` (None: not kept): the passes of eq. 8.8
-    change only the tensor, so what depends on the frames alone is computed once an orbit
-    (the same expressions, so the same bits) and, being the same array, not copied into the
-    design again (:meth:`_Design.set_axis`)."""
-    if cache is None:
-        return make()
-    value = cache.get(key)
-    if value is None:
-        value = cache[key] = make()
-    return value
-
-
-def gyroscopic_columns(w, tensor, cache=None):
+def gyroscopic_columns(w, tensor, remainder: bool = True):
     """Columns of the six ratios in each row of (w x I w)_a / I_aa, and the remainder no ratio
     holds directly (the z row's Ixy term), given the tensor of the previous pass for the
     diagonal ratios (module docstring). Returns ({axis: {ratio index: (n,)}}, remainder (n, 3)).
     Sum_k r_k col[a][k] + remainder[:, a] = (w x I w)_a / I_aa exactly for that tensor.
-    ``cache``: a dict kept over calls with the same ``w`` (the tensor-free products)."""
+    ``remainder=False``: the remainder not computed (None), as :func:`tensor_columns` needs."""
     wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
     t = np.asarray(tensor, float)
     txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
-    fixed = _memo(cache, "products", lambda: {
-        "yz": wy * wz, "-xz": -wx * wz, "xz": wx * wz, "-yz": -wy * wz,
-        "yy-zz": wy**2 - wz**2, "zz-xx": wz**2 - wx**2, "xx-yy": wx**2 - wy**2})
     cols = {
-        0: {0: fixed["yz"], 1: fixed["-xz"], 5: (tzz / txx) * wx * wy,
-            4: (tzz / txx) * fixed["yy-zz"]},
-        1: {2: fixed["xz"], 3: fixed["yz"], 5: (tzz / tyy) * fixed["zz-xx"],
-            4: -(tzz / tyy) * wx * wy},
-        2: {4: fixed["xz"], 5: fixed["-yz"], 0: -(txx / tzz) * wx * wy, 2: -(tyy / tzz) * wx * wy},
+        0: {0: wy * wz, 1: -wx * wz, 5: (tzz / txx) * wx * wy, 4: (tzz / txx) * (wy**2 - wz**2)},
+        1: {2: wx * wz, 3: wy * wz, 5: (tzz / tyy) * (wz**2 - wx**2), 4: -(tzz / tyy) * wx * wy},
+        2: {4: wx * wz, 5: -wy * wz, 0: -(txx / tzz) * wx * wy, 2: -(tyy / tzz) * wx * wy},
     }
-    remainder = np.zeros_like(w)
-    remainder[:, 2] = t[0, 1] / tzz * fixed["xx-yy"]
-    return cols, remainder
+    if not remainder:
+        return cols, None
+    rest = np.zeros_like(w)
+    rest[:, 2] = t[0, 1] / tzz * (wx**2 - wy**2)
+    return cols, rest
 
 
-#: the ratio columns of :func:`tensor_columns` that hold no tensor element: (axis, ratio)
-TENSOR_FREE_COLUMNS = ((0, 0), (0, 1), (1, 2), (1, 3), (2, 4), (2, 5))
-
-
-def tensor_columns(w, dw, nadir, gg_scale, tensor, cache=None):
+def tensor_columns(w, dw, nadir, gg_scale, tensor):
     """Every term of eq. 8.8's rows that holds an element of the tensor, as columns of the six
     ratios (the diagonal ratios between rows, Izz/Ixx ..., from ``tensor``):
 
@@ -231,33 +210,23 @@ def tensor_columns(w, dw, nadir, gg_scale, tensor, cache=None):
     subtracted with the tensor being solved for (the fixed point of eq. 8.8's passes; with an
     a-priori tensor a few per cent off it would leave ~1 mas/s^2 at perigee); the left side's
     off-diagonal terms (eq. 8.4's "first approximation" drops them) are columns too.
-    Returns {axis: {ratio index: (n,)}}. ``cache``: a dict kept over the passes of one orbit
-    (the columns of :data:`TENSOR_FREE_COLUMNS` and the products are computed once)."""
+    Returns {axis: {ratio index: (n,)}}."""
     t = np.asarray(tensor, float)
     txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
-    sub = (lambda key: None) if cache is None else (lambda key: cache.setdefault(key, {}))
-    gyro, _ = gyroscopic_columns(w, t, sub("w"))
-    grav, _ = gyroscopic_columns(nadir, t, sub("nadir"))
-
-    def tensor_free():
-        out: dict = {(a, k): gyro[a][k] - gg_scale * grav[a][k] for a, k in TENSOR_FREE_COLUMNS}
-        # (I dw/dt)_a / I_aa - dw_a/dt, the terms without a diagonal ratio: x: r1 dwy;
-        # y: r3 dwx; z: r5 dwx + r4 dwy
-        out[0, 1] = out[0, 1] + dw[:, 1]
-        out[1, 3] = out[1, 3] + dw[:, 0]
-        out[2, 5] = out[2, 5] + dw[:, 0]
-        out[2, 4] = out[2, 4] + dw[:, 1]
-        # the z row's Ixy/Izz = r1 Ixx/Izz terms
-        out["ixy_z"] = (w[:, 0] ** 2 - w[:, 1] ** 2) - gg_scale * (nadir[:, 0] ** 2
-                                                                   - nadir[:, 1] ** 2)
-        return out
-    fixed = _memo(cache, "tensor_free", tensor_free)
-    cols = {a: {k: fixed[a, k] if (a, k) in fixed else gyro[a][k] - gg_scale * grav[a][k]
-                for k in gyro[a]} for a in gyro}
-    cols[2][1] = cols[2].get(1, 0.0) + (txx / tzz) * fixed["ixy_z"]
-    # (I dw/dt)_a / I_aa - dw_a/dt with a diagonal ratio: x: r5 Izz/Ixx dwz; y: r4 Izz/Iyy dwz
+    gyro, _ = gyroscopic_columns(w, t, remainder=False)
+    grav, _ = gyroscopic_columns(nadir, t, remainder=False)
+    cols = {a: {k: gyro[a][k] - gg_scale * grav[a][k] for k in gyro[a]} for a in gyro}
+    # the z row's Ixy/Izz = r1 Ixx/Izz terms
+    ixy_z = (w[:, 0] ** 2 - w[:, 1] ** 2) - gg_scale * (nadir[:, 0] ** 2 - nadir[:, 1] ** 2)
+    cols[2][1] = cols[2].get(1, 0.0) + (txx / tzz) * ixy_z
+    # (I dw/dt)_a / I_aa - dw_a/dt: x: r1 dwy + r5 Izz/Ixx dwz; y: r3 dwx + r4 Izz/Iyy dwz;
+    # z: r5 dwx + r4 dwy
+    cols[0][1] = cols[0][1] + dw[:, 1]
     cols[0][5] = cols[0][5] + (tzz / txx) * dw[:, 2]
+    cols[1][3] = cols[1][3] + dw[:, 0]
     cols[1][4] = cols[1][4] + (tzz / tyy) * dw[:, 2]
+    cols[2][5] = cols[2][5] + dw[:, 0]
+    cols[2][4] = cols[2][4] + dw[:, 1]
     return cols
 
 
@@ -351,18 +320,13 @@ class _Design:
         static_names, static_cols = st["static"][axis]
         names = static_names + list(columns)
         a = st["matrix"].get(axis)
-        written = st.setdefault("written", {})
         if a is None or a.shape[1] != len(names):
             a = np.empty((len(y), len(names)))
             for j, col in enumerate(static_cols):
                 a[:, j] = col
             st["matrix"][axis] = a
-            written[axis] = [None] * len(names)
-        done = written[axis]
         for j, col in enumerate(columns.values(), start=len(static_names)):
-            if done[j] is not col:      # a pass-independent column (_memo) is there already
-                a[:, j] = col
-                done[j] = col
+            a[:, j] = col
         idx = np.array([self.index[k] for k in names], dtype=int)
         self.rows[axis] = [idx, a, y, sigma, len(static_names)]
 
@@ -434,41 +398,32 @@ def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
     t = np.asarray(tensor, float)
     diag = np.diag(t)
     ws, b, eclipse = st["ws"], st["b"], st["eclipse"]
-    cache = st.setdefault("cache", {})
-    # what depends on the frames alone, or on them and one diagonal element (which the passes
-    # may keep: Ixx is fixed), computed once an orbit: the same bits (_memo)
-    memo = functools.partial(_memo, cache)
-    gyro = tensor_columns(ws, st["a_obs"], st["nadir"], st["gg_scale"], t,
-                          cache.setdefault("tensor_columns", {}))
-    mag = memo("mag", lambda: {
-        0: {"m:y": b[:, 2], "m:z": -b[:, 1], "m:z_eclipse": -b[:, 1] * eclipse},
-        1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
-        2: {"m:x": b[:, 1], "m:y": -b[:, 0]}})
+    gyro = tensor_columns(ws, st["a_obs"], st["nadir"], st["gg_scale"], t)
+    mag = {0: {"m:y": b[:, 2], "m:z": -b[:, 1], "m:z_eclipse": -b[:, 1] * eclipse},
+           1: {"m:x": -b[:, 2], "m:z": b[:, 0], "m:z_eclipse": b[:, 0] * eclipse},
+           2: {"m:x": b[:, 1], "m:y": -b[:, 0]}}
     for axis in range(3):
         cols = {}
-        d = float(diag[axis])
         for k, col in gyro[axis].items():
-            # moved to the right: dw/dt = N/I - (w x Iw)/I
-            cols[f"ratio{k}"] = (memo(("-ratio", axis, k), lambda col=col: -col)
-                                 if (axis, k) in TENSOR_FREE_COLUMNS else -col)
+            cols[f"ratio{k}"] = -col     # moved to the right: dw/dt = N/I - (w x Iw)/I
         yy = st["a_obs"][:, axis]
         for name, col in mag[axis].items():
             if name == "m:z_eclipse" and not eclipse_free:
                 yy = yy - eclipse_prior * col / diag[axis]
                 continue
-            cols[name] = memo((name, axis, d), lambda col=col, d=d: col / d)
+            cols[name] = col / diag[axis]
         # the running gyros' rotors (h, satellite axes) add w x h to the gyroscopic term: its
         # orbit mean is in the constants (as TorqueCalibration's constants hold it, seed 8.6);
         # what the rates' changes make of it (a z firing moves wz by ~1 %, ~0.02 mas/s^2 of
         # the x and y constants, at the firings' ~7-per-revolution rhythm) is fitted here
         dw = st["dw_mean"]
         if axis == 0:
-            cols["rotor:hy"] = memo(("rotor:hy", 0, d), lambda dw=dw, d=d: dw[:, 2] / d)
+            cols["rotor:hy"] = dw[:, 2] / diag[0]
         elif axis == 1:
-            cols["rotor:hx"] = memo(("rotor:hx", 1, d), lambda dw=dw, d=d: -dw[:, 2] / d)
+            cols["rotor:hx"] = -dw[:, 2] / diag[1]
         else:
-            cols["rotor:hx"] = memo(("rotor:hx", 2, d), lambda dw=dw, d=d: dw[:, 1] / d)
-            cols["rotor:hy"] = memo(("rotor:hy", 2, d), lambda dw=dw, d=d: -dw[:, 0] / d)
+            cols["rotor:hx"] = dw[:, 1] / diag[2]
+            cols["rotor:hy"] = -dw[:, 0] / diag[2]
         # an additional rotor's momentum h adds w x h to the gyroscopic term (eq. 8.3 with
         # h): -(w x h)_a / I_aa, h = (hx, hy, 0) in satellite axes (seed 8.6: x and y offsets)
         for i, mask in enumerate(st["masks"]):
