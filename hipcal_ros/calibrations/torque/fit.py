@@ -146,14 +146,24 @@ def spin_phase(utc_s, q):
     return spin_phase_rad(q, sun_m), d_au, sun_m
 
 
-def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None):
+def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueConfig | None = None,
+                   sun=None):
     """The frames' geometry: spin phase (:func:`spin_phase`), Sun distance, field (tilted
-    dipole, satellite axes), the nadir in satellite axes; one rotation matrix per frame."""
+    dipole, satellite axes), the nadir in satellite axes; one rotation matrix per frame.
+    ``sun``: (Sun m (n, 3), distance AU (n,)) of ``utc_s`` from
+    :func:`~hipcal_ros.mission.geometry.sun_geocentric_m` where the caller has it (the stage
+    computed it for the sunlit fraction), else computed here."""
     config = config or TorqueConfig()
     utc_s = np.asarray(utc_s, float)
     pos_m = np.asarray(pos_m, float)
     rot = quat_to_matrix(q)
-    sun_m, d_au = sun_geocentric_m(utc_s)
+    if sun is None:
+        sun_m, d_au = sun_geocentric_m(utc_s)
+    else:
+        sun_m, d_au = (np.asarray(v, float) for v in sun)
+        if sun_m.shape != (utc_s.size, 3) or d_au.shape != (utc_s.size,):
+            raise ValueError(f"orbit_geometry: sun has shapes {sun_m.shape}, {d_au.shape}; "
+                             f"({utc_s.size}, 3), ({utc_s.size},) expected")
     sun_body = np.einsum("nij,nj->ni", rot, sun_m)
     omega = np.arctan2(sun_body[:, 1], sun_body[:, 0])   # as mission.geometry.spin_phase_rad
     b = dipole_field_t(pos_m, pole_lat_deg=config.dipole_pole_lat_deg,
@@ -168,11 +178,12 @@ def orbit_geometry(utc_s, q, pos_m, sunlit, sun_pointing=None, config: TorqueCon
                          nadir_body=np.einsum("nij,nj->ni", rot, pos_m / r))
 
 
-def gyroscopic_columns(w, tensor):
+def gyroscopic_columns(w, tensor, remainder: bool = True):
     """Columns of the six ratios in each row of (w x I w)_a / I_aa, and the remainder no ratio
     holds directly (the z row's Ixy term), given the tensor of the previous pass for the
     diagonal ratios (module docstring). Returns ({axis: {ratio index: (n,)}}, remainder (n, 3)).
-    Sum_k r_k col[a][k] + remainder[:, a] = (w x I w)_a / I_aa exactly for that tensor."""
+    Sum_k r_k col[a][k] + remainder[:, a] = (w x I w)_a / I_aa exactly for that tensor.
+    ``remainder=False``: the remainder not computed (None), as :func:`tensor_columns` needs."""
     wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
     t = np.asarray(tensor, float)
     txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
@@ -181,9 +192,11 @@ def gyroscopic_columns(w, tensor):
         1: {2: wx * wz, 3: wy * wz, 5: (tzz / tyy) * (wz**2 - wx**2), 4: -(tzz / tyy) * wx * wy},
         2: {4: wx * wz, 5: -wy * wz, 0: -(txx / tzz) * wx * wy, 2: -(tyy / tzz) * wx * wy},
     }
-    remainder = np.zeros_like(w)
-    remainder[:, 2] = t[0, 1] / tzz * (wx**2 - wy**2)
-    return cols, remainder
+    if not remainder:
+        return cols, None
+    rest = np.zeros_like(w)
+    rest[:, 2] = t[0, 1] / tzz * (wx**2 - wy**2)
+    return cols, rest
 
 
 def tensor_columns(w, dw, nadir, gg_scale, tensor):
@@ -200,8 +213,8 @@ def tensor_columns(w, dw, nadir, gg_scale, tensor):
     Returns {axis: {ratio index: (n,)}}."""
     t = np.asarray(tensor, float)
     txx, tyy, tzz = t[0, 0], t[1, 1], t[2, 2]
-    gyro, _ = gyroscopic_columns(w, t)
-    grav, _ = gyroscopic_columns(nadir, t)
+    gyro, _ = gyroscopic_columns(w, t, remainder=False)
+    grav, _ = gyroscopic_columns(nadir, t, remainder=False)
     cols = {a: {k: gyro[a][k] - gg_scale * grav[a][k] for k in gyro[a]} for a in gyro}
     # the z row's Ixy/Izz = r1 Ixx/Izz terms
     ixy_z = (w[:, 0] ** 2 - w[:, 1] ** 2) - gg_scale * (nadir[:, 0] ** 2 - nadir[:, 1] ** 2)
@@ -368,13 +381,14 @@ def _static(acc, w, geom: OrbitGeometry, sel, gyro_masks, sp_factor: float, wind
             for j, name in enumerate(WINDMILL_TERMS):
                 cols[name] = windmill[sel, j]
         static[axis] = (list(cols), list(cols.values()))
-    return {"static": static, "matrix": {}, "gram": {}, "ws": w[sel], "a_obs": acc.acc_rad_s2[sel],
+    ws = w[sel]
+    return {"static": static, "matrix": {}, "gram": {}, "ws": ws, "a_obs": acc.acc_rad_s2[sel],
             "sigma": acc.sigma_rad_s2[sel], "b": geom.field_body_t[sel],
             "eclipse": (geom.sunlit[sel] < 0.5).astype(float),
             "nadir": geom.nadir_body[sel],
             "gg_scale": 3 * MU_EARTH_M3_S2 / r[:, 0] ** 3,
             "masks": [m[sel].astype(float) for m in gyro_masks], "n": sel.size,
-            "dw_mean": w[sel] - w[sel].mean(axis=0)}
+            "dw_mean": ws - ws.mean(axis=0)}
 
 
 def _build(st: dict, tensor, eclipse_free: bool, eclipse_prior: float):
@@ -443,7 +457,9 @@ def _normal(design: _Design, keep, weights, cache=None, version=0):
                 cache[key] = g_ss
         g_sd = a[:, :ns].T @ ad_w
         g_dd = a[:, ns:].T @ ad_w
-        block = np.block([[g_ss, g_sd], [g_sd.T, g_dd]])
+        block = np.empty((idx.size, idx.size))      # np.block's copies, without its checks
+        block[:ns, :ns], block[:ns, ns:] = g_ss, g_sd
+        block[ns:, :ns], block[ns:, ns:] = g_sd.T, g_dd
         m[np.ix_(idx, idx)] += block
         v[idx] += a.T @ (wt * y)
     return m, v
@@ -797,10 +813,12 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
 
 def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, firing_utc_s=(),
                     spin_intervals=(), gyro_intervals=(), sun_pointing=None, rate_variance=None,
-                    config: TorqueConfig | None = None, inertia_kg_m2=None, **acc_kwargs):
+                    config: TorqueConfig | None = None, inertia_kg_m2=None, sun=None,
+                    **acc_kwargs):
     """The whole core for one orbit: accelerations (firings, de-storage spins and hits
     excluded), geometry, eq. 8.7/8.8. ``spin_intervals``: de-storage spin-up/down [start,
-    end] UTC; the other arguments as :func:`solve_orbit` and
+    end] UTC; ``sun``: the frames' (Sun m, distance AU) where the caller has them
+    (:func:`orbit_geometry`); the other arguments as :func:`solve_orbit` and
     :func:`.accelerations.accelerations`. Bad input (too few frames) gives a solution with
     no numbers and its reason, never an exception."""
     from .accelerations import accelerations
@@ -823,7 +841,7 @@ def calibrate_orbit(orbit: int, utc_s, w_rad_s, q, pos_m, sunlit, *, frame_s, fi
                         excluded_intervals=spin_intervals, rate_variance=rate_variance,
                         half_width=config.derivative_half_width, degree=config.derivative_degree,
                         sunlit=sunlit, sun_pointing=sun_pointing, **acc_kwargs)
-    geom = orbit_geometry(t, q, pos_m, sunlit, sun_pointing, config)
+    geom = orbit_geometry(t, q, pos_m, sunlit, sun_pointing, config, sun=sun)
     return solve_orbit(orbit, t, w_rad_s, acc, geom, config, gyro_intervals, inertia_kg_m2)
 
 
