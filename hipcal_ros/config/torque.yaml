@@ -37,9 +37,13 @@ torque:
     max_condition: 10000.0
     # block length of the errors' correlated-noise estimate, s [float; 10..]
     block_s: 300.0
-    # the errors' estimate: the block jackknife without (jackknife) or with the adjacent blocks'
-    # cross terms (pairs) (one of: jackknife, pairs) [str]
-    covariance: jackknife
+    # the errors' estimate: the block jackknife (jackknife), with the adjacent blocks' cross terms
+    # (pairs), or with each coefficient's negative cross term shrunk by the blocks holding its
+    # information (shrunk) (one of: jackknife, pairs, shrunk) [str]
+    covariance: shrunk
+    # covariance shrunk: a coefficient whose information sits in n effective blocks takes the share
+    # 1 - this / n of its cross term (none below this) [float; 0..]
+    cross_term_blocks: 10.0
     # frames nearer the Earth's centre are not used, m [float; 0..]
     min_radius_m: 0.0
     # edges of the distance to the nearest firing (s) within which the accelerations' noise is

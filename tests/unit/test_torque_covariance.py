@@ -7,13 +7,16 @@ of the estimates over many noise draws (batch means of the residual scores gave 
 And the adjacent blocks' cross term (fit._pairs_minus_singles, `covariance: pairs`): with noise that
 is the derivative of smooth noise (as the accelerations are), adjacent blocks' scores are
 negatively correlated and the plain jackknife is cautious; the pairs-minus-singles estimate
-must bring the harmonics' 1-sigma coverage back near 68 %."""
+must bring the harmonics' 1-sigma coverage back near 68 %; and the default (fit._shrunk_cross_term,
+`covariance: shrunk`) must do so while a term whose information sits in a few blocks (an
+additional gyro's hour) stays honest draw by draw, where the full cross term is noise."""
 import numpy as np
+import pytest
 
 from hipcal_ros.calibrations.torque import fit as F
 
 
-def _draw(seed):
+def _draw(seed, method="jackknife"):
     rng = np.random.default_rng(seed)
     n = 3000
     t = np.arange(n) * 2.0                                   # 6000 s: 20 blocks of 300 s
@@ -28,12 +31,13 @@ def _draw(seed):
     # the leave-one-block-out leverage correction itself (shared by both methods); the
     # pairs' cross term is ~1.5 x cautious for the perigee term here (bench/README)
     cov, _n = F._sandwich(design, np.arange(3), m_inv, {0: y - a @ x}, {0: np.ones(n, bool)},
-                          {0: np.ones(n)}, t, 300.0, "jackknife")
+                          {0: np.ones(n)}, t, 300.0, method)
     return x, np.sqrt(np.diag(cov))
 
 
-def test_block_concentrated_term_formal_error_matches_scatter():
-    xs, sig = (np.array(v) for v in zip(*[_draw(s) for s in range(300)]))
+@pytest.mark.parametrize("method", ["jackknife", "shrunk"])
+def test_block_concentrated_term_formal_error_matches_scatter(method):
+    xs, sig = (np.array(v) for v in zip(*[_draw(s, method) for s in range(300)]))
     ratio = xs.std(axis=0) / np.sqrt(np.mean(sig**2, axis=0))   # truth is 0 for every term
     z_rms = np.sqrt(np.mean((xs / sig) ** 2, axis=0))
     assert np.all(np.isfinite(sig)) and np.all(sig > 0)
@@ -77,3 +81,41 @@ def test_adjacent_block_cross_term_restores_coverage_for_derivative_noise():
     assert 0.63 < new < 0.73, new
     ratio = xs.std(axis=0) / np.sqrt(np.mean(s_new**2, axis=0))
     assert np.all((0.8 < ratio) & (ratio < 1.2)), ratio
+
+
+def _interval_draw(seed, n=18000, period_s=3000.0):
+    """As :func:`_derivative_draw` with a sixth column: 1 for one hour (12 of the 120 blocks),
+    as an additional gyro's offset; the three estimates' sigmas."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 2.0
+    ph = 2 * np.pi * t / period_s
+    box = ((t >= 7200.0) & (t < 10800.0)).astype(float)
+    a = np.column_stack([np.ones(n), np.sin(ph), np.cos(ph), np.sin(2 * ph), np.cos(2 * ph), box])
+    smooth = np.convolve(rng.normal(size=n + 31), np.hanning(31), "valid")
+    y = np.diff(smooth) + 0.5 * rng.normal(size=n)
+    design = F._Design([f"c{k}" for k in range(6)])
+    design.rows[0] = [np.arange(6), a, y, np.ones(n), 6]
+    m_inv = np.linalg.inv(a.T @ a)
+    x = m_inv @ a.T @ y
+    args = (design, np.arange(6), m_inv, {0: y - a @ x}, {0: np.ones(n, bool)}, {0: np.ones(n)},
+            t, 300.0)
+    covs = {m: F._sandwich(*args, m)[0] for m in ("jackknife", "pairs", "shrunk")}
+    return x, {m: np.sqrt(np.diag(c)) for m, c in covs.items()}, covs["shrunk"]
+
+
+def test_shrunk_cross_term_is_honest_for_harmonics_and_a_few_block_interval():
+    draws = [_interval_draw(s) for s in range(120)]
+    xs = np.array([d[0] for d in draws])                      # truth is 0 for every term
+    z = {m: xs / np.array([d[1][m] for d in draws]) for m in ("jackknife", "pairs", "shrunk")}
+    assert all(np.linalg.eigvalsh(d[2])[0] > -1e-12 * np.abs(d[2]).max() for d in draws)
+    # the harmonics (480 z values, ~2 % of statistical spread): the jackknife cautious, the
+    # shrunk cross term near 68 %
+    assert np.mean(np.abs(z["jackknife"][:, 1:5]) < 1) > 0.76
+    assert 0.63 < np.mean(np.abs(z["shrunk"][:, 1:5]) < 1) < 0.73
+    # the hour's column: the full cross term's sigma drops to ~0.1 of the jackknife's by
+    # chance (|z| up to ~6); shrunk by its ~12 effective blocks it stays honest draw by draw
+    assert np.abs(z["pairs"][:, 5]).max() > 4.0
+    box = z["shrunk"][:, 5]
+    assert np.abs(box).max() < 3.5 and np.mean(np.abs(box) > 2.5) < 0.03, np.abs(box).max()
+    sig = np.array([d[1]["shrunk"][5] for d in draws])
+    assert 0.75 < xs[:, 5].std() / np.sqrt(np.mean(sig**2)) < 1.2

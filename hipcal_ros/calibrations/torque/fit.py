@@ -97,11 +97,16 @@ class TorqueConfig:
     max_condition: float = option(1e4, "condition number flagged as ill-conditioned")
     block_s: float = option(300.0, "block length of the errors' correlated-noise estimate, s",
                             min_value=10.0)
-    # pairs: 50 kept seeds' harmonics honest (bench/README), but a 1-h gyro interval's
-    # offset 0.3x the jackknife's sigma at z 5 on a synthetic orbit: not the default yet
-    covariance: str = option("jackknife", "the errors' estimate: the block jackknife without "
-                             "(jackknife) or with the adjacent blocks' cross terms (pairs)",
-                             choices=("jackknife", "pairs"))
+    # shrunk: every group within 68 +- 7 % over 50 kept seeds and the unit tests' few-block
+    # terms honest; pairs: the harmonics honest but a 1-h gyro interval's sigma 0.3x (bench/README)
+    covariance: str = option("shrunk", "the errors' estimate: the block jackknife (jackknife), "
+                             "with the adjacent blocks' cross terms (pairs), or with each "
+                             "coefficient's negative cross term shrunk by the blocks holding "
+                             "its information (shrunk)",
+                             choices=("jackknife", "pairs", "shrunk"))
+    cross_term_blocks: float = option(
+        10.0, "covariance shrunk: a coefficient whose information sits in n effective blocks "
+        "takes the share 1 - this / n of its cross term (none below this)", min_value=0.0)
     min_radius_m: float = option(0.0, "frames nearer the Earth's centre are not used, m",
                                  min_value=0.0)
     noise_bins_s: list = option([40.0, 60.0, 90.0, 120.0, 200.0],
@@ -256,7 +261,7 @@ class TorqueSolution:
     residual_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     residual_rad_s2: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     # coefficients whose variance with the adjacent blocks' cross term was not positive,
-    # given the plain jackknife's (fit._pairs_minus_singles)
+    # given the plain jackknife's (fit._pairs_minus_singles, fit._shrunk_cross_term)
     n_cov_fallback: int = 0
 
     def value(self, term: str) -> float:
@@ -495,20 +500,33 @@ def _block_sums(design, x_free_idx, res, keep, weights, t_sel, block_s):
     return g, mb
 
 
+def _well_conditioned(rests, rcond=1e-10):
+    """For a stack of symmetric positive semi-definite matrices (n, p, p): smallest
+    eigenvalue > rcond x largest, each. First one batched Cholesky of rest - rcond trace(rest) I
+    (trace >= the largest eigenvalue, so where it succeeds for all the test holds for all;
+    ~6x cheaper than the eigenvalues); where it fails for any, the eigenvalues of all."""
+    shift = rcond * np.trace(rests, axis1=1, axis2=2)
+    try:
+        np.linalg.cholesky(rests - shift[:, None, None] * np.eye(rests.shape[1]))
+        return np.ones(len(rests), bool)
+    except np.linalg.LinAlgError:
+        evals = np.linalg.eigvalsh(rests)
+        return evals[:, 0] > rcond * evals[:, -1]
+
+
 def _leave_out_deltas(g, mb, m, m_inv):
     """The change of the solution without each group of rows (a block, or two adjacent blocks):
     d = (M - M_b)^-1 g_b for every group at once (one batched LAPACK call, not ~120 per
     orbit), (ng, p). A group that holds (nearly) all of some parameter's data keeps M^-1 g_b
-    (its rest is singular); groups without rows give 0. The eigenvalues only for that test,
-    the solution by LU of the normalised rest (an eigen-decomposition per group for both
-    costs as much as the rest of the orbit's fit)."""
+    (its rest is singular); groups without rows give 0. The solution by LU of the
+    normalised rest (an eigen-decomposition per group for both costs as much as the rest of
+    the orbit's fit), the test by :func:`_well_conditioned`."""
     d = 1.0 / np.sqrt(np.where(np.diag(m) > 0, np.diag(m), 1.0))
     deltas = g @ m_inv       # batch means' terms (m_inv symmetric)
     active = np.flatnonzero(g.any(axis=1))
     if active.size:
         rests = (m[None] - mb[active]) * d[None, :, None] * d[None, None, :]
-        evals = np.linalg.eigvalsh(rests)
-        ok = evals[:, 0] > 1e-10 * evals[:, -1]
+        ok = _well_conditioned(rests)
         if ok.any():
             x = np.linalg.solve(rests[ok], (d * g[active[ok]])[..., None])[..., 0]
             deltas[active[ok]] = d * x
@@ -555,6 +573,64 @@ def _pairs_minus_singles(single, pair):
         * scale[None, :], int(fallback.sum())
 
 
+def _effective_blocks(mb, m_inv):
+    """Per coefficient the effective number of blocks that hold its information, from the
+    design alone: with s_bk = (M^-1 M_b M^-1)_kk the block's share of the coefficient's
+    variance (sum_b s_bk = (M^-1)_kk), n_k = (sum_b s_bk)^2 / sum_b s_bk^2; a harmonic spread
+    over an orbit's ~120 blocks has n ~ 100, a one-hour gyro interval ~12, the perigee's field
+    a few."""
+    p = m_inv.shape[0]
+    # s_bk = sum_ij Minv_ki Minv_kj M_b,ij: one product with the p x p^2 matrix of the pairs
+    # (~1.5 ms per orbit; ~8x cheaper than ~120 small products M_b M^-1)
+    pairs = (m_inv[:, :, None] * m_inv[:, None, :]).reshape(p, p * p)
+    share = mb.reshape(len(mb), p * p) @ pairs.T
+    s2 = (share ** 2).sum(axis=0)
+    return np.where(s2 > 0, share.sum(axis=0) ** 2 / np.where(s2 > 0, s2, 1.0), 0.0)
+
+
+def _shrunk_cross_term(single, pair, n_blocks, min_blocks):
+    """Covariance from the leave-one-block-out and leave-two-adjacent-blocks-out deltas: the
+    jackknife's variances with each coefficient's adjacent-block cross term where it is
+    negative, shrunk by the coefficient's effective number of blocks; the jackknife's
+    correlations. Returns (cov, number of coefficients given the jackknife's variance).
+
+    ``single`` (nb, p) d_b, ``pair`` (nb - 1, p) d_(b,b+1) as :func:`_pairs_minus_singles`;
+    ``n_blocks`` (p,) :func:`_effective_blocks`. The cross term of coefficient k is
+    C_k = sum_b (d_(b,b+1),k^2 - d_b,k^2 - d_(b+1),k^2) (the diagonal of pairs-minus-singles
+    less the jackknife), and its variance
+
+        v_k = J_kk + max(0, 1 - min_blocks / n_k) min(C_k, 0),     J = sum_b d_b d_b^T,
+
+    (the jackknife's where v_k <= 0, counted); cov = D J D with D = diag(sqrt(v_k / J_kk)),
+    PSD as J is.
+
+    Why shrunk by n_k: the cross term is a sum of ~n_k products whose sign varies block to
+    block; where a coefficient's information sits in a few blocks (an additional gyro's
+    hour, the perigee) it is as large as the jackknife's variance by chance: the unit tests'
+    one-hour gyro interval had its variance at 0.10 of the jackknife's with the full cross
+    term, z 5.0 (1.6 with the jackknife; over eight synthetic orbits the jackknife's sigma
+    matches the scatter); the harmonics, spread over the orbit, keep ~90 % of it (pooled over
+    50 simulated seeds the full term had brought them from 80 to 69 % within 1 sigma).
+    Why negative only: it is the derivative's telescoping noise the jackknife leaves out; a
+    positive cross term (slow residuals correlated over blocks: an unmodelled signal such as a
+    perigee windmill left out of the fit) would hide that misfit in the formal error, and on
+    the simulated seeds the groups with positive terms (the constants, moments) were not
+    optimistic with the jackknife. ``min_blocks`` 10 chosen on seeds 200-224 of the kept
+    simulations, held out on 225-249 (bench/README "Torque formal errors: the cross term
+    shrunk")."""
+    jack = single.T @ single
+    if pair.shape[0] == 0:
+        return jack, 0
+    cross = (pair ** 2 - single[:-1] ** 2 - single[1:] ** 2).sum(axis=0)
+    share = np.clip(1.0 - min_blocks / np.maximum(n_blocks, 1e-300), 0.0, 1.0)
+    vj = np.diag(jack)
+    var = vj + share * np.minimum(cross, 0.0)
+    fallback = ~(var > 0)
+    var = np.where(fallback, vj, var)
+    scale = np.sqrt(np.where(vj > 0, var / np.where(vj > 0, vj, 1.0), 1.0))
+    return jack * scale[:, None] * scale[None, :], int(fallback.sum())
+
+
 def _nearest_correlation(c, iterations=100, tol=1e-7):
     """The nearest correlation matrix (unit diagonal, PSD) to the symmetric ``c`` in the
     Frobenius norm (Higham 2002, IMA J. Numer. Anal. 22, 329: alternating projections on the
@@ -581,10 +657,11 @@ def _nearest_correlation(c, iterations=100, tol=1e-7):
 
 
 def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s,
-              method="jackknife"):
+              method="shrunk", min_blocks=10.0):
     """Covariance of the free parameters robust to correlated noise, and the number of
-    coefficients given the plain jackknife's variance (:func:`_pairs_minus_singles`): the
-    block-jackknife estimate of the sandwich covariance including adjacent blocks' cross
+    coefficients given the plain jackknife's variance: ``method`` jackknife (leave one block
+    out), pairs (:func:`_pairs_minus_singles`) or shrunk (:func:`_shrunk_cross_term`, the
+    default; ``min_blocks`` its shrinkage): the block-jackknife estimate of the sandwich covariance including adjacent blocks' cross
     terms, from the leave-one-block-out deltas d_b = (M - M_b)^-1 g_b and the
     leave-two-adjacent-blocks-out ones (M_b and g_b the block's normal matrix and summed
     score vector, :func:`_leave_out_deltas`).
@@ -599,13 +676,16 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s,
     from the true errors' scores; the jackknife's (M - M_b)^-1 restores each block's share
     (rms z 0.7-1.7). Why the pairs: the single-block jackknife left out the adjacent blocks'
     negative covariance and was ~20 % cautious for the spin harmonics (CR3 by construction
-    and the cross terms, bench/README "Torque formal errors")."""
+    and the cross terms, bench/README "Torque formal errors"); why shrunk: the full cross
+    term is noise where a coefficient's information sits in a few blocks."""
     g, mb = _block_sums(design, x_free_idx, res, keep, weights, t_sel, block_s)
     m = mb.sum(axis=0)
     single = _leave_out_deltas(g, mb, m, m_inv)
     if method == "jackknife":
         return single.T @ single, 0
     pair = _leave_out_deltas(g[:-1] + g[1:], mb[:-1] + mb[1:], m, m_inv)
+    if method == "shrunk":
+        return _shrunk_cross_term(single, pair, _effective_blocks(mb, m_inv), min_blocks)
     return _pairs_minus_singles(single, pair)
 
 
@@ -734,7 +814,7 @@ def solve_orbit(orbit: int, utc_s, w_rad_s, acc: Accelerations, geom: OrbitGeome
     f = np.flatnonzero(free)
     m_inv = inv_s * d[:, None] * d[None, :]
     cov_f, n_fallback = _sandwich(design, f, m_inv, res, keep, weights, t_all[sel],
-                                  config.block_s, config.covariance)
+                                  config.block_s, config.covariance, config.cross_term_blocks)
     cov = np.full((len(x), len(x)), np.nan)
     cov[np.ix_(f, f)] = cov_f
     x, cov = _fold_windmill(x, cov, design.index, free, windmill)
