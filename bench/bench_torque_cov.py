@@ -6,7 +6,8 @@ that seed gave the torque stage: ``calls`` (orbit -> the arguments of every
 :func:`fit.calibrate_orbit` call, ``args``/``kwargs``, and the additional gyros' ``runs``),
 ``published`` (orbit -> the TorqueCalibration's term/value/sigma/ratio/sratio/m/sm) and
 ``truth`` (orbit -> the simulator's terms, ratios, moment). The core is re-run on each call
-with the stage's config but ``--covariance`` (default the code's) and ``--block-s``, the published terms formed
+with the stage's config but ``--covariance`` (default the code's), ``--block-s`` and
+``--cross-term-blocks``, the published terms formed
 as the stage forms them (:func:`stage.published_terms`: the constants with the additional
 gyros' offsets), and every determined coefficient's z = (value - truth) / sigma is pooled by
 group (Table 8.4's solar terms, the constants, the remaining z terms, the inertia ratios,
@@ -18,7 +19,7 @@ with the jackknife: ``--covariance jackknife --check`` shows what has changed si
 
 Usage:
     bench_torque_cov.py CACHE [--seeds 200:250] [--covariance NAME] [--block-s S]
-                        [--split 225] [--check]
+                        [--cross-term-blocks N] [--split 225] [--check]
 """
 from __future__ import annotations
 
@@ -102,6 +103,8 @@ def main() -> None:
                     help="fit's covariance option (default: the code's default; the kept "
                     "configs predate the option and would take it too)")
     ap.add_argument("--block-s", type=float, default=None)
+    ap.add_argument("--cross-term-blocks", type=float, default=None,
+                    help="covariance shrunk's knob (default the code's)")
     ap.add_argument("--split", type=int, default=None)
     ap.add_argument("--check", action="store_true",
                     help="compare the replayed sigmas with the published ones")
@@ -126,6 +129,8 @@ def main() -> None:
             changes = {"covariance": args.covariance}
             if args.block_s is not None:
                 changes["block_s"] = args.block_s
+            if args.cross_term_blocks is not None:
+                changes["cross_term_blocks"] = args.cross_term_blocks
             cfg = dataclasses.replace(cfg, **changes)
             sol = calibrate_orbit(*call["args"], config=cfg, **kwargs)
             pub = published(sol, call)

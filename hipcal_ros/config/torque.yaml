@@ -43,7 +43,7 @@ torque:
     covariance: shrunk
     # covariance shrunk: a coefficient whose information sits in n effective blocks takes the share
     # 1 - this / n of its cross term (none below this) [float; 0..]
-    cross_term_blocks: 10.0
+    cross_term_blocks: 8.0
     # frames nearer the Earth's centre are not used, m [float; 0..]
     min_radius_m: 0.0
     # edges of the distance to the nearest firing (s) within which the accelerations' noise is

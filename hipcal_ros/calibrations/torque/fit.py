@@ -105,7 +105,7 @@ class TorqueConfig:
                              "its information (shrunk)",
                              choices=("jackknife", "pairs", "shrunk"))
     cross_term_blocks: float = option(
-        10.0, "covariance shrunk: a coefficient whose information sits in n effective blocks "
+        8.0, "covariance shrunk: a coefficient whose information sits in n effective blocks "
         "takes the share 1 - this / n of its cross term (none below this)", min_value=0.0)
     min_radius_m: float = option(0.0, "frames nearer the Earth's centre are not used, m",
                                  min_value=0.0)
@@ -576,9 +576,9 @@ def _pairs_minus_singles(single, pair):
 def _effective_blocks(mb, m_inv):
     """Per coefficient the effective number of blocks that hold its information, from the
     design alone: with s_bk = (M^-1 M_b M^-1)_kk the block's share of the coefficient's
-    variance (sum_b s_bk = (M^-1)_kk), n_k = (sum_b s_bk)^2 / sum_b s_bk^2; a harmonic spread
-    over an orbit's ~120 blocks has n ~ 100, a one-hour gyro interval ~12, the perigee's field
-    a few."""
+    variance (sum_b s_bk = (M^-1)_kk), n_k = (sum_b s_bk)^2 / sum_b s_bk^2. On the unit tests'
+    orbit (128 blocks) the harmonics have 57-116, the additional gyro's hour 15-19 (its
+    offsets share the constants' information), the ratios 6-11, the moments 12-14."""
     p = m_inv.shape[0]
     # s_bk = sum_ij Minv_ki Minv_kj M_b,ij: one product with the p x p^2 matrix of the pairs
     # (~1.5 ms per orbit; ~8x cheaper than ~120 small products M_b M^-1)
@@ -615,8 +615,9 @@ def _shrunk_cross_term(single, pair, n_blocks, min_blocks):
     positive cross term (slow residuals correlated over blocks: an unmodelled signal such as a
     perigee windmill left out of the fit) would hide that misfit in the formal error, and on
     the simulated seeds the groups with positive terms (the constants, moments) were not
-    optimistic with the jackknife. ``min_blocks`` 10 chosen on seeds 200-224 of the kept
-    simulations, held out on 225-249 (bench/README "Torque formal errors: the cross term
+    optimistic with the jackknife. ``min_blocks`` 8 chosen on seeds 200-224 of the kept
+    simulations (every group within 68 +- 7 % by >= 1 point, the unit tests' gyro hour within
+    2.5 sigma), held out on 225-249 (bench/README "Torque formal errors: the cross term
     shrunk")."""
     jack = single.T @ single
     if pair.shape[0] == 0:
@@ -657,7 +658,7 @@ def _nearest_correlation(c, iterations=100, tol=1e-7):
 
 
 def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s,
-              method="shrunk", min_blocks=10.0):
+              method="shrunk", min_blocks=8.0):
     """Covariance of the free parameters robust to correlated noise, and the number of
     coefficients given the plain jackknife's variance: ``method`` jackknife (leave one block
     out), pairs (:func:`_pairs_minus_singles`) or shrunk (:func:`_shrunk_cross_term`, the
