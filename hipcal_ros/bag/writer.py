@@ -17,6 +17,8 @@ import weakref
 from dataclasses import dataclass, field
 from typing import Iterable
 
+from mcap.data_stream import RecordBuilder
+from mcap.records import ChunkIndex
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
@@ -55,6 +57,63 @@ def qos_text(profiles: Iterable[QosSpec | dict]) -> str:
     """QoS profiles as the YAML text of a channel's ``offered_qos_profiles``."""
     dicts = qos_dicts(profiles)
     return yaml_text.dump(dicts, sort_keys=False, default_flow_style=False) if dicts else ""
+
+
+class _PackedChunkIndexes:
+    """The chunk indexes an MCAP writer keeps for its summary, held as the bytes of their
+    records instead of one :class:`~mcap.records.ChunkIndex` object each.
+
+    The mcap library appends a ChunkIndex per chunk to a list and, at ``finish``, writes each
+    into the summary. A ChunkIndex with its offsets dict is ~0.9 kB of Python objects, its
+    record ~80 bytes; ``hipcal solve`` writes 64 kB chunks, ~50 a day of data, so the list
+    grew ~45 kB a day of data: ~5 MB of a 120-day solve, ~55 MB over the mission (1 230
+    days), for as long as the file is open. Here each is serialized as it comes (the record
+    ``ChunkIndex.write`` makes) and the summary gets the same bytes, in the same order."""
+
+    def __init__(self) -> None:
+        self._data = bytearray()
+        self._count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._data += builder.end()
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    @property
+    def nbytes(self) -> int:
+        return len(self._data)
+
+    def __iter__(self):
+        # what finish() does with each: ``index.write(summary_builder)``
+        yield _RawRecords(bytes(self._data))
+
+
+class _RawRecords:
+    """Records already serialized, written as they are (see :class:`_PackedChunkIndexes`)."""
+
+    def __init__(self, data: bytes):
+        self.data = data
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.write(self.data)
+
+
+def _pack_chunk_indexes(writer: Writer) -> _PackedChunkIndexes:
+    """Make ``writer`` keep its chunk indexes packed (:class:`_PackedChunkIndexes`). The
+    list is the library's private attribute: if a release renames it, this says so."""
+    name = "_Writer__chunk_indices"
+    held = getattr(writer, name, None)
+    if not isinstance(held, list) or held:
+        raise RuntimeError("mcap.writer.Writer keeps its chunk indexes otherwise than "
+                           "mcap 1.x did: hipcal_ros.bag.writer._pack_chunk_indexes needs "
+                           "updating")
+    packed = _PackedChunkIndexes()
+    setattr(writer, name, packed)
+    return packed
 
 
 class BagWriteError(OSError):
@@ -186,6 +245,7 @@ class BagWriter:
         self._stream = _DirectFile(state.path)
         self._mcap = Writer(self._stream, chunk_size=self._chunk_size,  # type: ignore[arg-type]
                             compression=self._compression)
+        self._chunk_indexes = _pack_chunk_indexes(self._mcap)
         self._mcap.start(profile="ros2", library=f"hipcal_ros {__version__} (mcap python)")
         self._files.append(state)
         self._write_rosbag2_record()

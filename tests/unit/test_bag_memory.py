@@ -1,0 +1,65 @@
+"""Memory of a bag writer that stays open for a long run (issue 24 item 4: `hipcal solve` of
+120 days within 10 % of the peak RSS of 30): what it keeps per chunk written is bounded."""
+from __future__ import annotations
+
+import tracemalloc
+
+from hipcal_ros.bag import BagReader, BagWriter, cdr
+from hipcal_ros.bag import writer as writer_module
+
+GYRO = "hipcal_msgs/msg/GyroCalibration"
+TOPICS = ("/hipcal/gyro/calibration", "/hipcal/gyro/calibration_b")
+DAY_NS = 86_400 * 10**9
+
+
+def write_chunks(path, n: int, on_chunk=None) -> None:
+    """``n`` chunks of one or two messages (two topics: chunk indexes of one and of two
+    channels), each chunk closed by ``flush`` as a full 64 kB chunk of `hipcal solve` is."""
+    w = BagWriter(path, chunk_size=64 << 10)
+    for topic in TOPICS:
+        w.add_topic(topic, GYRO, [])
+    for k in range(n):
+        stamp = 10 * DAY_NS + k * 10**9
+        data = cdr.encode(GYRO, stamp_ns=stamp, orbit=1300 + k // 3, gyro_id=1 + k % 5)
+        w.write(TOPICS[0], data, stamp)
+        if k % 2:
+            w.write(TOPICS[1], data, stamp)
+        w.flush()
+        if on_chunk is not None:
+            on_chunk(k)
+    w.close()
+
+
+def test_an_open_writer_keeps_under_200_bytes_per_chunk_written(tmp_path):
+    """The mcap library keeps one ChunkIndex object per chunk until the file is finished
+    (with its offsets dict ~0.5 kB here, ~0.9 kB for the chunks of `hipcal solve`, ~50 a day
+    of data: 5 MB of a 120-day solve); the writer keeps their records' bytes instead (~80
+    bytes each). Failed before: 531 bytes kept per chunk."""
+    held: dict[int, int] = {}
+
+    def note(k: int) -> None:
+        if k in (199, 1199):
+            held[k] = tracemalloc.get_traced_memory()[0]
+
+    tracemalloc.start()
+    try:
+        write_chunks(tmp_path / "bag", 1200, note)
+    finally:
+        tracemalloc.stop()
+    per_chunk = (held[1199] - held[199]) / 1000
+    assert per_chunk < 200, f"{per_chunk:.0f} bytes kept per chunk written"
+
+
+def test_the_packed_chunk_indexes_write_the_same_file(tmp_path, monkeypatch):
+    """The same messages give the same file, byte for byte, with the library's own list of
+    ChunkIndex objects; and the summary's chunk indexes read back, one per chunk."""
+    write_chunks(tmp_path / "packed" / "bag", 40)
+    monkeypatch.setattr(writer_module, "_pack_chunk_indexes", lambda w: None)
+    write_chunks(tmp_path / "plain" / "bag", 40)
+    packed = (tmp_path / "packed" / "bag" / "bag_0.mcap").read_bytes()
+    plain = (tmp_path / "plain" / "bag" / "bag_0.mcap").read_bytes()
+    assert packed == plain
+    reader = BagReader(tmp_path / "packed" / "bag")
+    summary = next(iter(reader._summaries.values()))
+    assert len(summary.chunk_indexes) == 40
+    assert len(list(reader.messages())) == 60
