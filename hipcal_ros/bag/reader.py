@@ -203,6 +203,21 @@ class _Scan:
                 self.on_torn(exc)
 
 
+def _reading_index(summary: Summary) -> Summary:
+    """What :meth:`BagReader.messages` needs of a file's summary, kept while the reader is
+    open: its chunk indexes and its channels' ids and topics. The rest (schemas' text,
+    channels' QoS YAML, statistics) is read into :attr:`BagReader.topics` once; kept per file
+    it was ~21 kB a file, 2.6 MB of the 121 per-day files of a 120-day archive, held for the
+    whole of a `hipcal solve` (a 1 230-day mission of per-day files: ~26 MB)."""
+    kept = Summary()
+    kept.chunk_indexes = summary.chunk_indexes
+    kept.channels = {cid: Channel(id=ch.id, topic=ch.topic,
+                                  message_encoding=ch.message_encoding, metadata={},
+                                  schema_id=ch.schema_id)
+                     for cid, ch in summary.channels.items()}
+    return kept
+
+
 class BagReader:
     """Open a bag directory or a bare ``.mcap`` file.
 
@@ -366,8 +381,8 @@ class BagReader:
             summary = self._file_summary(path)
             self._complete[path] = summary is not None
             if summary is not None:
-                self._summaries[path] = summary
-                self._channels[path] = dict(summary.channels)
+                self._summaries[path] = _reading_index(summary)
+                self._channels[path] = self._summaries[path].channels
                 stats = summary.statistics.channel_message_counts if summary.statistics else {}
                 for channel in summary.channels.values():
                     self._add_channel(channel, summary.schemas.get(channel.schema_id),
