@@ -172,8 +172,9 @@ class BufferedSamples(Samples):
     copying what is held: rows whose keys all follow the last one held, in order, are
     appended, other merges go through :meth:`Samples.merge`'s sort.
 
-    The rows live in buffers with room to grow (doubled when full) and the columns are views
-    of their rows ``[lo, hi)``: an append writes past ``hi`` and a trim of a leading run moves
+    The rows live in buffers with room to grow (half again what they hold, when full) and
+    the columns are views of their rows ``[lo, hi)``: an append writes past ``hi`` and a trim
+    of a leading run moves
     ``lo``, so that neither copies what is held (the clock stage's merge concatenated every
     column held at each block: a tenth of the stage at one day, more as rows pile up). A
     view handed out earlier never changes: appends write beyond it, a trim only moves ``lo``,
@@ -208,8 +209,13 @@ class BufferedSamples(Samples):
                 self._hi == self._lo or keys[0] > self._buf[self.key][self._hi - 1]):
             held = self._hi - self._lo
             if self._hi + n > self._buf[self.key].size:
-                # compact into new buffers with room for twice what is held
-                room = 2 * (held + n)
+                # compact into new buffers with room for half again what is held: twice
+                # (as before) left a stage that holds days of rows while an input stalls
+                # (the torque stage's attitude during a thruster window's wait for a
+                # de-storage, 3 days, 190 000 rows) with buffers of 2x what it holds, and
+                # 3x while the old ones are copied; 1.5x copies each row twice as often
+                # (a copy of 10 MB every 12 h of data there), the same rows
+                room = (3 * (held + n)) // 2 + 1
                 fresh = {}
                 for name, old in self._buf.items():
                     b = np.empty(room, old.dtype)

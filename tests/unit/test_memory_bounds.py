@@ -63,3 +63,19 @@ def test_the_packed_chunk_indexes_write_the_same_file(tmp_path, monkeypatch):
     summary = next(iter(reader._summaries.values()))
     assert len(summary.chunk_indexes) == 40
     assert len(list(reader.messages())) == 60
+
+
+def test_buffered_samples_grow_by_half_what_they_hold():
+    """Rows piling up (a stage waiting days for an input): the buffers are at most 1.5x the
+    rows held, not 2x; the rows are those appended. Failed before (2.0x)."""
+    import numpy as np
+
+    from hipcal_ros.calibrations.gyro.stage import AppendSamples
+    rows = AppendSamples({"obt": np.int64, "rate": float}, "obt", "obt")
+    worst = 0.0
+    for k in range(400):
+        obt = np.arange(k * 512, (k + 1) * 512)
+        rows.merge({"obt": obt, "rate": obt * 0.5}, 0)
+        worst = max(worst, rows._buf["obt"].size / rows.size)
+    assert worst <= 1.51 and rows.size == 400 * 512
+    np.testing.assert_array_equal(rows["rate"], np.arange(400 * 512) * 0.5)
