@@ -501,49 +501,95 @@ def _block_sums(design, x_free_idx, res, keep, weights, t_sel, block_s):
     mb = np.zeros((nb, p, p))
     starts = np.flatnonzero(np.r_[True, np.diff(block) != 0])
     ends = np.r_[starts[1:], len(block)]
+    stack = np.empty((nb, 0, 0))
+    # one buffer for every axis's A W r, then A W (fresh pages cost more than the arithmetic)
+    buf = np.empty(len(block) * max(a.shape[1] for _i, a, *_r in design.rows.values()))
     for axis, (idx, a, _y, _s, _ns) in design.rows.items():
         wt = weights[axis] * keep[axis]
         cols = [j for j, k in enumerate(idx) if k in pos]
         target = np.array([pos[idx[j]] for j in cols], dtype=int)
-        ac = a[:, cols]
-        score = ac * (wt * res[axis])[:, None]
+        # the axis's columns as a view where all are free (a copy is ~1.7 MB of fresh pages)
+        ac = a if len(cols) == a.shape[1] else a[:, cols]
+        score = buf[:ac.size].reshape(ac.shape)
+        np.multiply(ac, (wt * res[axis])[:, None], out=score)
         sums = np.zeros((nb, len(cols)))
         sums[block[starts]] = np.add.reduceat(score, starts, axis=0)
         g[:, target] += sums
-        acw = ac * wt[:, None]
+        np.multiply(ac, wt[:, None], out=score)        # score's pages again, A W
+        # each block's A^T W A into a stack, then one scatter into mb (mb is zero but for the
+        # axes before: the same sums in the same order as one += per block)
+        q = len(cols)
+        if stack.shape[1] != q:
+            stack = np.zeros((nb, q, q))
+        else:
+            stack[:] = 0.0
         for lo, hi in zip(starts, ends):
-            mb[block[lo]][np.ix_(target, target)] += acw[lo:hi].T @ ac[lo:hi]
+            np.matmul(score[lo:hi].T, ac[lo:hi], out=stack[block[lo]])
+        mb[:, target[:, None], target[None, :]] += stack
     return g, mb
 
 
-def _well_conditioned(rests, rcond=1e-10):
+def _well_conditioned(rests, rcond=1e-10, chunk=16):
     """For a stack of symmetric positive semi-definite matrices (n, p, p): smallest
-    eigenvalue > rcond x largest, each. First one batched Cholesky of rest - rcond trace(rest) I
-    (trace >= the largest eigenvalue, so where it succeeds for all the test holds for all;
-    ~6x cheaper than the eigenvalues); where it fails for any, the eigenvalues of all."""
+    eigenvalue > rcond x largest, each. First batched Cholesky factorisations of
+    rest - rcond trace(rest) I (trace >= the largest eigenvalue, so where one succeeds the test
+    holds; ~6x cheaper than the eigenvalues), by ``chunk`` matrices; a chunk where one fails
+    is halved until the failing matrices are alone, and only those take the eigenvalues (one
+    singular pair of blocks had made the whole stack's eigenvalues, ~12 ms of the orbit's
+    ~45 ms covariance). The shift is applied to ``rests``' diagonal in place and undone
+    (the diagonal kept: the same bits, no ~1.6 MB copy)."""
+    n, p = rests.shape[:2]
     shift = rcond * np.trace(rests, axis1=1, axis2=2)
+    diag = rests[:, np.arange(p), np.arange(p)]
+    rests[:, np.arange(p), np.arange(p)] = diag - shift[:, None]
+    failed: list[int] = []
     try:
-        np.linalg.cholesky(rests - shift[:, None, None] * np.eye(rests.shape[1]))
-        return np.ones(len(rests), bool)
-    except np.linalg.LinAlgError:
-        evals = np.linalg.eigvalsh(rests)
-        return evals[:, 0] > rcond * evals[:, -1]
+        todo = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        while todo:
+            lo, hi = todo.pop()
+            try:
+                np.linalg.cholesky(rests[lo:hi])
+            except np.linalg.LinAlgError:
+                if hi - lo == 1:
+                    failed.append(lo)
+                else:
+                    mid = (lo + hi) // 2
+                    todo += [(lo, mid), (mid, hi)]
+    finally:
+        rests[:, np.arange(p), np.arange(p)] = diag
+    ok = np.ones(n, bool)
+    if failed:
+        evals = np.linalg.eigvalsh(rests[failed])
+        ok[failed] = evals[:, 0] > rcond * evals[:, -1]
+    return ok
 
 
-def _leave_out_deltas(g, mb, m, m_inv):
+def _leave_out_deltas(g, mb, m, m_inv, overwrite=False):
     """The change of the solution without each group of rows (a block, or two adjacent blocks):
     d = (M - M_b)^-1 g_b for every group at once (one batched LAPACK call, not ~120 per
     orbit), (ng, p). A group that holds (nearly) all of some parameter's data keeps M^-1 g_b
     (its rest is singular); groups without rows give 0. The solution by LU of the
     normalised rest (an eigen-decomposition per group for both costs as much as the rest of
-    the orbit's fit), the test by :func:`_well_conditioned`."""
+    the orbit's fit), the test by :func:`_well_conditioned`. ``overwrite``: ``mb`` may be
+    used for the rests (a temporary of the caller's: each (ng, p, p) array is ~1.6 MB of fresh
+    pages, which cost more here than the arithmetic)."""
     d = 1.0 / np.sqrt(np.where(np.diag(m) > 0, np.diag(m), 1.0))
     deltas = g @ m_inv       # batch means' terms (m_inv symmetric)
     active = np.flatnonzero(g.any(axis=1))
     if active.size:
-        rests = (m[None] - mb[active]) * d[None, :, None] * d[None, None, :]
+        # (M - M_b) d_i d_j, in place (the same operations in the same order)
+        if active.size < len(mb):
+            rests = mb[active]
+        else:
+            rests = mb if overwrite else mb.copy()
+        np.subtract(m[None], rests, out=rests)
+        rests *= d[None, :, None]
+        rests *= d[None, None, :]
         ok = _well_conditioned(rests)
-        if ok.any():
+        if ok.all():
+            x = np.linalg.solve(rests, (d * g[active])[..., None])[..., 0]
+            deltas[active] = d * x
+        elif ok.any():
             x = np.linalg.solve(rests[ok], (d * g[active[ok]])[..., None])[..., 0]
             deltas[active[ok]] = d * x
     return deltas
@@ -700,7 +746,7 @@ def _sandwich(design, x_free_idx, m_inv, res, keep, weights, t_sel, block_s,
     single = _leave_out_deltas(g, mb, m, m_inv)
     if method == "jackknife":
         return single.T @ single, 0
-    pair = _leave_out_deltas(g[:-1] + g[1:], mb[:-1] + mb[1:], m, m_inv)
+    pair = _leave_out_deltas(g[:-1] + g[1:], mb[:-1] + mb[1:], m, m_inv, overwrite=True)
     if method == "shrunk":
         return _shrunk_cross_term(single, pair, _effective_blocks(mb, m_inv), min_blocks)
     return _pairs_minus_singles(single, pair)
