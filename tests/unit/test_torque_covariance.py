@@ -119,3 +119,23 @@ def test_shrunk_cross_term_is_honest_for_harmonics_and_a_few_block_interval():
     assert np.abs(box).max() < 3.5 and np.mean(np.abs(box) > 2.5) < 0.03, np.abs(box).max()
     sig = np.array([d[1]["shrunk"][5] for d in draws])
     assert 0.75 < xs[:, 5].std() / np.sqrt(np.mean(sig**2)) < 1.2
+
+
+def test_leave_out_rank_test_finds_the_singular_rests_among_many():
+    """The rank test's chunked Cholesky (halved where it fails) decides as the eigenvalues do,
+    for singular rests anywhere in the stack, and leaves the stack as it was."""
+    rng = np.random.default_rng(5)
+    p, n = 12, 53
+    a = rng.normal(size=(n, 3 * p, p))
+    rests = np.einsum("nki,nkj->nij", a, a)
+    singular = [0, 17, 18, 52]
+    for i in singular:                       # rank p - 1: one direction left out
+        v = rng.normal(size=p)
+        proj = np.eye(p) - np.outer(v, v) / (v @ v)
+        rests[i] = proj @ rests[i] @ proj
+    before = rests.copy()
+    ok = F._well_conditioned(rests)
+    evals = np.linalg.eigvalsh(before)
+    assert np.array_equal(ok, evals[:, 0] > 1e-10 * evals[:, -1])
+    assert np.flatnonzero(~ok).tolist() == singular
+    assert np.array_equal(rests, before)

@@ -586,12 +586,13 @@ def _leave_out_deltas(g, mb, m, m_inv, overwrite=False):
         rests *= d[None, :, None]
         rests *= d[None, None, :]
         ok = _well_conditioned(rests)
-        if ok.all():
+        if ok.any():
+            # the singular rests (ours to overwrite) made the identity, their solutions
+            # discarded: one solve of the whole stack, no copy of the well-conditioned ones
+            # (each matrix's LU is its own: the same bits)
+            rests[~ok] = np.eye(len(m))
             x = np.linalg.solve(rests, (d * g[active])[..., None])[..., 0]
-            deltas[active] = d * x
-        elif ok.any():
-            x = np.linalg.solve(rests[ok], (d * g[active[ok]])[..., None])[..., 0]
-            deltas[active[ok]] = d * x
+            deltas[active[ok]] = d * x[ok]
     return deltas
 
 
