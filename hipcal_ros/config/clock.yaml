@@ -1,7 +1,7 @@
 # Parameters of the clock node (hipcal-clock --ros-args --params-file FILE).
 # Written by `hipcal params clock` from what the node declares; do not edit: change
 # the declaration (a stage's config dataclass) and run `hipcal params --write`.
-# Corrected time -> per-orbit clock solutions; OBT -> UTC on request.
+# Tagged time -> per-orbit clock solutions and corrected time; OBT -> UTC on request.
 clock:
   ros__parameters:
     # offset model per orbit: spline (knots from the data) or cubic (FAST: third-order polynomial

@@ -23,8 +23,7 @@ KEEP_ORBITS = 1000
 
 
 class ClockNode(StageNode):
-    """Tagged time -> per-orbit clock solutions (and the corrected time); OBT -> UTC on
-    request."""
+    """Tagged time -> per-orbit clock solutions and corrected time; OBT -> UTC on request."""
 
     stage_class = ClockStage
 
