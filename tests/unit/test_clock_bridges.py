@@ -45,6 +45,26 @@ def passes(gap_s=0.0):
     return x, np.where(mid, "GDS", "ODW"), mid
 
 
+def passes_to_orbit_end(rng, gap_s=600.0):
+    """:func:`passes` and a reference pass on to 40 000 s, so that orbit 1 of
+    :func:`orbit_events` (to 20 000 s) closes before the end, with the offsets the
+    uncalibrated pass' delay error and the tag noise give: (obt_s, station, uncalibrated, y)."""
+    x, station, unc = passes(gap_s)
+    tail = np.arange(x[-1] + FORMAT_S, 40000.0, FORMAT_S)
+    x = np.r_[x, tail]
+    station = np.r_[station, np.full(tail.size, "ODW")]
+    unc = np.r_[unc, np.zeros(tail.size, bool)]
+    y = smooth(x) + np.where(unc, DELAY_S, 0.0) + rng.normal(0, NOISE_S, x.size)
+    return x, station, unc, y
+
+
+def orbit_events():
+    """Apogees ending orbit 1 at 20 000 s and orbit 2 at 60 000 s."""
+    return [OrbitEvent(stamp_utc_ns=stamp_ns(t), orbit=orbit, kind="apogee", utc_s=t,
+                       obt_ticks=0, altitude_m=0.0)
+            for orbit, t in ((1, T0 - 100.0), (2, T0 + 20000.0), (3, T0 + 60000.0))]
+
+
 def fit_with_zero_points(x, y, uncalibrated, station):
     fc = np.round(x / FORMAT_S).astype(np.int64)
     zid, zsig = delay_zero_points(fc, station, uncalibrated, np.zeros(x.size), 0.1)
@@ -170,21 +190,12 @@ def test_a_revision_of_the_orbit_republishes_its_bridges_with_the_solutions_revi
     """Orbits from apogee events; a revised block (the timetag's revision 1) changing the
     uncalibrated pass' data re-solves the orbit: its bridge goes out again with the
     ClockSolution's orbit and revision, the later one superseding the first."""
-    rng = np.random.default_rng(7)
-    x, station, unc = passes(600.0)
-    # and a reference pass on to 40 000 s, so that orbit 1 (to 20 000 s) closes before the end
-    tail = np.arange(x[-1] + FORMAT_S, 40000.0, FORMAT_S)
-    x = np.r_[x, tail]
-    station = np.r_[station, np.full(tail.size, "ODW")]
-    unc = np.r_[unc, np.zeros(tail.size, bool)]
-    y = smooth(x) + np.where(unc, DELAY_S, 0.0) + rng.normal(0, NOISE_S, x.size)
+    x, station, unc, y = passes_to_orbit_end(np.random.default_rng(7))
     blocks = corrected_blocks(x, station, unc, y, 0.0)
     stage = ClockStage(config_from(ClockConfig, {}))
     out = []
-    for orbit, t in ((1, T0 - 100.0), (2, T0 + 20000.0), (3, T0 + 60000.0)):
-        out += stage.on_block("/hipcal/orbit/events", OrbitEvent(
-            stamp_utc_ns=stamp_ns(t), orbit=orbit, kind="apogee", utc_s=t, obt_ticks=0,
-            altitude_m=0.0))
+    for e in orbit_events():
+        out += stage.on_block("/hipcal/orbit/events", e)
     for b in blocks:
         out += stage.on_block("/hipcal/time/tagged", b)
     first = [b for t, b in out if t == BRIDGES_TOPIC]

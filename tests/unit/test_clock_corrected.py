@@ -8,9 +8,7 @@ import pytest
 from hipcal_ros.blocks import (
     FLAG_DELAY_BRIDGED,
     FLAG_DELAY_UNCALIBRATED,
-    OrbitEvent,
     TimeCorrectionBlock,
-    stamp_ns,
 )
 from hipcal_ros.corrected_times import (
     apply_bridges,
@@ -29,35 +27,21 @@ from hipcal_ros.estimators.clock import (
 )
 from tests.unit.test_clock_bridges import (
     DELAY_S,
-    FORMAT_S,
-    NOISE_S,
     T0,
     corrected_blocks,
-    passes,
-    smooth,
+    orbit_events,
+    passes_to_orbit_end,
 )
 
 APPLIED_S = 0.004     # the stale correction the time tagging applied to the Goldstone pass
-
-
-def orbit_events():
-    return [OrbitEvent(stamp_utc_ns=stamp_ns(t), orbit=orbit, kind="apogee", utc_s=t,
-                       obt_ticks=0, altitude_m=0.0)
-            for orbit, t in ((1, T0 - 100.0), (2, T0 + 20000.0), (3, T0 + 60000.0))]
 
 
 @pytest.fixture
 def run():
     """Orbit 1 (to T0 + 20 000 s): reference, stale-delay Goldstone, reference passes; then
     reference formats on to 40 000 s so that orbit 1 closes before the end."""
-    rng = np.random.default_rng(23)
-    x, station, unc = passes(600.0)
-    tail = np.arange(x[-1] + FORMAT_S, 40000.0, FORMAT_S)
-    x = np.r_[x, tail]
-    station = np.r_[station, np.full(tail.size, "ODW")]
-    unc = np.r_[unc, np.zeros(tail.size, bool)]
     # the stale correction: the data carry the true delay minus the one applied
-    y = smooth(x) + np.where(unc, DELAY_S, 0.0) + rng.normal(0, NOISE_S, x.size)
+    x, station, unc, y = passes_to_orbit_end(np.random.default_rng(23))
     tagged = corrected_blocks(x, station, unc, y, APPLIED_S)
     stage = ClockStage(config_from(ClockConfig, {}))
     out = []
