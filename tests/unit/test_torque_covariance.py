@@ -47,22 +47,33 @@ def test_block_concentrated_term_formal_error_matches_scatter(method):
     assert np.all((0.88 < ratio[[0, 2]]) & (ratio[[0, 2]] < 1.12)), ratio
 
 
-def _derivative_draw(seed, n=18000, period_s=3000.0):
-    """36 000 s at 2 s (120 blocks of 300 s); a constant and two harmonics of period_s; noise
-    the difference of white noise smoothed over 60 s (a Hann window of 31 frames, the
-    reconstruction's smooth error differentiated) plus white noise at 0.5."""
+def _noise_fit(seed, interval=False, n=18000, period_s=3000.0):
+    """36 000 s at 2 s (120 blocks of 300 s); a constant and two harmonics of period_s (and,
+    with ``interval``, a sixth column: 1 for one hour, 12 of the 120 blocks, as an additional
+    gyro's offset); noise the difference of white noise smoothed over 60 s (a Hann window of
+    31 frames, the reconstruction's smooth error differentiated) plus white noise at 0.5. The
+    least-squares estimate and :func:`F._sandwich`'s arguments but the estimator's name."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) * 2.0
     ph = 2 * np.pi * t / period_s
-    a = np.column_stack([np.ones(n), np.sin(ph), np.cos(ph), np.sin(2 * ph), np.cos(2 * ph)])
+    columns = [np.ones(n), np.sin(ph), np.cos(ph), np.sin(2 * ph), np.cos(2 * ph)]
+    if interval:
+        columns.append(((t >= 7200.0) & (t < 10800.0)).astype(float))
+    a = np.column_stack(columns)
+    k = a.shape[1]
     smooth = np.convolve(rng.normal(size=n + 31), np.hanning(31), "valid")
     y = np.diff(smooth) + 0.5 * rng.normal(size=n)
-    design = F._Design([f"c{k}" for k in range(5)])
-    design.rows[0] = [np.arange(5), a, y, np.ones(n), 5]
+    design = F._Design([f"c{j}" for j in range(k)])
+    design.rows[0] = [np.arange(k), a, y, np.ones(n), k]
     m_inv = np.linalg.inv(a.T @ a)
     x = m_inv @ a.T @ y
-    args = (design, np.arange(5), m_inv, {0: y - a @ x}, {0: np.ones(n, bool)}, {0: np.ones(n)},
-            t, 300.0)
+    return x, (design, np.arange(k), m_inv, {0: y - a @ x}, {0: np.ones(n, bool)},
+               {0: np.ones(n)}, t, 300.0)
+
+
+def _derivative_draw(seed):
+    """:func:`_noise_fit` without the interval: the jackknife's and the pairs' estimates."""
+    x, args = _noise_fit(seed)
     old, _ = F._sandwich(*args, "jackknife")
     new, n_neg = F._sandwich(*args, "pairs")
     return x, np.sqrt(np.diag(old)), np.sqrt(np.diag(new)), n_neg, new
@@ -83,22 +94,9 @@ def test_adjacent_block_cross_term_restores_coverage_for_derivative_noise():
     assert np.all((0.8 < ratio) & (ratio < 1.2)), ratio
 
 
-def _interval_draw(seed, n=18000, period_s=3000.0):
-    """As :func:`_derivative_draw` with a sixth column: 1 for one hour (12 of the 120 blocks),
-    as an additional gyro's offset; the three estimates' sigmas."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 2.0
-    ph = 2 * np.pi * t / period_s
-    box = ((t >= 7200.0) & (t < 10800.0)).astype(float)
-    a = np.column_stack([np.ones(n), np.sin(ph), np.cos(ph), np.sin(2 * ph), np.cos(2 * ph), box])
-    smooth = np.convolve(rng.normal(size=n + 31), np.hanning(31), "valid")
-    y = np.diff(smooth) + 0.5 * rng.normal(size=n)
-    design = F._Design([f"c{k}" for k in range(6)])
-    design.rows[0] = [np.arange(6), a, y, np.ones(n), 6]
-    m_inv = np.linalg.inv(a.T @ a)
-    x = m_inv @ a.T @ y
-    args = (design, np.arange(6), m_inv, {0: y - a @ x}, {0: np.ones(n, bool)}, {0: np.ones(n)},
-            t, 300.0)
+def _interval_draw(seed):
+    """:func:`_noise_fit` with the one-hour interval column: the three estimates' sigmas."""
+    x, args = _noise_fit(seed, interval=True)
     covs = {m: F._sandwich(*args, m)[0] for m in ("jackknife", "pairs", "shrunk")}
     return x, {m: np.sqrt(np.diag(c)) for m, c in covs.items()}, covs["shrunk"]
 
