@@ -37,6 +37,10 @@ gyro:
     # a gyro's latest calibration is used for the rates of at most this many orbits after the usual
     # two [int; 0..]
     calibration_max_age_orbits: 3
+    # an orbit whose readings span longer than this (apogees missing: orbit events without OBT) is
+    # not fitted: its calibrations go out empty, the readings counted as rejected (orbit_too_long),
+    # s [float; 1..]
+    max_orbit_s: 120000.0
     # /diagnostics WARN when the last orbit's rms of calibrated minus reconstructed rates (worst
     # axis) is above this, rad/s (~100 mas/s: the sample bag gives 42 mas/s on x, mostly the
     # reconstruction's own smooth errors) [float; 0..]

@@ -68,6 +68,9 @@ torque:
     # than this on every axis is modelled (the derivative goes on across it, the step taken out);
     # otherwise, and always at 0, it is excluded and cuts the stretch, rad/s [float; 0..]
     join_sigma_rad_s: 0.0
+    # an orbit whose frames span longer than this (apogees missing: orbit events without OBT) is not
+    # fitted: it goes out empty, its frames counted as rejected (orbit_too_long), s [float; 1..]
+    max_orbit_s: 120000.0
     # frames this close to a de-storage spin-up or spin-down are excluded too, s [float; 0..]
     spin_margin_s: 120.0
     # look for impulsive hits in the reconstructed rates, report them and cut their zones from the

@@ -243,6 +243,13 @@ class BufferedSamples(Samples):
             super().trim_before(t)
 
 
+#: Default bound on the data one orbit window may own, s (an orbit is 38 300 s): a window
+#: longer than this has lost its apogees (orbit events without OBT while the time tags
+#: stalled) and is published empty, its data counted as rejected (orbit_too_long), instead of
+#: a dense fit whose memory grows with it (the 1 230-day solve's 667 GiB, issue 24).
+MAX_ORBIT_S = 120_000.0
+
+
 @dataclasses.dataclass(frozen=True)
 class Window:
     """One orbit of the axis, boundary to boundary (None: not known, i.e. before the first
@@ -259,6 +266,14 @@ class Window:
         lo = -np.inf if self.start is None else self.start
         hi = np.inf if self.end is None else self.end
         return (t >= lo) & (t < hi)
+
+    def own_span(self, t: np.ndarray) -> float:
+        """Last minus first of the sorted times ``t`` this orbit owns (0 with fewer than
+        two): what :data:`MAX_ORBIT_S` bounds."""
+        lo = -np.inf if self.start is None else self.start
+        hi = np.inf if self.end is None else self.end
+        i, j = np.searchsorted(t, [lo, hi])
+        return float(t[j - 1] - t[i]) if j - i >= 2 else 0.0
 
 
 @dataclasses.dataclass

@@ -23,17 +23,28 @@ from ..mission.timescales import utc_s_from_iso
 
 
 def station_positions(scenario_stations: dict):
-    """(ITRS position m, available-from UTC s) per station code: the mission's station table
-    (mission.stations), unless the scenario gives a station its own position (a station not in
-    the table, or a deliberately wrong one)."""
+    """(ITRS position m, available-from UTC s, available-to UTC s) per station code: the
+    mission's station table (mission.stations), unless the scenario gives a station its own
+    position (a station not in the table, or a deliberately wrong one; ``available_to``
+    optional, default: never closed)."""
     out = {}
     for code, s in scenario_stations.items():
         if "lat_deg" in s:
+            to = s.get("available_to")
             out[code] = (station_itrs_m(s["lat_deg"], s["lon_deg"], s["height_m"]),
-                         utc_s_from_iso(str(s["available_from"])))
+                         utc_s_from_iso(str(s["available_from"])),
+                         np.inf if to is None else utc_s_from_iso(str(to)))
         else:
-            out[code] = (STATIONS[code].itrs_m, STATIONS[code].valid_from_utc_s)
+            out[code] = (STATIONS[code].itrs_m, STATIONS[code].valid_from_utc_s,
+                         STATIONS[code].valid_to_utc_s)
     return out
+
+
+def operations_span_utc_s(scenario_stations: dict) -> tuple[float, float]:
+    """(first, last) UTC s at which any of the scenario's stations receives: outside it the
+    ground receives nothing, and a simulated span reaching beyond it is refused."""
+    spans = station_positions(scenario_stations).values()
+    return min(f for _, f, _ in spans), max(t for _, _, t in spans)
 
 
 @dataclass
@@ -64,8 +75,9 @@ class GroundSegment:
         self.stations = self.scenario["stations"]
         self.codes = sorted(self.stations)
         positions = station_positions(self.stations)
-        self.itrs = {c: p for c, (p, _) in positions.items()}
-        self.available_from = {c: t for c, (_, t) in positions.items()}
+        self.itrs = {c: p for c, (p, _, _) in positions.items()}
+        self.available_from = {c: t for c, (_, t, _) in positions.items()}
+        self.available_to = {c: t for c, (_, _, t) in positions.items()}
         self.correction = {c: float(s["delay_correction_s"]) for c, s in self.stations.items()}
         self.pass_count = {c: 0 for c in self.codes}
         self.current: Pass | None = None
@@ -182,7 +194,9 @@ class GroundSegment:
         elevation = np.stack([elevation_rad(sat_m, np.einsum("...ji,j->...i", c2t, self.itrs[c]))
                               for c in self.codes], axis=-1) / DEG_RAD
         for k, code in enumerate(self.codes):
-            elevation[utc_emit_s < self.available_from[code], k] = -90.0
+            # a station receives only while it serves the mission (its validity period)
+            closed = (utc_emit_s < self.available_from[code]) | (utc_emit_s >= self.available_to[code])
+            elevation[closed, k] = -90.0
         mask, low = self.cfg["elevation_mask_deg"], -self.cfg["below_horizon_deg"]
         handover_el = self.cfg["handover_at_elevation_deg"]
         chosen = np.full(len(utc_emit_s), -1, dtype=np.int64)

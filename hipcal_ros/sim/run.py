@@ -15,7 +15,7 @@ from ..mission.timescales import utc_s_from_iso
 from ..topics import RAW_TOPICS
 from .clock import ThermalClock
 from .dynamics import AttitudeSim
-from .ground import GroundSegment
+from .ground import GroundSegment, operations_span_utc_s
 from .gyros import GyroReadout, GyroSchedule
 from .hits import scenario_hits
 from .orbit import EphemerisError, TruthOrbit
@@ -158,6 +158,25 @@ def chunk_plan(clock, scenario: dict, t_end: float):
         frame_ticks = end_ticks
 
 
+def _check_operations(scenario: dict, start: str, days: float) -> None:
+    """Refuse a span that runs past the end of operations (ValueError, one line): after the
+    last station's validity the ground receives nothing, and a bag of telemetry that no
+    station could have received would leak (the time tagging rejects every tag of it,
+    station_not_valid, and the calibrations wait for orbit events that get no OBT)."""
+    if not scenario["ground"].get("enabled", True):
+        return
+    t_start = utc_s_from_iso(start)
+    _, last = operations_span_utc_s(scenario["stations"])
+    if t_start + days * DAY_S > last:
+        end = np.datetime64(int(round(t_start + days * DAY_S)), "s")
+        stop = np.datetime64(int(round(last)), "s")
+        most = max(0.0, (last - t_start) / DAY_S)
+        raise ValueError(f"{days:g} days from {start} end at {end}, after the end of operations "
+                         f"at {stop} (the last ground station's validity: nothing is received "
+                         f"after it); simulate at most {most:.4g} days from {start}, or start "
+                         f"earlier")
+
+
 class MissionStream:
     """The simulated raw telemetry as an iterator of (topic, stamp_ns, canonical CDR bytes)
     in time order, chunk by chunk; the truth goes to ``truth_dir`` as it is made.
@@ -170,6 +189,7 @@ class MissionStream:
         self.truth_dir = pathlib.Path(truth_dir)
         self.days, self.seed, self.start = days, seed, start
         self.scenario = load(scenario_path, overrides)
+        _check_operations(self.scenario, start or str(self.scenario["start"]), days)
         self.progress = progress
         self.workers = workers
         self.summary: dict | None = None

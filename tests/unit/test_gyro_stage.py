@@ -212,3 +212,33 @@ def test_rates_kept_per_bin_are_those_computed_afresh(solved):
     assert np.all(np.isfinite(revised[500])) and not np.array_equal(revised[500], omega[500])
     assert np.array_equal(np.delete(revised, 500, axis=0), np.delete(omega, 500, axis=0),
                           equal_nan=True)
+
+
+def test_apogees_without_obt_give_an_empty_orbit_not_one_fit_over_all_that_follows():
+    """The 1 230-day solve (issue 24): after the time tags stalled, every apogee came without
+    OBT, the stage held each reading that followed and tried one fit over 312 days at the end
+    (667 GiB). An orbit whose readings span longer than max_orbit_s goes out empty and is
+    counted; the orbits before it are solved as ever."""
+    n = 6 * ORBIT_FRAMES
+    stream, _, _ = _stream(seed=11, n=n)
+    stream = [(t, dataclasses.replace(b, obt_ticks=0)) if t == ORBIT_EVENTS and b.orbit >= 3
+              else (t, b) for t, b in stream]
+    orbit_s = ORBIT_FRAMES * FRAME_TICKS / 230_400.0
+    config = dataclasses.replace(CONFIG, max_orbit_s=2.5 * orbit_s)
+    stage, out = _run(stream, config)
+    cals = {(c.orbit, c.gyro_id): c for t, c in out if t == GYRO_CALIBRATION}
+    assert {o for o, _ in cals} == {0, 1, 2}
+    for g in RESPONSE:
+        assert cals[(1, g)].quality == 0 and cals[(1, g)].n_used > 4000
+        last = cals[(2, g)]           # apogee 2 to the end: four orbits' readings
+        assert last.quality & GyroCalibration.QUALITY_NO_DATA
+        assert last.n_used == 0 and last.n_rejected == n - 2 * ORBIT_FRAMES
+    r = stage.rejected
+    assert r["event_without_obt"] == 3
+    assert r["orbit_too_long"] == 3 * (n - 2 * ORBIT_FRAMES)
+    # the same data with the bound above the window: that orbit is fitted (the bound is the
+    # only reason it was not)
+    stage, out = _run(stream, dataclasses.replace(config, max_orbit_s=5 * orbit_s))
+    cals = {(c.orbit, c.gyro_id): c for t, c in out if t == GYRO_CALIBRATION}
+    assert all(cals[(2, g)].n_used > 4 * 4000 for g in RESPONSE)
+    assert "orbit_too_long" not in stage.rejected

@@ -119,3 +119,28 @@ def test_an_eclipse_spanning_an_apogee_is_one_eclipse(tmp_path):
         assert 60 * 60 < b - a < 140 * 60        # long eclipses (seed Fig. 8.3), in one piece
     starts = [a for a, _ in eclipses]
     assert len(starts) == len(set(starts))
+
+
+def test_a_span_past_the_end_of_operations_is_refused(tmp_path):
+    """Operations ended 1993-08-15 (the stations' validity): 1 230 days from the default start
+    ran 11 months past it, telemetry no station could receive, every tag of it rejected as
+    station_not_valid and the calibrations stalled on orbit events without OBT."""
+    from hipcal_ros.sim.run import MissionStream
+    with pytest.raises(ValueError, match=r"end of operations at 1993-08-15.*at most 894 days"):
+        MissionStream(tmp_path, 1230.0, 31)
+    with pytest.raises(ValueError, match="end of operations"):
+        MissionStream(tmp_path, 6.0, 31, start="1993-08-10")
+    MissionStream(tmp_path, 5.0, 31, start="1993-08-10")          # ends exactly at the end
+    MissionStream(tmp_path, 1230.0, 31, start="1990-04-03")       # the whole mission fits
+
+
+def test_no_station_receives_outside_its_validity():
+    from hipcal_ros.sim.ground import GroundSegment
+    scenario = load()
+    end = utc_s_from_iso("1993-08-15")
+    t = end + np.arange(-86400.0, 86400.0, 32.0)
+    sat, _ = TruthOrbit(scenario["orbit"], t[0], t[-1] + 1, LAUNCH).state(t)
+    chosen, elevation = GroundSegment(scenario, np.random.default_rng(1)).track(t, sat)
+    assert (chosen[t < end] >= 0).mean() > 0.5      # tracked most of the day before
+    assert (chosen[t >= end] == -1).all()           # nothing after
+    assert (elevation[t >= end] == -90.0).all()

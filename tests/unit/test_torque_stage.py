@@ -520,3 +520,18 @@ def test_an_orbit_waits_for_the_thruster_node():
     assert [b for t, b in out if t == TORQUE_CALIBRATION] == []     # the clock, gyro hold it
     # (orbit 8: the one frame far on, no numbers)
     assert [b.orbit for t, b in stage.on_end() if t == TORQUE_CALIBRATION][:1] == [7]
+
+
+def test_an_orbit_whose_frames_outrun_max_orbit_s_goes_out_empty(orbit):
+    """Apogees without OBT (the time tags stalled, the 1 230-day solve of issue 24) leave one
+    window holding all that follows; past max_orbit_s it is neither timed nor fitted, and its
+    frames are counted."""
+    items = [(t, dataclasses.replace(b, obt_ticks=0)) if t == ORBIT_EVENTS and b.orbit == 8
+             else (t, b) for t, b in stream(orbit)]
+    stage, cals = run(items, TorqueStageConfig(max_orbit_s=0.5 * (orbit.utc_s[-1] - orbit.utc_s[0])))
+    c, = cals
+    assert c.orbit == 7 and c.n_used == 0 and c.quality & Q.QUALITY_NO_DATA
+    assert np.all(np.isnan(c.value_rad_s2))
+    assert stage.rejected["orbit_too_long"] == len(orbit.utc_s)
+    assert stage.rejected["event_without_obt"] == 1 and "too_little_data" not in stage.rejected
+    assert stage.status()["orbits_without_numbers"] == 1

@@ -50,7 +50,14 @@ from ...blocks import (
     stamp_ns,
 )
 from ...estimators.base import Emitted, Limit, Stage, option, robust_sigma
-from ...framework.windows import BufferedSamples, HoldQueue, OrbitWindows, Watermarks, Window
+from ...framework.windows import (
+    MAX_ORBIT_S,
+    BufferedSamples,
+    HoldQueue,
+    OrbitWindows,
+    Watermarks,
+    Window,
+)
 from ...mission.constants import FRAME_TICKS, OBT_TICK_HZ
 from ...topics import (
     ATTITUDE,
@@ -125,6 +132,10 @@ class GyroConfig:
     calibration_max_age_orbits: int = option(3, "a gyro's latest calibration is used for the "
                                              "rates of at most this many orbits after the "
                                              "usual two", min_value=0)
+    max_orbit_s: float = option(MAX_ORBIT_S, "an orbit whose readings span longer than this "
+                                "(apogees missing: orbit events without OBT) is not fitted: "
+                                "its calibrations go out empty, the readings counted as "
+                                "rejected (orbit_too_long), s", min_value=1.0)
     diag_max_rate_rms_rad_s: float = option(5.0e-7, "/diagnostics WARN when the last orbit's "
                                             "rms of calibrated minus reconstructed rates "
                                             "(worst axis) is above this, rad/s (~100 mas/s: "
@@ -409,6 +420,9 @@ class GyroStage(Stage):
         first = w.orbit not in self.windows.solved
         lo, hi = self.windows.reach(w)
         gids = sorted(g for g, r in self.rows.items() if r.size)
+        span = max((w.own_span(self.rows[g]["obt"]) for g in gids), default=0.0)
+        if span > cfg.max_orbit_s * OBT_TICK_HZ:
+            return self._too_long(w, gids, span, first)
         reach = {}
         for g in gids:
             t = self.rows[g]["obt"]
@@ -468,6 +482,22 @@ class GyroStage(Stage):
             self._terms_version += 1
         self._rate_residuals(w, omegas)
         return OrbitResult(w.orbit, tuple(cals))
+
+    def _too_long(self, w: Window, gids, span_ticks: float, first: bool) -> OrbitResult:
+        """An orbit window far longer than an orbit has lost its apogees (the orbit events
+        came without OBT: the time tags stalled); one dense fit over it would need memory
+        without bound (the 1 230-day solve asked for 667 GiB), so it goes out empty."""
+        counts = {g: int(w.own(self.rows[g]["obt"].astype(float)).sum()) for g in gids}
+        if first:
+            self.reject("orbit_too_long", f"orbit {w.orbit}: readings over "
+                        f"{span_ticks / OBT_TICK_HZ / 86400.0:.3g} days, longer than max_orbit_s "
+                        f"({self.config.max_orbit_s:g} s): apogees missing (orbit events "
+                        "without OBT?); not fitted", sum(counts.values()))
+        last = max(float(self.rows[g]["obt"][-1]) for g in gids)
+        stamp = stamp_ns(self._utc_of(w.end if w.end is not None else last))
+        q = GyroCalibration.QUALITY_NO_DATA | (
+            GyroCalibration.QUALITY_CUT_SHORT if w.start is None or w.end is None else 0)
+        return OrbitResult(w.orbit, tuple(self._empty(w, g, stamp, counts[g], q) for g in gids))
 
     def _empty(self, w: Window, g: int, stamp: int, n: int, quality: int) -> GyroCalibration:
         return GyroCalibration(stamp_utc_ns=stamp, orbit=max(int(w.orbit), 0), gyro_id=g,

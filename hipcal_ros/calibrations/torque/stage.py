@@ -58,7 +58,7 @@ from ...blocks import (
 )
 from ...clock_model import ClockModel, ClockModelError
 from ...estimators.base import Emitted, Limit, Stage, option
-from ...framework.windows import Join, OrbitWindows, Samples, Watermarks, Window
+from ...framework.windows import MAX_ORBIT_S, Join, OrbitWindows, Samples, Watermarks, Window
 from ...mission.constants import ARCSEC_RAD, FRAME_TICKS, OBT_TICK_HZ
 from ...mission.eclipse import sunlit_fraction
 from ...mission.geometry import sun_geocentric_m
@@ -235,6 +235,10 @@ class TorqueStageConfig(TorqueConfig):
         "to better than this on every axis is modelled (the derivative goes on across it, the "
         "step taken out); otherwise, and always at 0, it is excluded and cuts the stretch, rad/s",
         min_value=0.0)
+    max_orbit_s: float = option(MAX_ORBIT_S, "an orbit whose frames span longer than this "
+                                "(apogees missing: orbit events without OBT) is not fitted: "
+                                "it goes out empty, its frames counted as rejected "
+                                "(orbit_too_long), s", min_value=1.0)
     spin_margin_s: float = option(120.0, "frames this close to a de-storage spin-up or "
                                   "spin-down are excluded too, s", min_value=0.0)
     # the impulsive-hit search (seed 8.6; :class:`.hits.HitScan`, the module docstring of
@@ -615,6 +619,17 @@ class TorqueStage(Stage):
         cut = w.start is None or w.end is None
         t = self.att["obt"]
         own = w.own(t.astype(float))
+        span = w.own_span(t)
+        too_long = span > self.config.max_orbit_s * OBT_TICK_HZ
+        if too_long:
+            # apogees lost (orbit events without OBT): not timed nor fitted, which over all
+            # that followed would take memory without bound (gyro stage, _too_long)
+            if first:
+                self.reject("orbit_too_long", f"orbit {w.orbit}: frames over "
+                            f"{span / OBT_TICK_HZ / 86400.0:.3g} days, longer than max_orbit_s "
+                            f"({self.config.max_orbit_s:g} s): apogees missing (orbit events "
+                            "without OBT?); not fitted", int(own.sum()))
+            own[:] = False
         ticks = t[own]
         q = np.column_stack([self.att[k][own] for k in ("qx", "qy", "qz", "qw")])
         om = np.column_stack([self.att[k][own] for k in ("wx", "wy", "wz")])
@@ -635,7 +650,11 @@ class TorqueStage(Stage):
         self._runs: list[tuple[int, float]] = []
         sol: TorqueSolution
         pos = self._positions(utc)
-        if w.start is None:
+        if too_long:
+            reason = "orbit longer than max_orbit_s: apogees missing"
+            sol = core.empty_solution(w.orbit, reason, n_used=0)
+            n_frames = 0
+        elif w.start is None:
             # before the first apogee the thruster node has no window: the firings there
             # are not known, and a derivative across one would be wrong
             reason = "before the first apogee: no thruster firings known"
@@ -656,7 +675,8 @@ class TorqueStage(Stage):
                 reason = sol.reason
         if sol.quality & core.Q_TOO_LITTLE_DATA:
             if first:
-                self.reject("too_little_data", f"orbit {w.orbit}: {reason or 'no frames'}")
+                if not too_long:           # that one was counted above, frame by frame
+                    self.reject("too_little_data", f"orbit {w.orbit}: {reason or 'no frames'}")
                 self.counts["no_numbers"] += 1
             n_used = 0
         else:
