@@ -38,6 +38,12 @@ SETTLE_S = 0.5
 LIVE_SETTLE_S = 2.0
 
 
+def _unknown(node_name: str) -> bool:
+    """The name rmw gives an endpoint whose participant's node names have not come yet
+    (_NODE_NAME_UNKNOWN_, _NODE_NAMESPACE_UNKNOWN_)."""
+    return "_UNKNOWN_" in node_name
+
+
 def cdr_stamp_utc_s(data: bytes) -> float | None:
     """Header stamp of a serialized message whose first field is std_msgs/Header: after
     the 4-byte encapsulation, int32 sec and uint32 nanosec (byte order from the header)."""
@@ -199,6 +205,17 @@ class MonitorNode(Node):
             # our reader has matched every writer the graph shows
             if subs[topic].get_publisher_count() < self.count_publishers(topic):
                 waiting.append(f"match on {topic}")
+        # a writer discovered before its participant's name shows as _NODE_NAME_UNKNOWN_; a
+        # snapshot then had that name as the publisher of every panel, STALE, not "/replay
+        # OK" (CI, load 8-10): wait for the names, in the graph and in the panels (_graph
+        # copies them at its next tick)
+        unnamed = sorted({t for t in [*present, "/diagnostics"]
+                          for i in self.get_publishers_info_by_topic(t)
+                          if _unknown(i.node_namespace + i.node_name)}
+                         | {t for t in self.solution_subs
+                            if any(_unknown(p) for p in self.state.topics[t].publishers)})
+        if unnamed:
+            waiting.append(f"the node names of the publishers on {', '.join(unnamed)}")
         now = time.monotonic()
         if waiting:
             self.matched_since = None
