@@ -107,8 +107,9 @@ clock:
 
 stations:                       # code: reported receiver delay (s) and its true correction (s, the truth)
   # Positions and validity come from the station table hipcal_ros/mission/stations.py (what the
-  # ground knows); a station may be given lat_deg, lon_deg, height_m, available_from here to
-  # add one that is not in the table.
+  # ground knows); a station may be given lat_deg, lon_deg, height_m, available_from (and
+  # available_to, default never) here to add one that is not in the table. A station receives
+  # only inside its validity; a span past the last one's end is refused.
   ODW: {reported_delay_s: 0.0132, delay_correction_s: 0.0}      # assumption
   PER: {reported_delay_s: 0.0118, delay_correction_s: 0.0}      # a reference as ODW (seed 8.2: "the much more
                                                                  # reliable Odenwald and Perth timings"): their
