@@ -70,19 +70,50 @@ class ArchiveSource:
         return min(x[0] for x in b), max(x[1] for x in b)
 
     def items(self) -> Iterator[Item]:
-        streams = []
+        streams: list[tuple[int, Iterator[Item]]] = []
         for s in self._used:
+            first = s.bounds()[0]
             if self.from_start:
                 # the state reports before the range, then the range's messages
-                streams.append(s.items(end_ns=self.start_ns, topics=self.from_start))
-            streams.append(s.items(start_ns=self.start_ns, end_ns=self.end_ns))
-        # heapq.merge is stable: on equal keys the earlier stream's item comes first
-        return heapq.merge(*streams, key=lambda item: item.stamp_ns)
+                streams.append((first, s.items(end_ns=self.start_ns, topics=self.from_start)))
+            streams.append((max(first, self.start_ns or first),
+                            s.items(start_ns=self.start_ns, end_ns=self.end_ns)))
+        return merge_by_stamp(streams)
 
     def damage_summary(self) -> str | None:
         found = [f"{s.reader.path}: {d}" for s in self._used
                  if (d := s.reader.damage_summary())]
         return "; ".join(found) or None
+
+
+def merge_by_stamp(streams: list[tuple[int, Iterator[Item]]]) -> Iterator[Item]:
+    """The items of ``streams`` ((lower bound of its stamps, items in stamp order)) in stamp
+    order, stable (on equal stamps the earlier stream's item first): the order of
+    ``heapq.merge`` over them, but a stream is started only once the merge reaches its lower
+    bound. ``heapq.merge`` starts every stream at once, and a bag's stream holds its first
+    chunk's messages from then on (~1.1 MB a 10-day raw bag: 114 MB for the 90 bags of 900
+    days, held from the first message of the solve to each bag's own start)."""
+    waiting = sorted(range(len(streams)), key=lambda i: (streams[i][0], i))
+    heap: list[tuple[int, int, Item]] = []
+    w = 0
+    while True:
+        # every stream whose items may come at or before the least one held is started;
+        # those left start later than it, so nothing of theirs can come before it
+        while w < len(waiting) and (not heap or streams[waiting[w]][0] <= heap[0][0]):
+            i = waiting[w]
+            w += 1
+            item = next(streams[i][1], None)
+            if item is not None:
+                heapq.heappush(heap, (item.stamp_ns, i, item))
+        if not heap:
+            return
+        _, i, item = heap[0]
+        yield item
+        after = next(streams[i][1], None)
+        if after is None:
+            heapq.heappop(heap)
+        else:
+            heapq.heapreplace(heap, (after.stamp_ns, i, after))
 
 
 def split_bag(bag, out_dir, days: float) -> list[pathlib.Path]:

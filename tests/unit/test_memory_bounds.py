@@ -79,3 +79,72 @@ def test_buffered_samples_grow_by_half_what_they_hold():
         worst = max(worst, rows._buf["obt"].size / rows.size)
     assert worst <= 1.51 and rows.size == 400 * 512
     np.testing.assert_array_equal(rows["rate"], np.arange(400 * 512) * 0.5)
+
+
+def write_bag(path, first_ns: int, n: int, step_ns: int, topic: str = TOPICS[0]) -> None:
+    """A bag of ``n`` gyro calibrations from ``first_ns``, ``step_ns`` apart (one chunk of
+    ~50 kB for n = 400)."""
+    w = BagWriter(path, chunk_size=64 << 10)
+    w.add_topic(topic, GYRO, [])
+    for k in range(n):
+        stamp = first_ns + k * step_ns
+        w.write(topic, cdr.encode(GYRO, stamp_ns=stamp, orbit=1300 + k, gyro_id=1 + k % 5),
+                stamp)
+    w.close()
+
+
+def held_at_first_item(bags) -> int:
+    """Bytes an archive of ``bags`` holds once it has given its first message (beyond what
+    it holds when opened)."""
+    from hipcal_ros.archive import ArchiveSource
+    from hipcal_ros.playback import Selection
+    source = ArchiveSource(bags, Selection(list(TOPICS)))
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        items = source.items()
+        next(items)
+        return tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+
+
+def test_an_archive_reads_a_bag_only_once_its_time_comes(tmp_path):
+    """A mission archive of many bags (`hipcal solve` of 900 days: 90 bags of 10 days): its
+    first message does not read every bag's first chunk. heapq.merge started every bag's
+    stream at once, each holding its first chunk's messages until the solve reached it
+    (~1.1 MB a raw bag, 114 MB for 90). Failed before: 24 bags held ~24x what one does."""
+    bags = []
+    for d in range(24):
+        bags.append(tmp_path / f"day{d}")
+        write_bag(bags[-1], 10 * DAY_NS + d * DAY_NS, 400, 200 * 10**9)
+    one = held_at_first_item(bags[:1])
+    many = held_at_first_item(bags)
+    assert one > 20_000, f"one bag's first chunk held {one} bytes: nothing measured"
+    assert many < 3 * one, f"24 bags held {many} bytes at the first message, one {one}"
+
+
+def test_the_archive_merges_as_heapq_merge_ties_and_overlaps_included(tmp_path):
+    """Bags that overlap in time, share stamps, and are given out of time order read in the
+    order heapq.merge gives their streams: by stamp, on equal stamps the earlier bag first."""
+    import heapq
+
+    from hipcal_ros.archive import ArchiveSource
+    from hipcal_ros.playback import Selection
+    t0 = 10 * DAY_NS
+    specs = [(t0 + 50 * 10**9, 60, 10 * 10**9, TOPICS[0]),   # overlaps the next two
+             (t0, 40, 10 * 10**9, TOPICS[1]),                 # earliest, given second
+             (t0 + 300 * 10**9, 30, 20 * 10**9, TOPICS[0]),   # stamps shared with the first
+             (t0 + 2 * DAY_NS, 10, 10**9, TOPICS[1]),         # after all of them
+             (t0 + 50 * 10**9, 5, 10 * 10**9, TOPICS[1])]     # the first's stamps exactly
+    bags = []
+    for k, (first, n, step, topic) in enumerate(specs):
+        bags.append(tmp_path / f"bag{k}")
+        write_bag(bags[-1], first, n, step, topic)
+    source = ArchiveSource(bags, Selection(list(TOPICS)))
+    got = [(i.topic, i.stamp_ns, i.data) for i in source.items()]
+    want = [(i.topic, i.stamp_ns, i.data) for i in heapq.merge(
+        *(s.items() for s in source.sources), key=lambda item: item.stamp_ns)]
+    assert len(got) == sum(s[1] for s in specs) and got == want
+    stamps = [g[1] for g in got]
+    assert stamps == sorted(stamps)
