@@ -6,9 +6,11 @@ elements, objects through their ``__dict__``/slots), the solution writer's and t
 reader's, the Python objects by type; at the end the paths and types that grew the most
 between the first probe past ``--from-day`` and the last, per day of data.
 
-    nice -n 5 .venv/bin/python bench/bench_solve_memory.py /work/mission/sim/raw/raw_{0..19}.mcap \
+    PYTHONPATH=$PWD nice -n 5 .venv/bin/python bench/bench_solve_memory.py /work/mission/sim/raw/raw_{0..19}.mcap \
         --every 10 --json /tmp/mem.json
 
+The package is the one on PYTHONPATH (another checkout's: its code, this probe). ``--stop-day
+D``: stop the solve at day D of data (the peak so far printed; no solution bag finished).
 ``--trace A B``: tracemalloc from day A to day B of data (slow: a few days only), its top
 growth by line printed at B.
 """
@@ -26,8 +28,6 @@ import tempfile
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # as `hipcal solve` runs
-REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
 
@@ -41,6 +41,14 @@ PAGE = os.sysconf("SC_PAGE_SIZE")
 def rss_mb() -> float:
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * PAGE / 2**20
+
+
+def hwm_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
 
 
 def malloc_in_use_mb() -> float:
@@ -125,8 +133,14 @@ def path_sizes(root_name: str, root, levels: int = 3) -> dict[str, tuple[int, in
     return out
 
 
+class Stop(Exception):
+    """The solve stopped at ``--stop-day``."""
+
+
 class Probe:
-    def __init__(self, every_days: float, trace: tuple[float, float] | None):
+    def __init__(self, every_days: float, trace: tuple[float, float] | None,
+                 stop_day: float | None = None):
+        self.stop_day = stop_day
         self.every_ns = int(every_days * DAY_NS)
         self.trace = trace
         self.first_ns: int | None = None
@@ -168,6 +182,8 @@ class Probe:
         if stamp_ns >= self.next_ns:
             self.next_ns += self.every_ns
             self.record(day)
+        if self.stop_day is not None and day >= self.stop_day:
+            raise Stop
 
     def record(self, day: float) -> None:
         gc.collect()
@@ -216,6 +232,15 @@ def install(probe: Probe) -> None:
             super().__init__(*a, **k)
             probe.writer = self
 
+    # each stage's flush at the end: the peak it sets (VmHWM before and after)
+    for cls in solve_module.stage_classes():
+        def on_end(self, _base=cls.on_end, _name=cls.name):
+            before = hwm_mb()
+            out = _base(self)
+            print(f"# on_end {_name}: VmHWM {before:.1f} -> {hwm_mb():.1f} MB, RSS after "
+                  f"{rss_mb():.1f}, {len(out)} message(s)", flush=True)
+            return out
+        cls.on_end = on_end  # type: ignore[method-assign]
     solve_module.ArchiveSource = ProbedSource  # type: ignore[misc]
     solve_module.BagWriter = ProbedWriter  # type: ignore[misc]
 
@@ -253,15 +278,20 @@ def main(argv=None) -> int:
     ap.add_argument("--from-day", type=float, default=20.0,
                     help="the growth table from the first probe past this day")
     ap.add_argument("--trace", type=float, nargs=2, metavar=("A", "B"))
+    ap.add_argument("--stop-day", type=float, help="stop the solve at this day of data")
     ap.add_argument("--out", type=pathlib.Path, help="solution bag (default: a temporary)")
     ap.add_argument("--json", type=pathlib.Path, help="every probe, to this file")
     args = ap.parse_args(argv)
-    probe = Probe(args.every, tuple(args.trace) if args.trace else None)
+    probe = Probe(args.every, tuple(args.trace) if args.trace else None, args.stop_day)
     install(probe)
     with tempfile.TemporaryDirectory(prefix="solve_mem_") as tmp:
         out = args.out or pathlib.Path(tmp) / "out"
-        rc = solve_module.solve(list(args.bags), out, progress=False,
-                                log=lambda m: print(f"# solve: {m}", flush=True))
+        try:
+            rc = solve_module.solve(list(args.bags), out, progress=False,
+                                    log=lambda m: print(f"# solve: {m}", flush=True))
+        except Stop:
+            rc = 0
+            print(f"# stopped at day {args.stop_day}")
     import resource
     print(f"# exit {rc}; peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f}"
           f" MB; {probe.n} messages in {time.monotonic() - probe.t0:.0f} s")
