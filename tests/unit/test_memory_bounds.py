@@ -148,3 +148,47 @@ def test_the_archive_merges_as_heapq_merge_ties_and_overlaps_included(tmp_path):
     assert len(got) == sum(s[1] for s in specs) and got == want
     stamps = [g[1] for g in got]
     assert stamps == sorted(stamps)
+
+
+def _stalled_gyro_run(cap: int, monkeypatch):
+    """The gyro stage over orbits whose apogees from orbit 3 on come without OBT (the 6 days
+    after the end of operations): it holds their readings to the end, then publishes their
+    rates at once. Returns (rate blocks, peak traced bytes of on_end over its start)."""
+    import dataclasses
+
+    from hipcal_ros.calibrations.gyro import stage as gyro_stage
+    from hipcal_ros.mission.constants import FRAME_TICKS
+    from hipcal_ros.topics import GYRO_RATES, ORBIT_EVENTS
+    from tests.unit.test_gyro_stage import CONFIG, ORBIT_FRAMES, _stream
+    monkeypatch.setattr(gyro_stage, "MAX_RATE_GROUP_BINS", cap, raising=False)
+    stream, _, _ = _stream(seed=11, n=6 * ORBIT_FRAMES)
+    stream = [(t, dataclasses.replace(b, obt_ticks=0)) if t == ORBIT_EVENTS and b.orbit >= 3
+              else (t, b) for t, b in stream]
+    orbit_s = ORBIT_FRAMES * FRAME_TICKS / 230_400.0     # the stalled window not fitted
+    stage = gyro_stage.GyroStage(dataclasses.replace(CONFIG, max_orbit_s=2.5 * orbit_s))
+    out = []
+    for topic, block in stream:
+        out += stage.on_block(topic, block)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        out += stage.on_end()
+        peak = tracemalloc.get_traced_memory()[1] - before
+    finally:
+        tracemalloc.stop()
+    return [b for t, b in out if t == GYRO_RATES], peak
+
+
+def test_rates_held_for_days_go_out_a_bounded_group_at_a_time(monkeypatch):
+    """The 900-day solve's peak (the gyro's end: 6 days of rates of one calibration in one
+    call, +136 MB): the rates go out at most MAX_RATE_GROUP_BINS bins a call, the same
+    rates. Failed before: the peak with 8 bins a call was that of one call (1.0x; 0.43x now)."""
+    import numpy as np
+    small, peak_small = _stalled_gyro_run(8, monkeypatch)
+    whole, peak_whole = _stalled_gyro_run(10**6, monkeypatch)
+    assert len(small) == len(whole) > 60
+    for a, b in zip(small, whole):
+        assert a.stamp_utc_ns == b.stamp_utc_ns and a.calibration_orbit == b.calibration_orbit
+        for name in ("obt_ticks", "wx_rad_s", "wy_rad_s", "wz_rad_s", "covariance"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert peak_small < 0.6 * peak_whole, f"peak {peak_small} against {peak_whole} bytes"

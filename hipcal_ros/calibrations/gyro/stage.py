@@ -86,6 +86,11 @@ GYRO_IDS = (1, 2, 3, 4, 5)
 #: RateBlock's covariance order (xx, xy, xz, yy, yz, zz) from calibrated_rates' (xx, yy, zz,
 #: xy, xz, yz)
 RATE_COV_ORDER = (0, 3, 4, 1, 5, 2)
+# rate bins computed in one call at most (~19 h of frames at 256 a bin, over an orbit): the
+# rates of one calibration held for days (the 6 days after the end of operations, their
+# apogees without OBT, released at the end) went in one call of ~630 bytes a frame, 136 MB;
+# a frame's rates are its own arithmetic, the same in a call of any size
+MAX_RATE_GROUP_BINS = 128
 DAY_S = 86400.0
 
 
@@ -724,6 +729,7 @@ class GyroStage(Stage):
             orbit = ready_blocks[0][2]
             n = next((i for i, blk in enumerate(ready_blocks) if blk[2] != orbit),
                      len(ready_blocks))
+            n = min(n, MAX_RATE_GROUP_BINS)
             group, ready_blocks = ready_blocks[:n], ready_blocks[n:]
             out += self._rate_group([(a, b) for a, b, _, _ in group], group[0][3])
         return out
