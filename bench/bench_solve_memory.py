@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 from hipcal_ros import solve as solve_module  # noqa: E402
 from hipcal_ros.estimators.base import Stage  # noqa: E402
 
+REPO = pathlib.Path(__file__).resolve().parents[1]
 DAY_NS = 86_400 * 10**9
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -273,7 +274,8 @@ def growth(rows: list[dict], from_day: float) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("bags", nargs="+")
+    ap.add_argument("bags", nargs="*", default=[str(REPO / "bags" / "sample")],
+                    help="bags of the archive, in order (default: the sample bag)")
     ap.add_argument("--every", type=float, default=10.0, help="days of data between probes")
     ap.add_argument("--from-day", type=float, default=20.0,
                     help="the growth table from the first probe past this day")
@@ -302,4 +304,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if status:               # (0: no exit, so that run_all.py goes on to the next script)
+        sys.exit(status)
