@@ -194,7 +194,13 @@ def _solve(bag, out, params, nodes, progress, log, span_ns=(None, None),
             continue
         route(item.topic, block)
     for stage in stages:   # upstream first, so that what a flush emits reaches downstream
-        deliver(stage.on_end())
+        try:
+            emitted = stage.on_end()
+        except Exception as exc:  # as a node does (nodes/calibration.py): count it, end the
+            # others and close the bag; a traceback here had left it torn (the s32 mission)
+            stage.reject("estimator_error.flush", f"{type(exc).__name__}: {exc}")
+            continue
+        deliver(emitted)
     if bar is not None:
         bar.close()
     writer.close()
