@@ -105,7 +105,12 @@ class Run:
         try:
             self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
+            # every process of the run writes its threads' stacks first (SIGUSR1,
+            # hipcal_ros.stacks): a run that once hung after its last line (load 12, s33)
+            # had left no trace of where
+            from hipcal_ros.stacks import dump_then_kill
+            dump_then_kill(self.proc.pid, group=True)
+            self._reader.join(10)
             raise AssertionError(f"reprocess did not end in {timeout} s:\n{self.log()}") from None
         self._reader.join(10)
         return self.proc.returncode
