@@ -381,3 +381,9 @@ def child_env(domain_id: int) -> dict[str, str]:
     use_lease_profile(env)
     env[DOMAIN_VAR] = str(domain_id)
     return env
+
+
+def unnamed_endpoint(node_namespace: str, node_name: str) -> bool:
+    """True for a graph endpoint discovered before its participant's node names came (rmw
+    gives _NODE_NAME_UNKNOWN_ / _NODE_NAMESPACE_UNKNOWN_ until then): not yet a node."""
+    return "_UNKNOWN_" in node_namespace + node_name

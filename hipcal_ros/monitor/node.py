@@ -38,12 +38,6 @@ SETTLE_S = 0.5
 LIVE_SETTLE_S = 2.0
 
 
-def _unknown(node_name: str) -> bool:
-    """The name rmw gives an endpoint whose participant's node names have not come yet
-    (_NODE_NAME_UNKNOWN_, _NODE_NAMESPACE_UNKNOWN_)."""
-    return "_UNKNOWN_" in node_name
-
-
 def cdr_stamp_utc_s(data: bytes) -> float | None:
     """Header stamp of a serialized message whose first field is std_msgs/Header: after
     the 4-byte encapsulation, int32 sec and uint32 nanosec (byte order from the header)."""
@@ -211,9 +205,10 @@ class MonitorNode(Node):
         # copies them at its next tick)
         unnamed = sorted({t for t in [*present, "/diagnostics"]
                           for i in self.get_publishers_info_by_topic(t)
-                          if _unknown(i.node_namespace + i.node_name)}
+                          if rosenv.unnamed_endpoint(i.node_namespace, i.node_name)}
                          | {t for t in self.solution_subs
-                            if any(_unknown(p) for p in self.state.topics[t].publishers)})
+                            if any(rosenv.unnamed_endpoint("", p)
+                                   for p in self.state.topics[t].publishers)})
         if unnamed:
             waiting.append(f"the node names of the publishers on {', '.join(unnamed)}")
         now = time.monotonic()

@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 from hipcal_msgs.msg import FlowAck, FlowEnd
 
+from .. import rosenv
 from ..playback.credits import Credits, Gate, InputLedger
 from ..topics import FLOW_END_TOPIC, FLOW_TOPIC
 from . import qos
@@ -152,11 +153,10 @@ class FlowMixin:
         if self._inputs_ended or self._ending:
             return
         def names(topic):
-            # a writer discovered before its participant's name shows as _NODE_NAME_UNKNOWN_:
-            # not a producer that could leave
+            # a writer not yet named is not a producer that could leave
             return {(i.node_namespace.rstrip("/") + "/" + i.node_name)
                     for i in self.get_publishers_info_by_topic(topic)
-                    if "_UNKNOWN_" not in i.node_name + i.node_namespace}
+                    if not rosenv.unnamed_endpoint(i.node_namespace, i.node_name)}
         flow_producers = names(self.resolve_topic_name(FLOW_END_TOPIC.name))
         for topic in self._inputs:
             if self._ledger.ended(topic):

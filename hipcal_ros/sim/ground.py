@@ -40,11 +40,10 @@ def station_positions(scenario_stations: dict):
     return out
 
 
-def operations_span_utc_s(scenario_stations: dict) -> tuple[float, float]:
-    """(first, last) UTC s at which any of the scenario's stations receives: outside it the
-    ground receives nothing, and a simulated span reaching beyond it is refused."""
-    spans = station_positions(scenario_stations).values()
-    return min(f for _, f, _ in spans), max(t for _, _, t in spans)
+def operations_end_utc_s(scenario_stations: dict) -> float:
+    """UTC s after which none of the scenario's stations receives (the end of operations): a
+    simulated span reaching beyond it is refused."""
+    return max(to for _, _, to in station_positions(scenario_stations).values())
 
 
 @dataclass

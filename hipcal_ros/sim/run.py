@@ -15,7 +15,7 @@ from ..mission.timescales import utc_s_from_iso
 from ..topics import RAW_TOPICS
 from .clock import ThermalClock
 from .dynamics import AttitudeSim
-from .ground import GroundSegment, operations_span_utc_s
+from .ground import GroundSegment, operations_end_utc_s
 from .gyros import GyroReadout, GyroSchedule
 from .hits import scenario_hits
 from .orbit import EphemerisError, TruthOrbit
@@ -166,7 +166,7 @@ def _check_operations(scenario: dict, start: str, days: float) -> None:
     if not scenario["ground"].get("enabled", True):
         return
     t_start = utc_s_from_iso(start)
-    _, last = operations_span_utc_s(scenario["stations"])
+    last = operations_end_utc_s(scenario["stations"])
     if t_start + days * DAY_S > last:
         end = np.datetime64(int(round(t_start + days * DAY_S)), "s")
         stop = np.datetime64(int(round(last)), "s")
