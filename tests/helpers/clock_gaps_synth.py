@@ -4,7 +4,7 @@ the orbit's end, white noise of 0.2 ms and the stage's curvature prior and knot 
 import numpy as np
 from scipy.interpolate import BSpline
 
-from hipcal_ros.estimators.clock import DEGREE
+from hipcal_ros.estimators.clock_spline import DEGREE
 
 NOISE_S = 2e-4
 CURVATURE = 3e-10

@@ -12,7 +12,8 @@ from helpers.clock_data import latest, run_clock, upstream
 from hipcal_ros.blocks import ClockSolution
 from hipcal_ros.calibrations.clock.accuracy import clock_accuracy
 from hipcal_ros.clock_model import ClockModel, offset_s, rate, rate_sigma
-from hipcal_ros.estimators.clock import ORBIT_EVENTS_TOPIC, TAGGED_TOPIC, knot_vector
+from hipcal_ros.estimators.clock import ORBIT_EVENTS_TOPIC, TAGGED_TOPIC
+from hipcal_ros.estimators.clock_spline import knot_vector
 from hipcal_ros.mission.constants import OBT_TICK_HZ
 from hipcal_ros.sim.run import simulate
 from hipcal_ros.sim.truth_reader import load_truth

@@ -12,17 +12,13 @@ from hipcal_ros.blocks import (
     stamp_ns,
 )
 from hipcal_ros.estimators.base import config_from
-from hipcal_ros.estimators.clock import (
-    BRIDGES_TOPIC,
-    SOLUTION_TOPIC,
-    ClockConfig,
-    ClockStage,
+from hipcal_ros.estimators.clock import BRIDGES_TOPIC, SOLUTION_TOPIC, ClockConfig, ClockStage
+from hipcal_ros.estimators.clock_bridges import (
     bridge_zero_points,
     delay_zero_points,
-    fit_spline,
-    knot_vector,
     zero_point_values,
 )
+from hipcal_ros.estimators.clock_spline import fit_spline, knot_vector
 from hipcal_ros.mission.constants import FORMAT_TICKS, OBT_TICK_HZ
 
 NOISE_S = 2e-4

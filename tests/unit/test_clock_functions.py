@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from hipcal_ros.estimators.clock import (
+from hipcal_ros.estimators.clock_bridges import delay_zero_points
+from hipcal_ros.estimators.clock_spline import (
     DEGREE,
-    delay_zero_points,
     fit_spline,
     gap_steps,
     knot_vector,

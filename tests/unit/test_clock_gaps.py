@@ -19,7 +19,7 @@ from helpers.clock_gaps_synth import (
     sigma_at,
     tags,
 )
-from hipcal_ros.estimators.clock import (
+from hipcal_ros.estimators.clock_spline import (
     DEGREE,
     GapRegion,
     fit_spline,

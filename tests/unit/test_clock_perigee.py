@@ -11,7 +11,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 from helpers.clock_gaps_synth import CURVATURE, END_S, FORMAT_S, GAPS, NOISE_S, SPACING_S, tags
-from hipcal_ros.estimators.clock import (
+from hipcal_ros.estimators.clock_spline import (
     DEGREE,
     fit_spline,
     gap_wander,

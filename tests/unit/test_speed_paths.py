@@ -12,13 +12,8 @@ import numpy as np
 from hipcal_ros.calibrations.gyro.inputs import clean_readings
 from hipcal_ros.calibrations.gyro.stage import AppendSamples
 from hipcal_ros.estimators.base import config_from
-from hipcal_ros.estimators.clock import (
-    ClockConfig,
-    ClockStage,
-    _crosses_break,
-    fit_spline,
-    knot_vector,
-)
+from hipcal_ros.estimators.clock import ClockConfig, ClockStage
+from hipcal_ros.estimators.clock_spline import _crosses_break, fit_spline, knot_vector
 from hipcal_ros.framework.windows import BufferedSamples, Samples
 from hipcal_ros.mission import geometry
 
