@@ -38,19 +38,10 @@ inside one station's pass that the next hand-over undoes (the next station conti
 curve from before the step) is a station delay change, not a clock break: those formats are
 left out (counted), as the timetag node will re-calibrate them.
 
-The corrected stream (``/hipcal/time/corrected``) is the tagged one with the clock's bridged
-delays in force applied (:func:`hipcal_ros.corrected_times.apply_bridges`: flag bit 2 gives
-way to bit 3, ``FLAG_DELAY_BRIDGED``), published here since the clock consumes the tagged
-stream (a stage graph without cycles, a DDS run that does not depend on the order of
-arrival): each tagged block (its latest revision) goes out once the clock has published the
-solutions, and so the bridges, of every orbit its formats fall in (at the end of the data,
-or a stop, as it stands), and again with ``revision`` + 1 (the clock's own count per block)
-each time what it publishes changes: a later revision of the tagged block or a revised set
-of bridges. Its header stamp is the clock's data watermark then, as the solutions'. A block
-is dropped once it is behind the rows the clock keeps (``keep_from``).
-
-The spline fit and its error terms are :mod:`hipcal_ros.estimators.clock_spline`'s, the
-station delay zero points and bridges :mod:`hipcal_ros.estimators.clock_bridges`'.
+The corrected stream (``/hipcal/time/corrected``, the tagged one with the clock's bridged
+delays in force applied) is :mod:`hipcal_ros.estimators.clock_corrected`'s; the spline fit
+and its error terms are :mod:`hipcal_ros.estimators.clock_spline`'s, the station delay zero
+points and bridges :mod:`hipcal_ros.estimators.clock_bridges`'. This module wires them.
 """
 from __future__ import annotations
 
@@ -72,11 +63,11 @@ from ..blocks import (
     stamp_ns,
 )
 from ..clock_model import jump_rows, mean_rate_row, rate_from_slope, slope
-from ..corrected_times import VALIDITY_SLACK_S, apply_bridges, latest_bridges
 from ..framework.windows import BufferedSamples, HoldQueue, OrbitWindows, Window
 from ..mission.constants import OBT_TICK_HZ
 from .base import Emitted, Limit, Stage, option
 from .clock_bridges import anchored_rows, bridge_zero_points, delay_zero_points
+from .clock_corrected import CorrectedStream
 from .clock_spline import (
     DEGREE,
     Fit,
@@ -243,38 +234,6 @@ _ROWS = {"fc": np.int64, "obt": np.int64, "utc": np.float64, "tt": np.float64,
          "correction": np.float64}
 
 
-@dataclasses.dataclass
-class _CorrectedBlock:
-    """One tagged block as the clock re-publishes it on the corrected stream."""
-
-    tagged: TimeCorrectionBlock                   # its latest revision
-    lo: float                                     # its emission UTC span, s
-    hi: float
-    published: TimeCorrectionBlock | None = None  # the corrected block last published
-
-
-def _block_key(block: TimeCorrectionBlock) -> tuple[int, int, int]:
-    """What names a tagged block across its revisions (the same formats)."""
-    fc = block.format_counter
-    return (int(fc[0]), int(fc[-1]), int(fc.size))
-
-
-def _same_block(a: TimeCorrectionBlock, b: TimeCorrectionBlock) -> bool:
-    """Same corrected content (revision and stamp aside), float64 bit for bit."""
-    if a.quality != b.quality:
-        return False
-    for name in a.ARRAYS:
-        x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
-        if x.shape != y.shape:
-            return False
-        if x.dtype.kind == "f" and y.dtype.kind == "f":
-            if not np.array_equal(x, y, equal_nan=True):
-                return False
-        elif not np.array_equal(x, y):
-            return False
-    return True
-
-
 class ClockStage(Stage):
     """OBT drift per orbit (see the module docstring). The orbit windows, their overlap and
     widening, late formats, revisions and trimming are :mod:`hipcal_ros.framework.windows`'s
@@ -315,17 +274,8 @@ class ClockStage(Stage):
         self._bridges: list[StationDelayCalibration] = []
         self.bridges_published = 0
         self._fits: dict[bytes, Fit] = {}    # the last FIT_MEMO fits by their inputs (_fit)
-        # the corrected stream: the tagged blocks by key, in the order they came, and the
-        # bridges in force per orbit (those of its solution's latest revision published)
-        self.corrected: dict[tuple[int, int, int], _CorrectedBlock] = {}
-        self.waiting: dict[tuple[int, int, int], _CorrectedBlock] = {}   # not published yet
-        # published blocks a batch of revisions changed, re-published when its re-solves are
-        # done (_resolve_pending), with the bridges they give
-        self.dirty: dict[tuple[int, int, int], _CorrectedBlock] = {}
-        self.bridges_in_force: dict[int, list[StationDelayCalibration]] = {}
-        self._in_force: list[StationDelayCalibration] | None = []    # latest_bridges of them
-        self.corrected_published = 0
-        self.corrected_revisions = 0
+        # the corrected stream: the tagged blocks and the bridges in force
+        self.corrected = CorrectedStream(self.windows, self.reject, CORRECTED_TOPIC)
 
     @property
     def revisions(self) -> int:
@@ -357,7 +307,7 @@ class ClockStage(Stage):
         out = self._process_ready()
         out += self._resolve_pending()
         out += self._close(final=True)
-        out += self._release_corrected(final=True)
+        out += self.corrected.release(final=True)
         return out
 
     def _add_event(self, event: OrbitEvent) -> None:
@@ -391,116 +341,8 @@ class ClockStage(Stage):
         out: list[Emitted] = []
         for block, tagged in self.held.release(self.events_watermark, self.events_ended):
             out += self._take(block)
-            out += self._correct(tagged, block)
+            out += self.corrected.take(tagged, block, in_batch=bool(self.pending))
         return out
-
-    # -- the corrected stream -------------------------------------------------------------
-    def _correct(self, tagged: TimeCorrectionBlock, fitted: TimeCorrectionBlock
-                 ) -> list[Emitted]:
-        """Take a tagged block (after the clock took its formats, ``fitted``: so that the
-        bridges its re-solves publish are in force) into the corrected stream: a revision of
-        a block already published goes out again if what it gives changed; a new one waits
-        for its orbits (:meth:`_release_corrected`)."""
-        key = _block_key(tagged)
-        lo, hi = float(fitted.utc_emit_s.min()), float(fitted.utc_emit_s.max())
-        entry = self.corrected.get(key)
-        if entry is None:
-            if tagged.revision > 0 and hi < self.windows.keep_from():
-                # its corrected block was dropped (behind every row the clock keeps): the
-                # clock counted its formats revision_too_late
-                self.reject("corrected_revision_too_late", f"tagged block of formats {key[0]}-"
-                            f"{key[1]} revised after it left the clock's revision horizon")
-                return []
-            self.corrected[key] = self.waiting[key] = _CorrectedBlock(tagged, lo, hi)
-            return self._release_corrected(final=False)
-        if tagged.revision < entry.tagged.revision:
-            return []     # an older revision than the one held (Samples' rule)
-        entry.tagged, entry.lo, entry.hi = tagged, lo, hi
-        out: list[Emitted] = []
-        if entry.published is not None:
-            if self.pending:     # a batch of revisions: once, after its re-solves
-                self.dirty[key] = entry
-            else:
-                out += self._republish(entry)
-        return out + self._release_corrected(final=False)
-
-    def _closed_until(self) -> float:
-        """Every format before this emission UTC falls in an orbit the clock has closed
-        (its solution and bridges published)."""
-        w = self.windows
-        if w.closed_through is None:
-            return -np.inf
-        return next((start for orbit, start, _ in w.boundaries if orbit > w.closed_through),
-                    np.inf)
-
-    def _release_corrected(self, final: bool) -> list[Emitted]:
-        """The tagged blocks not yet published whose orbits are all closed (every one at the
-        end), in the order they came."""
-        until = np.inf if final else self._closed_until()
-        out: list[Emitted] = []
-        for key in [k for k, e in self.waiting.items() if e.hi < until]:
-            out += self._republish(self.waiting.pop(key))
-        return out
-
-    def _bridges_changed(self, orbit: int, bridges: list[StationDelayCalibration]
-                         ) -> list[Emitted]:
-        """Orbit ``orbit``'s bridges in force are now ``bridges``: the corrected blocks
-        published that its old or new ones reach go out again where they change."""
-        old = self.bridges_in_force.get(orbit, [])
-        self.bridges_in_force[orbit] = bridges
-        self._in_force = None
-        both = old + bridges
-        if not both:
-            return []
-        lo = min(b.valid_from_utc_s for b in both) - VALIDITY_SLACK_S
-        hi = max(b.valid_to_utc_s for b in both) + VALIDITY_SLACK_S
-        out: list[Emitted] = []
-        for entry in self.corrected.values():
-            if entry.published is not None and entry.hi >= lo and entry.lo <= hi:
-                out += self._republish(entry)
-        return out
-
-    def _republish(self, entry: _CorrectedBlock) -> list[Emitted]:
-        """``entry``'s corrected block with the bridges in force: its first publication
-        (revision 0), or the next revision if it changed, else nothing."""
-        if self._in_force is None:
-            self._in_force = latest_bridges(
-                [b for orbit in sorted(self.bridges_in_force)
-                 for b in self.bridges_in_force[orbit]])
-        block = apply_bridges(entry.tagged, self._in_force)
-        last = entry.published
-        if last is not None and _same_block(block, last):
-            return []
-        watermark = self.windows.watermark
-        block = dataclasses.replace(
-            block, revision=0 if last is None else last.revision + 1,
-            stamp_utc_ns=stamp_ns(watermark if np.isfinite(watermark) else entry.hi))
-        entry.published = block
-        self.corrected_published += 1
-        self.corrected_revisions += last is not None
-        return [(CORRECTED_TOPIC, block)]
-
-    def _trim_corrected(self) -> None:
-        """Bounded memory: the corrected blocks published behind every row the clock keeps,
-        and the bridges in force of orbits no longer revisable that no block held reaches."""
-        keep_from = self.windows.keep_from()
-        # in the order they came, which is that of data time but for late blocks: a late one
-        # goes when those before it have
-        dropped = 0
-        while self.corrected:
-            key, entry = next(iter(self.corrected.items()))
-            if entry.published is None or entry.hi >= keep_from:
-                break
-            del self.corrected[key]
-            dropped += 1
-        if not dropped:
-            return
-        first = min((e.lo for e in self.corrected.values()), default=np.inf)
-        for orbit in [o for o, bs in self.bridges_in_force.items()
-                      if o not in self.windows.solved
-                      and all(b.valid_to_utc_s + VALIDITY_SLACK_S < first for b in bs)]:
-            del self.bridges_in_force[orbit]
-            self._in_force = None
 
     def _take(self, block: TimeCorrectionBlock) -> list[Emitted]:
         utc = block.utc_emit_s.astype(float)
@@ -536,14 +378,14 @@ class ClockStage(Stage):
                 # re-solves come first, as they did block by block
                 out += self._resolve_pending()
                 out += self._close(final=False)
-                out += self._release_corrected(final=False)
+                out += self.corrected.release(final=False)
             self._trim()
             return out
         for o in dirty:
             if self.windows.revisable(o, keep_from):
                 out += self._publish(o, self._solve(o))
         out += self._close(final=False)
-        out += self._release_corrected(final=False)
+        out += self.corrected.release(final=False)
         self._trim()
         return out
 
@@ -558,16 +400,14 @@ class ClockStage(Stage):
             if self.windows.revisable(o, keep_from):
                 out += self._publish(o, self._solve(o))
         self.pending.clear()
-        for entry in self.dirty.values():    # those the new bridges did not re-publish
-            out += self._republish(entry)
-        self.dirty.clear()
+        out += self.corrected.flush()    # those the new bridges did not re-publish
         self.resolves_deferred_batches += 1
         return out
 
     def _trim(self) -> None:
         if self.windows.closed_through is None:
             return
-        self._trim_corrected()
+        self.corrected.trim()
         self.windows.trim()
         self.rows.trim_before(self.windows.keep_from())
         if self.rows.size:   # perigees before every row kept are in no window again
@@ -642,7 +482,8 @@ class ClockStage(Stage):
                 revision=int(published.revision))))
         self.bridges_published += len(bridges)
         # the corrected blocks these bridges (or those they replace) reach
-        out += self._bridges_changed(int(o.orbit), [b for t, b in out if t == BRIDGES_TOPIC])
+        out += self.corrected.bridges_changed(int(o.orbit),
+                                              [b for t, b in out if t == BRIDGES_TOPIC])
         return out
 
     # -- one orbit's fit ------------------------------------------------------------------------
@@ -1194,9 +1035,9 @@ class ClockStage(Stage):
                                "station_delay_steps": self.delay_steps,
                                "late_formats": self.late_formats,
                                "bridges_published": self.bridges_published,
-                               "corrected_published": self.corrected_published,
-                               "corrected_revisions": self.corrected_revisions,
-                               "corrected_blocks_held": len(self.corrected),
+                               "corrected_published": self.corrected.published,
+                               "corrected_revisions": self.corrected.revisions,
+                               "corrected_blocks_held": len(self.corrected.blocks),
                                "formats_held": self.rows.size,
                                "blocks_waiting_for_events": len(self.held)}
         out.update({f"last_{k}": v for k, v in self.last.items()})
