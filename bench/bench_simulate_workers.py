@@ -6,7 +6,15 @@ more (the worker's two threads, integration and the next chunk's preparation, sh
 Each run is its own process, the two in turn (sequential first), on the same span and seed;
 the outputs are compared message by message (the bytes must be equal). On a shared machine the
 wall times follow the load (printed): the per-process CPU is the figure to compare.
-Usage: bench_simulate_workers.py [DAYS] [SEED]
+
+A short run adds its own start-up and its last chunk's tail to a few days' CPU (the worker's
+spawn and imports alone are ~1 s); the mission's pace is the CPU of a day more. With SHORT
+(days) each configuration also runs SHORT days, and the CPU per day of the difference is
+printed per process (``marginal``; from any tree: it needs only the processes' rusage), and
+the mission figure is made from it. Where the simulator reports its own CPU (summary["cpu"]),
+the worker's threads (torques ``prepare``, ``integrate``) and the main process's chunk loop
+are printed per day as well.
+Usage: bench_simulate_workers.py [DAYS] [SEED] [SHORT]
 """
 import json
 import os
@@ -24,9 +32,10 @@ from hipcal_ros.sim.run import simulate
 if __name__ == "__main__":
     days, seed, workers, out = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
     t0 = time.perf_counter()
-    simulate(out, days, seed, progress=False, workers=workers, chunk_days=1.0)
+    summary = simulate(out, days, seed, progress=False, workers=workers, chunk_days=1.0)
     me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
     print(json.dumps({"wall": time.perf_counter() - t0, "main": me.ru_utime + me.ru_stime,
+                      "cpu": summary.get("cpu", {}),
                       "worker": kids.ru_utime + kids.ru_stime,
                       "rss_main_mb": me.ru_maxrss / 1024, "rss_worker_mb": kids.ru_maxrss / 1024}))
 """
@@ -49,21 +58,51 @@ def messages(bag):
     return out
 
 
-def main(days=10.0, seed=1):
+def mission_minutes(main_s_day, worker_s_day):
+    """The least the mission could take on 2 idle cores: the main process's CPU or half of
+    all the CPU, whichever is more, at these CPU s per day (the worker's per day too, since
+    its integration thread alone could set the pace)."""
+    pace = max(main_s_day, worker_s_day if worker_s_day else 0.0,
+               (main_s_day + worker_s_day) / (2 if worker_s_day else 1))
+    return MISSION_DAYS * pace / 60
+
+
+def main(days=10.0, seed=1, short=0.0):
     print(f"load average before: {os.getloadavg()[0]:.1f}")
+    spans = (days, short) if short else (days,)
     with tempfile.TemporaryDirectory() as tmp:
         runner = pathlib.Path(tmp) / "runner.py"
         runner.write_text(RUNNER)
-        rows = {w: run(days, seed, w, pathlib.Path(tmp) / f"w{w}", runner) for w in (1, 2)}
-        same = messages(pathlib.Path(tmp) / "w1" / "raw") == messages(pathlib.Path(tmp) / "w2" / "raw")
-    for w, r in rows.items():
-        pace = max(r["main"], (r["main"] + r["worker"]) / (2 if r["worker"] else 1)) / days
+        rows = {(w, d): run(d, seed, w, pathlib.Path(tmp) / f"w{w}_{d:g}", runner)
+                for d in spans for w in (1, 2)}
+        same = (messages(pathlib.Path(tmp) / f"w1_{days:g}" / "raw")
+                == messages(pathlib.Path(tmp) / f"w2_{days:g}" / "raw"))
+    for w in (1, 2):
+        r = rows[(w, days)]
         print(f"  workers {w}: {r['wall']:6.1f} s wall ({r['wall'] / days:.2f} s/day), main "
               f"{r['main'] / days:.3f} s CPU/day, attitude worker {r['worker'] / days:.3f} s CPU/day, "
               f"peak RSS main {r['rss_main_mb']:.0f} MB, worker {r['rss_worker_mb']:.0f} MB; "
-              f"mission on 2 idle cores >= {MISSION_DAYS * pace / 60:.0f} min")
+              f"mission on 2 idle cores >= {mission_minutes(r['main'] / days, r['worker'] / days):.0f} min")
+        cpu = r.get("cpu") or {}
+        if cpu.get("main"):
+            line = (f"    in the chunks: main {cpu['main']['loop'] / days:.3f} s CPU/day "
+                    f"(start-up {cpu['main']['start']:.2f} s)")
+            if cpu.get("worker"):
+                c = cpu["worker"]
+                line += (f", worker {c['loop'] / days:.3f} s CPU/day (start-up {c['start']:.2f} s; "
+                         f"threads: torques {c['prepare'] / days:.3f}, integration "
+                         f"{c['integrate'] / days:.3f} s/day)")
+            print(line)
+        if short:
+            s = rows[(w, short)]
+            main_d = (r["main"] - s["main"]) / (days - short)
+            worker_d = (r["worker"] - s["worker"]) / (days - short)
+            print(f"    marginal ({short:g} -> {days:g} days): main {main_d:.3f} s CPU/day, "
+                  f"attitude worker {worker_d:.3f} s CPU/day; mission on 2 idle cores "
+                  f">= {mission_minutes(main_d, worker_d):.0f} min")
     print(f"  same messages: {same}; load average after: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
-    main(*(float(a) for a in sys.argv[1:2]), *(int(a) for a in sys.argv[2:3]))
+    main(*(float(a) for a in sys.argv[1:2]), *(int(a) for a in sys.argv[2:3]),
+         *(float(a) for a in sys.argv[3:4]))

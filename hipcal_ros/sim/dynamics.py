@@ -201,20 +201,43 @@ class AttitudeSim:
                 "parts", "spin_phase", "lin", "on_true", "corrections", "d_phase", "w_nom",
                 "rotor")
 
-    def prepare(self, first_frame_ticks: int, n_frames: int) -> dict:
+    #: the stages of :meth:`geometry`, in order; each needs the ones before it
+    GEOMETRY = ("grid", "orbit", "sun", "sunlit", "nominal")
+
+    def geometry(self, first_frame_ticks: int, n_frames: int, upto: str = "nominal",
+                 given: dict | None = None) -> dict:
+        """The chunk's grid (ticks, UTC, physical steps: the clock must already cover the
+        chunk), orbit, Sun, shadow and nominal attitude, the stages of :attr:`GEOMETRY` up to
+        ``upto``; those in ``given`` (this method's own output for an earlier stage, made
+        anywhere: sim.pipeline makes them in the main process) are taken as they are. Pure."""
+        g = dict(given or {})
+        stages = self.GEOMETRY[:self.GEOMETRY.index(upto) + 1]
+        if "grid" in stages and "utc" not in g:
+            n = n_frames * SUBSTEPS + 1
+            ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
+            utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
+            g.update(n=n, ticks=ticks, utc=utc,
+                     dt=np.diff(self.clock.physical_s(ticks / OBT_TICK_HZ, utc)))
+        if "orbit" in stages and "pos" not in g:
+            g["pos"] = self.orbit.state(g["utc"])[0]
+        if "sun" in stages and "sun" not in g:
+            g["sun"], g["d_au"] = sun_geocentric_m(g["utc"])
+        if "sunlit" in stages and "sunlit" not in g:
+            g["sunlit"] = self.shadow.sunlit_fraction(g["utc"], g["pos"])  # penumbra: partial
+        if "nominal" in stages and "q_nom" not in g:
+            g["q_nom"] = nominal_attitude(g["utc"], g["sun"], self.cfg, self.t_ref,
+                                          self._sun_angle(g["utc"]))
+        return g
+
+    def prepare(self, first_frame_ticks: int, n_frames: int, given: dict | None = None) -> dict:
         """The part of a chunk that does not depend on the attitude state: the grid, orbit,
-        Sun, nominal attitude and the torques along it. Pure (no random draw, no state), so
-        the attitude worker (sim.pipeline) computes the next chunk's in a thread while this
-        one integrates (numpy leaves the lock on these long arrays); the clock must already
-        cover the chunk."""
-        n = n_frames * SUBSTEPS + 1
-        ticks = first_frame_ticks + np.arange(n) * (FRAME_TICKS // SUBSTEPS)
-        utc = self.clock.utc_s(ticks / OBT_TICK_HZ)
-        dt = np.diff(self.clock.physical_s(ticks / OBT_TICK_HZ, utc))
-        pos, _ = self.orbit.state(utc)
-        sun, d_au = sun_geocentric_m(utc)
-        sunlit = self.shadow.sunlit_fraction(utc, pos)  # penumbra: partial
-        q_nom = nominal_attitude(utc, sun, self.cfg, self.t_ref, self._sun_angle(utc))
+        Sun, nominal attitude (:meth:`geometry`; ``given``: its stages made already) and the
+        torques along it. Pure (no random draw, no state), so the attitude worker
+        (sim.pipeline) computes the next chunk's in a thread while this one integrates
+        (numpy leaves the lock on these long arrays)."""
+        g = self.geometry(first_frame_ticks, n_frames, given=given)
+        n, ticks, utc, dt, pos, sun, d_au, sunlit, q_nom = (
+            g[k] for k in ("n", "ticks", "utc", "dt", "pos", "sun", "d_au", "sunlit", "q_nom"))
         day = mission_day(utc)
         torque, parts, spin_phase, lin = external_torques(
             q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,

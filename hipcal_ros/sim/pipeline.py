@@ -48,49 +48,95 @@ def attitude_world(scenario: dict, seed: int, t_start: float, t_end: float, rng_
     return orbit, clock, schedule, attitude
 
 
-def _worker(scenario, seed, t_start, t_end, queue):
-    """Run the attitude chunk after chunk into ``queue``; then its end state."""
+def _worker(scenario, seed, t_start, t_end, inbox, queue):
+    """Run the attitude chunk after chunk into ``queue``, each from the plan step and
+    geometry the main process sends through ``inbox`` (None after the last); then its end
+    state and its threads' CPU."""
     try:
+        import time
         from concurrent.futures import ThreadPoolExecutor
 
-        from .run import chunk_plan
-        _, clock, _, attitude = attitude_world(scenario, seed, t_start, t_end)
-        plan = chunk_plan(clock, scenario, t_end)
+        # the clock is never extended here: the grid comes with each chunk's geometry
+        _, _, _, attitude = attitude_world(scenario, seed, t_start, t_end)
+        cpu = {"prepare": 0.0, "integrate": 0.0}
 
         def next_prepared():
-            """The plan's next chunk (the clock extended over it) with its state-independent
-            part (AttitudeSim.prepare), or None after the last."""
-            step = next(plan, None)
-            if step is None:
+            """The next chunk with its state-independent part (AttitudeSim.prepare from the
+            geometry the main process made), or None after the last."""
+            item = inbox.get()
+            if item is None:
                 return None
-            frame_ticks, n_frames = step[0], step[1]
-            return frame_ticks, n_frames, attitude.prepare(frame_ticks, n_frames)
+            t0 = time.thread_time()
+            frame_ticks, n_frames, geometry = item
+            prepared = attitude.prepare(frame_ticks, n_frames, geometry)
+            cpu["prepare"] += time.thread_time() - t0
+            return frame_ticks, n_frames, prepared
 
-        # the next chunk's grid, orbit, nominal attitude and torques (long arrays, numpy
-        # without the lock) are made in a thread while this chunk integrates (short arrays,
-        # Python-bound): the integration alone sets the worker's pace
+        # the next chunk's torques (long arrays, numpy without the lock) are made in a
+        # thread while this chunk integrates (short arrays, Python-bound): the integration
+        # alone sets the worker's pace
+        cpu_loop = time.process_time()
         with ThreadPoolExecutor(1) as pool:
             ahead = pool.submit(next_prepared)
             while (item := ahead.result()) is not None:
                 ahead = pool.submit(next_prepared)
                 frame_ticks, n_frames, prepared = item
-                queue.put(("chunk", frame_ticks, attitude.run(frame_ticks, n_frames, prepared)))
-        queue.put(("end", attitude.recoveries, attitude.recovery_parity))
+                t0 = time.thread_time()
+                chunk = attitude.run(frame_ticks, n_frames, prepared)
+                cpu["integrate"] += time.thread_time() - t0
+                queue.put(("chunk", frame_ticks, chunk))
+        cpu.update(start=cpu_loop, loop=time.process_time() - cpu_loop)
+        queue.put(("end", attitude.recoveries, attitude.recovery_parity, cpu))
     except BaseException:  # noqa: BLE001 - handed to the main process, which raises it
         queue.put(("error", traceback.format_exc()))
 
 
+#: the stages of AttitudeSim.geometry the main process makes for the worker (the rest of the
+#: chunk's prepare, the torques, is the worker's): the split that gives the two processes
+#: about the same CPU per day (bench/bench_simulate_workers.py)
+MAIN_GEOMETRY = "nominal"
+
+#: chunks whose geometry the main process sends ahead of the one it waits for
+LEAD = 2
+
+
 class AttitudeWorker:
-    """Stands in for ``AttitudeSim.run`` in the main process: the next chunk from the worker."""
+    """Stands in for ``AttitudeSim.run`` in the main process: the next chunk from the worker.
+
+    The main process walks the chunk plan ahead on a clock of its own (the worker's copy
+    before: the same seed, the same extensions, so the same values) and sends each chunk's
+    geometry (AttitudeSim.geometry up to :data:`MAIN_GEOMETRY`) at most :data:`LEAD` chunks
+    ahead of the one it waits for; the worker makes the torques and integrates."""
 
     def __init__(self, scenario: dict, seed: int, t_start: float, t_end: float):
+        from .run import chunk_plan
         ctx = multiprocessing.get_context("spawn")   # no fork of a process that may hold threads
         self.queue = ctx.Queue(AHEAD)
+        self.inbox = ctx.Queue()      # bounded by LEAD: see _feed
         self.process = ctx.Process(target=_worker, args=(scenario, seed, t_start, t_end,
-                                                         self.queue), daemon=True)
+                                                         self.inbox, self.queue), daemon=True)
         self.process.start()
+        _, clock, _, self._ahead = attitude_world(scenario, seed, t_start, t_end)
+        self._plan = chunk_plan(clock, scenario, t_end)
+        self._sent = self._received = 0
+        self._plan_done = False
+        self.cpu: dict = {}
+
+    def _feed(self) -> None:
+        """Send the geometry of the plan's chunks up to LEAD after the next one awaited."""
+        while not self._plan_done and self._sent <= self._received + LEAD:
+            step = next(self._plan, None)
+            if step is None:
+                self._plan_done = True
+                self.inbox.put(None)
+                return
+            frame_ticks, n_frames = step[0], step[1]
+            self.inbox.put((frame_ticks, n_frames,
+                            self._ahead.geometry(frame_ticks, n_frames, MAIN_GEOMETRY)))
+            self._sent += 1
 
     def _get(self):
+        self._feed()
         while True:   # a worker that died before it could report (killed, failed to start)
             try:
                 item = self.queue.get(timeout=1.0)
@@ -106,6 +152,7 @@ class AttitudeWorker:
 
     def run(self, frame_ticks: int, n_frames: int):
         kind, ticks, chunk = self._get()
+        self._received += 1
         if kind != "chunk" or ticks != frame_ticks or len(chunk.frame_ticks) != n_frames:
             raise RuntimeError(f"attitude worker out of step: {kind} at {ticks}, "
                                f"expected {n_frames} frames at {frame_ticks}")
@@ -113,10 +160,10 @@ class AttitudeWorker:
 
     def finish(self, attitude) -> None:
         """Copy the worker's end state (the recoveries the truth lists) into ``attitude``."""
-        kind, recoveries, parity = self._get()
+        kind, *rest = self._get()
         if kind != "end":
             raise RuntimeError(f"attitude worker out of step: {kind} after the last chunk")
-        attitude.recoveries, attitude.recovery_parity = recoveries, parity
+        attitude.recoveries, attitude.recovery_parity, self.cpu = rest
         self.process.join()
 
     def close(self) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import heapq
 import pathlib
 import struct
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -245,6 +246,7 @@ class MissionStream:
         if self.workers >= 2:
             from .pipeline import AttitudeWorker
             source = AttitudeWorker(scenario, seed, t_start, t_end)
+        cpu_loop = time.process_time()
         for frame_ticks, n_frames, end_ticks, chunk_start_utc, end_utc in chunk_plan(
                 clock, scenario, t_end):
             messages = []
@@ -411,12 +413,16 @@ class MissionStream:
             yield topic.name, stamp, encode_stamped(topic.type, stamp, fields)
             counts[topic.name] += 1
         bar.close()
+        cpu = {"start": cpu_loop, "loop": time.process_time() - cpu_loop}
         truth.close()
         write_truth_tables(truth, scenario, seed, start, days, orbit, clock_stats, ground, events,
                             readouts, attitude, t_start, t_end, tables)
         self.summary = {"messages": counts, "firings": n_firings, "passes": len(ground.passes),
                         "lockins": sum(1 for p in ground.passes if p.lockin_s),
-                        "truth": str(self.truth_dir)}
+                        "truth": str(self.truth_dir),
+                        # CPU s of this process up to the first chunk and over the chunks
+                        # (and the attitude worker's, with its threads'): for the benches
+                        "cpu": {"main": cpu, "worker": getattr(source, "cpu", {})}}
 
 
 def simulate(out, days: float, seed: int, start: str | None = None, scenario_path=None,
