@@ -2,6 +2,8 @@
 the Sun, the Earth's rotation, stations, shadow and elevation."""
 from __future__ import annotations
 
+import threading
+
 import erfa
 import numpy as np
 
@@ -13,12 +15,15 @@ from .timescales import tt_jd, utc_jd
 
 def quat_mul(a, b):
     """Hamilton product a*b of (..., 4) arrays, scalar last."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if type(a) is not np.ndarray or a.dtype != np.float64:
+        a = np.asarray(a, dtype=float)
+    if type(b) is not np.ndarray or b.dtype != np.float64:
+        b = np.asarray(b, dtype=float)
     # plain indexing into one output: np.moveaxis and np.stack cost more than the arithmetic
-    # on the simulator's segments
+    # on the simulator's segments (and so does np.broadcast_shapes of two equal shapes)
     ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
     out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
     out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
@@ -31,10 +36,16 @@ def quat_conj(q):
     return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
 
 
+def norm_last(v):
+    """np.linalg.norm(v, axis=-1, keepdims=True) of a float array, the same bits (the same
+    reduction, without the wrapper's checks: it is called on every short simulator segment)."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+
+
 def quat_from_rotvec(v):
     """exp map: rotation vector (..., 3) -> unit quaternion (..., 4)."""
     v = np.asarray(v, dtype=float)
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = norm_last(v)
     half = 0.5 * angle
     # sin(x)/x with a series near 0 so tiny rotations stay exact
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -46,7 +57,7 @@ def quat_to_rotvec(q):
     """log map: unit quaternion -> rotation vector (shortest rotation)."""
     q = np.asarray(q, dtype=float)
     q = np.where(q[..., 3:] < 0, -q, q)
-    s = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
+    s = norm_last(q[..., :3])
     angle = 2 * np.arctan2(s, q[..., 3:])
     with np.errstate(invalid="ignore", divide="ignore"):
         k = np.where(s > 1e-12, angle / np.where(s > 0, s, 1), 2.0)
@@ -104,6 +115,32 @@ def quat_cumprod(q):
 
 SUN_GRID_S = 600.0
 
+#: the Sun (AU, geocentric) at each 600 s knot computed so far, by knot number
+_SUN_KNOTS: dict[float, np.ndarray] = {}
+_SUN_KNOTS_MAX = 8192      # ~57 days of knots; emptied when full
+_SUN_KNOTS_LOCK = threading.Lock()   # the attitude worker's two threads both ask
+
+
+def _sun_knots_au(knots: np.ndarray) -> np.ndarray:
+    """The geocentric Sun (AU) at grid knots (distinct knot numbers, (n,) -> (n, 3)).
+
+    Each knot's value is kept: the simulator asks for the same knots again and again (the
+    chunk's grid, the light-time iterations, the eclipse edges' root finding, the truth), and
+    epv00 was ~0.1 s CPU a simulated day. ERFA evaluates each element on its own (and so does
+    tt_jd), so a knot computed alone or among others has the same bits."""
+    keys = knots.tolist()
+    with _SUN_KNOTS_LOCK:
+        missing = [k for k in keys if k not in _SUN_KNOTS]
+        if missing:
+            if len(_SUN_KNOTS) + len(missing) > _SUN_KNOTS_MAX:
+                _SUN_KNOTS.clear()
+                missing = keys
+            tt1, tt2 = tt_jd(np.asarray(missing, dtype=float) * SUN_GRID_S)
+            pvh, _ = erfa.epv00(tt1, tt2)
+            for key, value in zip(missing, -np.asarray(pvh["p"])):
+                _SUN_KNOTS[key] = value
+        return np.array([_SUN_KNOTS[k] for k in keys]).reshape(len(keys), 3)
+
 
 def sun_geocentric_m(utc_s):
     """Geocentric Sun position, J2000/BCRS axes, m, and Earth-Sun distance in AU.
@@ -111,8 +148,9 @@ def sun_geocentric_m(utc_s):
     ERFA's epv00 (40 us a call) is evaluated on a 600 s grid and interpolated linearly:
     the Sun moves 1e-4 rad in 600 s, so the interpolation error is below 1e-8 rad.
     Each instant's value is computed on its own (from its two grid knots), so a subset of
-    the instants gives the same bits. Nothing is kept between calls: a caller that needs the
-    same frames' Sun twice passes it on (the torque stage to its core).
+    the instants gives the same bits. Only the knots are kept between calls
+    (:func:`_sun_knots_au`); a caller that needs the same frames' Sun twice passes it on
+    (the torque stage to its core).
     """
     utc_s = np.asarray(utc_s, dtype=float)
     cell = np.floor(utc_s / SUN_GRID_S)
@@ -129,9 +167,7 @@ def sun_geocentric_m(utc_s):
         knots, inverse = np.unique(np.concatenate([cell.ravel(), cell.ravel() + 1]),
                                    return_inverse=True)
         lo_k, hi_k = inverse[:cell.size], inverse[cell.size:]
-    tt1, tt2 = tt_jd(knots * SUN_GRID_S)  # TDB ~ TT to 1.7 ms: irrelevant here
-    pvh, _ = erfa.epv00(tt1, tt2)
-    sun_knots = -np.asarray(pvh["p"])
+    sun_knots = _sun_knots_au(knots)   # TDB ~ TT to 1.7 ms: irrelevant here
     lo = sun_knots[lo_k].reshape(cell.shape + (3,))
     hi = sun_knots[hi_k].reshape(cell.shape + (3,))
     frac = (utc_s / SUN_GRID_S - cell)[..., None]

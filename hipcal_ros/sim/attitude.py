@@ -22,6 +22,7 @@ from ..mission.constants import (
     YEAR_S,
 )
 from ..mission.geometry import (
+    norm_last,
     quat_conj,
     quat_cumprod,
     quat_from_matrix,
@@ -308,20 +309,21 @@ def propagate_segment(q0, w0, dt, torque, rotor_momentum, inertia, inertia_inv,
     """
     n = len(torque)
     w = np.broadcast_to(w0, (n, 3)).copy()
+    inertia_t, inertia_inv_t, dt_col = inertia.T, inertia_inv.T, dt[:, None]
     for _ in range(max_iter):
-        accel = (torque - cross3(w, w @ inertia.T + rotor_momentum)) @ inertia_inv.T
-        increments = 0.5 * (accel[1:] + accel[:-1]) * dt[:, None]
+        accel = (torque - cross3(w, w @ inertia_t + rotor_momentum)) @ inertia_inv_t
+        increments = 0.5 * (accel[1:] + accel[:-1]) * dt_col
         w_new = np.empty_like(w)
         w_new[0] = w0
-        np.cumsum(increments, axis=0, out=w_new[1:])
+        increments.cumsum(axis=0, out=w_new[1:])
         w_new[1:] += w0
-        change = np.max(np.abs(w_new - w))
+        change = np.abs(w_new - w).max()
         w = w_new
         if change < tol:
             break
-    steps = quat_from_rotvec(0.5 * (w[1:] + w[:-1]) * dt[:, None])
+    steps = quat_from_rotvec(0.5 * (w[1:] + w[:-1]) * dt_col)
     q = quat_cumprod(np.vstack([q0[None, :], steps]))
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q /= norm_last(q)
     return w, q
 
 
