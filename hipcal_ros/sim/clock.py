@@ -91,7 +91,7 @@ class ThermalClock:
         self.rate = self._rate(self.t, self.temperature) + self.noise
 
     def _inputs(self, t):
-        pos, _ = self.orbit.state(t)
+        pos, _ = self.orbit.state(t, velocity=False)
         _, d_au = sun_geocentric_m(t)
         sunlit = self.shadow.sunlit_fraction(t, pos)
         if not self.thermal_cfg["enabled"]:

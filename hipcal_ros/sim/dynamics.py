@@ -169,7 +169,7 @@ class AttitudeSim:
         perigees = self.orbit.perigees(utc[0] - 2 * period, utc[-1] + 1.0)
         if perigees.size == 0:
             return out
-        pos, _ = self.orbit.state(perigees)
+        pos, _ = self.orbit.state(perigees, velocity=False)
         itrs = np.einsum("...ij,...j->...i", celestial_to_terrestrial(perigees), pos)
         altitude = np.linalg.norm(pos, axis=-1) - R_EARTH_EQ_M
         heating = perigee_heating_factor(altitude, np.arctan2(itrs[:, 1], itrs[:, 0]),
@@ -219,7 +219,7 @@ class AttitudeSim:
             g.update(n=n, ticks=ticks, utc=utc,
                      dt=np.diff(self.clock.physical_s(ticks / OBT_TICK_HZ, utc)))
         if "orbit" in stages and "pos" not in g:
-            g["pos"] = self.orbit.state(g["utc"])[0]
+            g["pos"] = self.orbit.state(g["utc"], velocity=False)[0]
         if "sun" in stages and "sun" not in g:
             g["sun"], g["d_au"] = sun_geocentric_m(g["utc"])
         if "sunlit" in stages and "sunlit" not in g:

@@ -136,26 +136,29 @@ class TruthOrbit:
         n0, n1 = self.n_grid[k], self.n_grid[k + 1]
         return a_rate, e_rate, n0 + (n1 - n0) / GRID_S * tau
 
-    def state(self, t):
+    def state(self, t, velocity: bool = True):
         """Geocentric position (m) and velocity (m/s), J2000 axes, at UTC t (..., 3). The
         velocity is the time derivative of the position, the element rates included (the
         decaying period and the swinging perigee height add ~1 cm/s radially; without them
-        the largest |r| fell 53 ms off the apogee at r.v = 0, issue 23.4)."""
+        the largest |r| fell 53 ms off the apogee at r.v = 0, issue 23.4). ``velocity``
+        False: (position, None), the same position for less (the simulator's grids)."""
         t = np.asarray(t, dtype=float)
         a, e, inc, raan, argp = self.elements(t)
-        a_rate, e_rate, m_rate = self.element_rates(t)
         ecc = solve_kepler(self.mean_anomaly(t), e)
         cos_e, sin_e = np.cos(ecc), np.sin(ecc)
         root = np.sqrt(1 - e**2)
         b = a * root
         r_pf = np.stack([a * (cos_e - e), b * sin_e, np.zeros_like(a)], -1)
+        rot = perifocal_to_j2000(raan, inc, argp)
+        r = np.einsum("...ij,...j->...i", rot, r_pf)
+        if not velocity:
+            return r, None
+        a_rate, e_rate, m_rate = self.element_rates(t)
         # M = E - e sin E: dE/dt = (dM/dt + de/dt sin E) / (1 - e cos E)
         edot = (m_rate + e_rate * sin_e) / (1 - e * cos_e)
         b_rate = a_rate * root - a * e * e_rate / root
         v_pf = np.stack([-a * sin_e * edot + a_rate * (cos_e - e) - a * e_rate,
                          b * cos_e * edot + b_rate * sin_e, np.zeros_like(a)], -1)
-        rot = perifocal_to_j2000(raan, inc, argp)
-        r = np.einsum("...ij,...j->...i", rot, r_pf)
         # the turning orbit (node and perigee rates) adds omega x r to the Keplerian velocity
         turn = self.raan_rate * np.array([0.0, 0.0, 1.0]) + self.argp_rate * rot[..., :, 2]
         v = np.einsum("...ij,...j->...i", rot, v_pf) + np.cross(turn, r)

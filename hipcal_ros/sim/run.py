@@ -257,7 +257,7 @@ class MissionStream:
                                        dtype=np.uint64)
             format_obt = format_counter * np.uint64(FORMAT_TICKS)
             utc_emit = clock.utc_s(format_obt.astype(float) / OBT_TICK_HZ)
-            sat_emit, _ = orbit.state(utc_emit)
+            sat_emit, _ = orbit.state(utc_emit, velocity=False)
             chosen, _ = ground.track(utc_emit, sat_emit)
             tagged = chosen >= 0
             tag_keep, gst, lt, reported, correction, lockin, stations = ground.tags(utc_emit, sat_emit, chosen)

@@ -147,7 +147,7 @@ def _half_sun_margin(orbit, t, shadow):
     less one half at UTC ``t`` (the truth's eclipse edge, half the Sun's flux hidden, is its
     root; continuous and monotonic across a penumbra)."""
     t = np.atleast_1d(np.asarray(t, float))
-    pos, _ = orbit.state(t)
+    pos, _ = orbit.state(t, velocity=False)
     return shadow.sunlit_fraction(t, pos) - 0.5
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hipcal_ros.mission.constants import C_LIGHT_M_S, MU_EARTH_M3_S2, R_EARTH_EQ_M
+from hipcal_ros.mission.constants import AU_M, C_LIGHT_M_S, MU_EARTH_M3_S2, R_EARTH_EQ_M
 from hipcal_ros.mission.eclipse import eclipse_intervals, in_eclipse, in_umbra, sunlit_fraction
 from hipcal_ros.mission.light_time import (
     hermite_state,
@@ -179,3 +179,26 @@ def test_sun_and_earth_rotation_of_sorted_frames_are_those_of_each_instant_alone
     for i in (0, 1687, t.size - 1):
         assert np.array_equal(celestial_to_terrestrial(t[i:i + 1])[0], c2t[i])
         assert np.array_equal(sun_geocentric_m(t[i:i + 1])[0][0], sun[i])
+
+
+def test_the_kept_sun_knots_are_the_bits_of_one_epv00_call_over_all_of_them():
+    """sun_geocentric_m keeps each 600 s knot's Sun: knots computed one by one (an empty
+    store, one instant at a time), or among others, are those of a single epv00 call over the
+    whole grid (the values before the store)."""
+    import erfa
+
+    from hipcal_ros.mission import geometry
+    from hipcal_ros.mission.timescales import tt_jd
+    t = utc_s_from_iso("1992-06-01T00:00:00") + np.arange(0.0, 7200.0, 37.0)
+    cell = np.floor(t / geometry.SUN_GRID_S)
+    knots = np.arange(cell.min(), cell.max() + 2.0)
+    pvh, _ = erfa.epv00(*tt_jd(knots * geometry.SUN_GRID_S))
+    au = -np.asarray(pvh["p"])
+    lo, hi = au[(cell - knots[0]).astype(int)], au[(cell - knots[0]).astype(int) + 1]
+    expected = (lo + (hi - lo) * (t / geometry.SUN_GRID_S - cell)[:, None]) * AU_M
+    geometry._SUN_KNOTS.clear()
+    alone = np.array([geometry.sun_geocentric_m(t[i:i + 1])[0][0] for i in range(t.size)])
+    geometry._SUN_KNOTS.clear()
+    together = geometry.sun_geocentric_m(t)[0]
+    assert np.array_equal(alone, expected) and np.array_equal(together, expected)
+    assert set(knots.tolist()) <= set(geometry._SUN_KNOTS)
