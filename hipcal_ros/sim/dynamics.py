@@ -202,12 +202,14 @@ class AttitudeSim:
                 "rotor")
 
     #: the stages of :meth:`geometry`, in order; each needs the ones before it
-    GEOMETRY = ("grid", "orbit", "sun", "sunlit", "nominal")
+    GEOMETRY = ("grid", "orbit", "sun", "sunlit", "nominal", "schedule")
 
-    def geometry(self, first_frame_ticks: int, n_frames: int, upto: str = "nominal",
+    def geometry(self, first_frame_ticks: int, n_frames: int, upto: str = "schedule",
                  given: dict | None = None) -> dict:
         """The chunk's grid (ticks, UTC, physical steps: the clock must already cover the
-        chunk), orbit, Sun, shadow and nominal attitude, the stages of :attr:`GEOMETRY` up to
+        chunk), orbit, Sun, shadow, nominal attitude and the torques that follow the
+        perigees and the gyro schedule (windmill, rotors' momentum, spin-up/down), the
+        stages of :attr:`GEOMETRY` up to
         ``upto``; those in ``given`` (this method's own output for an earlier stage, made
         anywhere: sim.pipeline makes them in the main process) are taken as they are. Pure."""
         g = dict(given or {})
@@ -227,17 +229,24 @@ class AttitudeSim:
         if "nominal" in stages and "q_nom" not in g:
             g["q_nom"] = nominal_attitude(g["utc"], g["sun"], self.cfg, self.t_ref,
                                           self._sun_angle(g["utc"]))
+        if "schedule" in stages and "rotor" not in g:
+            utc = g["utc"]
+            g["windmill"] = self._perigee_windmill(utc)
+            g["rotor"] = (self.schedule.rotor_momentum(utc) if self.torque_cfg["gyro_induced"]
+                          else np.zeros((g["n"], 3)))
+            g["spin_torque"] = self.schedule.spin_torque(utc)
         return g
 
     def prepare(self, first_frame_ticks: int, n_frames: int, given: dict | None = None) -> dict:
         """The part of a chunk that does not depend on the attitude state: the grid, orbit,
-        Sun, nominal attitude (:meth:`geometry`; ``given``: its stages made already) and the
-        torques along it. Pure (no random draw, no state), so the attitude worker
+        Sun, nominal attitude, windmill and gyro torques (:meth:`geometry`; ``given``: its
+        stages made already) and the external torques along it. Pure (no random draw, no state), so the attitude worker
         (sim.pipeline) computes the next chunk's in a thread while this one integrates
         (numpy leaves the lock on these long arrays)."""
         g = self.geometry(first_frame_ticks, n_frames, given=given)
-        n, ticks, utc, dt, pos, sun, d_au, sunlit, q_nom = (
-            g[k] for k in ("n", "ticks", "utc", "dt", "pos", "sun", "d_au", "sunlit", "q_nom"))
+        n, ticks, utc, dt, pos, sun, d_au, sunlit, q_nom, windmill, rotor, spin_torque = (
+            g[k] for k in ("n", "ticks", "utc", "dt", "pos", "sun", "d_au", "sunlit", "q_nom",
+                           "windmill", "rotor", "spin_torque"))
         day = mission_day(utc)
         torque, parts, spin_phase, lin = external_torques(
             q_nom, pos, sun, d_au, sunlit, self.sun_pointing_mask(utc), day, self.inertia,
@@ -250,12 +259,8 @@ class AttitudeSim:
                                                      "gravity_gradient", "magnetic")}
         d_phase = np.zeros(n)
         w_nom = quat_to_rotvec(quat_mul(quat_conj(q_nom[:-1]), q_nom[1:])) / dt[:, None]
-        windmill = self._perigee_windmill(utc)
         parts["constant"] = parts["constant"] + windmill
         torque = torque + windmill
-        rotor = (self.schedule.rotor_momentum(utc) if self.torque_cfg["gyro_induced"]
-                 else np.zeros((n, 3)))
-        spin_torque = self.schedule.spin_torque(utc)
         parts["gyro_spin_up_down"] = spin_torque
         torque = torque + spin_torque
         return dict(n=n, ticks=ticks, utc=utc, dt=dt, pos=pos, d_au=d_au, sunlit=sunlit,

@@ -91,10 +91,10 @@ def _worker(scenario, seed, t_start, t_end, inbox, queue):
         queue.put(("error", traceback.format_exc()))
 
 
-#: the stages of AttitudeSim.geometry the main process makes for the worker (the rest of the
-#: chunk's prepare, the torques, is the worker's): the split that gives the two processes
-#: about the same CPU per day (bench/bench_simulate_workers.py)
-MAIN_GEOMETRY = "nominal"
+#: the stages of AttitudeSim.geometry the main process makes for the worker (all of them:
+#: the rest of the chunk's prepare, the external torques, is the worker's): the split that
+#: gives the two processes about the same CPU per day (bench/bench_simulate_workers.py)
+MAIN_GEOMETRY = "schedule"
 
 #: chunks whose geometry the main process sends ahead of the one it waits for
 LEAD = 2
