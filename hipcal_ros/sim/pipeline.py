@@ -3,17 +3,20 @@ sequential run makes it (issue 24.3).
 
 The attitude is the simulator's one inherently sequential heavy part: each chunk starts from
 the state the previous chunk's firings left, so chunks cannot be shared out. What it needs —
-the orbit, the thermal clock, the gyro schedule, the thrusters' random stream and the
-impulsive hits (drawn from their own stream; applied in ``run``, they reach the truth on each
-chunk's ``hits``) — is cheap and deterministic, so a worker process builds its own copies from the seed (the same
-``SeedSequence`` children as :class:`~hipcal_ros.sim.run.MissionStream`), walks the same
-chunk plan (:func:`~hipcal_ros.sim.run.chunk_plan`, with the clock extended as the main
-process extends its own) and sends each chunk's :class:`ChunkAttitude` ahead through a
-bounded queue, while the main process turns the previous chunk into telemetry and truth; in
-the worker a thread prepares the next chunk's state-independent arrays while the current one
-integrates. The
-bytes are those of the sequential run (tests/unit/test_sim_pipeline.py); memory stays flat
-(at most ``AHEAD`` chunks wait).
+the orbit, the gyro schedule, the thrusters' random stream and the impulsive hits (drawn from
+their own stream; applied in ``run``, they reach the truth on each chunk's ``hits``) — is
+cheap and deterministic, so a worker process builds its own copies from the seed (the same
+``SeedSequence`` children as :class:`~hipcal_ros.sim.run.MissionStream`) and sends each
+chunk's :class:`ChunkAttitude` ahead through a bounded queue, while the main process turns
+the previous chunk into telemetry and truth. The chunk's state-independent part is split so
+that the two processes cost about the same CPU a day (the slower one sets the mission's
+pace): the main process walks the chunk plan (:func:`~hipcal_ros.sim.run.chunk_plan`) ahead
+on a thermal clock of its own (the same seed and extensions as its run's clock) and sends
+each chunk's geometry (:meth:`AttitudeSim.geometry`: grid, orbit, Sun, shadow, nominal
+attitude, windmill and gyro torques) ``LEAD`` chunks ahead; in the worker a thread makes the
+next chunk's external torques from it while the current one integrates. The bytes are those
+of the sequential run (tests/unit/test_sim_pipeline.py); memory stays flat (at most
+``AHEAD`` chunks and ``LEAD + 1`` geometries, ~7 MB each for 6 h, wait).
 """
 from __future__ import annotations
 
