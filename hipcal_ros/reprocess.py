@@ -637,6 +637,41 @@ def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by t
     return _compose(plan["specs"] if isinstance(plan, dict) else plan)
 
 
+def release_nodes(nodes: list) -> int:
+    """Free the nodes of a finished loop of the composed process now, before the next loop
+    makes its own; empties ``nodes`` (which must hold the only references left) and returns
+    how many of them are still alive after (0: every one freed).
+
+    A hipcal node is in reference cycles of its own (closures and bound methods it keeps:
+    its stage's ``report=self.reject``, its diagnostics timer's callback...; a bare rclpy node
+    is freed by its reference count), so a destroyed one is freed by the cyclic garbage
+    collector only, with all it holds (its stage's arrays, its messages). A loop leaves
+    ~5 600 such objects beside the ~95 000 the process keeps, and Python's full collection
+    waits until the survivors of the young collections reach a quarter of the old objects:
+    ~4 loops. So up to 4 loops' nodes were held at once, and the composed soak's per-loop
+    peak RSS went 222 -> 310 MB and back and forth (bench/README.md "Soak").
+    ``gc.collect()`` here frees them every loop; ``malloc_trim`` then gives the heap the
+    loop freed back to the system (~50 MB that glibc keeps otherwise), so each loop starts
+    from the same RSS. MALLOC_ARENA_MAX=2 made no difference (the same soak, 2026-12-18)."""
+    import gc
+    import weakref
+    refs = [weakref.ref(n) for n in nodes]
+    nodes.clear()
+    gc.collect()
+    _malloc_trim()
+    return sum(r() is not None for r in refs)
+
+
+def _malloc_trim() -> None:
+    """glibc's malloc_trim(0) where there is one (not on musl, macOS: nothing to do)."""
+    import ctypes
+    import ctypes.util
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _composed_main(args: list[str] | None) -> int:
     """The composed process (``--single-process``): one run, or with a loop plan (the JSON
     holds ``specs``, ``out``, ``loops`` or ``loop_for_s``, ``started``) one run after the
@@ -664,10 +699,13 @@ def _composed_main(args: list[str] | None) -> int:
         replay = next((n for n in made if isinstance(n, ReplayNode)), None)
         complete = (code == 0 and replay is not None
                     and replay.player.end_reason == "complete")
-        record_loop(out, {"loop": k, "bag": loop_dir(out, k).name, "started": began,
-                          "wall_s": time.time() - began, "status": code,
-                          "replayed": replay.player.published if replay else None,
-                          "replay_total": replay.source.total if replay else None})
+        entry = {"loop": k, "bag": loop_dir(out, k).name, "started": began,
+                 "wall_s": time.time() - began, "status": code,
+                 "replayed": replay.player.published if replay else None,
+                 "replay_total": replay.source.total if replay else None}
+        replay = None
+        entry["nodes_alive_after"] = release_nodes(made)
+        record_loop(out, entry)
         if not complete or not _another_loop(k, plan["loops"], plan["loop_for_s"], start):
             return code if complete or code else 1
         k += 1

@@ -32,6 +32,9 @@ def test_two_loops_replay_everything_and_record_the_first_loops_solutions(tmp_pa
     assert [e["loop"] for e in loops] == [1, 2] and all(e["status"] == 0 for e in loops)
     total = BagReader(SAMPLE).message_count   # replay plays every raw topic of the bag
     assert [e["replayed"] for e in loops] == [total, total], loops
+    if mode:   # the composed process frees each loop's nodes before the next (they hold
+        # reference cycles: left to the garbage collector, loops' nodes piled up, the soak)
+        assert [e["nodes_alive_after"] for e in loops] == [0, 0], loops
     first, second = recorded(out / "loop_0001"), recorded(out / "loop_0002")
     assert first["/hipcal/time/tagged"] and first["/hipcal/time/station_delays"]
     assert {t: len(m) for t, m in second.items()} == {t: len(m) for t, m in first.items()}
