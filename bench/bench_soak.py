@@ -44,6 +44,11 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 FLAT = 0.05
+#: The composed process (--single-process) does every loop's work itself: its RSS rises and
+#: falls within each loop (nodes made, the bag's data through them, nodes freed), so the
+#: spread of all its samples is one loop's working set, not a trend; it is flat when its
+#: per-loop peaks, its per-loop floors and its drift are.
+LOOPING = {"pipeline"}
 NOT_SOLUTIONS = ("/diagnostics", "/rosout", "/parameter_events")
 
 
@@ -75,10 +80,14 @@ def peak_rss(pid: int) -> int | None:
 class Sampler:
     """RSS of every process under ``root`` every ``period`` s, until stopped."""
 
-    def __init__(self, root: int, period: float):
+    def __init__(self, root: int, period: float, loops_file: pathlib.Path | None = None):
         import psutil
         self.root = psutil.Process(root)
         self.period = period
+        #: loops.jsonl of the run: at each new line (a loop done) every process's peak
+        #: (VmHWM) is reset, so that the next samples' VmHWM is that loop's own peak
+        self.loops_file = loops_file
+        self.resets: list[float] = []   # when the k-th loop's end was seen and peaks reset
         self.samples: list[tuple[float, int, str, int, int | None]] = []  # t, pid, label, rss, hwm
         self.fds: list[tuple[float, int]] = []
         self.shm: list[tuple[float, int]] = []
@@ -101,6 +110,8 @@ class Sampler:
                 self.fds.append((now, self.root.num_fds()))
             except Exception:
                 procs = []
+            if self.loops_file is not None:
+                self._reset_peaks_at_loop_end(procs, now)
             for p in procs:
                 try:
                     rss = p.memory_info().rss
@@ -115,6 +126,21 @@ class Sampler:
             except OSError:
                 pass
             self._stop.wait(self.period)
+
+
+    def _reset_peaks_at_loop_end(self, procs, now: float) -> None:
+        try:
+            done = len(self.loops_file.read_text().splitlines())
+        except OSError:
+            return
+        if done <= len(self.resets):
+            return
+        self.resets += [now] * (done - len(self.resets))
+        for p in procs:
+            try:   # "5": reset the peak RSS (proc(5), clear_refs)
+                pathlib.Path(f"/proc/{p.pid}/clear_refs").write_text("5")
+            except OSError:
+                pass
 
 
 def topic_messages(bag: pathlib.Path) -> dict[str, list[bytes]]:
@@ -204,10 +230,30 @@ def analyse(bag: pathlib.Path, out: pathlib.Path, sampler: Sampler, reference: p
     for t, pid, label, rss, hwm in sampler.samples:
         samples_by_pid[pid].append((t, rss, hwm))
         by_label[label]["pids"].add(pid)
+    resets = sampler.resets
+
+    def reset_loop(t: float) -> int | None:
+        """The loop whose own peak the VmHWM sampled at ``t`` is (peaks reset at each end)."""
+        k = 1 + sum(1 for r in resets if r <= t)
+        return k if k <= len(loops) else None
+
     rss_rows = {}
     for label, info in sorted(by_label.items()):
         per_loop: dict[int, int] = {}
-        for pid in info["pids"]:
+        # the composed process's RSS after each loop's nodes were freed (loops.jsonl)
+        floors: dict[int, int] = {e["loop"]: int(e["rss_after_mb"] * 2**20) for e in loops
+                                  if label in LOOPING and e.get("rss_after_mb")}
+        sampled: dict[int, int] = {}
+        if len(info["pids"]) == 1 and resets:
+            # a process of the whole run, its peak reset at each loop's end: each loop's own
+            # peak (VmHWM), not only the largest RSS a sample happened to catch
+            for t, rss, hwm in samples_by_pid[next(iter(info["pids"]))]:
+                k = reset_loop(t)
+                if k is None:
+                    continue
+                per_loop[k] = max(per_loop.get(k, 0), hwm or 0)
+                sampled[k] = max(sampled.get(k, 0), rss)
+        for pid in ([] if per_loop else info["pids"]):
             for t, rss, hwm in samples_by_pid[pid]:
                 k = next((e["loop"] for e in loops
                           if e["started"] <= t < e["started"] + e["wall_s"] + 1.0), None)
@@ -221,6 +267,15 @@ def analyse(bag: pathlib.Path, out: pathlib.Path, sampler: Sampler, reference: p
         row = {"processes": len(info["pids"]), "loop_peak_mb": {
                    k: round(v / 2**20, 1) for k, v in sorted(per_loop.items())},
                "peak_spread_after_warmup": spread(peaks_after)}
+        if floors:
+            row["loop_floor_mb"] = {k: round(v / 2**20, 1) for k, v in sorted(floors.items())}
+            row["floor_spread_after_warmup"] = spread(
+                [floors[e["loop"]] for e in after if e["loop"] in floors])
+        if sampled:
+            row["loop_sampled_peak_mb"] = {k: round(v / 2**20, 1)
+                                           for k, v in sorted(sampled.items())}
+            row["sampled_peak_spread_after_warmup"] = spread(
+                [sampled[e["loop"]] for e in after if e["loop"] in sampled])
         if len(info["pids"]) == 1:
             pid = next(iter(info["pids"]))
             pts = [(t, rss) for t, rss, _ in samples_by_pid[pid] if t >= warm_end]
@@ -259,9 +314,12 @@ def verdict(report: dict) -> list[str]:
         bad += [f"loop {row['loop']}: {d}" for d in row["vs_loop1"]]
     bad += [f"loop 1 against solve: {d}" for d in report["loop1_vs_solve"]]
     for label, row in report["rss"].items():
-        for key in ("peak_spread_after_warmup", "rss_spread_after_warmup"):
+        keys = ("peak_spread_after_warmup",) + (
+            ("floor_spread_after_warmup", "rss_drift_after_warmup") if label in LOOPING
+            else ("rss_spread_after_warmup",))
+        for key in keys:
             value = row.get(key)
-            if value is not None and value == value and value > FLAT:
+            if value is not None and value == value and abs(value) > FLAT:
                 bad.append(f"{label}: {key} {value:.1%} > {FLAT:.0%}")
     return bad
 
@@ -283,16 +341,30 @@ def print_report(report: dict, args) -> None:
               f"solutions differ from loop 1: {sum(bool(e['vs_loop1']) for e in loops)}, loop 1 "
               f"against solve: {len(report['loop1_vs_solve'])} topic(s) differ")
     print(f"  {'process':<12} {'n':>3} {'peak MB per loop (first, min, max, last)':>44} "
-          f"{'peak spread':>11} {'RSS spread':>10} {'drift':>7}")
+          f"{'peak spread':>11} {'RSS spread':>10} {'drift':>7} {'floor spread':>12}")
     for label, row in report["rss"].items():
         peaks = list(row["loop_peak_mb"].values())
         text = (f"{peaks[0]:.1f}, {min(peaks):.1f}, {max(peaks):.1f}, {peaks[-1]:.1f}"
                 if peaks else "-")
         rs = row.get("rss_spread_after_warmup")
         dr = row.get("rss_drift_after_warmup")
+        fs = row.get("floor_spread_after_warmup")
         print(f"  {label:<12} {row['processes']:>3} {text:>44} "
               f"{row['peak_spread_after_warmup']:>11.1%} "
-              f"{'' if rs is None else f'{rs:.1%}':>10} {'' if dr is None else f'{dr:+.1%}':>7}")
+              f"{'' if rs is None else f'{rs:.1%}':>10} {'' if dr is None else f'{dr:+.1%}':>7}"
+              f" {'' if fs is None else f'{fs:.1%}':>12}")
+    for label, row in report["rss"].items():
+        if label in LOOPING and row.get("loop_floor_mb"):
+            floors = list(row["loop_floor_mb"].values())
+            print(f"  {label}: RSS after each loop's nodes were freed, MB (first, min, max, "
+                  f"last) {floors[0]:.1f}, {min(floors):.1f}, {max(floors):.1f}, "
+                  f"{floors[-1]:.1f}")
+        if label in LOOPING and row.get("loop_sampled_peak_mb"):
+            caught = list(row["loop_sampled_peak_mb"].values())
+            print(f"  {label}: largest RSS sampled per loop {min(caught):.1f}-{max(caught):.1f} "
+                  f"MB (spread {row['sampled_peak_spread_after_warmup']:.1%}: a sample every "
+                  f"{args.sample_s:g} s misses short peaks; the peak column is VmHWM, reset at "
+                  "each loop's end)")
     print(f"  reprocess open fds (first, max, last): {report['fds']}; /dev/shm/fastdds* files: "
           f"{report['shm_files']}")
 
@@ -324,7 +396,7 @@ def main() -> int:
         log = open(tmp / "reprocess.log", "w")
         run_start = time.time()
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
-        sampler = Sampler(proc.pid, args.sample_s)
+        sampler = Sampler(proc.pid, args.sample_s, out / "loops.jsonl")
         sampler.start()
         code = proc.wait()
         run_end = time.time()

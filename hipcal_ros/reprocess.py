@@ -640,7 +640,8 @@ def ComposedPipeline():  # noqa: N802 — a node factory, used like a class by t
 def release_nodes(nodes: list) -> int:
     """Free the nodes of a finished loop of the composed process now, before the next loop
     makes its own; empties ``nodes`` (which must hold the only references left) and returns
-    how many of them are still alive after (0: every one freed).
+    how many of them are still alive after (0: every one freed). loops.jsonl has that count
+    and the process's RSS after (``nodes_alive_after``, ``rss_after_mb``).
 
     A hipcal node is in reference cycles of its own (closures and bound methods it keeps:
     its stage's ``report=self.reject``, its diagnostics timer's callback...; a bare rclpy node
@@ -660,6 +661,15 @@ def release_nodes(nodes: list) -> int:
     gc.collect()
     _malloc_trim()
     return sum(r() is not None for r in refs)
+
+
+def rss_mb() -> float | None:
+    """This process's resident set now, MB (2^20 bytes; None where /proc is not Linux's)."""
+    try:
+        pages = int(pathlib.Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+    return round(pages * os.sysconf("SC_PAGE_SIZE") / 2**20, 1)
 
 
 def _malloc_trim() -> None:
@@ -705,6 +715,7 @@ def _composed_main(args: list[str] | None) -> int:
                  "replay_total": replay.source.total if replay else None}
         replay = None
         entry["nodes_alive_after"] = release_nodes(made)
+        entry["rss_after_mb"] = rss_mb()
         record_loop(out, entry)
         if not complete or not _another_loop(k, plan["loops"], plan["loop_for_s"], start):
             return code if complete or code else 1
