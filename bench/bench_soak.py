@@ -17,11 +17,17 @@ node through every loop (new nodes in the same process each loop), so a leak in 
 code, rclpy or DDS accumulates there.
 
 RSS: every process of the run's tree (psutil, every --sample-s, default 1 s), and each
-process's own peak (VmHWM, /proc) as last sampled. Warm-up is the first loop or the first
-10 % of the wall time, whichever is longer. "Flat" is per process label over the loops after
-warm-up: the spread of its per-loop peak RSS, (max - min) / min, within 5 %; for a process
-that lives through the run also the spread of every RSS sample after warm-up and its drift
-(a straight line fitted to those samples: its rise over that span, relative to their mean).
+process's own peak (VmHWM, /proc) as last sampled; at each loop's end (a new line in
+loops.jsonl) every process's VmHWM is reset (/proc/PID/clear_refs 5), so that a process
+living through the run has each loop's own peak, not only what a sample happened to catch.
+Warm-up is the first loop or the first 10 % of the wall time, whichever is longer. "Flat" is
+per process label over the loops after warm-up: the spread of its per-loop peak RSS,
+(max - min) / min, within 5 %; for a process that lives through the run also the spread of
+every RSS sample after warm-up and its drift (a straight line fitted to those samples: its
+rise over that span, relative to their mean). The composed process (--single-process) does
+every loop's work, so its RSS rises and falls within each loop: for it the per-loop peaks,
+its RSS after each loop's nodes were freed (loops.jsonl rss_after_mb) and the drift must be
+flat within 5 %, not every sample (LOOPING).
 Also sampled: open file descriptors of the reprocess process and Fast DDS's shared-memory
 files (/dev/shm/fastdds_*), which a leak across runs would grow.
 """
