@@ -94,10 +94,14 @@ def _worker(scenario, seed, t_start, t_end, inbox, queue):
         queue.put(("error", traceback.format_exc()))
 
 
-#: the stages of AttitudeSim.geometry the main process makes for the worker (all of them:
-#: the rest of the chunk's prepare, the external torques, is the worker's): the split that
-#: gives the two processes about the same CPU per day (bench/bench_simulate_workers.py)
-MAIN_GEOMETRY = "schedule"
+#: the stages of AttitudeSim.geometry the main process makes for the worker (grid, orbit,
+#: Sun, shadow; the worker makes the nominal attitude, the schedule's torques and the
+#: external torques): the split that gives the two processes about the same CPU per day.
+#: With all of them in the main process ("schedule") the main process was the slower one
+#: on a quiet machine (the 1 230-day run of 2026-12-18: 32 min, the main process at a full
+#: core, the worker at ~70 %); this split's 6-day runs (bench/bench_simulate_workers.py)
+#: took 0.87x and 0.91x the wall of that one's, paired, on the shared machine
+MAIN_GEOMETRY = "sunlit"
 
 #: chunks whose geometry the main process sends ahead of the one it waits for
 LEAD = 2
