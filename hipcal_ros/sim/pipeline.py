@@ -12,9 +12,10 @@ the previous chunk into telemetry and truth. The chunk's state-independent part 
 that the two processes cost about the same CPU a day (the slower one sets the mission's
 pace): the main process walks the chunk plan (:func:`~hipcal_ros.sim.run.chunk_plan`) ahead
 on a thermal clock of its own (the same seed and extensions as its run's clock) and sends
-each chunk's geometry (:meth:`AttitudeSim.geometry`: grid, orbit, Sun, shadow, nominal
-attitude, windmill and gyro torques) ``LEAD`` chunks ahead; in the worker a thread makes the
-next chunk's external torques from it while the current one integrates. The bytes are those
+each chunk's geometry (:meth:`AttitudeSim.geometry` up to :data:`MAIN_GEOMETRY`: grid,
+orbit, Sun, shadow) ``LEAD`` chunks ahead; in the worker a thread makes the rest of the
+next chunk's state-independent part from it (nominal attitude, the schedule's and the
+external torques) while the current one integrates. The bytes are those
 of the sequential run (tests/unit/test_sim_pipeline.py); memory stays flat (at most
 ``AHEAD`` chunks and ``LEAD + 1`` geometries, ~7 MB each for 6 h, wait).
 """
