@@ -12,8 +12,9 @@ spawn and imports alone are ~1 s); the mission's pace is the CPU of a day more. 
 (days) each configuration also runs SHORT days, and the CPU per day of the difference is
 printed per process (``marginal``; from any tree: it needs only the processes' rusage), and
 the mission figure is made from it. Where the simulator reports its own CPU (summary["cpu"]),
-the worker's threads (torques ``prepare``, ``integrate``) and the main process's chunk loop
-are printed per day as well.
+the worker's threads (``prepare``: what of each chunk's state-independent part the main
+process does not send, i.e. the nominal attitude and the torques; ``integrate``) and the main
+process's chunk loop are printed per day as well.
 Usage: bench_simulate_workers.py [DAYS] [SEED] [SHORT]
 """
 import json
@@ -90,7 +91,7 @@ def main(days=10.0, seed=1, short=0.0):
             if cpu.get("worker"):
                 c = cpu["worker"]
                 line += (f", worker {c['loop'] / days:.3f} s CPU/day (start-up {c['start']:.2f} s; "
-                         f"threads: torques {c['prepare'] / days:.3f}, integration "
+                         f"threads: prepare {c['prepare'] / days:.3f}, integration "
                          f"{c['integrate'] / days:.3f} s/day)")
             print(line)
         if short:

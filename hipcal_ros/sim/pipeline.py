@@ -76,9 +76,9 @@ def _worker(scenario, seed, t_start, t_end, inbox, queue):
             cpu["prepare"] += time.thread_time() - t0
             return frame_ticks, n_frames, prepared
 
-        # the next chunk's torques (long arrays, numpy without the lock) are made in a
-        # thread while this chunk integrates (short arrays, Python-bound): the integration
-        # alone sets the worker's pace
+        # the rest of the next chunk's state-independent part (nominal attitude, torques:
+        # long arrays, numpy without the lock) is made in a thread while this chunk
+        # integrates (short arrays, Python-bound): the integration alone sets the worker's pace
         cpu_loop = time.process_time()
         with ThreadPoolExecutor(1) as pool:
             ahead = pool.submit(next_prepared)
@@ -114,7 +114,8 @@ class AttitudeWorker:
     The main process walks the chunk plan ahead on a clock of its own (the worker's copy
     before: the same seed, the same extensions, so the same values) and sends each chunk's
     geometry (AttitudeSim.geometry up to :data:`MAIN_GEOMETRY`) at most :data:`LEAD` chunks
-    ahead of the one it waits for; the worker makes the torques and integrates."""
+    ahead of the one it waits for; the worker makes the rest of each chunk's preparation
+    (AttitudeSim.prepare: the nominal attitude and the torques) and integrates."""
 
     def __init__(self, scenario: dict, seed: int, t_start: float, t_end: float):
         from .run import chunk_plan
